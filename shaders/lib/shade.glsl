@@ -1,0 +1,188 @@
+// Surface shading and the explicit-stack path tree, mirrored in src/render/cpu/shade.rs.
+// Needs types, rng, intersect and bvh. STACK_SIZE is a specialization constant.
+
+const float PI = 3.14159265358979;
+// The largest finite float stands for "no limit" (tmax of camera rays, distance of a
+// directional light): GLSL has no constant infinity, and FLT_MAX compares the same way.
+const float INF = 3.402823466e38;
+
+// Exact unpolarised Fresnel reflectance of a dielectric interface (seed-notes):
+// r_s = (n1 cosi - n2 cost)/(n1 cosi + n2 cost), r_p = (n2 cosi - n1 cost)/(n2 cosi + n1 cost),
+// F = (r_s² + r_p²)/2; F = 1 past the critical angle (total internal reflection).
+float fresnel_dielectric(float cos_i, float n1, float n2) {
+    float eta = n1 / n2;
+    float sin2_t = eta * eta * max(0.0, 1.0 - cos_i * cos_i);
+    if (sin2_t >= 1.0) return 1.0;
+    float cos_t = sqrt(max(0.0, 1.0 - sin2_t));  // clamp before the root (lessons-from-peers)
+    float rs = (n1 * cos_i - n2 * cos_t) / (n1 * cos_i + n2 * cos_t);
+    float rp = (n2 * cos_i - n1 * cos_t) / (n2 * cos_i + n1 * cos_t);
+    return 0.5 * (rs * rs + rp * rp);
+}
+
+// Blinn-Phong lobe <n,h>^m in the seed's form f_r = k_s <n,h>^m (no energy
+// normalisation: k_s is the peak value, as the course defines it). m = 0 is a constant
+// lobe; GLSL leaves pow(0, 0) undefined, so it is special-cased.
+float blinn_phong(float n_dot_h, float m) {
+    return m == 0.0 ? 1.0 : pow(max(n_dot_h, 0.0), m);
+}
+
+struct SurfacePoint {
+    vec3 p;   // hit position
+    vec3 ng;  // unit geometric normal, facing the incoming ray
+    vec3 ns;  // unit shading normal, on the same side as ng
+    bool front;  // the ray hit the side the geometric normal points to (entering a solid)
+    uint material;
+};
+
+SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
+    SurfacePoint s;
+    s.p = o + hit.t * d;
+    vec3 ns;
+    if (hit.kind == HIT_PLANE) {
+        s.ng = planes[hit.index].normal;
+        ns = s.ng;
+        s.material = planes[hit.index].material;
+    } else {
+        Prim p = prims[hit.index];
+        s.material = p.material;
+        if (hit.kind == PRIM_SPHERE) {
+            s.ng = normalize(s.p - p.p0);
+            ns = s.ng;
+        } else {
+            s.ng = normalize(cross(p.p1 - p.p0, p.p2 - p.p0));
+            PrimNormals pn = prim_normals[hit.index];
+            vec3 interp = (1.0 - hit.u - hit.v) * pn.n0 + hit.u * pn.n1 + hit.v * pn.n2;
+            // All-zero vertex normals mean "flat"; a degenerate interpolation falls back too.
+            ns = dot(interp, interp) > 0.0 ? normalize(interp) : s.ng;
+        }
+    }
+    s.front = dot(s.ng, d) < 0.0;
+    if (!s.front) {
+        s.ng = -s.ng;
+        ns = -ns;
+    }
+    // A shading normal pointing away from the viewer (interpolation across a silhouette)
+    // would light the back side: use the geometric normal there instead.
+    s.ns = dot(ns, d) < 0.0 ? ns : s.ng;
+    return s;
+}
+
+// Direct light: sum over lights of f_r * E * <n,l> * visibility, with
+// f_r = kd + k_s <n,h>^m and E = I/d² (point) or I (directional).
+vec3 direct_light(SurfacePoint s, vec3 v, Material m, inout uint shadow_rays) {
+    vec3 kd = vec3(0.0);
+    if (m.kind == MAT_DIFFUSE) {
+        kd = m.base_color / PI;
+    } else if (m.kind == MAT_COAT) {
+        // The coat reflects F of the light before it reaches the diffuse base.
+        kd = m.base_color / PI * (1.0 - fresnel_dielectric(dot(s.ns, v), 1.0, m.ior));
+    }
+    bool has_spec = m.specular != vec3(0.0);
+    if (kd == vec3(0.0) && !has_spec) return vec3(0.0);  // e.g. a pure emitter: no shadow rays
+    vec3 origin = offset_ray(s.p, s.ng);
+    vec3 sum = vec3(0.0);
+    for (uint i = 0u; i < pc.num_lights; i++) {
+        Light light = lights[i];
+        vec3 l;
+        float dist;
+        vec3 irradiance;
+        if (light.kind == LIGHT_POINT) {
+            vec3 to_light = light.position - s.p;
+            float d2 = dot(to_light, to_light);
+            if (d2 == 0.0) continue;  // light exactly on the surface: no defined direction
+            dist = sqrt(d2);
+            l = to_light / dist;
+            irradiance = light.intensity / d2;
+        } else {
+            l = light.position;
+            dist = INF;
+            irradiance = light.intensity;
+        }
+        float n_dot_l = dot(s.ns, l);
+        // Also require the light above the geometric surface, so that smooth shading
+        // normals never let light through to the unlit side.
+        if (n_dot_l <= 0.0 || dot(s.ng, l) <= 0.0) continue;
+        shadow_rays++;
+        // Hard shadows: any surface blocks, glass included.
+        if (trace_ray(origin, l, dist, true).index != NO_HIT) continue;
+        vec3 f = kd;
+        if (has_spec) f += m.specular * blinn_phong(dot(s.ns, normalize(l + v)), m.shininess);
+        sum += f * irradiance * n_dot_l;
+    }
+    return sum;
+}
+
+struct PathEntry {
+    vec3 origin;
+    vec3 dir;
+    vec3 weight;  // throughput from the camera to this ray
+    uint depth;   // 0 = camera ray
+};
+
+// Radiance along one camera ray, following reflection/refraction children through an
+// explicit stack (GLSL has no recursion). Depth-first with two children per node needs
+// at most max_depth + 1 entries: STACK_SIZE is specialised to that on the host, capped
+// at render::MAX_STACK; a child that finds the stack full is dropped and counted.
+// counts = (primary, shadow, secondary, dropped).
+vec3 trace_path(vec3 o, vec3 d, inout uvec4 counts) {
+    PathEntry stack[STACK_SIZE];
+    uint sp = 0u;
+    stack[sp++] = PathEntry(o, d, vec3(1.0), 0u);
+    vec3 radiance = vec3(0.0);
+    while (sp > 0u) {
+        PathEntry e = stack[--sp];
+        if (e.depth == 0u) counts.x++; else counts.z++;
+        Hit hit = trace_ray(e.origin, e.dir, INF, false);
+        if (hit.index == NO_HIT) {
+            radiance += e.weight * pc.background;
+            continue;
+        }
+        SurfacePoint s = surface_point(e.origin, e.dir, hit);
+        Material m = materials[s.material];
+        vec3 v = -e.dir;
+        radiance += e.weight * (m.emission + direct_light(s, v, m, counts.y));
+        if (e.depth >= pc.max_depth || m.kind == MAT_DIFFUSE) continue;
+
+        float cos_i = dot(s.ns, v);
+        vec3 refl_weight;
+        vec3 refr_weight = vec3(0.0);
+        vec3 refr_dir = vec3(0.0);
+        if (m.kind == MAT_METAL) {
+            refl_weight = e.weight * m.reflectance * m.base_color;
+        } else {
+            // Entering through the front face goes from air (1) into the material.
+            float n1 = s.front ? 1.0 : m.ior;
+            float n2 = s.front ? m.ior : 1.0;
+            float fr = fresnel_dielectric(cos_i, n1, n2);
+            refl_weight = e.weight * fr;
+            if (m.kind == MAT_GLASS && fr < 1.0) {
+                float eta = n1 / n2;
+                float k = 1.0 - eta * eta * (1.0 - cos_i * cos_i);
+                refr_dir = normalize(eta * e.dir + (eta * cos_i - sqrt(max(k, 0.0))) * s.ns);
+                // Radiance crossing an interface scales by (eta_i/eta_t)² (pbrt, §16.1).
+                refr_weight = e.weight * (1.0 - fr) * m.base_color * (eta * eta);
+            }
+        }
+        // Push refraction first so the reflection is traced first (order does not change
+        // the sum; it only keeps the stack discipline identical to the CPU reference).
+        if (max(refr_weight.x, max(refr_weight.y, refr_weight.z)) >= pc.min_throughput) {
+            if (sp < STACK_SIZE) {
+                stack[sp++] = PathEntry(offset_ray(s.p, -s.ng), refr_dir, refr_weight, e.depth + 1u);
+            } else {
+                counts.w++;
+            }
+        }
+        if (max(refl_weight.x, max(refl_weight.y, refl_weight.z)) >= pc.min_throughput) {
+            vec3 r = reflect(e.dir, s.ns);
+            // A shading-normal reflection that dips below the geometric surface is
+            // reflected about the geometric normal instead.
+            if (dot(r, s.ng) <= 0.0) r = reflect(e.dir, s.ng);
+            if (sp < STACK_SIZE) {
+                stack[sp++] = PathEntry(offset_ray(s.p, s.ng), r, refl_weight, e.depth + 1u);
+            } else {
+                counts.w++;
+            }
+        }
+    }
+    return radiance;
+}

@@ -1,0 +1,102 @@
+// Buffer layouts shared with the host. The Rust side (src/gpu_types.rs) is the source of
+// truth; tests/layout.rs checks every member offset and array stride of the compiled
+// SPIR-V against it. Every vec3 is followed by a 4-byte scalar, so std430 adds no padding.
+
+struct BvhNode {
+    vec3 bmin;
+    uint right_or_first;  // interior: right child index (left child = this + 1); leaf: first prim
+    vec3 bmax;
+    uint count;           // leaf: number of prims; 0 = interior node
+};
+
+const uint PRIM_TRIANGLE = 0u;
+const uint PRIM_SPHERE = 1u;
+
+struct Prim {
+    vec3 p0;        // triangle vertex 0, or sphere centre
+    uint material;
+    vec3 p1;        // triangle vertex 1, or (radius, 0, 0)
+    uint kind;
+    vec3 p2;        // triangle vertex 2
+    uint _pad;
+};
+
+struct PrimNormals {
+    vec3 n0;
+    float _pad0;
+    vec3 n1;
+    float _pad1;
+    vec3 n2;
+    float _pad2;
+};
+
+struct Plane {
+    vec3 normal;
+    float offset;   // plane: dot(normal, x) == offset
+    uint material;
+    uint _pad[3];
+};
+
+const uint MAT_DIFFUSE = 0u;
+const uint MAT_METAL = 1u;
+const uint MAT_COAT = 2u;
+const uint MAT_GLASS = 3u;
+
+struct Material {
+    vec3 base_color;
+    uint kind;
+    vec3 specular;
+    float shininess;
+    vec3 emission;
+    float ior;
+    float reflectance;
+    float _pad[3];
+};
+
+const uint LIGHT_POINT = 0u;
+const uint LIGHT_DIRECTIONAL = 1u;
+
+struct Light {
+    vec3 position;   // point: position; directional: unit direction towards the light
+    uint kind;
+    vec3 intensity;  // colour * intensity
+    float _pad;
+};
+
+struct RayCounters {
+    uint primary;
+    uint shadow;
+    uint secondary;
+    uint dropped;  // children lost to a full path stack
+};
+
+// Descriptor set 0. Read-only inputs are `readonly` so the driver may cache them freely.
+layout(std430, set = 0, binding = 0) readonly buffer Nodes { BvhNode nodes[]; };
+layout(std430, set = 0, binding = 1) readonly buffer Prims { Prim prims[]; };
+layout(std430, set = 0, binding = 2) readonly buffer Normals { PrimNormals prim_normals[]; };
+layout(std430, set = 0, binding = 3) readonly buffer Planes { Plane planes[]; };
+layout(std430, set = 0, binding = 4) readonly buffer Materials { Material materials[]; };
+layout(std430, set = 0, binding = 5) readonly buffer Lights { Light lights[]; };
+// One linear-RGB texel per pixel of the current tile (alpha unused).
+layout(std430, set = 0, binding = 6) writeonly buffer Output { vec4 out_pixels[]; };
+layout(std430, set = 0, binding = 7) buffer Counters { RayCounters counters[]; };
+
+layout(push_constant, std430) uniform PushConstants {
+    vec3 eye;
+    uint width;
+    vec3 u_scaled;   // u * tan(fovx/2)
+    uint height;
+    vec3 v_scaled;   // v * tan(fovy/2)
+    uint spp;
+    vec3 w;
+    uint max_depth;
+    vec3 background;
+    float min_throughput;
+    uvec4 tile;      // x, y, width, height of this dispatch's tile, in pixels
+    uint num_planes;
+    uint num_lights;
+    uint num_prims;
+    uint seed;
+    uint tile_index;
+    uint _pad[3];
+} pc;

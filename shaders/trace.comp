@@ -1,0 +1,49 @@
+#version 460
+// The one ray-tracing kernel: one invocation per pixel of the current tile.
+// Follow a ray: main() → trace_path (lib/shade.glsl) → trace_ray (lib/bvh.glsl)
+// → intersect_* (lib/intersect.glsl).
+#extension GL_GOOGLE_include_directive : require
+
+// 8x8 = 64 invocations: a multiple of every common subgroup size (8/16/32/64), and a
+// square footprint keeps neighbouring (coherent) rays in one workgroup.
+layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
+
+// Path-stack entries: min(max_depth + 1, MAX_STACK), set on the host through
+// VkSpecializationInfo so the array is exactly as large as the scene's settings need.
+layout(constant_id = 0) const uint STACK_SIZE = 6u;
+
+#include "lib/types.glsl"
+#include "lib/rng.glsl"
+#include "lib/intersect.glsl"
+#include "lib/bvh.glsl"
+#include "lib/shade.glsl"
+
+void main() {
+    uvec2 local = gl_GlobalInvocationID.xy;
+    // The dispatch is rounded up to whole workgroups: skip the overhang.
+    if (local.x >= pc.tile.z || local.y >= pc.tile.w) return;
+    uvec2 pixel = pc.tile.xy + local;
+    uint pixel_index = pixel.y * pc.width + pixel.x;
+
+    float half_w = float(pc.width) * 0.5;
+    float half_h = float(pc.height) * 0.5;
+    uvec4 counts = uvec4(0u);  // primary, shadow, secondary, dropped
+    vec3 sum = vec3(0.0);
+    for (uint s = 0u; s < pc.spp; s++) {
+        // One sample: the pixel centre; several: jittered inside the pixel.
+        vec2 jitter = pc.spp == 1u ? vec2(0.5)
+            : vec2(random01(pc.seed, pixel_index, s, 0u), random01(pc.seed, pixel_index, s, 1u));
+        vec2 ij = vec2(pixel) + jitter;
+        float sx = (ij.x - half_w) / half_w;
+        float sy = (half_h - ij.y) / half_h;
+        vec3 dir = normalize(sx * pc.u_scaled + sy * pc.v_scaled - pc.w);
+        sum += trace_path(pc.eye, dir, counts);
+    }
+    out_pixels[local.y * pc.tile.z + local.x] = vec4(sum / float(pc.spp), 1.0);
+
+    // One atomic per invocation and counter, not per ray.
+    atomicAdd(counters[pc.tile_index].primary, counts.x);
+    atomicAdd(counters[pc.tile_index].shadow, counts.y);
+    atomicAdd(counters[pc.tile_index].secondary, counts.z);
+    if (counts.w > 0u) atomicAdd(counters[pc.tile_index].dropped, counts.w);
+}

@@ -1,0 +1,67 @@
+//! Bounding volume hierarchy: a binned-SAH binary BVH, built on the host and flattened
+//! depth-first into 32-byte [`BvhNode`]s with the primitives reordered to match.
+//!
+//! `build` works on bounding boxes only, so it serves triangles and spheres alike;
+//! `scene::flatten` feeds it and applies the resulting permutation.
+mod aabb;
+mod build;
+
+pub use aabb::Aabb;
+pub use build::{build, BuildOptions, MAX_DEPTH};
+
+use crate::gpu_types::BvhNode;
+
+/// The built tree: flattened nodes plus the primitive order its leaves index into.
+#[derive(Clone, Debug)]
+pub struct Bvh {
+    pub nodes: Vec<BvhNode>,
+    /// `order[k]` is the input index of the primitive stored at position `k`.
+    pub order: Vec<u32>,
+    pub stats: BvhStats,
+}
+
+/// Quality and cost figures of a built BVH.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct BvhStats {
+    pub nodes: u32,
+    pub leaves: u32,
+    /// Levels below the root of the deepest leaf (a single leaf has depth 0).
+    pub depth: u32,
+    /// SAH cost with traversal = intersection = 1, normalised by the root's area:
+    /// `Σ_interior A(n)/A(root) + Σ_leaf A(l)/A(root)·count(l)`.
+    pub sah_cost: f64,
+    pub build_ms: f64,
+    pub primitives: u32,
+}
+
+impl Bvh {
+    /// Computes nodes, leaves, depth and SAH cost by walking the flattened tree.
+    pub fn compute_stats(nodes: &[BvhNode]) -> (u32, u32, f64) {
+        if nodes.is_empty() {
+            return (0, 0, 0.0);
+        }
+        let area = |n: &BvhNode| {
+            Aabb {
+                min: n.bmin.into(),
+                max: n.bmax.into(),
+            }
+            .area() as f64
+        };
+        let root_area = area(&nodes[0]).max(f64::MIN_POSITIVE);
+        let (mut leaves, mut depth, mut cost) = (0u32, 0u32, 0.0f64);
+        let mut stack = vec![(0usize, 0u32)];
+        while let Some((i, d)) = stack.pop() {
+            let n = &nodes[i];
+            depth = depth.max(d);
+            if n.count > 0 {
+                leaves += 1;
+                cost += area(n) / root_area * n.count as f64;
+            } else {
+                cost += area(n) / root_area;
+                stack.push((i + 1, d + 1));
+                stack.push((n.right_or_first as usize, d + 1));
+            }
+        }
+        (leaves, depth, cost)
+    }
+}

@@ -1,0 +1,173 @@
+//! Data shared between the host, the GLSL shaders and the CPU reference renderer.
+//!
+//! This file is the single source of truth for every buffer layout. Each struct is
+//! `#[repr(C)]`, `Pod` (so it can be uploaded as bytes with `bytemuck`) and mirrors a
+//! struct in `shaders/lib/types.glsl` under std430 rules. The rule that keeps them
+//! simple: every `vec3` is followed by a 4-byte scalar, so each 16-byte row is exactly
+//! one `vec3` + one scalar and no implicit padding exists on either side.
+//! `tests/layout.rs` reads the compiled SPIR-V's `Offset`/`ArrayStride` decorations and
+//! checks them against `std::mem::offset_of!` here.
+use bytemuck::{Pod, Zeroable};
+
+/// One node of the flattened BVH, 32 bytes.
+///
+/// Nodes are stored depth-first: an interior node's left child is the next node in
+/// the array, so only the right child's index needs storing.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct BvhNode {
+    pub bmin: [f32; 3],
+    /// Interior (`count == 0`): index of the right child. Leaf: index of the first primitive.
+    pub right_or_first: u32,
+    pub bmax: [f32; 3],
+    /// Number of primitives in a leaf; 0 marks an interior node.
+    pub count: u32,
+}
+
+/// Primitive kinds stored in [`Prim::kind`].
+pub const PRIM_TRIANGLE: u32 = 0;
+pub const PRIM_SPHERE: u32 = 1;
+
+/// One BVH primitive (triangle or sphere), 48 bytes, stored in BVH leaf order.
+///
+/// Triangle: `p0, p1, p2` are its vertices. Sphere: `p0` is the centre and `p1[0]` the radius.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Prim {
+    pub p0: [f32; 3],
+    pub material: u32,
+    pub p1: [f32; 3],
+    pub kind: u32,
+    pub p2: [f32; 3],
+    pub _pad: u32,
+}
+
+/// Per-vertex shading normals of a triangle, parallel to the `Prim` array (fetched only
+/// on a closest hit, so traversal does not drag them through the cache). All-zero
+/// normals mean "use the flat geometric normal"; spheres leave their slot zero.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct PrimNormals {
+    pub n0: [f32; 3],
+    pub _pad0: f32,
+    pub n1: [f32; 3],
+    pub _pad1: f32,
+    pub n2: [f32; 3],
+    pub _pad2: f32,
+}
+
+/// An infinite plane `{x : ⟨normal, x⟩ = offset}`, tested outside the BVH (it has no bounds).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Plane {
+    pub normal: [f32; 3],
+    pub offset: f32,
+    pub material: u32,
+    pub _pad: [u32; 3],
+}
+
+/// Material kinds stored in [`Material::kind`].
+/// Lambert + Blinn-Phong for direct light; no reflection ray.
+pub const MAT_DIFFUSE: u32 = 0;
+/// Metal mirror: reflection weighted by `reflectance · base_color`; no diffuse term.
+pub const MAT_METAL: u32 = 1;
+/// Diffuse base under a clear dielectric coat: reflection weighted by Fresnel(ior).
+pub const MAT_COAT: u32 = 2;
+/// Glass: Fresnel splits reflection and refraction (tinted by `base_color`).
+pub const MAT_GLASS: u32 = 3;
+
+/// A material, 64 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Material {
+    /// Diffuse albedo (Lambert `albedo/π`), metal tint, or glass transmission tint.
+    pub base_color: [f32; 3],
+    pub kind: u32,
+    /// Blinn-Phong specular colour `k_s` for direct light.
+    pub specular: [f32; 3],
+    /// Blinn-Phong exponent `m`.
+    pub shininess: f32,
+    /// Emitted radiance.
+    pub emission: [f32; 3],
+    /// Index of refraction (coat and glass).
+    pub ior: f32,
+    /// Metal reflectance (scalar, multiplied by `base_color`).
+    pub reflectance: f32,
+    pub _pad: [f32; 3],
+}
+
+/// Light kinds stored in [`Light::kind`].
+pub const LIGHT_POINT: u32 = 0;
+pub const LIGHT_DIRECTIONAL: u32 = 1;
+
+/// A light, 32 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Light {
+    /// Point light: its position. Directional: the unit direction *towards* the light.
+    pub position: [f32; 3],
+    pub kind: u32,
+    /// Colour × intensity. Point: irradiance at distance d is `intensity / d²` (W/sr in
+    /// render units). Directional: irradiance on a surface facing it.
+    pub intensity: [f32; 3],
+    pub _pad: f32,
+}
+
+/// Push constants of `trace.comp`: 128 bytes, exactly the minimum Vulkan guarantees.
+///
+/// The camera basis is pre-scaled on the host: `u_scaled = tan(fovx/2)·u`,
+/// `v_scaled = tan(fovy/2)·v`, so the seed formula `α u + β v − w` becomes
+/// `sx·u_scaled + sy·v_scaled − w` with `sx, sy ∈ [-1, 1]` (same product, done once).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct PushConstants {
+    pub eye: [f32; 3],
+    pub width: u32,
+    pub u_scaled: [f32; 3],
+    pub height: u32,
+    pub v_scaled: [f32; 3],
+    pub spp: u32,
+    pub w: [f32; 3],
+    pub max_depth: u32,
+    pub background: [f32; 3],
+    /// Paths whose throughput (max channel) falls below this are not continued.
+    pub min_throughput: f32,
+    /// Tile rectangle in pixels: x, y, width, height.
+    pub tile: [u32; 4],
+    pub num_planes: u32,
+    pub num_lights: u32,
+    /// Primitives in the BVH; 0 means "no BVH" (the node buffer is a placeholder).
+    pub num_prims: u32,
+    pub seed: u32,
+    /// Slot of this tile in the ray-counter buffer.
+    pub tile_index: u32,
+    pub _pad: [u32; 3],
+}
+
+/// Ray counters the shader accumulates (one atomic add per invocation), 16 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
+pub struct RayCounters {
+    pub primary: u32,
+    pub shadow: u32,
+    pub secondary: u32,
+    /// Reflection/refraction children dropped because the path stack was full (only
+    /// possible when `max_depth + 1` exceeds the stack cap; see `render::MAX_STACK`).
+    pub dropped: u32,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn sizes_are_the_documented_ones() {
+        assert_eq!(std::mem::size_of::<BvhNode>(), 32);
+        assert_eq!(std::mem::size_of::<Prim>(), 48);
+        assert_eq!(std::mem::size_of::<PrimNormals>(), 48);
+        assert_eq!(std::mem::size_of::<Plane>(), 32);
+        assert_eq!(std::mem::size_of::<Material>(), 64);
+        assert_eq!(std::mem::size_of::<Light>(), 32);
+        assert_eq!(std::mem::size_of::<PushConstants>(), 128);
+        assert_eq!(std::mem::size_of::<RayCounters>(), 16);
+    }
+}

@@ -1,0 +1,373 @@
+//! The `ashray` command line: `render`, `scenes`, `devices`, `bench`.
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand};
+use serde_json::json;
+
+use ashray::render::gpu::GpuRenderer;
+use ashray::render::{self, RenderSettings, RenderStats};
+use ashray::scene::{builtin, flatten::FlatScene, Scene};
+use ashray::vk::{ContextOptions, VulkanContext};
+
+mod bench;
+
+#[derive(Parser)]
+#[command(
+    name = "ashray",
+    version,
+    about = "A headless ray tracer on raw Vulkan compute"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a scene to an image.
+    Render(RenderArgs),
+    /// List the built-in scenes.
+    Scenes,
+    /// List the Vulkan devices and the properties that matter for compute.
+    Devices {
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Benchmark the GPU path against the CPU reference on the built-in scenes.
+    Bench(bench::BenchArgs),
+}
+
+#[derive(Args, Clone)]
+pub struct DeviceArgs {
+    /// Vulkan device: index from `ashray devices` or a name substring.
+    #[arg(long, env = "ASHRAY_DEVICE")]
+    pub device: Option<String>,
+    /// Enable the Khronos validation layer and report its messages.
+    #[arg(long, env = "ASHRAY_VALIDATE")]
+    pub validate: bool,
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    /// Scene: `builtin:NAME` (see `ashray scenes`); default: the built-in default scene.
+    scene: Option<String>,
+    /// Output image: `.png` (8-bit sRGB) or `.exr` (linear float32 RGB).
+    #[arg(short, long, default_value = "render.png")]
+    output: PathBuf,
+    #[arg(long, default_value_t = 640)]
+    width: u32,
+    #[arg(long, default_value_t = 480)]
+    height: u32,
+    /// Samples per pixel (1 = pixel centres, more = jittered anti-aliasing).
+    #[arg(long, default_value_t = 4)]
+    spp: u32,
+    /// Reflection/refraction bounces after the camera ray (0 = direct light only).
+    #[arg(long, default_value_t = 5)]
+    max_depth: u32,
+    /// Stop following a path whose throughput falls below this.
+    #[arg(long, default_value_t = 1e-3)]
+    min_throughput: f32,
+    /// Seed of the sample positions.
+    #[arg(long, default_value_t = 0)]
+    seed: u32,
+    /// Override the camera's vertical field of view, in degrees.
+    #[arg(long)]
+    fov: Option<f32>,
+    /// Render with the CPU reference instead of Vulkan.
+    #[arg(long)]
+    cpu: bool,
+    #[command(flatten)]
+    dev: DeviceArgs,
+    /// Print one JSON object on stdout instead of the human summary.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Resolves the SCENE argument.
+pub fn load_scene(arg: Option<&str>) -> Result<Scene> {
+    match arg {
+        None => Ok(builtin::by_name(builtin::DEFAULT)?),
+        Some(s) => match s.strip_prefix("builtin:") {
+            Some(name) => Ok(builtin::by_name(name)?),
+            None if builtin::BUILTINS.iter().any(|b| b.0 == s) => {
+                bail!("'{s}' is a built-in scene: write it as builtin:{s}")
+            }
+            None => {
+                let path = std::path::Path::new(s);
+                if !path.exists() {
+                    bail!("{s}: no such file (built-in scenes are named builtin:NAME; see `ashray scenes`)");
+                }
+                bail!("{s}: scene files are not supported yet; only built-in scenes (builtin:NAME) render")
+            }
+        },
+    }
+}
+
+fn render_cmd(a: &RenderArgs) -> Result<()> {
+    let mut scene = load_scene(a.scene.as_deref())?;
+    if let Some(fov) = a.fov {
+        scene.camera.fovy_deg = fov;
+    }
+    let settings = RenderSettings {
+        width: a.width,
+        height: a.height,
+        spp: a.spp,
+        max_depth: a.max_depth,
+        min_throughput: a.min_throughput,
+        seed: a.seed,
+    };
+    settings.validate()?;
+    // Check the camera before building anything.
+    scene.camera.basis(settings.width, settings.height)?;
+    // Check the output format before rendering, not after.
+    let ext = a
+        .output
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if !matches!(ext.as_deref(), Some("png" | "exr")) {
+        bail!(
+            "{}: unknown output format; use a .png or .exr file name",
+            a.output.display()
+        );
+    }
+    let flat = FlatScene::from_scene(&scene)?;
+
+    // wall_ms covers upload, pipeline creation, dispatches and readback; not device
+    // creation (about a second on some drivers, and not part of rendering a frame).
+    let (image, stats, timings, messages, wall_ms) = if a.cpu {
+        let wall = Instant::now();
+        let (img, st) = render::render_cpu(&flat, &settings)?;
+        (img, st, None, None, wall.elapsed().as_secs_f64() * 1e3)
+    } else {
+        let ctx = context_for(&a.dev)?;
+        let messages = ctx.messages();
+        let mut r = GpuRenderer::new(ctx);
+        r.progress = !a.json;
+        let wall = Instant::now();
+        let (img, st, t) = r.render(&flat, &settings)?;
+        let wall_ms = wall.elapsed().as_secs_f64() * 1e3;
+        // Tear the context down before counting validation messages, so that messages
+        // from destruction count too.
+        drop(r);
+        (
+            img,
+            st,
+            Some(t),
+            a.dev.validate.then_some(messages),
+            wall_ms,
+        )
+    };
+    if let Some(bad) = image
+        .pixels
+        .iter()
+        .position(|p| !p.iter().all(|c| c.is_finite()))
+    {
+        bail!("internal error: pixel {bad} is not finite; please report this scene and settings");
+    }
+    ashray::output::write_image(&image, &a.output)?;
+    let validation = messages.map(|m| m.lock().map(|m| m.len()).unwrap_or(0));
+    print_summary(
+        a, &scene, &flat, &settings, &stats, timings, wall_ms, validation,
+    );
+    if let Some(n) = validation.filter(|&n| n > 0) {
+        bail!("the validation layer reported {n} message(s) (printed above)");
+    }
+    Ok(())
+}
+
+fn mrays(stats: &RenderStats) -> f64 {
+    stats.rays.total() as f64 / (stats.gpu_ms * 1e3).max(1e-9)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn print_summary(
+    a: &RenderArgs,
+    scene: &Scene,
+    flat: &FlatScene,
+    s: &RenderSettings,
+    st: &RenderStats,
+    timings: Option<render::gpu::GpuTimings>,
+    wall_ms: f64,
+    validation: Option<usize>,
+) {
+    let b = &flat.bvh_stats;
+    if a.json {
+        let v = json!({
+            "scene": scene.name,
+            "output": a.output,
+            "device": st.device,
+            "backend": if a.cpu { "cpu" } else { "vulkan" },
+            "width": s.width,
+            "height": s.height,
+            "spp": s.spp,
+            "max_depth": s.max_depth,
+            "min_throughput": s.min_throughput,
+            "seed": s.seed,
+            "gpu_ms": st.gpu_ms,
+            "gpu_timing": st.timing,
+            "wall_ms": wall_ms,
+            "upload_ms": timings.map(|t| t.upload_ms),
+            "pipeline_ms": timings.map(|t| t.pipeline_ms),
+            "tiles": st.tiles,
+            "rays": {
+                "primary": st.rays.primary,
+                "shadow": st.rays.shadow,
+                "secondary": st.rays.secondary,
+                "total": st.rays.total(),
+                "dropped_children": st.rays.dropped,
+            },
+            "mrays_per_s": mrays(st),
+            "bvh": {
+                "nodes": b.nodes,
+                "leaves": b.leaves,
+                "depth": b.depth,
+                "sah_cost": b.sah_cost,
+                "build_ms": b.build_ms,
+                "primitives": b.primitives,
+            },
+            "validation_messages": validation,
+        });
+        println!("{v}");
+        return;
+    }
+    println!(
+        "scene   {} ({} triangles, {} spheres, {} planes, {} lights)",
+        scene.name,
+        scene.triangle_count(),
+        scene.spheres.len(),
+        scene.planes.len(),
+        scene.lights.len()
+    );
+    println!("device  {}", st.device);
+    println!(
+        "image   {}x{}, {} spp, max depth {} -> {}",
+        s.width,
+        s.height,
+        s.spp,
+        s.max_depth,
+        a.output.display()
+    );
+    println!(
+        "bvh     {} nodes, {} leaves, depth {}, SAH cost {:.2}, built in {:.2} ms",
+        b.nodes, b.leaves, b.depth, b.sah_cost, b.build_ms
+    );
+    let source = match st.timing {
+        render::TimingSource::Timestamps => "GPU timestamps",
+        render::TimingSource::HostFallback => "host timing: device has no compute timestamps",
+        render::TimingSource::Cpu => "CPU reference",
+    };
+    println!(
+        "time    {:.2} ms render ({source}, {} tile{}), {:.2} ms wall",
+        st.gpu_ms,
+        st.tiles,
+        if st.tiles == 1 { "" } else { "s" },
+        wall_ms
+    );
+    if let Some(t) = timings {
+        println!(
+            "        upload {:.2} ms, pipeline creation {:.2} ms",
+            t.upload_ms, t.pipeline_ms
+        );
+    }
+    println!(
+        "rays    {} total: {} primary, {} shadow, {} secondary",
+        st.rays.total(),
+        st.rays.primary,
+        st.rays.shadow,
+        st.rays.secondary
+    );
+    if st.rays.dropped > 0 {
+        println!(
+            "warning {} reflection/refraction rays dropped: the path stack was full",
+            st.rays.dropped
+        );
+    }
+    println!("speed   {:.2} Mrays/s", mrays(st));
+    if let Some(n) = validation {
+        println!("valid.  {n} validation message(s)");
+    }
+}
+
+fn devices_cmd(json_out: bool) -> Result<()> {
+    let devices = VulkanContext::list_devices()?;
+    if json_out {
+        println!("{}", serde_json::to_string_pretty(&devices)?);
+        return Ok(());
+    }
+    if devices.is_empty() {
+        println!("no Vulkan devices (install mesa-vulkan-drivers for lavapipe)");
+    }
+    for d in &devices {
+        println!("{}: {} ({})", d.index, d.name, d.device_type);
+        println!("   driver       {} — {}", d.driver_name, d.driver_info);
+        println!(
+            "   Vulkan       {}   vendor {:#06x} device {:#06x}",
+            d.api_version, d.vendor_id, d.device_id
+        );
+        println!("   subgroup     {} lanes", d.subgroup_size);
+        println!(
+            "   workgroups   ≤ {} invocations, ≤ {:?} groups",
+            d.max_workgroup_invocations, d.max_workgroup_count
+        );
+        println!(
+            "   buffers      storage range ≤ {} MiB, push constants ≤ {} B",
+            d.max_storage_buffer_range / (1 << 20),
+            d.max_push_constants_size
+        );
+        println!(
+            "   timestamps   {}",
+            if d.timestamps {
+                format!(
+                    "yes, {} ns/tick, {} valid bits",
+                    d.timestamp_period_ns, d.timestamp_valid_bits
+                )
+            } else {
+                "no (GPU time falls back to host timing)".into()
+            }
+        );
+        if let Err(e) = ashray::vk::devices::usable(d) {
+            println!("   UNUSABLE     {e}");
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Render(a) => render_cmd(a),
+        Command::Scenes => {
+            for (name, desc, _) in builtin::BUILTINS {
+                let mark = if *name == builtin::DEFAULT {
+                    " (default)"
+                } else {
+                    ""
+                };
+                println!("builtin:{name:<10} {desc}{mark}");
+            }
+            Ok(())
+        }
+        Command::Devices { json } => devices_cmd(*json),
+        Command::Bench(b) => bench::run(b),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+pub fn context_for(dev: &DeviceArgs) -> Result<std::sync::Arc<VulkanContext>> {
+    VulkanContext::new(&ContextOptions {
+        validate: dev.validate,
+        device: dev.device.clone(),
+    })
+    .context("creating the Vulkan context")
+}

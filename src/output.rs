@@ -1,0 +1,36 @@
+//! Writing images: `.png` as 8-bit sRGB (the course's sRGB curve), `.exr` as linear
+//! float32 RGB for HDR comparisons.
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+
+use crate::color::to_srgb8;
+use crate::render::Image;
+
+pub fn write_image(img: &Image, path: &Path) -> Result<()> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
+    match ext.as_deref() {
+        Some("png") => to_srgb8_image(img)
+            .save(path)
+            .with_context(|| format!("writing {}", path.display())),
+        Some("exr") => {
+            let data: Vec<f32> = img.pixels.iter().flatten().copied().collect();
+            image::Rgb32FImage::from_raw(img.width, img.height, data)
+                .expect("pixel count matches the size")
+                .save(path)
+                .with_context(|| format!("writing {}", path.display()))
+        }
+        _ => bail!(
+            "{}: unknown output format; use a .png (8-bit sRGB) or .exr (linear float) file name",
+            path.display()
+        ),
+    }
+}
+
+pub fn to_srgb8_image(img: &Image) -> image::RgbImage {
+    let data = img.pixels.iter().flatten().map(|&c| to_srgb8(c)).collect();
+    image::RgbImage::from_raw(img.width, img.height, data).expect("pixel count matches the size")
+}

@@ -1,0 +1,381 @@
+//! The GPU path: upload the flat scene, then dispatch `trace.comp` tile by tile and
+//! read each tile back.
+//!
+//! Per frame:
+//! 1. upload: every scene buffer goes through a host-visible staging buffer into
+//!    device-local memory (one command buffer of copies, then a barrier);
+//! 2. per tile: timestamp → dispatch → timestamp → barrier → copy the tile's output to
+//!    a host-visible readback buffer → barrier → submit, wait on the fence, read;
+//! 3. ray counters (one slot per tile) are read once at the end.
+//!
+//! Tiles bound the work of one dispatch (some drivers kill dispatches that run for more
+//! than a couple of seconds), and the output buffer is one tile, so image size is not
+//! limited by device memory. A small image is a single dispatch.
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use ash::vk;
+use gpu_allocator::MemoryLocation;
+
+use super::{
+    frame_constants, stack_size, Image, RayCounts, RenderSettings, RenderStats, TimingSource,
+};
+use crate::gpu_types::{PushConstants, RayCounters};
+use crate::scene::flatten::FlatScene;
+use crate::vk::{Buffer, Commands, ComputePipeline, Timestamps, VulkanContext};
+
+/// SPIR-V of the kernel, compiled by build.rs.
+pub const TRACE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/trace.spv"));
+
+/// Camera samples per dispatch, the unit of tiling (~1 s of lavapipe time at worst).
+const SAMPLES_PER_TILE: u32 = 1 << 20;
+/// Workgroup size of trace.comp (local_size_x/y).
+const GROUP: u32 = 8;
+
+/// Extra GPU-path timings, reported by `--json` and the benchmark.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct GpuTimings {
+    pub upload_ms: f64,
+    pub pipeline_ms: f64,
+}
+
+pub struct GpuRenderer {
+    ctx: Arc<VulkanContext>,
+    /// Show a progress bar on stderr for multi-tile frames (hidden when not a terminal).
+    pub progress: bool,
+}
+
+/// The scene's buffers on the device, in binding order 0..=5.
+struct SceneBuffers {
+    buffers: Vec<Buffer>,
+}
+
+/// Tile rectangles (x, y, w, h) covering the image in row-major order.
+pub fn tiles(s: &RenderSettings) -> Vec<[u32; 4]> {
+    let pixels = (SAMPLES_PER_TILE / s.spp).max(64);
+    let tw = s.width.min(1024).min(pixels);
+    let th = s.height.min((pixels / tw).max(1));
+    let mut out = Vec::new();
+    for y in (0..s.height).step_by(th as usize) {
+        for x in (0..s.width).step_by(tw as usize) {
+            out.push([x, y, tw.min(s.width - x), th.min(s.height - y)]);
+        }
+    }
+    out
+}
+
+impl GpuRenderer {
+    pub fn new(ctx: Arc<VulkanContext>) -> GpuRenderer {
+        GpuRenderer {
+            ctx,
+            progress: false,
+        }
+    }
+
+    pub fn context(&self) -> &Arc<VulkanContext> {
+        &self.ctx
+    }
+
+    /// Copies each byte slice into its own device-local storage buffer.
+    fn upload(&self, cmds: &Commands, parts: &[(&str, &[u8])]) -> Result<SceneBuffers> {
+        let mut staging = Vec::new();
+        let mut buffers = Vec::new();
+        for (name, bytes) in parts {
+            let size = bytes.len() as u64;
+            let mut s = Buffer::new(
+                &self.ctx,
+                name,
+                size,
+                vk::BufferUsageFlags::TRANSFER_SRC,
+                MemoryLocation::CpuToGpu,
+            )?;
+            s.write(bytes);
+            let usage = vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_DST;
+            buffers.push(Buffer::new(
+                &self.ctx,
+                name,
+                size,
+                usage,
+                MemoryLocation::GpuOnly,
+            )?);
+            staging.push((s, size));
+        }
+        cmds.run(|d, cmd| {
+            for ((src, size), dst) in staging.iter().zip(&buffers) {
+                if *size > 0 {
+                    let region = [vk::BufferCopy {
+                        src_offset: 0,
+                        dst_offset: 0,
+                        size: *size,
+                    }];
+                    // SAFETY: both buffers are live and at least `size` bytes long.
+                    unsafe { d.cmd_copy_buffer(cmd, src.raw, dst.raw, &region) };
+                }
+            }
+            // The copies must land before any later submission's shader reads them:
+            // queue order alone does not make transfer writes visible to the compute
+            // stage, a memory barrier does (transfer write → shader read).
+            let barrier = [vk::MemoryBarrier::default()
+                .src_access_mask(vk::AccessFlags::TRANSFER_WRITE)
+                .dst_access_mask(vk::AccessFlags::SHADER_READ)];
+            // SAFETY: recording into a command buffer in the recording state.
+            unsafe {
+                d.cmd_pipeline_barrier(
+                    cmd,
+                    vk::PipelineStageFlags::TRANSFER,
+                    vk::PipelineStageFlags::COMPUTE_SHADER,
+                    vk::DependencyFlags::empty(),
+                    &barrier,
+                    &[],
+                    &[],
+                )
+            };
+        })?;
+        // Staging buffers are dropped here, after the fence wait inside run().
+        Ok(SceneBuffers { buffers })
+    }
+
+    pub fn render(
+        &self,
+        scene: &FlatScene,
+        s: &RenderSettings,
+    ) -> Result<(Image, RenderStats, GpuTimings)> {
+        let base = frame_constants(scene, s)?;
+        let ctx = &self.ctx;
+        let cmds = Commands::new(ctx)?;
+
+        let t0 = Instant::now();
+        let scene_buffers = self.upload(
+            &cmds,
+            &[
+                ("bvh nodes", bytemuck::cast_slice(&scene.nodes)),
+                ("prims", bytemuck::cast_slice(&scene.prims)),
+                ("prim normals", bytemuck::cast_slice(&scene.normals)),
+                ("planes", bytemuck::cast_slice(&scene.planes)),
+                ("materials", bytemuck::cast_slice(&scene.materials)),
+                ("lights", bytemuck::cast_slice(&scene.lights)),
+            ],
+        )?;
+        let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
+
+        let tiles = tiles(s);
+        let max_pixels = tiles
+            .iter()
+            .map(|t| t[2] as u64 * t[3] as u64)
+            .max()
+            .unwrap_or(1);
+        let out_bytes = max_pixels * 16;
+        // The shader writes device-local memory; a copy moves each tile to a host-visible
+        // buffer (on discrete GPUs, shader writes straight to host memory cross PCIe).
+        let output = Buffer::new(
+            ctx,
+            "tile output",
+            out_bytes,
+            vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_SRC,
+            MemoryLocation::GpuOnly,
+        )?;
+        let readback = Buffer::new(
+            ctx,
+            "tile readback",
+            out_bytes,
+            vk::BufferUsageFlags::TRANSFER_DST,
+            MemoryLocation::GpuToCpu,
+        )?;
+        // Counters are few and touched once per invocation: host-visible memory is fine,
+        // and the host zeroes them directly (host writes before a submit are visible to
+        // it without a barrier).
+        let counter_bytes = (tiles.len() * std::mem::size_of::<RayCounters>()) as u64;
+        let mut counters = Buffer::new(
+            ctx,
+            "ray counters",
+            counter_bytes,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            MemoryLocation::GpuToCpu,
+        )?;
+        counters.write(&vec![0u8; counter_bytes as usize]);
+
+        let t1 = Instant::now();
+        let mut bindings: Vec<&Buffer> = scene_buffers.buffers.iter().collect();
+        bindings.push(&output);
+        bindings.push(&counters);
+        let pipeline = ComputePipeline::new(
+            ctx,
+            TRACE_SPV,
+            &bindings,
+            std::mem::size_of::<PushConstants>() as u32,
+            &[stack_size(s.max_depth)],
+        )?;
+        let pipeline_ms = t1.elapsed().as_secs_f64() * 1e3;
+        let timestamps = if ctx.info.timestamps {
+            Some(Timestamps::new(ctx)?)
+        } else {
+            None
+        };
+
+        let mut pixels = vec![[0.0f32; 3]; (s.width * s.height) as usize];
+        let mut gpu_ns = 0.0;
+        let bar = if self.progress && tiles.len() > 1 {
+            indicatif::ProgressBar::new(tiles.len() as u64).with_style(
+                indicatif::ProgressStyle::with_template(
+                    "rendering tiles {bar:40} {pos}/{len} [{elapsed} < {eta}]",
+                )
+                .expect("valid template"),
+            )
+        } else {
+            indicatif::ProgressBar::hidden()
+        };
+        for (index, tile) in tiles.iter().enumerate() {
+            bar.inc(1);
+            let pc = PushConstants {
+                tile: *tile,
+                tile_index: index as u32,
+                ..base
+            };
+            let host_start = Instant::now();
+            cmds.run(|d, cmd| {
+                record_tile(
+                    d,
+                    cmd,
+                    &pipeline,
+                    &pc,
+                    timestamps.as_ref(),
+                    &output,
+                    &readback,
+                )
+            })
+            .with_context(|| format!("rendering tile {index} ({tile:?})"))?;
+            gpu_ns += match &timestamps {
+                Some(ts) => ts.elapsed_ns()?,
+                None => host_start.elapsed().as_secs_f64() * 1e9,
+            };
+            let texels: &[[f32; 4]] =
+                bytemuck::cast_slice(&readback.read()[..(tile[2] * tile[3] * 16) as usize]);
+            for ty in 0..tile[3] {
+                for tx in 0..tile[2] {
+                    let t = texels[(ty * tile[2] + tx) as usize];
+                    pixels[((tile[1] + ty) * s.width + tile[0] + tx) as usize] = [t[0], t[1], t[2]];
+                }
+            }
+        }
+        bar.finish_and_clear();
+        let mut rays = RayCounts::default();
+        for c in bytemuck::cast_slice::<u8, RayCounters>(counters.read())
+            .iter()
+            .take(tiles.len())
+        {
+            rays.primary += c.primary as u64;
+            rays.shadow += c.shadow as u64;
+            rays.secondary += c.secondary as u64;
+            rays.dropped += c.dropped as u64;
+        }
+        let stats = RenderStats {
+            device: ctx.info.name.clone(),
+            gpu_ms: gpu_ns / 1e6,
+            timing: if timestamps.is_some() {
+                TimingSource::Timestamps
+            } else {
+                TimingSource::HostFallback
+            },
+            tiles: tiles.len() as u32,
+            rays,
+        };
+        Ok((
+            Image {
+                width: s.width,
+                height: s.height,
+                pixels,
+            },
+            stats,
+            GpuTimings {
+                upload_ms,
+                pipeline_ms,
+            },
+        ))
+    }
+}
+
+/// Records one tile: timestamps around the dispatch, then the copy to the readback buffer.
+fn record_tile(
+    d: &ash::Device,
+    cmd: vk::CommandBuffer,
+    p: &ComputePipeline,
+    pc: &PushConstants,
+    ts: Option<&Timestamps>,
+    output: &Buffer,
+    readback: &Buffer,
+) {
+    let bytes = pc.tile[2] as u64 * pc.tile[3] as u64 * 16;
+    // SAFETY: recording into a command buffer in the recording state; every handle is
+    // alive until the submission's fence has been waited on.
+    unsafe {
+        if let Some(ts) = ts {
+            // Queries must be reset before they are written again.
+            d.cmd_reset_query_pool(cmd, ts.pool, 0, 2);
+            d.cmd_write_timestamp(cmd, vk::PipelineStageFlags::TOP_OF_PIPE, ts.pool, 0);
+        }
+        d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, p.pipeline);
+        d.cmd_bind_descriptor_sets(
+            cmd,
+            vk::PipelineBindPoint::COMPUTE,
+            p.layout,
+            0,
+            &[p.set],
+            &[],
+        );
+        d.cmd_push_constants(
+            cmd,
+            p.layout,
+            vk::ShaderStageFlags::COMPUTE,
+            0,
+            bytemuck::bytes_of(pc),
+        );
+        d.cmd_dispatch(
+            cmd,
+            pc.tile[2].div_ceil(GROUP),
+            pc.tile[3].div_ceil(GROUP),
+            1,
+        );
+        if let Some(ts) = ts {
+            // BOTTOM_OF_PIPE: written once all prior work (the dispatch) has completed.
+            d.cmd_write_timestamp(cmd, vk::PipelineStageFlags::BOTTOM_OF_PIPE, ts.pool, 1);
+        }
+        // Shader writes → transfer read of the output for the copy.
+        let to_copy = [vk::MemoryBarrier::default()
+            .src_access_mask(vk::AccessFlags::SHADER_WRITE)
+            .dst_access_mask(vk::AccessFlags::TRANSFER_READ)];
+        d.cmd_pipeline_barrier(
+            cmd,
+            vk::PipelineStageFlags::COMPUTE_SHADER,
+            vk::PipelineStageFlags::TRANSFER,
+            vk::DependencyFlags::empty(),
+            &to_copy,
+            &[],
+            &[],
+        );
+        d.cmd_copy_buffer(
+            cmd,
+            output.raw,
+            readback.raw,
+            &[vk::BufferCopy {
+                src_offset: 0,
+                dst_offset: 0,
+                size: bytes,
+            }],
+        );
+        // Copy writes and the counters' atomics → host reads after the fence. The fence
+        // wait alone does not make device writes visible to the host; this barrier does.
+        let to_host = [vk::MemoryBarrier::default()
+            .src_access_mask(vk::AccessFlags::TRANSFER_WRITE | vk::AccessFlags::SHADER_WRITE)
+            .dst_access_mask(vk::AccessFlags::HOST_READ)];
+        d.cmd_pipeline_barrier(
+            cmd,
+            vk::PipelineStageFlags::TRANSFER | vk::PipelineStageFlags::COMPUTE_SHADER,
+            vk::PipelineStageFlags::HOST,
+            vk::DependencyFlags::empty(),
+            &to_host,
+            &[],
+            &[],
+        );
+    }
+}

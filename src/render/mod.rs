@@ -1,0 +1,198 @@
+//! Rendering: the settings and results shared by the GPU path ([`gpu`]) and the CPU
+//! reference ([`cpu`]). Both consume a [`FlatScene`] plus one [`PushConstants`] block
+//! built here, so they see exactly the same inputs.
+pub mod cpu;
+pub mod gpu;
+
+use serde::Serialize;
+
+use crate::gpu_types::PushConstants;
+use crate::scene::flatten::FlatScene;
+use crate::scene::SceneError;
+
+/// Largest image side accepted (larger images are rendered in tiles regardless).
+pub const MAX_DIMENSION: u32 = 16384;
+pub const MAX_SPP: u32 = 65536;
+pub const MAX_DEPTH: u32 = 1024;
+/// Cap on the shader's path-stack entries (each ~40 bytes of per-invocation memory).
+/// Depth-first order needs `max_depth + 1` entries at most, so up to depth 63 nothing
+/// can ever be dropped; beyond it only a chain of 63 pending splits could overflow,
+/// and the `dropped` counter reports it.
+pub const MAX_STACK: u32 = 64;
+
+/// Path-stack entries for a given maximum depth (also the shader's specialization constant).
+pub fn stack_size(max_depth: u32) -> u32 {
+    (max_depth + 1).min(MAX_STACK)
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    /// Reflection/refraction bounces after the camera ray (0 = direct light only).
+    pub max_depth: u32,
+    /// Children whose throughput (max channel) is below this are not traced.
+    pub min_throughput: f32,
+    /// Seed of the sample-position hash: same seed, same image.
+    pub seed: u32,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            width: 640,
+            height: 480,
+            spp: 4,
+            max_depth: 5,
+            min_throughput: 1e-3,
+            seed: 0,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SettingsError {
+    #[error("image size {0}x{1} is invalid: width and height must be in 1..={MAX_DIMENSION}")]
+    Resolution(u32, u32),
+    #[error("spp {0} is invalid: samples per pixel must be in 1..={MAX_SPP}")]
+    Spp(u32),
+    #[error("max depth {0} is invalid: must be at most {MAX_DEPTH}")]
+    Depth(u32),
+    #[error("min throughput {0} is invalid: must be finite and in [0, 1]")]
+    Throughput(f32),
+}
+
+impl RenderSettings {
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        let dim_ok = |d: u32| (1..=MAX_DIMENSION).contains(&d);
+        if !dim_ok(self.width) || !dim_ok(self.height) {
+            return Err(SettingsError::Resolution(self.width, self.height));
+        }
+        if !(1..=MAX_SPP).contains(&self.spp) {
+            return Err(SettingsError::Spp(self.spp));
+        }
+        if self.max_depth > MAX_DEPTH {
+            return Err(SettingsError::Depth(self.max_depth));
+        }
+        if !(0.0..=1.0).contains(&self.min_throughput) {
+            return Err(SettingsError::Throughput(self.min_throughput));
+        }
+        Ok(())
+    }
+}
+
+/// Builds the per-frame constants both renderers read (the tile fields are filled in
+/// per dispatch by the GPU path; the CPU path renders the whole frame at once).
+pub fn frame_constants(
+    scene: &FlatScene,
+    s: &RenderSettings,
+) -> Result<PushConstants, RenderError> {
+    s.validate()?;
+    let b = scene.camera.basis(s.width, s.height)?;
+    Ok(PushConstants {
+        eye: b.eye.to_array(),
+        width: s.width,
+        u_scaled: (b.u * b.tan_half_fovx).to_array(),
+        height: s.height,
+        v_scaled: (b.v * b.tan_half_fovy).to_array(),
+        spp: s.spp,
+        w: b.w.to_array(),
+        max_depth: s.max_depth,
+        background: scene.background,
+        min_throughput: s.min_throughput,
+        tile: [0, 0, s.width, s.height],
+        num_planes: scene.planes.len() as u32,
+        num_lights: scene.lights.len() as u32,
+        num_prims: scene.prims.len() as u32,
+        seed: s.seed,
+        tile_index: 0,
+        _pad: [0; 3],
+    })
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error(transparent)]
+    Settings(#[from] SettingsError),
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error("Vulkan: {0}")]
+    Vulkan(String),
+}
+
+/// Rays traced, by kind. Counted by the renderers, not estimated.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct RayCounts {
+    pub primary: u64,
+    pub shadow: u64,
+    pub secondary: u64,
+    /// Reflection/refraction children lost to a full path stack (0 unless depth > 63).
+    pub dropped: u64,
+}
+
+impl RayCounts {
+    pub fn total(&self) -> u64 {
+        self.primary + self.shadow + self.secondary
+    }
+}
+
+/// Where a GPU time came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TimingSource {
+    /// Vulkan timestamp queries around each dispatch.
+    Timestamps,
+    /// The device lacks compute timestamps: host time around submit+wait.
+    HostFallback,
+    /// The CPU reference: wall time of the render loop.
+    Cpu,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct RenderStats {
+    pub device: String,
+    /// Milliseconds of GPU execution (summed over tiles), or the CPU render time.
+    pub gpu_ms: f64,
+    pub timing: TimingSource,
+    pub tiles: u32,
+    pub rays: RayCounts,
+}
+
+/// A rendered image: linear RGB, row-major, top row first.
+#[derive(Clone, Debug)]
+pub struct Image {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<[f32; 3]>,
+}
+
+/// Renders with the CPU reference.
+pub fn render_cpu(
+    scene: &FlatScene,
+    s: &RenderSettings,
+) -> Result<(Image, RenderStats), RenderError> {
+    let pc = frame_constants(scene, s)?;
+    let start = std::time::Instant::now();
+    let (pixels, c) = cpu::render(scene, &pc);
+    let ms = start.elapsed().as_secs_f64() * 1e3;
+    Ok((
+        Image {
+            width: s.width,
+            height: s.height,
+            pixels,
+        },
+        RenderStats {
+            device: format!("CPU reference ({} threads)", rayon::current_num_threads()),
+            gpu_ms: ms,
+            timing: TimingSource::Cpu,
+            tiles: 1,
+            rays: RayCounts {
+                primary: c[0],
+                shadow: c[1],
+                secondary: c[2],
+                dropped: c[3],
+            },
+        },
+    ))
+}

@@ -1,0 +1,413 @@
+//! Built-in scenes, built in code (no files needed): `ashray scenes` lists them.
+use glam::{Mat3, Vec3};
+
+use super::{Camera, Light, Mesh, Plane, Scene, SceneError, Sphere};
+use crate::gpu_types::{self as gt, Material};
+
+/// (name, one-line description, constructor).
+type Entry = (&'static str, &'static str, fn() -> Scene);
+
+pub const BUILTINS: &[Entry] = &[
+    (
+        "cornell",
+        "Cornell-style box: mirror sphere, glass sphere, coated icosahedron, lamp (default)",
+        cornell,
+    ),
+    (
+        "spheres",
+        "spheres of every material on an infinite plane, sun + point light, sky background",
+        spheres,
+    ),
+    (
+        "icosphere",
+        "one smooth-shaded triangle-mesh icosphere under a point light (diffuse only)",
+        icosphere_scene,
+    ),
+];
+
+pub const DEFAULT: &str = "cornell";
+
+/// Looks a built-in scene up by name.
+pub fn by_name(name: &str) -> Result<Scene, SceneError> {
+    BUILTINS
+        .iter()
+        .find(|(n, _, _)| *n == name)
+        .map(|(_, _, f)| f())
+        .ok_or_else(|| SceneError::UnknownBuiltin {
+            name: name.to_string(),
+            available: BUILTINS.iter().map(|e| e.0).collect::<Vec<_>>().join(", "),
+        })
+}
+
+pub fn diffuse(rgb: [f32; 3]) -> Material {
+    Material {
+        base_color: rgb,
+        kind: gt::MAT_DIFFUSE,
+        ior: 1.5,
+        ..Default::default()
+    }
+}
+
+pub fn shiny(rgb: [f32; 3], ks: f32, exponent: f32) -> Material {
+    Material {
+        specular: [ks; 3],
+        shininess: exponent,
+        ..diffuse(rgb)
+    }
+}
+
+pub fn metal(rgb: [f32; 3], reflectance: f32) -> Material {
+    Material {
+        base_color: rgb,
+        kind: gt::MAT_METAL,
+        reflectance,
+        specular: rgb,
+        shininess: 200.0,
+        ior: 1.5,
+        ..Default::default()
+    }
+}
+
+pub fn coat(rgb: [f32; 3], ior: f32) -> Material {
+    Material {
+        kind: gt::MAT_COAT,
+        ior,
+        ..shiny(rgb, 0.3, 80.0)
+    }
+}
+
+pub fn glass(tint: [f32; 3], ior: f32) -> Material {
+    Material {
+        base_color: tint,
+        kind: gt::MAT_GLASS,
+        ior,
+        specular: [0.5; 3],
+        shininess: 400.0,
+        ..Default::default()
+    }
+}
+
+pub fn emissive(radiance: [f32; 3]) -> Material {
+    Material {
+        emission: radiance,
+        ..diffuse([0.0; 3])
+    }
+}
+
+/// A quad `a, b, c, d` (counter-clockwise seen from the front) as two triangles.
+pub fn quad(a: Vec3, b: Vec3, c: Vec3, d: Vec3, material: u32) -> Mesh {
+    Mesh {
+        positions: vec![a, b, c, d],
+        normals: None,
+        indices: vec![[0, 1, 2], [0, 2, 3]],
+        material,
+    }
+}
+
+/// An icosahedron subdivided `levels` times and projected onto the unit sphere.
+/// `smooth` gives per-vertex normals; otherwise the facets are flat-shaded.
+pub fn icosphere(levels: u32, smooth: bool, material: u32) -> Mesh {
+    let t = (1.0 + 5f32.sqrt()) / 2.0;
+    let mut positions: Vec<Vec3> = [
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ]
+    .iter()
+    .map(|p| Vec3::from_array(*p).normalize())
+    .collect();
+    let mut indices: Vec<[u32; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..levels {
+        let mut midpoint = std::collections::HashMap::new();
+        let mut mid = |a: u32, b: u32, positions: &mut Vec<Vec3>| -> u32 {
+            *midpoint.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                positions.push(((positions[a as usize] + positions[b as usize]) * 0.5).normalize());
+                positions.len() as u32 - 1
+            })
+        };
+        let mut next = Vec::with_capacity(indices.len() * 4);
+        for [a, b, c] in indices {
+            let ab = mid(a, b, &mut positions);
+            let bc = mid(b, c, &mut positions);
+            let ca = mid(c, a, &mut positions);
+            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        indices = next;
+    }
+    Mesh {
+        normals: smooth.then(|| positions.clone()),
+        positions,
+        indices,
+        material,
+    }
+}
+
+impl Mesh {
+    /// Applies `p ↦ m·p + offset` (normals by `m⁻ᵀ`, as the notes prescribe).
+    pub fn transformed(mut self, m: Mat3, offset: Vec3) -> Mesh {
+        for p in &mut self.positions {
+            *p = m * *p + offset;
+        }
+        if let Some(n) = &mut self.normals {
+            let nm = m.inverse().transpose();
+            for v in n {
+                *v = (nm * *v).normalize();
+            }
+        }
+        self
+    }
+}
+
+/// The default scene: a closed box (red left wall, green right wall), a small square
+/// lamp under the ceiling (visible emitter) with a point light just below it, a mirror
+/// sphere, a glass sphere and a flat-shaded coated icosahedron.
+pub fn cornell() -> Scene {
+    let materials = vec![
+        diffuse([0.73, 0.73, 0.73]),    // 0 white
+        diffuse([0.65, 0.05, 0.05]),    // 1 red
+        diffuse([0.12, 0.45, 0.15]),    // 2 green
+        emissive([6.0, 5.4, 4.5]),      // 3 lamp
+        metal([0.95, 0.95, 0.95], 0.9), // 4 mirror
+        glass([1.0, 1.0, 1.0], 1.5),    // 5 glass
+        coat([0.15, 0.25, 0.75], 1.5),  // 6 coated blue
+    ];
+    let v = Vec3::new;
+    let mut meshes = vec![
+        quad(
+            v(-1., -1., 1.),
+            v(1., -1., 1.),
+            v(1., -1., -1.),
+            v(-1., -1., -1.),
+            0,
+        ), // floor
+        quad(
+            v(-1., 1., -1.),
+            v(1., 1., -1.),
+            v(1., 1., 1.),
+            v(-1., 1., 1.),
+            0,
+        ), // ceiling
+        quad(
+            v(-1., -1., -1.),
+            v(1., -1., -1.),
+            v(1., 1., -1.),
+            v(-1., 1., -1.),
+            0,
+        ), // back
+        quad(
+            v(-1., -1., 1.),
+            v(-1., -1., -1.),
+            v(-1., 1., -1.),
+            v(-1., 1., 1.),
+            1,
+        ), // left
+        quad(
+            v(1., -1., -1.),
+            v(1., -1., 1.),
+            v(1., 1., 1.),
+            v(1., 1., -1.),
+            2,
+        ), // right
+        // Lamp, facing down, a hair below the ceiling.
+        quad(
+            v(-0.25, 0.995, -0.25),
+            v(0.25, 0.995, -0.25),
+            v(0.25, 0.995, 0.25),
+            v(-0.25, 0.995, 0.25),
+            3,
+        ),
+    ];
+    let rot = Mat3::from_rotation_y(0.6) * Mat3::from_rotation_x(0.4);
+    meshes.push(icosphere(1, false, 6).transformed(rot * 0.28, v(0.2, -0.72, -0.6)));
+    Scene {
+        name: "cornell".into(),
+        camera: Camera {
+            eye: v(0.0, 0.0, 3.9),
+            center: v(0.0, 0.0, 0.0),
+            up: Vec3::Y,
+            fovy_deg: 38.0,
+        },
+        materials,
+        meshes,
+        spheres: vec![
+            Sphere {
+                center: v(-0.45, -0.62, -0.2),
+                radius: 0.38,
+                material: 4,
+            },
+            Sphere {
+                center: v(0.5, -0.65, 0.35),
+                radius: 0.35,
+                material: 5,
+            },
+        ],
+        planes: vec![],
+        lights: vec![Light::Point {
+            position: v(0.0, 0.85, 0.0),
+            color: v(1.0, 0.92, 0.8),
+            intensity: 2.2,
+        }],
+        background: Vec3::ZERO,
+    }
+}
+
+/// Spheres of each material on an infinite ground plane.
+pub fn spheres() -> Scene {
+    let materials = vec![
+        diffuse([0.5, 0.5, 0.5]),           // 0 ground
+        shiny([0.8, 0.15, 0.1], 0.5, 60.0), // 1 red plastic
+        metal([1.0, 0.78, 0.34], 0.95),     // 2 gold-ish metal
+        coat([0.1, 0.3, 0.8], 1.5),         // 3 coated blue
+        glass([0.95, 1.0, 0.97], 1.5),      // 4 glass
+        diffuse([0.2, 0.7, 0.3]),           // 5 green matte
+    ];
+    let v = Vec3::new;
+    Scene {
+        name: "spheres".into(),
+        camera: Camera {
+            eye: v(0.0, 1.6, 6.0),
+            center: v(0.0, 0.6, 0.0),
+            up: Vec3::Y,
+            fovy_deg: 40.0,
+        },
+        materials,
+        meshes: vec![],
+        spheres: vec![
+            Sphere {
+                center: v(-2.2, 0.7, 0.0),
+                radius: 0.7,
+                material: 1,
+            },
+            Sphere {
+                center: v(-0.75, 0.7, -0.6),
+                radius: 0.7,
+                material: 2,
+            },
+            Sphere {
+                center: v(0.75, 0.7, 0.0),
+                radius: 0.7,
+                material: 3,
+            },
+            Sphere {
+                center: v(2.2, 0.7, -0.4),
+                radius: 0.7,
+                material: 4,
+            },
+            Sphere {
+                center: v(0.0, 0.3, 1.6),
+                radius: 0.3,
+                material: 5,
+            },
+        ],
+        planes: vec![Plane {
+            point: Vec3::ZERO,
+            normal: Vec3::Y,
+            material: 0,
+        }],
+        lights: vec![
+            Light::Directional {
+                direction: v(-0.4, -1.0, -0.5),
+                color: v(1.0, 0.95, 0.85),
+                intensity: 2.0,
+            },
+            Light::Point {
+                position: v(3.0, 3.0, 4.0),
+                color: v(0.6, 0.7, 1.0),
+                intensity: 12.0,
+            },
+        ],
+        background: v(0.45, 0.6, 0.85),
+    }
+}
+
+/// A smooth icosphere (1280 triangles, per-vertex normals) lit by one point light.
+pub fn icosphere_scene() -> Scene {
+    let v = Vec3::new;
+    Scene {
+        name: "icosphere".into(),
+        camera: Camera {
+            eye: v(0.0, 0.5, 3.2),
+            center: Vec3::ZERO,
+            up: Vec3::Y,
+            fovy_deg: 45.0,
+        },
+        materials: vec![diffuse([0.8, 0.55, 0.3])],
+        meshes: vec![icosphere(3, true, 0)],
+        spheres: vec![],
+        planes: vec![],
+        lights: vec![Light::Point {
+            position: v(2.0, 3.0, 3.0),
+            color: Vec3::ONE,
+            intensity: 20.0,
+        }],
+        background: v(0.05, 0.05, 0.08),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_validates_and_unknown_names_are_errors() {
+        for (name, _, f) in BUILTINS {
+            let s = f();
+            s.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(&s.name, name);
+        }
+        let e = by_name("nope").unwrap_err().to_string();
+        assert!(e.contains("nope") && e.contains("cornell"), "{e}");
+    }
+
+    #[test]
+    fn cornell_has_what_the_issue_asks_for() {
+        let s = cornell();
+        let kinds: Vec<u32> = s
+            .spheres
+            .iter()
+            .map(|sp| s.materials[sp.material as usize].kind)
+            .collect();
+        assert!(kinds.contains(&gt::MAT_METAL) && kinds.contains(&gt::MAT_GLASS));
+        assert!(s.triangle_count() > 12, "walls plus a mesh object");
+    }
+
+    #[test]
+    fn icosphere_is_closed_and_on_the_unit_sphere() {
+        let m = icosphere(2, true, 0);
+        assert_eq!(m.indices.len(), 20 * 16);
+        // Euler characteristic of a closed genus-0 mesh: V − E + F = 2.
+        let (v, f) = (m.positions.len() as i64, m.indices.len() as i64);
+        assert_eq!(v - f * 3 / 2 + f, 2);
+        assert!(m.positions.iter().all(|p| (p.length() - 1.0).abs() < 1e-6));
+    }
+}

@@ -1,0 +1,134 @@
+//! Scene → the flat buffers both renderers read.
+//!
+//! Triangles and spheres go into one BVH; the primitive array is permuted into leaf
+//! order so a leaf's primitives are contiguous. Planes have no bounds and stay in a
+//! small list tested outside the BVH.
+use glam::Vec3;
+
+use super::{Light, Scene, SceneError};
+use crate::bvh::{self, Aabb, BuildOptions, BvhStats};
+use crate::gpu_types as gt;
+
+/// Everything a renderer needs, in exactly the layout the shader reads.
+#[derive(Clone, Debug)]
+pub struct FlatScene {
+    pub name: String,
+    pub camera: super::Camera,
+    pub nodes: Vec<gt::BvhNode>,
+    pub prims: Vec<gt::Prim>,
+    pub normals: Vec<gt::PrimNormals>,
+    pub planes: Vec<gt::Plane>,
+    pub materials: Vec<gt::Material>,
+    pub lights: Vec<gt::Light>,
+    pub background: [f32; 3],
+    pub bvh_stats: BvhStats,
+}
+
+impl FlatScene {
+    pub fn from_scene(scene: &Scene) -> Result<FlatScene, SceneError> {
+        scene.validate()?;
+        let mut prims = Vec::with_capacity(scene.triangle_count() + scene.spheres.len());
+        let mut normals = Vec::with_capacity(prims.capacity());
+        let mut bounds = Vec::with_capacity(prims.capacity());
+        for mesh in &scene.meshes {
+            for tri in &mesh.indices {
+                let [a, b, c] = tri.map(|i| mesh.positions[i as usize]);
+                prims.push(gt::Prim {
+                    p0: a.to_array(),
+                    p1: b.to_array(),
+                    p2: c.to_array(),
+                    material: mesh.material,
+                    kind: gt::PRIM_TRIANGLE,
+                    _pad: 0,
+                });
+                let n = match &mesh.normals {
+                    Some(n) => tri.map(|i| n[i as usize].normalize_or_zero().to_array()),
+                    None => [[0.0; 3]; 3],
+                };
+                normals.push(gt::PrimNormals {
+                    n0: n[0],
+                    n1: n[1],
+                    n2: n[2],
+                    ..Default::default()
+                });
+                bounds.push(Aabb::from_points(&[a, b, c]));
+            }
+        }
+        for s in &scene.spheres {
+            prims.push(gt::Prim {
+                p0: s.center.to_array(),
+                p1: [s.radius, 0.0, 0.0],
+                material: s.material,
+                kind: gt::PRIM_SPHERE,
+                ..Default::default()
+            });
+            normals.push(gt::PrimNormals::default());
+            bounds.push(Aabb {
+                min: s.center - Vec3::splat(s.radius),
+                max: s.center + Vec3::splat(s.radius),
+            });
+        }
+        if prims.len() > (u32::MAX / 2) as usize {
+            return Err(SceneError::InvalidGeometry(format!(
+                "{} primitives is more than this renderer indexes",
+                prims.len()
+            )));
+        }
+        let bvh = bvh::build(&bounds, BuildOptions::default());
+        let prims = bvh.order.iter().map(|&i| prims[i as usize]).collect();
+        let normals = bvh.order.iter().map(|&i| normals[i as usize]).collect();
+
+        let planes = scene
+            .planes
+            .iter()
+            .map(|p| {
+                let n = p.normal.normalize();
+                gt::Plane {
+                    normal: n.to_array(),
+                    offset: n.dot(p.point),
+                    material: p.material,
+                    _pad: [0; 3],
+                }
+            })
+            .collect();
+        let lights = scene
+            .lights
+            .iter()
+            .map(|l| match *l {
+                Light::Point {
+                    position,
+                    color,
+                    intensity,
+                } => gt::Light {
+                    position: position.to_array(),
+                    kind: gt::LIGHT_POINT,
+                    intensity: (color * intensity).to_array(),
+                    _pad: 0.0,
+                },
+                Light::Directional {
+                    direction,
+                    color,
+                    intensity,
+                } => gt::Light {
+                    // Stored as the direction *towards* the light: what shading needs.
+                    position: (-direction.normalize()).to_array(),
+                    kind: gt::LIGHT_DIRECTIONAL,
+                    intensity: (color * intensity).to_array(),
+                    _pad: 0.0,
+                },
+            })
+            .collect();
+        Ok(FlatScene {
+            name: scene.name.clone(),
+            camera: scene.camera,
+            nodes: bvh.nodes,
+            prims,
+            normals,
+            planes,
+            materials: scene.materials.clone(),
+            lights,
+            background: scene.background.to_array(),
+            bvh_stats: bvh.stats,
+        })
+    }
+}

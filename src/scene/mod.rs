@@ -1,0 +1,226 @@
+//! The host-side scene model: what a scene *is*, before it is flattened for the GPU.
+//!
+//! A [`Scene`] holds geometry (triangle meshes, spheres, infinite planes), materials,
+//! lights, a camera and a background colour. [`flatten::FlatScene`] turns it into the
+//! exact buffers the shader and the CPU reference read.
+pub mod builtin;
+pub mod camera;
+pub mod flatten;
+
+pub use camera::{Camera, CameraBasis};
+use glam::Vec3;
+
+use crate::gpu_types::Material;
+
+/// Errors in scene data: always a clear message, never a panic or a NaN image.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("invalid camera: {0}")]
+    InvalidCamera(String),
+    #[error("invalid geometry: {0}")]
+    InvalidGeometry(String),
+    #[error("invalid material: {0}")]
+    InvalidMaterial(String),
+    #[error("invalid light: {0}")]
+    InvalidLight(String),
+    #[error("unknown built-in scene '{name}'; available: {available}")]
+    UnknownBuiltin { name: String, available: String },
+}
+
+/// An indexed triangle mesh with one material.
+#[derive(Clone, Debug, Default)]
+pub struct Mesh {
+    pub positions: Vec<Vec3>,
+    /// Per-vertex shading normals; `None` means flat (geometric) normals.
+    pub normals: Option<Vec<Vec3>>,
+    pub indices: Vec<[u32; 3]>,
+    pub material: u32,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct Sphere {
+    pub center: Vec3,
+    pub radius: f32,
+    pub material: u32,
+}
+
+/// The infinite plane through `point` with normal `normal`.
+#[derive(Clone, Copy, Debug)]
+pub struct Plane {
+    pub point: Vec3,
+    pub normal: Vec3,
+    pub material: u32,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub enum Light {
+    /// Irradiance `intensity·color / d²` at distance `d` (no photometric factor).
+    Point {
+        position: Vec3,
+        color: Vec3,
+        intensity: f32,
+    },
+    /// Irradiance `intensity·color` on a surface facing it; `direction` points from
+    /// the light into the scene.
+    Directional {
+        direction: Vec3,
+        color: Vec3,
+        intensity: f32,
+    },
+}
+
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub name: String,
+    pub camera: Camera,
+    pub materials: Vec<Material>,
+    pub meshes: Vec<Mesh>,
+    pub spheres: Vec<Sphere>,
+    pub planes: Vec<Plane>,
+    pub lights: Vec<Light>,
+    /// Radiance of rays that hit nothing (default black).
+    pub background: Vec3,
+}
+
+impl Scene {
+    pub fn triangle_count(&self) -> usize {
+        self.meshes.iter().map(|m| m.indices.len()).sum()
+    }
+
+    /// Checks everything the renderers rely on, naming the offending element.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        let nmat = self.materials.len() as u32;
+        let check_mat = |what: &str, m: u32| {
+            if m >= nmat {
+                Err(SceneError::InvalidMaterial(format!(
+                    "{what} uses material {m}, but the scene has {nmat}"
+                )))
+            } else {
+                Ok(())
+            }
+        };
+        for (i, m) in self.materials.iter().enumerate() {
+            let finite = m
+                .base_color
+                .iter()
+                .chain(&m.specular)
+                .chain(&m.emission)
+                .chain([&m.shininess, &m.ior, &m.reflectance])
+                .all(|x| x.is_finite());
+            if !finite {
+                return Err(SceneError::InvalidMaterial(format!(
+                    "material {i} has a non-finite parameter"
+                )));
+            }
+            if m.base_color
+                .iter()
+                .chain(&m.specular)
+                .chain(&m.emission)
+                .any(|&x| x < 0.0)
+                || m.shininess < 0.0
+                || m.reflectance < 0.0
+            {
+                return Err(SceneError::InvalidMaterial(format!(
+                    "material {i} has a negative colour or parameter"
+                )));
+            }
+            if m.kind > crate::gpu_types::MAT_GLASS {
+                return Err(SceneError::InvalidMaterial(format!(
+                    "material {i} has unknown kind {}",
+                    m.kind
+                )));
+            }
+            if m.ior <= 0.0 {
+                return Err(SceneError::InvalidMaterial(format!(
+                    "material {i} has index of refraction {} (must be > 0)",
+                    m.ior
+                )));
+            }
+        }
+        for (mi, mesh) in self.meshes.iter().enumerate() {
+            check_mat(&format!("mesh {mi}"), mesh.material)?;
+            if let Some(p) = mesh.positions.iter().position(|p| !p.is_finite()) {
+                return Err(SceneError::InvalidGeometry(format!(
+                    "mesh {mi} vertex {p} is not finite: {:?}",
+                    mesh.positions[p]
+                )));
+            }
+            if let Some(n) = &mesh.normals {
+                if n.len() != mesh.positions.len() {
+                    return Err(SceneError::InvalidGeometry(format!(
+                        "mesh {mi} has {} normals for {} vertices",
+                        n.len(),
+                        mesh.positions.len()
+                    )));
+                }
+                if let Some(k) = n.iter().position(|n| !n.is_finite()) {
+                    return Err(SceneError::InvalidGeometry(format!(
+                        "mesh {mi} normal {k} is not finite"
+                    )));
+                }
+            }
+            let nv = mesh.positions.len() as u32;
+            if let Some(t) = mesh.indices.iter().position(|t| t.iter().any(|&i| i >= nv)) {
+                return Err(SceneError::InvalidGeometry(format!(
+                    "mesh {mi} triangle {t} indexes vertex {:?}, but the mesh has {nv}",
+                    mesh.indices[t]
+                )));
+            }
+        }
+        for (i, s) in self.spheres.iter().enumerate() {
+            check_mat(&format!("sphere {i}"), s.material)?;
+            if !s.center.is_finite() || !(s.radius.is_finite() && s.radius > 0.0) {
+                return Err(SceneError::InvalidGeometry(format!(
+                    "sphere {i} needs a finite centre and a finite radius > 0 (got {:?}, {})",
+                    s.center.to_array(),
+                    s.radius
+                )));
+            }
+        }
+        for (i, p) in self.planes.iter().enumerate() {
+            check_mat(&format!("plane {i}"), p.material)?;
+            if !p.point.is_finite() || !p.normal.is_finite() || p.normal.length() == 0.0 {
+                return Err(SceneError::InvalidGeometry(format!(
+                    "plane {i} needs a finite point and a non-zero finite normal"
+                )));
+            }
+        }
+        for (i, l) in self.lights.iter().enumerate() {
+            let (v, c, k) = match *l {
+                Light::Point {
+                    position,
+                    color,
+                    intensity,
+                } => (position, color, intensity),
+                Light::Directional {
+                    direction,
+                    color,
+                    intensity,
+                } => {
+                    if direction.length() == 0.0 {
+                        return Err(SceneError::InvalidLight(format!(
+                            "directional light {i} has a zero direction"
+                        )));
+                    }
+                    (direction, color, intensity)
+                }
+            };
+            if !v.is_finite()
+                || !c.is_finite()
+                || !k.is_finite()
+                || k < 0.0
+                || c.min_element() < 0.0
+            {
+                return Err(SceneError::InvalidLight(format!(
+                    "light {i} needs finite values and non-negative colour and intensity"
+                )));
+            }
+        }
+        if !self.background.is_finite() || self.background.min_element() < 0.0 {
+            return Err(SceneError::InvalidMaterial(
+                "background colour must be finite and non-negative".into(),
+            ));
+        }
+        Ok(())
+    }
+}

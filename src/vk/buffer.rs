@@ -1,0 +1,100 @@
+//! Buffers: a `vk::Buffer` plus its gpu-allocator memory, freed together on drop.
+use std::sync::Arc;
+
+use anyhow::{anyhow, Result};
+use ash::vk;
+use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
+use gpu_allocator::MemoryLocation;
+
+use super::VulkanContext;
+
+pub struct Buffer {
+    ctx: Arc<VulkanContext>,
+    pub raw: vk::Buffer,
+    pub size: u64,
+    allocation: Option<Allocation>,
+}
+
+impl Buffer {
+    /// Creates a buffer in `location`:
+    /// - `GpuOnly`: device-local, fastest for the shader, not mappable (filled by copies);
+    /// - `CpuToGpu`: host-visible staging for uploads (written by the CPU);
+    /// - `GpuToCpu`: host-visible and cached, for readback.
+    ///
+    /// gpu-allocator only hands out host-coherent memory for the host-visible kinds, so
+    /// no vkFlush/vkInvalidateMappedMemoryRanges is needed around host access.
+    pub fn new(
+        ctx: &Arc<VulkanContext>,
+        name: &str,
+        size: u64,
+        usage: vk::BufferUsageFlags,
+        location: MemoryLocation,
+    ) -> Result<Buffer> {
+        // Zero-sized buffers are invalid in Vulkan: a scene without (say) planes still
+        // binds a small placeholder the shader never reads.
+        let size = size.max(16);
+        let info = vk::BufferCreateInfo::default()
+            .size(size)
+            .usage(usage)
+            .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        let device = &ctx.device;
+        // SAFETY: valid create info on a live device.
+        let raw = unsafe { device.create_buffer(&info, None) }?;
+        // SAFETY: `raw` was just created on this device.
+        let requirements = unsafe { device.get_buffer_memory_requirements(raw) };
+        let allocation = ctx.allocator().allocate(&AllocationCreateDesc {
+            name,
+            requirements,
+            location,
+            linear: true,
+            allocation_scheme: AllocationScheme::GpuAllocatorManaged,
+        });
+        let allocation = match allocation {
+            Ok(a) => a,
+            Err(e) => {
+                // SAFETY: the buffer has no memory bound and is unused.
+                unsafe { device.destroy_buffer(raw, None) };
+                return Err(anyhow!("allocating {size} bytes for '{name}': {e}"));
+            }
+        };
+        // SAFETY: the allocation satisfies `requirements` (size, alignment, type bits).
+        unsafe { device.bind_buffer_memory(raw, allocation.memory(), allocation.offset()) }?;
+        Ok(Buffer {
+            ctx: ctx.clone(),
+            raw,
+            size,
+            allocation: Some(allocation),
+        })
+    }
+
+    /// Host-visible buffers only: copies `data` to the start of the mapping.
+    pub fn write(&mut self, data: &[u8]) {
+        let slice = self
+            .allocation
+            .as_mut()
+            .and_then(|a| a.mapped_slice_mut())
+            .expect("write() needs a host-visible buffer");
+        slice[..data.len()].copy_from_slice(data);
+    }
+
+    /// Host-visible buffers only: the mapped bytes.
+    pub fn read(&self) -> &[u8] {
+        let slice = self
+            .allocation
+            .as_ref()
+            .and_then(|a| a.mapped_slice())
+            .expect("read() needs a host-visible buffer");
+        &slice[..self.size as usize]
+    }
+}
+
+impl Drop for Buffer {
+    fn drop(&mut self) {
+        // SAFETY: the renderer waits for its fence before dropping buffers, so the GPU no
+        // longer uses this one; the allocation came from this context's allocator.
+        unsafe { self.ctx.device.destroy_buffer(self.raw, None) };
+        if let Some(a) = self.allocation.take() {
+            let _ = self.ctx.allocator().free(a);
+        }
+    }
+}

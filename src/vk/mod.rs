@@ -1,0 +1,13 @@
+//! Vulkan plumbing over `ash`: context (instance, device, queue, allocator), buffers,
+//! command submission and timestamp queries, compute pipelines. Nothing here knows
+//! about ray tracing; `render::gpu` drives it.
+mod buffer;
+mod commands;
+mod context;
+pub mod devices;
+mod pipeline;
+
+pub use buffer::Buffer;
+pub use commands::{Commands, Timestamps};
+pub use context::{ContextOptions, Messages, VulkanContext};
+pub use pipeline::ComputePipeline;

@@ -1,0 +1,153 @@
+//! A compute pipeline whose descriptor set is N storage buffers (bindings 0..N) plus
+//! one push-constant block, with optional `u32` specialization constants.
+use std::sync::Arc;
+
+use anyhow::{Context, Result};
+use ash::vk;
+
+use super::{Buffer, VulkanContext};
+
+pub struct ComputePipeline {
+    ctx: Arc<VulkanContext>,
+    set_layout: vk::DescriptorSetLayout,
+    pub layout: vk::PipelineLayout,
+    pub pipeline: vk::Pipeline,
+    pool: vk::DescriptorPool,
+    pub set: vk::DescriptorSet,
+}
+
+impl ComputePipeline {
+    /// `spirv`: the compiled kernel; `spec`: values for `constant_id = 0, 1, …`.
+    pub fn new(
+        ctx: &Arc<VulkanContext>,
+        spirv: &[u8],
+        buffers: &[&Buffer],
+        push_constant_size: u32,
+        spec: &[u32],
+    ) -> Result<ComputePipeline> {
+        let d = &ctx.device;
+        let words =
+            ash::util::read_spv(&mut std::io::Cursor::new(spirv)).context("reading SPIR-V")?;
+        let bindings: Vec<_> = (0..buffers.len() as u32)
+            .map(|b| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(b)
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .descriptor_count(1)
+                    .stage_flags(vk::ShaderStageFlags::COMPUTE)
+            })
+            .collect();
+        let mut p = ComputePipeline {
+            ctx: ctx.clone(),
+            set_layout: vk::DescriptorSetLayout::null(),
+            layout: vk::PipelineLayout::null(),
+            pipeline: vk::Pipeline::null(),
+            pool: vk::DescriptorPool::null(),
+            set: vk::DescriptorSet::null(),
+        };
+        // SAFETY: each create info points at live locals; every handle is stored in `p`
+        // as soon as it exists, so an early `?` return destroys what was made (Drop skips
+        // null handles).
+        unsafe {
+            p.set_layout = d.create_descriptor_set_layout(
+                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings),
+                None,
+            )?;
+            let ranges = [vk::PushConstantRange::default()
+                .stage_flags(vk::ShaderStageFlags::COMPUTE)
+                .offset(0)
+                .size(push_constant_size)];
+            let set_layouts = [p.set_layout];
+            p.layout = d.create_pipeline_layout(
+                &vk::PipelineLayoutCreateInfo::default()
+                    .set_layouts(&set_layouts)
+                    .push_constant_ranges(&ranges),
+                None,
+            )?;
+            let module =
+                d.create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&words), None)?;
+            // Specialization constants are baked in when the driver compiles the
+            // pipeline: arrays sized by them get exactly the size asked for, and
+            // branches on them fold away.
+            let entries: Vec<_> = (0..spec.len() as u32)
+                .map(|i| vk::SpecializationMapEntry {
+                    constant_id: i,
+                    offset: 4 * i,
+                    size: 4,
+                })
+                .collect();
+            let spec_data: &[u8] = bytemuck::cast_slice(spec);
+            let spec_info = vk::SpecializationInfo::default()
+                .map_entries(&entries)
+                .data(spec_data);
+            let stage = vk::PipelineShaderStageCreateInfo::default()
+                .stage(vk::ShaderStageFlags::COMPUTE)
+                .module(module)
+                .name(c"main")
+                .specialization_info(&spec_info);
+            let info = [vk::ComputePipelineCreateInfo::default()
+                .stage(stage)
+                .layout(p.layout)];
+            let created = d.create_compute_pipelines(vk::PipelineCache::null(), &info, None);
+            // The module is only needed while the pipeline is created.
+            d.destroy_shader_module(module, None);
+            p.pipeline = created
+                .map_err(|(_, e)| e)
+                .context("vkCreateComputePipelines")?[0];
+
+            let sizes = [vk::DescriptorPoolSize {
+                ty: vk::DescriptorType::STORAGE_BUFFER,
+                descriptor_count: buffers.len() as u32,
+            }];
+            p.pool = d.create_descriptor_pool(
+                &vk::DescriptorPoolCreateInfo::default()
+                    .max_sets(1)
+                    .pool_sizes(&sizes),
+                None,
+            )?;
+            p.set = d.allocate_descriptor_sets(
+                &vk::DescriptorSetAllocateInfo::default()
+                    .descriptor_pool(p.pool)
+                    .set_layouts(&set_layouts),
+            )?[0];
+            // Point binding i at buffer i, whole range.
+            let infos: Vec<[vk::DescriptorBufferInfo; 1]> = buffers
+                .iter()
+                .map(|b| {
+                    [vk::DescriptorBufferInfo {
+                        buffer: b.raw,
+                        offset: 0,
+                        range: vk::WHOLE_SIZE,
+                    }]
+                })
+                .collect();
+            let writes: Vec<_> = infos
+                .iter()
+                .enumerate()
+                .map(|(i, info)| {
+                    vk::WriteDescriptorSet::default()
+                        .dst_set(p.set)
+                        .dst_binding(i as u32)
+                        .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                        .buffer_info(info)
+                })
+                .collect();
+            d.update_descriptor_sets(&writes, &[]);
+        }
+        Ok(p)
+    }
+}
+
+impl Drop for ComputePipeline {
+    fn drop(&mut self) {
+        let d = &self.ctx.device;
+        // SAFETY: no submission using these objects is pending (callers wait on their
+        // fence). Destroying the pool frees its set; null handles are ignored by Vulkan.
+        unsafe {
+            d.destroy_descriptor_pool(self.pool, None);
+            d.destroy_pipeline(self.pipeline, None);
+            d.destroy_pipeline_layout(self.layout, None);
+            d.destroy_descriptor_set_layout(self.set_layout, None);
+        }
+    }
+}
