@@ -42,11 +42,12 @@ Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
     if (pc.num_prims == 0u) return hit;
 
     vec3 inv_d = safe_inverse(d);
+    bvec3 par = parallel_axes(d);
     uint stack_node[BVH_STACK_SIZE];
     float stack_t[BVH_STACK_SIZE];
     uint sp = 0u;
     float tnear;
-    if (!intersect_box(nodes[0].bmin, nodes[0].bmax, o, inv_d, hit.t, tnear)) return hit;
+    if (!intersect_box(nodes[0].bmin, nodes[0].bmax, o, inv_d, par, hit.t, tnear)) return hit;
     uint node = 0u;
     while (true) {
         BvhNode n = nodes[node];
@@ -60,8 +61,8 @@ Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
             uint l = node + 1u;
             uint r = n.right_or_first;
             float tl, tr;
-            bool hl = intersect_box(nodes[l].bmin, nodes[l].bmax, o, inv_d, hit.t, tl);
-            bool hr = intersect_box(nodes[r].bmin, nodes[r].bmax, o, inv_d, hit.t, tr);
+            bool hl = intersect_box(nodes[l].bmin, nodes[l].bmax, o, inv_d, par, hit.t, tl);
+            bool hr = intersect_box(nodes[r].bmin, nodes[r].bmax, o, inv_d, par, hit.t, tr);
             if (hl && hr) {
                 // Near child first, far child on the stack with its entry distance.
                 bool left_first = tl <= tr;

@@ -1,6 +1,10 @@
 // Ray-primitive intersections, mirrored line by line in src/render/cpu/intersect.rs.
 // A ray is o + t*d; every test accepts only 0 < t < tmax (seed-notes: "smallest t > 0").
 
+// The largest finite float stands for "no limit" (tmax of camera rays, distance of a
+// directional light): GLSL has no constant infinity, and FLT_MAX compares the same way.
+const float INF = 3.402823466e38;
+
 // Möller–Trumbore (1997), exactly the seed's form: ab = b-a, ac = c-a, ap = o-a,
 // f = d x ac, g = ap x ab, [t,u,v] = [<g,ac>, <f,ap>, <g,d>] / <f,ab>.
 // No epsilon on the determinant: an absolute cut rejects small triangles of real meshes
@@ -65,12 +69,24 @@ vec3 safe_inverse(vec3 d) {
     return 1.0 / mix(d, signed_tiny, lessThan(abs(d), vec3(tiny)));
 }
 
+// Axes along which the ray is parallel (|d| below the 2^-80 of safe_inverse).
+bvec3 parallel_axes(vec3 d) {
+    return lessThan(abs(d), vec3(uintBitsToFloat(0x17800000u)));
+}
+
 // Slab test (seed-notes), branch-free. Returns the entry distance in `tnear`.
-bool intersect_box(vec3 bmin, vec3 bmax, vec3 o, vec3 inv_d, float tmax, out float tnear) {
+// On a parallel axis the seed's rule applies exactly: the slab is the whole line when
+// a_x <= o_x <= b_x (inclusive, so a ray running along a face is not lost), else the
+// ±2^80-scaled bounds already have equal signs and reject it.
+bool intersect_box(vec3 bmin, vec3 bmax, vec3 o, vec3 inv_d, bvec3 parallel, float tmax,
+                   out float tnear) {
     vec3 t1 = (bmin - o) * inv_d;
     vec3 t2 = (bmax - o) * inv_d;
     vec3 lo = min(t1, t2);
     vec3 hi = max(t1, t2);
+    bvec3 inside = bvec3(uvec3(parallel) * uvec3(greaterThanEqual(o, bmin)) * uvec3(lessThanEqual(o, bmax)));
+    lo = mix(lo, vec3(-INF), inside);
+    hi = mix(hi, vec3(INF), inside);
     tnear = max(max(lo.x, lo.y), max(lo.z, 0.0));
     float tfar = min(min(hi.x, hi.y), min(hi.z, tmax));
     return tnear <= tfar;

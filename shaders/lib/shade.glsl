@@ -2,9 +2,6 @@
 // Needs types, rng, intersect and bvh. STACK_SIZE is a specialization constant.
 
 const float PI = 3.14159265358979;
-// The largest finite float stands for "no limit" (tmax of camera rays, distance of a
-// directional light): GLSL has no constant infinity, and FLT_MAX compares the same way.
-const float INF = 3.402823466e38;
 
 // Exact unpolarised Fresnel reflectance of a dielectric interface (seed-notes):
 // r_s = (n1 cosi - n2 cost)/(n1 cosi + n2 cost), r_p = (n2 cosi - n1 cost)/(n2 cosi + n1 cost),

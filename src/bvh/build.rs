@@ -201,46 +201,8 @@ mod tests {
             .collect()
     }
 
-    /// Every primitive in exactly one leaf, children inside parents, depth-first layout.
-    pub(crate) fn check_invariants(bvh: &Bvh, bounds: &[Aabb]) {
-        let mut seen = vec![0u32; bounds.len()];
-        let mut stack = vec![(0usize, 0u32)];
-        let mut visited = 0;
-        while let Some((i, depth)) = stack.pop() {
-            visited += 1;
-            let n = bvh.nodes[i];
-            let nb = Aabb {
-                min: n.bmin.into(),
-                max: n.bmax.into(),
-            };
-            assert!(depth < MAX_DEPTH);
-            if n.count > 0 {
-                for k in n.right_or_first..n.right_or_first + n.count {
-                    let p = bvh.order[k as usize] as usize;
-                    seen[p] += 1;
-                    assert!(
-                        nb.contains(&bounds[p]),
-                        "leaf {i} does not contain prim {p}"
-                    );
-                }
-            } else {
-                let (l, r) = (i + 1, n.right_or_first as usize);
-                assert!(r > l && r < bvh.nodes.len());
-                for c in [l, r] {
-                    let cb = Aabb {
-                        min: bvh.nodes[c].bmin.into(),
-                        max: bvh.nodes[c].bmax.into(),
-                    };
-                    assert!(nb.contains(&cb), "child {c} outside parent {i}");
-                    stack.push((c, depth + 1));
-                }
-            }
-        }
-        assert_eq!(visited, bvh.nodes.len(), "unreachable nodes");
-        assert!(
-            seen.iter().all(|&s| s == 1),
-            "a primitive is not in exactly one leaf"
-        );
+    fn check_invariants(bvh: &Bvh, bounds: &[Aabb]) {
+        crate::bvh::tests_support::check_invariants(&bvh.nodes, &bvh.order, bounds);
     }
 
     #[test]

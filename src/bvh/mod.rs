@@ -5,6 +5,8 @@
 //! `scene::flatten` feeds it and applies the resulting permutation.
 mod aabb;
 mod build;
+#[cfg(test)]
+pub(crate) mod tests_support;
 
 pub use aabb::Aabb;
 pub use build::{build, BuildOptions, MAX_DEPTH};

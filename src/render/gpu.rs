@@ -28,8 +28,9 @@ use crate::vk::{Buffer, Commands, ComputePipeline, Timestamps, VulkanContext};
 /// SPIR-V of the kernel, compiled by build.rs.
 pub const TRACE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/trace.spv"));
 
-/// Camera samples per dispatch, the unit of tiling (~1 s of lavapipe time at worst).
-const SAMPLES_PER_TILE: u32 = 1 << 20;
+/// Camera samples per dispatch by default, the unit of tiling (about a second of
+/// lavapipe time on the heaviest built-in scene).
+pub const SAMPLES_PER_TILE: u32 = 1 << 20;
 /// Workgroup size of trace.comp (local_size_x/y).
 const GROUP: u32 = 8;
 
@@ -44,6 +45,8 @@ pub struct GpuRenderer {
     ctx: Arc<VulkanContext>,
     /// Show a progress bar on stderr for multi-tile frames (hidden when not a terminal).
     pub progress: bool,
+    /// Camera samples per dispatch (tile size × spp); see [`SAMPLES_PER_TILE`].
+    pub samples_per_tile: u32,
 }
 
 /// The scene's buffers on the device, in binding order 0..=5.
@@ -51,9 +54,10 @@ struct SceneBuffers {
     buffers: Vec<Buffer>,
 }
 
-/// Tile rectangles (x, y, w, h) covering the image in row-major order.
-pub fn tiles(s: &RenderSettings) -> Vec<[u32; 4]> {
-    let pixels = (SAMPLES_PER_TILE / s.spp).max(64);
+/// Tile rectangles (x, y, w, h) covering the image in row-major order, each holding
+/// about `samples_per_tile` camera samples (at least 64 pixels).
+pub fn tiles(s: &RenderSettings, samples_per_tile: u32) -> Vec<[u32; 4]> {
+    let pixels = (samples_per_tile / s.spp).max(64);
     let tw = s.width.min(1024).min(pixels);
     let th = s.height.min((pixels / tw).max(1));
     let mut out = Vec::new();
@@ -70,6 +74,7 @@ impl GpuRenderer {
         GpuRenderer {
             ctx,
             progress: false,
+            samples_per_tile: SAMPLES_PER_TILE,
         }
     }
 
@@ -159,7 +164,7 @@ impl GpuRenderer {
         )?;
         let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
 
-        let tiles = tiles(s);
+        let tiles = tiles(s, self.samples_per_tile);
         let max_pixels = tiles
             .iter()
             .map(|t| t[2] as u64 * t[3] as u64)
@@ -377,5 +382,38 @@ fn record_tile(
             &[],
             &[],
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tiles_cover_every_pixel_exactly_once() {
+        for (w, h, spp, budget) in [
+            (640, 480, 4, SAMPLES_PER_TILE),
+            (1, 8192, 1, 1000),
+            (8192, 1, 3, 5000),
+            (37, 23, 7, 64),
+            (1, 1, 1, 1),
+        ] {
+            let s = RenderSettings {
+                width: w,
+                height: h,
+                spp,
+                ..Default::default()
+            };
+            let mut covered = vec![0u8; (w * h) as usize];
+            for t in tiles(&s, budget) {
+                assert!(t[2] > 0 && t[3] > 0);
+                for y in t[1]..t[1] + t[3] {
+                    for x in t[0]..t[0] + t[2] {
+                        covered[(y * w + x) as usize] += 1;
+                    }
+                }
+            }
+            assert!(covered.iter().all(|&c| c == 1), "{w}x{h} spp {spp}");
+        }
     }
 }

@@ -169,7 +169,7 @@ impl Scene {
         }
         for (i, s) in self.spheres.iter().enumerate() {
             check_mat(&format!("sphere {i}"), s.material)?;
-            if !s.center.is_finite() || !(s.radius.is_finite() && s.radius > 0.0) {
+            if !(s.center.is_finite() && s.radius.is_finite() && s.radius > 0.0) {
                 return Err(SceneError::InvalidGeometry(format!(
                     "sphere {i} needs a finite centre and a finite radius > 0 (got {:?}, {})",
                     s.center.to_array(),

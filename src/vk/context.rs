@@ -144,8 +144,14 @@ fn create_instance(
         info = info.push_next(&mut messenger_info);
     }
     // SAFETY: every pointer in `info` refers to locals that outlive the call.
-    let instance =
-        unsafe { entry.create_instance(&info, None) }.context("vkCreateInstance failed")?;
+    let instance = unsafe { entry.create_instance(&info, None) }.map_err(|e| match e {
+        // The loader's answer when it finds no driver (ICD) at all.
+        vk::Result::ERROR_INCOMPATIBLE_DRIVER => anyhow!(
+            "no Vulkan driver found. Install one (Debian/Ubuntu: `apt-get install \
+                 mesa-vulkan-drivers` gives the lavapipe CPU device), or render with --cpu"
+        ),
+        e => anyhow!("vkCreateInstance failed: {e}"),
+    })?;
     let debug = if validate {
         let loader = ash::ext::debug_utils::Instance::new(entry, &instance);
         // SAFETY: the instance was created with VK_EXT_debug_utils enabled.

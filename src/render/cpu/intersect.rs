@@ -1,6 +1,9 @@
 //! Ray-primitive intersections, line by line the same as `shaders/lib/intersect.glsl`
 //! (see the comments there for the derivations and the choices made).
-use glam::{IVec3, Vec3};
+use glam::{BVec3, IVec3, Vec3};
+
+/// "No limit" distance, the same value as the shader's `INF` (FLT_MAX).
+pub const INF: f32 = f32::MAX;
 
 /// Möller–Trumbore in the seed's form. Returns `(t, u, v)` for `0 < t < tmax`.
 #[inline]
@@ -74,13 +77,28 @@ pub fn safe_inverse(d: Vec3) -> Vec3 {
     Vec3::ONE / Vec3::new(fix(d.x), fix(d.y), fix(d.z))
 }
 
-/// Slab test; returns the entry distance (clamped at 0) on a hit.
+/// Axes along which the ray is parallel (below the 2^-80 of [`safe_inverse`]).
 #[inline]
-pub fn aabb(bmin: Vec3, bmax: Vec3, o: Vec3, inv_d: Vec3, tmax: f32) -> Option<f32> {
+pub fn parallel_axes(d: Vec3) -> BVec3 {
+    d.abs().cmplt(Vec3::splat(f32::from_bits(0x1780_0000)))
+}
+
+/// Slab test; returns the entry distance (clamped at 0) on a hit. Parallel axes follow
+/// the seed's inclusive rule (see `intersect.glsl`).
+#[inline]
+pub fn aabb(
+    bmin: Vec3,
+    bmax: Vec3,
+    o: Vec3,
+    inv_d: Vec3,
+    parallel: BVec3,
+    tmax: f32,
+) -> Option<f32> {
     let t1 = (bmin - o) * inv_d;
     let t2 = (bmax - o) * inv_d;
-    let lo = t1.min(t2);
-    let hi = t1.max(t2);
+    let inside = parallel & o.cmpge(bmin) & o.cmple(bmax);
+    let lo = Vec3::select(inside, Vec3::splat(-INF), t1.min(t2));
+    let hi = Vec3::select(inside, Vec3::splat(INF), t1.max(t2));
     let tnear = lo.x.max(lo.y).max(lo.z.max(0.0));
     let tfar = hi.x.min(hi.y).min(hi.z.min(tmax));
     (tnear <= tfar).then_some(tnear)
@@ -201,21 +219,56 @@ mod tests {
     fn slab_hit_miss_axis_parallel_no_nan() {
         let (lo, hi) = (Vec3::splat(-1.0), Vec3::splat(1.0));
         let o = Vec3::new(0.0, 0.0, 5.0);
-        let t = aabb(lo, hi, o, safe_inverse(-Vec3::Z), f32::MAX).unwrap();
+        let t = aabb(
+            lo,
+            hi,
+            o,
+            safe_inverse(-Vec3::Z),
+            parallel_axes(-Vec3::Z),
+            f32::MAX,
+        )
+        .unwrap();
         assert_eq!(t, 4.0);
-        assert!(aabb(lo, hi, o, safe_inverse(Vec3::Z), f32::MAX).is_none());
+        assert!(aabb(
+            lo,
+            hi,
+            o,
+            safe_inverse(Vec3::Z),
+            parallel_axes(Vec3::Z),
+            f32::MAX
+        )
+        .is_none());
         // Axis-parallel ray with its origin exactly on a slab plane (x = 1), with +0 and
         // −0 direction components: 0·inf would be NaN without the safe inverse.
         for zero in [0.0f32, -0.0] {
             let d = Vec3::new(zero, zero, -1.0);
-            let inv = safe_inverse(d);
+            let (inv, par) = (safe_inverse(d), parallel_axes(d));
             assert!(inv.is_finite());
-            assert!(aabb(lo, hi, Vec3::new(1.0, 0.0, 5.0), inv, f32::MAX).is_some());
-            assert!(aabb(lo, hi, Vec3::new(1.5, 0.0, 5.0), inv, f32::MAX).is_none());
+            for x in [1.0, -1.0] {
+                // On the max and the min face: inside the slab (inclusive, as the seed says).
+                assert_eq!(
+                    aabb(lo, hi, Vec3::new(x, 0.0, 5.0), inv, par, f32::MAX),
+                    Some(4.0)
+                );
+                assert_eq!(
+                    aabb(lo, hi, Vec3::new(x, x, 5.0), inv, par, f32::MAX),
+                    Some(4.0)
+                );
+            }
+            assert!(aabb(lo, hi, Vec3::new(1.5, 0.0, 5.0), inv, par, f32::MAX).is_none());
+            assert!(aabb(lo, hi, Vec3::new(-1.0 - 1e-6, 0.0, 5.0), inv, par, f32::MAX).is_none());
         }
         // Origin inside: entry distance 0.
+        let x = Vec3::X;
         assert_eq!(
-            aabb(lo, hi, Vec3::ZERO, safe_inverse(Vec3::X), f32::MAX),
+            aabb(
+                lo,
+                hi,
+                Vec3::ZERO,
+                safe_inverse(x),
+                parallel_axes(x),
+                f32::MAX
+            ),
             Some(0.0)
         );
     }

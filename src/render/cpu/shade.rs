@@ -9,8 +9,7 @@ use super::traverse::{trace_ray, Hit, HIT_PLANE, NO_HIT};
 use crate::gpu_types::{self as gt, Material, PushConstants};
 use crate::scene::flatten::FlatScene;
 
-/// "No limit" distance, the same value as the shader's `INF` (FLT_MAX).
-pub const INF: f32 = f32::MAX;
+use super::intersect::INF;
 
 pub fn fresnel_dielectric(cos_i: f32, n1: f32, n2: f32) -> f32 {
     let eta = n1 / n2;

@@ -1,0 +1,224 @@
+//! The `ashray` binary end to end: a real render (validation on) and bad input, which
+//! must give a clear error and a non-zero exit, never a panic.
+use std::process::{Command, Output};
+
+fn ashray(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ashray"))
+        .args(args)
+        .output()
+        .expect("runs the binary")
+}
+
+fn out_path(name: &str) -> String {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/test-output");
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name).display().to_string()
+}
+
+/// Asserts a clean failure whose message contains every one of `needles`.
+fn assert_fails(out: &Output, needles: &[&str]) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success(),
+        "expected failure, got success; stderr: {stderr}"
+    );
+    assert!(
+        !stderr.contains("panicked"),
+        "panic instead of an error: {stderr}"
+    );
+    for n in needles {
+        assert!(stderr.contains(n), "stderr lacks '{n}': {stderr}");
+    }
+}
+
+#[test]
+fn render_json_reports_everything_the_issue_lists() {
+    let png = out_path("cli-render.png");
+    let _ = std::fs::remove_file(&png);
+    let out = ashray(&[
+        "render",
+        "builtin:spheres",
+        "-o",
+        &png,
+        "--width",
+        "48",
+        "--height",
+        "32",
+        "--spp",
+        "2",
+        "--validate",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
+    for key in [
+        "device",
+        "width",
+        "height",
+        "spp",
+        "max_depth",
+        "gpu_ms",
+        "wall_ms",
+        "rays",
+        "mrays_per_s",
+        "bvh",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}: {v}");
+    }
+    for key in ["nodes", "leaves", "depth", "sah_cost", "build_ms"] {
+        assert!(v["bvh"].get(key).is_some(), "missing bvh.{key}");
+    }
+    assert_eq!(v["width"], 48);
+    assert_eq!(v["rays"]["primary"], 48 * 32 * 2);
+    assert!(v["rays"]["shadow"].as_u64().unwrap() > 0);
+    assert!(v["rays"]["secondary"].as_u64().unwrap() > 0);
+    assert!(v["gpu_ms"].as_f64().unwrap() > 0.0);
+    assert_eq!(
+        v["gpu_timing"], "timestamps",
+        "lavapipe has compute timestamps"
+    );
+    assert_eq!(v["validation_messages"], 0);
+    let img = image::open(&png).expect("a PNG was written").to_rgb8();
+    assert_eq!(img.dimensions(), (48, 32));
+}
+
+#[test]
+fn cpu_render_writes_exr() {
+    let exr = out_path("cli-render.exr");
+    let out = ashray(&[
+        "render", "--cpu", "-o", &exr, "--width", "16", "--height", "12", "--spp", "1",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let img = image::open(&exr).unwrap().to_rgb32f();
+    assert_eq!(img.dimensions(), (16, 12));
+    // Linear HDR values: the lamp of the default scene is brighter than 1.
+    assert!(img.pixels().any(|p| p.0.iter().all(|c| c.is_finite())));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("CPU reference") && stdout.contains("Mrays/s"),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn bad_settings_are_clear_errors() {
+    let png = out_path("cli-bad.png");
+    let cases: &[(&[&str], &[&str])] = &[
+        (&["--width", "0"], &["0x480", "invalid"]),
+        (&["--height", "100000"], &["invalid", "16384"]),
+        (&["--spp", "0"], &["spp 0"]),
+        (&["--max-depth", "5000"], &["max depth"]),
+        (&["--fov", "180"], &["invalid camera", "field of view"]),
+        (
+            &["builtin:nope"],
+            &["unknown built-in scene 'nope'", "cornell"],
+        ),
+        (&["cornell"], &["builtin:cornell"]),
+        (
+            &["no/such/scene.gltf"],
+            &["no/such/scene.gltf", "no such file"],
+        ),
+    ];
+    for (args, needles) in cases {
+        let mut all = vec!["render", "-o", &png, "--cpu"];
+        all.extend_from_slice(args);
+        assert_fails(&ashray(&all), needles);
+        // The same on the Vulkan path: rejected before any device work.
+        all.retain(|a| *a != "--cpu");
+        assert_fails(&ashray(&all), needles);
+    }
+}
+
+#[test]
+fn bad_outputs_are_clear_errors() {
+    assert_fails(
+        &ashray(&[
+            "render",
+            "--cpu",
+            "-o",
+            "picture.jpg",
+            "--width",
+            "8",
+            "--height",
+            "8",
+        ]),
+        &["picture.jpg", ".png"],
+    );
+    assert_fails(
+        &ashray(&[
+            "render",
+            "--cpu",
+            "-o",
+            "/nonexistent-dir/x.png",
+            "--width",
+            "8",
+            "--height",
+            "8",
+        ]),
+        &["/nonexistent-dir/x.png"],
+    );
+}
+
+#[test]
+fn no_vulkan_device_is_a_clear_error() {
+    // Point the loader at a driver manifest that does not exist: no devices at all.
+    let out = Command::new(env!("CARGO_BIN_EXE_ashray"))
+        .args([
+            "render",
+            "-o",
+            &out_path("cli-nodev.png"),
+            "--width",
+            "8",
+            "--height",
+            "8",
+        ])
+        .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+        .env("VK_DRIVER_FILES", "/nonexistent/icd.json")
+        .output()
+        .unwrap();
+    assert_fails(&out, &["Vulkan", "--cpu"]);
+}
+
+#[test]
+fn unknown_device_selector_lists_the_devices() {
+    let out = ashray(&[
+        "render",
+        "--device",
+        "no-such-gpu",
+        "-o",
+        &out_path("x.png"),
+        "--width",
+        "8",
+        "--height",
+        "8",
+    ]);
+    assert_fails(&out, &["no-such-gpu", "llvmpipe"]);
+}
+
+#[test]
+fn scenes_and_devices_list() {
+    let out = ashray(&["scenes"]);
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && s.contains("builtin:cornell") && s.contains("builtin:spheres"),
+        "{s}"
+    );
+    let out = ashray(&["devices"]);
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && s.contains("llvmpipe") && s.contains("subgroup"),
+        "{s}"
+    );
+    let out = ashray(&["devices", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v.as_array().is_some_and(|a| !a.is_empty()));
+}

@@ -1,0 +1,61 @@
+//! Shared test helpers: a validated Vulkan context, and image-failure artefacts.
+#![allow(dead_code)]
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use ashray::compare::{diff_image, SrgbDiff};
+use ashray::render::Image;
+use ashray::vk::{ContextOptions, Messages, VulkanContext};
+
+/// A context on the default device (lavapipe here) with the Khronos validation layer
+/// on. Returns the message log too: check it with [`assert_clean`] after dropping
+/// everything, so teardown is checked as well.
+pub fn validated_context() -> (Arc<VulkanContext>, Messages) {
+    let ctx = VulkanContext::new(&ContextOptions {
+        validate: true,
+        device: None,
+    })
+    .expect("a Vulkan device with the validation layer (run scripts/setup.sh)");
+    let messages = ctx.messages();
+    (ctx, messages)
+}
+
+/// Fails the test if the validation layer said anything (warnings included).
+pub fn assert_clean(messages: &Messages) {
+    let m = messages.lock().unwrap();
+    assert!(
+        m.is_empty(),
+        "{} validation message(s):\n{}",
+        m.len(),
+        m.join("\n")
+    );
+}
+
+pub fn out_dir() -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/test-output");
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Writes `<name>-gpu.png`, `<name>-cpu.png` (expected) and `<name>-diff.png` (×8).
+pub fn write_failure_images(name: &str, actual: &Image, expected: &Image) -> PathBuf {
+    let dir = out_dir();
+    ashray::output::write_image(actual, &dir.join(format!("{name}-actual.png"))).unwrap();
+    ashray::output::write_image(expected, &dir.join(format!("{name}-expected.png"))).unwrap();
+    diff_image(actual, expected)
+        .save(dir.join(format!("{name}-diff.png")))
+        .unwrap();
+    dir
+}
+
+pub fn describe(d: &SrgbDiff) -> String {
+    format!(
+        "max {}/255, mean {:.4}/255, {} of {} pixels ({:.3} %) beyond {}/255",
+        d.max,
+        d.mean,
+        d.outliers,
+        d.pixels,
+        100.0 * d.outlier_fraction(),
+        d.tolerance
+    )
+}

@@ -1,0 +1,156 @@
+//! The GPU path (Vulkan on lavapipe, validation layer on) against the CPU reference.
+//!
+//! Metric, per image, in 8-bit sRGB (what a viewer sees): the largest channel
+//! difference per pixel. A pass needs
+//! - ≥ 99.5 % of pixels within 2/255 (the outlier budget: ≤ 0.5 % may differ more —
+//!   silhouette and shadow-terminator pixels can flip between hit and miss when the GPU's
+//!   arithmetic rounds differently, e.g. fused multiply-adds), and
+//! - a mean difference under 0.5/255, and
+//! - no NaN or Inf anywhere, and ray counts within 1 % of the CPU's.
+//!
+//! On failure the GPU (actual), CPU (expected) and ×8 diff images go to target/test-output/.
+mod common;
+
+use ashray::compare::srgb_diff;
+use ashray::render::gpu::GpuRenderer;
+use ashray::render::{render_cpu, Image, RenderSettings};
+use ashray::scene::{builtin, flatten::FlatScene};
+use common::*;
+
+fn check_finite(img: &Image, what: &str) {
+    let bad = img
+        .pixels
+        .iter()
+        .filter(|p| !p.iter().all(|c| c.is_finite()))
+        .count();
+    assert_eq!(bad, 0, "{what}: {bad} non-finite pixels");
+}
+
+fn compare(name: &str, gpu: &Image, cpu: &Image) {
+    check_finite(gpu, "GPU");
+    check_finite(cpu, "CPU");
+    let d = srgb_diff(gpu, cpu, 2);
+    if d.outlier_fraction() > 0.005 || d.mean >= 0.5 {
+        let dir = write_failure_images(name, gpu, cpu);
+        panic!(
+            "{name}: GPU vs CPU {} (images in {})",
+            describe(&d),
+            dir.display()
+        );
+    }
+}
+
+#[test]
+fn every_builtin_scene_matches_the_cpu_reference() {
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx);
+    let configs = [
+        (64, 48, 1, 5),
+        (96, 72, 4, 5),
+        (50, 30, 2, 0),
+        (40, 40, 3, 12),
+    ];
+    for (scene_name, _, make) in builtin::BUILTINS {
+        let flat = FlatScene::from_scene(&make()).unwrap();
+        for (w, h, spp, depth) in configs {
+            let s = RenderSettings {
+                width: w,
+                height: h,
+                spp,
+                max_depth: depth,
+                ..Default::default()
+            };
+            let (gimg, gst, _) = gpu.render(&flat, &s).unwrap();
+            let (cimg, cst) = render_cpu(&flat, &s).unwrap();
+            let name = format!("{scene_name}-{w}x{h}-spp{spp}-d{depth}");
+            compare(&name, &gimg, &cimg);
+            // Guard against a vacuous pass (say, two black images): the scene must
+            // actually show structure.
+            let distinct: std::collections::HashSet<_> = ashray::output::to_srgb8_image(&gimg)
+                .pixels()
+                .map(|p| p.0)
+                .collect();
+            assert!(
+                distinct.len() > 20,
+                "{name}: only {} distinct colours",
+                distinct.len()
+            );
+            // Primary rays are exact; the others may differ only where a hit flips.
+            assert_eq!(gst.rays.primary, (w * h * spp) as u64, "{name}");
+            assert_eq!(gst.rays.primary, cst.rays.primary, "{name}");
+            for (g, c, kind) in [
+                (gst.rays.shadow, cst.rays.shadow, "shadow"),
+                (gst.rays.secondary, cst.rays.secondary, "secondary"),
+            ] {
+                let tol = (c as f64 * 0.01).max(2.0);
+                assert!(
+                    (g as f64 - c as f64).abs() <= tol,
+                    "{name}: {kind} rays GPU {g} vs CPU {c}"
+                );
+            }
+            if depth == 0 {
+                assert_eq!(
+                    gst.rays.secondary, 0,
+                    "{name}: depth 0 traces no secondary rays"
+                );
+            }
+        }
+    }
+    drop(gpu);
+    assert_clean(&messages);
+}
+
+#[test]
+fn tiled_render_equals_single_dispatch_and_is_deterministic() {
+    let (ctx, messages) = validated_context();
+    let mut gpu = GpuRenderer::new(ctx);
+    let flat = FlatScene::from_scene(&builtin::spheres()).unwrap();
+    let s = RenderSettings {
+        width: 70,
+        height: 45,
+        spp: 2,
+        ..Default::default()
+    };
+    let (one, st1, _) = gpu.render(&flat, &s).unwrap();
+    assert_eq!(st1.tiles, 1);
+    let (again, _, _) = gpu.render(&flat, &s).unwrap();
+    assert_eq!(
+        one.pixels, again.pixels,
+        "same inputs must give the same image"
+    );
+    // Tiles of 64..~200 pixels with ragged edges: every pixel computes the same
+    // arithmetic whichever dispatch it is in, so the images are bit-identical.
+    gpu.samples_per_tile = 300;
+    let (tiled, st2, _) = gpu.render(&flat, &s).unwrap();
+    assert!(st2.tiles > 10, "{} tiles", st2.tiles);
+    assert_eq!(st1.rays, st2.rays);
+    if one.pixels != tiled.pixels {
+        let dir = write_failure_images("tiled-vs-single", &tiled, &one);
+        panic!(
+            "tiled render differs from the single dispatch (images in {})",
+            dir.display()
+        );
+    }
+    drop(gpu);
+    assert_clean(&messages);
+}
+
+#[test]
+fn extreme_image_shapes_render_without_nan() {
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx);
+    let flat = FlatScene::from_scene(&builtin::cornell()).unwrap();
+    for (w, h) in [(1, 1), (1, 300), (300, 1)] {
+        let s = RenderSettings {
+            width: w,
+            height: h,
+            spp: 1,
+            ..Default::default()
+        };
+        let (g, _, _) = gpu.render(&flat, &s).unwrap();
+        let (c, _) = render_cpu(&flat, &s).unwrap();
+        compare(&format!("shape-{w}x{h}"), &g, &c);
+    }
+    drop(gpu);
+    assert_clean(&messages);
+}

@@ -1,0 +1,142 @@
+//! Struct-layout parity: the Rust `#[repr(C)]` structs in `gpu_types.rs` against the
+//! layout glslang gave the GLSL structs in the compiled `trace.comp` SPIR-V.
+//!
+//! The SPIR-V carries the truth about the shader side: `OpMemberDecorate … Offset` for
+//! each member of each block-reachable struct and `OpDecorate … ArrayStride` for the
+//! runtime arrays. This reads those decorations (matching structs and members by the
+//! names kept in `OpName`/`OpMemberName`) and compares them with `offset_of!`/`size_of`.
+use std::collections::HashMap;
+use std::mem::{offset_of, size_of};
+
+use ashray::gpu_types::*;
+use ashray::render::gpu::TRACE_SPV;
+
+const OP_NAME: u32 = 5;
+const OP_MEMBER_NAME: u32 = 6;
+const OP_TYPE_RUNTIME_ARRAY: u32 = 29;
+const OP_TYPE_STRUCT: u32 = 30;
+const OP_DECORATE: u32 = 71;
+const OP_MEMBER_DECORATE: u32 = 72;
+const DECORATION_ARRAY_STRIDE: u32 = 6;
+const DECORATION_OFFSET: u32 = 35;
+
+struct Reflection {
+    /// struct name → (member name → byte offset)
+    offsets: HashMap<String, HashMap<String, u32>>,
+    /// struct name → ArrayStride of the runtime array of that struct
+    strides: HashMap<String, u32>,
+}
+
+fn string(words: &[u32]) -> String {
+    let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
+    let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
+    String::from_utf8_lossy(&bytes[..end]).into_owned()
+}
+
+fn reflect(spv: &[u8]) -> Reflection {
+    let words: Vec<u32> = spv
+        .chunks_exact(4)
+        .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    assert_eq!(words[0], 0x0723_0203, "SPIR-V magic");
+    let mut names: HashMap<u32, String> = HashMap::new();
+    let mut member_names: HashMap<(u32, u32), String> = HashMap::new();
+    let mut member_offsets: HashMap<(u32, u32), u32> = HashMap::new();
+    let mut array_stride: HashMap<u32, u32> = HashMap::new();
+    let mut runtime_elem: HashMap<u32, u32> = HashMap::new();
+    let mut structs: Vec<(u32, usize)> = Vec::new();
+    let mut i = 5;
+    while i < words.len() {
+        let (count, op) = ((words[i] >> 16) as usize, words[i] & 0xffff);
+        let ins = &words[i..i + count];
+        match op {
+            OP_NAME => {
+                names.insert(ins[1], string(&ins[2..]));
+            }
+            OP_MEMBER_NAME => {
+                member_names.insert((ins[1], ins[2]), string(&ins[3..]));
+            }
+            OP_MEMBER_DECORATE if ins[3] == DECORATION_OFFSET => {
+                member_offsets.insert((ins[1], ins[2]), ins[4]);
+            }
+            OP_DECORATE if ins[2] == DECORATION_ARRAY_STRIDE => {
+                array_stride.insert(ins[1], ins[3]);
+            }
+            OP_TYPE_RUNTIME_ARRAY => {
+                runtime_elem.insert(ins[1], ins[2]);
+            }
+            OP_TYPE_STRUCT => structs.push((ins[1], count - 2)),
+            _ => {}
+        }
+        i += count;
+    }
+    let mut offsets = HashMap::new();
+    for (id, members) in structs {
+        let name = names.get(&id).cloned().unwrap_or_default();
+        let mut m = HashMap::new();
+        for k in 0..members as u32 {
+            if let (Some(n), Some(o)) = (member_names.get(&(id, k)), member_offsets.get(&(id, k))) {
+                m.insert(n.clone(), *o);
+            }
+        }
+        offsets.insert(name, m);
+    }
+    let mut strides = HashMap::new();
+    for (arr, elem) in runtime_elem {
+        if let (Some(n), Some(s)) = (names.get(&elem), array_stride.get(&arr)) {
+            strides.insert(n.clone(), *s);
+        }
+    }
+    Reflection { offsets, strides }
+}
+
+macro_rules! check_struct {
+    ($r:expr, $glsl:literal, $ty:ty, [$($field:ident),+ $(,)?], runtime_array: $arr:expr) => {{
+        let members = $r.offsets.get($glsl).unwrap_or_else(|| panic!("struct {} not in the SPIR-V", $glsl));
+        $(
+            let name = stringify!($field);
+            let glsl = members.get(name).unwrap_or_else(|| panic!("{}.{} not in the SPIR-V", $glsl, name));
+            assert_eq!(*glsl as usize, offset_of!($ty, $field), "{}.{}: GLSL offset vs Rust", $glsl, name);
+        )+
+        // Every GLSL member has a Rust twin (no field missing on the Rust side).
+        assert_eq!(members.len(), [$(stringify!($field)),+].len(), "{}: member count", $glsl);
+        if $arr {
+            assert_eq!($r.strides.get($glsl).copied(), Some(size_of::<$ty>() as u32), "{}: array stride vs size_of", $glsl);
+        }
+    }};
+}
+
+#[test]
+fn rust_structs_match_the_glsl_layout() {
+    let r = reflect(TRACE_SPV);
+    check_struct!(r, "BvhNode", BvhNode, [bmin, right_or_first, bmax, count], runtime_array: true);
+    check_struct!(r, "Prim", Prim, [p0, material, p1, kind, p2, _pad], runtime_array: true);
+    check_struct!(r, "PrimNormals", PrimNormals, [n0, _pad0, n1, _pad1, n2, _pad2], runtime_array: true);
+    check_struct!(r, "Plane", Plane, [normal, offset, material, _pad], runtime_array: true);
+    check_struct!(r, "Material", Material, [base_color, kind, specular, shininess, emission, ior, reflectance, _pad], runtime_array: true);
+    check_struct!(r, "Light", Light, [position, kind, intensity, _pad], runtime_array: true);
+    check_struct!(r, "RayCounters", RayCounters, [primary, shadow, secondary, dropped], runtime_array: true);
+    check_struct!(
+        r,
+        "PushConstants",
+        PushConstants,
+        [eye, width, u_scaled, height, v_scaled, spp, w, max_depth, background, min_throughput, tile, num_planes, num_lights, num_prims, seed, tile_index, _pad],
+        runtime_array: false
+    );
+}
+
+#[test]
+fn the_reflection_itself_sees_a_wrong_offset() {
+    // The checker must be able to fail: a fake Rust view of BvhNode with bmax first
+    // disagrees with the SPIR-V.
+    #[repr(C)]
+    struct Swapped {
+        bmax: [f32; 3],
+        count: u32,
+        bmin: [f32; 3],
+        right_or_first: u32,
+    }
+    let r = reflect(TRACE_SPV);
+    let m = &r.offsets["BvhNode"];
+    assert_ne!(m["bmin"] as usize, offset_of!(Swapped, bmin));
+}
