@@ -4,9 +4,10 @@
 // → intersect_* (lib/intersect.glsl).
 #extension GL_GOOGLE_include_directive : require
 
-// 8x8 = 64 invocations: a multiple of every common subgroup size (8/16/32/64), and a
-// square footprint keeps neighbouring (coherent) rays in one workgroup.
-layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
+// Workgroup size, specialised on the host (constant_id 1 and 2; default 8x8 = 64
+// invocations: a multiple of every common subgroup size, and a square footprint keeps
+// neighbouring, coherent rays together).
+layout(local_size_x_id = 1, local_size_y_id = 2, local_size_z = 1) in;
 
 // Path-stack entries: min(max_depth + 1, MAX_STACK), set on the host through
 // VkSpecializationInfo so the array is exactly as large as the scene's settings need.

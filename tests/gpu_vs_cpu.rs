@@ -30,6 +30,7 @@ fn compare(name: &str, gpu: &Image, cpu: &Image) {
     check_finite(gpu, "GPU");
     check_finite(cpu, "CPU");
     let d = srgb_diff(gpu, cpu, 2);
+    eprintln!("{name}: {}", describe(&d));
     if d.outlier_fraction() > 0.005 || d.mean >= 0.5 {
         let dir = write_failure_images(name, gpu, cpu);
         panic!(

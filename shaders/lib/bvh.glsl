@@ -7,6 +7,13 @@ const uint BVH_STACK_SIZE = 64u;
 const uint NO_HIT = 0xffffffffu;
 const uint HIT_PLANE = 2u;  // Hit.kind for planes (prims use PRIM_TRIANGLE / PRIM_SPHERE)
 
+layout(std430, set = 0, binding = 0) readonly buffer NodesV { vec4 node_v[]; };
+BvhNode load_node(uint i) {
+    vec4 a = node_v[2u * i];
+    vec4 b = node_v[2u * i + 1u];
+    return BvhNode(a.xyz, floatBitsToUint(a.w), b.xyz, floatBitsToUint(b.w));
+}
+
 struct Hit {
     float t;
     uint index;  // prim index, or plane index when kind == HIT_PLANE; NO_HIT on a miss
@@ -49,46 +56,55 @@ Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
     float tnear;
     if (!intersect_box(nodes[0].bmin, nodes[0].bmax, o, inv_d, par, hit.t, tnear)) return hit;
     uint node = 0u;
+    BvhNode n = load_node(0u);
+    if (!intersect_box(n.bmin, n.bmax, o, inv_d, par, hit.t, tnear)) return hit;
     while (true) {
-        BvhNode n = nodes[node];
-        bool descend = false;
+        // "While-while" (Aila & Laine 2009): descend through interior nodes until a leaf
+        // is reached, then intersect it. Under SIMD execution (GPU subgroups, lavapipe's
+        // 8-wide lanes) lanes then step interior nodes together and test leaves together
+        // instead of each loop iteration paying for both kinds. A child's data is kept
+        // from the box test, so a node is fetched once per visit.
+        while (n.count == 0u) {
+            uint l = node + 1u;
+            uint r = n.right_or_first;
+            BvhNode nl = load_node(l);
+            BvhNode nr = load_node(r);
+            float tl, tr;
+            bool hl = intersect_box(nl.bmin, nl.bmax, o, inv_d, par, hit.t, tl);
+            bool hr = intersect_box(nr.bmin, nr.bmax, o, inv_d, par, hit.t, tr);
+            if (hl && hr) {
+                // Near child first, far child on the stack with its entry distance.
+                bool left_first = tl <= tr;
+                node = left_first ? l : r;
+                n = left_first ? nl : nr;
+                stack_node[sp] = left_first ? r : l;
+                stack_t[sp] = left_first ? tr : tl;
+                sp++;
+            } else if (hl || hr) {
+                node = hl ? l : r;
+                n = hl ? nl : nr;
+            } else {
+                break;  // neither child: pop below
+            }
+        }
         if (n.count > 0u) {
             for (uint i = n.right_or_first; i < n.right_or_first + n.count; i++) {
                 intersect_prim(i, o, d, hit);
                 if (any_hit && hit.index != NO_HIT) return hit;
             }
-        } else {
-            uint l = node + 1u;
-            uint r = n.right_or_first;
-            float tl, tr;
-            bool hl = intersect_box(nodes[l].bmin, nodes[l].bmax, o, inv_d, par, hit.t, tl);
-            bool hr = intersect_box(nodes[r].bmin, nodes[r].bmax, o, inv_d, par, hit.t, tr);
-            if (hl && hr) {
-                // Near child first, far child on the stack with its entry distance.
-                bool left_first = tl <= tr;
-                node = left_first ? l : r;
-                stack_node[sp] = left_first ? r : l;
-                stack_t[sp] = left_first ? tr : tl;
-                sp++;
-                descend = true;
-            } else if (hl || hr) {
-                node = hl ? l : r;
-                descend = true;
+        }
+        // Pop, skipping nodes whose entry lies beyond the closest hit found since.
+        bool found = false;
+        while (sp > 0u) {
+            sp--;
+            if (stack_t[sp] < hit.t) {
+                node = stack_node[sp];
+                found = true;
+                break;
             }
         }
-        if (!descend) {
-            // Pop, skipping nodes whose entry lies beyond the closest hit found since.
-            bool found = false;
-            while (sp > 0u) {
-                sp--;
-                if (stack_t[sp] < hit.t) {
-                    node = stack_node[sp];
-                    found = true;
-                    break;
-                }
-            }
-            if (!found) break;
-        }
+        if (!found) break;
+        n = load_node(node);
     }
     return hit;
 }

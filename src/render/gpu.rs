@@ -11,7 +11,8 @@
 //! Tiles bound the work of one dispatch (some drivers kill dispatches that run for more
 //! than a couple of seconds), and the output buffer is one tile, so image size is not
 //! limited by device memory. A small image is a single dispatch.
-use std::sync::Arc;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -23,7 +24,7 @@ use super::{
 };
 use crate::gpu_types::{PushConstants, RayCounters};
 use crate::scene::flatten::FlatScene;
-use crate::vk::{Buffer, Commands, ComputePipeline, Timestamps, VulkanContext};
+use crate::vk::{Buffer, Commands, ComputePipeline, DescriptorSet, Timestamps, VulkanContext};
 
 /// SPIR-V of the kernel, compiled by build.rs.
 pub const TRACE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/trace.spv"));
@@ -31,8 +32,8 @@ pub const TRACE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/trace.spv
 /// Camera samples per dispatch by default, the unit of tiling (about a second of
 /// lavapipe time on the heaviest built-in scene).
 pub const SAMPLES_PER_TILE: u32 = 1 << 20;
-/// Workgroup size of trace.comp (local_size_x/y).
-const GROUP: u32 = 8;
+/// Default workgroup size of trace.comp (specialization constants 1 and 2).
+pub const GROUP: [u32; 2] = [8, 8];
 
 /// Extra GPU-path timings, reported by `--json` and the benchmark.
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
@@ -47,7 +48,15 @@ pub struct GpuRenderer {
     pub progress: bool,
     /// Camera samples per dispatch (tile size × spp); see [`SAMPLES_PER_TILE`].
     pub samples_per_tile: u32,
+    /// Workgroup size (x, y).
+    pub group: [u32; 2],
+    /// Compiled pipelines by specialization constants (stack size, group x, group y):
+    /// creating one makes the driver compile the shader, so frames reuse them.
+    pipelines: Mutex<HashMap<[u32; 3], Arc<ComputePipeline>>>,
 }
+
+/// Bindings of trace.comp: six scene buffers, the tile output and the ray counters.
+const BINDINGS: u32 = 8;
 
 /// The scene's buffers on the device, in binding order 0..=5.
 struct SceneBuffers {
@@ -71,15 +80,42 @@ pub fn tiles(s: &RenderSettings, samples_per_tile: u32) -> Vec<[u32; 4]> {
 
 impl GpuRenderer {
     pub fn new(ctx: Arc<VulkanContext>) -> GpuRenderer {
+        // Tuning knob for experiments: ASHRAY_GROUP=WxH.
+        let group = std::env::var("ASHRAY_GROUP")
+            .ok()
+            .and_then(|g| {
+                let (w, h) = g.split_once('x')?;
+                Some([w.parse().ok()?, h.parse().ok()?])
+            })
+            .unwrap_or(GROUP);
         GpuRenderer {
             ctx,
             progress: false,
             samples_per_tile: SAMPLES_PER_TILE,
+            group,
+            pipelines: Mutex::default(),
         }
     }
 
     pub fn context(&self) -> &Arc<VulkanContext> {
         &self.ctx
+    }
+
+    /// The pipeline for these specialization constants, compiled on first use.
+    fn pipeline(&self, spec: [u32; 3]) -> Result<Arc<ComputePipeline>> {
+        let mut cache = self.pipelines.lock().expect("pipeline cache poisoned");
+        if let Some(p) = cache.get(&spec) {
+            return Ok(p.clone());
+        }
+        let p = Arc::new(ComputePipeline::new(
+            &self.ctx,
+            TRACE_SPV,
+            BINDINGS,
+            std::mem::size_of::<PushConstants>() as u32,
+            &spec,
+        )?);
+        cache.insert(spec, p.clone());
+        Ok(p)
     }
 
     /// Copies each byte slice into its own device-local storage buffer.
@@ -201,17 +237,12 @@ impl GpuRenderer {
         counters.write(&vec![0u8; counter_bytes as usize]);
 
         let t1 = Instant::now();
+        let pipeline = self.pipeline([stack_size(s.max_depth), self.group[0], self.group[1]])?;
+        let pipeline_ms = t1.elapsed().as_secs_f64() * 1e3;
         let mut bindings: Vec<&Buffer> = scene_buffers.buffers.iter().collect();
         bindings.push(&output);
         bindings.push(&counters);
-        let pipeline = ComputePipeline::new(
-            ctx,
-            TRACE_SPV,
-            &bindings,
-            std::mem::size_of::<PushConstants>() as u32,
-            &[stack_size(s.max_depth)],
-        )?;
-        let pipeline_ms = t1.elapsed().as_secs_f64() * 1e3;
+        let set = DescriptorSet::new(&pipeline, &bindings)?;
         let timestamps = if ctx.info.timestamps {
             Some(Timestamps::new(ctx)?)
         } else {
@@ -243,7 +274,9 @@ impl GpuRenderer {
                     d,
                     cmd,
                     &pipeline,
+                    &set,
                     &pc,
+                    self.group,
                     timestamps.as_ref(),
                     &output,
                     &readback,
@@ -305,7 +338,9 @@ fn record_tile(
     d: &ash::Device,
     cmd: vk::CommandBuffer,
     p: &ComputePipeline,
+    set: &DescriptorSet,
     pc: &PushConstants,
+    group: [u32; 2],
     ts: Option<&Timestamps>,
     output: &Buffer,
     readback: &Buffer,
@@ -325,7 +360,7 @@ fn record_tile(
             vk::PipelineBindPoint::COMPUTE,
             p.layout,
             0,
-            &[p.set],
+            &[set.set],
             &[],
         );
         d.cmd_push_constants(
@@ -337,8 +372,8 @@ fn record_tile(
         );
         d.cmd_dispatch(
             cmd,
-            pc.tile[2].div_ceil(GROUP),
-            pc.tile[3].div_ceil(GROUP),
+            pc.tile[2].div_ceil(group[0]),
+            pc.tile[3].div_ceil(group[1]),
             1,
         );
         if let Some(ts) = ts {

@@ -10,4 +10,4 @@ mod pipeline;
 pub use buffer::Buffer;
 pub use commands::{Commands, Timestamps};
 pub use context::{ContextOptions, Messages, VulkanContext};
-pub use pipeline::ComputePipeline;
+pub use pipeline::{ComputePipeline, DescriptorSet};

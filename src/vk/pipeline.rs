@@ -1,5 +1,10 @@
-//! A compute pipeline whose descriptor set is N storage buffers (bindings 0..N) plus
-//! one push-constant block, with optional `u32` specialization constants.
+//! A compute pipeline whose descriptor set layout is N storage buffers (bindings 0..N)
+//! plus one push-constant block, with optional `u32` specialization constants; and the
+//! descriptor sets that point its bindings at concrete buffers.
+//!
+//! The two are separate objects because their lifetimes differ: a pipeline is costly
+//! (the driver compiles the shader) and is reused across frames, while a descriptor set
+//! names one frame's buffers.
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
@@ -12,6 +17,12 @@ pub struct ComputePipeline {
     set_layout: vk::DescriptorSetLayout,
     pub layout: vk::PipelineLayout,
     pub pipeline: vk::Pipeline,
+    bindings: u32,
+}
+
+/// One descriptor set (and the pool it came from) for a [`ComputePipeline`].
+pub struct DescriptorSet {
+    ctx: Arc<VulkanContext>,
     pool: vk::DescriptorPool,
     pub set: vk::DescriptorSet,
 }
@@ -21,14 +32,14 @@ impl ComputePipeline {
     pub fn new(
         ctx: &Arc<VulkanContext>,
         spirv: &[u8],
-        buffers: &[&Buffer],
+        bindings: u32,
         push_constant_size: u32,
         spec: &[u32],
     ) -> Result<ComputePipeline> {
         let d = &ctx.device;
         let words =
             ash::util::read_spv(&mut std::io::Cursor::new(spirv)).context("reading SPIR-V")?;
-        let bindings: Vec<_> = (0..buffers.len() as u32)
+        let binding_list: Vec<_> = (0..bindings)
             .map(|b| {
                 vk::DescriptorSetLayoutBinding::default()
                     .binding(b)
@@ -42,15 +53,14 @@ impl ComputePipeline {
             set_layout: vk::DescriptorSetLayout::null(),
             layout: vk::PipelineLayout::null(),
             pipeline: vk::Pipeline::null(),
-            pool: vk::DescriptorPool::null(),
-            set: vk::DescriptorSet::null(),
+            bindings,
         };
         // SAFETY: each create info points at live locals; every handle is stored in `p`
         // as soon as it exists, so an early `?` return destroys what was made (Drop skips
         // null handles).
         unsafe {
             p.set_layout = d.create_descriptor_set_layout(
-                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings),
+                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&binding_list),
                 None,
             )?;
             let ranges = [vk::PushConstantRange::default()
@@ -94,21 +104,44 @@ impl ComputePipeline {
             p.pipeline = created
                 .map_err(|(_, e)| e)
                 .context("vkCreateComputePipelines")?[0];
+        }
+        Ok(p)
+    }
+}
 
-            let sizes = [vk::DescriptorPoolSize {
-                ty: vk::DescriptorType::STORAGE_BUFFER,
-                descriptor_count: buffers.len() as u32,
-            }];
-            p.pool = d.create_descriptor_pool(
+impl DescriptorSet {
+    /// Allocates a set for `pipeline` with binding i pointing at `buffers[i]`.
+    pub fn new(pipeline: &ComputePipeline, buffers: &[&Buffer]) -> Result<DescriptorSet> {
+        assert_eq!(
+            buffers.len() as u32,
+            pipeline.bindings,
+            "one buffer per binding"
+        );
+        let ctx = &pipeline.ctx;
+        let d = &ctx.device;
+        let sizes = [vk::DescriptorPoolSize {
+            ty: vk::DescriptorType::STORAGE_BUFFER,
+            descriptor_count: pipeline.bindings,
+        }];
+        // SAFETY: valid create/allocate infos on a live device; the pool is destroyed in
+        // Drop (also on the error path, through `s`).
+        unsafe {
+            let pool = d.create_descriptor_pool(
                 &vk::DescriptorPoolCreateInfo::default()
                     .max_sets(1)
                     .pool_sizes(&sizes),
                 None,
             )?;
-            p.set = d.allocate_descriptor_sets(
+            let mut s = DescriptorSet {
+                ctx: ctx.clone(),
+                pool,
+                set: vk::DescriptorSet::null(),
+            };
+            let layouts = [pipeline.set_layout];
+            s.set = d.allocate_descriptor_sets(
                 &vk::DescriptorSetAllocateInfo::default()
-                    .descriptor_pool(p.pool)
-                    .set_layouts(&set_layouts),
+                    .descriptor_pool(pool)
+                    .set_layouts(&layouts),
             )?[0];
             // Point binding i at buffer i, whole range.
             let infos: Vec<[vk::DescriptorBufferInfo; 1]> = buffers
@@ -126,15 +159,23 @@ impl ComputePipeline {
                 .enumerate()
                 .map(|(i, info)| {
                     vk::WriteDescriptorSet::default()
-                        .dst_set(p.set)
+                        .dst_set(s.set)
                         .dst_binding(i as u32)
                         .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
                         .buffer_info(info)
                 })
                 .collect();
             d.update_descriptor_sets(&writes, &[]);
+            Ok(s)
         }
-        Ok(p)
+    }
+}
+
+impl Drop for DescriptorSet {
+    fn drop(&mut self) {
+        // SAFETY: no pending submission uses the set (callers wait on their fence);
+        // destroying the pool frees the set.
+        unsafe { self.ctx.device.destroy_descriptor_pool(self.pool, None) };
     }
 }
 
@@ -142,9 +183,8 @@ impl Drop for ComputePipeline {
     fn drop(&mut self) {
         let d = &self.ctx.device;
         // SAFETY: no submission using these objects is pending (callers wait on their
-        // fence). Destroying the pool frees its set; null handles are ignored by Vulkan.
+        // fence); null handles (from a failed `new`) are ignored by Vulkan.
         unsafe {
-            d.destroy_descriptor_pool(self.pool, None);
             d.destroy_pipeline(self.pipeline, None);
             d.destroy_pipeline_layout(self.layout, None);
             d.destroy_descriptor_set_layout(self.set_layout, None);
