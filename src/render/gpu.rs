@@ -248,6 +248,14 @@ impl GpuRenderer {
         } else {
             None
         };
+        let frame = Frame {
+            pipeline: &pipeline,
+            set: &set,
+            group: self.group,
+            timestamps: timestamps.as_ref(),
+            output: &output,
+            readback: &readback,
+        };
 
         let mut pixels = vec![[0.0f32; 3]; (s.width * s.height) as usize];
         let mut gpu_ns = 0.0;
@@ -269,20 +277,8 @@ impl GpuRenderer {
                 ..base
             };
             let host_start = Instant::now();
-            cmds.run(|d, cmd| {
-                record_tile(
-                    d,
-                    cmd,
-                    &pipeline,
-                    &set,
-                    &pc,
-                    self.group,
-                    timestamps.as_ref(),
-                    &output,
-                    &readback,
-                )
-            })
-            .with_context(|| format!("rendering tile {index} ({tile:?})"))?;
+            cmds.run(|d, cmd| frame.record_tile(d, cmd, &pc))
+                .with_context(|| format!("rendering tile {index} ({tile:?})"))?;
             gpu_ns += match &timestamps {
                 Some(ts) => ts.elapsed_ns()?,
                 None => host_start.elapsed().as_secs_f64() * 1e9,
@@ -333,90 +329,100 @@ impl GpuRenderer {
     }
 }
 
-/// Records one tile: timestamps around the dispatch, then the copy to the readback buffer.
-fn record_tile(
-    d: &ash::Device,
-    cmd: vk::CommandBuffer,
-    p: &ComputePipeline,
-    set: &DescriptorSet,
-    pc: &PushConstants,
+/// What every tile of a frame is recorded with.
+struct Frame<'a> {
+    pipeline: &'a ComputePipeline,
+    set: &'a DescriptorSet,
     group: [u32; 2],
-    ts: Option<&Timestamps>,
-    output: &Buffer,
-    readback: &Buffer,
-) {
-    let bytes = pc.tile[2] as u64 * pc.tile[3] as u64 * 16;
-    // SAFETY: recording into a command buffer in the recording state; every handle is
-    // alive until the submission's fence has been waited on.
-    unsafe {
-        if let Some(ts) = ts {
-            // Queries must be reset before they are written again.
-            d.cmd_reset_query_pool(cmd, ts.pool, 0, 2);
-            d.cmd_write_timestamp(cmd, vk::PipelineStageFlags::TOP_OF_PIPE, ts.pool, 0);
+    timestamps: Option<&'a Timestamps>,
+    output: &'a Buffer,
+    readback: &'a Buffer,
+}
+
+impl Frame<'_> {
+    /// Records one tile: timestamps around the dispatch, then the copy to the readback buffer.
+    fn record_tile(&self, d: &ash::Device, cmd: vk::CommandBuffer, pc: &PushConstants) {
+        let Frame {
+            pipeline: p,
+            set,
+            group,
+            timestamps: ts,
+            output,
+            readback,
+        } = *self;
+        let bytes = pc.tile[2] as u64 * pc.tile[3] as u64 * 16;
+        // SAFETY: recording into a command buffer in the recording state; every handle is
+        // alive until the submission's fence has been waited on.
+        unsafe {
+            if let Some(ts) = ts {
+                // Queries must be reset before they are written again.
+                d.cmd_reset_query_pool(cmd, ts.pool, 0, 2);
+                d.cmd_write_timestamp(cmd, vk::PipelineStageFlags::TOP_OF_PIPE, ts.pool, 0);
+            }
+            d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, p.pipeline);
+            d.cmd_bind_descriptor_sets(
+                cmd,
+                vk::PipelineBindPoint::COMPUTE,
+                p.layout,
+                0,
+                &[set.set],
+                &[],
+            );
+            d.cmd_push_constants(
+                cmd,
+                p.layout,
+                vk::ShaderStageFlags::COMPUTE,
+                0,
+                bytemuck::bytes_of(pc),
+            );
+            d.cmd_dispatch(
+                cmd,
+                pc.tile[2].div_ceil(group[0]),
+                pc.tile[3].div_ceil(group[1]),
+                1,
+            );
+            if let Some(ts) = ts {
+                // BOTTOM_OF_PIPE: written once all prior work (the dispatch) has completed.
+                d.cmd_write_timestamp(cmd, vk::PipelineStageFlags::BOTTOM_OF_PIPE, ts.pool, 1);
+            }
+            // Shader writes → transfer read of the output for the copy.
+            let to_copy = [vk::MemoryBarrier::default()
+                .src_access_mask(vk::AccessFlags::SHADER_WRITE)
+                .dst_access_mask(vk::AccessFlags::TRANSFER_READ)];
+            d.cmd_pipeline_barrier(
+                cmd,
+                vk::PipelineStageFlags::COMPUTE_SHADER,
+                vk::PipelineStageFlags::TRANSFER,
+                vk::DependencyFlags::empty(),
+                &to_copy,
+                &[],
+                &[],
+            );
+            d.cmd_copy_buffer(
+                cmd,
+                output.raw,
+                readback.raw,
+                &[vk::BufferCopy {
+                    src_offset: 0,
+                    dst_offset: 0,
+                    size: bytes,
+                }],
+            );
+            // Copy writes and the counters' atomics → host reads after the fence. The fence
+            // wait alone does not make device writes visible to the host; this barrier does.
+            let to_host = [vk::MemoryBarrier::default()
+                .src_access_mask(vk::AccessFlags::TRANSFER_WRITE | vk::AccessFlags::SHADER_WRITE)
+                .dst_access_mask(vk::AccessFlags::HOST_READ)];
+            d.cmd_pipeline_barrier(
+                cmd,
+                vk::PipelineStageFlags::TRANSFER | vk::PipelineStageFlags::COMPUTE_SHADER,
+                vk::PipelineStageFlags::HOST,
+                vk::DependencyFlags::empty(),
+                &to_host,
+                &[],
+                &[],
+            );
         }
-        d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, p.pipeline);
-        d.cmd_bind_descriptor_sets(
-            cmd,
-            vk::PipelineBindPoint::COMPUTE,
-            p.layout,
-            0,
-            &[set.set],
-            &[],
-        );
-        d.cmd_push_constants(
-            cmd,
-            p.layout,
-            vk::ShaderStageFlags::COMPUTE,
-            0,
-            bytemuck::bytes_of(pc),
-        );
-        d.cmd_dispatch(
-            cmd,
-            pc.tile[2].div_ceil(group[0]),
-            pc.tile[3].div_ceil(group[1]),
-            1,
-        );
-        if let Some(ts) = ts {
-            // BOTTOM_OF_PIPE: written once all prior work (the dispatch) has completed.
-            d.cmd_write_timestamp(cmd, vk::PipelineStageFlags::BOTTOM_OF_PIPE, ts.pool, 1);
-        }
-        // Shader writes → transfer read of the output for the copy.
-        let to_copy = [vk::MemoryBarrier::default()
-            .src_access_mask(vk::AccessFlags::SHADER_WRITE)
-            .dst_access_mask(vk::AccessFlags::TRANSFER_READ)];
-        d.cmd_pipeline_barrier(
-            cmd,
-            vk::PipelineStageFlags::COMPUTE_SHADER,
-            vk::PipelineStageFlags::TRANSFER,
-            vk::DependencyFlags::empty(),
-            &to_copy,
-            &[],
-            &[],
-        );
-        d.cmd_copy_buffer(
-            cmd,
-            output.raw,
-            readback.raw,
-            &[vk::BufferCopy {
-                src_offset: 0,
-                dst_offset: 0,
-                size: bytes,
-            }],
-        );
-        // Copy writes and the counters' atomics → host reads after the fence. The fence
-        // wait alone does not make device writes visible to the host; this barrier does.
-        let to_host = [vk::MemoryBarrier::default()
-            .src_access_mask(vk::AccessFlags::TRANSFER_WRITE | vk::AccessFlags::SHADER_WRITE)
-            .dst_access_mask(vk::AccessFlags::HOST_READ)];
-        d.cmd_pipeline_barrier(
-            cmd,
-            vk::PipelineStageFlags::TRANSFER | vk::PipelineStageFlags::COMPUTE_SHADER,
-            vk::PipelineStageFlags::HOST,
-            vk::DependencyFlags::empty(),
-            &to_host,
-            &[],
-            &[],
-        );
     }
 }
 
