@@ -29,8 +29,12 @@ void main() {
     float half_w = float(pc.width) * 0.5;
     float half_h = float(pc.height) * 0.5;
     uvec4 counts = uvec4(0u);  // primary, shadow, secondary, dropped
-    vec3 sum = vec3(0.0);
-    for (uint s = 0u; s < pc.spp; s++) {
+    uint out_index = local.y * pc.tile.z + local.x;
+    // Continue the running sum of earlier passes, so the additions happen in the same
+    // order as in one pass (and in the CPU reference).
+    vec3 sum = pc.sample_offset == 0u ? vec3(0.0) : out_pixels[out_index].rgb;
+    uint end = min(pc.sample_offset + pc.sample_count, pc.spp);
+    for (uint s = pc.sample_offset; s < end; s++) {
         // One sample: the pixel centre; several: jittered inside the pixel.
         vec2 jitter = pc.spp == 1u ? vec2(0.5)
             : vec2(random01(pc.seed, pixel_index, s, 0u), random01(pc.seed, pixel_index, s, 1u));
@@ -40,7 +44,16 @@ void main() {
         vec3 dir = normalize(sx * pc.u_scaled + sy * pc.v_scaled - pc.w);
         sum += trace_path(pc.eye, dir, counts);
     }
-    out_pixels[local.y * pc.tile.z + local.x] = vec4(sum / float(pc.spp), 1.0);
+    out_pixels[out_index] = vec4(end == pc.spp ? sum / float(pc.spp) : sum, 1.0);
+
+    // Loop-limit probe. llvmpipe (lavapipe) caps the loop iterations of one 8-lane
+    // batch at 65535, shared by all loops, and silently ends every loop once the cap is
+    // spent. A loop that should run pc.loop_probe (= 2) times but runs fewer shows that
+    // this invocation's loops were cut short: the host renders the tile again with
+    // fewer samples per pass. On other drivers the probe always passes.
+    uint probe = 0u;
+    for (uint k = 0u; k < pc.loop_probe; k++) probe++;
+    if (probe != pc.loop_probe) atomicAdd(counters[pc.tile_index].truncated, 1u);
 
     // One atomic per invocation and counter, not per ray.
     atomicAdd(counters[pc.tile_index].primary, counts.x);

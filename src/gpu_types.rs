@@ -141,10 +141,15 @@ pub struct PushConstants {
     pub seed: u32,
     /// Slot of this tile in the ray-counter buffer.
     pub tile_index: u32,
-    pub _pad: [u32; 3],
+    /// This dispatch traces samples `sample_offset .. sample_offset + sample_count` of
+    /// each pixel (of `spp`), adding to what earlier passes left in the output.
+    pub sample_offset: u32,
+    pub sample_count: u32,
+    /// Trip count of the loop-limit probe at the end of `trace.comp` (always 2).
+    pub loop_probe: u32,
 }
 
-/// Ray counters the shader accumulates (one atomic add per invocation), 16 bytes.
+/// Ray counters the shader accumulates (one atomic add per invocation), 32 bytes.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
 pub struct RayCounters {
@@ -154,6 +159,10 @@ pub struct RayCounters {
     /// Reflection/refraction children dropped because the path stack was full (only
     /// possible when `max_depth + 1` exceeds the stack cap; see `render::MAX_STACK`).
     pub dropped: u32,
+    /// Invocations whose loop-limit probe came up short: their loops were cut off by
+    /// the driver (see `render::gpu`), so the tile must be rendered again.
+    pub truncated: u32,
+    pub _pad: [u32; 3],
 }
 
 #[cfg(test)]
@@ -168,6 +177,6 @@ mod tests {
         assert_eq!(std::mem::size_of::<Material>(), 64);
         assert_eq!(std::mem::size_of::<Light>(), 32);
         assert_eq!(std::mem::size_of::<PushConstants>(), 128);
-        assert_eq!(std::mem::size_of::<RayCounters>(), 16);
+        assert_eq!(std::mem::size_of::<RayCounters>(), 32);
     }
 }

@@ -214,6 +214,8 @@ fn print_summary(
             "upload_ms": timings.map(|t| t.upload_ms),
             "pipeline_ms": timings.map(|t| t.pipeline_ms),
             "tiles": st.tiles,
+            "samples_per_pass": st.samples_per_pass,
+            "tile_retries": st.retries,
             "rays": {
                 "primary": st.rays.primary,
                 "shadow": st.rays.shadow,

@@ -155,3 +155,27 @@ fn extreme_image_shapes_render_without_nan() {
     drop(gpu);
     assert_clean(&messages);
 }
+
+#[test]
+fn high_spp_survives_the_driver_loop_limit() {
+    // llvmpipe ends every loop of an 8-lane batch after 65535 iterations in all. Ask
+    // for far more samples per dispatch than that allows: the shader's probe must see
+    // the cut, the renderer must retry with fewer samples per pass, and the result
+    // must equal the CPU reference, counts included.
+    let (ctx, messages) = validated_context();
+    let is_llvmpipe = ctx.info.name.contains("llvmpipe");
+    let mut gpu = GpuRenderer::new(ctx);
+    gpu.samples_per_pass = 4096;
+    let flat = FlatScene::from_scene(&builtin::cornell()).unwrap();
+    let s = RenderSettings { width: 16, height: 12, spp: 600, ..Default::default() };
+    let (g, gst, _) = gpu.render(&flat, &s).unwrap();
+    let (c, cst) = render_cpu(&flat, &s).unwrap();
+    assert_eq!(gst.rays, cst.rays, "every ray traced, as on the CPU");
+    if is_llvmpipe {
+        assert!(gst.retries > 0, "600 samples in one dispatch exceed llvmpipe's loop budget");
+        assert!(gst.samples_per_pass < 600);
+    }
+    compare("high-spp", &g, &c);
+    drop(gpu);
+    assert_clean(&messages);
+}

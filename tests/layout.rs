@@ -115,12 +115,12 @@ fn rust_structs_match_the_glsl_layout() {
     check_struct!(r, "Plane", Plane, [normal, offset, material, _pad], runtime_array: true);
     check_struct!(r, "Material", Material, [base_color, kind, specular, shininess, emission, ior, reflectance, _pad], runtime_array: true);
     check_struct!(r, "Light", Light, [position, kind, intensity, _pad], runtime_array: true);
-    check_struct!(r, "RayCounters", RayCounters, [primary, shadow, secondary, dropped], runtime_array: true);
+    check_struct!(r, "RayCounters", RayCounters, [primary, shadow, secondary, dropped, truncated, _pad], runtime_array: true);
     check_struct!(
         r,
         "PushConstants",
         PushConstants,
-        [eye, width, u_scaled, height, v_scaled, spp, w, max_depth, background, min_throughput, tile, num_planes, num_lights, num_prims, seed, tile_index, _pad],
+        [eye, width, u_scaled, height, v_scaled, spp, w, max_depth, background, min_throughput, tile, num_planes, num_lights, num_prims, seed, tile_index, sample_offset, sample_count, loop_probe],
         runtime_array: false
     );
 }

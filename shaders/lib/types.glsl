@@ -67,7 +67,9 @@ struct RayCounters {
     uint primary;
     uint shadow;
     uint secondary;
-    uint dropped;  // children lost to a full path stack
+    uint dropped;    // children lost to a full path stack
+    uint truncated;  // invocations whose loop-limit probe failed
+    uint _pad[3];
 };
 
 // Descriptor set 0. Read-only inputs are `readonly` so the driver may cache them freely.
@@ -77,8 +79,9 @@ layout(std430, set = 0, binding = 2) readonly buffer Normals { PrimNormals prim_
 layout(std430, set = 0, binding = 3) readonly buffer Planes { Plane planes[]; };
 layout(std430, set = 0, binding = 4) readonly buffer Materials { Material materials[]; };
 layout(std430, set = 0, binding = 5) readonly buffer Lights { Light lights[]; };
-// One linear-RGB texel per pixel of the current tile (alpha unused).
-layout(std430, set = 0, binding = 6) writeonly buffer Output { vec4 out_pixels[]; };
+// One linear-RGB texel per pixel of the current tile (alpha unused): the running sum of
+// the samples traced so far, the mean after the last pass.
+layout(std430, set = 0, binding = 6) buffer Output { vec4 out_pixels[]; };
 layout(std430, set = 0, binding = 7) buffer Counters { RayCounters counters[]; };
 
 layout(push_constant, std430) uniform PushConstants {
@@ -98,5 +101,7 @@ layout(push_constant, std430) uniform PushConstants {
     uint num_prims;
     uint seed;
     uint tile_index;
-    uint _pad[3];
+    uint sample_offset;  // this pass traces samples [sample_offset, sample_offset + sample_count)
+    uint sample_count;
+    uint loop_probe;     // 2: trip count of the loop-limit probe
 } pc;

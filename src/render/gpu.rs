@@ -8,6 +8,13 @@
 //!    a host-visible readback buffer → barrier → submit, wait on the fence, read;
 //! 3. ray counters (one slot per tile) are read once at the end.
 //!
+//! Within a tile, the samples of each pixel are traced in passes of at most
+//! `samples_per_pass`, one dispatch each, each pass adding to the running sum the
+//! previous one left in the output buffer. The reason is a driver limit: llvmpipe (the
+//! engine of lavapipe) ends *every* loop of an 8-lane batch, silently, once the batch
+//! has run 65535 loop iterations in all. A probe loop at the end of the shader detects
+//! that, and the tile is rendered again with a quarter of the samples per pass.
+//!
 //! Tiles bound the work of one dispatch (some drivers kill dispatches that run for more
 //! than a couple of seconds), and the output buffer is one tile, so image size is not
 //! limited by device memory. A small image is a single dispatch.
@@ -15,7 +22,7 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
@@ -29,9 +36,13 @@ use crate::vk::{Buffer, Commands, ComputePipeline, DescriptorSet, Timestamps, Vu
 /// SPIR-V of the kernel, compiled by build.rs.
 pub const TRACE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/trace.spv"));
 
-/// Camera samples per dispatch by default, the unit of tiling (about a second of
-/// lavapipe time on the heaviest built-in scene).
+/// Camera samples per tile by default, the unit of tiling (about a second of lavapipe
+/// time on the heaviest built-in scene).
 pub const SAMPLES_PER_TILE: u32 = 1 << 20;
+/// Samples per pixel per dispatch by default. Measured on lavapipe: the default scene at
+/// depth 5 runs out of loop iterations at about 240 samples per invocation; 16 leaves
+/// a wide margin for larger scenes and deeper paths, and the probe catches the rest.
+pub const SAMPLES_PER_PASS: u32 = 16;
 /// Default workgroup size of trace.comp (specialization constants 1 and 2).
 pub const GROUP: [u32; 2] = [8, 8];
 
@@ -48,6 +59,8 @@ pub struct GpuRenderer {
     pub progress: bool,
     /// Camera samples per dispatch (tile size × spp); see [`SAMPLES_PER_TILE`].
     pub samples_per_tile: u32,
+    /// Samples per pixel per dispatch; see [`SAMPLES_PER_PASS`].
+    pub samples_per_pass: u32,
     /// Workgroup size (x, y).
     pub group: [u32; 2],
     /// Compiled pipelines by specialization constants (stack size, group x, group y):
@@ -92,6 +105,7 @@ impl GpuRenderer {
             ctx,
             progress: false,
             samples_per_tile: SAMPLES_PER_TILE,
+            samples_per_pass: SAMPLES_PER_PASS,
             group,
             pipelines: Mutex::default(),
         }
@@ -269,6 +283,9 @@ impl GpuRenderer {
         } else {
             indicatif::ProgressBar::hidden()
         };
+        let slot_bytes = std::mem::size_of::<RayCounters>();
+        let mut per_pass = self.samples_per_pass.clamp(1, s.spp);
+        let mut retries = 0u32;
         for (index, tile) in tiles.iter().enumerate() {
             bar.inc(1);
             let pc = PushConstants {
@@ -276,13 +293,39 @@ impl GpuRenderer {
                 tile_index: index as u32,
                 ..base
             };
-            let host_start = Instant::now();
-            cmds.run(|d, cmd| frame.record_tile(d, cmd, &pc))
-                .with_context(|| format!("rendering tile {index} ({tile:?})"))?;
-            gpu_ns += match &timestamps {
-                Some(ts) => ts.elapsed_ns()?,
-                None => host_start.elapsed().as_secs_f64() * 1e9,
-            };
+            loop {
+                let host_start = Instant::now();
+                cmds.run(|d, cmd| frame.record_tile(d, cmd, &pc, per_pass))
+                    .with_context(|| format!("rendering tile {index} ({tile:?})"))?;
+                let slot: RayCounters = bytemuck::pod_read_unaligned(
+                    &counters.read()[index * slot_bytes..(index + 1) * slot_bytes],
+                );
+                if slot.truncated == 0 {
+                    gpu_ns += match &timestamps {
+                        Some(ts) => ts.elapsed_ns()?,
+                        None => host_start.elapsed().as_secs_f64() * 1e9,
+                    };
+                    break;
+                }
+                // The driver cut loops short: this tile's image and counts are wrong.
+                // Clear its counters (the GPU is idle after the fence; host writes
+                // before the next submit are visible to it) and retry with fewer
+                // samples per dispatch.
+                if per_pass == 1 {
+                    bail!(
+                        "{}: the driver cut the shader's loops short even at one sample per \
+                         dispatch (lavapipe allows 65535 loop iterations per 8 invocations); \
+                         lower --max-depth or use another device",
+                        ctx.info.name
+                    );
+                }
+                per_pass = (per_pass / 4).max(1);
+                retries += 1;
+                counters.write_at(
+                    index * slot_bytes,
+                    bytemuck::bytes_of(&RayCounters::default()),
+                );
+            }
             let texels: &[[f32; 4]] =
                 bytemuck::cast_slice(&readback.read()[..(tile[2] * tile[3] * 16) as usize]);
             for ty in 0..tile[3] {
@@ -312,6 +355,8 @@ impl GpuRenderer {
                 TimingSource::HostFallback
             },
             tiles: tiles.len() as u32,
+            samples_per_pass: per_pass,
+            retries,
             rays,
         };
         Ok((
@@ -340,8 +385,15 @@ struct Frame<'a> {
 }
 
 impl Frame<'_> {
-    /// Records one tile: timestamps around the dispatch, then the copy to the readback buffer.
-    fn record_tile(&self, d: &ash::Device, cmd: vk::CommandBuffer, pc: &PushConstants) {
+    /// Records one tile: timestamps around its passes (one dispatch per `per_pass`
+    /// samples), then the copy to the readback buffer.
+    fn record_tile(
+        &self,
+        d: &ash::Device,
+        cmd: vk::CommandBuffer,
+        pc: &PushConstants,
+        per_pass: u32,
+    ) {
         let Frame {
             pipeline: p,
             set,
@@ -368,19 +420,45 @@ impl Frame<'_> {
                 &[set.set],
                 &[],
             );
-            d.cmd_push_constants(
-                cmd,
-                p.layout,
-                vk::ShaderStageFlags::COMPUTE,
-                0,
-                bytemuck::bytes_of(pc),
-            );
-            d.cmd_dispatch(
-                cmd,
-                pc.tile[2].div_ceil(group[0]),
-                pc.tile[3].div_ceil(group[1]),
-                1,
-            );
+            let spp = pc.spp;
+            for first in (0..spp).step_by(per_pass as usize) {
+                if first > 0 {
+                    // Each pass reads the running sum the previous one wrote: order the
+                    // passes' output accesses (compute write → compute read/write).
+                    let between = [vk::MemoryBarrier::default()
+                        .src_access_mask(vk::AccessFlags::SHADER_WRITE)
+                        .dst_access_mask(
+                            vk::AccessFlags::SHADER_READ | vk::AccessFlags::SHADER_WRITE,
+                        )];
+                    d.cmd_pipeline_barrier(
+                        cmd,
+                        vk::PipelineStageFlags::COMPUTE_SHADER,
+                        vk::PipelineStageFlags::COMPUTE_SHADER,
+                        vk::DependencyFlags::empty(),
+                        &between,
+                        &[],
+                        &[],
+                    );
+                }
+                let pass = PushConstants {
+                    sample_offset: first,
+                    sample_count: per_pass.min(spp - first),
+                    ..*pc
+                };
+                d.cmd_push_constants(
+                    cmd,
+                    p.layout,
+                    vk::ShaderStageFlags::COMPUTE,
+                    0,
+                    bytemuck::bytes_of(&pass),
+                );
+                d.cmd_dispatch(
+                    cmd,
+                    pc.tile[2].div_ceil(group[0]),
+                    pc.tile[3].div_ceil(group[1]),
+                    1,
+                );
+            }
             if let Some(ts) = ts {
                 // BOTTOM_OF_PIPE: written once all prior work (the dispatch) has completed.
                 d.cmd_write_timestamp(cmd, vk::PipelineStageFlags::BOTTOM_OF_PIPE, ts.pool, 1);

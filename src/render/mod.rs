@@ -107,7 +107,9 @@ pub fn frame_constants(
         num_prims: scene.prims.len() as u32,
         seed: s.seed,
         tile_index: 0,
-        _pad: [0; 3],
+        sample_offset: 0,
+        sample_count: s.spp,
+        loop_probe: 2,
     })
 }
 
@@ -156,6 +158,10 @@ pub struct RenderStats {
     pub gpu_ms: f64,
     pub timing: TimingSource,
     pub tiles: u32,
+    /// GPU path: samples per pixel per dispatch in the end (see `render::gpu`).
+    pub samples_per_pass: u32,
+    /// GPU path: tiles rendered again because the driver cut the shader's loops short.
+    pub retries: u32,
     pub rays: RayCounts,
 }
 
@@ -187,6 +193,8 @@ pub fn render_cpu(
             gpu_ms: ms,
             timing: TimingSource::Cpu,
             tiles: 1,
+            samples_per_pass: s.spp,
+            retries: 0,
             rays: RayCounts {
                 primary: c[0],
                 shadow: c[1],

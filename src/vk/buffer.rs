@@ -69,12 +69,17 @@ impl Buffer {
 
     /// Host-visible buffers only: copies `data` to the start of the mapping.
     pub fn write(&mut self, data: &[u8]) {
+        self.write_at(0, data);
+    }
+
+    /// Host-visible buffers only: copies `data` to byte `offset` of the mapping.
+    pub fn write_at(&mut self, offset: usize, data: &[u8]) {
         let slice = self
             .allocation
             .as_mut()
             .and_then(|a| a.mapped_slice_mut())
             .expect("write() needs a host-visible buffer");
-        slice[..data.len()].copy_from_slice(data);
+        slice[offset..offset + data.len()].copy_from_slice(data);
     }
 
     /// Host-visible buffers only: the mapped bytes.
