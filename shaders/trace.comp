@@ -14,6 +14,7 @@ layout(local_size_x_id = 1, local_size_y_id = 2, local_size_z = 1) in;
 layout(constant_id = 0) const uint STACK_SIZE = 6u;
 
 #include "lib/types.glsl"
+#include "lib/buffers.glsl"
 #include "lib/rng.glsl"
 #include "lib/intersect.glsl"
 #include "lib/bvh.glsl"

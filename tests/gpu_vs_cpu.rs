@@ -167,12 +167,20 @@ fn high_spp_survives_the_driver_loop_limit() {
     let mut gpu = GpuRenderer::new(ctx);
     gpu.samples_per_pass = 4096;
     let flat = FlatScene::from_scene(&builtin::cornell()).unwrap();
-    let s = RenderSettings { width: 16, height: 12, spp: 600, ..Default::default() };
+    let s = RenderSettings {
+        width: 16,
+        height: 12,
+        spp: 600,
+        ..Default::default()
+    };
     let (g, gst, _) = gpu.render(&flat, &s).unwrap();
     let (c, cst) = render_cpu(&flat, &s).unwrap();
     assert_eq!(gst.rays, cst.rays, "every ray traced, as on the CPU");
     if is_llvmpipe {
-        assert!(gst.retries > 0, "600 samples in one dispatch exceed llvmpipe's loop budget");
+        assert!(
+            gst.retries > 0,
+            "600 samples in one dispatch exceed llvmpipe's loop budget"
+        );
         assert!(gst.samples_per_pass < 600);
     }
     compare("high-spp", &g, &c);

@@ -1,5 +1,6 @@
 //! Struct-layout parity: the Rust `#[repr(C)]` structs in `gpu_types.rs` against the
-//! layout glslang gave the GLSL structs in the compiled `trace.comp` SPIR-V.
+//! layout glslang gave the GLSL structs of `shaders/lib/types.glsl`, compiled into
+//! storage blocks by `shaders/layout_probe.comp`.
 //!
 //! The SPIR-V carries the truth about the shader side: `OpMemberDecorate … Offset` for
 //! each member of each block-reachable struct and `OpDecorate … ArrayStride` for the
@@ -9,7 +10,8 @@ use std::collections::HashMap;
 use std::mem::{offset_of, size_of};
 
 use ashray::gpu_types::*;
-use ashray::render::gpu::TRACE_SPV;
+/// The layout probe kernel (shaders/layout_probe.comp), compiled by build.rs.
+const PROBE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/layout_probe.spv"));
 
 const OP_NAME: u32 = 5;
 const OP_MEMBER_NAME: u32 = 6;
@@ -108,7 +110,7 @@ macro_rules! check_struct {
 
 #[test]
 fn rust_structs_match_the_glsl_layout() {
-    let r = reflect(TRACE_SPV);
+    let r = reflect(PROBE_SPV);
     check_struct!(r, "BvhNode", BvhNode, [bmin, right_or_first, bmax, count], runtime_array: true);
     check_struct!(r, "Prim", Prim, [p0, material, p1, kind, p2, _pad], runtime_array: true);
     check_struct!(r, "PrimNormals", PrimNormals, [n0, _pad0, n1, _pad1, n2, _pad2], runtime_array: true);
@@ -136,7 +138,7 @@ fn the_reflection_itself_sees_a_wrong_offset() {
         bmin: [f32; 3],
         right_or_first: u32,
     }
-    let r = reflect(TRACE_SPV);
+    let r = reflect(PROBE_SPV);
     let m = &r.offsets["BvhNode"];
     assert_ne!(m["bmin"] as usize, offset_of!(Swapped, bmin));
 }

@@ -1,18 +1,11 @@
 // BVH traversal: closest hit and any hit (shadow rays), mirrored in src/render/cpu/traverse.rs.
-// Needs lib/types.glsl and lib/intersect.glsl.
+// Needs lib/buffers.glsl and lib/intersect.glsl.
 
 // The builder caps leaves at depth 63 (src/bvh/build.rs MAX_DEPTH); near-child-first
 // traversal pushes at most one node per level, so 64 entries never overflow.
 const uint BVH_STACK_SIZE = 64u;
 const uint NO_HIT = 0xffffffffu;
 const uint HIT_PLANE = 2u;  // Hit.kind for planes (prims use PRIM_TRIANGLE / PRIM_SPHERE)
-
-layout(std430, set = 0, binding = 0) readonly buffer NodesV { vec4 node_v[]; };
-BvhNode load_node(uint i) {
-    vec4 a = node_v[2u * i];
-    vec4 b = node_v[2u * i + 1u];
-    return BvhNode(a.xyz, floatBitsToUint(a.w), b.xyz, floatBitsToUint(b.w));
-}
 
 struct Hit {
     float t;
@@ -24,7 +17,7 @@ struct Hit {
 
 // Intersects prim `i`; on a hit closer than hit.t, records it.
 void intersect_prim(uint i, vec3 o, vec3 d, inout Hit hit) {
-    Prim p = prims[i];
+    Prim p = load_prim(i);
     float t, u, v;
     if (p.kind == PRIM_TRIANGLE) {
         if (intersect_triangle(o, d, p.p0, p.p1, p.p2, hit.t, t, u, v)) {
@@ -41,7 +34,8 @@ Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
     // Infinite planes have no bounds: tested outside the BVH.
     for (uint i = 0u; i < pc.num_planes; i++) {
         float t;
-        if (intersect_plane(o, d, planes[i].normal, planes[i].offset, hit.t, t)) {
+        Plane pl = load_plane(i);
+        if (intersect_plane(o, d, pl.normal, pl.offset, hit.t, t)) {
             hit = Hit(t, i, HIT_PLANE, 0.0, 0.0);
             if (any_hit) return hit;
         }
@@ -54,7 +48,6 @@ Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
     float stack_t[BVH_STACK_SIZE];
     uint sp = 0u;
     float tnear;
-    if (!intersect_box(nodes[0].bmin, nodes[0].bmax, o, inv_d, par, hit.t, tnear)) return hit;
     uint node = 0u;
     BvhNode n = load_node(0u);
     if (!intersect_box(n.bmin, n.bmax, o, inv_d, par, hit.t, tnear)) return hit;

@@ -1,5 +1,5 @@
 // Surface shading and the explicit-stack path tree, mirrored in src/render/cpu/shade.rs.
-// Needs types, rng, intersect and bvh. STACK_SIZE is a specialization constant.
+// Needs buffers, rng, intersect and bvh. STACK_SIZE is a specialization constant.
 
 const float PI = 3.14159265358979;
 
@@ -36,18 +36,19 @@ SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
     s.p = o + hit.t * d;
     vec3 ns;
     if (hit.kind == HIT_PLANE) {
-        s.ng = planes[hit.index].normal;
+        Plane pl = load_plane(hit.index);
+        s.ng = pl.normal;
         ns = s.ng;
-        s.material = planes[hit.index].material;
+        s.material = pl.material;
     } else {
-        Prim p = prims[hit.index];
+        Prim p = load_prim(hit.index);
         s.material = p.material;
         if (hit.kind == PRIM_SPHERE) {
             s.ng = normalize(s.p - p.p0);
             ns = s.ng;
         } else {
             s.ng = normalize(cross(p.p1 - p.p0, p.p2 - p.p0));
-            PrimNormals pn = prim_normals[hit.index];
+            PrimNormals pn = load_normals(hit.index);
             vec3 interp = (1.0 - hit.u - hit.v) * pn.n0 + hit.u * pn.n1 + hit.v * pn.n2;
             // All-zero vertex normals mean "flat"; a degenerate interpolation falls back too.
             ns = dot(interp, interp) > 0.0 ? normalize(interp) : s.ng;
@@ -79,7 +80,7 @@ vec3 direct_light(SurfacePoint s, vec3 v, Material m, inout uint shadow_rays) {
     vec3 origin = offset_ray(s.p, s.ng);
     vec3 sum = vec3(0.0);
     for (uint i = 0u; i < pc.num_lights; i++) {
-        Light light = lights[i];
+        Light light = load_light(i);
         vec3 l;
         float dist;
         vec3 irradiance;
@@ -135,7 +136,7 @@ vec3 trace_path(vec3 o, vec3 d, inout uvec4 counts) {
             continue;
         }
         SurfacePoint s = surface_point(e.origin, e.dir, hit);
-        Material m = materials[s.material];
+        Material m = load_material(s.material);
         vec3 v = -e.dir;
         radiance += e.weight * (m.emission + direct_light(s, v, m, counts.y));
         if (e.depth >= pc.max_depth || m.kind == MAT_DIFFUSE) continue;

@@ -1,6 +1,7 @@
 // Buffer layouts shared with the host. The Rust side (src/gpu_types.rs) is the source of
-// truth; tests/layout.rs checks every member offset and array stride of the compiled
-// SPIR-V against it. Every vec3 is followed by a 4-byte scalar, so std430 adds no padding.
+// truth; tests/layout.rs compiles these structs into blocks (shaders/layout_probe.comp)
+// and checks every member offset and array stride against it. Every vec3 is followed by
+// a 4-byte scalar, so std430 adds no padding.
 
 struct BvhNode {
     vec3 bmin;
@@ -72,13 +73,7 @@ struct RayCounters {
     uint _pad[3];
 };
 
-// Descriptor set 0. Read-only inputs are `readonly` so the driver may cache them freely.
-layout(std430, set = 0, binding = 0) readonly buffer Nodes { BvhNode nodes[]; };
-layout(std430, set = 0, binding = 1) readonly buffer Prims { Prim prims[]; };
-layout(std430, set = 0, binding = 2) readonly buffer Normals { PrimNormals prim_normals[]; };
-layout(std430, set = 0, binding = 3) readonly buffer Planes { Plane planes[]; };
-layout(std430, set = 0, binding = 4) readonly buffer Materials { Material materials[]; };
-layout(std430, set = 0, binding = 5) readonly buffer Lights { Light lights[]; };
+// Descriptor set 0. Bindings 0-5 (the scene) are declared in lib/buffers.glsl.
 // One linear-RGB texel per pixel of the current tile (alpha unused): the running sum of
 // the samples traced so far, the mean after the last pass.
 layout(std430, set = 0, binding = 6) buffer Output { vec4 out_pixels[]; };

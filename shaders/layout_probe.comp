@@ -1,0 +1,27 @@
+#version 460
+// Not a renderer kernel: it declares one storage block per shared struct of
+// lib/types.glsl and touches each, so glslang emits their std430 Offset/ArrayStride
+// decorations. tests/layout.rs reads those from this SPIR-V and compares them with
+// src/gpu_types.rs. (trace.comp reads the same bytes through lib/buffers.glsl.)
+#extension GL_GOOGLE_include_directive : require
+layout(local_size_x = 1) in;
+
+#include "lib/types.glsl"
+
+layout(std430, set = 1, binding = 0) buffer ProbeNodes { BvhNode probe_nodes[]; };
+layout(std430, set = 1, binding = 1) buffer ProbePrims { Prim probe_prims[]; };
+layout(std430, set = 1, binding = 2) buffer ProbeNormals { PrimNormals probe_normals[]; };
+layout(std430, set = 1, binding = 3) buffer ProbePlanes { Plane probe_planes[]; };
+layout(std430, set = 1, binding = 4) buffer ProbeMaterials { Material probe_materials[]; };
+layout(std430, set = 1, binding = 5) buffer ProbeLights { Light probe_lights[]; };
+
+void main() {
+    uint i = gl_GlobalInvocationID.x;
+    probe_nodes[i + 1u] = probe_nodes[i];
+    probe_prims[i + 1u] = probe_prims[i];
+    probe_normals[i + 1u] = probe_normals[i];
+    probe_planes[i + 1u] = probe_planes[i];
+    probe_materials[i + 1u] = probe_materials[i];
+    probe_lights[i + 1u] = probe_lights[i];
+    counters[i].primary = pc.width + uint(out_pixels.length());
+}

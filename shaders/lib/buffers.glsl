@@ -1,0 +1,56 @@
+// The scene's storage buffers (bindings 0-5), declared as arrays of vec4 and unpacked
+// into the structs of lib/types.glsl by the load_* functions below.
+//
+// Why not `BvhNode nodes[]` directly? The bytes are the same (each struct is a whole
+// number of 16-byte rows, see types.glsl), but drivers differ in how they fetch a struct
+// member by member. llvmpipe (lavapipe) emits one loop over its 8 SIMD lanes per load
+// instruction, with a bounds check per component: a BvhNode read as two vec4 is two
+// such loops instead of four. GPUs coalesce either form the same way.
+// The layout of each struct in its rows is checked by tests/layout.rs; the unpacking
+// below is checked by every GPU-vs-CPU test.
+layout(std430, set = 0, binding = 0) readonly buffer Nodes { vec4 node_data[]; };          // 2 per node
+layout(std430, set = 0, binding = 1) readonly buffer Prims { vec4 prim_data[]; };          // 3 per prim
+layout(std430, set = 0, binding = 2) readonly buffer Normals { vec4 normal_data[]; };      // 3 per prim
+layout(std430, set = 0, binding = 3) readonly buffer Planes { vec4 plane_data[]; };        // 2 per plane
+layout(std430, set = 0, binding = 4) readonly buffer Materials { vec4 material_data[]; };  // 4 per material
+layout(std430, set = 0, binding = 5) readonly buffer Lights { vec4 light_data[]; };        // 2 per light
+
+BvhNode load_node(uint i) {
+    vec4 a = node_data[2u * i];
+    vec4 b = node_data[2u * i + 1u];
+    return BvhNode(a.xyz, floatBitsToUint(a.w), b.xyz, floatBitsToUint(b.w));
+}
+
+Prim load_prim(uint i) {
+    vec4 a = prim_data[3u * i];
+    vec4 b = prim_data[3u * i + 1u];
+    vec4 c = prim_data[3u * i + 2u];
+    return Prim(a.xyz, floatBitsToUint(a.w), b.xyz, floatBitsToUint(b.w), c.xyz, 0u);
+}
+
+PrimNormals load_normals(uint i) {
+    vec4 a = normal_data[3u * i];
+    vec4 b = normal_data[3u * i + 1u];
+    vec4 c = normal_data[3u * i + 2u];
+    return PrimNormals(a.xyz, 0.0, b.xyz, 0.0, c.xyz, 0.0);
+}
+
+Plane load_plane(uint i) {
+    vec4 a = plane_data[2u * i];
+    vec4 b = plane_data[2u * i + 1u];
+    return Plane(a.xyz, a.w, floatBitsToUint(b.x), uint[3](0u, 0u, 0u));
+}
+
+Material load_material(uint i) {
+    vec4 a = material_data[4u * i];
+    vec4 b = material_data[4u * i + 1u];
+    vec4 c = material_data[4u * i + 2u];
+    vec4 d = material_data[4u * i + 3u];
+    return Material(a.xyz, floatBitsToUint(a.w), b.xyz, b.w, c.xyz, c.w, d.x, float[3](0.0, 0.0, 0.0));
+}
+
+Light load_light(uint i) {
+    vec4 a = light_data[2u * i];
+    vec4 b = light_data[2u * i + 1u];
+    return Light(a.xyz, floatBitsToUint(a.w), b.xyz, 0.0);
+}
