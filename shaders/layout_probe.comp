@@ -6,6 +6,7 @@
 #extension GL_GOOGLE_include_directive : require
 layout(local_size_x = 1) in;
 
+#include "lib/features.glsl"
 #include "lib/types.glsl"
 
 layout(std430, set = 1, binding = 0) buffer ProbeNodes { BvhNode probe_nodes[]; };

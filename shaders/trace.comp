@@ -9,10 +9,7 @@
 // neighbouring, coherent rays together).
 layout(local_size_x_id = 1, local_size_y_id = 2, local_size_z = 1) in;
 
-// Path-stack entries: min(max_depth + 1, MAX_STACK), set on the host through
-// VkSpecializationInfo so the array is exactly as large as the scene's settings need.
-layout(constant_id = 0) const uint STACK_SIZE = 6u;
-
+#include "lib/features.glsl"
 #include "lib/types.glsl"
 #include "lib/buffers.glsl"
 #include "lib/rng.glsl"
@@ -37,7 +34,7 @@ void main() {
     uint end = min(pc.sample_offset + pc.sample_count, pc.spp);
     for (uint s = pc.sample_offset; s < end; s++) {
         // One sample: the pixel centre; several: jittered inside the pixel.
-        vec2 jitter = pc.spp == 1u ? vec2(0.5)
+        vec2 jitter = (!JITTER || pc.spp == 1u) ? vec2(0.5)
             : vec2(random01(pc.seed, pixel_index, s, 0u), random01(pc.seed, pixel_index, s, 1u));
         vec2 ij = vec2(pixel) + jitter;
         float sx = (ij.x - half_w) / half_w;
@@ -49,12 +46,14 @@ void main() {
 
     // Loop-limit probe. llvmpipe (lavapipe) caps the loop iterations of one 8-lane
     // batch at 65535, shared by all loops, and silently ends every loop once the cap is
-    // spent. A loop that should run pc.loop_probe (= 2) times but runs fewer shows that
+    // spent. A loop that should run twice (once for 1-pixel-wide images) but runs fewer shows that
     // this invocation's loops were cut short: the host renders the tile again with
     // fewer samples per pass. On other drivers the probe always passes.
+    // (The trip count comes from a push constant so that no compiler can fold the loop.)
+    uint probe_n = min(pc.width, 2u);
     uint probe = 0u;
-    for (uint k = 0u; k < pc.loop_probe; k++) probe++;
-    if (probe != pc.loop_probe) atomicAdd(counters[pc.tile_index].truncated, 1u);
+    for (uint k = 0u; k < probe_n; k++) probe++;
+    if (probe != probe_n) atomicAdd(counters[pc.tile_index].truncated, 1u);
 
     // One atomic per invocation and counter, not per ray.
     atomicAdd(counters[pc.tile_index].primary, counts.x);

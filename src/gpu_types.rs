@@ -145,8 +145,8 @@ pub struct PushConstants {
     /// each pixel (of `spp`), adding to what earlier passes left in the output.
     pub sample_offset: u32,
     pub sample_count: u32,
-    /// Trip count of the loop-limit probe at the end of `trace.comp` (always 2).
-    pub loop_probe: u32,
+    /// `lights[..num_point_lights]` are point lights, the rest directional.
+    pub num_point_lights: u32,
 }
 
 /// Ray counters the shader accumulates (one atomic add per invocation), 32 bytes.

@@ -85,6 +85,16 @@ struct RenderArgs {
     /// Print one JSON object on stdout instead of the human summary.
     #[arg(long)]
     json: bool,
+    /// List the scene features detected and what the renderer left out for them.
+    #[arg(long)]
+    explain: bool,
+    /// Use the full pipeline (every feature compiled in) instead of one specialised to
+    /// the scene.
+    #[arg(long)]
+    full_pipeline: bool,
+    /// Do not read or write the on-disk pipeline cache.
+    #[arg(long)]
+    no_cache: bool,
 }
 
 /// Resolves the SCENE argument.
@@ -146,8 +156,13 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     } else {
         let ctx = context_for(&a.dev)?;
         let messages = ctx.messages();
-        let mut r = GpuRenderer::new(ctx);
+        let mut r = if a.no_cache {
+            GpuRenderer::new(ctx)?
+        } else {
+            GpuRenderer::with_disk_cache(ctx)?
+        };
         r.progress = !a.json;
+        r.specialize = !a.full_pipeline;
         let wall = Instant::now();
         let (img, st, t) = r.render(&flat, &settings)?;
         let wall_ms = wall.elapsed().as_secs_f64() * 1e3;
@@ -191,11 +206,13 @@ fn print_summary(
     flat: &FlatScene,
     s: &RenderSettings,
     st: &RenderStats,
-    timings: Option<render::gpu::GpuTimings>,
+    timings: Option<render::gpu::GpuReport>,
     wall_ms: f64,
     validation: Option<usize>,
 ) {
     let b = &flat.bvh_stats;
+    let (features, absent) = flat.features.describe();
+    let left_out = timings.as_ref().map(|t| t.specialization.left_out());
     if a.json {
         let v = json!({
             "scene": scene.name,
@@ -211,8 +228,15 @@ fn print_summary(
             "gpu_ms": st.gpu_ms,
             "gpu_timing": st.timing,
             "wall_ms": wall_ms,
-            "upload_ms": timings.map(|t| t.upload_ms),
-            "pipeline_ms": timings.map(|t| t.pipeline_ms),
+            "upload_ms": timings.as_ref().map(|t| t.upload_ms),
+            "pipeline_ms": timings.as_ref().map(|t| t.pipeline_ms),
+            "features": flat.features,
+            "features_absent": absent,
+            "specialization": timings.as_ref().map(|t| t.specialization),
+            "left_out": {
+                "code": left_out,
+                "buffers": timings.as_ref().map(|t| &t.buffers_left_out),
+            },
             "tiles": st.tiles,
             "samples_per_pass": st.samples_per_pass,
             "tile_retries": st.retries,
@@ -270,11 +294,50 @@ fn print_summary(
         if st.tiles == 1 { "" } else { "s" },
         wall_ms
     );
-    if let Some(t) = timings {
+    if let Some(t) = &timings {
         println!(
             "        upload {:.2} ms, pipeline creation {:.2} ms",
             t.upload_ms, t.pipeline_ms
         );
+    }
+    if a.explain {
+        println!("uses    {}", features.join(", "));
+        println!(
+            "absent  {}",
+            if absent.is_empty() {
+                "-".into()
+            } else {
+                absent.join(", ")
+            }
+        );
+        if let Some(t) = &timings {
+            let code = t.specialization.left_out();
+            println!(
+                "left out (code)    {}",
+                if code.is_empty() {
+                    "-".into()
+                } else {
+                    code.join(", ")
+                }
+            );
+            let bufs = &t.buffers_left_out;
+            println!(
+                "left out (buffers) {}",
+                if bufs.is_empty() {
+                    "-".into()
+                } else {
+                    bufs.join(", ")
+                }
+            );
+            if t.specialization.stack_size > 0 {
+                println!(
+                    "path stack         {} entries (glass at max depth {})",
+                    t.specialization.stack_size, s.max_depth
+                );
+            }
+        } else {
+            println!("(the CPU reference runs every code path; --explain lists what the GPU path leaves out)");
+        }
     }
     println!(
         "rays    {} total: {} primary, {} shadow, {} secondary",

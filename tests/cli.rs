@@ -222,3 +222,89 @@ fn scenes_and_devices_list() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v.as_array().is_some_and(|a| !a.is_empty()));
 }
+
+#[test]
+fn pipeline_cache_is_persisted_unless_disabled() {
+    let cache_home =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/test-output/cache-home");
+    let _ = std::fs::remove_dir_all(&cache_home);
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "render",
+            "builtin:icosphere",
+            "-o",
+            "",
+            "--width",
+            "8",
+            "--height",
+            "8",
+            "--json",
+        ];
+        let png = out_path("cli-cache.png");
+        args[3] = &png;
+        args.extend_from_slice(extra);
+        let out = Command::new(env!("CARGO_BIN_EXE_ashray"))
+            .args(&args)
+            .env("XDG_CACHE_HOME", &cache_home)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    run(&["--no-cache"]);
+    assert!(
+        !cache_home.join("ashray").exists(),
+        "--no-cache must not write the cache"
+    );
+    let v = run(&[]);
+    let files: Vec<_> = std::fs::read_dir(cache_home.join("ashray"))
+        .expect("cache folder written")
+        .collect();
+    assert_eq!(files.len(), 1, "one cache file per device and driver");
+    // --explain's data is in --json too.
+    assert_eq!(v["features"]["triangles"], true);
+    assert_eq!(v["features"]["spheres"], false);
+    assert!(v["left_out"]["code"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|c| c == "sphere intersection"));
+    assert_eq!(v["left_out"]["buffers"][0], "planes");
+}
+
+#[test]
+fn explain_lists_features_and_what_was_left_out() {
+    let out = ashray(&[
+        "render",
+        "builtin:icosphere",
+        "-o",
+        &out_path("cli-explain.png"),
+        "--width",
+        "8",
+        "--height",
+        "8",
+        "--explain",
+        "--no-cache",
+    ]);
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        s.contains("uses    triangles, vertex normals, Lambert, point lights (1)"),
+        "{s}"
+    );
+    assert!(
+        s.contains("left out (code)")
+            && s.contains("sphere intersection")
+            && s.contains("path stack"),
+        "{s}"
+    );
+    assert!(s.contains("left out (buffers) planes"), "{s}");
+}

@@ -44,7 +44,7 @@ fn compare(name: &str, gpu: &Image, cpu: &Image) {
 #[test]
 fn every_builtin_scene_matches_the_cpu_reference() {
     let (ctx, messages) = validated_context();
-    let gpu = GpuRenderer::new(ctx);
+    let gpu = GpuRenderer::new(ctx).unwrap();
     let configs = [
         (64, 48, 1, 5),
         (96, 72, 4, 5),
@@ -104,7 +104,7 @@ fn every_builtin_scene_matches_the_cpu_reference() {
 #[test]
 fn tiled_render_equals_single_dispatch_and_is_deterministic() {
     let (ctx, messages) = validated_context();
-    let mut gpu = GpuRenderer::new(ctx);
+    let mut gpu = GpuRenderer::new(ctx).unwrap();
     let flat = FlatScene::from_scene(&builtin::spheres()).unwrap();
     let s = RenderSettings {
         width: 70,
@@ -139,7 +139,7 @@ fn tiled_render_equals_single_dispatch_and_is_deterministic() {
 #[test]
 fn extreme_image_shapes_render_without_nan() {
     let (ctx, messages) = validated_context();
-    let gpu = GpuRenderer::new(ctx);
+    let gpu = GpuRenderer::new(ctx).unwrap();
     let flat = FlatScene::from_scene(&builtin::cornell()).unwrap();
     for (w, h) in [(1, 1), (1, 300), (300, 1)] {
         let s = RenderSettings {
@@ -164,7 +164,7 @@ fn high_spp_survives_the_driver_loop_limit() {
     // must equal the CPU reference, counts included.
     let (ctx, messages) = validated_context();
     let is_llvmpipe = ctx.info.name.contains("llvmpipe");
-    let mut gpu = GpuRenderer::new(ctx);
+    let mut gpu = GpuRenderer::new(ctx).unwrap();
     gpu.samples_per_pass = 4096;
     let flat = FlatScene::from_scene(&builtin::cornell()).unwrap();
     let s = RenderSettings {

@@ -122,7 +122,7 @@ fn rust_structs_match_the_glsl_layout() {
         r,
         "PushConstants",
         PushConstants,
-        [eye, width, u_scaled, height, v_scaled, spp, w, max_depth, background, min_throughput, tile, num_planes, num_lights, num_prims, seed, tile_index, sample_offset, sample_count, loop_probe],
+        [eye, width, u_scaled, height, v_scaled, spp, w, max_depth, background, min_throughput, tile, num_planes, num_lights, num_prims, seed, tile_index, sample_offset, sample_count, num_point_lights],
         runtime_array: false
     );
 }

@@ -24,7 +24,8 @@ BvhNode load_node(uint i) {
 Prim load_prim(uint i) {
     vec4 a = prim_data[3u * i];
     vec4 b = prim_data[3u * i + 1u];
-    vec4 c = prim_data[3u * i + 2u];
+    // Spheres use only the first two rows.
+    vec4 c = HAS_TRIANGLES ? prim_data[3u * i + 2u] : vec4(0.0);
     return Prim(a.xyz, floatBitsToUint(a.w), b.xyz, floatBitsToUint(b.w), c.xyz, 0u);
 }
 

@@ -19,11 +19,12 @@ struct Hit {
 void intersect_prim(uint i, vec3 o, vec3 d, inout Hit hit) {
     Prim p = load_prim(i);
     float t, u, v;
-    if (p.kind == PRIM_TRIANGLE) {
+    // Specialised: a scene with one primitive kind tests only that kind.
+    if (HAS_TRIANGLES && (!HAS_SPHERES || p.kind == PRIM_TRIANGLE)) {
         if (intersect_triangle(o, d, p.p0, p.p1, p.p2, hit.t, t, u, v)) {
             hit = Hit(t, i, PRIM_TRIANGLE, u, v);
         }
-    } else if (intersect_sphere(o, d, p.p0, p.p1.x, hit.t, t)) {
+    } else if (HAS_SPHERES && intersect_sphere(o, d, p.p0, p.p1.x, hit.t, t)) {
         hit = Hit(t, i, PRIM_SPHERE, 0.0, 0.0);
     }
 }
@@ -32,7 +33,7 @@ void intersect_prim(uint i, vec3 o, vec3 d, inout Hit hit) {
 Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
     Hit hit = Hit(tmax, NO_HIT, 0u, 0.0, 0.0);
     // Infinite planes have no bounds: tested outside the BVH.
-    for (uint i = 0u; i < pc.num_planes; i++) {
+    for (uint i = 0u; HAS_PLANES && i < pc.num_planes; i++) {
         float t;
         Plane pl = load_plane(i);
         if (intersect_plane(o, d, pl.normal, pl.offset, hit.t, t)) {
@@ -40,7 +41,7 @@ Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
             if (any_hit) return hit;
         }
     }
-    if (pc.num_prims == 0u) return hit;
+    if (!(HAS_TRIANGLES || HAS_SPHERES) || pc.num_prims == 0u) return hit;
 
     vec3 inv_d = safe_inverse(d);
     bvec3 par = parallel_axes(d);

@@ -1,5 +1,5 @@
 // Surface shading and the explicit-stack path tree, mirrored in src/render/cpu/shade.rs.
-// Needs buffers, rng, intersect and bvh. STACK_SIZE is a specialization constant.
+// Needs features, buffers, rng, intersect and bvh.
 
 const float PI = 3.14159265358979;
 
@@ -35,7 +35,7 @@ SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
     SurfacePoint s;
     s.p = o + hit.t * d;
     vec3 ns;
-    if (hit.kind == HIT_PLANE) {
+    if (HAS_PLANES && hit.kind == HIT_PLANE) {
         Plane pl = load_plane(hit.index);
         s.ng = pl.normal;
         ns = s.ng;
@@ -43,15 +43,19 @@ SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
     } else {
         Prim p = load_prim(hit.index);
         s.material = p.material;
-        if (hit.kind == PRIM_SPHERE) {
+        if (HAS_SPHERES && (!HAS_TRIANGLES || hit.kind == PRIM_SPHERE)) {
             s.ng = normalize(s.p - p.p0);
             ns = s.ng;
         } else {
             s.ng = normalize(cross(p.p1 - p.p0, p.p2 - p.p0));
-            PrimNormals pn = load_normals(hit.index);
-            vec3 interp = (1.0 - hit.u - hit.v) * pn.n0 + hit.u * pn.n1 + hit.v * pn.n2;
-            // All-zero vertex normals mean "flat"; a degenerate interpolation falls back too.
-            ns = dot(interp, interp) > 0.0 ? normalize(interp) : s.ng;
+            ns = s.ng;
+            // Without vertex normals in the scene the normals buffer is a placeholder.
+            if (HAS_VERTEX_NORMALS) {
+                PrimNormals pn = load_normals(hit.index);
+                vec3 interp = (1.0 - hit.u - hit.v) * pn.n0 + hit.u * pn.n1 + hit.v * pn.n2;
+                // All-zero vertex normals mean "flat"; a degenerate interpolation falls back too.
+                ns = dot(interp, interp) > 0.0 ? normalize(interp) : s.ng;
+            }
         }
     }
     s.front = dot(s.ng, d) < 0.0;
@@ -65,49 +69,63 @@ SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
     return s;
 }
 
-// Direct light: sum over lights of f_r * E * <n,l> * visibility, with
-// f_r = kd + k_s <n,h>^m and E = I/d² (point) or I (directional).
+// One light's contribution: f_r * E * <n,l> * visibility, with f_r = kd + k_s <n,h>^m.
+vec3 light_contribution(SurfacePoint s, vec3 v, vec3 origin, Material m, vec3 kd, vec3 l,
+                        float dist, vec3 irradiance, inout uint shadow_rays) {
+    float n_dot_l = dot(s.ns, l);
+    // Also require the light above the geometric surface, so that smooth shading
+    // normals never let light through to the unlit side.
+    if (n_dot_l <= 0.0 || dot(s.ng, l) <= 0.0) return vec3(0.0);
+    shadow_rays++;
+    // Hard shadows: any surface blocks, glass included.
+    if (trace_ray(origin, l, dist, true).index != NO_HIT) return vec3(0.0);
+    vec3 f = kd;
+    if (HAS_BLINN_PHONG && m.specular != vec3(0.0)) {
+        f += m.specular * blinn_phong(dot(s.ns, normalize(l + v)), m.shininess);
+    }
+    return f * irradiance * n_dot_l;
+}
+
+// Direct light: the sum over lights, E = I/d² (point) or I (directional). The host
+// sorts point lights before directional ones, so each kind has its own loop, and a
+// loop over a kind the scene lacks is compiled out.
 vec3 direct_light(SurfacePoint s, vec3 v, Material m, inout uint shadow_rays) {
     vec3 kd = vec3(0.0);
-    if (m.kind == MAT_DIFFUSE) {
+    if (HAS_LAMBERT && m.kind == MAT_DIFFUSE) {
         kd = m.base_color / PI;
-    } else if (m.kind == MAT_COAT) {
+    } else if (HAS_LAMBERT && HAS_COAT && m.kind == MAT_COAT) {
         // The coat reflects F of the light before it reaches the diffuse base.
         kd = m.base_color / PI * (1.0 - fresnel_dielectric(dot(s.ns, v), 1.0, m.ior));
     }
-    bool has_spec = m.specular != vec3(0.0);
+    bool has_spec = HAS_BLINN_PHONG && m.specular != vec3(0.0);
     if (kd == vec3(0.0) && !has_spec) return vec3(0.0);  // e.g. a pure emitter: no shadow rays
     vec3 origin = offset_ray(s.p, s.ng);
     vec3 sum = vec3(0.0);
-    for (uint i = 0u; i < pc.num_lights; i++) {
-        Light light = load_light(i);
-        vec3 l;
-        float dist;
-        vec3 irradiance;
-        if (light.kind == LIGHT_POINT) {
+    if (HAS_POINT_LIGHTS) {
+        for (uint i = 0u; i < pc.num_point_lights; i++) {
+            Light light = load_light(i);
             vec3 to_light = light.position - s.p;
             float d2 = dot(to_light, to_light);
             if (d2 == 0.0) continue;  // light exactly on the surface: no defined direction
-            dist = sqrt(d2);
-            l = to_light / dist;
-            irradiance = light.intensity / d2;
-        } else {
-            l = light.position;
-            dist = INF;
-            irradiance = light.intensity;
+            float dist = sqrt(d2);
+            sum += light_contribution(s, v, origin, m, kd, to_light / dist, dist,
+                                      light.intensity / d2, shadow_rays);
         }
-        float n_dot_l = dot(s.ns, l);
-        // Also require the light above the geometric surface, so that smooth shading
-        // normals never let light through to the unlit side.
-        if (n_dot_l <= 0.0 || dot(s.ng, l) <= 0.0) continue;
-        shadow_rays++;
-        // Hard shadows: any surface blocks, glass included.
-        if (trace_ray(origin, l, dist, true).index != NO_HIT) continue;
-        vec3 f = kd;
-        if (has_spec) f += m.specular * blinn_phong(dot(s.ns, normalize(l + v)), m.shininess);
-        sum += f * irradiance * n_dot_l;
+    }
+    if (HAS_DIRECTIONAL_LIGHTS) {
+        for (uint i = pc.num_point_lights; i < pc.num_lights; i++) {
+            Light light = load_light(i);
+            sum += light_contribution(s, v, origin, m, kd, light.position, INF,
+                                      light.intensity, shadow_rays);
+        }
     }
     return sum;
+}
+
+// A child is traced when its throughput is non-zero and at least min_throughput.
+bool worth_tracing(vec3 w) {
+    float m = max(w.x, max(w.y, w.z));
+    return m > 0.0 && m >= pc.min_throughput;
 }
 
 struct PathEntry {
@@ -117,70 +135,85 @@ struct PathEntry {
     uint depth;   // 0 = camera ray
 };
 
-// Radiance along one camera ray, following reflection/refraction children through an
-// explicit stack (GLSL has no recursion). Depth-first with two children per node needs
-// at most max_depth + 1 entries: STACK_SIZE is specialised to that on the host, capped
-// at render::MAX_STACK; a child that finds the stack full is dropped and counted.
-// counts = (primary, shadow, secondary, dropped).
+// The path stack holds refraction rays waiting while the reflection side of a glass
+// split is followed. Only glass splits a path, so scenes without glass specialise
+// STACK_SIZE to 0 and the array and its code vanish (GLSL needs a size of at least 1).
+const uint STACK_ALLOC = STACK_SIZE > 0u ? STACK_SIZE : 1u;
+
+// Radiance along one camera ray (GLSL has no recursion): follow the current ray; a
+// mirror or coat continues with its reflection, glass continues with its reflection
+// and pushes its refraction; when a ray ends, pop the next. That is the depth-first
+// order of the recursive tracer, needing at most max_depth pending entries: STACK_SIZE
+// is specialised to that (capped at render::MAX_STACK); a child that finds the stack
+// full is dropped and counted. counts = (primary, shadow, secondary, dropped).
 vec3 trace_path(vec3 o, vec3 d, inout uvec4 counts) {
-    PathEntry stack[STACK_SIZE];
+    PathEntry stack[STACK_ALLOC];
     uint sp = 0u;
-    stack[sp++] = PathEntry(o, d, vec3(1.0), 0u);
+    PathEntry e = PathEntry(o, d, vec3(1.0), 0u);
     vec3 radiance = vec3(0.0);
-    while (sp > 0u) {
-        PathEntry e = stack[--sp];
-        if (e.depth == 0u) counts.x++; else counts.z++;
+    counts.x++;
+    while (true) {
         Hit hit = trace_ray(e.origin, e.dir, INF, false);
+        bool next = false;  // set when `e` has become the next ray to trace
         if (hit.index == NO_HIT) {
             radiance += e.weight * pc.background;
-            continue;
-        }
-        SurfacePoint s = surface_point(e.origin, e.dir, hit);
-        Material m = load_material(s.material);
-        vec3 v = -e.dir;
-        radiance += e.weight * (m.emission + direct_light(s, v, m, counts.y));
-        if (e.depth >= pc.max_depth || m.kind == MAT_DIFFUSE) continue;
-
-        float cos_i = dot(s.ns, v);
-        vec3 refl_weight;
-        vec3 refr_weight = vec3(0.0);
-        vec3 refr_dir = vec3(0.0);
-        if (m.kind == MAT_METAL) {
-            refl_weight = e.weight * m.reflectance * m.base_color;
         } else {
-            // Entering through the front face goes from air (1) into the material.
-            float n1 = s.front ? 1.0 : m.ior;
-            float n2 = s.front ? m.ior : 1.0;
-            float fr = fresnel_dielectric(cos_i, n1, n2);
-            refl_weight = e.weight * fr;
-            if (m.kind == MAT_GLASS && fr < 1.0) {
-                float eta = n1 / n2;
-                float k = 1.0 - eta * eta * (1.0 - cos_i * cos_i);
-                refr_dir = normalize(eta * e.dir + (eta * cos_i - sqrt(max(k, 0.0))) * s.ns);
-                // Radiance crossing an interface scales by (eta_i/eta_t)² (pbrt, §16.1).
-                refr_weight = e.weight * (1.0 - fr) * m.base_color * (eta * eta);
+            SurfacePoint s = surface_point(e.origin, e.dir, hit);
+            Material m = load_material(s.material);
+            vec3 v = -e.dir;
+            vec3 emitted = HAS_EMISSION ? m.emission : vec3(0.0);
+            radiance += e.weight * (emitted + direct_light(s, v, m, counts.y));
+            bool mirror = HAS_METAL && m.kind == MAT_METAL;
+            bool fresnel = (HAS_COAT && m.kind == MAT_COAT) || (HAS_GLASS && m.kind == MAT_GLASS);
+            if (e.depth < pc.max_depth && (mirror || fresnel)) {
+                float cos_i = dot(s.ns, v);
+                vec3 refl_weight;
+                vec3 refr_weight = vec3(0.0);
+                vec3 refr_dir = vec3(0.0);
+                if (mirror) {
+                    refl_weight = e.weight * m.reflectance * m.base_color;
+                } else {
+                    // Entering through the front face goes from air (1) into the material.
+                    float n1 = s.front ? 1.0 : m.ior;
+                    float n2 = s.front ? m.ior : 1.0;
+                    float fr = fresnel_dielectric(cos_i, n1, n2);
+                    refl_weight = e.weight * fr;
+                    if (HAS_GLASS && m.kind == MAT_GLASS && fr < 1.0) {
+                        float eta = n1 / n2;
+                        float k = 1.0 - eta * eta * (1.0 - cos_i * cos_i);
+                        refr_dir = normalize(eta * e.dir + (eta * cos_i - sqrt(max(k, 0.0))) * s.ns);
+                        // Radiance crossing an interface scales by (eta_i/eta_t)² (pbrt, §16.1).
+                        refr_weight = e.weight * (1.0 - fr) * m.base_color * (eta * eta);
+                    }
+                }
+                bool refl = worth_tracing(refl_weight);
+                bool refr = worth_tracing(refr_weight);
+                PathEntry refr_entry = PathEntry(offset_ray(s.p, -s.ng), refr_dir, refr_weight, e.depth + 1u);
+                if (refl) {
+                    vec3 r = reflect(e.dir, s.ns);
+                    // A shading-normal reflection that dips below the geometric surface is
+                    // reflected about the geometric normal instead.
+                    if (dot(r, s.ng) <= 0.0) r = reflect(e.dir, s.ng);
+                    if (HAS_GLASS && refr) {
+                        if (sp < STACK_SIZE) {
+                            stack[sp++] = refr_entry;
+                        } else {
+                            counts.w++;
+                        }
+                    }
+                    e = PathEntry(offset_ray(s.p, s.ng), r, refl_weight, e.depth + 1u);
+                    next = true;
+                } else if (HAS_GLASS && refr) {
+                    e = refr_entry;
+                    next = true;
+                }
             }
         }
-        // Push refraction first so the reflection is traced first (order does not change
-        // the sum; it only keeps the stack discipline identical to the CPU reference).
-        if (max(refr_weight.x, max(refr_weight.y, refr_weight.z)) >= pc.min_throughput) {
-            if (sp < STACK_SIZE) {
-                stack[sp++] = PathEntry(offset_ray(s.p, -s.ng), refr_dir, refr_weight, e.depth + 1u);
-            } else {
-                counts.w++;
-            }
+        if (!next) {
+            if (STACK_SIZE == 0u || sp == 0u) break;
+            e = stack[--sp];
         }
-        if (max(refl_weight.x, max(refl_weight.y, refl_weight.z)) >= pc.min_throughput) {
-            vec3 r = reflect(e.dir, s.ns);
-            // A shading-normal reflection that dips below the geometric surface is
-            // reflected about the geometric normal instead.
-            if (dot(r, s.ng) <= 0.0) r = reflect(e.dir, s.ng);
-            if (sp < STACK_SIZE) {
-                stack[sp++] = PathEntry(offset_ray(s.p, s.ng), r, refl_weight, e.depth + 1u);
-            } else {
-                counts.w++;
-            }
-        }
+        counts.z++;
     }
     return radiance;
 }

@@ -98,5 +98,5 @@ layout(push_constant, std430) uniform PushConstants {
     uint tile_index;
     uint sample_offset;  // this pass traces samples [sample_offset, sample_offset + sample_count)
     uint sample_count;
-    uint loop_probe;     // 2: trip count of the loop-limit probe
+    uint num_point_lights;  // lights[0 .. num_point_lights) are point lights, the rest directional
 } pc;

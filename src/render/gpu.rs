@@ -26,12 +26,13 @@ use anyhow::{bail, Context, Result};
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
-use super::{
-    frame_constants, stack_size, Image, RayCounts, RenderSettings, RenderStats, TimingSource,
-};
-use crate::gpu_types::{PushConstants, RayCounters};
+use super::specialize::Specialization;
+use super::{frame_constants, Image, RayCounts, RenderSettings, RenderStats, TimingSource};
+use crate::gpu_types::{PrimNormals, PushConstants, RayCounters};
 use crate::scene::flatten::FlatScene;
-use crate::vk::{Buffer, Commands, ComputePipeline, DescriptorSet, Timestamps, VulkanContext};
+use crate::vk::{
+    Buffer, Commands, ComputePipeline, DescriptorSet, PipelineCache, Timestamps, VulkanContext,
+};
 
 /// SPIR-V of the kernel, compiled by build.rs.
 pub const TRACE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/trace.spv"));
@@ -46,11 +47,17 @@ pub const SAMPLES_PER_PASS: u32 = 16;
 /// Default workgroup size of trace.comp (specialization constants 1 and 2).
 pub const GROUP: [u32; 2] = [8, 8];
 
-/// Extra GPU-path timings, reported by `--json` and the benchmark.
-#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
-pub struct GpuTimings {
+/// What the GPU path did beyond the common [`RenderStats`], for `--json`, `--explain`
+/// and the benchmark.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct GpuReport {
     pub upload_ms: f64,
+    /// Pipeline lookup or creation (0 when this renderer had compiled it already).
     pub pipeline_ms: f64,
+    /// The specialization constants the pipeline was compiled with.
+    pub specialization: Specialization,
+    /// Scene buffers not allocated or uploaded (bound to a placeholder instead).
+    pub buffers_left_out: Vec<&'static str>,
 }
 
 pub struct GpuRenderer {
@@ -63,17 +70,33 @@ pub struct GpuRenderer {
     pub samples_per_pass: u32,
     /// Workgroup size (x, y).
     pub group: [u32; 2],
-    /// Compiled pipelines by specialization constants (stack size, group x, group y):
-    /// creating one makes the driver compile the shader, so frames reuse them.
-    pipelines: Mutex<HashMap<[u32; 3], Arc<ComputePipeline>>>,
+    /// Specialise the pipeline to each scene's features (default); `false` renders
+    /// every scene with the full pipeline.
+    pub specialize: bool,
+    /// Compiled pipelines by specialization constants: creating one makes the driver
+    /// compile the shader, so frames reuse them.
+    pipelines: Mutex<HashMap<Vec<u32>, Arc<ComputePipeline>>>,
+    /// Driver-side cache of compiled shaders (optionally persisted on disk).
+    cache: PipelineCache,
 }
 
 /// Bindings of trace.comp: six scene buffers, the tile output and the ray counters.
 const BINDINGS: u32 = 8;
 
-/// The scene's buffers on the device, in binding order 0..=5.
+/// The scene's buffers on the device.
 struct SceneBuffers {
     buffers: Vec<Buffer>,
+    placeholder: Buffer,
+    /// Per binding 0..=5: index into `buffers`, or `None` for the placeholder.
+    slots: Vec<Option<usize>>,
+}
+
+impl SceneBuffers {
+    fn bindings(&self) -> impl Iterator<Item = &Buffer> {
+        self.slots
+            .iter()
+            .map(|s| s.map_or(&self.placeholder, |i| &self.buffers[i]))
+    }
 }
 
 /// Tile rectangles (x, y, w, h) covering the image in row-major order, each holding
@@ -92,7 +115,20 @@ pub fn tiles(s: &RenderSettings, samples_per_tile: u32) -> Vec<[u32; 4]> {
 }
 
 impl GpuRenderer {
-    pub fn new(ctx: Arc<VulkanContext>) -> GpuRenderer {
+    /// A renderer with an in-memory pipeline cache.
+    pub fn new(ctx: Arc<VulkanContext>) -> Result<GpuRenderer> {
+        let cache = PipelineCache::in_memory(&ctx)?;
+        Ok(Self::with_cache(ctx, cache))
+    }
+
+    /// A renderer whose pipeline cache is loaded from and saved to the user's cache
+    /// folder (see [`PipelineCache::persistent`]).
+    pub fn with_disk_cache(ctx: Arc<VulkanContext>) -> Result<GpuRenderer> {
+        let cache = PipelineCache::persistent(&ctx)?;
+        Ok(Self::with_cache(ctx, cache))
+    }
+
+    pub fn with_cache(ctx: Arc<VulkanContext>, cache: PipelineCache) -> GpuRenderer {
         // Tuning knob for experiments: ASHRAY_GROUP=WxH.
         let group = std::env::var("ASHRAY_GROUP")
             .ok()
@@ -107,18 +143,25 @@ impl GpuRenderer {
             samples_per_tile: SAMPLES_PER_TILE,
             samples_per_pass: SAMPLES_PER_PASS,
             group,
+            specialize: true,
             pipelines: Mutex::default(),
+            cache,
         }
+    }
+
+    pub fn pipeline_cache(&self) -> &PipelineCache {
+        &self.cache
     }
 
     pub fn context(&self) -> &Arc<VulkanContext> {
         &self.ctx
     }
 
-    /// The pipeline for these specialization constants, compiled on first use.
-    fn pipeline(&self, spec: [u32; 3]) -> Result<Arc<ComputePipeline>> {
-        let mut cache = self.pipelines.lock().expect("pipeline cache poisoned");
-        if let Some(p) = cache.get(&spec) {
+    /// The pipeline for this specialization, compiled on first use.
+    pub fn pipeline(&self, spec: &Specialization) -> Result<Arc<ComputePipeline>> {
+        let constants = spec.constants(self.group);
+        let mut pipelines = self.pipelines.lock().expect("pipeline map poisoned");
+        if let Some(p) = pipelines.get(&constants) {
             return Ok(p.clone());
         }
         let p = Arc::new(ComputePipeline::new(
@@ -126,17 +169,45 @@ impl GpuRenderer {
             TRACE_SPV,
             BINDINGS,
             std::mem::size_of::<PushConstants>() as u32,
-            &spec,
+            &constants,
+            self.cache.raw,
         )?);
-        cache.insert(spec, p.clone());
+        pipelines.insert(constants, p.clone());
         Ok(p)
     }
 
-    /// Copies each byte slice into its own device-local storage buffer.
-    fn upload(&self, cmds: &Commands, parts: &[(&str, &[u8])]) -> Result<SceneBuffers> {
+    /// The specialization this renderer uses for `scene` under `s`.
+    pub fn specialization(&self, scene: &FlatScene, s: &RenderSettings) -> Specialization {
+        if self.specialize {
+            Specialization::for_scene(&scene.features, s)
+        } else {
+            Specialization::full(s)
+        }
+    }
+
+    /// Copies each needed byte slice into its own device-local storage buffer; the
+    /// others share one placeholder.
+    fn upload(
+        &self,
+        cmds: &Commands,
+        parts: &[(&'static str, &[u8], bool)],
+    ) -> Result<SceneBuffers> {
         let mut staging = Vec::new();
         let mut buffers = Vec::new();
-        for (name, bytes) in parts {
+        let placeholder = Buffer::new(
+            &self.ctx,
+            "placeholder",
+            16,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            MemoryLocation::GpuOnly,
+        )?;
+        let mut slots = Vec::new();
+        for (name, bytes, needed) in parts {
+            if !needed {
+                slots.push(None);
+                continue;
+            }
+            slots.push(Some(buffers.len()));
             let size = bytes.len() as u64;
             let mut s = Buffer::new(
                 &self.ctx,
@@ -188,30 +259,70 @@ impl GpuRenderer {
             };
         })?;
         // Staging buffers are dropped here, after the fence wait inside run().
-        Ok(SceneBuffers { buffers })
+        Ok(SceneBuffers {
+            buffers,
+            placeholder,
+            slots,
+        })
     }
 
     pub fn render(
         &self,
         scene: &FlatScene,
         s: &RenderSettings,
-    ) -> Result<(Image, RenderStats, GpuTimings)> {
+    ) -> Result<(Image, RenderStats, GpuReport)> {
+        self.render_with(scene, s, self.specialization(scene, s))
+    }
+
+    /// Renders with a given specialization. It must include every feature the scene
+    /// uses (a superset, such as [`Specialization::full`], is always correct).
+    pub fn render_with(
+        &self,
+        scene: &FlatScene,
+        s: &RenderSettings,
+        spec: Specialization,
+    ) -> Result<(Image, RenderStats, GpuReport)> {
         let base = frame_constants(scene, s)?;
         let ctx = &self.ctx;
         let cmds = Commands::new(ctx)?;
 
         let t0 = Instant::now();
-        let scene_buffers = self.upload(
-            &cmds,
-            &[
-                ("bvh nodes", bytemuck::cast_slice(&scene.nodes)),
-                ("prims", bytemuck::cast_slice(&scene.prims)),
-                ("prim normals", bytemuck::cast_slice(&scene.normals)),
-                ("planes", bytemuck::cast_slice(&scene.planes)),
-                ("materials", bytemuck::cast_slice(&scene.materials)),
-                ("lights", bytemuck::cast_slice(&scene.lights)),
-            ],
-        )?;
+        // A buffer the specialised shader never reads is not allocated or uploaded: its
+        // binding gets one shared 16-byte placeholder (Vulkan needs every binding bound).
+        let f = &scene.features;
+        let any_prims = f.triangles || f.spheres;
+        // A pipeline that interpolates vertex normals (the full one) on a scene that has
+        // none reads zeros: the normals FlatScene left out.
+        let zero_normals;
+        let normals: &[u8] = if spec.vertex_normals && scene.normals.is_empty() {
+            zero_normals = vec![PrimNormals::default(); scene.prims.len()];
+            bytemuck::cast_slice(&zero_normals)
+        } else {
+            bytemuck::cast_slice(&scene.normals)
+        };
+        let parts: [(&'static str, &[u8], bool); 6] = [
+            ("bvh nodes", bytemuck::cast_slice(&scene.nodes), any_prims),
+            ("prims", bytemuck::cast_slice(&scene.prims), any_prims),
+            ("prim normals", normals, spec.vertex_normals && any_prims),
+            (
+                "planes",
+                bytemuck::cast_slice(&scene.planes),
+                !scene.planes.is_empty(),
+            ),
+            (
+                "materials",
+                bytemuck::cast_slice(&scene.materials),
+                !scene.materials.is_empty(),
+            ),
+            (
+                "lights",
+                bytemuck::cast_slice(&scene.lights),
+                !scene.lights.is_empty(),
+            ),
+        ];
+        let buffers_left_out: Vec<&'static str> =
+            parts.iter().filter(|p| !p.2).map(|p| p.0).collect();
+        let scene_buffers = self.upload(&cmds, &parts)?;
         let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
 
         let tiles = tiles(s, self.samples_per_tile);
@@ -251,9 +362,9 @@ impl GpuRenderer {
         counters.write(&vec![0u8; counter_bytes as usize]);
 
         let t1 = Instant::now();
-        let pipeline = self.pipeline([stack_size(s.max_depth), self.group[0], self.group[1]])?;
+        let pipeline = self.pipeline(&spec)?;
         let pipeline_ms = t1.elapsed().as_secs_f64() * 1e3;
-        let mut bindings: Vec<&Buffer> = scene_buffers.buffers.iter().collect();
+        let mut bindings: Vec<&Buffer> = scene_buffers.bindings().collect();
         bindings.push(&output);
         bindings.push(&counters);
         let set = DescriptorSet::new(&pipeline, &bindings)?;
@@ -366,9 +477,11 @@ impl GpuRenderer {
                 pixels,
             },
             stats,
-            GpuTimings {
+            GpuReport {
                 upload_ms,
                 pipeline_ms,
+                specialization: spec,
+                buffers_left_out,
             },
         ))
     }

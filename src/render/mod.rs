@@ -3,6 +3,7 @@
 //! built here, so they see exactly the same inputs.
 pub mod cpu;
 pub mod gpu;
+pub mod specialize;
 
 use serde::Serialize;
 
@@ -15,15 +16,10 @@ pub const MAX_DIMENSION: u32 = 16384;
 pub const MAX_SPP: u32 = 65536;
 pub const MAX_DEPTH: u32 = 1024;
 /// Cap on the shader's path-stack entries (each ~40 bytes of per-invocation memory).
-/// Depth-first order needs `max_depth + 1` entries at most, so up to depth 63 nothing
-/// can ever be dropped; beyond it only a chain of 63 pending splits could overflow,
-/// and the `dropped` counter reports it.
+/// Depth-first order keeps at most `max_depth` pending refractions, so up to depth 64
+/// nothing can ever be dropped; beyond it only a chain of 64 pending glass splits could
+/// overflow, and the `dropped` counter reports it.
 pub const MAX_STACK: u32 = 64;
-
-/// Path-stack entries for a given maximum depth (also the shader's specialization constant).
-pub fn stack_size(max_depth: u32) -> u32 {
-    (max_depth + 1).min(MAX_STACK)
-}
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RenderSettings {
@@ -109,7 +105,7 @@ pub fn frame_constants(
         tile_index: 0,
         sample_offset: 0,
         sample_count: s.spp,
-        loop_probe: 2,
+        num_point_lights: scene.num_point_lights,
     })
 }
 

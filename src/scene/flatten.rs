@@ -5,6 +5,7 @@
 //! small list tested outside the BVH.
 use glam::Vec3;
 
+use super::features::SceneFeatures;
 use super::{Light, Scene, SceneError};
 use crate::bvh::{self, Aabb, BuildOptions, BvhStats};
 use crate::gpu_types as gt;
@@ -19,14 +20,19 @@ pub struct FlatScene {
     pub normals: Vec<gt::PrimNormals>,
     pub planes: Vec<gt::Plane>,
     pub materials: Vec<gt::Material>,
+    /// Point lights first, then directional ones (each kind has its own shader loop).
     pub lights: Vec<gt::Light>,
+    pub num_point_lights: u32,
     pub background: [f32; 3],
     pub bvh_stats: BvhStats,
+    /// What the scene uses; see [`SceneFeatures`].
+    pub features: SceneFeatures,
 }
 
 impl FlatScene {
     pub fn from_scene(scene: &Scene) -> Result<FlatScene, SceneError> {
         scene.validate()?;
+        let features = SceneFeatures::detect(scene);
         let mut prims = Vec::with_capacity(scene.triangle_count() + scene.spheres.len());
         let mut normals = Vec::with_capacity(prims.capacity());
         let mut bounds = Vec::with_capacity(prims.capacity());
@@ -76,7 +82,12 @@ impl FlatScene {
         }
         let bvh = bvh::build(&bounds, BuildOptions::default());
         let prims = bvh.order.iter().map(|&i| prims[i as usize]).collect();
-        let normals = bvh.order.iter().map(|&i| normals[i as usize]).collect();
+        // Without vertex normals anywhere the buffer would be all zeros: leave it out.
+        let normals = if features.vertex_normals {
+            bvh.order.iter().map(|&i| normals[i as usize]).collect()
+        } else {
+            Vec::new()
+        };
 
         let planes = scene
             .planes
@@ -91,7 +102,7 @@ impl FlatScene {
                 }
             })
             .collect();
-        let lights = scene
+        let mut lights: Vec<gt::Light> = scene
             .lights
             .iter()
             .map(|l| match *l {
@@ -118,6 +129,9 @@ impl FlatScene {
                 },
             })
             .collect();
+        // Stable: point lights keep their order, then directional lights keep theirs.
+        lights.sort_by_key(|l| l.kind != gt::LIGHT_POINT);
+        let num_point_lights = lights.iter().filter(|l| l.kind == gt::LIGHT_POINT).count() as u32;
         Ok(FlatScene {
             name: scene.name.clone(),
             camera: scene.camera,
@@ -127,8 +141,10 @@ impl FlatScene {
             planes,
             materials: scene.materials.clone(),
             lights,
+            num_point_lights,
             background: scene.background.to_array(),
             bvh_stats: bvh.stats,
+            features,
         })
     }
 }

@@ -5,6 +5,7 @@
 //! exact buffers the shader and the CPU reference read.
 pub mod builtin;
 pub mod camera;
+pub mod features;
 pub mod flatten;
 
 pub use camera::{Camera, CameraBasis};

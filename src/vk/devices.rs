@@ -15,6 +15,9 @@ pub struct DeviceInfo {
     pub api_version: String,
     pub vendor_id: u32,
     pub device_id: u32,
+    pub driver_version: u32,
+    /// Identifies a compatible pipeline-cache blob (VkPhysicalDeviceProperties).
+    pub pipeline_cache_uuid: String,
     pub subgroup_size: u32,
     pub max_workgroup_invocations: u32,
     pub max_workgroup_count: [u32; 3],
@@ -100,6 +103,12 @@ pub fn describe(instance: &ash::Instance, pd: vk::PhysicalDevice, index: usize) 
         ),
         vendor_id: props.vendor_id,
         device_id: props.device_id,
+        driver_version: props.driver_version,
+        pipeline_cache_uuid: props
+            .pipeline_cache_uuid
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect(),
         subgroup_size: subgroup.subgroup_size,
         max_workgroup_invocations: props.limits.max_compute_work_group_invocations,
         max_workgroup_count: props.limits.max_compute_work_group_count,

@@ -6,8 +6,10 @@ mod commands;
 mod context;
 pub mod devices;
 mod pipeline;
+mod pipeline_cache;
 
 pub use buffer::Buffer;
 pub use commands::{Commands, Timestamps};
 pub use context::{ContextOptions, Messages, VulkanContext};
 pub use pipeline::{ComputePipeline, DescriptorSet};
+pub use pipeline_cache::{cache_path, PipelineCache};

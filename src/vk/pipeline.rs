@@ -35,6 +35,7 @@ impl ComputePipeline {
         bindings: u32,
         push_constant_size: u32,
         spec: &[u32],
+        cache: vk::PipelineCache,
     ) -> Result<ComputePipeline> {
         let d = &ctx.device;
         let words =
@@ -98,7 +99,8 @@ impl ComputePipeline {
             let info = [vk::ComputePipelineCreateInfo::default()
                 .stage(stage)
                 .layout(p.layout)];
-            let created = d.create_compute_pipelines(vk::PipelineCache::null(), &info, None);
+            // The cache lets the driver skip compiling a shader it has compiled before.
+            let created = d.create_compute_pipelines(cache, &info, None);
             // The module is only needed while the pipeline is created.
             d.destroy_shader_module(module, None);
             p.pipeline = created

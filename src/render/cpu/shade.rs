@@ -63,15 +63,16 @@ fn surface_point(scene: &FlatScene, o: Vec3, d: Vec3, hit: &Hit) -> SurfacePoint
             ng = (Vec3::from_array(prim.p1) - p0)
                 .cross(Vec3::from_array(prim.p2) - p0)
                 .normalize();
-            let pn = &scene.normals[hit.index as usize];
-            let interp = (1.0 - hit.u - hit.v) * Vec3::from_array(pn.n0)
-                + hit.u * Vec3::from_array(pn.n1)
-                + hit.v * Vec3::from_array(pn.n2);
-            ns = if interp.dot(interp) > 0.0 {
-                interp.normalize()
-            } else {
-                ng
-            };
+            ns = ng;
+            // No normals buffer: the scene has no vertex normals (flat shading only).
+            if let Some(pn) = scene.normals.get(hit.index as usize) {
+                let interp = (1.0 - hit.u - hit.v) * Vec3::from_array(pn.n0)
+                    + hit.u * Vec3::from_array(pn.n1)
+                    + hit.v * Vec3::from_array(pn.n2);
+                if interp.dot(interp) > 0.0 {
+                    ns = interp.normalize();
+                }
+            }
         }
     }
     let front = ng.dot(d) < 0.0;
@@ -89,6 +90,37 @@ fn surface_point(scene: &FlatScene, o: Vec3, d: Vec3, hit: &Hit) -> SurfacePoint
     }
 }
 
+/// One light's contribution (`light_contribution` in shade.glsl).
+#[allow(clippy::too_many_arguments)]
+fn light_contribution(
+    scene: &FlatScene,
+    pc: &PushConstants,
+    s: &SurfacePoint,
+    v: Vec3,
+    origin: Vec3,
+    m: &Material,
+    kd: Vec3,
+    l: Vec3,
+    dist: f32,
+    irradiance: Vec3,
+    shadow_rays: &mut u32,
+) -> Vec3 {
+    let n_dot_l = s.ns.dot(l);
+    if n_dot_l <= 0.0 || s.ng.dot(l) <= 0.0 {
+        return Vec3::ZERO;
+    }
+    *shadow_rays += 1;
+    if trace_ray(scene, pc, origin, l, dist, true).index != NO_HIT {
+        return Vec3::ZERO;
+    }
+    let spec = Vec3::from_array(m.specular);
+    let mut f = kd;
+    if spec != Vec3::ZERO {
+        f += spec * blinn_phong(s.ns.dot((l + v).normalize()), m.shininess);
+    }
+    f * irradiance * n_dot_l
+}
+
 fn direct_light(
     scene: &FlatScene,
     pc: &PushConstants,
@@ -103,43 +135,41 @@ fn direct_light(
         gt::MAT_COAT => base / PI * (1.0 - fresnel_dielectric(s.ns.dot(v), 1.0, m.ior)),
         _ => Vec3::ZERO,
     };
-    let spec = Vec3::from_array(m.specular);
-    let has_spec = spec != Vec3::ZERO;
-    if kd == Vec3::ZERO && !has_spec {
+    if kd == Vec3::ZERO && Vec3::from_array(m.specular) == Vec3::ZERO {
         return Vec3::ZERO;
     }
     let origin = offset_ray(s.p, s.ng);
     let mut sum = Vec3::ZERO;
-    for light in scene.lights.iter().take(pc.num_lights as usize) {
-        let (l, dist, irradiance);
-        let intensity = Vec3::from_array(light.intensity);
-        if light.kind == gt::LIGHT_POINT {
-            let to_light = Vec3::from_array(light.position) - s.p;
-            let d2 = to_light.dot(to_light);
-            if d2 == 0.0 {
-                continue;
-            }
-            dist = d2.sqrt();
-            l = to_light / dist;
-            irradiance = intensity / d2;
-        } else {
-            l = Vec3::from_array(light.position);
-            dist = INF;
-            irradiance = intensity;
-        }
-        let n_dot_l = s.ns.dot(l);
-        if n_dot_l <= 0.0 || s.ng.dot(l) <= 0.0 {
+    let (points, directionals) =
+        scene.lights[..pc.num_lights as usize].split_at(pc.num_point_lights as usize);
+    for light in points {
+        let to_light = Vec3::from_array(light.position) - s.p;
+        let d2 = to_light.dot(to_light);
+        if d2 == 0.0 {
             continue;
         }
-        *shadow_rays += 1;
-        if trace_ray(scene, pc, origin, l, dist, true).index != NO_HIT {
-            continue;
-        }
-        let mut f = kd;
-        if has_spec {
-            f += spec * blinn_phong(s.ns.dot((l + v).normalize()), m.shininess);
-        }
-        sum += f * irradiance * n_dot_l;
+        let dist = d2.sqrt();
+        let e = Vec3::from_array(light.intensity) / d2;
+        sum += light_contribution(
+            scene,
+            pc,
+            s,
+            v,
+            origin,
+            m,
+            kd,
+            to_light / dist,
+            dist,
+            e,
+            shadow_rays,
+        );
+    }
+    for light in directionals {
+        let (l, e) = (
+            Vec3::from_array(light.position),
+            Vec3::from_array(light.intensity),
+        );
+        sum += light_contribution(scene, pc, s, v, origin, m, kd, l, INF, e, shadow_rays);
     }
     sum
 }
@@ -152,7 +182,15 @@ struct PathEntry {
     depth: u32,
 }
 
-/// Radiance along one camera ray. `counts` = (primary, shadow, secondary, dropped).
+/// A child is traced when its throughput is non-zero and at least `min_throughput`.
+fn worth_tracing(w: Vec3, min_throughput: f32) -> bool {
+    let m = w.max_element();
+    m > 0.0 && m >= min_throughput
+}
+
+/// Radiance along one camera ray, `trace_path` of shade.glsl: follow the current ray,
+/// continue with the reflection, push a glass refraction, pop when a ray ends.
+/// `counts` = (primary, shadow, secondary, dropped).
 pub fn trace_path(
     scene: &FlatScene,
     pc: &PushConstants,
@@ -161,87 +199,87 @@ pub fn trace_path(
     counts: &mut UVec4,
 ) -> Vec3 {
     // The shader's stack is specialised to this many entries; the CPU bounds its Vec the
-    // same way so the overflow guard behaves identically.
-    let stack_size = crate::render::stack_size(pc.max_depth) as usize;
-    let mut stack: Vec<PathEntry> = Vec::with_capacity(stack_size);
-    stack.push(PathEntry {
+    // same way so the overflow rule behaves identically.
+    let stack_size = crate::render::specialize::stack_size(pc.max_depth) as usize;
+    let mut stack: Vec<PathEntry> = Vec::new();
+    let mut e = PathEntry {
         origin: o,
         dir: d,
         weight: Vec3::ONE,
         depth: 0,
-    });
+    };
     let background = Vec3::from_array(pc.background);
     let mut radiance = Vec3::ZERO;
-    while let Some(e) = stack.pop() {
-        if e.depth == 0 {
-            counts.x += 1;
-        } else {
-            counts.z += 1;
-        }
+    counts.x += 1;
+    loop {
         let hit = trace_ray(scene, pc, e.origin, e.dir, INF, false);
+        let mut next = None;
         if hit.index == NO_HIT {
             radiance += e.weight * background;
-            continue;
-        }
-        let s = surface_point(scene, e.origin, e.dir, &hit);
-        let m = &scene.materials[s.material as usize];
-        let v = -e.dir;
-        radiance += e.weight
-            * (Vec3::from_array(m.emission) + direct_light(scene, pc, &s, v, m, &mut counts.y));
-        if e.depth >= pc.max_depth || m.kind == gt::MAT_DIFFUSE {
-            continue;
-        }
-        let cos_i = s.ns.dot(v);
-        let base = Vec3::from_array(m.base_color);
-        let refl_weight;
-        let mut refr_weight = Vec3::ZERO;
-        let mut refr_dir = Vec3::ZERO;
-        if m.kind == gt::MAT_METAL {
-            refl_weight = e.weight * m.reflectance * base;
         } else {
-            let (n1, n2) = if s.front { (1.0, m.ior) } else { (m.ior, 1.0) };
-            let fr = fresnel_dielectric(cos_i, n1, n2);
-            refl_weight = e.weight * fr;
-            if m.kind == gt::MAT_GLASS && fr < 1.0 {
-                let eta = n1 / n2;
-                let k = 1.0 - eta * eta * (1.0 - cos_i * cos_i);
-                refr_dir = (eta * e.dir + (eta * cos_i - k.max(0.0).sqrt()) * s.ns).normalize();
-                refr_weight = e.weight * (1.0 - fr) * base * (eta * eta);
-            }
-        }
-        let mut push = |entry: PathEntry, counts: &mut UVec4| {
-            if stack.len() < stack_size {
-                stack.push(entry);
-            } else {
-                counts.w += 1;
-            }
-        };
-        if refr_weight.max_element() >= pc.min_throughput {
-            push(
-                PathEntry {
+            let s = surface_point(scene, e.origin, e.dir, &hit);
+            let m = &scene.materials[s.material as usize];
+            let v = -e.dir;
+            radiance += e.weight
+                * (Vec3::from_array(m.emission) + direct_light(scene, pc, &s, v, m, &mut counts.y));
+            let mirror = m.kind == gt::MAT_METAL;
+            let fresnel = m.kind == gt::MAT_COAT || m.kind == gt::MAT_GLASS;
+            if e.depth < pc.max_depth && (mirror || fresnel) {
+                let cos_i = s.ns.dot(v);
+                let base = Vec3::from_array(m.base_color);
+                let refl_weight;
+                let mut refr_weight = Vec3::ZERO;
+                let mut refr_dir = Vec3::ZERO;
+                if mirror {
+                    refl_weight = e.weight * m.reflectance * base;
+                } else {
+                    let (n1, n2) = if s.front { (1.0, m.ior) } else { (m.ior, 1.0) };
+                    let fr = fresnel_dielectric(cos_i, n1, n2);
+                    refl_weight = e.weight * fr;
+                    if m.kind == gt::MAT_GLASS && fr < 1.0 {
+                        let eta = n1 / n2;
+                        let k = 1.0 - eta * eta * (1.0 - cos_i * cos_i);
+                        refr_dir =
+                            (eta * e.dir + (eta * cos_i - k.max(0.0).sqrt()) * s.ns).normalize();
+                        refr_weight = e.weight * (1.0 - fr) * base * (eta * eta);
+                    }
+                }
+                let refl = worth_tracing(refl_weight, pc.min_throughput);
+                let refr = worth_tracing(refr_weight, pc.min_throughput);
+                let refr_entry = PathEntry {
                     origin: offset_ray(s.p, -s.ng),
                     dir: refr_dir,
                     weight: refr_weight,
                     depth: e.depth + 1,
-                },
-                counts,
-            );
-        }
-        if refl_weight.max_element() >= pc.min_throughput {
-            let mut r = reflect(e.dir, s.ns);
-            if r.dot(s.ng) <= 0.0 {
-                r = reflect(e.dir, s.ng);
+                };
+                if refl {
+                    let mut r = reflect(e.dir, s.ns);
+                    if r.dot(s.ng) <= 0.0 {
+                        r = reflect(e.dir, s.ng);
+                    }
+                    if refr {
+                        if stack.len() < stack_size {
+                            stack.push(refr_entry);
+                        } else {
+                            counts.w += 1;
+                        }
+                    }
+                    next = Some(PathEntry {
+                        origin: offset_ray(s.p, s.ng),
+                        dir: r,
+                        weight: refl_weight,
+                        depth: e.depth + 1,
+                    });
+                } else if refr {
+                    next = Some(refr_entry);
+                }
             }
-            push(
-                PathEntry {
-                    origin: offset_ray(s.p, s.ng),
-                    dir: r,
-                    weight: refl_weight,
-                    depth: e.depth + 1,
-                },
-                counts,
-            );
         }
+        match next.or_else(|| stack.pop()) {
+            Some(n) => e = n,
+            None => break,
+        }
+        counts.z += 1;
     }
     radiance
 }

@@ -1,0 +1,20 @@
+// Scene features as specialization constants. The host (src/render/specialize.rs) sets
+// them from the scene's feature set, so the driver compiles out what a scene does not
+// use: intersection code for absent primitive kinds, shading code for absent materials,
+// loops over absent light kinds, the path stack without glass, the jitter at 1 spp.
+// The defaults (everything on) are the "full" pipeline, correct for any scene.
+// The ids are listed in src/render/specialize.rs (ids 1 and 2 are the workgroup size).
+layout(constant_id = 0) const uint STACK_SIZE = 5u;        // pending glass refractions
+layout(constant_id = 3) const bool HAS_TRIANGLES = true;
+layout(constant_id = 4) const bool HAS_SPHERES = true;
+layout(constant_id = 5) const bool HAS_PLANES = true;
+layout(constant_id = 6) const bool HAS_VERTEX_NORMALS = true;
+layout(constant_id = 7) const bool HAS_LAMBERT = true;
+layout(constant_id = 8) const bool HAS_BLINN_PHONG = true;
+layout(constant_id = 9) const bool HAS_EMISSION = true;
+layout(constant_id = 10) const bool HAS_METAL = true;
+layout(constant_id = 11) const bool HAS_COAT = true;
+layout(constant_id = 12) const bool HAS_GLASS = true;
+layout(constant_id = 13) const bool HAS_POINT_LIGHTS = true;
+layout(constant_id = 14) const bool HAS_DIRECTIONAL_LIGHTS = true;
+layout(constant_id = 15) const bool JITTER = true;          // spp > 1

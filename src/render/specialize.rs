@@ -1,0 +1,122 @@
+//! From a scene's feature set to the shader's specialization constants
+//! (`shaders/lib/features.glsl`): what the driver compiles in, and what it leaves out.
+use serde::Serialize;
+
+use super::{RenderSettings, MAX_STACK};
+use crate::scene::features::SceneFeatures;
+
+/// The values of trace.comp's specialization constants, except the workgroup size.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+pub struct Specialization {
+    /// Path-stack entries (constant 0): pending glass refractions. Only glass splits a
+    /// path, so without glass no entry is ever pushed and the stack is compiled out.
+    pub stack_size: u32,
+    pub triangles: bool,
+    pub spheres: bool,
+    pub planes: bool,
+    pub vertex_normals: bool,
+    pub lambert: bool,
+    pub blinn_phong: bool,
+    pub emission: bool,
+    pub metal: bool,
+    pub coat: bool,
+    pub glass: bool,
+    pub point_lights: bool,
+    pub directional_lights: bool,
+    /// Jittered sample positions (spp > 1); one sample goes through the pixel centre.
+    pub jitter: bool,
+}
+
+/// Path-stack entries for glass at `max_depth`: a depth-first walk keeps at most one
+/// pending refraction per level.
+pub fn stack_size(max_depth: u32) -> u32 {
+    max_depth.min(MAX_STACK)
+}
+
+impl Specialization {
+    /// The pipeline for exactly this scene and these settings.
+    pub fn for_scene(f: &SceneFeatures, s: &RenderSettings) -> Specialization {
+        // Secondary rays exist only below max_depth; at depth 0 the reflection code is dead.
+        let bounces = f.chain_depth(s.max_depth) > 0;
+        Specialization {
+            stack_size: if f.glass && bounces {
+                stack_size(s.max_depth)
+            } else {
+                0
+            },
+            triangles: f.triangles,
+            spheres: f.spheres,
+            planes: f.planes,
+            vertex_normals: f.vertex_normals && f.triangles,
+            lambert: f.lambert,
+            blinn_phong: f.blinn_phong,
+            emission: f.emission,
+            metal: f.metal && bounces,
+            // Coats also weight their diffuse base by 1 − F, at any depth.
+            coat: f.coat,
+            glass: f.glass && bounces,
+            point_lights: f.point_lights > 0,
+            directional_lights: f.directional_lights > 0,
+            jitter: s.spp > 1,
+        }
+    }
+
+    /// Everything compiled in: correct for any scene.
+    pub fn full(s: &RenderSettings) -> Specialization {
+        let mut f = Self::for_scene(&SceneFeatures::all(), s);
+        f.stack_size = stack_size(s.max_depth);
+        f.jitter = true;
+        f
+    }
+
+    /// Constant values by `constant_id`, with the workgroup size as ids 1 and 2.
+    pub fn constants(&self, group: [u32; 2]) -> Vec<u32> {
+        let b = |x: bool| x as u32;
+        vec![
+            self.stack_size,
+            group[0],
+            group[1],
+            b(self.triangles),
+            b(self.spheres),
+            b(self.planes),
+            b(self.vertex_normals),
+            b(self.lambert),
+            b(self.blinn_phong),
+            b(self.emission),
+            b(self.metal),
+            b(self.coat),
+            b(self.glass),
+            b(self.point_lights),
+            b(self.directional_lights),
+            b(self.jitter),
+        ]
+    }
+
+    /// Code paths compiled out, in words.
+    pub fn left_out(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let mut skip = |on: bool, what: &str| {
+            if !on {
+                out.push(what.to_string())
+            }
+        };
+        skip(self.triangles, "triangle intersection");
+        skip(self.spheres, "sphere intersection");
+        skip(self.planes, "plane tests");
+        skip(
+            self.vertex_normals,
+            "vertex-normal interpolation (and its buffer)",
+        );
+        skip(self.lambert, "Lambert term");
+        skip(self.blinn_phong, "Blinn-Phong lobe");
+        skip(self.emission, "emission");
+        skip(self.metal, "metal reflection rays");
+        skip(self.coat, "coat Fresnel reflection");
+        skip(self.glass, "glass refraction");
+        skip(self.stack_size > 0, "path stack");
+        skip(self.point_lights, "point-light loop");
+        skip(self.directional_lights, "directional-light loop");
+        skip(self.jitter, "sample jitter (1 spp: pixel centres)");
+        out
+    }
+}

@@ -1,0 +1,320 @@
+//! The scene feature set: what a scene actually uses, so the renderer can leave the rest
+//! out (specialised shader code, unallocated buffers). Computed on load.
+use serde::Serialize;
+
+use super::{Light, Scene};
+use crate::gpu_types as gt;
+
+/// Each flag is true iff the scene uses the feature (materials count only when a
+/// primitive refers to them).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct SceneFeatures {
+    pub triangles: bool,
+    pub spheres: bool,
+    pub planes: bool,
+    /// Instanced geometry (two-level BVH): not supported yet, always false.
+    pub instances: bool,
+    /// Triangles with per-vertex shading normals (else flat normals only).
+    pub vertex_normals: bool,
+    /// A Lambert term: diffuse or coated materials with a non-black base colour.
+    pub lambert: bool,
+    /// A non-zero Blinn-Phong lobe on some material.
+    pub blinn_phong: bool,
+    pub emission: bool,
+    /// Mirror reflection of metals.
+    pub metal: bool,
+    /// Fresnel-weighted reflection over a diffuse base.
+    pub coat: bool,
+    /// Reflection + refraction: the only material that splits a path in two.
+    pub glass: bool,
+    pub point_lights: u32,
+    pub directional_lights: u32,
+}
+
+impl SceneFeatures {
+    pub fn detect(scene: &Scene) -> SceneFeatures {
+        let mut f = SceneFeatures::default();
+        let mut used = vec![false; scene.materials.len()];
+        for mesh in scene.meshes.iter().filter(|m| !m.indices.is_empty()) {
+            f.triangles = true;
+            f.vertex_normals |= mesh.normals.is_some();
+            used[mesh.material as usize] = true;
+        }
+        for s in &scene.spheres {
+            f.spheres = true;
+            used[s.material as usize] = true;
+        }
+        for p in &scene.planes {
+            f.planes = true;
+            used[p.material as usize] = true;
+        }
+        for (m, _) in scene.materials.iter().zip(&used).filter(|(_, &u)| u) {
+            let nonzero = |c: &[f32; 3]| c.iter().any(|&x| x > 0.0);
+            match m.kind {
+                gt::MAT_DIFFUSE => f.lambert |= nonzero(&m.base_color),
+                gt::MAT_METAL => f.metal |= m.reflectance > 0.0 && nonzero(&m.base_color),
+                gt::MAT_COAT => {
+                    f.lambert |= nonzero(&m.base_color);
+                    f.coat = true;
+                }
+                gt::MAT_GLASS => f.glass = true,
+                _ => {}
+            }
+            f.blinn_phong |= nonzero(&m.specular);
+            f.emission |= nonzero(&m.emission);
+        }
+        for l in &scene.lights {
+            match l {
+                Light::Point { .. } => f.point_lights += 1,
+                Light::Directional { .. } => f.directional_lights += 1,
+            }
+        }
+        f
+    }
+
+    /// Some material spawns reflection or refraction rays.
+    pub fn secondary_rays(&self) -> bool {
+        self.metal || self.coat || self.glass
+    }
+
+    /// The deepest reflection/refraction chain the materials allow under `max_depth`:
+    /// 0 without mirrors or glass (a chain of mirrors can be arbitrarily long).
+    pub fn chain_depth(&self, max_depth: u32) -> u32 {
+        if self.secondary_rays() {
+            max_depth
+        } else {
+            0
+        }
+    }
+
+    /// Every feature on: the "full" pipeline, correct for any scene.
+    pub fn all() -> SceneFeatures {
+        SceneFeatures {
+            triangles: true,
+            spheres: true,
+            planes: true,
+            instances: false,
+            vertex_normals: true,
+            lambert: true,
+            blinn_phong: true,
+            emission: true,
+            metal: true,
+            coat: true,
+            glass: true,
+            point_lights: 1,
+            directional_lights: 1,
+        }
+    }
+
+    /// Human-readable names of the features present and of those left out.
+    pub fn describe(&self) -> (Vec<String>, Vec<String>) {
+        let mut present = Vec::new();
+        let mut absent = Vec::new();
+        let mut put = |on: bool, name: &str| {
+            if on {
+                present.push(name.to_string())
+            } else {
+                absent.push(name.to_string())
+            }
+        };
+        put(self.triangles, "triangles");
+        put(self.spheres, "spheres");
+        put(self.planes, "planes");
+        put(self.instances, "instances");
+        put(self.vertex_normals, "vertex normals");
+        put(self.lambert, "Lambert");
+        put(self.blinn_phong, "Blinn-Phong");
+        put(self.emission, "emission");
+        put(self.metal, "metal reflection");
+        put(self.coat, "coat (Fresnel reflection)");
+        put(self.glass, "glass (refraction)");
+        put(
+            self.point_lights > 0,
+            &format!("point lights ({})", self.point_lights),
+        );
+        put(
+            self.directional_lights > 0,
+            &format!("directional lights ({})", self.directional_lights),
+        );
+        (present, absent)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::builtin;
+
+    #[test]
+    fn builtin_scenes_are_detected_exactly() {
+        let cornell = SceneFeatures {
+            triangles: true,
+            spheres: true,
+            planes: false,
+            instances: false,
+            vertex_normals: false,
+            lambert: true,
+            blinn_phong: true, // metal, coat and glass carry a highlight
+            emission: true,    // the lamp
+            metal: true,
+            coat: true,
+            glass: true,
+            point_lights: 1,
+            directional_lights: 0,
+        };
+        assert_eq!(SceneFeatures::detect(&builtin::cornell()), cornell);
+        let spheres = SceneFeatures {
+            triangles: false,
+            spheres: true,
+            planes: true,
+            instances: false,
+            vertex_normals: false,
+            lambert: true,
+            blinn_phong: true,
+            emission: false,
+            metal: true,
+            coat: true,
+            glass: true,
+            point_lights: 1,
+            directional_lights: 1,
+        };
+        assert_eq!(SceneFeatures::detect(&builtin::spheres()), spheres);
+        let ico = SceneFeatures {
+            triangles: true,
+            vertex_normals: true,
+            lambert: true,
+            point_lights: 1,
+            ..Default::default()
+        };
+        assert_eq!(SceneFeatures::detect(&builtin::icosphere_scene()), ico);
+    }
+
+    #[test]
+    fn each_flag_follows_exactly_what_the_scene_uses() {
+        // Start from a scene that uses nothing but one diffuse triangle mesh and switch
+        // features on one at a time: exactly that flag (and nothing else) must follow.
+        let base = || {
+            let mut s = builtin::icosphere_scene();
+            s.meshes[0].normals = None;
+            s.lights.clear();
+            s
+        };
+        let f0 = SceneFeatures::detect(&base());
+        assert_eq!(
+            f0,
+            SceneFeatures {
+                triangles: true,
+                lambert: true,
+                ..Default::default()
+            }
+        );
+        // An unused material changes nothing.
+        let mut s = base();
+        s.materials.push(builtin::glass([1.0; 3], 1.5));
+        assert_eq!(SceneFeatures::detect(&s), f0);
+        // Each used material kind sets exactly its flags.
+        for (m, expect) in [
+            (
+                builtin::metal([1.0; 3], 0.9),
+                SceneFeatures {
+                    metal: true,
+                    blinn_phong: true,
+                    ..f0
+                },
+            ),
+            (
+                builtin::glass([1.0; 3], 1.5),
+                SceneFeatures {
+                    glass: true,
+                    blinn_phong: true,
+                    ..f0
+                },
+            ),
+            (
+                builtin::coat([0.5; 3], 1.5),
+                SceneFeatures {
+                    coat: true,
+                    blinn_phong: true,
+                    ..f0
+                },
+            ),
+            (
+                builtin::emissive([1.0; 3]),
+                SceneFeatures {
+                    emission: true,
+                    ..f0
+                },
+            ),
+            (
+                builtin::shiny([0.5; 3], 0.5, 10.0),
+                SceneFeatures {
+                    blinn_phong: true,
+                    ..f0
+                },
+            ),
+        ] {
+            let mut s = base();
+            s.materials.push(m);
+            s.spheres.push(crate::scene::Sphere {
+                center: glam::Vec3::ZERO,
+                radius: 1.0,
+                material: 1,
+            });
+            assert_eq!(
+                SceneFeatures::detect(&s),
+                SceneFeatures {
+                    spheres: true,
+                    ..expect
+                },
+                "{m:?}"
+            );
+        }
+        let mut s = base();
+        s.meshes[0].normals = Some(s.meshes[0].positions.clone());
+        assert_eq!(
+            SceneFeatures::detect(&s),
+            SceneFeatures {
+                vertex_normals: true,
+                ..f0
+            }
+        );
+        let mut s = base();
+        s.lights.push(Light::Directional {
+            direction: -glam::Vec3::Y,
+            color: glam::Vec3::ONE,
+            intensity: 1.0,
+        });
+        s.lights.push(Light::Directional {
+            direction: -glam::Vec3::X,
+            color: glam::Vec3::ONE,
+            intensity: 1.0,
+        });
+        assert_eq!(
+            SceneFeatures::detect(&s),
+            SceneFeatures {
+                directional_lights: 2,
+                ..f0
+            }
+        );
+        let mut s = base();
+        s.planes.push(crate::scene::Plane {
+            point: glam::Vec3::ZERO,
+            normal: glam::Vec3::Y,
+            material: 0,
+        });
+        assert_eq!(
+            SceneFeatures::detect(&s),
+            SceneFeatures { planes: true, ..f0 }
+        );
+        // A mesh with no triangles is no triangles.
+        let mut s = base();
+        s.meshes[0].indices.clear();
+        assert_eq!(
+            SceneFeatures::detect(&s),
+            SceneFeatures {
+                lambert: false,
+                ..SceneFeatures::default()
+            }
+        );
+    }
+}

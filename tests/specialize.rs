@@ -1,0 +1,100 @@
+//! Scene-specialised pipelines against the full pipeline, and what each leaves out.
+//!
+//! Tolerance: none. A specialised pipeline only deletes code the scene cannot reach;
+//! the arithmetic on every live path is the same, so the images must be bit-identical
+//! (and the ray counts equal). Validation layer on throughout.
+mod common;
+
+use ashray::render::gpu::GpuRenderer;
+use ashray::render::specialize::Specialization;
+use ashray::render::RenderSettings;
+use ashray::scene::{builtin, flatten::FlatScene};
+use common::*;
+
+#[test]
+fn specialised_and_full_pipelines_give_identical_images() {
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    for (name, _, make) in builtin::BUILTINS {
+        let flat = FlatScene::from_scene(&make()).unwrap();
+        for (w, h, spp, depth) in [(48, 36, 1, 5), (40, 30, 3, 2), (32, 24, 2, 0)] {
+            let s = RenderSettings {
+                width: w,
+                height: h,
+                spp,
+                max_depth: depth,
+                ..Default::default()
+            };
+            let spec = gpu.specialization(&flat, &s);
+            let full = Specialization::full(&s);
+            assert_ne!(
+                spec, full,
+                "{name}: every built-in scene leaves something out"
+            );
+            let (a, sa, ra) = gpu.render_with(&flat, &s, spec).unwrap();
+            let (b, sb, _) = gpu.render_with(&flat, &s, full).unwrap();
+            assert_eq!(ra.specialization, spec);
+            assert_eq!(sa.rays, sb.rays, "{name} {w}x{h} spp {spp} depth {depth}");
+            if a.pixels != b.pixels {
+                let dir = write_failure_images(
+                    &format!("spec-vs-full-{name}-{w}x{h}-{spp}-{depth}"),
+                    &a,
+                    &b,
+                );
+                panic!(
+                    "{name}: specialised image differs from the full pipeline's ({})",
+                    dir.display()
+                );
+            }
+        }
+    }
+    drop(gpu);
+    assert_clean(&messages);
+}
+
+#[test]
+fn what_each_builtin_leaves_out() {
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    let s = RenderSettings {
+        width: 16,
+        height: 16,
+        spp: 1,
+        max_depth: 5,
+        ..Default::default()
+    };
+    let report = |scene: ashray::scene::Scene| {
+        let flat = FlatScene::from_scene(&scene).unwrap();
+        gpu.render(&flat, &s).unwrap().2
+    };
+    // Diffuse triangles under one point light: no spheres, planes, reflections, stack,
+    // directional loop or jitter; no planes buffer.
+    let r = report(builtin::icosphere_scene());
+    let sp = r.specialization;
+    assert!(sp.triangles && sp.vertex_normals && sp.lambert && sp.point_lights);
+    assert!(!sp.spheres && !sp.planes && !sp.metal && !sp.coat && !sp.glass);
+    assert!(!sp.directional_lights && !sp.jitter && !sp.blinn_phong && !sp.emission);
+    assert_eq!(sp.stack_size, 0, "no glass: no path stack");
+    assert_eq!(r.buffers_left_out, vec!["planes"]);
+    // The Cornell box has glass: a stack of max_depth entries; no planes, no normals buffer.
+    let r = report(builtin::cornell());
+    assert_eq!(r.specialization.stack_size, 5);
+    assert!(r.specialization.glass && !r.specialization.planes && !r.specialization.vertex_normals);
+    assert_eq!(r.buffers_left_out, vec!["prim normals", "planes"]);
+    // Spheres on a plane: no triangles; no normals buffer.
+    let r = report(builtin::spheres());
+    assert!(!r.specialization.triangles && r.specialization.spheres && r.specialization.planes);
+    assert_eq!(r.buffers_left_out, vec!["prim normals"]);
+    // Depth 0 compiles the reflection code and the stack out even with mirrors and glass.
+    let flat = FlatScene::from_scene(&builtin::cornell()).unwrap();
+    let s0 = RenderSettings { max_depth: 0, ..s };
+    let sp = gpu.specialization(&flat, &s0);
+    assert!(!sp.metal && !sp.glass && sp.stack_size == 0 && sp.coat);
+    // Several samples per pixel need the jitter.
+    assert!(
+        gpu.specialization(&flat, &RenderSettings { spp: 4, ..s })
+            .jitter
+    );
+    drop(gpu);
+    assert_clean(&messages);
+}
