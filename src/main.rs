@@ -9,6 +9,7 @@ use serde_json::json;
 
 use ashray::render::gpu::GpuRenderer;
 use ashray::render::{self, RenderSettings, RenderStats};
+use ashray::scene::gltf::GltfOptions;
 use ashray::scene::{builtin, flatten::FlatScene, Scene};
 use ashray::vk::{ContextOptions, VulkanContext};
 
@@ -74,9 +75,20 @@ struct RenderArgs {
     /// Seed of the sample positions.
     #[arg(long, default_value_t = 0)]
     seed: u32,
+    /// Exposure in stops for the PNG: values are scaled by 2^EV before the sRGB curve
+    /// (EXR output stays unscaled linear radiance).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    exposure: f32,
     /// Override the camera's vertical field of view, in degrees.
     #[arg(long)]
     fov: Option<f32>,
+    /// glTF: which scene of the file to render (default: its default scene).
+    #[arg(long)]
+    scene_index: Option<usize>,
+    /// glTF: which camera to use, counted over the scene's camera nodes (default: the
+    /// first; without one the scene's bounds are framed).
+    #[arg(long)]
+    camera: Option<usize>,
     /// Render with the CPU reference instead of Vulkan.
     #[arg(long)]
     cpu: bool,
@@ -97,12 +109,13 @@ struct RenderArgs {
     no_cache: bool,
 }
 
-/// Resolves the SCENE argument.
-pub fn load_scene(arg: Option<&str>) -> Result<Scene> {
+/// Resolves the SCENE argument: a built-in scene or a glTF file. Returns the scene
+/// and the loader's warnings (what was ignored or approximated).
+pub fn load_scene(arg: Option<&str>, opts: &GltfOptions) -> Result<(Scene, Vec<String>)> {
     match arg {
-        None => Ok(builtin::by_name(builtin::DEFAULT)?),
+        None => Ok((builtin::by_name(builtin::DEFAULT)?, Vec::new())),
         Some(s) => match s.strip_prefix("builtin:") {
-            Some(name) => Ok(builtin::by_name(name)?),
+            Some(name) => Ok((builtin::by_name(name)?, Vec::new())),
             None if builtin::BUILTINS.iter().any(|b| b.0 == s) => {
                 bail!("'{s}' is a built-in scene: write it as builtin:{s}")
             }
@@ -111,14 +124,36 @@ pub fn load_scene(arg: Option<&str>) -> Result<Scene> {
                 if !path.exists() {
                     bail!("{s}: no such file (built-in scenes are named builtin:NAME; see `ashray scenes`)");
                 }
-                bail!("{s}: scene files are not supported yet; only built-in scenes (builtin:NAME) render")
+                let ext = path
+                    .extension()
+                    .and_then(|e| e.to_str())
+                    .map(str::to_ascii_lowercase);
+                match ext.as_deref() {
+                    Some("gltf" | "glb") => {
+                        let loaded = ashray::scene::gltf::load(path, opts)?;
+                        Ok((loaded.scene, loaded.warnings))
+                    }
+                    _ => bail!("{s}: unknown scene format; ashray reads glTF 2.0 (.gltf, .glb)"),
+                }
             }
         },
     }
 }
 
 fn render_cmd(a: &RenderArgs) -> Result<()> {
-    let mut scene = load_scene(a.scene.as_deref())?;
+    let gltf_opts = GltfOptions {
+        scene_index: a.scene_index,
+        camera: a.camera,
+    };
+    let (mut scene, warnings) = load_scene(a.scene.as_deref(), &gltf_opts)?;
+    if a.scene.as_deref().is_none_or(|s| s.starts_with("builtin:"))
+        && (a.scene_index.is_some() || a.camera.is_some())
+    {
+        bail!("--scene-index and --camera apply to glTF files, not to built-in scenes");
+    }
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
     if let Some(fov) = a.fov {
         scene.camera.fovy_deg = fov;
     }
@@ -184,10 +219,16 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     {
         bail!("internal error: pixel {bad} is not finite; please report this scene and settings");
     }
-    ashray::output::write_image(&image, &a.output)?;
+    if !a.exposure.is_finite() || a.exposure.abs() > 64.0 {
+        bail!(
+            "--exposure {} is invalid: use a finite number of stops in [-64, 64]",
+            a.exposure
+        );
+    }
+    ashray::output::write_image_exposed(&image, &a.output, a.exposure)?;
     let validation = messages.map(|m| m.lock().map(|m| m.len()).unwrap_or(0));
     print_summary(
-        a, &scene, &flat, &settings, &stats, timings, wall_ms, validation,
+        a, &scene, &flat, &settings, &stats, timings, wall_ms, validation, &warnings,
     );
     if let Some(n) = validation.filter(|&n| n > 0) {
         bail!("the validation layer reported {n} message(s) (printed above)");
@@ -209,6 +250,7 @@ fn print_summary(
     timings: Option<render::gpu::GpuReport>,
     wall_ms: f64,
     validation: Option<usize>,
+    warnings: &[String],
 ) {
     let b = &flat.bvh_stats;
     let (features, absent) = flat.features.describe();
@@ -257,6 +299,7 @@ fn print_summary(
                 "primitives": b.primitives,
             },
             "validation_messages": validation,
+            "warnings": warnings,
         });
         println!("{v}");
         return;

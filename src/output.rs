@@ -8,12 +8,17 @@ use crate::color::to_srgb8;
 use crate::render::Image;
 
 pub fn write_image(img: &Image, path: &Path) -> Result<()> {
+    write_image_exposed(img, path, 0.0)
+}
+
+/// As [`write_image`], with the PNG's values scaled by `2^exposure` first.
+pub fn write_image_exposed(img: &Image, path: &Path, exposure: f32) -> Result<()> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(|e| e.to_ascii_lowercase());
     match ext.as_deref() {
-        Some("png") => to_srgb8_image(img)
+        Some("png") => to_srgb8_image_exposed(img, exposure)
             .save(path)
             .with_context(|| format!("writing {}", path.display())),
         Some("exr") => {
@@ -31,6 +36,16 @@ pub fn write_image(img: &Image, path: &Path) -> Result<()> {
 }
 
 pub fn to_srgb8_image(img: &Image) -> image::RgbImage {
-    let data = img.pixels.iter().flatten().map(|&c| to_srgb8(c)).collect();
+    to_srgb8_image_exposed(img, 0.0)
+}
+
+pub fn to_srgb8_image_exposed(img: &Image, exposure: f32) -> image::RgbImage {
+    let k = exposure.exp2();
+    let data = img
+        .pixels
+        .iter()
+        .flatten()
+        .map(|&c| to_srgb8(c * k))
+        .collect();
     image::RgbImage::from_raw(img.width, img.height, data).expect("pixel count matches the size")
 }

@@ -7,6 +7,7 @@ pub mod builtin;
 pub mod camera;
 pub mod features;
 pub mod flatten;
+pub mod gltf;
 
 pub use camera::{Camera, CameraBasis};
 use glam::Vec3;

@@ -1,0 +1,509 @@
+//! glTF 2.0 scenes (`.gltf` with external or embedded buffers, `.glb`) → [`Scene`].
+//!
+//! The node hierarchy is flattened: every mesh instance is transformed into world space
+//! (positions by the node's world matrix `M`, normals by `M⁻ᵀ`, as the course's
+//! "transformed objects" prescribe) and appended to the scene. Cameras and
+//! KHR_lights_punctual lights take their node's world transform. What the renderer
+//! cannot honour yet (textures, vertex colours, alpha modes, spot cones, ...) is listed
+//! in warnings, never silently dropped.
+mod accessor;
+pub mod material;
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+use anyhow::{anyhow, bail, Context, Result};
+use glam::{Mat3, Mat4, Vec3};
+
+use super::{Camera, Light, Mesh, Scene};
+use crate::gpu_types::Material;
+
+/// Extensions this loader interprets (fully or in part; partial support is warned about
+/// per material or light). A file that *requires* any other extension is refused.
+pub const SUPPORTED: &[&str] = &[
+    "KHR_lights_punctual",
+    "KHR_materials_emissive_strength",
+    "KHR_materials_ior",
+    "KHR_materials_transmission",
+    "KHR_materials_unlit",
+    "KHR_mesh_quantization",
+];
+
+/// Extensions that may be required because ignoring them still gives a sensible image
+/// (the ignored parts are warned about).
+pub const TOLERATED: &[&str] = &[
+    "KHR_texture_transform",
+    "KHR_materials_volume",
+    "KHR_materials_specular",
+];
+
+#[derive(Clone, Debug, Default)]
+pub struct GltfOptions {
+    /// Scene to render (default: the file's default scene, else the first).
+    pub scene_index: Option<usize>,
+    /// Camera to use, counted over the camera nodes of the scene in traversal order.
+    pub camera: Option<usize>,
+}
+
+pub struct Loaded {
+    pub scene: Scene,
+    /// Everything ignored or approximated, one line each.
+    pub warnings: Vec<String>,
+}
+
+/// Groups repeated warnings ("… in 12 primitives") so that large files stay readable.
+#[derive(Default)]
+struct Warnings(BTreeMap<String, usize>);
+
+impl Warnings {
+    fn add(&mut self, w: impl Into<String>) {
+        *self.0.entry(w.into()).or_default() += 1;
+    }
+    fn finish(self) -> Vec<String> {
+        self.0
+            .into_iter()
+            .map(|(w, n)| if n > 1 { format!("{w} (×{n})") } else { w })
+            .collect()
+    }
+}
+
+struct Loader<'a> {
+    buffers: &'a [gltf::buffer::Data],
+    scene: Scene,
+    /// glTF material index (None = default material) → index in `scene.materials`.
+    materials: HashMap<Option<usize>, u32>,
+    cameras: Vec<(Mat4, gltf::Camera<'a>)>,
+    warnings: Warnings,
+}
+
+/// Loads a glTF file; errors name the file and the problem.
+pub fn load(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
+    load_inner(path, opts).with_context(|| format!("{}", path.display()))
+}
+
+fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
+    let bytes = std::fs::read(path).map_err(|e| anyhow!("cannot read the file: {e}"))?;
+    // Parse .gltf (JSON) and .glb alike, then validate every index in the document, so
+    // the code below never chases a dangling reference. (The crate's own validation
+    // would refuse KHR_mesh_quantization, which it does not know but this loader reads;
+    // required extensions are checked here instead.)
+    let gltf::Gltf {
+        document: doc,
+        blob,
+    } = gltf::Gltf::from_slice_without_validation(&bytes)
+        .map_err(|e| anyhow!("not a valid glTF 2.0 file: {e}"))?;
+    for ext in doc.extensions_required() {
+        if !SUPPORTED.contains(&ext) && !TOLERATED.contains(&ext) {
+            bail!("the file requires the extension {ext}, which ashray does not support");
+        }
+    }
+    validate(&doc)?;
+    let mut warnings = Warnings::default();
+    for ext in doc.extensions_used() {
+        if !SUPPORTED.contains(&ext) {
+            warnings.add(format!("extension {ext} is ignored"));
+        }
+    }
+    let base = path.parent();
+    for b in doc.buffers() {
+        if let gltf::buffer::Source::Uri(uri) = b.source() {
+            if !uri.starts_with("data:") {
+                let file = base.unwrap_or(Path::new(".")).join(uri);
+                if !file.exists() {
+                    bail!(
+                        "buffer {} refers to {}, which does not exist",
+                        b.index(),
+                        file.display()
+                    );
+                }
+            }
+        }
+    }
+    let buffers =
+        gltf::import_buffers(&doc, base, blob).map_err(|e| anyhow!("loading buffers: {e}"))?;
+
+    let gscene = match opts.scene_index {
+        Some(i) => doc.scenes().nth(i).ok_or_else(|| {
+            anyhow!(
+                "--scene-index {i}: the file has {} scene(s)",
+                doc.scenes().count()
+            )
+        })?,
+        None => doc
+            .default_scene()
+            .or_else(|| doc.scenes().next())
+            .ok_or_else(|| anyhow!("the file has no scene to render"))?,
+    };
+    let name = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("gltf")
+        .to_string();
+    let mut l = Loader {
+        buffers: &buffers,
+        scene: Scene {
+            name,
+            camera: Camera {
+                eye: Vec3::Z,
+                center: Vec3::ZERO,
+                up: Vec3::Y,
+                fovy_deg: 45.0,
+            },
+            materials: Vec::new(),
+            meshes: Vec::new(),
+            spheres: Vec::new(),
+            planes: Vec::new(),
+            lights: Vec::new(),
+            background: Vec3::ZERO,
+        },
+        materials: HashMap::new(),
+        cameras: Vec::new(),
+        warnings,
+    };
+    for node in gscene.nodes() {
+        l.visit(&node, Mat4::IDENTITY, 0)?;
+    }
+    if l.scene.meshes.iter().all(|m| m.indices.is_empty()) {
+        l.warnings.add("the scene has no triangles to render");
+    }
+    l.choose_camera(opts)?;
+    if l.scene.lights.is_empty() {
+        // No lights: a headlight at the camera, giving irradiance π at the centre of the
+        // geometry, so a white Lambert surface there facing it shows radiance ≈ 1.
+        let (lo, hi) = l.bounds();
+        let d2 = (l.scene.camera.eye - (lo + hi) * 0.5)
+            .length_squared()
+            .max(1e-12);
+        l.scene.lights.push(Light::Point {
+            position: l.scene.camera.eye,
+            color: Vec3::ONE,
+            intensity: std::f32::consts::PI * d2,
+        });
+        l.warnings
+            .add("the scene has no lights: added a headlight at the camera");
+    }
+    let Loader {
+        scene, warnings, ..
+    } = l;
+    scene.validate()?;
+    Ok(Loaded {
+        scene,
+        warnings: warnings.finish(),
+    })
+}
+
+/// The `gltf` crate's structural validation, minus its verdict on required extensions.
+fn validate(doc: &gltf::Document) -> Result<()> {
+    use gltf::json::validation::Validate;
+    let root = doc.as_json();
+    let mut errors = Vec::new();
+    root.validate(root, gltf::json::Path::new, &mut |path, error| {
+        let path = path().to_string();
+        if !path.starts_with("extensionsRequired") {
+            errors.push(format!("{path}: {error}"));
+        }
+    });
+    if errors.is_empty() {
+        Ok(())
+    } else {
+        bail!("not a valid glTF 2.0 file: {}", errors.join("; "))
+    }
+}
+
+impl<'a> Loader<'a> {
+    fn visit(&mut self, node: &gltf::Node<'a>, parent: Mat4, depth: u32) -> Result<()> {
+        if depth > 256 {
+            bail!(
+                "the node hierarchy is deeper than 256 levels (a cycle?) at node {}",
+                node.index()
+            );
+        }
+        let local = Mat4::from_cols_array_2d(&node.transform().matrix());
+        let world = parent * local;
+        if !world.is_finite() {
+            bail!("node {} has a non-finite transform", node.index());
+        }
+        if let Some(mesh) = node.mesh() {
+            // A singular matrix flattens the mesh and has no normal matrix: skip it.
+            if world.determinant().abs() <= f32::MIN_POSITIVE {
+                self.warnings.add(format!(
+                    "node {} has a singular transform: its mesh is skipped",
+                    node.index()
+                ));
+            } else {
+                self.add_mesh(&mesh, world)?;
+            }
+            if node.skin().is_some() {
+                self.warnings
+                    .add("skins are ignored (meshes are rendered in their bind pose)");
+            }
+        }
+        if let Some(camera) = node.camera() {
+            self.cameras.push((world, camera));
+        }
+        if let Some(light) = node.light() {
+            self.add_light(&light, world);
+        }
+        for child in node.children() {
+            self.visit(&child, world, depth + 1)?;
+        }
+        Ok(())
+    }
+
+    fn material(&mut self, m: gltf::Material) -> u32 {
+        let key = m.index();
+        if let Some(&i) = self.materials.get(&key) {
+            return i;
+        }
+        let mat: Material = match key {
+            None => material::default_material(),
+            Some(_) => {
+                let mapped = material::map(&m);
+                let label = m.name().map_or(format!("material {}", key.unwrap()), |n| {
+                    format!("material '{n}'")
+                });
+                for w in mapped.ignored {
+                    self.warnings.add(format!("{label}: {w} ignored"));
+                }
+                mapped.material
+            }
+        };
+        let i = self.scene.materials.len() as u32;
+        self.scene.materials.push(mat);
+        self.materials.insert(key, i);
+        i
+    }
+
+    fn add_mesh(&mut self, mesh: &gltf::Mesh<'a>, world: Mat4) -> Result<()> {
+        let normal_matrix = Mat3::from_mat4(world).inverse().transpose();
+        for prim in mesh.primitives() {
+            use gltf::mesh::Mode;
+            let mode = prim.mode();
+            if !matches!(
+                mode,
+                Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+            ) {
+                self.warnings.add(format!(
+                    "{mode:?} primitives are skipped (only triangles render)"
+                ));
+                continue;
+            }
+            let what = || format!("mesh {} primitive {}", mesh.index(), prim.index());
+            let pos_acc = prim
+                .get(&gltf::Semantic::Positions)
+                .ok_or_else(|| anyhow!("{} has no POSITION attribute", what()))?;
+            let pos = accessor::read_floats(&pos_acc, self.buffers).with_context(what)?;
+            if pos.len() != pos_acc.count() * 3 {
+                bail!("{}: POSITION is not a VEC3 accessor", what());
+            }
+            let positions: Vec<Vec3> = pos
+                .chunks_exact(3)
+                .map(|p| world.transform_point3(Vec3::from_slice(p)))
+                .collect();
+            let normals = match prim.get(&gltf::Semantic::Normals) {
+                Some(acc) => {
+                    let n = accessor::read_floats(&acc, self.buffers).with_context(what)?;
+                    if n.len() != positions.len() * 3 {
+                        bail!(
+                            "{}: NORMAL has {} values for {} vertices",
+                            what(),
+                            n.len() / 3,
+                            positions.len()
+                        );
+                    }
+                    Some(
+                        n.chunks_exact(3)
+                            .map(|v| (normal_matrix * Vec3::from_slice(v)).normalize_or_zero())
+                            .collect(),
+                    )
+                }
+                None => None,
+            };
+            for (sem, _) in prim.attributes() {
+                use gltf::Semantic::*;
+                match sem {
+                    Positions | Normals => {}
+                    Colors(_) => self.warnings.add("vertex colours (COLOR_n) are ignored"),
+                    TexCoords(_) | Tangents => {}
+                    Joints(_) | Weights(_) => self.warnings.add("skinning attributes are ignored"),
+                }
+            }
+            if prim.morph_targets().next().is_some() {
+                self.warnings.add("morph targets are ignored");
+            }
+            let raw: Vec<u32> = match prim.indices() {
+                Some(acc) => accessor::read_indices(&acc, self.buffers).with_context(what)?,
+                None => (0..positions.len() as u32).collect(),
+            };
+            let tris = triangulate(mode, &raw);
+            let material = self.material(prim.material());
+            self.scene.meshes.push(Mesh {
+                positions,
+                normals,
+                indices: tris,
+                material,
+            });
+        }
+        Ok(())
+    }
+
+    fn add_light(&mut self, light: &gltf::khr_lights_punctual::Light, world: Mat4) {
+        use gltf::khr_lights_punctual::Kind;
+        let color = Vec3::from_array(light.color());
+        // Intensity as given: candela (point, spot) read as W/sr, lux (directional) as
+        // W/m², the same convention as the built-in lights (irradiance I/d²).
+        let intensity = light.intensity();
+        if light.range().is_some() {
+            self.warnings
+                .add("light range is ignored (lights fall off as 1/d² without a cut-off)");
+        }
+        let position = world.transform_point3(Vec3::ZERO);
+        let direction = world.transform_vector3(-Vec3::Z).normalize_or_zero();
+        match light.kind() {
+            Kind::Point => self.scene.lights.push(Light::Point {
+                position,
+                color,
+                intensity,
+            }),
+            Kind::Spot { .. } => {
+                self.warnings
+                    .add("spot lights are rendered as point lights (cones are not supported yet)");
+                self.scene.lights.push(Light::Point {
+                    position,
+                    color,
+                    intensity,
+                });
+            }
+            Kind::Directional => {
+                if direction == Vec3::ZERO {
+                    self.warnings.add(format!(
+                        "light {} has a degenerate direction: skipped",
+                        light.index()
+                    ));
+                } else {
+                    self.scene.lights.push(Light::Directional {
+                        direction,
+                        color,
+                        intensity,
+                    });
+                }
+            }
+        }
+    }
+
+    fn choose_camera(&mut self, opts: &GltfOptions) -> Result<()> {
+        if let Some(i) = opts.camera {
+            if i >= self.cameras.len() {
+                bail!(
+                    "--camera {i}: the scene has {} camera(s)",
+                    self.cameras.len()
+                );
+            }
+        }
+        let pick = opts.camera.unwrap_or(0);
+        if let Some((world, cam)) = self.cameras.get(pick) {
+            match cam.projection() {
+                gltf::camera::Projection::Perspective(p) => {
+                    let eye = world.transform_point3(Vec3::ZERO);
+                    let forward = world.transform_vector3(-Vec3::Z);
+                    let up = world.transform_vector3(Vec3::Y);
+                    self.scene.camera = Camera {
+                        eye,
+                        center: eye + forward,
+                        up,
+                        fovy_deg: p.yfov().to_degrees(),
+                    };
+                    if let Some(a) = p.aspect_ratio() {
+                        self.warnings.add(format!(
+                            "camera {pick}: aspectRatio {a} is not applied; the image aspect follows --width/--height"
+                        ));
+                    }
+                    return Ok(());
+                }
+                gltf::camera::Projection::Orthographic(_) => {
+                    self.warnings.add(format!(
+                        "camera {pick} is orthographic, which is not supported yet: framing the scene instead"
+                    ));
+                }
+            }
+        }
+        self.frame_bounds();
+        Ok(())
+    }
+
+    /// Bounds of all vertices (the unit cube when there are none or they are not finite).
+    fn bounds(&self) -> (Vec3, Vec3) {
+        let mut lo = Vec3::splat(f32::INFINITY);
+        let mut hi = Vec3::splat(f32::NEG_INFINITY);
+        for p in self.scene.meshes.iter().flat_map(|m| &m.positions) {
+            lo = lo.min(*p);
+            hi = hi.max(*p);
+        }
+        if lo.is_finite() && hi.is_finite() {
+            (lo, hi)
+        } else {
+            (Vec3::splat(-1.0), Vec3::splat(1.0))
+        }
+    }
+
+    /// No usable camera: look down −Z at the bounds of the geometry from far enough
+    /// that its bounding sphere fits a 45° vertical field of view.
+    fn frame_bounds(&mut self) {
+        let (lo, hi) = self.bounds();
+        let center = (lo + hi) * 0.5;
+        let radius = ((hi - lo).length() * 0.5).max(1e-6);
+        let fovy = 45.0f32;
+        let dist = radius / (fovy.to_radians() * 0.5).sin() * 1.05;
+        self.scene.camera = Camera {
+            eye: center + Vec3::new(0.0, 0.0, dist),
+            center,
+            up: Vec3::Y,
+            fovy_deg: fovy,
+        };
+    }
+}
+
+/// Triangle list from TRIANGLES, TRIANGLE_STRIP or TRIANGLE_FAN indices (glTF spec §3.7.2.1:
+/// strip triangle i is (i, i+1, i+2) with the first two swapped on odd i to keep the
+/// winding; fan triangle i is (0, i+1, i+2)).
+pub fn triangulate(mode: gltf::mesh::Mode, idx: &[u32]) -> Vec<[u32; 3]> {
+    use gltf::mesh::Mode;
+    match mode {
+        Mode::TriangleStrip => (0..idx.len().saturating_sub(2))
+            .map(|i| {
+                if i % 2 == 0 {
+                    [idx[i], idx[i + 1], idx[i + 2]]
+                } else {
+                    [idx[i + 1], idx[i], idx[i + 2]]
+                }
+            })
+            .collect(),
+        Mode::TriangleFan => (1..idx.len().saturating_sub(1))
+            .map(|i| [idx[0], idx[i], idx[i + 1]])
+            .collect(),
+        _ => idx.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strips_and_fans_become_triangle_lists() {
+        use gltf::mesh::Mode;
+        assert_eq!(
+            triangulate(Mode::TriangleStrip, &[0, 1, 2, 3, 4]),
+            vec![[0, 1, 2], [2, 1, 3], [2, 3, 4]]
+        );
+        assert_eq!(
+            triangulate(Mode::TriangleFan, &[0, 1, 2, 3]),
+            vec![[0, 1, 2], [0, 2, 3]]
+        );
+        assert_eq!(
+            triangulate(Mode::Triangles, &[0, 1, 2, 3, 4]),
+            vec![[0, 1, 2]]
+        );
+        assert!(triangulate(Mode::TriangleStrip, &[0, 1]).is_empty());
+    }
+}
