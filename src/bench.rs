@@ -16,7 +16,8 @@ use crate::DeviceArgs;
 
 #[derive(Args)]
 pub struct BenchArgs {
-    /// Comma-separated built-in scene names (default: all).
+    /// Comma-separated scenes: built-in names (`cornell` or `builtin:cornell`) or glTF
+    /// files (default: every built-in scene).
     #[arg(long, value_delimiter = ',')]
     scenes: Vec<String>,
     #[arg(long, default_value_t = 320)]
@@ -185,10 +186,27 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         ..Default::default()
     };
     settings.validate()?;
-    let scenes: Vec<_> = names
-        .iter()
-        .map(|n| builtin::by_name(n).map(|s| (n.clone(), s)))
-        .collect::<Result<_, _>>()?;
+    let mut scenes = Vec::new();
+    for n in &names {
+        let arg = if builtin::BUILTINS.iter().any(|b| b.0 == n) {
+            format!("builtin:{n}")
+        } else {
+            n.clone()
+        };
+        let (scene, warnings) = crate::load_scene(Some(&arg), &Default::default())?;
+        if !warnings.is_empty() {
+            eprintln!(
+                "{n}: {} loader warning(s) (see `ashray render {n}`)",
+                warnings.len()
+            );
+        }
+        let label = std::path::Path::new(n)
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or(n)
+            .to_string();
+        scenes.push((label, scene));
+    }
     let ctx = crate::context_for(&a.dev)?;
     let info = ctx.info.clone();
     let gpu = GpuRenderer::new(ctx.clone())?;

@@ -98,3 +98,75 @@ fn what_each_builtin_leaves_out() {
     drop(gpu);
     assert_clean(&messages);
 }
+
+#[test]
+fn feature_detection_is_exact_on_gltf_files() {
+    use ashray::scene::features::SceneFeatures;
+    use ashray::scene::gltf::{load, GltfOptions};
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/gltf");
+    let detect = |rel: &str| {
+        let scene = load(&root.join(rel), &GltfOptions::default())
+            .unwrap()
+            .scene;
+        SceneFeatures::detect(&scene)
+    };
+    // Expectations read off each file (materials, lights) through the mapping of
+    // docs/gltf.md; files without lights get one headlight (a point light).
+    let mesh = SceneFeatures {
+        triangles: true,
+        vertex_normals: true,
+        point_lights: 1,
+        ..Default::default()
+    };
+    // One red dielectric, roughness 1: Lambert + the F0 = 0.04 lobe, no reflection ray.
+    assert_eq!(
+        detect("Box/glTF-Binary/Box.glb"),
+        SceneFeatures {
+            lambert: true,
+            blinn_phong: true,
+            ..mesh
+        }
+    );
+    // Two unlit materials: emission only.
+    assert_eq!(
+        detect("UnlitTest/glTF-Binary/UnlitTest.glb"),
+        SceneFeatures {
+            emission: true,
+            ..mesh
+        }
+    );
+    // Transmissive spheres (glass), a cloth backdrop (Lambert), an emissive label.
+    assert_eq!(
+        detect("TransmissionTest/glTF-Binary/TransmissionTest.glb"),
+        SceneFeatures {
+            glass: true,
+            lambert: true,
+            blinn_phong: true,
+            emission: true,
+            ..mesh
+        }
+    );
+    // No material at all: glTF's default (metallic 1, roughness 1): a broad lobe only.
+    assert_eq!(
+        detect("SimpleMeshes/glTF/SimpleMeshes.gltf"),
+        SceneFeatures {
+            blinn_phong: true,
+            ..mesh
+        }
+    );
+    // A grid of metallic and dielectric spheres of every roughness: smooth metals get
+    // mirror rays, smooth dielectrics a coat.
+    assert_eq!(
+        detect("MetalRoughSpheresNoTextures/glTF-Binary/MetalRoughSpheresNoTextures.glb"),
+        SceneFeatures {
+            metal: true,
+            coat: true,
+            lambert: true,
+            blinn_phong: true,
+            ..mesh
+        }
+    );
+    // Five point lights from KHR_lights_punctual, so no headlight.
+    let lamp = detect("LightsPunctualLamp/glTF/LightsPunctualLamp.gltf");
+    assert_eq!((lamp.point_lights, lamp.directional_lights), (5, 0));
+}
