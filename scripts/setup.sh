@@ -13,7 +13,7 @@
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
-pkgs=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers vulkan-tools
+pkgs=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers vulkan-tools fonts-dejavu-core
       libshaderc-dev glslang-dev spirv-tools)
 missing=()
 for p in "${pkgs[@]}"; do

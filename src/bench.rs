@@ -1,23 +1,28 @@
-//! `ashray bench`: the GPU path against the CPU reference, and the specialised pipeline
-//! against the full one, on the built-in scenes, in one run: medians of several timed
-//! runs after warm-up.
-use anyhow::{ensure, Result};
+//! `ashray bench`: a compute-throughput benchmark. A fixed, versioned suite (the
+//! built-in scenes; glTF files can be added by path) rendered on each chosen device and
+//! with the CPU reference in the same run, medians over timed runs after warm-up; the
+//! specialised pipeline against the full one; and scaling in pixels and triangles.
+use std::path::PathBuf;
+
+use anyhow::{bail, ensure, Context, Result};
 use clap::Args;
 use serde::Serialize;
 
 use ashray::compare::srgb_diff;
 use ashray::render::gpu::GpuRenderer;
 use ashray::render::specialize::Specialization;
-use ashray::render::{self, RenderSettings};
-use ashray::scene::{builtin, flatten::FlatScene};
-use ashray::vk::PipelineCache;
+use ashray::render::{self, RenderSettings, TimingSource};
+use ashray::scene::{builtin, flatten::FlatScene, Scene};
+use ashray::vk::{devices::DeviceInfo, ContextOptions, PipelineCache, VulkanContext};
 
-use crate::DeviceArgs;
+/// Version of the default suite: scenes, settings and columns. Bump it when any of them
+/// changes, so that numbers from different machines are only compared like for like.
+pub const SUITE_VERSION: &str = "ashray-bench/1";
 
 #[derive(Args)]
 pub struct BenchArgs {
     /// Comma-separated scenes: built-in names (`cornell` or `builtin:cornell`) or glTF
-    /// files (default: every built-in scene).
+    /// files, e.g. ../shared/assets/bench/bunny/bunny.glb (default: every built-in scene).
     #[arg(long, value_delimiter = ',')]
     scenes: Vec<String>,
     #[arg(long, default_value_t = 320)]
@@ -28,90 +33,129 @@ pub struct BenchArgs {
     spp: u32,
     #[arg(long, default_value_t = 5)]
     max_depth: u32,
-    /// Timed runs per scene and path (the median is reported).
+    /// Timed runs per scene and path (median and spread are reported).
     #[arg(long, default_value_t = 5)]
     runs: usize,
     /// Untimed warm-up runs before the timed ones.
     #[arg(long, default_value_t = 1)]
     warmup: usize,
+    /// Vulkan device: index, name substring, or `all` (default: the best one).
+    #[arg(long, env = "ASHRAY_DEVICE")]
+    device: Option<String>,
+    /// Enable the Khronos validation layer.
+    #[arg(long, env = "ASHRAY_VALIDATE")]
+    validate: bool,
     /// Skip the CPU reference.
     #[arg(long)]
     no_cpu: bool,
-    /// Also measure, for each feature a scene's specialised pipeline leaves out, the
-    /// cost of compiling it back in (one extra pipeline per feature).
+    /// Skip the pixel and triangle scaling runs.
+    #[arg(long)]
+    no_scaling: bool,
+    /// Also measure, per scene, the cost of compiling each left-out feature back in.
     #[arg(long)]
     features: bool,
-    #[command(flatten)]
-    dev: DeviceArgs,
-    /// Also write the results as JSON to this file.
+    /// Write the full results as JSON.
     #[arg(long)]
-    json: Option<std::path::PathBuf>,
+    json: Option<PathBuf>,
+    /// Write the tables as Markdown.
+    #[arg(long)]
+    markdown: Option<PathBuf>,
 }
 
-#[derive(Serialize)]
-struct Row {
-    scene: String,
-    rays: u64,
-    gpu_ms_median: f64,
-    gpu_ms_min: f64,
-    gpu_ms_max: f64,
-    gpu_mrays_per_s: f64,
-    /// The full pipeline (every feature compiled in) on the same scene.
-    full_gpu_ms_median: f64,
-    /// full / specialised GPU time: > 1 means specialisation pays.
-    specialization_speedup: f64,
-    /// Pipeline creation plus first frame with an empty pipeline cache, and with a
-    /// cache holding the first creation's data.
-    first_frame_cold_ms: f64,
-    first_frame_warm_ms: f64,
-    pipeline_cache_bytes: usize,
-    cpu_ms_median: Option<f64>,
-    cpu_mrays_per_s: Option<f64>,
-    gpu_over_cpu_speed: Option<f64>,
-    bvh_build_ms: f64,
-    sah_cost: f64,
-    /// GPU vs CPU image: mean and max sRGB difference (1/255 steps).
-    diff_mean: Option<f64>,
-    diff_max: Option<u8>,
-    /// Per left-out feature: GPU ms median with just that feature compiled back in.
-    feature_costs: Vec<(String, f64)>,
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Spread {
+    pub median: f64,
+    pub min: f64,
+    pub max: f64,
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
+impl Spread {
+    fn of(mut v: Vec<f64>) -> Spread {
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let median = if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        };
+        Spread {
+            median,
+            min: v[0],
+            max: v[n - 1],
+        }
     }
 }
 
-/// Median GPU ms (and the last run's image and stats) over `runs` after `warmup`.
+#[derive(Serialize)]
+struct SceneRow {
+    scene: String,
+    triangles: usize,
+    bvh: ashray::bvh::BvhStats,
+    upload_ms: Spread,
+    gpu_ms: Spread,
+    timing: TimingSource,
+    rays: render::RayCounts,
+    gpu_mrays_per_s: f64,
+    full_pipeline_gpu_ms: Spread,
+    /// full / specialised GPU time: > 1 means specialisation pays.
+    specialization_speedup: f64,
+    /// Pipeline creation + first frame with an empty and with a warm VkPipelineCache.
+    first_frame_cold_ms: f64,
+    first_frame_warm_ms: f64,
+    pipeline_cache_bytes: usize,
+    cpu_ms: Option<Spread>,
+    cpu_mrays_per_s: Option<f64>,
+    /// CPU time / GPU time: > 1 means the GPU path is faster.
+    gpu_speedup_over_cpu: Option<f64>,
+    /// GPU vs CPU image, in 8-bit sRGB (the foundation's metric).
+    diff_mean: Option<f64>,
+    diff_max: Option<u8>,
+    diff_outlier_fraction: Option<f64>,
+    /// Per left-out feature (with --features): GPU ms with it compiled back in.
+    feature_costs: Vec<(String, f64)>,
+}
+
+#[derive(Serialize)]
+struct ScalingRow {
+    what: String,
+    factor: f64,
+    gpu_ms: f64,
+    bvh_build_ms: f64,
+    rays: u64,
+}
+
+#[derive(Serialize)]
+struct DeviceReport {
+    device: DeviceInfo,
+    scenes: Vec<SceneRow>,
+    scaling: Vec<ScalingRow>,
+}
+
+/// Median-timed renders with one specialisation.
 fn time_gpu(
     gpu: &GpuRenderer,
     flat: &FlatScene,
     s: &RenderSettings,
     spec: Specialization,
     a: &BenchArgs,
-) -> Result<(Vec<f64>, render::Image, render::RenderStats)> {
-    let mut ms = Vec::new();
+) -> Result<(Spread, Spread, render::Image, render::RenderStats)> {
+    let (mut ms, mut up) = (Vec::new(), Vec::new());
     let mut last = None;
     for i in 0..a.warmup + a.runs {
-        let (img, st, _) = gpu.render_with(flat, s, spec)?;
+        let (img, st, rep) = gpu.render_with(flat, s, spec)?;
         if i >= a.warmup {
             ms.push(st.gpu_ms);
+            up.push(rep.upload_ms);
         }
         last = Some((img, st));
     }
     let (img, st) = last.expect("runs > 0");
-    Ok((ms, img, st))
+    Ok((Spread::of(ms), Spread::of(up), img, st))
 }
 
-/// Wall time of "create the pipeline, render one frame" with a given cache, on a fresh
-/// renderer (so no pipeline is reused from memory).
+/// Wall time of "create the pipeline, render one frame" on a fresh renderer.
 fn first_frame_ms(
-    ctx: &std::sync::Arc<ashray::vk::VulkanContext>,
+    ctx: &std::sync::Arc<VulkanContext>,
     cache: PipelineCache,
     flat: &FlatScene,
     s: &RenderSettings,
@@ -123,71 +167,45 @@ fn first_frame_ms(
     Ok((ms, gpu.pipeline_cache().data()?))
 }
 
-/// The specialisation with one more feature switched on, by name.
+/// The specialisation with one more feature compiled in, for each feature it lacks.
 fn with_feature(spec: Specialization, s: &RenderSettings) -> Vec<(String, Specialization)> {
     let full = Specialization::full(s);
     let mut out = Vec::new();
-    let mut add = |name: &str, on: bool, full_on: bool, f: &dyn Fn(&mut Specialization)| {
-        if !on && full_on {
+    let mut add = |name: &str, on: bool, f: &dyn Fn(&mut Specialization)| {
+        if !on {
             let mut x = spec;
             f(&mut x);
             out.push((name.to_string(), x));
         }
     };
-    add("triangles", spec.triangles, full.triangles, &|x| {
-        x.triangles = true
+    add("triangles", spec.triangles, &|x| x.triangles = true);
+    add("spheres", spec.spheres, &|x| x.spheres = true);
+    add("planes", spec.planes, &|x| x.planes = true);
+    add("vertex normals", spec.vertex_normals, &|x| {
+        x.vertex_normals = true
     });
-    add("spheres", spec.spheres, full.spheres, &|x| x.spheres = true);
-    add("planes", spec.planes, full.planes, &|x| x.planes = true);
-    add(
-        "vertex normals",
-        spec.vertex_normals,
-        full.vertex_normals,
-        &|x| x.vertex_normals = true,
-    );
-    add("lambert", spec.lambert, full.lambert, &|x| x.lambert = true);
-    add("blinn-phong", spec.blinn_phong, full.blinn_phong, &|x| {
-        x.blinn_phong = true
-    });
-    add("emission", spec.emission, full.emission, &|x| {
-        x.emission = true
-    });
-    add("metal", spec.metal, full.metal, &|x| x.metal = true);
-    add("coat", spec.coat, full.coat, &|x| x.coat = true);
-    add("glass+stack", spec.glass, full.glass, &|x| {
+    add("lambert", spec.lambert, &|x| x.lambert = true);
+    add("blinn-phong", spec.blinn_phong, &|x| x.blinn_phong = true);
+    add("emission", spec.emission, &|x| x.emission = true);
+    add("metal", spec.metal || !full.metal, &|x| x.metal = true);
+    add("coat", spec.coat, &|x| x.coat = true);
+    add("glass+stack", spec.glass || !full.glass, &|x| {
         x.glass = true;
         x.stack_size = full.stack_size;
     });
-    add("point lights", spec.point_lights, full.point_lights, &|x| {
+    add("point lights", spec.point_lights, &|x| {
         x.point_lights = true
     });
-    add(
-        "directional lights",
-        spec.directional_lights,
-        full.directional_lights,
-        &|x| x.directional_lights = true,
-    );
-    add("jitter", spec.jitter, full.jitter, &|x| x.jitter = true);
+    add("directional lights", spec.directional_lights, &|x| {
+        x.directional_lights = true
+    });
+    add("jitter", spec.jitter, &|x| x.jitter = true);
     out
 }
 
-pub fn run(a: &BenchArgs) -> Result<()> {
-    ensure!(a.runs > 0, "--runs must be at least 1");
-    let names: Vec<String> = if a.scenes.is_empty() {
-        builtin::BUILTINS.iter().map(|b| b.0.to_string()).collect()
-    } else {
-        a.scenes.clone()
-    };
-    let settings = RenderSettings {
-        width: a.width,
-        height: a.height,
-        spp: a.spp,
-        max_depth: a.max_depth,
-        ..Default::default()
-    };
-    settings.validate()?;
+fn load(names: &[String]) -> Result<Vec<(String, Scene)>> {
     let mut scenes = Vec::new();
-    for n in &names {
+    for n in names {
         let arg = if builtin::BUILTINS.iter().any(|b| b.0 == n) {
             format!("builtin:{n}")
         } else {
@@ -207,146 +225,328 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             .to_string();
         scenes.push((label, scene));
     }
-    let ctx = crate::context_for(&a.dev)?;
-    let info = ctx.info.clone();
-    let gpu = GpuRenderer::new(ctx.clone())?;
-    println!(
-        "device: {} ({}, driver {} {}, Vulkan {}, subgroup {}, timestamps {})",
-        info.name,
-        info.device_type,
-        info.driver_name,
-        info.driver_info,
-        info.api_version,
-        info.subgroup_size,
-        if info.timestamps {
-            format!("yes, {} ns/tick", info.timestamp_period_ns)
-        } else {
-            "no: host timing".into()
-        }
-    );
-    println!(
-        "settings: {}x{}, {} spp, max depth {}, {} warm-up + {} timed runs, CPU threads {}, \
-         MESA_SHADER_CACHE_DISABLE={}",
-        a.width,
-        a.height,
-        a.spp,
-        a.max_depth,
-        a.warmup,
-        a.runs,
-        rayon::current_num_threads(),
-        std::env::var("MESA_SHADER_CACHE_DISABLE").unwrap_or_else(|_| "unset".into())
-    );
-    println!(
-        "{:<10} {:>9} {:>21} {:>8} {:>8} {:>6} {:>8} {:>8} {:>7} {:>13} {:>7}",
-        "scene",
-        "rays",
-        "GPU ms med [min,max]",
-        "GPU Mr/s",
-        "full ms",
-        "spec×",
-        "CPU ms",
-        "CPU Mr/s",
-        "GPU/CPU",
-        "1st frame c/w",
-        "diff"
-    );
-    let mut rows = Vec::new();
-    for (name, scene) in &scenes {
-        let flat = FlatScene::from_scene(scene)?;
-        let spec = gpu.specialization(&flat, &settings);
-        let (mut gpu_ms, gimg, gst) = time_gpu(&gpu, &flat, &settings, spec, a)?;
-        let rays = gst.rays.total();
-        let gmin = gpu_ms.iter().cloned().fold(f64::INFINITY, f64::min);
-        let gmax = gpu_ms.iter().cloned().fold(0.0, f64::max);
-        let gmed = median(&mut gpu_ms);
-        let (mut full_ms, _, _) =
-            time_gpu(&gpu, &flat, &settings, Specialization::full(&settings), a)?;
-        let full_med = median(&mut full_ms);
-        let (cold, data) = first_frame_ms(&ctx, PipelineCache::in_memory(&ctx)?, &flat, &settings)?;
-        let (warm, _) = first_frame_ms(
-            &ctx,
-            PipelineCache::with_data(&ctx, &data, None)?,
-            &flat,
-            &settings,
-        )?;
-        let mut cpu = None;
-        if !a.no_cpu {
-            let mut cpu_ms = Vec::new();
-            let mut cimg = None;
-            for i in 0..a.warmup + a.runs {
-                let (img, st) = render::render_cpu(&flat, &settings)?;
-                if i >= a.warmup {
-                    cpu_ms.push(st.gpu_ms);
-                }
-                cimg = Some(img);
-            }
-            cpu = Some((
-                median(&mut cpu_ms),
-                srgb_diff(&gimg, &cimg.expect("runs > 0"), 2),
-            ));
-        }
-        let mut feature_costs = Vec::new();
-        if a.features {
-            for (fname, fspec) in with_feature(spec, &settings) {
-                let (mut ms, _, _) = time_gpu(&gpu, &flat, &settings, fspec, a)?;
-                feature_costs.push((fname, median(&mut ms)));
-            }
-        }
-        let mr = |ms: f64| rays as f64 / (ms * 1e3);
-        let row = Row {
-            scene: name.clone(),
-            rays,
-            gpu_ms_median: gmed,
-            gpu_ms_min: gmin,
-            gpu_ms_max: gmax,
-            gpu_mrays_per_s: mr(gmed),
-            full_gpu_ms_median: full_med,
-            specialization_speedup: full_med / gmed,
-            first_frame_cold_ms: cold,
-            first_frame_warm_ms: warm,
-            pipeline_cache_bytes: data.len(),
-            cpu_ms_median: cpu.as_ref().map(|c| c.0),
-            cpu_mrays_per_s: cpu.as_ref().map(|c| mr(c.0)),
-            gpu_over_cpu_speed: cpu.as_ref().map(|c| c.0 / gmed),
-            bvh_build_ms: flat.bvh_stats.build_ms,
-            sah_cost: flat.bvh_stats.sah_cost,
-            diff_mean: cpu.as_ref().map(|c| c.1.mean),
-            diff_max: cpu.as_ref().map(|c| c.1.max),
-            feature_costs,
-        };
-        let opt = |v: Option<f64>, p: usize| v.map_or("-".to_string(), |v| format!("{v:.p$}"));
-        println!(
-            "{:<10} {:>9} {:>21} {:>8.2} {:>8.2} {:>6.2} {:>8} {:>8} {:>7} {:>13} {:>7}",
-            row.scene,
-            row.rays,
-            format!("{:.2} [{:.2},{:.2}]", gmed, gmin, gmax),
-            row.gpu_mrays_per_s,
-            row.full_gpu_ms_median,
-            row.specialization_speedup,
-            opt(row.cpu_ms_median, 2),
-            opt(row.cpu_mrays_per_s, 2),
-            opt(row.gpu_over_cpu_speed, 2),
-            format!("{cold:.0}/{warm:.0}"),
-            opt(row.diff_mean, 3),
-        );
-        for (f, ms) in &row.feature_costs {
-            println!(
-                "    + {f:<20} {ms:>8.2} ms  ({:+.1} % vs specialised)",
-                100.0 * (ms / gmed - 1.0)
-            );
-        }
-        rows.push(row);
-    }
-    println!(
-        "(spec× = full-pipeline ms / specialised ms; 1st frame c/w = pipeline creation + first \
-         frame, ms, with an empty / a warm VkPipelineCache; pipeline cache blob {} bytes)",
-        rows.last().map_or(0, |r| r.pipeline_cache_bytes)
-    );
-    if let Some(path) = &a.json {
-        let out = serde_json::json!({ "device": info, "width": a.width, "height": a.height, "spp": a.spp,
-            "max_depth": a.max_depth, "runs": a.runs, "warmup": a.warmup, "results": rows });
-        std::fs::write(path, serde_json::to_string_pretty(&out)?)
-            .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", path.display()))?;
+    Ok(scenes)
+}
+
+/// Checks that an output file can be written before spending minutes on the benchmark.
+fn check_writable(p: &Option<PathBuf>) -> Result<()> {
+    if let Some(p) = p {
+        std::fs::write(p, b"")
+            .with_context(|| format!("{}: cannot write the output file", p.display()))?;
     }
     Ok(())
+}
+
+pub fn run(a: &BenchArgs) -> Result<()> {
+    ensure!(
+        a.runs > 0,
+        "--runs must be at least 1 (got 0): a median needs a timed run"
+    );
+    check_writable(&a.json)?;
+    check_writable(&a.markdown)?;
+    let names: Vec<String> = if a.scenes.is_empty() {
+        builtin::BUILTINS.iter().map(|b| b.0.to_string()).collect()
+    } else {
+        a.scenes.clone()
+    };
+    let settings = RenderSettings {
+        width: a.width,
+        height: a.height,
+        spp: a.spp,
+        max_depth: a.max_depth,
+        ..Default::default()
+    };
+    settings.validate()?;
+    let scenes = load(&names)?;
+    let devices = VulkanContext::list_devices()?;
+    let chosen: Vec<Option<String>> = match a.device.as_deref() {
+        Some("all") => {
+            let usable: Vec<_> = devices
+                .iter()
+                .filter(|d| ashray::vk::devices::usable(d).is_ok())
+                .map(|d| Some(d.index.to_string()))
+                .collect();
+            if usable.is_empty() {
+                bail!("--device all: no usable Vulkan device");
+            }
+            usable
+        }
+        other => vec![other.map(str::to_string)],
+    };
+    let soup_sizes = [10_000u32, 100_000, 1_000_000];
+    let pixel_factors = [0.25f64, 1.0, 4.0];
+    let per_scene = 2 + usize::from(!a.no_cpu) + 2;
+    let total = chosen.len()
+        * (scenes.len() * per_scene
+            + if a.no_scaling {
+                0
+            } else {
+                soup_sizes.len() + pixel_factors.len()
+            });
+    let bar = indicatif::ProgressBar::new(total as u64).with_style(
+        indicatif::ProgressStyle::with_template(
+            "{msg:>24} {bar:40} {pos}/{len} [{elapsed} < {eta}]",
+        )
+        .expect("valid template"),
+    );
+    let mut reports = Vec::new();
+    for sel in &chosen {
+        let ctx = VulkanContext::new(&ContextOptions {
+            validate: a.validate,
+            device: sel.clone(),
+        })?;
+        let info = ctx.info.clone();
+        let gpu = GpuRenderer::new(ctx.clone())?;
+        let mut rows = Vec::new();
+        for (name, scene) in &scenes {
+            bar.set_message(name.clone());
+            let flat = FlatScene::from_scene(scene)?;
+            let spec = gpu.specialization(&flat, &settings);
+            let (gpu_ms, upload_ms, gimg, gst) = time_gpu(&gpu, &flat, &settings, spec, a)?;
+            bar.inc(1);
+            let (full_ms, _, _, _) =
+                time_gpu(&gpu, &flat, &settings, Specialization::full(&settings), a)?;
+            bar.inc(1);
+            let (cold, data) =
+                first_frame_ms(&ctx, PipelineCache::in_memory(&ctx)?, &flat, &settings)?;
+            let (warm, _) = first_frame_ms(
+                &ctx,
+                PipelineCache::with_data(&ctx, &data, None)?,
+                &flat,
+                &settings,
+            )?;
+            bar.inc(2);
+            let mut cpu = None;
+            if !a.no_cpu {
+                let mut ms = Vec::new();
+                let mut cimg = None;
+                for i in 0..a.warmup + a.runs {
+                    let (img, st) = render::render_cpu(&flat, &settings)?;
+                    if i >= a.warmup {
+                        ms.push(st.gpu_ms);
+                    }
+                    cimg = Some(img);
+                }
+                cpu = Some((
+                    Spread::of(ms),
+                    srgb_diff(&gimg, &cimg.expect("runs > 0"), 2),
+                ));
+                bar.inc(1);
+            }
+            let mut feature_costs = Vec::new();
+            if a.features {
+                for (f, fspec) in with_feature(spec, &settings) {
+                    feature_costs.push((f, time_gpu(&gpu, &flat, &settings, fspec, a)?.0.median));
+                }
+            }
+            let rays = gst.rays.total();
+            let mr = |ms: f64| rays as f64 / (ms * 1e3);
+            rows.push(SceneRow {
+                scene: name.clone(),
+                triangles: scene.triangle_count(),
+                bvh: flat.bvh_stats,
+                upload_ms,
+                gpu_ms,
+                timing: gst.timing,
+                rays: gst.rays,
+                gpu_mrays_per_s: mr(gpu_ms.median),
+                full_pipeline_gpu_ms: full_ms,
+                specialization_speedup: full_ms.median / gpu_ms.median,
+                first_frame_cold_ms: cold,
+                first_frame_warm_ms: warm,
+                pipeline_cache_bytes: data.len(),
+                cpu_ms: cpu.as_ref().map(|c| c.0),
+                cpu_mrays_per_s: cpu.as_ref().map(|c| mr(c.0.median)),
+                gpu_speedup_over_cpu: cpu.as_ref().map(|c| c.0.median / gpu_ms.median),
+                diff_mean: cpu.as_ref().map(|c| c.1.mean),
+                diff_max: cpu.as_ref().map(|c| c.1.max),
+                diff_outlier_fraction: cpu.as_ref().map(|c| c.1.outlier_fraction()),
+                feature_costs,
+            });
+        }
+        let mut scaling = Vec::new();
+        if !a.no_scaling {
+            // Pixels: the first scene at 0.25×, 1× and 4× the pixel count.
+            let (_, first) = &scenes[0];
+            let flat = FlatScene::from_scene(first)?;
+            for f in pixel_factors {
+                bar.set_message(format!("pixels ×{f}"));
+                let k = f.sqrt();
+                let s = RenderSettings {
+                    width: ((a.width as f64 * k) as u32).max(1),
+                    height: ((a.height as f64 * k) as u32).max(1),
+                    ..settings
+                };
+                let (ms, _, _, st) = time_gpu(&gpu, &flat, &s, gpu.specialization(&flat, &s), a)?;
+                scaling.push(ScalingRow {
+                    what: format!("pixels ({}x{}, {})", s.width, s.height, scenes[0].0),
+                    factor: f,
+                    gpu_ms: ms.median,
+                    bvh_build_ms: flat.bvh_stats.build_ms,
+                    rays: st.rays.total(),
+                });
+                bar.inc(1);
+            }
+            // Triangles: a random-triangle cloud of 10k, 100k, 1M at the base resolution.
+            for n in soup_sizes {
+                bar.set_message(format!("{n} triangles"));
+                let flat = FlatScene::from_scene(&builtin::triangle_soup(n))?;
+                let (ms, _, _, st) = time_gpu(
+                    &gpu,
+                    &flat,
+                    &settings,
+                    gpu.specialization(&flat, &settings),
+                    a,
+                )?;
+                scaling.push(ScalingRow {
+                    what: format!("triangles ({n})"),
+                    factor: n as f64 / soup_sizes[0] as f64,
+                    gpu_ms: ms.median,
+                    bvh_build_ms: flat.bvh_stats.build_ms,
+                    rays: st.rays.total(),
+                });
+                bar.inc(1);
+            }
+        }
+        reports.push(DeviceReport {
+            device: info,
+            scenes: rows,
+            scaling,
+        });
+    }
+    bar.finish_and_clear();
+    let md = markdown(a, &settings, &reports);
+    println!("{md}");
+    if let Some(p) = &a.markdown {
+        std::fs::write(p, &md).with_context(|| format!("{}: cannot write", p.display()))?;
+    }
+    if let Some(p) = &a.json {
+        let out = serde_json::json!({
+            "suite": SUITE_VERSION,
+            "ashray": env!("CARGO_PKG_VERSION"),
+            "settings": { "width": a.width, "height": a.height, "spp": a.spp, "max_depth": a.max_depth,
+                          "runs": a.runs, "warmup": a.warmup, "cpu_threads": rayon::current_num_threads(),
+                          "mesa_shader_cache_disable": std::env::var("MESA_SHADER_CACHE_DISABLE").ok() },
+            "devices": reports,
+        });
+        std::fs::write(p, serde_json::to_string_pretty(&out)?)
+            .with_context(|| format!("{}: cannot write", p.display()))?;
+    }
+    Ok(())
+}
+
+fn opt(v: Option<f64>, p: usize) -> String {
+    v.map_or("-".to_string(), |v| format!("{v:.p$}"))
+}
+
+/// The report as Markdown (also what is printed).
+fn markdown(a: &BenchArgs, s: &RenderSettings, reports: &[DeviceReport]) -> String {
+    let mut o = String::new();
+    let mut line = |l: String| {
+        o.push_str(&l);
+        o.push('\n');
+    };
+    line(format!(
+        "# {SUITE_VERSION} (ashray {})",
+        env!("CARGO_PKG_VERSION")
+    ));
+    line(String::new());
+    line(format!(
+        "Settings: {}x{}, {} spp, max depth {}, {} warm-up + {} timed runs (median [min, max]), CPU reference on {} threads, MESA_SHADER_CACHE_DISABLE={}.",
+        s.width, s.height, s.spp, s.max_depth, a.warmup, a.runs, rayon::current_num_threads(),
+        std::env::var("MESA_SHADER_CACHE_DISABLE").unwrap_or_else(|_| "unset".into())
+    ));
+    for r in reports {
+        let d = &r.device;
+        line(String::new());
+        line(format!("## {} ({})", d.name, d.device_type));
+        line(String::new());
+        line(format!(
+            "Driver {} ({}), Vulkan {}, subgroup {}, timestamps: {}.",
+            d.driver_name,
+            d.driver_info,
+            d.api_version,
+            d.subgroup_size,
+            if d.timestamps {
+                format!("{} ns/tick", d.timestamp_period_ns)
+            } else {
+                "none — GPU times are host timing (labelled `host`)".into()
+            }
+        ));
+        line(String::new());
+        line("| scene | tris | BVH nodes / depth / SAH | build ms | upload ms | GPU ms | GPU Mrays/s | full ms | spec× | CPU ms | CPU Mrays/s | GPU/CPU | 1st frame cold/warm ms | sRGB diff mean/max |".into());
+        line("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|".into());
+        for x in &r.scenes {
+            let t = if x.timing == TimingSource::Timestamps {
+                ""
+            } else {
+                " (host)"
+            };
+            line(format!(
+                "| {} | {} | {} / {} / {:.1} | {:.1} | {:.2} | {:.2} [{:.2}, {:.2}]{t} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {:.0} / {:.0} | {} / {} |",
+                x.scene, x.triangles, x.bvh.nodes, x.bvh.depth, x.bvh.sah_cost, x.bvh.build_ms, x.upload_ms.median,
+                x.gpu_ms.median, x.gpu_ms.min, x.gpu_ms.max, x.gpu_mrays_per_s, x.full_pipeline_gpu_ms.median,
+                x.specialization_speedup, opt(x.cpu_ms.map(|c| c.median), 2), opt(x.cpu_mrays_per_s, 2),
+                opt(x.gpu_speedup_over_cpu, 2), x.first_frame_cold_ms, x.first_frame_warm_ms,
+                opt(x.diff_mean, 3), x.diff_max.map_or("-".into(), |m| m.to_string()),
+            ));
+        }
+        line(String::new());
+        line(format!(
+            "Rays by kind (primary / shadow / secondary): {}.",
+            r.scenes
+                .iter()
+                .map(|x| format!(
+                    "{} {}/{}/{}",
+                    x.scene, x.rays.primary, x.rays.shadow, x.rays.secondary
+                ))
+                .collect::<Vec<_>>()
+                .join("; ")
+        ));
+        for x in r.scenes.iter().filter(|x| !x.feature_costs.is_empty()) {
+            line(format!(
+                "Left-out features of {} compiled back in (GPU ms, specialised {:.2}): {}.",
+                x.scene,
+                x.gpu_ms.median,
+                x.feature_costs
+                    .iter()
+                    .map(|(f, ms)| format!(
+                        "{f} {ms:.2} ({:+.0} %)",
+                        100.0 * (ms / x.gpu_ms.median - 1.0)
+                    ))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+        if !r.scaling.is_empty() {
+            line(String::new());
+            line("| scaling | factor | GPU ms | time ratio | BVH build ms | rays |".into());
+            line("|---|---|---|---|---|---|".into());
+            for group in ["pixels", "triangles"] {
+                let rows: Vec<_> = r
+                    .scaling
+                    .iter()
+                    .filter(|x| x.what.starts_with(group))
+                    .collect();
+                let base = rows
+                    .iter()
+                    .find(|x| x.factor == 1.0)
+                    .or(rows.first())
+                    .map_or(1.0, |x| x.gpu_ms);
+                for x in rows {
+                    line(format!(
+                        "| {} | {}× | {:.2} | {:.2} | {:.1} | {} |",
+                        x.what,
+                        x.factor,
+                        x.gpu_ms,
+                        x.gpu_ms / base,
+                        x.bvh_build_ms,
+                        x.rays
+                    ));
+                }
+            }
+            line("(Linear in pixels means time ratio ≈ factor; a good BVH makes time grow about logarithmically in triangles.)".into());
+        }
+    }
+    o
 }

@@ -86,3 +86,106 @@ mod tests {
         assert_eq!((same.max, same.outliers), (0, 0));
     }
 }
+
+/// Error of an image against a reference, over all pixels and channels, in linear RGB.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct ErrorMetrics {
+    /// Root mean squared error.
+    pub rmse: f64,
+    /// Relative MSE: mean of (x − r)² / (r² + 0.01), the usual rendering-literature form
+    /// (the 0.01 keeps black reference pixels from dominating).
+    pub rel_mse: f64,
+    /// 10·log10(1 / MSE) with both images clamped to [0, 1] (the displayable range).
+    pub psnr: f64,
+    /// Largest absolute channel difference.
+    pub max_err: f64,
+}
+
+pub fn error_metrics(img: &Image, reference: &Image) -> ErrorMetrics {
+    assert_eq!(
+        (img.width, img.height),
+        (reference.width, reference.height),
+        "images differ in size"
+    );
+    let (mut se, mut rel, mut se01, mut max) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for (a, r) in img
+        .pixels
+        .iter()
+        .flatten()
+        .zip(reference.pixels.iter().flatten())
+    {
+        let (a, r) = (*a as f64, *r as f64);
+        let d = a - r;
+        se += d * d;
+        rel += d * d / (r * r + 0.01);
+        let d01 = a.clamp(0.0, 1.0) - r.clamp(0.0, 1.0);
+        se01 += d01 * d01;
+        max = max.max(d.abs());
+    }
+    let n = (img.pixels.len() * 3).max(1) as f64;
+    let mse01 = se01 / n;
+    ErrorMetrics {
+        rmse: (se / n).sqrt(),
+        rel_mse: rel / n,
+        psnr: if mse01 > 0.0 {
+            10.0 * (1.0 / mse01).log10()
+        } else {
+            f64::INFINITY
+        },
+        max_err: max,
+    }
+}
+
+/// Least-squares slope of log(y) against log(x): the convergence rate of an error curve
+/// (−0.5 for plain Monte Carlo noise against time). `None` with fewer than two usable
+/// points (both coordinates positive and finite).
+pub fn loglog_slope(points: &[(f64, f64)]) -> Option<f64> {
+    let pts: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|(x, y)| *x > 0.0 && *y > 0.0 && x.is_finite() && y.is_finite())
+        .map(|(x, y)| (x.ln(), y.ln()))
+        .collect();
+    if pts.len() < 2 {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    (sxx > 0.0).then(|| sxy / sxx)
+}
+
+#[cfg(test)]
+mod metric_tests {
+    use super::*;
+
+    #[test]
+    fn metrics_of_known_differences() {
+        let r = Image {
+            width: 2,
+            height: 1,
+            pixels: vec![[0.5; 3], [0.0; 3]],
+        };
+        let mut a = r.clone();
+        a.pixels[1] = [0.1, 0.1, 0.1];
+        let m = error_metrics(&a, &r);
+        // Three of six channels off by 0.1: MSE = 0.005.
+        assert!((m.rmse - 0.005f64.sqrt()).abs() < 1e-6);
+        assert!((m.max_err - 0.1).abs() < 1e-6);
+        assert!((m.psnr - 10.0 * (1.0 / 0.005f64).log10()).abs() < 1e-4);
+        // Relative MSE: 3 × 0.01/(0 + 0.01) / 6 = 0.5.
+        assert!((m.rel_mse - 0.5).abs() < 1e-5);
+        assert_eq!(error_metrics(&r, &r).rmse, 0.0);
+    }
+
+    #[test]
+    fn slope_of_a_power_law() {
+        let pts: Vec<(f64, f64)> = (1..8)
+            .map(|i| (2f64.powi(i), 3.0 * 2f64.powi(i).powf(-0.5)))
+            .collect();
+        assert!((loglog_slope(&pts).unwrap() + 0.5).abs() < 1e-9);
+        assert!(loglog_slope(&pts[..1]).is_none());
+        assert!(loglog_slope(&[(1.0, 0.0), (2.0, 0.0)]).is_none());
+    }
+}

@@ -12,6 +12,7 @@ pub mod color;
 pub mod compare;
 pub mod gpu_types;
 pub mod output;
+pub mod plot;
 pub mod render;
 pub mod rng;
 pub mod scene;

@@ -14,6 +14,7 @@ use ashray::scene::{builtin, flatten::FlatScene, Scene};
 use ashray::vk::{ContextOptions, VulkanContext};
 
 mod bench;
+mod converge;
 
 #[derive(Parser)]
 #[command(
@@ -40,6 +41,8 @@ enum Command {
     },
     /// Benchmark the GPU path against the CPU reference on the built-in scenes.
     Bench(bench::BenchArgs),
+    /// Error against run time: sweep spp and depth, compare with a reference, plot.
+    Converge(converge::ConvergeArgs),
 }
 
 #[derive(Args, Clone)]
@@ -462,6 +465,7 @@ fn main() -> ExitCode {
         }
         Command::Devices { json } => devices_cmd(*json),
         Command::Bench(b) => bench::run(b),
+        Command::Converge(c) => converge::run(c),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -9,6 +9,11 @@ fn ashray(args: &[&str]) -> Output {
         .expect("runs the binary")
 }
 
+/// A path that can never be written, even by root: its parent is a regular file.
+fn unwritable(name: &str) -> String {
+    format!("{}/Cargo.toml/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
 fn out_path(name: &str) -> String {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/test-output");
     std::fs::create_dir_all(&dir).unwrap();
@@ -153,18 +158,12 @@ fn bad_outputs_are_clear_errors() {
         ]),
         &["picture.jpg", ".png"],
     );
+    let bad = unwritable("x.png");
     assert_fails(
         &ashray(&[
-            "render",
-            "--cpu",
-            "-o",
-            "/nonexistent-dir/x.png",
-            "--width",
-            "8",
-            "--height",
-            "8",
+            "render", "--cpu", "-o", &bad, "--width", "8", "--height", "8",
         ]),
-        &["/nonexistent-dir/x.png"],
+        &[&bad],
     );
 }
 
@@ -307,4 +306,160 @@ fn explain_lists_features_and_what_was_left_out() {
         "{s}"
     );
     assert!(s.contains("left out (buffers) planes"), "{s}");
+}
+
+#[test]
+fn bench_reports_and_rejects_bad_input() {
+    let json = out_path("bench.json");
+    let md = out_path("bench.md");
+    let out = ashray(&[
+        "bench",
+        "--scenes",
+        "icosphere",
+        "--width",
+        "32",
+        "--height",
+        "24",
+        "--runs",
+        "2",
+        "--no-scaling",
+        "--json",
+        &json,
+        "--markdown",
+        &md,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["suite"], "ashray-bench/1");
+    let row = &v["devices"][0]["scenes"][0];
+    for key in [
+        "bvh",
+        "upload_ms",
+        "gpu_ms",
+        "rays",
+        "gpu_mrays_per_s",
+        "cpu_ms",
+        "gpu_speedup_over_cpu",
+        "specialization_speedup",
+        "diff_mean",
+    ] {
+        assert!(!row[key].is_null(), "bench row lacks {key}: {row}");
+    }
+    assert_eq!(row["rays"]["primary"], 32 * 24);
+    assert!(std::fs::read_to_string(&md)
+        .unwrap()
+        .contains("| icosphere |"));
+    assert_fails(
+        &ashray(&["bench", "--runs", "0"]),
+        &["--runs must be at least 1"],
+    );
+    assert_fails(&ashray(&["bench", "--scenes", "nope"]), &["nope"]);
+    let bad = unwritable("b.json");
+    assert_fails(&ashray(&["bench", "--json", &bad]), &[&bad, "cannot write"]);
+}
+
+#[test]
+fn no_timestamps_falls_back_to_labelled_host_timing() {
+    let out = Command::new(env!("CARGO_BIN_EXE_ashray"))
+        .args([
+            "render",
+            "-o",
+            &out_path("cli-nots.png"),
+            "--width",
+            "16",
+            "--height",
+            "12",
+            "--json",
+        ])
+        .env("ASHRAY_FORCE_NO_TIMESTAMPS", "1")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["gpu_timing"], "host_fallback");
+    assert!(v["gpu_ms"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn converge_writes_csv_plot_and_slopes() {
+    let dir = out_path("converge");
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = ashray(&[
+        "converge",
+        "builtin:spheres",
+        "--width",
+        "24",
+        "--height",
+        "16",
+        "--spp-list",
+        "1,4,16",
+        "--depth-list",
+        "0,2",
+        "--depth-spp",
+        "4",
+        "--ref-spp",
+        "64",
+        "--runs",
+        "1",
+        "--out",
+        &dir,
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("slope of log RMSE vs log time, gpu spp sweep"),
+        "{stdout}"
+    );
+    let csv = std::fs::read_to_string(format!("{dir}/converge.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(
+        lines[0],
+        "path,sweep,spp,max_depth,gpu_ms,wall_ms,rmse,rel_mse,psnr,max_err"
+    );
+    assert_eq!(
+        lines.len(),
+        1 + 2 * (3 + 2),
+        "GPU and CPU rows for 3 spp and 2 depths"
+    );
+    // More samples, less error: RMSE at 16 spp below RMSE at 1 spp (GPU rows).
+    let rmse = |spp: &str| -> f64 {
+        lines
+            .iter()
+            .find(|l| l.starts_with(&format!("gpu,spp,{spp},")))
+            .unwrap()
+            .split(',')
+            .nth(6)
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    assert!(rmse("16") < rmse("1"), "{csv}");
+    for f in ["converge.png", "converge.svg"] {
+        assert!(
+            std::fs::metadata(format!("{dir}/{f}")).unwrap().len() > 1000,
+            "{f} written"
+        );
+    }
+    // A cached reference is reused.
+    assert!(std::fs::read_dir(&dir).unwrap().any(|e| e
+        .unwrap()
+        .file_name()
+        .to_string_lossy()
+        .starts_with("reference-")));
+    let bad = unwritable("conv");
+    assert_fails(&ashray(&["converge", "--out", &bad]), &[&bad]);
+    assert_fails(&ashray(&["converge", "builtin:nope"]), &["nope"]);
 }

@@ -374,6 +374,46 @@ pub fn icosphere_scene() -> Scene {
     }
 }
 
+/// `n` random triangles filling the cube [−1, 1]³ (sized so the cloud stays equally
+/// dense for every `n`), diffuse, under one point light: the triangle-count scaling
+/// scene of `ashray bench`. Deterministic for a given `n`.
+pub fn triangle_soup(n: u32) -> Scene {
+    let r = |i: u32, d: u32| crate::rng::random(0x50c0, i, 0, d);
+    let size = 2.0 * 2.0 / (n.max(1) as f32).cbrt();
+    let mut positions = Vec::with_capacity(3 * n as usize);
+    for i in 0..n {
+        let c = Vec3::new(r(i, 0), r(i, 1), r(i, 2)) * 2.0 - 1.0;
+        for k in 0..3 {
+            positions.push(c + (Vec3::new(r(i, 3 + k), r(i, 6 + k), r(i, 9 + k)) - 0.5) * size);
+        }
+    }
+    let v = Vec3::new;
+    Scene {
+        name: format!("soup-{n}"),
+        camera: Camera {
+            eye: v(0.0, 0.5, 4.0),
+            center: Vec3::ZERO,
+            up: Vec3::Y,
+            fovy_deg: 40.0,
+        },
+        materials: vec![diffuse([0.7, 0.7, 0.7])],
+        meshes: vec![Mesh {
+            positions,
+            normals: None,
+            indices: (0..n).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect(),
+            material: 0,
+        }],
+        spheres: vec![],
+        planes: vec![],
+        lights: vec![Light::Point {
+            position: v(2.0, 3.0, 4.0),
+            color: Vec3::ONE,
+            intensity: 25.0,
+        }],
+        background: v(0.1, 0.1, 0.12),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -201,7 +201,12 @@ impl VulkanContext {
             .collect();
         let index = devices::select(&infos, opts.device.as_deref()).map_err(|e| anyhow!(e))?;
         let physical = physicals[index];
-        let info = infos[index].clone();
+        let mut info = infos[index].clone();
+        // Test hook: behave as a device without compute timestamps, so that the host-
+        // timing fallback can be exercised on devices that have them.
+        if std::env::var_os("ASHRAY_FORCE_NO_TIMESTAMPS").is_some() {
+            info.timestamps = false;
+        }
         let queue_family = info
             .compute_queue_family
             .expect("select() checks for a compute queue");

@@ -1,0 +1,314 @@
+//! `ashray converge`: error against run time. Renders a sweep of samples per pixel and
+//! of maximum depths on the GPU and with the CPU reference, measures each image against
+//! a reference, and writes `converge.csv` and a log–log plot.
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+
+use ashray::compare::{error_metrics, loglog_slope, ErrorMetrics};
+use ashray::plot::{loglog, Series};
+use ashray::render::gpu::GpuRenderer;
+use ashray::render::{self, Image, RenderSettings};
+use ashray::scene::flatten::FlatScene;
+use ashray::scene::gltf::GltfOptions;
+
+use crate::DeviceArgs;
+
+#[derive(Args)]
+pub struct ConvergeArgs {
+    /// Scene: builtin:NAME or a glTF file (default: the built-in default scene).
+    scene: Option<String>,
+    /// Reference image (linear EXR of the same size). Default: rendered once at
+    /// --ref-spp and the deepest --depth-list entry, and cached in the output folder.
+    #[arg(long = "ref")]
+    reference: Option<PathBuf>,
+    #[arg(long, value_delimiter = ',', default_value = "1,2,4,8,16,32,64")]
+    spp_list: Vec<u32>,
+    #[arg(long, value_delimiter = ',', default_value = "0,1,2,3,5,8")]
+    depth_list: Vec<u32>,
+    /// Samples per pixel of the depth sweep.
+    #[arg(long, default_value_t = 16)]
+    depth_spp: u32,
+    /// Samples per pixel of the rendered reference.
+    #[arg(long, default_value_t = 1024)]
+    ref_spp: u32,
+    #[arg(long, default_value_t = 160)]
+    width: u32,
+    #[arg(long, default_value_t = 120)]
+    height: u32,
+    /// Timed runs per point (the median time is used; the image is the same each run).
+    #[arg(long, default_value_t = 3)]
+    runs: usize,
+    /// Output folder for converge.csv, converge.png, converge.svg and the cached reference.
+    #[arg(long, default_value = "converge-out")]
+    out: PathBuf,
+    /// Skip the CPU reference curves.
+    #[arg(long)]
+    no_cpu: bool,
+    #[command(flatten)]
+    dev: DeviceArgs,
+}
+
+struct Point {
+    path: &'static str,
+    sweep: &'static str,
+    spp: u32,
+    depth: u32,
+    ms: f64,
+    wall_ms: f64,
+    err: ErrorMetrics,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Seed of the reference's samples: different from the sweep's (seed 0), so that the
+/// reference's noise is independent of the images measured against it.
+const REFERENCE_SEED: u32 = 0x5eed;
+
+pub fn run(a: &ConvergeArgs) -> Result<()> {
+    if a.spp_list.is_empty() || a.depth_list.is_empty() || a.runs == 0 {
+        bail!("--spp-list, --depth-list and --runs must not be empty or zero");
+    }
+    let (scene, warnings) = crate::load_scene(a.scene.as_deref(), &GltfOptions::default())?;
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
+    let flat = FlatScene::from_scene(&scene)?;
+    let deepest = *a.depth_list.iter().max().unwrap();
+    let base = RenderSettings {
+        width: a.width,
+        height: a.height,
+        spp: a.ref_spp,
+        max_depth: deepest,
+        ..Default::default()
+    };
+    base.validate()?;
+    for &spp in a.spp_list.iter().chain([&a.depth_spp]) {
+        RenderSettings { spp, ..base }.validate()?;
+    }
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("{}: cannot create the output folder", a.out.display()))?;
+    let gpu = GpuRenderer::new(crate::context_for(&a.dev)?)?;
+    let device = gpu.context().info.name.clone();
+
+    // The reference.
+    let reference = match &a.reference {
+        Some(p) => read_exr(p, a.width, a.height)?,
+        None => {
+            let cached = a.out.join(format!(
+                "reference-{}-{}x{}-spp{}-d{}.exr",
+                scene.name, a.width, a.height, a.ref_spp, deepest
+            ));
+            if cached.exists() {
+                eprintln!("reference: {} (cached)", cached.display());
+                read_exr(&cached, a.width, a.height)?
+            } else {
+                eprintln!(
+                    "reference: rendering {}x{} at {} spp, depth {} on {device} ...",
+                    a.width, a.height, a.ref_spp, deepest
+                );
+                let s = RenderSettings {
+                    seed: REFERENCE_SEED,
+                    ..base
+                };
+                let (img, _, _) = gpu.render(&flat, &s)?;
+                ashray::output::write_image(&img, &cached)?;
+                img
+            }
+        }
+    };
+
+    let mut points = Vec::new();
+    let sweeps: Vec<(&'static str, RenderSettings)> = a
+        .spp_list
+        .iter()
+        .map(|&spp| {
+            (
+                "spp",
+                RenderSettings {
+                    spp,
+                    seed: 0,
+                    ..base
+                },
+            )
+        })
+        .chain(a.depth_list.iter().map(|&d| {
+            (
+                "depth",
+                RenderSettings {
+                    spp: a.depth_spp,
+                    max_depth: d,
+                    seed: 0,
+                    ..base
+                },
+            )
+        }))
+        .collect();
+    // One untimed render first, so that no point pays for compiling the pipeline.
+    gpu.render(&flat, &RenderSettings { spp: 1, ..base })?;
+    let bar = indicatif::ProgressBar::new((sweeps.len() * if a.no_cpu { 1 } else { 2 }) as u64);
+    for (sweep, s) in &sweeps {
+        let (mut ms, mut wall) = (Vec::new(), Vec::new());
+        let mut img = None;
+        for _ in 0..a.runs {
+            let t = std::time::Instant::now();
+            let (i, st, _) = gpu.render(&flat, s)?;
+            wall.push(t.elapsed().as_secs_f64() * 1e3);
+            ms.push(st.gpu_ms);
+            img = Some(i);
+        }
+        let err = error_metrics(&img.unwrap(), &reference);
+        points.push(Point {
+            path: "gpu",
+            sweep,
+            spp: s.spp,
+            depth: s.max_depth,
+            ms: median(ms),
+            wall_ms: median(wall),
+            err,
+        });
+        bar.inc(1);
+        if !a.no_cpu {
+            let mut ms = Vec::new();
+            let mut img = None;
+            for _ in 0..a.runs {
+                let (i, st) = render::render_cpu(&flat, s)?;
+                ms.push(st.gpu_ms);
+                img = Some(i);
+            }
+            let err = error_metrics(&img.unwrap(), &reference);
+            let t = median(ms);
+            points.push(Point {
+                path: "cpu",
+                sweep,
+                spp: s.spp,
+                depth: s.max_depth,
+                ms: t,
+                wall_ms: t,
+                err,
+            });
+            bar.inc(1);
+        }
+    }
+    bar.finish_and_clear();
+
+    // CSV.
+    let mut csv =
+        String::from("path,sweep,spp,max_depth,gpu_ms,wall_ms,rmse,rel_mse,psnr,max_err\n");
+    for p in &points {
+        writeln!(
+            csv,
+            "{},{},{},{},{:.4},{:.4},{:.6e},{:.6e},{:.3},{:.6e}",
+            p.path,
+            p.sweep,
+            p.spp,
+            p.depth,
+            p.ms,
+            p.wall_ms,
+            p.err.rmse,
+            p.err.rel_mse,
+            p.err.psnr,
+            p.err.max_err
+        )
+        .unwrap();
+    }
+    let csv_path = a.out.join("converge.csv");
+    std::fs::write(&csv_path, csv).with_context(|| format!("writing {}", csv_path.display()))?;
+
+    // Table, slopes, plot.
+    println!(
+        "scene {} on {device}, {}x{}, reference {}",
+        scene.name,
+        a.width,
+        a.height,
+        a.reference
+            .as_ref()
+            .map_or(format!("{} spp, depth {deepest}", a.ref_spp), |p| p
+                .display()
+                .to_string())
+    );
+    println!(
+        "{:<4} {:<6} {:>5} {:>6} {:>10} {:>11} {:>11} {:>8} {:>10}",
+        "path", "sweep", "spp", "depth", "ms", "RMSE", "relMSE", "PSNR", "max err"
+    );
+    for p in &points {
+        println!(
+            "{:<4} {:<6} {:>5} {:>6} {:>10.2} {:>11.4e} {:>11.4e} {:>8.2} {:>10.4}",
+            p.path,
+            p.sweep,
+            p.spp,
+            p.depth,
+            p.ms,
+            p.err.rmse,
+            p.err.rel_mse,
+            p.err.psnr,
+            p.err.max_err
+        );
+    }
+    let mut series = Vec::new();
+    for path in ["gpu", "cpu"] {
+        for sweep in ["spp", "depth"] {
+            let pts: Vec<(f64, f64)> = points
+                .iter()
+                .filter(|p| p.path == path && p.sweep == sweep)
+                .map(|p| (p.ms, p.err.rmse))
+                .collect();
+            if pts.is_empty() {
+                continue;
+            }
+            let slope = loglog_slope(&pts);
+            let slope_txt = slope.map_or("n/a".to_string(), |s| format!("{s:.2}"));
+            println!("slope of log RMSE vs log time, {path} {sweep} sweep: {slope_txt}");
+            let label = if path == "gpu" { "GPU" } else { "CPU ref" };
+            series.push(Series {
+                name: format!("{label}, {sweep} sweep (slope {slope_txt})"),
+                points: pts,
+                dashed: path == "cpu",
+            });
+        }
+    }
+    let title = format!(
+        "{}: RMSE vs render time ({}x{})",
+        scene.name, a.width, a.height
+    );
+    for ext in ["png", "svg"] {
+        let p = a.out.join(format!("converge.{ext}"));
+        loglog(
+            &p,
+            &title,
+            "render time [ms] (GPU: timestamps; CPU: wall)",
+            "RMSE vs reference (linear)",
+            &series,
+        )?;
+    }
+    println!(
+        "wrote {}, converge.png and converge.svg in {}",
+        csv_path.display(),
+        a.out.display()
+    );
+    Ok(())
+}
+
+fn read_exr(p: &Path, w: u32, h: u32) -> Result<Image> {
+    let img = image::open(p)
+        .with_context(|| format!("{}: cannot read the reference image", p.display()))?
+        .to_rgb32f();
+    if img.dimensions() != (w, h) {
+        bail!(
+            "{}: the reference is {}x{}, the sweep renders {w}x{h}",
+            p.display(),
+            img.width(),
+            img.height()
+        );
+    }
+    Ok(Image {
+        width: w,
+        height: h,
+        pixels: img.pixels().map(|p| p.0).collect(),
+    })
+}
