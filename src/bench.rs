@@ -304,8 +304,13 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             let spec = gpu.specialization(&flat, &settings);
             let (gpu_ms, upload_ms, gimg, gst) = time_gpu(&gpu, &flat, &settings, spec, a)?;
             bar.inc(1);
-            let (full_ms, _, _, _) =
-                time_gpu(&gpu, &flat, &settings, Specialization::full(&settings), a)?;
+            let (full_ms, _, _, _) = time_gpu(
+                &gpu,
+                &flat,
+                &settings,
+                gpu.full_specialization(&flat, &settings),
+                a,
+            )?;
             bar.inc(1);
             let (cold, data) =
                 first_frame_ms(&ctx, PipelineCache::in_memory(&ctx)?, &flat, &settings)?;

@@ -15,17 +15,28 @@ layout(std430, set = 0, binding = 3) readonly buffer Planes { vec4 plane_data[];
 layout(std430, set = 0, binding = 4) readonly buffer Materials { vec4 material_data[]; };  // 4 per material
 layout(std430, set = 0, binding = 5) readonly buffer Lights { vec4 light_data[]; };        // 2 per light
 
+// Uniform-buffer views of the nodes and primitives, for devices where a uniform fetch
+// is much cheaper than a storage fetch and the data fits in 64 KiB. On llvmpipe a
+// storage load with per-lane addresses is a loop over the 8 lanes with a bounds check
+// per component; a uniform load is one branch-free gather (measured: see README,
+// "Benchmarks"). GPUs prefer storage buffers for divergent reads (uniform caches
+// serialise them), so the host enables this only on CPU devices. Same bytes, std140
+// (a vec4 array has the same 16-byte stride in std140 and std430).
+const uint UBO_VEC4S = 4096u;  // 64 KiB
+layout(std140, set = 0, binding = 8) uniform NodesU { vec4 node_u[UBO_VEC4S]; };
+layout(std140, set = 0, binding = 9) uniform PrimsU { vec4 prim_u[UBO_VEC4S]; };
+
 BvhNode load_node(uint i) {
-    vec4 a = node_data[2u * i];
-    vec4 b = node_data[2u * i + 1u];
+    vec4 a = UBO_NODES ? node_u[2u * i] : node_data[2u * i];
+    vec4 b = UBO_NODES ? node_u[2u * i + 1u] : node_data[2u * i + 1u];
     return BvhNode(a.xyz, floatBitsToUint(a.w), b.xyz, floatBitsToUint(b.w));
 }
 
 Prim load_prim(uint i) {
-    vec4 a = prim_data[3u * i];
-    vec4 b = prim_data[3u * i + 1u];
+    vec4 a = UBO_PRIMS ? prim_u[3u * i] : prim_data[3u * i];
+    vec4 b = UBO_PRIMS ? prim_u[3u * i + 1u] : prim_data[3u * i + 1u];
     // Spheres use only the first two rows.
-    vec4 c = HAS_TRIANGLES ? prim_data[3u * i + 2u] : vec4(0.0);
+    vec4 c = !HAS_TRIANGLES ? vec4(0.0) : UBO_PRIMS ? prim_u[3u * i + 2u] : prim_data[3u * i + 2u];
     return Prim(a.xyz, floatBitsToUint(a.w), b.xyz, floatBitsToUint(b.w), c.xyz, 0u);
 }
 

@@ -73,6 +73,8 @@ pub struct GpuRenderer {
     /// Specialise the pipeline to each scene's features (default); `false` renders
     /// every scene with the full pipeline.
     pub specialize: bool,
+    /// Read small node/primitive buffers through uniform views; see [`uniform_fetch`].
+    pub uniform_fetch: bool,
     /// Compiled pipelines by specialization constants: creating one makes the driver
     /// compile the shader, so frames reuse them.
     pipelines: Mutex<HashMap<Vec<u32>, Arc<ComputePipeline>>>,
@@ -80,22 +82,56 @@ pub struct GpuRenderer {
     cache: PipelineCache,
 }
 
-/// Bindings of trace.comp: six scene buffers, the tile output and the ray counters.
-const BINDINGS: u32 = 8;
+/// Bindings of trace.comp: six scene buffers, the tile output, the ray counters, and the
+/// uniform views of the nodes and primitives (lib/buffers.glsl).
+const BINDING_TYPES: [vk::DescriptorType; 10] = {
+    const S: vk::DescriptorType = vk::DescriptorType::STORAGE_BUFFER;
+    const U: vk::DescriptorType = vk::DescriptorType::UNIFORM_BUFFER;
+    [S, S, S, S, S, S, S, S, U, U]
+};
+
+/// Size of the shader's uniform views (`UBO_VEC4S` vec4s in lib/buffers.glsl).
+const UBO_BYTES: u64 = 65536;
+
+/// Whether small node/primitive buffers are read through uniform views: on CPU
+/// devices (lavapipe, SwiftShader), where a divergent uniform fetch is a cheap gather
+/// and a storage fetch a per-lane loop, and only if 64 KiB uniform ranges are allowed.
+/// `ASHRAY_UNIFORM_FETCH=0|1` overrides it (for measurements).
+pub fn uniform_fetch(info: &crate::vk::devices::DeviceInfo) -> bool {
+    match std::env::var("ASHRAY_UNIFORM_FETCH").ok().as_deref() {
+        Some("0") => false,
+        Some("1") => info.max_uniform_buffer_range as u64 >= UBO_BYTES,
+        _ => {
+            info.raw_type == vk::PhysicalDeviceType::CPU
+                && info.max_uniform_buffer_range as u64 >= UBO_BYTES
+        }
+    }
+}
 
 /// The scene's buffers on the device.
 struct SceneBuffers {
     buffers: Vec<Buffer>,
     placeholder: Buffer,
+    ubo_placeholder: Buffer,
     /// Per binding 0..=5: index into `buffers`, or `None` for the placeholder.
     slots: Vec<Option<usize>>,
+    /// Bindings 8, 9 (uniform views of bindings 0, 1): index into `buffers`, or `None`.
+    uniform_slots: [Option<usize>; 2],
 }
 
 impl SceneBuffers {
+    /// Bindings 0..=5.
     fn bindings(&self) -> impl Iterator<Item = &Buffer> {
         self.slots
             .iter()
             .map(|s| s.map_or(&self.placeholder, |i| &self.buffers[i]))
+    }
+
+    /// Bindings 8 and 9.
+    fn uniform_bindings(&self) -> impl Iterator<Item = &Buffer> {
+        self.uniform_slots
+            .iter()
+            .map(|s| s.map_or(&self.ubo_placeholder, |i| &self.buffers[i]))
     }
 }
 
@@ -129,6 +165,7 @@ impl GpuRenderer {
     }
 
     pub fn with_cache(ctx: Arc<VulkanContext>, cache: PipelineCache) -> GpuRenderer {
+        let uniform = uniform_fetch(&ctx.info);
         // Tuning knob for experiments: ASHRAY_GROUP=WxH.
         let group = std::env::var("ASHRAY_GROUP")
             .ok()
@@ -144,6 +181,7 @@ impl GpuRenderer {
             samples_per_pass: SAMPLES_PER_PASS,
             group,
             specialize: true,
+            uniform_fetch: uniform,
             pipelines: Mutex::default(),
             cache,
         }
@@ -167,7 +205,7 @@ impl GpuRenderer {
         let p = Arc::new(ComputePipeline::new(
             &self.ctx,
             TRACE_SPV,
-            BINDINGS,
+            &BINDING_TYPES,
             std::mem::size_of::<PushConstants>() as u32,
             &constants,
             self.cache.raw,
@@ -178,19 +216,34 @@ impl GpuRenderer {
 
     /// The specialization this renderer uses for `scene` under `s`.
     pub fn specialization(&self, scene: &FlatScene, s: &RenderSettings) -> Specialization {
-        if self.specialize {
+        let spec = if self.specialize {
             Specialization::for_scene(&scene.features, s)
         } else {
             Specialization::full(s)
-        }
+        };
+        self.with_device_choices(scene, spec)
+    }
+
+    /// The full pipeline (every scene feature compiled in) on this device.
+    pub fn full_specialization(&self, scene: &FlatScene, s: &RenderSettings) -> Specialization {
+        self.with_device_choices(scene, Specialization::full(s))
+    }
+
+    fn with_device_choices(&self, scene: &FlatScene, mut spec: Specialization) -> Specialization {
+        let fits = |bytes: usize| self.uniform_fetch && bytes as u64 <= UBO_BYTES;
+        spec.uniform_nodes = fits(std::mem::size_of_val(scene.nodes.as_slice()));
+        spec.uniform_prims = fits(std::mem::size_of_val(scene.prims.as_slice()));
+        spec
     }
 
     /// Copies each needed byte slice into its own device-local storage buffer; the
     /// others share one placeholder.
+    /// `uniform[i]`: part i is also read through a 64 KiB uniform view (bindings 8, 9).
     fn upload(
         &self,
         cmds: &Commands,
         parts: &[(&'static str, &[u8], bool)],
+        uniform: [bool; 2],
     ) -> Result<SceneBuffers> {
         let mut staging = Vec::new();
         let mut buffers = Vec::new();
@@ -201,14 +254,23 @@ impl GpuRenderer {
             vk::BufferUsageFlags::STORAGE_BUFFER,
             MemoryLocation::GpuOnly,
         )?;
+        // A uniform binding whose view is unused still needs a buffer of the block's size.
+        let ubo_placeholder = Buffer::new(
+            &self.ctx,
+            "uniform placeholder",
+            UBO_BYTES,
+            vk::BufferUsageFlags::UNIFORM_BUFFER,
+            MemoryLocation::GpuOnly,
+        )?;
         let mut slots = Vec::new();
-        for (name, bytes, needed) in parts {
+        for (i, (name, bytes, needed)) in parts.iter().enumerate() {
             if !needed {
                 slots.push(None);
                 continue;
             }
             slots.push(Some(buffers.len()));
             let size = bytes.len() as u64;
+            let as_uniform = uniform.get(i).copied().unwrap_or(false);
             let mut s = Buffer::new(
                 &self.ctx,
                 name,
@@ -217,11 +279,18 @@ impl GpuRenderer {
                 MemoryLocation::CpuToGpu,
             )?;
             s.write(bytes);
-            let usage = vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_DST;
+            let mut usage =
+                vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_DST;
+            // A uniform view reads a whole 64 KiB block: the buffer is at least that big.
+            let mut alloc = size;
+            if as_uniform {
+                usage |= vk::BufferUsageFlags::UNIFORM_BUFFER;
+                alloc = alloc.max(UBO_BYTES);
+            }
             buffers.push(Buffer::new(
                 &self.ctx,
                 name,
-                size,
+                alloc,
                 usage,
                 MemoryLocation::GpuOnly,
             )?);
@@ -259,10 +328,13 @@ impl GpuRenderer {
             };
         })?;
         // Staging buffers are dropped here, after the fence wait inside run().
+        let uniform_slots = [0, 1].map(|i| if uniform[i] { slots[i] } else { None });
         Ok(SceneBuffers {
             buffers,
             placeholder,
+            ubo_placeholder,
             slots,
+            uniform_slots,
         })
     }
 
@@ -301,8 +373,16 @@ impl GpuRenderer {
             bytemuck::cast_slice(&scene.normals)
         };
         let parts: [(&'static str, &[u8], bool); 6] = [
-            ("bvh nodes", bytemuck::cast_slice(&scene.nodes), any_prims),
-            ("prims", bytemuck::cast_slice(&scene.prims), any_prims),
+            (
+                "bvh nodes",
+                bytemuck::cast_slice(&scene.nodes),
+                any_prims || spec.uniform_nodes,
+            ),
+            (
+                "prims",
+                bytemuck::cast_slice(&scene.prims),
+                any_prims || spec.uniform_prims,
+            ),
             ("prim normals", normals, spec.vertex_normals && any_prims),
             (
                 "planes",
@@ -322,7 +402,7 @@ impl GpuRenderer {
         ];
         let buffers_left_out: Vec<&'static str> =
             parts.iter().filter(|p| !p.2).map(|p| p.0).collect();
-        let scene_buffers = self.upload(&cmds, &parts)?;
+        let scene_buffers = self.upload(&cmds, &parts, [spec.uniform_nodes, spec.uniform_prims])?;
         let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
 
         let tiles = tiles(s, self.samples_per_tile);
@@ -367,6 +447,7 @@ impl GpuRenderer {
         let mut bindings: Vec<&Buffer> = scene_buffers.bindings().collect();
         bindings.push(&output);
         bindings.push(&counters);
+        bindings.extend(scene_buffers.uniform_bindings());
         let set = DescriptorSet::new(&pipeline, &bindings)?;
         let timestamps = if ctx.info.timestamps {
             Some(Timestamps::new(ctx)?)

@@ -25,6 +25,10 @@ pub struct Specialization {
     pub directional_lights: bool,
     /// Jittered sample positions (spp > 1); one sample goes through the pixel centre.
     pub jitter: bool,
+    /// Fetch BVH nodes / primitives through uniform-buffer views (constants 16, 17):
+    /// a device property (see `render::gpu::uniform_fetch`), not a scene feature.
+    pub uniform_nodes: bool,
+    pub uniform_prims: bool,
 }
 
 /// Path-stack entries for glass at `max_depth`: a depth-first walk keeps at most one
@@ -58,6 +62,8 @@ impl Specialization {
             point_lights: f.point_lights > 0,
             directional_lights: f.directional_lights > 0,
             jitter: s.spp > 1,
+            uniform_nodes: false,
+            uniform_prims: false,
         }
     }
 
@@ -89,6 +95,8 @@ impl Specialization {
             b(self.point_lights),
             b(self.directional_lights),
             b(self.jitter),
+            b(self.uniform_nodes),
+            b(self.uniform_prims),
         ]
     }
 

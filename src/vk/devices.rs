@@ -22,6 +22,7 @@ pub struct DeviceInfo {
     pub max_workgroup_invocations: u32,
     pub max_workgroup_count: [u32; 3],
     pub max_storage_buffer_range: u32,
+    pub max_uniform_buffer_range: u32,
     pub max_push_constants_size: u32,
     /// Nanoseconds per timestamp tick.
     pub timestamp_period_ns: f32,
@@ -113,6 +114,7 @@ pub fn describe(instance: &ash::Instance, pd: vk::PhysicalDevice, index: usize) 
         max_workgroup_invocations: props.limits.max_compute_work_group_invocations,
         max_workgroup_count: props.limits.max_compute_work_group_count,
         max_storage_buffer_range: props.limits.max_storage_buffer_range,
+        max_uniform_buffer_range: props.limits.max_uniform_buffer_range,
         max_push_constants_size: props.limits.max_push_constants_size,
         timestamp_period_ns: props.limits.timestamp_period,
         timestamps: timestamp_bits > 0,

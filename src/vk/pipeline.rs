@@ -1,4 +1,4 @@
-//! A compute pipeline whose descriptor set layout is N storage buffers (bindings 0..N)
+//! A compute pipeline whose descriptor set layout is N buffers (bindings 0..N, storage or uniform)
 //! plus one push-constant block, with optional `u32` specialization constants; and the
 //! descriptor sets that point its bindings at concrete buffers.
 //!
@@ -17,7 +17,8 @@ pub struct ComputePipeline {
     set_layout: vk::DescriptorSetLayout,
     pub layout: vk::PipelineLayout,
     pub pipeline: vk::Pipeline,
-    bindings: u32,
+    /// Descriptor type of each binding 0..n.
+    bindings: Vec<vk::DescriptorType>,
 }
 
 /// One descriptor set (and the pool it came from) for a [`ComputePipeline`].
@@ -32,7 +33,7 @@ impl ComputePipeline {
     pub fn new(
         ctx: &Arc<VulkanContext>,
         spirv: &[u8],
-        bindings: u32,
+        bindings: &[vk::DescriptorType],
         push_constant_size: u32,
         spec: &[u32],
         cache: vk::PipelineCache,
@@ -40,11 +41,13 @@ impl ComputePipeline {
         let d = &ctx.device;
         let words =
             ash::util::read_spv(&mut std::io::Cursor::new(spirv)).context("reading SPIR-V")?;
-        let binding_list: Vec<_> = (0..bindings)
-            .map(|b| {
+        let binding_list: Vec<_> = bindings
+            .iter()
+            .enumerate()
+            .map(|(b, &ty)| {
                 vk::DescriptorSetLayoutBinding::default()
-                    .binding(b)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .binding(b as u32)
+                    .descriptor_type(ty)
                     .descriptor_count(1)
                     .stage_flags(vk::ShaderStageFlags::COMPUTE)
             })
@@ -54,7 +57,7 @@ impl ComputePipeline {
             set_layout: vk::DescriptorSetLayout::null(),
             layout: vk::PipelineLayout::null(),
             pipeline: vk::Pipeline::null(),
-            bindings,
+            bindings: bindings.to_vec(),
         };
         // SAFETY: each create info points at live locals; every handle is stored in `p`
         // as soon as it exists, so an early `?` return destroys what was made (Drop skips
@@ -115,16 +118,23 @@ impl DescriptorSet {
     /// Allocates a set for `pipeline` with binding i pointing at `buffers[i]`.
     pub fn new(pipeline: &ComputePipeline, buffers: &[&Buffer]) -> Result<DescriptorSet> {
         assert_eq!(
-            buffers.len() as u32,
-            pipeline.bindings,
+            buffers.len(),
+            pipeline.bindings.len(),
             "one buffer per binding"
         );
         let ctx = &pipeline.ctx;
         let d = &ctx.device;
-        let sizes = [vk::DescriptorPoolSize {
-            ty: vk::DescriptorType::STORAGE_BUFFER,
-            descriptor_count: pipeline.bindings,
-        }];
+        let sizes: Vec<_> = [
+            vk::DescriptorType::STORAGE_BUFFER,
+            vk::DescriptorType::UNIFORM_BUFFER,
+        ]
+        .into_iter()
+        .map(|ty| vk::DescriptorPoolSize {
+            ty,
+            descriptor_count: pipeline.bindings.iter().filter(|&&t| t == ty).count() as u32,
+        })
+        .filter(|s| s.descriptor_count > 0)
+        .collect();
         // SAFETY: valid create/allocate infos on a live device; the pool is destroyed in
         // Drop (also on the error path, through `s`).
         unsafe {
@@ -163,7 +173,7 @@ impl DescriptorSet {
                     vk::WriteDescriptorSet::default()
                         .dst_set(s.set)
                         .dst_binding(i as u32)
-                        .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                        .descriptor_type(pipeline.bindings[i])
                         .buffer_info(info)
                 })
                 .collect();
