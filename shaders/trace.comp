@@ -39,8 +39,17 @@ void main() {
         vec2 ij = vec2(pixel) + jitter;
         float sx = (ij.x - half_w) / half_w;
         float sy = (half_h - ij.y) / half_h;
-        vec3 dir = normalize(sx * pc.u_scaled + sy * pc.v_scaled - pc.w);
-        sum += trace_path(pc.eye, dir, counts);
+        vec3 origin = pc.eye;
+        vec3 dir;
+        if (ORTHOGRAPHIC) {
+            // Parallel rays from the image plane through the eye (u_scaled, v_scaled hold
+            // the view's half width and half height).
+            origin = pc.eye + sx * pc.u_scaled + sy * pc.v_scaled;
+            dir = -pc.w;
+        } else {
+            dir = normalize(sx * pc.u_scaled + sy * pc.v_scaled - pc.w);
+        }
+        sum += trace_path(origin, dir, counts);
     }
     out_pixels[out_index] = vec4(end == pc.spp ? sum / float(pc.spp) : sum, 1.0);
 

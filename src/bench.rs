@@ -199,6 +199,8 @@ fn with_feature(spec: Specialization, s: &RenderSettings) -> Vec<(String, Specia
     add("directional lights", spec.directional_lights, &|x| {
         x.directional_lights = true
     });
+    add("spot cones", spec.spot_lights, &|x| x.spot_lights = true);
+    add("light ranges", spec.light_range, &|x| x.light_range = true);
     add("jitter", spec.jitter, &|x| x.jitter = true);
     out
 }

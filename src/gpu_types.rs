@@ -99,18 +99,28 @@ pub struct Material {
 /// Light kinds stored in [`Light::kind`].
 pub const LIGHT_POINT: u32 = 0;
 pub const LIGHT_DIRECTIONAL: u32 = 1;
+pub const LIGHT_SPOT: u32 = 2;
 
-/// A light, 32 bytes.
+/// A light, 64 bytes.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct Light {
-    /// Point light: its position. Directional: the unit direction *towards* the light.
+    /// Point and spot lights: the position. Directional: the unit direction *towards*
+    /// the light.
     pub position: [f32; 3],
     pub kind: u32,
-    /// Colour × intensity. Point: irradiance at distance d is `intensity / d²` (W/sr in
-    /// render units). Directional: irradiance on a surface facing it.
+    /// Colour × intensity. Point/spot: irradiance at distance d is `intensity / d²` (W/sr
+    /// in render units). Directional: irradiance on a surface facing it.
     pub intensity: [f32; 3],
-    pub _pad: f32,
+    /// Point/spot range (KHR_lights_punctual window); 0 = unlimited.
+    pub range: f32,
+    /// Spot: the unit direction the spot shines along.
+    pub direction: [f32; 3],
+    /// Spot: KHR_lights_punctual's `1 / max(0.001, cos(inner) − cos(outer))`.
+    pub angle_scale: f32,
+    /// Spot: `−cos(outer) · angle_scale`.
+    pub angle_offset: f32,
+    pub _pad: [f32; 3],
 }
 
 /// Push constants of `trace.comp`: 128 bytes, exactly the minimum Vulkan guarantees.
@@ -175,7 +185,7 @@ mod tests {
         assert_eq!(std::mem::size_of::<PrimNormals>(), 48);
         assert_eq!(std::mem::size_of::<Plane>(), 32);
         assert_eq!(std::mem::size_of::<Material>(), 64);
-        assert_eq!(std::mem::size_of::<Light>(), 32);
+        assert_eq!(std::mem::size_of::<Light>(), 64);
         assert_eq!(std::mem::size_of::<PushConstants>(), 128);
         assert_eq!(std::mem::size_of::<RayCounters>(), 32);
     }

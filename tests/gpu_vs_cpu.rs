@@ -187,3 +187,87 @@ fn high_spp_survives_the_driver_loop_limit() {
     drop(gpu);
     assert_clean(&messages);
 }
+
+#[test]
+fn orthographic_camera_matches_the_cpu_reference() {
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    for mut scene in [builtin::cornell(), builtin::spheres()] {
+        scene.camera.ortho_half_height = Some(1.3);
+        let flat = FlatScene::from_scene(&scene).unwrap();
+        let s = RenderSettings {
+            width: 48,
+            height: 36,
+            spp: 2,
+            ..Default::default()
+        };
+        let (g, gst, rep) = gpu.render(&flat, &s).unwrap();
+        assert!(rep.specialization.orthographic);
+        let (c, cst) = render_cpu(&flat, &s).unwrap();
+        assert_eq!(gst.rays.primary, cst.rays.primary);
+        compare(&format!("ortho-{}", scene.name), &g, &c);
+    }
+    drop(gpu);
+    assert_clean(&messages);
+}
+
+#[test]
+fn spot_lights_and_ranges_match_the_cpu_reference() {
+    use ashray::scene::Light;
+    use glam::Vec3;
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    let mut scene = builtin::spheres();
+    scene.lights = vec![
+        Light::Spot {
+            position: Vec3::new(0.0, 4.0, 2.0),
+            direction: Vec3::new(0.0, -1.0, -0.4),
+            color: Vec3::ONE,
+            intensity: 30.0,
+            range: Some(9.0),
+            inner_cone: 0.2,
+            outer_cone: 0.45,
+        },
+        Light::Point {
+            position: Vec3::new(-3.0, 1.0, 1.0),
+            color: Vec3::new(1.0, 0.5, 0.2),
+            intensity: 6.0,
+            range: Some(4.0),
+        },
+    ];
+    let flat = FlatScene::from_scene(&scene).unwrap();
+    let s = RenderSettings {
+        width: 64,
+        height: 48,
+        spp: 2,
+        ..Default::default()
+    };
+    let (g, _, rep) = gpu.render(&flat, &s).unwrap();
+    assert!(
+        rep.specialization.spot_lights
+            && rep.specialization.light_range
+            && !rep.specialization.directional_lights
+    );
+    let (c, _) = render_cpu(&flat, &s).unwrap();
+    compare("spot-and-range", &g, &c);
+    // The cone matters: widening it to a hemisphere lights many more pixels.
+    if let Light::Spot {
+        outer_cone,
+        inner_cone,
+        ..
+    } = &mut scene.lights[0]
+    {
+        *inner_cone = 1.5;
+        *outer_cone = std::f32::consts::FRAC_PI_2;
+    }
+    let wide = FlatScene::from_scene(&scene).unwrap();
+    let (w, _, _) = gpu.render(&wide, &s).unwrap();
+    let d = srgb_diff(&g, &w, 2);
+    assert!(
+        d.outlier_fraction() > 0.05,
+        "the cone changed only {} pixels",
+        d.outliers
+    );
+    drop(gpu);
+    assert_clean(&messages);
+}

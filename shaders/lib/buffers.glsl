@@ -13,7 +13,7 @@ layout(std430, set = 0, binding = 1) readonly buffer Prims { vec4 prim_data[]; }
 layout(std430, set = 0, binding = 2) readonly buffer Normals { vec4 normal_data[]; };      // 3 per prim
 layout(std430, set = 0, binding = 3) readonly buffer Planes { vec4 plane_data[]; };        // 2 per plane
 layout(std430, set = 0, binding = 4) readonly buffer Materials { vec4 material_data[]; };  // 4 per material
-layout(std430, set = 0, binding = 5) readonly buffer Lights { vec4 light_data[]; };        // 2 per light
+layout(std430, set = 0, binding = 5) readonly buffer Lights { vec4 light_data[]; };        // 4 per light
 
 // Uniform-buffer views of the nodes and primitives, for devices where a uniform fetch
 // is much cheaper than a storage fetch and the data fits in 64 KiB. On llvmpipe a
@@ -62,7 +62,10 @@ Material load_material(uint i) {
 }
 
 Light load_light(uint i) {
-    vec4 a = light_data[2u * i];
-    vec4 b = light_data[2u * i + 1u];
-    return Light(a.xyz, floatBitsToUint(a.w), b.xyz, 0.0);
+    vec4 a = light_data[4u * i];
+    vec4 b = light_data[4u * i + 1u];
+    // Only spot lights use the last two rows.
+    vec4 c = HAS_SPOT_LIGHTS ? light_data[4u * i + 2u] : vec4(0.0);
+    vec4 d = HAS_SPOT_LIGHTS ? light_data[4u * i + 3u] : vec4(0.0);
+    return Light(a.xyz, floatBitsToUint(a.w), b.xyz, b.w, c.xyz, c.w, d.x, float[3](0.0, 0.0, 0.0));
 }

@@ -15,10 +15,14 @@ layout(constant_id = 9) const bool HAS_EMISSION = true;
 layout(constant_id = 10) const bool HAS_METAL = true;
 layout(constant_id = 11) const bool HAS_COAT = true;
 layout(constant_id = 12) const bool HAS_GLASS = true;
-layout(constant_id = 13) const bool HAS_POINT_LIGHTS = true;
+layout(constant_id = 13) const bool HAS_POINT_LIGHTS = true;       // point or spot lights
 layout(constant_id = 14) const bool HAS_DIRECTIONAL_LIGHTS = true;
 layout(constant_id = 15) const bool JITTER = true;          // spp > 1
 // Read the BVH nodes / primitives through uniform-buffer views (bindings 8, 9) instead
 // of storage buffers; see lib/buffers.glsl. A property of the device, not the scene.
 layout(constant_id = 16) const bool UBO_NODES = false;
 layout(constant_id = 17) const bool UBO_PRIMS = false;
+// The camera model: pinhole (the course's formula) or orthographic (parallel rays).
+layout(constant_id = 18) const bool ORTHOGRAPHIC = false;
+layout(constant_id = 19) const bool HAS_SPOT_LIGHTS = true;
+layout(constant_id = 20) const bool HAS_LIGHT_RANGE = true;

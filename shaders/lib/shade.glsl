@@ -86,9 +86,10 @@ vec3 light_contribution(SurfacePoint s, vec3 v, vec3 origin, Material m, vec3 kd
     return f * irradiance * n_dot_l;
 }
 
-// Direct light: the sum over lights, E = I/d² (point) or I (directional). The host
-// sorts point lights before directional ones, so each kind has its own loop, and a
-// loop over a kind the scene lacks is compiled out.
+// Direct light: the sum over lights, E = I/d² (point and spot, times the range window
+// and the cone falloff) or I (directional). The host sorts point and spot lights before
+// directional ones, so each group has its own loop, and a loop over a group the scene
+// lacks is compiled out.
 vec3 direct_light(SurfacePoint s, vec3 v, Material m, inout uint shadow_rays) {
     vec3 kd = vec3(0.0);
     if (HAS_LAMBERT && m.kind == MAT_DIFFUSE) {
@@ -108,8 +109,22 @@ vec3 direct_light(SurfacePoint s, vec3 v, Material m, inout uint shadow_rays) {
             float d2 = dot(to_light, to_light);
             if (d2 == 0.0) continue;  // light exactly on the surface: no defined direction
             float dist = sqrt(d2);
-            sum += light_contribution(s, v, origin, m, kd, to_light / dist, dist,
-                                      light.intensity / d2, shadow_rays);
+            vec3 l = to_light / dist;
+            vec3 irradiance = light.intensity / d2;
+            if (HAS_LIGHT_RANGE && light.range > 0.0) {
+                // KHR_lights_punctual's window: clamp(1 - (d/range)^4, 0, 1).
+                float q = dist / light.range;
+                q *= q;
+                irradiance *= clamp(1.0 - q * q, 0.0, 1.0);
+            }
+            if (HAS_SPOT_LIGHTS && light.kind == LIGHT_SPOT) {
+                // KHR_lights_punctual's smooth cone falloff, squared.
+                float a = clamp(dot(light.direction, -l) * light.angle_scale + light.angle_offset, 0.0, 1.0);
+                irradiance *= a * a;
+            }
+            // Outside the cone or the range: no light, and no shadow ray spent on it.
+            if (irradiance == vec3(0.0)) continue;
+            sum += light_contribution(s, v, origin, m, kd, l, dist, irradiance, shadow_rays);
         }
     }
     if (HAS_DIRECTIONAL_LIGHTS) {

@@ -56,12 +56,17 @@ struct Material {
 
 const uint LIGHT_POINT = 0u;
 const uint LIGHT_DIRECTIONAL = 1u;
+const uint LIGHT_SPOT = 2u;
 
 struct Light {
-    vec3 position;   // point: position; directional: unit direction towards the light
+    vec3 position;      // point/spot: position; directional: unit direction towards the light
     uint kind;
-    vec3 intensity;  // colour * intensity
-    float _pad;
+    vec3 intensity;     // colour * intensity
+    float range;        // point/spot: KHR_lights_punctual range, 0 = unlimited
+    vec3 direction;     // spot: the direction it shines along
+    float angle_scale;  // spot: 1 / max(0.001, cos(inner) - cos(outer))
+    float angle_offset; // spot: -cos(outer) * angle_scale
+    float _pad[3];
 };
 
 struct RayCounters {

@@ -29,6 +29,12 @@ pub struct Specialization {
     /// a device property (see `render::gpu::uniform_fetch`), not a scene feature.
     pub uniform_nodes: bool,
     pub uniform_prims: bool,
+    /// Orthographic camera (constant 18): the camera model is chosen at compile time,
+    /// like any feature (the "full" pipeline takes it from the scene too).
+    pub orthographic: bool,
+    /// Spot-cone falloff (19) and range windows (20) of positional lights.
+    pub spot_lights: bool,
+    pub light_range: bool,
 }
 
 /// Path-stack entries for glass at `max_depth`: a depth-first walk keeps at most one
@@ -59,11 +65,14 @@ impl Specialization {
             // Coats also weight their diffuse base by 1 − F, at any depth.
             coat: f.coat,
             glass: f.glass && bounces,
-            point_lights: f.point_lights > 0,
+            point_lights: f.point_lights + f.spot_lights > 0,
             directional_lights: f.directional_lights > 0,
             jitter: s.spp > 1,
             uniform_nodes: false,
             uniform_prims: false,
+            orthographic: f.orthographic,
+            spot_lights: f.spot_lights > 0,
+            light_range: f.light_range,
         }
     }
 
@@ -97,6 +106,9 @@ impl Specialization {
             b(self.jitter),
             b(self.uniform_nodes),
             b(self.uniform_prims),
+            b(self.orthographic),
+            b(self.spot_lights),
+            b(self.light_range),
         ]
     }
 
@@ -122,7 +134,9 @@ impl Specialization {
         skip(self.coat, "coat Fresnel reflection");
         skip(self.glass, "glass refraction");
         skip(self.stack_size > 0, "path stack");
-        skip(self.point_lights, "point-light loop");
+        skip(self.point_lights, "point/spot-light loop");
+        skip(self.spot_lights, "spot cones");
+        skip(self.light_range, "light range windows");
         skip(self.directional_lights, "directional-light loop");
         skip(self.jitter, "sample jitter (1 spp: pixel centres)");
         out

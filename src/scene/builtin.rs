@@ -256,6 +256,7 @@ pub fn cornell() -> Scene {
             center: v(0.0, 0.0, 0.0),
             up: Vec3::Y,
             fovy_deg: 38.0,
+            ortho_half_height: None,
         },
         materials,
         meshes,
@@ -276,6 +277,7 @@ pub fn cornell() -> Scene {
             position: v(0.0, 0.85, 0.0),
             color: v(1.0, 0.92, 0.8),
             intensity: 2.2,
+            range: None,
         }],
         background: Vec3::ZERO,
     }
@@ -299,6 +301,7 @@ pub fn spheres() -> Scene {
             center: v(0.0, 0.6, 0.0),
             up: Vec3::Y,
             fovy_deg: 40.0,
+            ortho_half_height: None,
         },
         materials,
         meshes: vec![],
@@ -344,6 +347,7 @@ pub fn spheres() -> Scene {
                 position: v(3.0, 3.0, 4.0),
                 color: v(0.6, 0.7, 1.0),
                 intensity: 12.0,
+                range: None,
             },
         ],
         background: v(0.45, 0.6, 0.85),
@@ -360,6 +364,7 @@ pub fn icosphere_scene() -> Scene {
             center: Vec3::ZERO,
             up: Vec3::Y,
             fovy_deg: 45.0,
+            ortho_half_height: None,
         },
         materials: vec![diffuse([0.8, 0.55, 0.3])],
         meshes: vec![icosphere(3, true, 0)],
@@ -369,6 +374,7 @@ pub fn icosphere_scene() -> Scene {
             position: v(2.0, 3.0, 3.0),
             color: Vec3::ONE,
             intensity: 20.0,
+            range: None,
         }],
         background: v(0.05, 0.05, 0.08),
     }
@@ -395,6 +401,7 @@ pub fn triangle_soup(n: u32) -> Scene {
             center: Vec3::ZERO,
             up: Vec3::Y,
             fovy_deg: 40.0,
+            ortho_half_height: None,
         },
         materials: vec![diffuse([0.7, 0.7, 0.7])],
         meshes: vec![Mesh {
@@ -409,6 +416,7 @@ pub fn triangle_soup(n: u32) -> Scene {
             position: v(2.0, 3.0, 4.0),
             color: Vec3::ONE,
             intensity: 25.0,
+            range: None,
         }],
         background: v(0.1, 0.1, 0.12),
     }

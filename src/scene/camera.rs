@@ -13,6 +13,10 @@ pub struct Camera {
     pub center: Vec3,
     pub up: Vec3,
     pub fovy_deg: f32,
+    /// `Some(h)`: an orthographic camera whose view is `2h` high (and `2h·aspect`
+    /// wide); rays start on the image plane and all run along `−w`. `None`: the
+    /// pinhole of the course notes with `fovy_deg`.
+    pub ortho_half_height: Option<f32>,
 }
 
 /// The orthonormal camera frame `u, v, w` plus the half-angle tangents.
@@ -22,8 +26,11 @@ pub struct CameraBasis {
     pub u: Vec3,
     pub v: Vec3,
     pub w: Vec3,
+    /// Perspective: tan(fovx/2), tan(fovy/2). Orthographic: the half width and half
+    /// height of the view, which play the same role in the pixel formula.
     pub tan_half_fovx: f32,
     pub tan_half_fovy: f32,
+    pub orthographic: bool,
 }
 
 impl Camera {
@@ -36,7 +43,13 @@ impl Camera {
         if !(self.eye.is_finite() && self.center.is_finite() && self.up.is_finite()) {
             return bad("eye, center and up must be finite".into());
         }
-        if !(self.fovy_deg > 0.0 && self.fovy_deg < 180.0) {
+        if let Some(h) = self.ortho_half_height {
+            if !(h.is_finite() && h > 0.0) {
+                return bad(format!(
+                    "orthographic half height {h} must be finite and > 0"
+                ));
+            }
+        } else if !(self.fovy_deg > 0.0 && self.fovy_deg < 180.0) {
             return bad(format!(
                 "vertical field of view {}° is not in (0°, 180°)",
                 self.fovy_deg
@@ -60,7 +73,10 @@ impl Camera {
         }
         let u = cross / cross.length();
         let v = w.cross(u);
-        let tan_half_fovy = (self.fovy_deg.to_radians() * 0.5).tan();
+        let tan_half_fovy = match self.ortho_half_height {
+            Some(h) => h,
+            None => (self.fovy_deg.to_radians() * 0.5).tan(),
+        };
         let aspect = width as f32 / height as f32;
         let tan_half_fovx = aspect * tan_half_fovy;
         Ok(CameraBasis {
@@ -70,6 +86,7 @@ impl Camera {
             w,
             tan_half_fovx,
             tan_half_fovy,
+            orthographic: self.ortho_half_height.is_some(),
         })
     }
 }
@@ -101,6 +118,7 @@ mod tests {
             center: Vec3::ZERO,
             up: Vec3::Y,
             fovy_deg: 90.0,
+            ortho_half_height: None,
         }
     }
 
@@ -111,6 +129,7 @@ mod tests {
             center: Vec3::new(-2.0, 0.5, 0.0),
             up: Vec3::new(0.1, 1.0, 0.0),
             fovy_deg: 45.0,
+            ortho_half_height: None,
         };
         let b = c.basis(640, 480).unwrap();
         for (x, y) in [(b.u, b.v), (b.v, b.w), (b.u, b.w)] {
@@ -137,6 +156,19 @@ mod tests {
         let d = b.seed_formula_dir(200.0, 50.0, 200, 100);
         assert!((d - Vec3::new(2.0, 0.0, -1.0).normalize()).length() < 1e-6);
         assert!((b.tan_half_fovx - 2.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn orthographic_views_have_the_given_half_height() {
+        let mut c = cam();
+        c.ortho_half_height = Some(2.0);
+        let b = c.basis(300, 100).unwrap();
+        assert!(b.orthographic);
+        assert_eq!((b.tan_half_fovy, b.tan_half_fovx), (2.0, 6.0));
+        c.ortho_half_height = Some(0.0);
+        assert!(c.basis(4, 4).is_err());
+        c.ortho_half_height = Some(f32::NAN);
+        assert!(c.basis(4, 4).is_err());
     }
 
     #[test]

@@ -28,7 +28,12 @@ pub struct SceneFeatures {
     /// Reflection + refraction: the only material that splits a path in two.
     pub glass: bool,
     pub point_lights: u32,
+    pub spot_lights: u32,
     pub directional_lights: u32,
+    /// Some point or spot light has a range (a smooth cut-off distance).
+    pub light_range: bool,
+    /// The camera is orthographic (parallel rays) rather than a pinhole.
+    pub orthographic: bool,
 }
 
 impl SceneFeatures {
@@ -63,9 +68,17 @@ impl SceneFeatures {
             f.blinn_phong |= nonzero(&m.specular);
             f.emission |= nonzero(&m.emission);
         }
+        f.orthographic = scene.camera.ortho_half_height.is_some();
         for l in &scene.lights {
             match l {
-                Light::Point { .. } => f.point_lights += 1,
+                Light::Point { range, .. } => {
+                    f.point_lights += 1;
+                    f.light_range |= range.is_some();
+                }
+                Light::Spot { range, .. } => {
+                    f.spot_lights += 1;
+                    f.light_range |= range.is_some();
+                }
                 Light::Directional { .. } => f.directional_lights += 1,
             }
         }
@@ -102,7 +115,10 @@ impl SceneFeatures {
             coat: true,
             glass: true,
             point_lights: 1,
+            spot_lights: 1,
             directional_lights: 1,
+            light_range: true,
+            orthographic: false,
         }
     }
 
@@ -136,6 +152,12 @@ impl SceneFeatures {
             self.directional_lights > 0,
             &format!("directional lights ({})", self.directional_lights),
         );
+        put(
+            self.spot_lights > 0,
+            &format!("spot lights ({})", self.spot_lights),
+        );
+        put(self.light_range, "light ranges");
+        put(self.orthographic, "orthographic camera");
         (present, absent)
     }
 }
@@ -160,7 +182,10 @@ mod tests {
             coat: true,
             glass: true,
             point_lights: 1,
+            spot_lights: 0,
             directional_lights: 0,
+            light_range: false,
+            orthographic: false,
         };
         assert_eq!(SceneFeatures::detect(&builtin::cornell()), cornell);
         let spheres = SceneFeatures {
@@ -176,7 +201,10 @@ mod tests {
             coat: true,
             glass: true,
             point_lights: 1,
+            spot_lights: 0,
             directional_lights: 1,
+            light_range: false,
+            orthographic: false,
         };
         assert_eq!(SceneFeatures::detect(&builtin::spheres()), spheres);
         let ico = SceneFeatures {
@@ -293,6 +321,33 @@ mod tests {
             SceneFeatures::detect(&s),
             SceneFeatures {
                 directional_lights: 2,
+                ..f0
+            }
+        );
+        let mut s = base();
+        s.lights.push(Light::Spot {
+            position: glam::Vec3::Y,
+            direction: -glam::Vec3::Y,
+            color: glam::Vec3::ONE,
+            intensity: 1.0,
+            range: Some(3.0),
+            inner_cone: 0.1,
+            outer_cone: 0.5,
+        });
+        assert_eq!(
+            SceneFeatures::detect(&s),
+            SceneFeatures {
+                spot_lights: 1,
+                light_range: true,
+                ..f0
+            }
+        );
+        let mut s = base();
+        s.camera.ortho_half_height = Some(1.0);
+        assert_eq!(
+            SceneFeatures::detect(&s),
+            SceneFeatures {
+                orthographic: true,
                 ..f0
             }
         );

@@ -20,7 +20,8 @@ pub struct FlatScene {
     pub normals: Vec<gt::PrimNormals>,
     pub planes: Vec<gt::Plane>,
     pub materials: Vec<gt::Material>,
-    /// Point lights first, then directional ones (each kind has its own shader loop).
+    /// Point and spot lights first, then directional ones (each group has its own
+    /// shader loop); `num_point_lights` counts the first group.
     pub lights: Vec<gt::Light>,
     pub num_point_lights: u32,
     pub background: [f32; 3],
@@ -110,12 +111,36 @@ impl FlatScene {
                     position,
                     color,
                     intensity,
+                    range,
                 } => gt::Light {
                     position: position.to_array(),
                     kind: gt::LIGHT_POINT,
                     intensity: (color * intensity).to_array(),
-                    _pad: 0.0,
+                    range: range.unwrap_or(0.0),
+                    ..Default::default()
                 },
+                Light::Spot {
+                    position,
+                    direction,
+                    color,
+                    intensity,
+                    range,
+                    inner_cone,
+                    outer_cone,
+                } => {
+                    // KHR_lights_punctual's recommended falloff, precomputed per light.
+                    let scale = 1.0 / (inner_cone.cos() - outer_cone.cos()).max(0.001);
+                    gt::Light {
+                        position: position.to_array(),
+                        kind: gt::LIGHT_SPOT,
+                        intensity: (color * intensity).to_array(),
+                        range: range.unwrap_or(0.0),
+                        direction: direction.normalize().to_array(),
+                        angle_scale: scale,
+                        angle_offset: -outer_cone.cos() * scale,
+                        _pad: [0.0; 3],
+                    }
+                }
                 Light::Directional {
                     direction,
                     color,
@@ -125,13 +150,17 @@ impl FlatScene {
                     position: (-direction.normalize()).to_array(),
                     kind: gt::LIGHT_DIRECTIONAL,
                     intensity: (color * intensity).to_array(),
-                    _pad: 0.0,
+                    ..Default::default()
                 },
             })
             .collect();
-        // Stable: point lights keep their order, then directional lights keep theirs.
-        lights.sort_by_key(|l| l.kind != gt::LIGHT_POINT);
-        let num_point_lights = lights.iter().filter(|l| l.kind == gt::LIGHT_POINT).count() as u32;
+        // Stable: positional lights (point and spot) keep their order, then directional
+        // lights keep theirs; the shader loops over the two groups separately.
+        lights.sort_by_key(|l| l.kind == gt::LIGHT_DIRECTIONAL);
+        let num_point_lights = lights
+            .iter()
+            .filter(|l| l.kind != gt::LIGHT_DIRECTIONAL)
+            .count() as u32;
         Ok(FlatScene {
             name: scene.name.clone(),
             camera: scene.camera,

@@ -56,11 +56,26 @@ pub struct Plane {
 
 #[derive(Clone, Copy, Debug)]
 pub enum Light {
-    /// Irradiance `intensity·color / d²` at distance `d` (no photometric factor).
+    /// Irradiance `intensity·color / d²` at distance `d` (no photometric factor),
+    /// times the KHR_lights_punctual range window `clamp(1 − (d/range)⁴, 0, 1)` when a
+    /// range is given.
     Point {
         position: Vec3,
         color: Vec3,
         intensity: f32,
+        range: Option<f32>,
+    },
+    /// A point light restricted to a cone around `direction` (the way it shines):
+    /// full intensity inside `inner_cone`, none outside `outer_cone` (half-angles in
+    /// radians), with the KHR_lights_punctual smooth falloff between.
+    Spot {
+        position: Vec3,
+        direction: Vec3,
+        color: Vec3,
+        intensity: f32,
+        range: Option<f32>,
+        inner_cone: f32,
+        outer_cone: f32,
     },
     /// Irradiance `intensity·color` on a surface facing it; `direction` points from
     /// the light into the scene.
@@ -188,12 +203,45 @@ impl Scene {
             }
         }
         for (i, l) in self.lights.iter().enumerate() {
+            let range_ok = |r: Option<f32>| r.is_none_or(|r| r.is_finite() && r > 0.0);
             let (v, c, k) = match *l {
                 Light::Point {
                     position,
                     color,
                     intensity,
-                } => (position, color, intensity),
+                    range,
+                } => {
+                    if !range_ok(range) {
+                        return Err(SceneError::InvalidLight(format!(
+                            "light {i}: range must be finite and > 0"
+                        )));
+                    }
+                    (position, color, intensity)
+                }
+                Light::Spot {
+                    position,
+                    direction,
+                    color,
+                    intensity,
+                    range,
+                    inner_cone,
+                    outer_cone,
+                } => {
+                    if !range_ok(range) || !direction.is_finite() || direction.length() == 0.0 {
+                        return Err(SceneError::InvalidLight(format!(
+                            "spot light {i} needs a non-zero direction and a finite range > 0"
+                        )));
+                    }
+                    if !(0.0 <= inner_cone
+                        && inner_cone < outer_cone
+                        && outer_cone <= std::f32::consts::FRAC_PI_2)
+                    {
+                        return Err(SceneError::InvalidLight(format!(
+                            "spot light {i}: cones must satisfy 0 ≤ inner ({inner_cone}) < outer ({outer_cone}) ≤ π/2"
+                        )));
+                    }
+                    (position, color, intensity)
+                }
                 Light::Directional {
                     direction,
                     color,

@@ -72,8 +72,12 @@ pub fn render_pixel(
         let ij = Vec2::new(x as f32, y as f32) + jitter;
         let sx = (ij.x - half_w) / half_w;
         let sy = (half_h - ij.y) / half_h;
-        let dir = (sx * us + sy * vs - w).normalize();
-        sum += shade::trace_path(scene, pc, eye, dir, counts);
+        let (origin, dir) = if scene.camera.ortho_half_height.is_some() {
+            (eye + sx * us + sy * vs, -w)
+        } else {
+            (eye, (sx * us + sy * vs - w).normalize())
+        };
+        sum += shade::trace_path(scene, pc, origin, dir, counts);
     }
     sum / pc.spp as f32
 }

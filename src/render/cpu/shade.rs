@@ -121,6 +121,32 @@ fn light_contribution(
     f * irradiance * n_dot_l
 }
 
+/// Direction, distance and irradiance of a point or spot light at `p`: `I/d²` times
+/// KHR_lights_punctual's range window `clamp(1 − (d/range)⁴, 0, 1)` and, for spots, its
+/// cone falloff `clamp(cos·scale + offset, 0, 1)²`. `None` when no light arrives (the
+/// light sits on `p`, or `p` is outside the cone or the range): no shadow ray is spent.
+pub fn positional_irradiance(light: &gt::Light, p: Vec3) -> Option<(Vec3, f32, Vec3)> {
+    let to_light = Vec3::from_array(light.position) - p;
+    let d2 = to_light.dot(to_light);
+    if d2 == 0.0 {
+        return None;
+    }
+    let dist = d2.sqrt();
+    let l = to_light / dist;
+    let mut e = Vec3::from_array(light.intensity) / d2;
+    if light.range > 0.0 {
+        let mut q = dist / light.range;
+        q *= q;
+        e *= (1.0 - q * q).clamp(0.0, 1.0);
+    }
+    if light.kind == gt::LIGHT_SPOT {
+        let cos = Vec3::from_array(light.direction).dot(-l);
+        let a = (cos * light.angle_scale + light.angle_offset).clamp(0.0, 1.0);
+        e *= a * a;
+    }
+    (e != Vec3::ZERO).then_some((l, dist, e))
+}
+
 fn direct_light(
     scene: &FlatScene,
     pc: &PushConstants,
@@ -143,26 +169,9 @@ fn direct_light(
     let (points, directionals) =
         scene.lights[..pc.num_lights as usize].split_at(pc.num_point_lights as usize);
     for light in points {
-        let to_light = Vec3::from_array(light.position) - s.p;
-        let d2 = to_light.dot(to_light);
-        if d2 == 0.0 {
-            continue;
+        if let Some((l, dist, e)) = positional_irradiance(light, s.p) {
+            sum += light_contribution(scene, pc, s, v, origin, m, kd, l, dist, e, shadow_rays);
         }
-        let dist = d2.sqrt();
-        let e = Vec3::from_array(light.intensity) / d2;
-        sum += light_contribution(
-            scene,
-            pc,
-            s,
-            v,
-            origin,
-            m,
-            kd,
-            to_light / dist,
-            dist,
-            e,
-            shadow_rays,
-        );
     }
     for light in directionals {
         let (l, e) = (
@@ -287,6 +296,55 @@ pub fn trace_path(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn light_falloff_follows_the_khr_formulas() {
+        let point = gt::Light {
+            position: [0.0, 2.0, 0.0],
+            kind: gt::LIGHT_POINT,
+            intensity: [8.0; 3],
+            ..Default::default()
+        };
+        // Inverse square: I/d² = 8/4.
+        let (l, d, e) = positional_irradiance(&point, Vec3::ZERO).unwrap();
+        assert_eq!((l, d, e.x), (Vec3::Y, 2.0, 2.0));
+        assert!(
+            positional_irradiance(&point, Vec3::new(0.0, 2.0, 0.0)).is_none(),
+            "light on the point"
+        );
+        // Range window: at d = range/2 the factor is 1 − 1/16; at d ≥ range nothing.
+        let ranged = gt::Light {
+            range: 4.0,
+            ..point
+        };
+        let (_, _, e) = positional_irradiance(&ranged, Vec3::ZERO).unwrap();
+        assert!((e.x - 2.0 * (1.0 - 1.0 / 16.0)).abs() < 1e-6);
+        assert!(positional_irradiance(&ranged, Vec3::new(0.0, -2.0, 0.0)).is_none());
+        // Spot pointing down with cones 20° / 40°.
+        let (inner, outer) = (20f32.to_radians(), 40f32.to_radians());
+        let scale = 1.0 / (inner.cos() - outer.cos());
+        let spot = gt::Light {
+            kind: gt::LIGHT_SPOT,
+            direction: [0.0, -1.0, 0.0],
+            angle_scale: scale,
+            angle_offset: -outer.cos() * scale,
+            ..point
+        };
+        let at = |deg: f32| {
+            positional_irradiance(&spot, Vec3::new(2.0 * deg.to_radians().tan(), 0.0, 0.0))
+                .map(|x| x.2.x)
+        };
+        // On the axis and inside the inner cone: full inverse-square irradiance.
+        assert!((at(0.0).unwrap() - 2.0).abs() < 1e-6);
+        assert!((at(15.0).unwrap() - 8.0 / (4.0 / 15f32.to_radians().cos().powi(2))).abs() < 1e-5);
+        // Between the cones: the squared linear ramp in cos, strictly between 0 and full.
+        let mid = at(30.0).unwrap();
+        let full = 8.0 * 30f32.to_radians().cos().powi(2) / 4.0;
+        let ramp = ((30f32.to_radians().cos() - outer.cos()) * scale).powi(2);
+        assert!((mid - full * ramp).abs() < 1e-5 && mid > 0.0 && mid < full);
+        // Outside the outer cone: no light.
+        assert!(at(45.0).is_none());
+    }
 
     #[test]
     fn fresnel_normal_incidence_and_total_internal_reflection() {

@@ -188,6 +188,7 @@ mod tests {
                 center: Vec3::ZERO,
                 up: Vec3::Y,
                 fovy_deg: 40.0,
+                ortho_half_height: None,
             },
             materials: vec![diffuse([0.5; 3])],
             meshes,

@@ -148,6 +148,7 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
                 center: Vec3::ZERO,
                 up: Vec3::Y,
                 fovy_deg: 45.0,
+                ortho_half_height: None,
             },
             materials: Vec::new(),
             meshes: Vec::new(),
@@ -178,6 +179,7 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
             position: l.scene.camera.eye,
             color: Vec3::ONE,
             intensity: std::f32::consts::PI * d2,
+            range: None,
         });
         l.warnings
             .add("the scene has no lights: added a headlight at the camera");
@@ -353,10 +355,7 @@ impl<'a> Loader<'a> {
         // Intensity as given: candela (point, spot) read as W/sr, lux (directional) as
         // W/m², the same convention as the built-in lights (irradiance I/d²).
         let intensity = light.intensity();
-        if light.range().is_some() {
-            self.warnings
-                .add("light range is ignored (lights fall off as 1/d² without a cut-off)");
-        }
+        let range = light.range();
         let position = world.transform_point3(Vec3::ZERO);
         let direction = world.transform_vector3(-Vec3::Z).normalize_or_zero();
         match light.kind() {
@@ -364,14 +363,30 @@ impl<'a> Loader<'a> {
                 position,
                 color,
                 intensity,
+                range,
             }),
-            Kind::Spot { .. } => {
-                self.warnings
-                    .add("spot lights are rendered as point lights (cones are not supported yet)");
-                self.scene.lights.push(Light::Point {
+            Kind::Spot {
+                inner_cone_angle,
+                outer_cone_angle,
+            } => {
+                if direction == Vec3::ZERO {
+                    self.warnings.add(format!(
+                        "light {} has a degenerate direction: skipped",
+                        light.index()
+                    ));
+                    return;
+                }
+                // The spec requires 0 ≤ inner < outer ≤ π/2; keep a malformed pair usable.
+                let outer = outer_cone_angle.clamp(1e-4, std::f32::consts::FRAC_PI_2);
+                let inner = inner_cone_angle.clamp(0.0, outer * 0.9999);
+                self.scene.lights.push(Light::Spot {
                     position,
+                    direction,
                     color,
                     intensity,
+                    range,
+                    inner_cone: inner,
+                    outer_cone: outer,
                 });
             }
             Kind::Directional => {
@@ -412,6 +427,7 @@ impl<'a> Loader<'a> {
                         center: eye + forward,
                         up,
                         fovy_deg: p.yfov().to_degrees(),
+                        ortho_half_height: None,
                     };
                     if let Some(a) = p.aspect_ratio() {
                         self.warnings.add(format!(
@@ -420,10 +436,23 @@ impl<'a> Loader<'a> {
                     }
                     return Ok(());
                 }
-                gltf::camera::Projection::Orthographic(_) => {
+                gltf::camera::Projection::Orthographic(o) => {
+                    let eye = world.transform_point3(Vec3::ZERO);
+                    let forward = world.transform_vector3(-Vec3::Z);
+                    let up = world.transform_vector3(Vec3::Y);
+                    // ymag is the half height; the width follows the image aspect.
+                    self.scene.camera = Camera {
+                        eye,
+                        center: eye + forward,
+                        up,
+                        fovy_deg: 45.0,
+                        ortho_half_height: Some(o.ymag()),
+                    };
                     self.warnings.add(format!(
-                        "camera {pick} is orthographic, which is not supported yet: framing the scene instead"
+                        "camera {pick}: orthographic xmag {} is not applied; the width follows the image aspect",
+                        o.xmag()
                     ));
+                    return Ok(());
                 }
             }
         }
@@ -459,6 +488,7 @@ impl<'a> Loader<'a> {
             center,
             up: Vec3::Y,
             fovy_deg: fovy,
+            ortho_half_height: None,
         };
     }
 }
