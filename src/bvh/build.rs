@@ -3,7 +3,7 @@
 //! per axis, and the split between bins with the lowest surface-area cost is taken.
 use std::time::Instant;
 
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 
 use super::{Aabb, Bvh, BvhStats};
 use crate::gpu_types::BvhNode;
@@ -33,30 +33,76 @@ impl Default for BuildOptions {
     }
 }
 
-struct Builder<'a> {
-    bounds: &'a [Aabb],
-    centroids: Vec<Vec3>,
-    order: Vec<u32>,
-    nodes: Vec<BvhNode>,
-    opts: BuildOptions,
+/// A primitive as the builder sees it. The builder partitions an array of these in
+/// place (rather than an index list into the bounds), so every pass over a node's
+/// primitives reads memory sequentially: on a million triangles that, and building the
+/// two halves of the big nodes on different threads, is what makes the build fast.
+#[derive(Clone, Copy)]
+struct PrimRef {
+    bounds: Box3A,
+    centroid: Vec3A,
+    index: u32,
 }
 
+/// The builder's box: SIMD-aligned (`Vec3A`), so unions are single min/max instructions.
+#[derive(Clone, Copy)]
+struct Box3A {
+    min: Vec3A,
+    max: Vec3A,
+}
+
+impl Box3A {
+    const EMPTY: Box3A = Box3A {
+        min: Vec3A::splat(f32::INFINITY),
+        max: Vec3A::splat(f32::NEG_INFINITY),
+    };
+    fn union(self, o: Box3A) -> Box3A {
+        Box3A {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
+    }
+    fn grow(self, p: Vec3A) -> Box3A {
+        Box3A {
+            min: self.min.min(p),
+            max: self.max.max(p),
+        }
+    }
+    fn aabb(self) -> Aabb {
+        Aabb {
+            min: self.min.into(),
+            max: self.max.into(),
+        }
+    }
+}
+
+/// Subtrees with more primitives than this are built in parallel (rayon) and spliced in.
+const PARALLEL_THRESHOLD: usize = 16 * 1024;
+
 /// Builds a BVH over primitive bounding boxes. An empty input gives an empty tree.
+/// The tree does not depend on the number of threads.
 pub fn build(bounds: &[Aabb], opts: BuildOptions) -> Bvh {
     let start = Instant::now();
-    let mut b = Builder {
-        bounds,
-        centroids: bounds.iter().map(|b| b.centroid()).collect(),
-        order: (0..bounds.len() as u32).collect(),
-        nodes: Vec::with_capacity(2 * bounds.len() / opts.max_leaf_size.max(1) + 1),
-        opts,
-    };
+    let mut refs: Vec<PrimRef> = bounds
+        .iter()
+        .enumerate()
+        .map(|(i, b)| PrimRef {
+            bounds: Box3A {
+                min: b.min.into(),
+                max: b.max.into(),
+            },
+            centroid: b.centroid().into(),
+            index: i as u32,
+        })
+        .collect();
+    let mut nodes = Vec::with_capacity(2 * bounds.len() / opts.max_leaf_size.max(1) + 1);
     if !bounds.is_empty() {
-        b.build_node(0, bounds.len(), 0);
+        build_node(&mut refs, 0, 0, &mut nodes, &opts);
     }
-    let (leaves, depth, sah_cost) = Bvh::compute_stats(&b.nodes);
+    let order = refs.iter().map(|r| r.index).collect();
+    let (leaves, depth, sah_cost) = Bvh::compute_stats(&nodes);
     let stats = BvhStats {
-        nodes: b.nodes.len() as u32,
+        nodes: nodes.len() as u32,
         leaves,
         depth,
         sah_cost,
@@ -64,123 +110,184 @@ pub fn build(bounds: &[Aabb], opts: BuildOptions) -> Bvh {
         primitives: bounds.len() as u32,
     };
     Bvh {
-        nodes: b.nodes,
-        order: b.order,
+        nodes,
+        order,
         stats,
     }
 }
 
 #[derive(Clone, Copy)]
 struct Bin {
-    bounds: Aabb,
+    bounds: Box3A,
     count: u32,
 }
 
-impl Builder<'_> {
-    /// Builds the subtree over `order[first..first+count]`; returns its node index.
-    fn build_node(&mut self, first: usize, count: usize, depth: u32) -> u32 {
-        let index = self.nodes.len();
-        let range = &self.order[first..first + count];
-        let bounds = range
-            .iter()
-            .fold(Aabb::EMPTY, |a, &i| a.union(self.bounds[i as usize]));
-        self.nodes.push(BvhNode {
-            bmin: bounds.min.to_array(),
-            bmax: bounds.max.to_array(),
-            right_or_first: first as u32,
-            count: count as u32,
-        });
-        if count <= 1 || depth + 1 >= MAX_DEPTH {
-            return index as u32;
-        }
-        let mid = match self.find_split(first, count, &bounds) {
-            Some(mid) => mid,
-            // All centroids coincide: no bin split separates them. Split the list in
-            // half so that leaves stay small.
-            None if count > self.opts.max_leaf_size => first + count / 2,
-            None => return index as u32,
-        };
-        let left_count = mid - first;
-        let left = self.build_node(first, left_count, depth + 1);
-        debug_assert_eq!(left as usize, index + 1, "depth-first: left child follows");
-        let right = self.build_node(mid, count - left_count, depth + 1);
-        self.nodes[index].right_or_first = right;
-        self.nodes[index].count = 0;
-        index as u32
+/// Builds the subtree over `refs` (which start at position `first` of the final
+/// primitive order), appending its nodes to `out` depth-first; returns its root index.
+fn build_node(
+    refs: &mut [PrimRef],
+    first: usize,
+    depth: u32,
+    out: &mut Vec<BvhNode>,
+    opts: &BuildOptions,
+) -> u32 {
+    let index = out.len();
+    let count = refs.len();
+    // One pass: the node's bounds and its centroids' bounds.
+    let (bounds, cbounds) = refs.iter().fold((Box3A::EMPTY, Box3A::EMPTY), |(b, c), r| {
+        (b.union(r.bounds), c.grow(r.centroid))
+    });
+    let (bounds, cbounds) = (bounds.aabb(), cbounds.aabb());
+    out.push(BvhNode {
+        bmin: bounds.min.to_array(),
+        bmax: bounds.max.to_array(),
+        right_or_first: first as u32,
+        count: count as u32,
+    });
+    if count <= 1 || depth + 1 >= MAX_DEPTH {
+        return index as u32;
     }
+    let mid = match find_split(refs, &bounds, &cbounds, opts) {
+        Some(mid) => mid,
+        // All centroids coincide: no bin split separates them. Split the list in
+        // half so that leaves stay small.
+        None if count > opts.max_leaf_size => count / 2,
+        None => return index as u32,
+    };
+    let (left, right) = refs.split_at_mut(mid);
+    let right_index = if count > PARALLEL_THRESHOLD {
+        // Build both halves on separate threads into their own vectors, then splice
+        // them in after this node, shifting the (subtree-local) child indices.
+        let (l, r) = rayon::join(
+            || {
+                let mut v = Vec::new();
+                build_node(left, first, depth + 1, &mut v, opts);
+                v
+            },
+            || {
+                let mut v = Vec::new();
+                build_node(right, first + mid, depth + 1, &mut v, opts);
+                v
+            },
+        );
+        splice(out, l);
+        let r_base = out.len();
+        splice(out, r);
+        r_base as u32
+    } else {
+        let left_root = build_node(left, first, depth + 1, out, opts);
+        debug_assert_eq!(
+            left_root as usize,
+            index + 1,
+            "depth-first: left child follows"
+        );
+        build_node(right, first + mid, depth + 1, out, opts)
+    };
+    out[index].right_or_first = right_index;
+    out[index].count = 0;
+    index as u32
+}
 
-    /// Binned SAH: returns the partition point, or `None` to make a leaf (or when no
-    /// split exists because all centroids coincide).
-    fn find_split(&mut self, first: usize, count: usize, bounds: &Aabb) -> Option<usize> {
-        let range = &self.order[first..first + count];
-        let cbounds = range
-            .iter()
-            .fold(Aabb::EMPTY, |a, &i| a.grow(self.centroids[i as usize]));
-        let extent = cbounds.max - cbounds.min;
-        let mut best: Option<(f32, usize, usize)> = None; // (cost, axis, split bin)
-        for axis in 0..3 {
-            if extent[axis] <= 0.0 {
+/// Appends a subtree built into its own vector (interior nodes' right-child indices are
+/// relative to its start; leaves index primitives, which need no shift).
+fn splice(out: &mut Vec<BvhNode>, sub: Vec<BvhNode>) {
+    let base = out.len() as u32;
+    out.extend(sub.into_iter().map(|mut n| {
+        if n.count == 0 {
+            n.right_or_first += base;
+        }
+        n
+    }));
+}
+
+/// Binned SAH: returns the partition point, or `None` to make a leaf (or when no split
+/// exists because all centroids coincide). Partitions `refs` in place.
+fn find_split(
+    refs: &mut [PrimRef],
+    bounds: &Aabb,
+    cbounds: &Aabb,
+    opts: &BuildOptions,
+) -> Option<usize> {
+    let count = refs.len();
+    let extent = cbounds.max - cbounds.min;
+    let scale = Vec3::new(
+        if extent.x > 0.0 {
+            BINS as f32 / extent.x
+        } else {
+            0.0
+        },
+        if extent.y > 0.0 {
+            BINS as f32 / extent.y
+        } else {
+            0.0
+        },
+        if extent.z > 0.0 {
+            BINS as f32 / extent.z
+        } else {
+            0.0
+        },
+    );
+    let bin_of =
+        |c: f32, axis: usize| (((c - cbounds.min[axis]) * scale[axis]) as usize).min(BINS - 1);
+    // One pass fills the bins of all three axes.
+    let mut bins = [[Bin {
+        bounds: Box3A::EMPTY,
+        count: 0,
+    }; BINS]; 3];
+    for r in refs.iter() {
+        for (axis, axis_bins) in bins.iter_mut().enumerate() {
+            let b = &mut axis_bins[bin_of(r.centroid[axis], axis)];
+            b.bounds = b.bounds.union(r.bounds);
+            b.count += 1;
+        }
+    }
+    let mut best: Option<(f32, usize, usize)> = None; // (cost, axis, split bin)
+    for (axis, bins) in bins.iter().enumerate() {
+        if extent[axis] <= 0.0 {
+            continue;
+        }
+        // Sweep from the right to get suffix areas/counts, then from the left.
+        let mut right_area = [0.0f32; BINS];
+        let mut right_count = [0u32; BINS];
+        let mut acc = Box3A::EMPTY;
+        let mut n = 0;
+        for k in (1..BINS).rev() {
+            acc = acc.union(bins[k].bounds);
+            n += bins[k].count;
+            right_area[k] = acc.aabb().area();
+            right_count[k] = n;
+        }
+        let mut acc = Box3A::EMPTY;
+        let mut n = 0;
+        for k in 1..BINS {
+            acc = acc.union(bins[k - 1].bounds);
+            n += bins[k - 1].count;
+            if n == 0 || right_count[k] == 0 {
                 continue;
             }
-            let scale = BINS as f32 / extent[axis];
-            let bin_of = |c: Vec3| (((c[axis] - cbounds.min[axis]) * scale) as usize).min(BINS - 1);
-            let mut bins = [Bin {
-                bounds: Aabb::EMPTY,
-                count: 0,
-            }; BINS];
-            for &i in range {
-                let b = &mut bins[bin_of(self.centroids[i as usize])];
-                b.bounds = b.bounds.union(self.bounds[i as usize]);
-                b.count += 1;
-            }
-            // Sweep from the right to get suffix areas/counts, then from the left.
-            let mut right_area = [0.0f32; BINS];
-            let mut right_count = [0u32; BINS];
-            let mut acc = Aabb::EMPTY;
-            let mut n = 0;
-            for k in (1..BINS).rev() {
-                acc = acc.union(bins[k].bounds);
-                n += bins[k].count;
-                right_area[k] = acc.area();
-                right_count[k] = n;
-            }
-            let mut acc = Aabb::EMPTY;
-            let mut n = 0;
-            for k in 1..BINS {
-                acc = acc.union(bins[k - 1].bounds);
-                n += bins[k - 1].count;
-                if n == 0 || right_count[k] == 0 {
-                    continue;
-                }
-                let cost = acc.area() * n as f32 + right_area[k] * right_count[k] as f32;
-                if best.is_none_or(|(c, _, _)| cost < c) {
-                    best = Some((cost, axis, k));
-                }
+            let cost = acc.aabb().area() * n as f32 + right_area[k] * right_count[k] as f32;
+            if best.is_none_or(|(c, _, _)| cost < c) {
+                best = Some((cost, axis, k));
             }
         }
-        let (cost, axis, split) = best?;
-        // Compare with making this node a leaf (costs in units of one intersection,
-        // both divided by this node's area).
-        let area = bounds.area().max(f32::MIN_POSITIVE);
-        let split_cost = self.opts.traversal_cost + cost / area;
-        let leaf_cost = count as f32;
-        if count <= self.opts.max_leaf_size && leaf_cost <= split_cost {
-            return None;
-        }
-        let scale = BINS as f32 / extent[axis];
-        let min = cbounds.min[axis];
-        let centroids = &self.centroids;
-        let slice = &mut self.order[first..first + count];
-        let mut lo = 0;
-        for k in 0..slice.len() {
-            let c = centroids[slice[k] as usize][axis];
-            if ((((c - min) * scale) as usize).min(BINS - 1)) < split {
-                slice.swap(lo, k);
-                lo += 1;
-            }
-        }
-        Some(first + lo)
     }
+    let (cost, axis, split) = best?;
+    // Compare with making this node a leaf (costs in units of one intersection,
+    // both divided by this node's area).
+    let area = bounds.area().max(f32::MIN_POSITIVE);
+    let split_cost = opts.traversal_cost + cost / area;
+    let leaf_cost = count as f32;
+    if count <= opts.max_leaf_size && leaf_cost <= split_cost {
+        return None;
+    }
+    let mut lo = 0;
+    for k in 0..count {
+        if bin_of(refs[k].centroid[axis], axis) < split {
+            refs.swap(lo, k);
+            lo += 1;
+        }
+    }
+    Some(lo)
 }
 
 #[cfg(test)]

@@ -337,7 +337,15 @@ impl<'a> Loader<'a> {
                 Some(acc) => accessor::read_indices(&acc, self.buffers).with_context(what)?,
                 None => (0..positions.len() as u32).collect(),
             };
-            let tris = triangulate(mode, &raw);
+            let mut tris = triangulate(mode, &raw);
+            // glTF: a negative determinant makes the front face clockwise. Swap two
+            // indices so that the winding (and with it the geometric normal, which
+            // decides entering vs leaving glass) is counter-clockwise in world space.
+            if world.determinant() < 0.0 {
+                for t in &mut tris {
+                    t.swap(1, 2);
+                }
+            }
             let material = self.material(prim.material());
             self.scene.meshes.push(Mesh {
                 positions,
@@ -518,6 +526,54 @@ pub fn triangulate(mode: gltf::mesh::Mode, idx: &[u32]) -> Vec<[u32; 3]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A .gltf + .bin pair in a temp folder: one triangle, used by `nodes` (JSON).
+    fn write_scene(name: &str, nodes: &str, scene_nodes: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("ashray-gltf-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut bin = Vec::new();
+        for v in [0.0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0] {
+            bin.extend_from_slice(&v.to_le_bytes());
+        }
+        std::fs::write(dir.join("tri.bin"), &bin).unwrap();
+        let json = format!(
+            r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":{scene_nodes}}}],"nodes":{nodes},
+            "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}}}}]}}],
+            "buffers":[{{"byteLength":36,"uri":"tri.bin"}}],"bufferViews":[{{"buffer":0,"byteLength":36}}],
+            "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}}]}}"#
+        );
+        let path = dir.join("scene.gltf");
+        std::fs::write(&path, json).unwrap();
+        path
+    }
+
+    #[test]
+    fn node_hierarchy_composes_world_matrices() {
+        // Parent: translate (10, 0, 0) and scale 2; child: translate (0, 1, 0).
+        // World = T(10,0,0)·S(2)·T(0,1,0): vertex (1,0,0) lands at (12, 2, 0).
+        let path = write_scene(
+            "hier",
+            r#"[{"translation":[10,0,0],"scale":[2,2,2],"children":[1]},{"translation":[0,1,0],"mesh":0}]"#,
+            "[0]",
+        );
+        let scene = load(&path, &GltfOptions::default()).unwrap().scene;
+        let p = &scene.meshes[0].positions;
+        assert_eq!(p[0], Vec3::new(10.0, 2.0, 0.0));
+        assert_eq!(p[1], Vec3::new(12.0, 2.0, 0.0));
+        assert_eq!(p[2], Vec3::new(10.0, 4.0, 0.0));
+    }
+
+    #[test]
+    fn negative_determinant_keeps_the_front_face_counter_clockwise() {
+        // The same triangle plain and mirrored in x: both must keep a +z geometric
+        // normal (cross of the world-space edges), as glTF's winding rule says.
+        let path = write_scene("mirror", r#"[{"mesh":0},{"mesh":0,"scale":[-1,1,1]}]"#, "[0,1]");
+        let scene = load(&path, &GltfOptions::default()).unwrap().scene;
+        for m in &scene.meshes {
+            let [a, b, c] = m.indices[0].map(|i| m.positions[i as usize]);
+            assert!((b - a).cross(c - a).z > 0.0, "winding flipped: {:?}", m.indices[0]);
+        }
+    }
 
     #[test]
     fn strips_and_fans_become_triangle_lists() {
