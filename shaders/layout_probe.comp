@@ -15,6 +15,7 @@ layout(std430, set = 1, binding = 2) buffer ProbeNormals { PrimNormals probe_nor
 layout(std430, set = 1, binding = 3) buffer ProbePlanes { Plane probe_planes[]; };
 layout(std430, set = 1, binding = 4) buffer ProbeMaterials { Material probe_materials[]; };
 layout(std430, set = 1, binding = 5) buffer ProbeLights { Light probe_lights[]; };
+layout(std430, set = 1, binding = 6) buffer ProbeInstances { Instance probe_instances[]; };
 
 void main() {
     uint i = gl_GlobalInvocationID.x;
@@ -24,5 +25,6 @@ void main() {
     probe_planes[i + 1u] = probe_planes[i];
     probe_materials[i + 1u] = probe_materials[i];
     probe_lights[i + 1u] = probe_lights[i];
+    probe_instances[i + 1u] = probe_instances[i];
     counters[i].primary = pc.width + uint(out_pixels.length());
 }

@@ -27,6 +27,22 @@ pub struct BvhNode {
 /// Primitive kinds stored in [`Prim::kind`].
 pub const PRIM_TRIANGLE: u32 = 0;
 pub const PRIM_SPHERE: u32 = 1;
+/// A top-level BVH leaf entry standing for an instance: `material` holds the instance
+/// index into the instance buffer.
+pub const PRIM_INSTANCE: u32 = 2;
+
+/// One instance of an instanced mesh, 64 bytes. Rays are moved into object space by
+/// `M⁻¹` (direction not renormalised, so `t` is the same in both spaces) and normals
+/// back by `M⁻ᵀ`, both read from the three rows of `M⁻¹` stored here.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Instance {
+    /// Rows of the 3×4 world → object matrix `M⁻¹` (xyz: linear part, w: translation).
+    pub world_to_object: [[f32; 4]; 3],
+    /// Root node of the mesh's bottom-level BVH in the node buffer.
+    pub blas_root: u32,
+    pub _pad: [u32; 3],
+}
 
 /// One BVH primitive (triangle or sphere), 48 bytes, stored in BVH leaf order.
 ///
@@ -186,6 +202,7 @@ mod tests {
         assert_eq!(std::mem::size_of::<Plane>(), 32);
         assert_eq!(std::mem::size_of::<Material>(), 64);
         assert_eq!(std::mem::size_of::<Light>(), 64);
+        assert_eq!(std::mem::size_of::<Instance>(), 64);
         assert_eq!(std::mem::size_of::<PushConstants>(), 128);
         assert_eq!(std::mem::size_of::<RayCounters>(), 32);
     }

@@ -293,6 +293,9 @@ fn print_summary(
                 "dropped_children": st.rays.dropped,
             },
             "mrays_per_s": mrays(st),
+            "scene_bytes": flat.gpu_bytes(),
+            "instances": flat.instances.len(),
+            "blas": flat.blas_stats,
             "bvh": {
                 "nodes": b.nodes,
                 "leaves": b.leaves,
@@ -328,6 +331,15 @@ fn print_summary(
         "bvh     {} nodes, {} leaves, depth {}, SAH cost {:.2}, built in {:.2} ms",
         b.nodes, b.leaves, b.depth, b.sah_cost, b.build_ms
     );
+    if let Some(bl) = &flat.blas_stats {
+        println!(
+            "        {} instances of {} unique triangles ({} bottom-level nodes); scene data {:.2} MB",
+            flat.instances.len(),
+            bl.primitives,
+            bl.nodes,
+            flat.gpu_bytes() as f64 / 1e6
+        );
+    }
     let source = match st.timing {
         render::TimingSource::Timestamps => "GPU timestamps",
         render::TimingSource::HostFallback => "host timing: device has no compute timestamps",

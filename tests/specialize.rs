@@ -75,16 +75,19 @@ fn what_each_builtin_leaves_out() {
     assert!(!sp.spheres && !sp.planes && !sp.metal && !sp.coat && !sp.glass);
     assert!(!sp.directional_lights && !sp.jitter && !sp.blinn_phong && !sp.emission);
     assert_eq!(sp.stack_size, 0, "no glass: no path stack");
-    assert_eq!(r.buffers_left_out, vec!["planes"]);
+    assert_eq!(r.buffers_left_out, vec!["planes", "instances"]);
     // The Cornell box has glass: a stack of max_depth entries; no planes, no normals buffer.
     let r = report(builtin::cornell());
     assert_eq!(r.specialization.stack_size, 5);
     assert!(r.specialization.glass && !r.specialization.planes && !r.specialization.vertex_normals);
-    assert_eq!(r.buffers_left_out, vec!["prim normals", "planes"]);
+    assert_eq!(
+        r.buffers_left_out,
+        vec!["prim normals", "planes", "instances"]
+    );
     // Spheres on a plane: no triangles; no normals buffer.
     let r = report(builtin::spheres());
     assert!(!r.specialization.triangles && r.specialization.spheres && r.specialization.planes);
-    assert_eq!(r.buffers_left_out, vec!["prim normals"]);
+    assert_eq!(r.buffers_left_out, vec!["prim normals", "instances"]);
     // Depth 0 compiles the reflection code and the stack out even with mirrors and glass.
     let flat = FlatScene::from_scene(&builtin::cornell()).unwrap();
     let s0 = RenderSettings { max_depth: 0, ..s };
@@ -146,11 +149,17 @@ fn feature_detection_is_exact_on_gltf_files() {
             ..mesh
         }
     );
-    // No material at all: glTF's default (metallic 1, roughness 1): a broad lobe only.
+    // No material at all: glTF's default (metallic 1, roughness 1): a broad lobe only;
+    // two nodes share the one mesh, so it is instanced.
+    assert!(
+        detect("SimpleInstancing/glTF-Binary/SimpleInstancing.glb").instances,
+        "EXT_mesh_gpu_instancing"
+    );
     assert_eq!(
         detect("SimpleMeshes/glTF/SimpleMeshes.gltf"),
         SceneFeatures {
             blinn_phong: true,
+            instances: true,
             ..mesh
         }
     );

@@ -14,6 +14,7 @@ layout(std430, set = 0, binding = 2) readonly buffer Normals { vec4 normal_data[
 layout(std430, set = 0, binding = 3) readonly buffer Planes { vec4 plane_data[]; };        // 2 per plane
 layout(std430, set = 0, binding = 4) readonly buffer Materials { vec4 material_data[]; };  // 4 per material
 layout(std430, set = 0, binding = 5) readonly buffer Lights { vec4 light_data[]; };        // 4 per light
+layout(std430, set = 0, binding = 10) readonly buffer Instances { vec4 instance_data[]; }; // 4 per instance
 
 // Uniform-buffer views of the nodes and primitives, for devices where a uniform fetch
 // is much cheaper than a storage fetch and the data fits in 64 KiB. On llvmpipe a
@@ -59,6 +60,12 @@ Material load_material(uint i) {
     vec4 c = material_data[4u * i + 2u];
     vec4 d = material_data[4u * i + 3u];
     return Material(a.xyz, floatBitsToUint(a.w), b.xyz, b.w, c.xyz, c.w, d.x, float[3](0.0, 0.0, 0.0));
+}
+
+Instance load_instance(uint i) {
+    vec4 d = instance_data[4u * i + 3u];
+    return Instance(vec4[3](instance_data[4u * i], instance_data[4u * i + 1u], instance_data[4u * i + 2u]),
+                    floatBitsToUint(d.x), uint[3](0u, 0u, 0u));
 }
 
 Light load_light(uint i) {

@@ -7,37 +7,118 @@ const uint BVH_STACK_SIZE = 64u;
 const uint NO_HIT = 0xffffffffu;
 const uint HIT_PLANE = 2u;  // Hit.kind for planes (prims use PRIM_TRIANGLE / PRIM_SPHERE)
 
+const uint NO_INSTANCE = 0xffffffffu;
+
 struct Hit {
     float t;
-    uint index;  // prim index, or plane index when kind == HIT_PLANE; NO_HIT on a miss
+    uint index;     // prim index, or plane index when kind == HIT_PLANE; NO_HIT on a miss
     uint kind;
-    float u;     // triangle barycentrics of the hit
+    float u;        // triangle barycentrics of the hit
     float v;
+    uint instance;  // instance of the hit triangle, or NO_INSTANCE (world-space geometry)
 };
 
+// The ray o + t*d in the object space of an instance: M^-1 applied to the origin (a
+// point) and the direction (a vector, not renormalised, so t means the same in both).
+void to_object(Instance ins, vec3 o, vec3 d, out vec3 oo, out vec3 od) {
+    oo = vec3(dot(ins.world_to_object[0].xyz, o) + ins.world_to_object[0].w,
+              dot(ins.world_to_object[1].xyz, o) + ins.world_to_object[1].w,
+              dot(ins.world_to_object[2].xyz, o) + ins.world_to_object[2].w);
+    od = vec3(dot(ins.world_to_object[0].xyz, d),
+              dot(ins.world_to_object[1].xyz, d),
+              dot(ins.world_to_object[2].xyz, d));
+}
+
+// The bottom level: the same near-child-first traversal as trace_ray below, over one
+// instanced mesh's BVH, in its object space (triangles only). A separate copy because
+// GLSL forbids recursion, and trace_ray's leaves call this.
+void trace_blas(uint inst, vec3 o, vec3 d, bool any_hit, inout Hit hit) {
+    Instance ins = load_instance(inst);
+    vec3 oo, od;
+    to_object(ins, o, d, oo, od);
+    vec3 inv_d = safe_inverse(od);
+    bvec3 par = parallel_axes(od);
+    uint stack_node[BVH_STACK_SIZE];
+    float stack_t[BVH_STACK_SIZE];
+    uint sp = 0u;
+    float tnear;
+    uint node = ins.blas_root;
+    BvhNode n = load_node(node);
+    if (!intersect_box(n.bmin, n.bmax, oo, inv_d, par, hit.t, tnear)) return;
+    while (true) {
+        while (n.count == 0u) {
+            uint l = node + 1u;
+            uint r = n.right_or_first;
+            BvhNode nl = load_node(l);
+            BvhNode nr = load_node(r);
+            float tl, tr;
+            bool hl = intersect_box(nl.bmin, nl.bmax, oo, inv_d, par, hit.t, tl);
+            bool hr = intersect_box(nr.bmin, nr.bmax, oo, inv_d, par, hit.t, tr);
+            if (hl && hr) {
+                bool left_first = tl <= tr;
+                node = left_first ? l : r;
+                n = left_first ? nl : nr;
+                stack_node[sp] = left_first ? r : l;
+                stack_t[sp] = left_first ? tr : tl;
+                sp++;
+            } else if (hl || hr) {
+                node = hl ? l : r;
+                n = hl ? nl : nr;
+            } else {
+                break;
+            }
+        }
+        if (n.count > 0u) {
+            for (uint i = n.right_or_first; i < n.right_or_first + n.count; i++) {
+                Prim p = load_prim(i);
+                float t, u, v;
+                if (intersect_triangle(oo, od, p.p0, p.p1, p.p2, hit.t, t, u, v)) {
+                    hit = Hit(t, i, PRIM_TRIANGLE, u, v, inst);
+                    if (any_hit) return;
+                }
+            }
+        }
+        bool found = false;
+        while (sp > 0u) {
+            sp--;
+            if (stack_t[sp] < hit.t) {
+                node = stack_node[sp];
+                found = true;
+                break;
+            }
+        }
+        if (!found) break;
+        n = load_node(node);
+    }
+}
+
 // Intersects prim `i`; on a hit closer than hit.t, records it.
-void intersect_prim(uint i, vec3 o, vec3 d, inout Hit hit) {
+void intersect_prim(uint i, vec3 o, vec3 d, bool any_hit, inout Hit hit) {
     Prim p = load_prim(i);
     float t, u, v;
+    if (HAS_INSTANCES && p.kind == PRIM_INSTANCE) {
+        trace_blas(p.material, o, d, any_hit, hit);
+        return;
+    }
     // Specialised: a scene with one primitive kind tests only that kind.
     if (HAS_TRIANGLES && (!HAS_SPHERES || p.kind == PRIM_TRIANGLE)) {
         if (intersect_triangle(o, d, p.p0, p.p1, p.p2, hit.t, t, u, v)) {
-            hit = Hit(t, i, PRIM_TRIANGLE, u, v);
+            hit = Hit(t, i, PRIM_TRIANGLE, u, v, NO_INSTANCE);
         }
     } else if (HAS_SPHERES && intersect_sphere(o, d, p.p0, p.p1.x, hit.t, t)) {
-        hit = Hit(t, i, PRIM_SPHERE, 0.0, 0.0);
+        hit = Hit(t, i, PRIM_SPHERE, 0.0, 0.0, NO_INSTANCE);
     }
 }
 
 // Closest hit along o + t*d for 0 < t < tmax. `any_hit` stops at the first hit found.
 Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
-    Hit hit = Hit(tmax, NO_HIT, 0u, 0.0, 0.0);
+    Hit hit = Hit(tmax, NO_HIT, 0u, 0.0, 0.0, NO_INSTANCE);
     // Infinite planes have no bounds: tested outside the BVH.
     for (uint i = 0u; HAS_PLANES && i < pc.num_planes; i++) {
         float t;
         Plane pl = load_plane(i);
         if (intersect_plane(o, d, pl.normal, pl.offset, hit.t, t)) {
-            hit = Hit(t, i, HIT_PLANE, 0.0, 0.0);
+            hit = Hit(t, i, HIT_PLANE, 0.0, 0.0, NO_INSTANCE);
             if (any_hit) return hit;
         }
     }
@@ -83,7 +164,7 @@ Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
         }
         if (n.count > 0u) {
             for (uint i = n.right_or_first; i < n.right_or_first + n.count; i++) {
-                intersect_prim(i, o, d, hit);
+                intersect_prim(i, o, d, any_hit, hit);
                 if (any_hit && hit.index != NO_HIT) return hit;
             }
         }

@@ -47,15 +47,26 @@ SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
             s.ng = normalize(s.p - p.p0);
             ns = s.ng;
         } else {
-            s.ng = normalize(cross(p.p1 - p.p0, p.p2 - p.p0));
-            ns = s.ng;
+            vec3 ng = cross(p.p1 - p.p0, p.p2 - p.p0);
+            vec3 interp = vec3(0.0);
             // Without vertex normals in the scene the normals buffer is a placeholder.
             if (HAS_VERTEX_NORMALS) {
                 PrimNormals pn = load_normals(hit.index);
-                vec3 interp = (1.0 - hit.u - hit.v) * pn.n0 + hit.u * pn.n1 + hit.v * pn.n2;
-                // All-zero vertex normals mean "flat"; a degenerate interpolation falls back too.
-                ns = dot(interp, interp) > 0.0 ? normalize(interp) : s.ng;
+                interp = (1.0 - hit.u - hit.v) * pn.n0 + hit.u * pn.n1 + hit.v * pn.n2;
             }
+            if (HAS_INSTANCES && hit.instance != NO_INSTANCE) {
+                // Object-space normals go to world space by M^-T: with the rows r_i of
+                // M^-1, M^-T n = r0 n.x + r1 n.y + r2 n.z. This also keeps normals
+                // outward under mirroring transforms.
+                Instance ins = load_instance(hit.instance);
+                ng = ins.world_to_object[0].xyz * ng.x + ins.world_to_object[1].xyz * ng.y
+                   + ins.world_to_object[2].xyz * ng.z;
+                interp = ins.world_to_object[0].xyz * interp.x + ins.world_to_object[1].xyz * interp.y
+                       + ins.world_to_object[2].xyz * interp.z;
+            }
+            s.ng = normalize(ng);
+            // All-zero vertex normals mean "flat"; a degenerate interpolation falls back too.
+            ns = dot(interp, interp) > 0.0 ? normalize(interp) : s.ng;
         }
     }
     s.front = dot(s.ng, d) < 0.0;

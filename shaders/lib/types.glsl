@@ -12,6 +12,7 @@ struct BvhNode {
 
 const uint PRIM_TRIANGLE = 0u;
 const uint PRIM_SPHERE = 1u;
+const uint PRIM_INSTANCE = 2u;  // top-level entry: `material` is the instance index
 
 struct Prim {
     vec3 p0;        // triangle vertex 0, or sphere centre
@@ -35,6 +36,12 @@ struct Plane {
     vec3 normal;
     float offset;   // plane: dot(normal, x) == offset
     uint material;
+    uint _pad[3];
+};
+
+struct Instance {
+    vec4 world_to_object[3];  // rows of M^-1 (xyz linear part, w translation)
+    uint blas_root;           // root node of the mesh's bottom-level BVH
     uint _pad[3];
 };
 

@@ -82,12 +82,12 @@ pub struct GpuRenderer {
     cache: PipelineCache,
 }
 
-/// Bindings of trace.comp: six scene buffers, the tile output, the ray counters, and the
-/// uniform views of the nodes and primitives (lib/buffers.glsl).
-const BINDING_TYPES: [vk::DescriptorType; 10] = {
+/// Bindings of trace.comp: six scene buffers, the tile output, the ray counters, the
+/// uniform views of the nodes and primitives (lib/buffers.glsl), and the instances.
+const BINDING_TYPES: [vk::DescriptorType; 11] = {
     const S: vk::DescriptorType = vk::DescriptorType::STORAGE_BUFFER;
     const U: vk::DescriptorType = vk::DescriptorType::UNIFORM_BUFFER;
-    [S, S, S, S, S, S, S, S, U, U]
+    [S, S, S, S, S, S, S, S, U, U, S]
 };
 
 /// Size of the shader's uniform views (`UBO_VEC4S` vec4s in lib/buffers.glsl).
@@ -113,18 +113,22 @@ struct SceneBuffers {
     buffers: Vec<Buffer>,
     placeholder: Buffer,
     ubo_placeholder: Buffer,
-    /// Per binding 0..=5: index into `buffers`, or `None` for the placeholder.
+    /// Per part (bindings 0..=5, then the instances at binding 10): index into
+    /// `buffers`, or `None` for the placeholder.
     slots: Vec<Option<usize>>,
     /// Bindings 8, 9 (uniform views of bindings 0, 1): index into `buffers`, or `None`.
     uniform_slots: [Option<usize>; 2],
 }
 
 impl SceneBuffers {
+    /// Part `k`'s buffer, or the placeholder.
+    fn part(&self, k: usize) -> &Buffer {
+        self.slots[k].map_or(&self.placeholder, |i| &self.buffers[i])
+    }
+
     /// Bindings 0..=5.
     fn bindings(&self) -> impl Iterator<Item = &Buffer> {
-        self.slots
-            .iter()
-            .map(|s| s.map_or(&self.placeholder, |i| &self.buffers[i]))
+        (0..6).map(|k| self.part(k))
     }
 
     /// Bindings 8 and 9.
@@ -372,7 +376,7 @@ impl GpuRenderer {
         } else {
             bytemuck::cast_slice(&scene.normals)
         };
-        let parts: [(&'static str, &[u8], bool); 6] = [
+        let parts: [(&'static str, &[u8], bool); 7] = [
             (
                 "bvh nodes",
                 bytemuck::cast_slice(&scene.nodes),
@@ -398,6 +402,11 @@ impl GpuRenderer {
                 "lights",
                 bytemuck::cast_slice(&scene.lights),
                 !scene.lights.is_empty(),
+            ),
+            (
+                "instances",
+                bytemuck::cast_slice(&scene.instances),
+                !scene.instances.is_empty(),
             ),
         ];
         let buffers_left_out: Vec<&'static str> =
@@ -448,6 +457,7 @@ impl GpuRenderer {
         bindings.push(&output);
         bindings.push(&counters);
         bindings.extend(scene_buffers.uniform_bindings());
+        bindings.push(scene_buffers.part(6));
         let set = DescriptorSet::new(&pipeline, &bindings)?;
         let timestamps = if ctx.info.timestamps {
             Some(Timestamps::new(ctx)?)

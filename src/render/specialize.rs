@@ -35,6 +35,8 @@ pub struct Specialization {
     /// Spot-cone falloff (19) and range windows (20) of positional lights.
     pub spot_lights: bool,
     pub light_range: bool,
+    /// Instanced meshes: the bottom-level traversal (constant 21).
+    pub instances: bool,
 }
 
 /// Path-stack entries for glass at `max_depth`: a depth-first walk keeps at most one
@@ -73,6 +75,7 @@ impl Specialization {
             orthographic: f.orthographic,
             spot_lights: f.spot_lights > 0,
             light_range: f.light_range,
+            instances: f.instances,
         }
     }
 
@@ -109,6 +112,7 @@ impl Specialization {
             b(self.orthographic),
             b(self.spot_lights),
             b(self.light_range),
+            b(self.instances),
         ]
     }
 
@@ -121,6 +125,7 @@ impl Specialization {
             }
         };
         skip(self.triangles, "triangle intersection");
+        skip(self.instances, "instance (bottom-level BVH) traversal");
         skip(self.spheres, "sphere intersection");
         skip(self.planes, "plane tests");
         skip(

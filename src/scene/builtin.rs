@@ -23,6 +23,11 @@ pub const BUILTINS: &[Entry] = &[
         "one smooth-shaded triangle-mesh icosphere under a point light (diffuse only)",
         icosphere_scene,
     ),
+    (
+        "instances",
+        "10,000 instances of one icosphere mesh (a two-level BVH), some mirrored",
+        instances_scene,
+    ),
 ];
 
 pub const DEFAULT: &str = "cornell";
@@ -260,6 +265,7 @@ pub fn cornell() -> Scene {
         },
         materials,
         meshes,
+        instanced: Vec::new(),
         spheres: vec![
             Sphere {
                 center: v(-0.45, -0.62, -0.2),
@@ -305,6 +311,7 @@ pub fn spheres() -> Scene {
         },
         materials,
         meshes: vec![],
+        instanced: Vec::new(),
         spheres: vec![
             Sphere {
                 center: v(-2.2, 0.7, 0.0),
@@ -369,6 +376,7 @@ pub fn icosphere_scene() -> Scene {
         materials: vec![diffuse([0.8, 0.55, 0.3])],
         meshes: vec![icosphere(3, true, 0)],
         spheres: vec![],
+        instanced: Vec::new(),
         planes: vec![],
         lights: vec![Light::Point {
             position: v(2.0, 3.0, 3.0),
@@ -411,6 +419,7 @@ pub fn triangle_soup(n: u32) -> Scene {
             material: 0,
         }],
         spheres: vec![],
+        instanced: Vec::new(),
         planes: vec![],
         lights: vec![Light::Point {
             position: v(2.0, 3.0, 4.0),
@@ -419,6 +428,85 @@ pub fn triangle_soup(n: u32) -> Scene {
             range: None,
         }],
         background: v(0.1, 0.1, 0.12),
+    }
+}
+
+/// A 100 × 100 grid of instances of one smooth icosphere (320 triangles stored once):
+/// random rotation and size, every third one mirrored (negative determinant), in three
+/// materials (three instanced meshes sharing the geometry), on a ground plane.
+pub fn instances_scene() -> Scene {
+    use super::InstancedMesh;
+    let r = |i: u32, d: u32| crate::rng::random(0x1257, i, 0, d);
+    let mesh = icosphere(2, true, 0);
+    let mut groups: Vec<InstancedMesh> = (0..3u32)
+        .map(|m| InstancedMesh {
+            mesh: Mesh {
+                material: m + 1,
+                ..mesh.clone()
+            },
+            transforms: Vec::new(),
+        })
+        .collect();
+    for i in 0..10_000u32 {
+        let (gx, gz) = ((i % 100) as f32, (i / 100) as f32);
+        let scale = 0.2 + 0.2 * r(i, 0);
+        let pos = Vec3::new(gx - 49.5, scale, gz - 49.5) * Vec3::new(1.0, 1.0, 1.0);
+        let rot = glam::Quat::from_euler(
+            glam::EulerRot::YXZ,
+            r(i, 1) * std::f32::consts::TAU,
+            r(i, 2) * 0.5,
+            0.0,
+        );
+        let mirror = if i % 3 == 0 {
+            Vec3::new(-1.0, 1.0, 1.0)
+        } else {
+            Vec3::ONE
+        };
+        let m = glam::Mat4::from_scale_rotation_translation(
+            mirror * Vec3::new(scale, scale * 0.8, scale),
+            rot,
+            pos,
+        );
+        groups[(i % 3) as usize].transforms.push(m);
+    }
+    let v = Vec3::new;
+    Scene {
+        name: "instances".into(),
+        camera: Camera {
+            eye: v(0.0, 14.0, 60.0),
+            center: v(0.0, 0.0, 10.0),
+            up: Vec3::Y,
+            fovy_deg: 40.0,
+            ortho_half_height: None,
+        },
+        materials: vec![
+            diffuse([0.45, 0.45, 0.45]),
+            diffuse([0.8, 0.3, 0.2]),
+            shiny([0.2, 0.5, 0.8], 0.4, 40.0),
+            coat([0.9, 0.8, 0.3], 1.5),
+        ],
+        meshes: vec![],
+        instanced: groups,
+        spheres: vec![],
+        planes: vec![Plane {
+            point: Vec3::ZERO,
+            normal: Vec3::Y,
+            material: 0,
+        }],
+        lights: vec![
+            Light::Directional {
+                direction: v(-0.5, -1.0, -0.3),
+                color: v(1.0, 0.95, 0.9),
+                intensity: 2.5,
+            },
+            Light::Point {
+                position: v(0.0, 6.0, 40.0),
+                color: v(0.7, 0.8, 1.0),
+                intensity: 60.0,
+                range: None,
+            },
+        ],
+        background: v(0.5, 0.65, 0.9),
     }
 }
 

@@ -12,7 +12,7 @@ pub struct SceneFeatures {
     pub triangles: bool,
     pub spheres: bool,
     pub planes: bool,
-    /// Instanced geometry (two-level BVH): not supported yet, always false.
+    /// Instanced meshes (a two-level BVH).
     pub instances: bool,
     /// Triangles with per-vertex shading normals (else flat normals only).
     pub vertex_normals: bool,
@@ -40,6 +40,16 @@ impl SceneFeatures {
     pub fn detect(scene: &Scene) -> SceneFeatures {
         let mut f = SceneFeatures::default();
         let mut used = vec![false; scene.materials.len()];
+        for inst in scene
+            .instanced
+            .iter()
+            .filter(|i| !i.mesh.indices.is_empty() && !i.transforms.is_empty())
+        {
+            f.instances = true;
+            f.triangles = true;
+            f.vertex_normals |= inst.mesh.normals.is_some();
+            used[inst.mesh.material as usize] = true;
+        }
         for mesh in scene.meshes.iter().filter(|m| !m.indices.is_empty()) {
             f.triangles = true;
             f.vertex_normals |= mesh.normals.is_some();
@@ -106,7 +116,7 @@ impl SceneFeatures {
             triangles: true,
             spheres: true,
             planes: true,
-            instances: false,
+            instances: true,
             vertex_normals: true,
             lambert: true,
             blinn_phong: true,

@@ -25,41 +25,69 @@ pub struct FlatScene {
     pub lights: Vec<gt::Light>,
     pub num_point_lights: u32,
     pub background: [f32; 3],
+    /// The top-level BVH (everything, when nothing is instanced). `build_ms` includes
+    /// the bottom-level builds.
     pub bvh_stats: BvhStats,
+    /// The bottom-level BVHs of instanced meshes, summed (`None` without instancing).
+    pub blas_stats: Option<BvhStats>,
+    /// Instance records, indexed by the `material` field of PRIM_INSTANCE entries.
+    pub instances: Vec<gt::Instance>,
     /// What the scene uses; see [`SceneFeatures`].
     pub features: SceneFeatures,
 }
 
+/// Appends a mesh's triangles (with their shading normals and bounds).
+fn push_mesh(
+    mesh: &super::Mesh,
+    prims: &mut Vec<gt::Prim>,
+    normals: &mut Vec<gt::PrimNormals>,
+    bounds: &mut Vec<Aabb>,
+) {
+    for tri in &mesh.indices {
+        let [a, b, c] = tri.map(|i| mesh.positions[i as usize]);
+        prims.push(gt::Prim {
+            p0: a.to_array(),
+            p1: b.to_array(),
+            p2: c.to_array(),
+            material: mesh.material,
+            kind: gt::PRIM_TRIANGLE,
+            _pad: 0,
+        });
+        let n = match &mesh.normals {
+            Some(n) => tri.map(|i| n[i as usize].normalize_or_zero().to_array()),
+            None => [[0.0; 3]; 3],
+        };
+        normals.push(gt::PrimNormals {
+            n0: n[0],
+            n1: n[1],
+            n2: n[2],
+            ..Default::default()
+        });
+        bounds.push(Aabb::from_points(&[a, b, c]));
+    }
+}
+
 impl FlatScene {
+    /// Bytes of scene data the GPU path uploads (before placeholders and padding).
+    pub fn gpu_bytes(&self) -> usize {
+        use std::mem::size_of_val;
+        size_of_val(self.nodes.as_slice())
+            + size_of_val(self.prims.as_slice())
+            + size_of_val(self.normals.as_slice())
+            + size_of_val(self.planes.as_slice())
+            + size_of_val(self.materials.as_slice())
+            + size_of_val(self.lights.as_slice())
+            + size_of_val(self.instances.as_slice())
+    }
+
     pub fn from_scene(scene: &Scene) -> Result<FlatScene, SceneError> {
         scene.validate()?;
         let features = SceneFeatures::detect(scene);
-        let mut prims = Vec::with_capacity(scene.triangle_count() + scene.spheres.len());
+        let mut prims = Vec::with_capacity(scene.unique_triangle_count() + scene.spheres.len());
         let mut normals = Vec::with_capacity(prims.capacity());
         let mut bounds = Vec::with_capacity(prims.capacity());
         for mesh in &scene.meshes {
-            for tri in &mesh.indices {
-                let [a, b, c] = tri.map(|i| mesh.positions[i as usize]);
-                prims.push(gt::Prim {
-                    p0: a.to_array(),
-                    p1: b.to_array(),
-                    p2: c.to_array(),
-                    material: mesh.material,
-                    kind: gt::PRIM_TRIANGLE,
-                    _pad: 0,
-                });
-                let n = match &mesh.normals {
-                    Some(n) => tri.map(|i| n[i as usize].normalize_or_zero().to_array()),
-                    None => [[0.0; 3]; 3],
-                };
-                normals.push(gt::PrimNormals {
-                    n0: n[0],
-                    n1: n[1],
-                    n2: n[2],
-                    ..Default::default()
-                });
-                bounds.push(Aabb::from_points(&[a, b, c]));
-            }
+            push_mesh(mesh, &mut prims, &mut normals, &mut bounds);
         }
         for s in &scene.spheres {
             prims.push(gt::Prim {
@@ -75,20 +103,94 @@ impl FlatScene {
                 max: s.center + Vec3::splat(s.radius),
             });
         }
-        if prims.len() > (u32::MAX / 2) as usize {
+        // Instanced meshes: one bottom-level BVH per mesh, in object space; each
+        // placement becomes a top-level entry (kind PRIM_INSTANCE) bounded by its
+        // world-space box.
+        let mut blases = Vec::new();
+        let mut instances = Vec::new();
+        for inst in scene
+            .instanced
+            .iter()
+            .filter(|i| !i.mesh.indices.is_empty() && !i.transforms.is_empty())
+        {
+            let (mut p, mut n, mut b) = (Vec::new(), Vec::new(), Vec::new());
+            push_mesh(&inst.mesh, &mut p, &mut n, &mut b);
+            let blas = bvh::build(&b, BuildOptions::default());
+            let root = Aabb {
+                min: blas.nodes[0].bmin.into(),
+                max: blas.nodes[0].bmax.into(),
+            };
+            for m in &inst.transforms {
+                let corners: Vec<Vec3> = (0..8)
+                    .map(|k| {
+                        let c = Vec3::new(
+                            if k & 1 == 0 { root.min.x } else { root.max.x },
+                            if k & 2 == 0 { root.min.y } else { root.max.y },
+                            if k & 4 == 0 { root.min.z } else { root.max.z },
+                        );
+                        m.transform_point3(c)
+                    })
+                    .collect();
+                prims.push(gt::Prim {
+                    material: instances.len() as u32,
+                    kind: gt::PRIM_INSTANCE,
+                    ..Default::default()
+                });
+                normals.push(gt::PrimNormals::default());
+                bounds.push(Aabb::from_points(&corners));
+                let inv = m.inverse();
+                let rows = [inv.row(0), inv.row(1), inv.row(2)].map(|r| r.to_array());
+                instances.push((blases.len(), rows));
+            }
+            blases.push((blas, p, n));
+        }
+        if prims.len() + blases.iter().map(|b| b.1.len()).sum::<usize>() > (u32::MAX / 2) as usize {
             return Err(SceneError::InvalidGeometry(format!(
                 "{} primitives is more than this renderer indexes",
                 prims.len()
             )));
         }
         let bvh = bvh::build(&bounds, BuildOptions::default());
-        let prims = bvh.order.iter().map(|&i| prims[i as usize]).collect();
+        let mut stats = bvh.stats;
+        let mut nodes = bvh.nodes;
+        let mut prims: Vec<gt::Prim> = bvh.order.iter().map(|&i| prims[i as usize]).collect();
+        let mut normals: Vec<gt::PrimNormals> =
+            bvh.order.iter().map(|&i| normals[i as usize]).collect();
+        // Append each bottom-level BVH after the top level, shifting its node and
+        // primitive indices to their place in the shared buffers.
+        let mut blas_roots = Vec::new();
+        let mut blas_stats = None::<BvhStats>;
+        for (blas, p, n) in blases {
+            let (node_base, prim_base) = (nodes.len() as u32, prims.len() as u32);
+            blas_roots.push(node_base);
+            nodes.extend(blas.nodes.iter().map(|nd| {
+                let mut nd = *nd;
+                nd.right_or_first += if nd.count == 0 { node_base } else { prim_base };
+                nd
+            }));
+            prims.extend(blas.order.iter().map(|&i| p[i as usize]));
+            normals.extend(blas.order.iter().map(|&i| n[i as usize]));
+            let agg = blas_stats.get_or_insert_with(BvhStats::default);
+            agg.nodes += blas.stats.nodes;
+            agg.leaves += blas.stats.leaves;
+            agg.depth = agg.depth.max(blas.stats.depth);
+            agg.primitives += blas.stats.primitives;
+            agg.build_ms += blas.stats.build_ms;
+            // SAH costs of different trees do not add up meaningfully: leave it 0.
+        }
+        stats.build_ms += blas_stats.map_or(0.0, |b| b.build_ms);
+        let instances = instances
+            .into_iter()
+            .map(|(k, rows)| gt::Instance {
+                world_to_object: rows,
+                blas_root: blas_roots[k],
+                _pad: [0; 3],
+            })
+            .collect();
         // Without vertex normals anywhere the buffer would be all zeros: leave it out.
-        let normals = if features.vertex_normals {
-            bvh.order.iter().map(|&i| normals[i as usize]).collect()
-        } else {
-            Vec::new()
-        };
+        if !features.vertex_normals {
+            normals = Vec::new();
+        }
 
         let planes = scene
             .planes
@@ -164,7 +266,7 @@ impl FlatScene {
         Ok(FlatScene {
             name: scene.name.clone(),
             camera: scene.camera,
-            nodes: bvh.nodes,
+            nodes,
             prims,
             normals,
             planes,
@@ -172,7 +274,9 @@ impl FlatScene {
             lights,
             num_point_lights,
             background: scene.background.to_array(),
-            bvh_stats: bvh.stats,
+            bvh_stats: stats,
+            blas_stats,
+            instances,
             features,
         })
     }

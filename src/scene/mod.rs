@@ -39,6 +39,39 @@ pub struct Mesh {
     pub material: u32,
 }
 
+impl Mesh {
+    /// This mesh placed by `m`: positions by `M`, normals by `M⁻ᵀ` (renormalised), and
+    /// under a negative determinant the winding swapped back to counter-clockwise, so
+    /// that geometric normals still point out (glTF's rule).
+    pub fn transformed_by(&self, m: glam::Mat4) -> Mesh {
+        let nm = glam::Mat3::from_mat4(m).inverse().transpose();
+        let mut mesh = self.clone();
+        for p in &mut mesh.positions {
+            *p = m.transform_point3(*p);
+        }
+        if let Some(n) = &mut mesh.normals {
+            for v in n {
+                *v = (nm * *v).normalize_or_zero();
+            }
+        }
+        if m.determinant() < 0.0 {
+            for t in &mut mesh.indices {
+                t.swap(1, 2);
+            }
+        }
+        mesh
+    }
+}
+
+/// A triangle mesh in object space placed by several transforms (object → world): it
+/// is stored and BVH-built once, and every placement is an instance in the top-level
+/// BVH. Memory scales with the unique geometry, not with the number of instances.
+#[derive(Clone, Debug, Default)]
+pub struct InstancedMesh {
+    pub mesh: Mesh,
+    pub transforms: Vec<glam::Mat4>,
+}
+
 #[derive(Clone, Copy, Debug)]
 pub struct Sphere {
     pub center: Vec3,
@@ -91,7 +124,10 @@ pub struct Scene {
     pub name: String,
     pub camera: Camera,
     pub materials: Vec<Material>,
+    /// World-space meshes.
     pub meshes: Vec<Mesh>,
+    /// Object-space meshes with their instance transforms.
+    pub instanced: Vec<InstancedMesh>,
     pub spheres: Vec<Sphere>,
     pub planes: Vec<Plane>,
     pub lights: Vec<Light>,
@@ -100,8 +136,37 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// Triangles rendered (each instance counted).
     pub fn triangle_count(&self) -> usize {
-        self.meshes.iter().map(|m| m.indices.len()).sum()
+        self.meshes.iter().map(|m| m.indices.len()).sum::<usize>()
+            + self
+                .instanced
+                .iter()
+                .map(|i| i.mesh.indices.len() * i.transforms.len())
+                .sum::<usize>()
+    }
+
+    /// Triangles stored (each instanced mesh once).
+    pub fn unique_triangle_count(&self) -> usize {
+        self.meshes.iter().map(|m| m.indices.len()).sum::<usize>()
+            + self
+                .instanced
+                .iter()
+                .map(|i| i.mesh.indices.len())
+                .sum::<usize>()
+    }
+
+    /// The same scene with every instance transformed into a world-space mesh (what a
+    /// renderer without instancing would store): positions by `M`, normals by `M⁻ᵀ`,
+    /// winding swapped under a negative determinant so that faces keep their front.
+    pub fn without_instancing(&self) -> Scene {
+        let mut s = self.clone();
+        for inst in s.instanced.drain(..) {
+            for m in &inst.transforms {
+                s.meshes.push(inst.mesh.transformed_by(*m));
+            }
+        }
+        s
     }
 
     /// Checks everything the renderers rely on, naming the offending element.
@@ -154,7 +219,21 @@ impl Scene {
                 )));
             }
         }
-        for (mi, mesh) in self.meshes.iter().enumerate() {
+        for (ii, inst) in self.instanced.iter().enumerate() {
+            for (k, m) in inst.transforms.iter().enumerate() {
+                let det = m.determinant();
+                if !m.is_finite() || !det.is_finite() || det.abs() <= f32::MIN_POSITIVE {
+                    return Err(SceneError::InvalidGeometry(format!(
+                        "instanced mesh {ii}, instance {k}: the transform must be finite and invertible (determinant {det})"
+                    )));
+                }
+            }
+        }
+        let all_meshes = self
+            .meshes
+            .iter()
+            .chain(self.instanced.iter().map(|i| &i.mesh));
+        for (mi, mesh) in all_meshes.enumerate() {
             check_mat(&format!("mesh {mi}"), mesh.material)?;
             if let Some(p) = mesh.positions.iter().position(|p| !p.is_finite()) {
                 return Err(SceneError::InvalidGeometry(format!(

@@ -5,7 +5,7 @@ use std::f32::consts::PI;
 use glam::{UVec4, Vec3};
 
 use super::intersect::offset_ray;
-use super::traverse::{trace_ray, Hit, HIT_PLANE, NO_HIT};
+use super::traverse::{trace_ray, Hit, HIT_PLANE, NO_HIT, NO_INSTANCE};
 use crate::gpu_types::{self as gt, Material, PushConstants};
 use crate::scene::flatten::FlatScene;
 
@@ -60,19 +60,28 @@ fn surface_point(scene: &FlatScene, o: Vec3, d: Vec3, hit: &Hit) -> SurfacePoint
             ng = (p - p0).normalize();
             ns = ng;
         } else {
-            ng = (Vec3::from_array(prim.p1) - p0)
-                .cross(Vec3::from_array(prim.p2) - p0)
-                .normalize();
-            ns = ng;
+            let mut g = (Vec3::from_array(prim.p1) - p0).cross(Vec3::from_array(prim.p2) - p0);
             // No normals buffer: the scene has no vertex normals (flat shading only).
+            let mut interp = Vec3::ZERO;
             if let Some(pn) = scene.normals.get(hit.index as usize) {
-                let interp = (1.0 - hit.u - hit.v) * Vec3::from_array(pn.n0)
+                interp = (1.0 - hit.u - hit.v) * Vec3::from_array(pn.n0)
                     + hit.u * Vec3::from_array(pn.n1)
                     + hit.v * Vec3::from_array(pn.n2);
-                if interp.dot(interp) > 0.0 {
-                    ns = interp.normalize();
-                }
             }
+            if hit.instance != NO_INSTANCE {
+                // Object → world by M⁻ᵀ: r0·n.x + r1·n.y + r2·n.z for the rows r of M⁻¹.
+                let ins = &scene.instances[hit.instance as usize];
+                let r = |k: usize| Vec3::from_slice(&ins.world_to_object[k][..3]);
+                let to_world = |n: Vec3| r(0) * n.x + r(1) * n.y + r(2) * n.z;
+                g = to_world(g);
+                interp = to_world(interp);
+            }
+            ng = g.normalize();
+            ns = if interp.dot(interp) > 0.0 {
+                interp.normalize()
+            } else {
+                ng
+            };
         }
     }
     let front = ng.dot(d) < 0.0;

@@ -1,5 +1,5 @@
 //! BVH traversal, the same algorithm as `shaders/lib/bvh.glsl`.
-use glam::Vec3;
+use glam::{Vec3, Vec4, Vec4Swizzles};
 
 use super::intersect;
 use crate::gpu_types::{self as gt, PushConstants};
@@ -16,6 +16,8 @@ pub struct Hit {
     pub kind: u32,
     pub u: f32,
     pub v: f32,
+    /// Instance of the hit triangle, or [`NO_INSTANCE`].
+    pub instance: u32,
 }
 
 #[inline]
@@ -23,9 +25,26 @@ fn v3(a: [f32; 3]) -> Vec3 {
     Vec3::from_array(a)
 }
 
+pub const NO_INSTANCE: u32 = u32::MAX;
+
 #[inline]
-fn intersect_prim(scene: &FlatScene, i: u32, o: Vec3, d: Vec3, hit: &mut Hit) {
+fn intersect_prim(scene: &FlatScene, i: u32, o: Vec3, d: Vec3, any_hit: bool, hit: &mut Hit) {
     let p = &scene.prims[i as usize];
+    if p.kind == gt::PRIM_INSTANCE {
+        // The bottom level: the ray in the instance's object space (M⁻¹ on the origin
+        // as a point and on the direction as a vector, not renormalised: t is shared).
+        let ins = &scene.instances[p.material as usize];
+        let row = |k: usize| Vec4::from_array(ins.world_to_object[k]);
+        let (r0, r1, r2) = (row(0), row(1), row(2));
+        let oo = Vec3::new(
+            r0.xyz().dot(o) + r0.w,
+            r1.xyz().dot(o) + r1.w,
+            r2.xyz().dot(o) + r2.w,
+        );
+        let od = Vec3::new(r0.xyz().dot(d), r1.xyz().dot(d), r2.xyz().dot(d));
+        traverse(scene, ins.blas_root, oo, od, any_hit, p.material, hit);
+        return;
+    }
     if p.kind == gt::PRIM_TRIANGLE {
         if let Some((t, u, v)) = intersect::triangle(o, d, v3(p.p0), v3(p.p1), v3(p.p2), hit.t) {
             *hit = Hit {
@@ -34,6 +53,7 @@ fn intersect_prim(scene: &FlatScene, i: u32, o: Vec3, d: Vec3, hit: &mut Hit) {
                 kind: gt::PRIM_TRIANGLE,
                 u,
                 v,
+                instance: NO_INSTANCE,
             };
         }
     } else if let Some(t) = intersect::sphere(o, d, v3(p.p0), p.p1[0], hit.t) {
@@ -43,6 +63,7 @@ fn intersect_prim(scene: &FlatScene, i: u32, o: Vec3, d: Vec3, hit: &mut Hit) {
             kind: gt::PRIM_SPHERE,
             u: 0.0,
             v: 0.0,
+            instance: NO_INSTANCE,
         };
     }
 }
@@ -62,6 +83,7 @@ pub fn trace_ray(
         kind: 0,
         u: 0.0,
         v: 0.0,
+        instance: NO_INSTANCE,
     };
     for (i, pl) in scene.planes.iter().enumerate().take(pc.num_planes as usize) {
         if let Some(t) = intersect::plane(o, d, v3(pl.normal), pl.offset, hit.t) {
@@ -71,6 +93,7 @@ pub fn trace_ray(
                 kind: HIT_PLANE,
                 u: 0.0,
                 v: 0.0,
+                instance: NO_INSTANCE,
             };
             if any_hit {
                 return hit;
@@ -80,24 +103,59 @@ pub fn trace_ray(
     if pc.num_prims == 0 {
         return hit;
     }
+    traverse(scene, 0, o, d, any_hit, NO_INSTANCE, &mut hit);
+    hit
+}
+
+/// Near-child-first traversal of the BVH rooted at node `root` (the top level at 0, or
+/// an instanced mesh's bottom level, where `instance` names the instance and the ray is
+/// already in its object space). The shader has two copies of this loop (GLSL has no
+/// recursion); the node visits are the same.
+fn traverse(
+    scene: &FlatScene,
+    root: u32,
+    o: Vec3,
+    d: Vec3,
+    any_hit: bool,
+    instance: u32,
+    hit: &mut Hit,
+) {
     let nodes = &scene.nodes;
     let inv_d = intersect::safe_inverse(d);
     let par = intersect::parallel_axes(d);
     let mut stack_node = [0u32; BVH_STACK_SIZE];
     let mut stack_t = [0f32; BVH_STACK_SIZE];
     let mut sp = 0usize;
-    if intersect::aabb(v3(nodes[0].bmin), v3(nodes[0].bmax), o, inv_d, par, hit.t).is_none() {
-        return hit;
+    let r = &nodes[root as usize];
+    if intersect::aabb(v3(r.bmin), v3(r.bmax), o, inv_d, par, hit.t).is_none() {
+        return;
     }
-    let mut node = 0u32;
+    let mut node = root;
     loop {
         let n = &nodes[node as usize];
         let mut descend = false;
         if n.count > 0 {
             for i in n.right_or_first..n.right_or_first + n.count {
-                intersect_prim(scene, i, o, d, &mut hit);
+                if instance == NO_INSTANCE {
+                    intersect_prim(scene, i, o, d, any_hit, hit);
+                } else {
+                    // Bottom level: triangles of the instanced mesh.
+                    let p = &scene.prims[i as usize];
+                    if let Some((t, u, v)) =
+                        intersect::triangle(o, d, v3(p.p0), v3(p.p1), v3(p.p2), hit.t)
+                    {
+                        *hit = Hit {
+                            t,
+                            index: i,
+                            kind: gt::PRIM_TRIANGLE,
+                            u,
+                            v,
+                            instance,
+                        };
+                    }
+                }
                 if any_hit && hit.index != NO_HIT {
-                    return hit;
+                    return;
                 }
             }
         } else {
@@ -140,7 +198,6 @@ pub fn trace_ray(
             }
         }
     }
-    hit
 }
 
 #[cfg(test)]
@@ -193,6 +250,7 @@ mod tests {
             materials: vec![diffuse([0.5; 3])],
             meshes,
             spheres,
+            instanced: Vec::new(),
             planes: vec![Plane {
                 point: Vec3::new(0.0, -3.0, 0.0),
                 normal: Vec3::Y,
@@ -211,6 +269,7 @@ mod tests {
             kind: 0,
             u: 0.0,
             v: 0.0,
+            instance: NO_INSTANCE,
         };
         for (i, pl) in scene.planes.iter().enumerate().take(pc.num_planes as usize) {
             if let Some(t) = intersect::plane(o, d, v3(pl.normal), pl.offset, hit.t) {
@@ -220,11 +279,12 @@ mod tests {
                     kind: HIT_PLANE,
                     u: 0.0,
                     v: 0.0,
+                    instance: NO_INSTANCE,
                 };
             }
         }
         for i in 0..scene.prims.len() as u32 {
-            intersect_prim(scene, i, o, d, &mut hit);
+            intersect_prim(scene, i, o, d, false, &mut hit);
         }
         hit
     }
@@ -271,5 +331,78 @@ mod tests {
             }
         }
         assert!(hits > 5_000, "the test must actually hit things: {hits}");
+    }
+}
+
+#[cfg(test)]
+mod instance_tests {
+    use super::*;
+    use crate::render::{frame_constants, RenderSettings};
+    use crate::rng::random;
+    use crate::scene::builtin::{diffuse, icosphere};
+    use crate::scene::{Camera, InstancedMesh, Scene};
+    use glam::Mat4;
+
+    #[test]
+    fn instance_rays_hit_what_the_transformed_mesh_hits() {
+        // One mesh under a rotating, non-uniformly scaling, mirroring, translating M:
+        // tracing the instance (the ray moved by M⁻¹, direction not renormalised) must
+        // hit where the mesh transformed by M on the host is hit, at the same t, to
+        // rounding. (Normals by M⁻ᵀ are checked through shading in tests/instancing.rs.)
+        let m = Mat4::from_scale_rotation_translation(
+            Vec3::new(-1.5, 0.7, 2.0),
+            glam::Quat::from_euler(glam::EulerRot::XYZ, 0.3, 1.1, -0.4),
+            Vec3::new(3.0, -1.0, 2.0),
+        );
+        let mesh = icosphere(2, true, 0);
+        let base = Scene {
+            name: "i".into(),
+            camera: Camera {
+                eye: Vec3::Z * 10.0,
+                center: Vec3::ZERO,
+                up: Vec3::Y,
+                fovy_deg: 40.0,
+                ortho_half_height: None,
+            },
+            materials: vec![diffuse([0.5; 3])],
+            meshes: vec![],
+            instanced: vec![InstancedMesh {
+                mesh: mesh.clone(),
+                transforms: vec![m],
+            }],
+            spheres: vec![],
+            planes: vec![],
+            lights: vec![],
+            background: Vec3::ZERO,
+        };
+        let inst = FlatScene::from_scene(&base).unwrap();
+        let flat = FlatScene::from_scene(&base.without_instancing()).unwrap();
+        let pc = frame_constants(&inst, &RenderSettings::default()).unwrap();
+        let pcf = frame_constants(&flat, &RenderSettings::default()).unwrap();
+        let mut hits = 0;
+        for i in 0..5000u32 {
+            let r = |d| random(5, i, 0, d);
+            let o = Vec3::new(3.0, -1.0, 2.0) + (Vec3::new(r(0), r(1), r(2)) - 0.5) * 12.0;
+            let target = Vec3::new(3.0, -1.0, 2.0) + (Vec3::new(r(3), r(4), r(5)) - 0.5) * 2.0;
+            let d = (target - o).normalize();
+            let a = trace_ray(&inst, &pc, o, d, f32::MAX, false);
+            let b = trace_ray(&flat, &pcf, o, d, f32::MAX, false);
+            assert_eq!(
+                a.index == NO_HIT,
+                b.index == NO_HIT,
+                "ray {i}: hit/miss differ"
+            );
+            if a.index != NO_HIT {
+                hits += 1;
+                assert_eq!(a.instance, 0);
+                assert!(
+                    (a.t - b.t).abs() <= 1e-4 * b.t,
+                    "ray {i}: t {} vs {}",
+                    a.t,
+                    b.t
+                );
+            }
+        }
+        assert!(hits > 1000, "{hits} hits");
     }
 }

@@ -13,14 +13,15 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 use anyhow::{anyhow, bail, Context, Result};
-use glam::{Mat3, Mat4, Vec3};
+use glam::{Mat4, Vec3};
 
-use super::{Camera, Light, Mesh, Scene};
+use super::{Camera, InstancedMesh, Light, Mesh, Scene};
 use crate::gpu_types::Material;
 
 /// Extensions this loader interprets (fully or in part; partial support is warned about
 /// per material or light). A file that *requires* any other extension is refused.
 pub const SUPPORTED: &[&str] = &[
+    "EXT_mesh_gpu_instancing",
     "KHR_lights_punctual",
     "KHR_materials_emissive_strength",
     "KHR_materials_ior",
@@ -73,6 +74,11 @@ struct Loader<'a> {
     /// glTF material index (None = default material) → index in `scene.materials`.
     materials: HashMap<Option<usize>, u32>,
     cameras: Vec<(Mat4, gltf::Camera<'a>)>,
+    /// (mesh index, world matrix) of every mesh node, in traversal order.
+    mesh_uses: Vec<(usize, Mat4)>,
+    doc: &'a gltf::Document,
+    /// Warnings raised where only `&self` is at hand.
+    late_warnings: std::cell::RefCell<Vec<String>>,
     warnings: Warnings,
 }
 
@@ -153,18 +159,26 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
             materials: Vec::new(),
             meshes: Vec::new(),
             spheres: Vec::new(),
+            instanced: Vec::new(),
             planes: Vec::new(),
             lights: Vec::new(),
             background: Vec3::ZERO,
         },
         materials: HashMap::new(),
         cameras: Vec::new(),
+        mesh_uses: Vec::new(),
+        doc: &doc,
+        late_warnings: Default::default(),
         warnings,
     };
     for node in gscene.nodes() {
         l.visit(&node, Mat4::IDENTITY, 0)?;
     }
-    if l.scene.meshes.iter().all(|m| m.indices.is_empty()) {
+    l.place_meshes(&doc)?;
+    for w in l.late_warnings.take() {
+        l.warnings.add(w);
+    }
+    if l.scene.triangle_count() == 0 {
         l.warnings.add("the scene has no triangles to render");
     }
     l.choose_camera(opts)?;
@@ -232,8 +246,12 @@ impl<'a> Loader<'a> {
                     "node {} has a singular transform: its mesh is skipped",
                     node.index()
                 ));
+            } else if let Some(ext) = node.extension_value("EXT_mesh_gpu_instancing") {
+                for m in self.gpu_instances(ext, node.index())? {
+                    self.mesh_uses.push((mesh.index(), world * m));
+                }
             } else {
-                self.add_mesh(&mesh, world)?;
+                self.mesh_uses.push((mesh.index(), world));
             }
             if node.skin().is_some() {
                 self.warnings
@@ -276,8 +294,102 @@ impl<'a> Loader<'a> {
         i
     }
 
-    fn add_mesh(&mut self, mesh: &gltf::Mesh<'a>, world: Mat4) -> Result<()> {
-        let normal_matrix = Mat3::from_mat4(world).inverse().transpose();
+    /// EXT_mesh_gpu_instancing: per-instance TRANSLATION / ROTATION / SCALE accessors,
+    /// composed as T·R·S under the node's world matrix.
+    fn gpu_instances(&self, ext: &gltf::json::Value, node: usize) -> Result<Vec<Mat4>> {
+        let attr = |name: &str| -> Result<Option<Vec<f32>>> {
+            match ext
+                .get("attributes")
+                .and_then(|a| a.get(name))
+                .and_then(|v| v.as_u64())
+            {
+                None => Ok(None),
+                Some(i) => {
+                    let acc = self
+                        .doc
+                        .accessors()
+                        .nth(i as usize)
+                        .ok_or_else(|| anyhow!("node {node}: EXT_mesh_gpu_instancing {name} refers to missing accessor {i}"))?;
+                    Ok(Some(
+                        accessor::read_floats(&acc, self.buffers)
+                            .with_context(|| format!("node {node}: {name}"))?,
+                    ))
+                }
+            }
+        };
+        let (t, r, s) = (attr("TRANSLATION")?, attr("ROTATION")?, attr("SCALE")?);
+        let count = [
+            t.as_ref().map(|v| v.len() / 3),
+            r.as_ref().map(|v| v.len() / 4),
+            s.as_ref().map(|v| v.len() / 3),
+        ]
+        .into_iter()
+        .flatten()
+        .max()
+        .unwrap_or(0);
+        let mut out = Vec::with_capacity(count);
+        for i in 0..count {
+            let get3 = |v: &Option<Vec<f32>>, d: Vec3| {
+                v.as_ref()
+                    .and_then(|v| v.get(3 * i..3 * i + 3))
+                    .map_or(d, Vec3::from_slice)
+            };
+            let rot = r
+                .as_ref()
+                .and_then(|v| v.get(4 * i..4 * i + 4))
+                .map_or(glam::Quat::IDENTITY, |q| {
+                    glam::Quat::from_slice(q).normalize()
+                });
+            let m = Mat4::from_scale_rotation_translation(
+                get3(&s, Vec3::ONE),
+                rot,
+                get3(&t, Vec3::ZERO),
+            );
+            if m.is_finite() && m.determinant().abs() > f32::MIN_POSITIVE {
+                out.push(m);
+            } else {
+                self.warnings_note(format!(
+                    "node {node}: a degenerate EXT_mesh_gpu_instancing instance is skipped"
+                ));
+            }
+        }
+        Ok(out)
+    }
+
+    fn warnings_note(&self, w: String) {
+        self.late_warnings.borrow_mut().push(w);
+    }
+
+    /// A mesh used by one node is transformed into world space; a mesh used by several
+    /// is instanced: stored once in object space, placed by each node's world matrix
+    /// (a two-level BVH), so memory scales with the unique geometry.
+    fn place_meshes(&mut self, doc: &'a gltf::Document) -> Result<()> {
+        let mut by_mesh: BTreeMap<usize, Vec<Mat4>> = BTreeMap::new();
+        for (m, world) in std::mem::take(&mut self.mesh_uses) {
+            by_mesh.entry(m).or_default().push(world);
+        }
+        for (index, worlds) in by_mesh {
+            let mesh = doc.meshes().nth(index).expect("validated mesh index");
+            let parts = self.read_mesh(&mesh)?;
+            if worlds.len() == 1 {
+                self.scene
+                    .meshes
+                    .extend(parts.iter().map(|p| p.transformed_by(worlds[0])));
+            } else {
+                for part in parts {
+                    self.scene.instanced.push(InstancedMesh {
+                        mesh: part,
+                        transforms: worlds.clone(),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The triangle primitives of a mesh, in object space, one [`Mesh`] each.
+    fn read_mesh(&mut self, mesh: &gltf::Mesh<'a>) -> Result<Vec<Mesh>> {
+        let mut out = Vec::new();
         for prim in mesh.primitives() {
             use gltf::mesh::Mode;
             let mode = prim.mode();
@@ -298,10 +410,7 @@ impl<'a> Loader<'a> {
             if pos.len() != pos_acc.count() * 3 {
                 bail!("{}: POSITION is not a VEC3 accessor", what());
             }
-            let positions: Vec<Vec3> = pos
-                .chunks_exact(3)
-                .map(|p| world.transform_point3(Vec3::from_slice(p)))
-                .collect();
+            let positions: Vec<Vec3> = pos.chunks_exact(3).map(Vec3::from_slice).collect();
             let normals = match prim.get(&gltf::Semantic::Normals) {
                 Some(acc) => {
                     let n = accessor::read_floats(&acc, self.buffers).with_context(what)?;
@@ -315,7 +424,7 @@ impl<'a> Loader<'a> {
                     }
                     Some(
                         n.chunks_exact(3)
-                            .map(|v| (normal_matrix * Vec3::from_slice(v)).normalize_or_zero())
+                            .map(|v| Vec3::from_slice(v).normalize_or_zero())
                             .collect(),
                     )
                 }
@@ -337,24 +446,18 @@ impl<'a> Loader<'a> {
                 Some(acc) => accessor::read_indices(&acc, self.buffers).with_context(what)?,
                 None => (0..positions.len() as u32).collect(),
             };
-            let mut tris = triangulate(mode, &raw);
-            // glTF: a negative determinant makes the front face clockwise. Swap two
-            // indices so that the winding (and with it the geometric normal, which
-            // decides entering vs leaving glass) is counter-clockwise in world space.
-            if world.determinant() < 0.0 {
-                for t in &mut tris {
-                    t.swap(1, 2);
-                }
-            }
+            // (Mesh::transformed_by restores the counter-clockwise winding under a
+            // negative determinant, glTF's rule; instances keep outward normals by M⁻ᵀ.)
+            let tris = triangulate(mode, &raw);
             let material = self.material(prim.material());
-            self.scene.meshes.push(Mesh {
+            out.push(Mesh {
                 positions,
                 normals,
                 indices: tris,
                 material,
             });
         }
-        Ok(())
+        Ok(out)
     }
 
     fn add_light(&mut self, light: &gltf::khr_lights_punctual::Light, world: Mat4) {
@@ -476,6 +579,25 @@ impl<'a> Loader<'a> {
             lo = lo.min(*p);
             hi = hi.max(*p);
         }
+        // Instanced meshes: the corners of each mesh's box, placed by each transform.
+        for inst in &self.scene.instanced {
+            let (mlo, mhi) = inst.mesh.positions.iter().fold(
+                (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+                |(a, b), p| (a.min(*p), b.max(*p)),
+            );
+            for m in &inst.transforms {
+                for k in 0..8 {
+                    let c = Vec3::select(
+                        glam::BVec3::new(k & 1 != 0, k & 2 != 0, k & 4 != 0),
+                        mhi,
+                        mlo,
+                    );
+                    let w = m.transform_point3(c);
+                    lo = lo.min(w);
+                    hi = hi.max(w);
+                }
+            }
+        }
         if lo.is_finite() && hi.is_finite() {
             (lo, hi)
         } else {
@@ -567,11 +689,19 @@ mod tests {
     fn negative_determinant_keeps_the_front_face_counter_clockwise() {
         // The same triangle plain and mirrored in x: both must keep a +z geometric
         // normal (cross of the world-space edges), as glTF's winding rule says.
-        let path = write_scene("mirror", r#"[{"mesh":0},{"mesh":0,"scale":[-1,1,1]}]"#, "[0,1]");
+        let path = write_scene(
+            "mirror",
+            r#"[{"mesh":0},{"mesh":0,"scale":[-1,1,1]}]"#,
+            "[0,1]",
+        );
         let scene = load(&path, &GltfOptions::default()).unwrap().scene;
         for m in &scene.meshes {
             let [a, b, c] = m.indices[0].map(|i| m.positions[i as usize]);
-            assert!((b - a).cross(c - a).z > 0.0, "winding flipped: {:?}", m.indices[0]);
+            assert!(
+                (b - a).cross(c - a).z > 0.0,
+                "winding flipped: {:?}",
+                m.indices[0]
+            );
         }
     }
 
