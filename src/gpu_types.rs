@@ -107,9 +107,11 @@ pub struct Material {
     pub emission: [f32; 3],
     /// Index of refraction (coat and glass).
     pub ior: f32,
+    /// Glass: Beer–Lambert absorption coefficient σ per unit length (RGB); light that
+    /// travels a distance `t` inside is scaled by `exp(−σ t)`. Zero: clear glass.
+    pub attenuation: [f32; 3],
     /// Metal reflectance (scalar, multiplied by `base_color`).
     pub reflectance: f32,
-    pub _pad: [f32; 3],
 }
 
 /// Light kinds stored in [`Light::kind`].

@@ -271,3 +271,107 @@ fn spot_lights_and_ranges_match_the_cpu_reference() {
     drop(gpu);
     assert_clean(&messages);
 }
+
+#[test]
+fn absorbing_glass_follows_beer_lambert() {
+    // An emitting wall (radiance 1) seen at normal incidence through a unit glass cube
+    // with σ = 1 per unit length, against the same cube with σ = 0: the ratio is
+    // e^{−σ}·(1 − F²)/(1 − F²e^{−2σ}) (all internal bounces; the (η_i/η_t)² factors of
+    // entering and leaving cancel), F = ((1−1.5)/(1+1.5))². Checked on GPU and CPU.
+    use ashray::scene::{Camera, Mesh, Scene};
+    use glam::Vec3;
+    let cube = |sigma: f32| {
+        let mut glass = builtin::glass([1.0; 3], 1.5);
+        glass.attenuation = [sigma; 3];
+        glass.specular = [0.0; 3];
+        let c = [
+            (-0.5f32, -0.5f32, -0.5f32),
+            (0.5, -0.5, -0.5),
+            (0.5, 0.5, -0.5),
+            (-0.5, 0.5, -0.5),
+            (-0.5, -0.5, 0.5),
+            (0.5, -0.5, 0.5),
+            (0.5, 0.5, 0.5),
+            (-0.5, 0.5, 0.5),
+        ];
+        let positions = c.iter().map(|&(x, y, z)| Vec3::new(x, y, z)).collect();
+        let indices = vec![
+            [0, 2, 1],
+            [0, 3, 2],
+            [4, 5, 6],
+            [4, 6, 7],
+            [0, 1, 5],
+            [0, 5, 4],
+            [3, 7, 6],
+            [3, 6, 2],
+            [0, 4, 7],
+            [0, 7, 3],
+            [1, 2, 6],
+            [1, 6, 5],
+        ];
+        let wall = builtin::quad(
+            Vec3::new(-5.0, -5.0, -3.0),
+            Vec3::new(5.0, -5.0, -3.0),
+            Vec3::new(5.0, 5.0, -3.0),
+            Vec3::new(-5.0, 5.0, -3.0),
+            1,
+        );
+        Scene {
+            name: "slab".into(),
+            camera: Camera {
+                eye: Vec3::new(0.0, 0.0, 5.0),
+                center: Vec3::ZERO,
+                up: Vec3::Y,
+                fovy_deg: 30.0,
+                ortho_half_height: Some(0.2),
+            },
+            materials: vec![glass, builtin::emissive([1.0; 3])],
+            meshes: vec![
+                Mesh {
+                    positions,
+                    normals: None,
+                    indices,
+                    material: 0,
+                },
+                wall,
+            ],
+            instanced: vec![],
+            spheres: vec![],
+            planes: vec![],
+            lights: vec![],
+            background: Vec3::ZERO,
+        }
+    };
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    let s = RenderSettings {
+        width: 8,
+        height: 8,
+        spp: 1,
+        max_depth: 12,
+        min_throughput: 1e-6,
+        ..Default::default()
+    };
+    let f = ((1.0f64 - 1.5) / (1.0 + 1.5)).powi(2);
+    let expect = (-1.0f64).exp() * (1.0 - f * f) / (1.0 - f * f * (-2.0f64).exp());
+    let centre = |img: &ashray::render::Image| img.pixels[(4 * 8 + 4) as usize][1] as f64;
+    let clear = FlatScene::from_scene(&cube(0.0)).unwrap();
+    let dark = FlatScene::from_scene(&cube(1.0)).unwrap();
+    assert!(dark.features.volume && !clear.features.volume);
+    let g = (
+        centre(&gpu.render(&dark, &s).unwrap().0) / centre(&gpu.render(&clear, &s).unwrap().0),
+        "GPU",
+    );
+    let c = (
+        centre(&render_cpu(&dark, &s).unwrap().0) / centre(&render_cpu(&clear, &s).unwrap().0),
+        "CPU",
+    );
+    for (ratio, what) in [g, c] {
+        assert!(
+            (ratio - expect).abs() < 1e-3,
+            "{what}: transmitted ratio {ratio}, Beer–Lambert says {expect}"
+        );
+    }
+    drop(gpu);
+    assert_clean(&messages);
+}

@@ -115,7 +115,7 @@ fn rust_structs_match_the_glsl_layout() {
     check_struct!(r, "Prim", Prim, [p0, material, p1, kind, p2, _pad], runtime_array: true);
     check_struct!(r, "PrimNormals", PrimNormals, [n0, _pad0, n1, _pad1, n2, _pad2], runtime_array: true);
     check_struct!(r, "Plane", Plane, [normal, offset, material, _pad], runtime_array: true);
-    check_struct!(r, "Material", Material, [base_color, kind, specular, shininess, emission, ior, reflectance, _pad], runtime_array: true);
+    check_struct!(r, "Material", Material, [base_color, kind, specular, shininess, emission, ior, attenuation, reflectance], runtime_array: true);
     check_struct!(r, "Light", Light, [position, kind, intensity, range, direction, angle_scale, angle_offset, _pad], runtime_array: true);
     check_struct!(r, "Instance", Instance, [world_to_object, blas_root, _pad], runtime_array: true);
     check_struct!(r, "RayCounters", RayCounters, [primary, shadow, secondary, dropped, truncated, _pad], runtime_array: true);

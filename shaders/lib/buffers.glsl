@@ -59,7 +59,7 @@ Material load_material(uint i) {
     vec4 b = material_data[4u * i + 1u];
     vec4 c = material_data[4u * i + 2u];
     vec4 d = material_data[4u * i + 3u];
-    return Material(a.xyz, floatBitsToUint(a.w), b.xyz, b.w, c.xyz, c.w, d.x, float[3](0.0, 0.0, 0.0));
+    return Material(a.xyz, floatBitsToUint(a.w), b.xyz, b.w, c.xyz, c.w, d.xyz, d.w);
 }
 
 Instance load_instance(uint i) {

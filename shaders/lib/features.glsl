@@ -27,3 +27,4 @@ layout(constant_id = 18) const bool ORTHOGRAPHIC = false;
 layout(constant_id = 19) const bool HAS_SPOT_LIGHTS = true;
 layout(constant_id = 20) const bool HAS_LIGHT_RANGE = true;
 layout(constant_id = 21) const bool HAS_INSTANCES = true;       // two-level BVH
+layout(constant_id = 22) const bool HAS_VOLUME = true;          // absorbing (coloured) glass

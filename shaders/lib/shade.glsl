@@ -187,6 +187,9 @@ vec3 trace_path(vec3 o, vec3 d, inout uvec4 counts) {
             SurfacePoint s = surface_point(e.origin, e.dir, hit);
             Material m = load_material(s.material);
             vec3 v = -e.dir;
+            // Leaving a glass volume (its surface hit from inside): Beer-Lambert over the
+            // distance travelled inside, t (e.dir is a unit vector).
+            if (HAS_VOLUME && !s.front && m.kind == MAT_GLASS) e.weight *= exp(-m.attenuation * hit.t);
             vec3 emitted = HAS_EMISSION ? m.emission : vec3(0.0);
             radiance += e.weight * (emitted + direct_light(s, v, m, counts.y));
             bool mirror = HAS_METAL && m.kind == MAT_METAL;

@@ -57,8 +57,8 @@ struct Material {
     float shininess;
     vec3 emission;
     float ior;
+    vec3 attenuation;  // glass: Beer-Lambert sigma per unit length
     float reflectance;
-    float _pad[3];
 };
 
 const uint LIGHT_POINT = 0u;

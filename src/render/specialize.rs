@@ -37,6 +37,8 @@ pub struct Specialization {
     pub light_range: bool,
     /// Instanced meshes: the bottom-level traversal (constant 21).
     pub instances: bool,
+    /// Beer–Lambert absorption inside glass (constant 22).
+    pub volume: bool,
 }
 
 /// Path-stack entries for glass at `max_depth`: a depth-first walk keeps at most one
@@ -76,6 +78,7 @@ impl Specialization {
             spot_lights: f.spot_lights > 0,
             light_range: f.light_range,
             instances: f.instances,
+            volume: f.volume,
         }
     }
 
@@ -113,6 +116,7 @@ impl Specialization {
             b(self.spot_lights),
             b(self.light_range),
             b(self.instances),
+            b(self.volume),
         ]
     }
 
@@ -138,6 +142,7 @@ impl Specialization {
         skip(self.metal, "metal reflection rays");
         skip(self.coat, "coat Fresnel reflection");
         skip(self.glass, "glass refraction");
+        skip(self.volume, "glass absorption");
         skip(self.stack_size > 0, "path stack");
         skip(self.point_lights, "point/spot-light loop");
         skip(self.spot_lights, "spot cones");

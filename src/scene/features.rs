@@ -27,6 +27,8 @@ pub struct SceneFeatures {
     pub coat: bool,
     /// Reflection + refraction: the only material that splits a path in two.
     pub glass: bool,
+    /// Glass that absorbs (Beer–Lambert attenuation inside the volume).
+    pub volume: bool,
     pub point_lights: u32,
     pub spot_lights: u32,
     pub directional_lights: u32,
@@ -72,7 +74,10 @@ impl SceneFeatures {
                     f.lambert |= nonzero(&m.base_color);
                     f.coat = true;
                 }
-                gt::MAT_GLASS => f.glass = true,
+                gt::MAT_GLASS => {
+                    f.glass = true;
+                    f.volume |= m.attenuation.iter().any(|&s| s > 0.0);
+                }
                 _ => {}
             }
             f.blinn_phong |= nonzero(&m.specular);
@@ -124,6 +129,7 @@ impl SceneFeatures {
             metal: true,
             coat: true,
             glass: true,
+            volume: true,
             point_lights: 1,
             spot_lights: 1,
             directional_lights: 1,
@@ -154,6 +160,7 @@ impl SceneFeatures {
         put(self.metal, "metal reflection");
         put(self.coat, "coat (Fresnel reflection)");
         put(self.glass, "glass (refraction)");
+        put(self.volume, "absorbing glass volumes");
         put(
             self.point_lights > 0,
             &format!("point lights ({})", self.point_lights),
@@ -191,6 +198,7 @@ mod tests {
             metal: true,
             coat: true,
             glass: true,
+            volume: false,
             point_lights: 1,
             spot_lights: 0,
             directional_lights: 0,
@@ -210,6 +218,7 @@ mod tests {
             metal: true,
             coat: true,
             glass: true,
+            volume: false,
             point_lights: 1,
             spot_lights: 0,
             directional_lights: 1,

@@ -238,6 +238,9 @@ pub fn trace_path(
             let s = surface_point(scene, e.origin, e.dir, &hit);
             let m = &scene.materials[s.material as usize];
             let v = -e.dir;
+            if !s.front && m.kind == gt::MAT_GLASS {
+                e.weight *= (-Vec3::from_array(m.attenuation) * hit.t).exp();
+            }
             radiance += e.weight
                 * (Vec3::from_array(m.emission) + direct_light(scene, pc, &s, v, m, &mut counts.y));
             let mirror = m.kind == gt::MAT_METAL;

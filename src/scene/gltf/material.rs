@@ -53,8 +53,20 @@ pub fn map(m: &gltf::Material) -> Mapped {
         gltf::material::AlphaMode::Opaque => {}
         mode => ignored.push(format!("alphaMode {mode:?} (rendered opaque)")),
     }
-    if m.volume().is_some() {
-        ignored.push("KHR_materials_volume (no attenuation inside glass yet)".into());
+    // KHR_materials_volume: after a distance `attenuationDistance` inside, the light
+    // is tinted by `attenuationColor`: σ = −ln(colour)/distance (Beer–Lambert). The
+    // thickness factor stands in for geometry a rasteriser lacks: a ray tracer has it.
+    let mut attenuation = [0.0f32; 3];
+    if let Some(v) = m.volume() {
+        let d = v.attenuation_distance();
+        if d.is_finite() && d > 0.0 {
+            attenuation = v
+                .attenuation_color()
+                .map(|c| -(c.clamp(1e-6, 1.0)).ln() / d);
+        }
+        if v.thickness_texture().is_some() {
+            ignored.push("thicknessTexture (the real geometry is used)".into());
+        }
     }
     if m.specular().is_some() {
         ignored.push("KHR_materials_specular".into());
@@ -91,6 +103,7 @@ pub fn map(m: &gltf::Material) -> Mapped {
             emission,
             specular: [0.5; 3],
             shininess: blinn_exponent(roughness),
+            attenuation,
             ..Default::default()
         }
     } else if metallic >= 0.5 {

@@ -27,16 +27,13 @@ pub const SUPPORTED: &[&str] = &[
     "KHR_materials_ior",
     "KHR_materials_transmission",
     "KHR_materials_unlit",
+    "KHR_materials_volume",
     "KHR_mesh_quantization",
 ];
 
 /// Extensions that may be required because ignoring them still gives a sensible image
 /// (the ignored parts are warned about).
-pub const TOLERATED: &[&str] = &[
-    "KHR_texture_transform",
-    "KHR_materials_volume",
-    "KHR_materials_specular",
-];
+pub const TOLERATED: &[&str] = &["KHR_texture_transform", "KHR_materials_specular"];
 
 #[derive(Clone, Debug, Default)]
 pub struct GltfOptions {
