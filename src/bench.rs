@@ -17,7 +17,7 @@ use ashray::vk::{devices::DeviceInfo, ContextOptions, PipelineCache, VulkanConte
 
 /// Version of the default suite: scenes, settings and columns. Bump it when any of them
 /// changes, so that numbers from different machines are only compared like for like.
-pub const SUITE_VERSION: &str = "ashray-bench/1";
+pub const SUITE_VERSION: &str = "ashray-bench/2";
 
 #[derive(Args)]
 pub struct BenchArgs {

@@ -68,6 +68,33 @@ fn intersect_prim(scene: &FlatScene, i: u32, o: Vec3, d: Vec3, any_hit: bool, hi
     }
 }
 
+/// The planes' closest hit into `hit`; true when `any_hit` is satisfied.
+fn intersect_planes(
+    scene: &FlatScene,
+    pc: &PushConstants,
+    o: Vec3,
+    d: Vec3,
+    any_hit: bool,
+    hit: &mut Hit,
+) -> bool {
+    for (i, pl) in scene.planes.iter().enumerate().take(pc.num_planes as usize) {
+        if let Some(t) = intersect::plane(o, d, v3(pl.normal), pl.offset, hit.t) {
+            *hit = Hit {
+                t,
+                index: i as u32,
+                kind: HIT_PLANE,
+                u: 0.0,
+                v: 0.0,
+                instance: NO_INSTANCE,
+            };
+            if any_hit {
+                return true;
+            }
+        }
+    }
+    false
+}
+
 /// Closest hit for `0 < t < tmax`; with `any_hit`, the first hit found.
 pub fn trace_ray(
     scene: &FlatScene,
@@ -85,22 +112,8 @@ pub fn trace_ray(
         v: 0.0,
         instance: NO_INSTANCE,
     };
-    for (i, pl) in scene.planes.iter().enumerate().take(pc.num_planes as usize) {
-        if let Some(t) = intersect::plane(o, d, v3(pl.normal), pl.offset, hit.t) {
-            hit = Hit {
-                t,
-                index: i as u32,
-                kind: HIT_PLANE,
-                u: 0.0,
-                v: 0.0,
-                instance: NO_INSTANCE,
-            };
-            if any_hit {
-                return hit;
-            }
-        }
-    }
-    if pc.num_prims == 0 {
+    // Infinite planes have no bounds: tested outside the BVH.
+    if intersect_planes(scene, pc, o, d, any_hit, &mut hit) || pc.num_prims == 0 {
         return hit;
     }
     traverse(scene, 0, o, d, any_hit, NO_INSTANCE, &mut hit);
@@ -271,18 +284,7 @@ mod tests {
             v: 0.0,
             instance: NO_INSTANCE,
         };
-        for (i, pl) in scene.planes.iter().enumerate().take(pc.num_planes as usize) {
-            if let Some(t) = intersect::plane(o, d, v3(pl.normal), pl.offset, hit.t) {
-                hit = Hit {
-                    t,
-                    index: i as u32,
-                    kind: HIT_PLANE,
-                    u: 0.0,
-                    v: 0.0,
-                    instance: NO_INSTANCE,
-                };
-            }
-        }
+        intersect_planes(scene, pc, o, d, false, &mut hit);
         for i in 0..scene.prims.len() as u32 {
             intersect_prim(scene, i, o, d, false, &mut hit);
         }

@@ -525,11 +525,12 @@ impl<'a> Loader<'a> {
         }
         let pick = opts.camera.unwrap_or(0);
         if let Some((world, cam)) = self.cameras.get(pick) {
+            // glTF cameras look down their node's −Z with +Y up.
+            let eye = world.transform_point3(Vec3::ZERO);
+            let forward = world.transform_vector3(-Vec3::Z);
+            let up = world.transform_vector3(Vec3::Y);
             match cam.projection() {
                 gltf::camera::Projection::Perspective(p) => {
-                    let eye = world.transform_point3(Vec3::ZERO);
-                    let forward = world.transform_vector3(-Vec3::Z);
-                    let up = world.transform_vector3(Vec3::Y);
                     self.scene.camera = Camera {
                         eye,
                         center: eye + forward,
@@ -545,9 +546,6 @@ impl<'a> Loader<'a> {
                     return Ok(());
                 }
                 gltf::camera::Projection::Orthographic(o) => {
-                    let eye = world.transform_point3(Vec3::ZERO);
-                    let forward = world.transform_vector3(-Vec3::Z);
-                    let up = world.transform_vector3(Vec3::Y);
                     // ymag is the half height; the width follows the image aspect.
                     self.scene.camera = Camera {
                         eye,
