@@ -2,7 +2,7 @@
 //!
 //! `#include "lib/foo.glsl"` resolves against `shaders/`, so the shared GLSL library in
 //! `shaders/lib/` is written once and included by every kernel. The SPIR-V lands in
-//! `$OUT_DIR/<name>.spv`; `src/render/shaders.rs` embeds it with `include_bytes!`.
+//! `$OUT_DIR/<name>.spv`; `src/render/gpu.rs` (TRACE_SPV) and `tests/layout.rs` embed it with `include_bytes!`.
 use std::path::{Path, PathBuf};
 
 fn main() {

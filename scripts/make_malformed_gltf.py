@@ -65,6 +65,8 @@ d = doc(TRI, [0, 1, 2]); d["buffers"][0]["byteLength"] = 2 ** 31; write("huge-by
 d = doc(TRI, [0, 1, 2]); d["buffers"][0]["uri"] = "missing.bin"; write("missing-bin.gltf", d)
 # 8. A node that is its own child.
 d = doc(TRI, [0, 1, 2]); d["nodes"][0]["children"] = [0]; write("cyclic-nodes.gltf", d)
+# 8b. A node listed twice as a child (a DAG: the walk could blow up exponentially).
+d = doc(TRI, [0, 1, 2]); d["nodes"] = [{"children": [1, 1]}, {"mesh": 0}]; write("shared-child.gltf", d)
 # 9. An unsupported required extension.
 d = doc(TRI, [0, 1, 2]); d["extensionsUsed"] = ["KHR_draco_mesh_compression"]; d["extensionsRequired"] = ["KHR_draco_mesh_compression"]
 write("requires-draco.gltf", d)

@@ -43,7 +43,7 @@ pub struct BenchArgs {
     #[arg(long, env = "ASHRAY_DEVICE")]
     device: Option<String>,
     /// Enable the Khronos validation layer.
-    #[arg(long, env = "ASHRAY_VALIDATE")]
+    #[arg(long, env = "ASHRAY_VALIDATE", value_parser = clap::builder::FalseyValueParser::new())]
     validate: bool,
     /// Skip the CPU reference.
     #[arg(long)]
@@ -297,6 +297,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             validate: a.validate,
             device: sel.clone(),
         })?;
+        let messages = ctx.messages();
         let info = ctx.info.clone();
         let gpu = GpuRenderer::new(ctx.clone())?;
         let mut rows = Vec::new();
@@ -415,6 +416,9 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                 bar.inc(1);
             }
         }
+        drop(gpu);
+        drop(ctx);
+        crate::check_validation(&messages, a.validate)?;
         reports.push(DeviceReport {
             device: info,
             scenes: rows,

@@ -93,16 +93,38 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
     }
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("{}: cannot create the output folder", a.out.display()))?;
-    let gpu = GpuRenderer::new(crate::context_for(&a.dev)?)?;
+    let ctx = crate::context_for(&a.dev)?;
+    let messages = ctx.messages();
+    let gpu = GpuRenderer::new(ctx)?;
     let device = gpu.context().info.name.clone();
 
     // The reference.
     let reference = match &a.reference {
-        Some(p) => read_exr(p, a.width, a.height)?,
+        Some(p) => {
+            if !p.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")) {
+                bail!("{}: the reference must be a linear .exr image (a PNG holds sRGB, not radiance)", p.display());
+            }
+            read_exr(p, a.width, a.height)?
+        }
         None => {
+            // Keyed by the scene argument itself (not just the file stem, so that
+            // Box.gltf and Box.glb differ) and every setting that changes the image.
+            let key: String = a
+                .scene
+                .as_deref()
+                .unwrap_or("builtin:default")
+                .chars()
+                .map(|c| {
+                    if c.is_ascii_alphanumeric() || c == '.' || c == '-' {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
+                .collect();
             let cached = a.out.join(format!(
-                "reference-{}-{}x{}-spp{}-d{}.exr",
-                scene.name, a.width, a.height, a.ref_spp, deepest
+                "reference-{key}-{}x{}-spp{}-d{}.exr",
+                a.width, a.height, a.ref_spp, deepest
             ));
             if cached.exists() {
                 eprintln!("reference: {} (cached)", cached.display());
@@ -291,7 +313,8 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
         csv_path.display(),
         a.out.display()
     );
-    Ok(())
+    drop(gpu);
+    crate::check_validation(&messages, a.dev.validate)
 }
 
 fn read_exr(p: &Path, w: u32, h: u32) -> Result<Image> {

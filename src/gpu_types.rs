@@ -185,7 +185,7 @@ pub struct RayCounters {
     pub shadow: u32,
     pub secondary: u32,
     /// Reflection/refraction children dropped because the path stack was full (only
-    /// possible when `max_depth + 1` exceeds the stack cap; see `render::MAX_STACK`).
+    /// possible when `max_depth` exceeds the stack cap of 64; see `render::MAX_STACK`).
     pub dropped: u32,
     /// Invocations whose loop-limit probe came up short: their loops were cut off by
     /// the driver (see `render::gpu`), so the tile must be rendered again.

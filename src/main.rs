@@ -51,7 +51,7 @@ pub struct DeviceArgs {
     #[arg(long, env = "ASHRAY_DEVICE")]
     pub device: Option<String>,
     /// Enable the Khronos validation layer and report its messages.
-    #[arg(long, env = "ASHRAY_VALIDATE")]
+    #[arg(long, env = "ASHRAY_VALIDATE", value_parser = clap::builder::FalseyValueParser::new())]
     pub validate: bool,
 }
 
@@ -144,6 +144,12 @@ pub fn load_scene(arg: Option<&str>, opts: &GltfOptions) -> Result<(Scene, Vec<S
 }
 
 fn render_cmd(a: &RenderArgs) -> Result<()> {
+    if !a.exposure.is_finite() || a.exposure.abs() > 64.0 {
+        bail!(
+            "--exposure {} is invalid: use a finite number of stops in [-64, 64]",
+            a.exposure
+        );
+    }
     let gltf_opts = GltfOptions {
         scene_index: a.scene_index,
         camera: a.camera,
@@ -158,7 +164,28 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         eprintln!("warning: {w}");
     }
     if let Some(fov) = a.fov {
+        if scene.camera.ortho_half_height.is_some() {
+            bail!("--fov does not apply: the scene's camera is orthographic");
+        }
         scene.camera.fovy_deg = fov;
+    }
+    if a.cpu {
+        // Say what --cpu makes meaningless rather than drop it silently.
+        let gpu_only: Vec<&str> = [
+            (a.dev.device.is_some(), "--device"),
+            (a.dev.validate, "--validate"),
+            (a.full_pipeline, "--full-pipeline"),
+            (a.no_cache, "--no-cache"),
+        ]
+        .into_iter()
+        .filter_map(|(set, name)| set.then_some(name))
+        .collect();
+        if !gpu_only.is_empty() {
+            eprintln!(
+                "warning: {} ignored: --cpu renders with the CPU reference",
+                gpu_only.join(", ")
+            );
+        }
     }
     let settings = RenderSettings {
         width: a.width,
@@ -221,12 +248,6 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         .position(|p| !p.iter().all(|c| c.is_finite()))
     {
         bail!("internal error: pixel {bad} is not finite; please report this scene and settings");
-    }
-    if !a.exposure.is_finite() || a.exposure.abs() > 64.0 {
-        bail!(
-            "--exposure {} is invalid: use a finite number of stops in [-64, 64]",
-            a.exposure
-        );
     }
     ashray::output::write_image_exposed(&image, &a.output, a.exposure)?;
     let validation = messages.map(|m| m.lock().map(|m| m.len()).unwrap_or(0));
@@ -486,6 +507,15 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// Fails when validation was on and the layer reported anything (after teardown).
+pub fn check_validation(messages: &ashray::vk::Messages, validate: bool) -> Result<()> {
+    let n = messages.lock().map(|m| m.len()).unwrap_or(0);
+    if validate && n > 0 {
+        bail!("the validation layer reported {n} message(s) (printed above)");
+    }
+    Ok(())
 }
 
 pub fn context_for(dev: &DeviceArgs) -> Result<std::sync::Arc<VulkanContext>> {

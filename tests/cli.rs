@@ -105,8 +105,13 @@ fn cpu_render_writes_exr() {
     );
     let img = image::open(&exr).unwrap().to_rgb32f();
     assert_eq!(img.dimensions(), (16, 12));
-    // Linear HDR values: the lamp of the default scene is brighter than 1.
-    assert!(img.pixels().any(|p| p.0.iter().all(|c| c.is_finite())));
+    // Linear HDR values, unclamped: all finite, and the lamp of the default scene
+    // (emission 6) is brighter than 1, which an 8-bit format could not hold.
+    assert!(img.pixels().all(|p| p.0.iter().all(|c| c.is_finite())));
+    assert!(
+        img.pixels().any(|p| p.0.iter().any(|&c| c > 1.0)),
+        "no HDR value in the EXR"
+    );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         stdout.contains("CPU reference") && stdout.contains("Mrays/s"),

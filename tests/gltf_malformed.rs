@@ -38,7 +38,8 @@ fn malformed_files_are_clear_errors() {
         ("nan-position.gltf", "vertex 1 is not finite"),
         ("huge-bytelength.gltf", "expected 2147483648 bytes"),
         ("missing-bin.gltf", "missing.bin, which does not exist"),
-        ("cyclic-nodes.gltf", "cycle"),
+        ("cyclic-nodes.gltf", "node 0 is reached twice"),
+        ("shared-child.gltf", "node 1 is reached twice"),
         (
             "requires-draco.gltf",
             "requires the extension KHR_draco_mesh_compression",

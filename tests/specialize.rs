@@ -15,8 +15,15 @@ use common::*;
 fn specialised_and_full_pipelines_give_identical_images() {
     let (ctx, messages) = validated_context();
     let gpu = GpuRenderer::new(ctx).unwrap();
-    for (name, _, make) in builtin::BUILTINS {
-        let flat = FlatScene::from_scene(&make()).unwrap();
+    let mut ortho = builtin::cornell();
+    ortho.camera.ortho_half_height = Some(1.2);
+    let scenes: Vec<(String, ashray::scene::Scene)> = builtin::BUILTINS
+        .iter()
+        .map(|(n, _, make)| (n.to_string(), make()))
+        .chain([("cornell-ortho".to_string(), ortho)])
+        .collect();
+    for (name, scene) in &scenes {
+        let flat = FlatScene::from_scene(scene).unwrap();
         for (w, h, spp, depth) in [(48, 36, 1, 5), (40, 30, 3, 2), (32, 24, 2, 0)] {
             let s = RenderSettings {
                 width: w,
@@ -26,7 +33,12 @@ fn specialised_and_full_pipelines_give_identical_images() {
                 ..Default::default()
             };
             let spec = gpu.specialization(&flat, &s);
-            let full = Specialization::full(&s);
+            // The renderer's full pipeline (device and camera choices applied).
+            let full = gpu.full_specialization(&flat, &s);
+            assert_eq!(
+                full.orthographic, flat.features.orthographic,
+                "{name}: camera model"
+            );
             assert_ne!(
                 spec, full,
                 "{name}: every built-in scene leaves something out"
@@ -35,6 +47,17 @@ fn specialised_and_full_pipelines_give_identical_images() {
             let (b, sb, _) = gpu.render_with(&flat, &s, full).unwrap();
             assert_eq!(ra.specialization, spec);
             assert_eq!(sa.rays, sb.rays, "{name} {w}x{h} spp {spp} depth {depth}");
+            // The storage-buffer fetch path too, where the device uses uniform views.
+            let ssbo = Specialization {
+                uniform_nodes: false,
+                uniform_prims: false,
+                ..spec
+            };
+            let (c, _, _) = gpu.render_with(&flat, &s, ssbo).unwrap();
+            assert!(
+                a.pixels == c.pixels,
+                "{name}: uniform and storage fetch paths differ"
+            );
             if a.pixels != b.pixels {
                 let dir = write_failure_images(
                     &format!("spec-vs-full-{name}-{w}x{h}-{spp}-{depth}"),

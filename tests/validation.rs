@@ -21,7 +21,8 @@ fn an_invalid_call_is_reported() {
     drop(ctx);
     let m = messages.lock().unwrap();
     assert!(
-        m.iter().any(|s| s.contains("00912") || s.contains("size")),
+        m.iter()
+            .any(|s| s.contains("VUID-VkBufferCreateInfo-size-00912")),
         "no validation message: {m:?}"
     );
 }

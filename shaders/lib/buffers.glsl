@@ -19,8 +19,8 @@ layout(std430, set = 0, binding = 10) readonly buffer Instances { vec4 instance_
 // Uniform-buffer views of the nodes and primitives, for devices where a uniform fetch
 // is much cheaper than a storage fetch and the data fits in 64 KiB. On llvmpipe a
 // storage load with per-lane addresses is a loop over the 8 lanes with a bounds check
-// per component; a uniform load is one branch-free gather (measured: see README,
-// "Benchmarks"). GPUs prefer storage buffers for divergent reads (uniform caches
+// per component; a uniform load is one branch-free gather (measured on lavapipe:
+// about 10 % on the Cornell box and the icosphere; ASHRAY_UNIFORM_FETCH=0|1 compares). GPUs prefer storage buffers for divergent reads (uniform caches
 // serialise them), so the host enables this only on CPU devices. Same bytes, std140
 // (a vec4 array has the same 16-byte stride in std140 and std430).
 const uint UBO_VEC4S = 4096u;  // 64 KiB

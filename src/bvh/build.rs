@@ -8,7 +8,8 @@ use glam::{Vec3, Vec3A};
 use super::{Aabb, Bvh, BvhStats};
 use crate::gpu_types::BvhNode;
 
-/// Deepest level a leaf may sit at. The shader's traversal stack holds `MAX_DEPTH`
+/// Cap on the tree's levels: leaves sit at depth ≤ `MAX_DEPTH − 1` = 63. The shader's
+/// traversal stack holds `MAX_DEPTH`
 /// entries (`shaders/lib/bvh.glsl`); near-child-first traversal pushes at most one
 /// entry per level, so a tree of this depth can never overflow it. Past this depth
 /// the builder makes a leaf, however many primitives remain.

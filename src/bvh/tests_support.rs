@@ -14,10 +14,11 @@ fn node_box(n: &BvhNode) -> Aabb {
 /// inside parents, depth below the cap. Returns how often each leaf slot is referenced.
 pub fn check_flat_invariants(nodes: &[BvhNode], prims: usize) -> Vec<u32> {
     let mut seen = vec![0u32; prims];
-    let mut visited = 0;
+    let mut node_seen = vec![false; nodes.len()];
     let mut stack = vec![(0usize, 0u32)];
     while let Some((i, depth)) = stack.pop() {
-        visited += 1;
+        assert!(!node_seen[i], "node {i} reached twice");
+        node_seen[i] = true;
         let n = nodes[i];
         assert!(depth < MAX_DEPTH, "node {i} at depth {depth}");
         if n.count > 0 {
@@ -36,7 +37,7 @@ pub fn check_flat_invariants(nodes: &[BvhNode], prims: usize) -> Vec<u32> {
             }
         }
     }
-    assert_eq!(visited, nodes.len(), "unreachable nodes");
+    assert!(node_seen.iter().all(|&s| s), "unreachable nodes");
     assert!(
         seen.iter().all(|&s| s == 1),
         "a primitive slot is not in exactly one leaf"

@@ -170,14 +170,35 @@ impl GpuRenderer {
 
     pub fn with_cache(ctx: Arc<VulkanContext>, cache: PipelineCache) -> GpuRenderer {
         let uniform = uniform_fetch(&ctx.info);
-        // Tuning knob for experiments: ASHRAY_GROUP=WxH.
-        let group = std::env::var("ASHRAY_GROUP")
-            .ok()
-            .and_then(|g| {
-                let (w, h) = g.split_once('x')?;
-                Some([w.parse().ok()?, h.parse().ok()?])
-            })
-            .unwrap_or(GROUP);
+        // Tuning knob for experiments: ASHRAY_GROUP=WxH, within the device's limits
+        // (anything else is ignored with a warning).
+        let (max_inv, max_size) = (
+            ctx.info.max_workgroup_invocations,
+            ctx.info.max_workgroup_size,
+        );
+        let group = match std::env::var("ASHRAY_GROUP") {
+            Err(_) => GROUP,
+            Ok(g) => {
+                let parsed = g
+                    .split_once('x')
+                    .and_then(|(w, h)| Some([w.parse::<u32>().ok()?, h.parse::<u32>().ok()?]));
+                match parsed {
+                    Some([w, h])
+                        if w >= 1
+                            && h >= 1
+                            && w <= max_size[0]
+                            && h <= max_size[1]
+                            && w * h <= max_inv =>
+                    {
+                        [w, h]
+                    }
+                    _ => {
+                        eprintln!("warning: ASHRAY_GROUP={g} is not a workgroup size this device allows; using 8x8");
+                        GROUP
+                    }
+                }
+            }
+        };
         GpuRenderer {
             ctx,
             progress: false,
@@ -234,6 +255,9 @@ impl GpuRenderer {
     }
 
     fn with_device_choices(&self, scene: &FlatScene, mut spec: Specialization) -> Specialization {
+        // The camera model is not an optional feature: even the full pipeline must use
+        // the scene's.
+        spec.orthographic = scene.features.orthographic;
         let fits = |bytes: usize| self.uniform_fetch && bytes as u64 <= UBO_BYTES;
         spec.uniform_nodes = fits(std::mem::size_of_val(scene.nodes.as_slice()));
         spec.uniform_prims = fits(std::mem::size_of_val(scene.prims.as_slice()));
@@ -409,6 +433,16 @@ impl GpuRenderer {
                 !scene.instances.is_empty(),
             ),
         ];
+        // A storage binding cannot exceed the device's maxStorageBufferRange.
+        let limit = ctx.info.max_storage_buffer_range as usize;
+        if let Some((name, bytes, _)) = parts.iter().find(|p| p.2 && p.1.len() > limit) {
+            bail!(
+                "the scene's {name} take {} MB, more than {} allows in one storage buffer ({} MB)",
+                bytes.len() / 1_000_000,
+                ctx.info.name,
+                limit / 1_000_000
+            );
+        }
         let buffers_left_out: Vec<&'static str> =
             parts.iter().filter(|p| !p.2).map(|p| p.0).collect();
         let scene_buffers = self.upload(&cmds, &parts, [spec.uniform_nodes, spec.uniform_prims])?;

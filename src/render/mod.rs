@@ -125,7 +125,7 @@ pub struct RayCounts {
     pub primary: u64,
     pub shadow: u64,
     pub secondary: u64,
-    /// Reflection/refraction children lost to a full path stack (0 unless depth > 63).
+    /// Refraction children lost to a full path stack (0 unless max depth > 64).
     pub dropped: u64,
 }
 

@@ -29,8 +29,8 @@ pub struct Specialization {
     /// a device property (see `render::gpu::uniform_fetch`), not a scene feature.
     pub uniform_nodes: bool,
     pub uniform_prims: bool,
-    /// Orthographic camera (constant 18): the camera model is chosen at compile time,
-    /// like any feature (the "full" pipeline takes it from the scene too).
+    /// Orthographic camera (constant 18): the camera model is chosen at compile time;
+    /// `GpuRenderer` sets it from the scene for the full pipeline too.
     pub orthographic: bool,
     /// Spot-cone falloff (19) and range windows (20) of positional lights.
     pub spot_lights: bool,

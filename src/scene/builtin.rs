@@ -178,18 +178,12 @@ pub fn icosphere(levels: u32, smooth: bool, material: u32) -> Mesh {
 }
 
 impl Mesh {
-    /// Applies `p ↦ m·p + offset` (normals by `m⁻ᵀ`, as the notes prescribe).
-    pub fn transformed(mut self, m: Mat3, offset: Vec3) -> Mesh {
-        for p in &mut self.positions {
-            *p = m * *p + offset;
-        }
-        if let Some(n) = &mut self.normals {
-            let nm = m.inverse().transpose();
-            for v in n {
-                *v = (nm * *v).normalize();
-            }
-        }
-        self
+    /// Applies `p ↦ m·p + offset` (see [`Mesh::transformed_by`]: normals by `m⁻ᵀ`,
+    /// winding kept counter-clockwise under a mirroring `m`).
+    pub fn transformed(self, m: Mat3, offset: Vec3) -> Mesh {
+        let mut mat = glam::Mat4::from_mat3(m);
+        mat.w_axis = offset.extend(1.0);
+        self.transformed_by(mat)
     }
 }
 

@@ -187,6 +187,7 @@ impl Scene {
                 .iter()
                 .chain(&m.specular)
                 .chain(&m.emission)
+                .chain(&m.attenuation)
                 .chain([&m.shininess, &m.ior, &m.reflectance])
                 .all(|x| x.is_finite());
             if !finite {
@@ -201,6 +202,7 @@ impl Scene {
                 .any(|&x| x < 0.0)
                 || m.shininess < 0.0
                 || m.reflectance < 0.0
+                || m.attenuation.iter().any(|&x| x < 0.0)
             {
                 return Err(SceneError::InvalidMaterial(format!(
                     "material {i} has a negative colour or parameter"

@@ -66,7 +66,10 @@ impl Commands {
             d.end_command_buffer(self.cmd)?;
             let cmds = [self.cmd];
             let submit = [vk::SubmitInfo::default().command_buffers(&cmds)];
-            d.queue_submit(self.ctx.queue, &submit, self.fence)?;
+            {
+                let _queue = self.ctx.queue_lock.lock().expect("queue lock poisoned");
+                d.queue_submit(self.ctx.queue, &submit, self.fence)?;
+            }
             let waited = d.wait_for_fences(&[self.fence], true, u64::MAX);
             d.reset_fences(&[self.fence])?;
             waited?;

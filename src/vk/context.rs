@@ -38,6 +38,9 @@ pub struct VulkanContext {
     pub device: ash::Device,
     pub queue: vk::Queue,
     pub queue_family: u32,
+    /// vkQueueSubmit needs the queue externally synchronised: every submission holds
+    /// this lock (see `Commands::run`), so renderers on several threads are sound.
+    pub queue_lock: Mutex<()>,
     allocator: ManuallyDrop<Mutex<Allocator>>,
     messages: Messages,
 }
@@ -45,10 +48,15 @@ pub struct VulkanContext {
 // SAFETY: `debug_user_data` is only dereferenced by the Vulkan loader's callback (which
 // locks the Mutex) and freed in Drop; every other field is Send + Sync already.
 unsafe impl Send for VulkanContext {}
-// SAFETY: as above; the queue is only used behind `&self` by one renderer at a time, and
-// the allocator is behind a Mutex.
+// SAFETY: as above; the queue is only submitted to under `queue_lock`, the allocator is
+// behind a Mutex, and ash's device/instance function tables are immutable.
 unsafe impl Sync for VulkanContext {}
 
+/// The debug messenger's callback.
+///
+/// # Safety
+/// Called by the Vulkan loader only, with a valid callback-data pointer and the
+/// `Messages` cell registered as user data (alive until the messenger is destroyed).
 unsafe extern "system" fn debug_callback(
     severity: vk::DebugUtilsMessageSeverityFlagsEXT,
     _types: vk::DebugUtilsMessageTypeFlagsEXT,
@@ -250,6 +258,7 @@ impl VulkanContext {
             device,
             queue,
             queue_family,
+            queue_lock: Mutex::new(()),
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
             messages,
         }))

@@ -20,6 +20,7 @@ pub struct DeviceInfo {
     pub pipeline_cache_uuid: String,
     pub subgroup_size: u32,
     pub max_workgroup_invocations: u32,
+    pub max_workgroup_size: [u32; 3],
     pub max_workgroup_count: [u32; 3],
     pub max_storage_buffer_range: u32,
     pub max_uniform_buffer_range: u32,
@@ -63,7 +64,9 @@ pub fn describe(instance: &ash::Instance, pd: vk::PhysicalDevice, index: usize) 
     // VkPhysicalDeviceDriverProperties is core only from Vulkan 1.2: chaining it on an
     // older device would be invalid usage.
     let has_driver_props = props.api_version >= vk::API_VERSION_1_2;
-    {
+    // vkGetPhysicalDeviceProperties2 and the subgroup struct are Vulkan 1.1: a 1.0
+    // device is listed (as unusable) with what vkGetPhysicalDeviceProperties gives.
+    if props.api_version >= vk::API_VERSION_1_1 {
         let mut props2 = vk::PhysicalDeviceProperties2::default().push_next(&mut subgroup);
         if has_driver_props {
             props2 = props2.push_next(&mut driver);
@@ -112,6 +115,7 @@ pub fn describe(instance: &ash::Instance, pd: vk::PhysicalDevice, index: usize) 
             .collect(),
         subgroup_size: subgroup.subgroup_size,
         max_workgroup_invocations: props.limits.max_compute_work_group_invocations,
+        max_workgroup_size: props.limits.max_compute_work_group_size,
         max_workgroup_count: props.limits.max_compute_work_group_count,
         max_storage_buffer_range: props.limits.max_storage_buffer_range,
         max_uniform_buffer_range: props.limits.max_uniform_buffer_range,

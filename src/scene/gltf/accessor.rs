@@ -120,17 +120,27 @@ pub fn read_floats(acc: &gltf::Accessor, buffers: &[gltf::buffer::Data]) -> Resu
     let n = dimension_count(acc.dimensions());
     let csize = component_size(t);
     let count = acc.count();
+    // Bound the allocation before making it: at most 2^28 values (1 GiB of f32), and,
+    // for an accessor backed by a buffer view, only what the view really holds.
     ensure!(
-        count <= 1 << 28,
-        "accessor {} claims {} elements",
+        (count as u64) * (n as u64) <= 1 << 28,
+        "accessor {} claims {} elements of {} components",
         acc.index(),
-        count
+        count,
+        n
     );
+    let view_data = match acc.view() {
+        Some(view) => {
+            let stride = view.stride().unwrap_or(n * csize);
+            Some(
+                strided(&view, buffers, acc.offset(), count, n * csize, stride)
+                    .with_context(|| format!("accessor {}", acc.index()))?,
+            )
+        }
+        None => None,
+    };
     let mut out = vec![0.0f32; count * n];
-    if let Some(view) = acc.view() {
-        let stride = view.stride().unwrap_or(n * csize);
-        let (data, stride) = strided(&view, buffers, acc.offset(), count, n * csize, stride)
-            .with_context(|| format!("accessor {}", acc.index()))?;
+    if let Some((data, stride)) = view_data {
         for i in 0..count {
             for c in 0..n {
                 out[i * n + c] = decode(&data[i * stride + c * csize..], t, acc.normalized());

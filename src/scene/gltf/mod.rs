@@ -1,11 +1,11 @@
 //! glTF 2.0 scenes (`.gltf` with external or embedded buffers, `.glb`) → [`Scene`].
 //!
-//! The node hierarchy is flattened: every mesh instance is transformed into world space
-//! (positions by the node's world matrix `M`, normals by `M⁻ᵀ`, as the course's
-//! "transformed objects" prescribe) and appended to the scene. Cameras and
-//! KHR_lights_punctual lights take their node's world transform. What the renderer
-//! cannot honour yet (textures, vertex colours, alpha modes, spot cones, ...) is listed
-//! in warnings, never silently dropped.
+//! A mesh used by one node is transformed into world space (positions by the node's
+//! world matrix `M`, normals by `M⁻ᵀ`, as the course's "transformed objects" prescribe);
+//! a mesh used by several nodes (or by EXT_mesh_gpu_instancing) is instanced: stored
+//! once in object space under a two-level BVH. Cameras and KHR_lights_punctual lights
+//! take their node's world transform. What the renderer cannot honour yet (textures,
+//! vertex colours, alpha modes, ...) is listed in warnings, never silently dropped.
 mod accessor;
 pub mod material;
 
@@ -73,6 +73,7 @@ struct Loader<'a> {
     cameras: Vec<(Mat4, gltf::Camera<'a>)>,
     /// (mesh index, world matrix) of every mesh node, in traversal order.
     mesh_uses: Vec<(usize, Mat4)>,
+    visited: std::collections::HashSet<usize>,
     doc: &'a gltf::Document,
     /// Warnings raised where only `&self` is at hand.
     late_warnings: std::cell::RefCell<Vec<String>>,
@@ -164,6 +165,7 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
         materials: HashMap::new(),
         cameras: Vec::new(),
         mesh_uses: Vec::new(),
+        visited: Default::default(),
         doc: &doc,
         late_warnings: Default::default(),
         warnings,
@@ -225,6 +227,11 @@ fn validate(doc: &gltf::Document) -> Result<()> {
 
 impl<'a> Loader<'a> {
     fn visit(&mut self, node: &gltf::Node<'a>, parent: Mat4, depth: u32) -> Result<()> {
+        // glTF nodes form a forest: a node reached twice (a cycle, or two parents, which
+        // could make the walk exponential) is invalid.
+        if !self.visited.insert(node.index()) {
+            bail!("node {} is reached twice: glTF nodes must form a tree (one parent each, no cycles)", node.index());
+        }
         if depth > 256 {
             bail!(
                 "the node hierarchy is deeper than 256 levels (a cycle?) at node {}",
@@ -315,6 +322,15 @@ impl<'a> Loader<'a> {
             }
         };
         let (t, r, s) = (attr("TRANSLATION")?, attr("ROTATION")?, attr("SCALE")?);
+        for (name, v, n) in [
+            ("TRANSLATION", &t, 3),
+            ("ROTATION", &r, 4),
+            ("SCALE", &s, 3),
+        ] {
+            if v.as_ref().is_some_and(|v| v.len() % n != 0) {
+                bail!("node {node}: EXT_mesh_gpu_instancing {name} must have {n} components per instance");
+            }
+        }
         let count = [
             t.as_ref().map(|v| v.len() / 3),
             r.as_ref().map(|v| v.len() / 4),
@@ -324,6 +340,11 @@ impl<'a> Loader<'a> {
         .flatten()
         .max()
         .unwrap_or(0);
+        if count == 0 {
+            self.warnings_note(format!(
+                "node {node}: EXT_mesh_gpu_instancing has no instances: its mesh is not drawn"
+            ));
+        }
         let mut out = Vec::with_capacity(count);
         for i in 0..count {
             let get3 = |v: &Option<Vec<f32>>, d: Vec3| {
