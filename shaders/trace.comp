@@ -65,8 +65,14 @@ void main() {
     if (probe != probe_n) atomicAdd(counters[pc.tile_index].truncated, 1u);
 
     // One atomic per invocation and counter, not per ray.
-    atomicAdd(counters[pc.tile_index].primary, counts.x);
-    atomicAdd(counters[pc.tile_index].shadow, counts.y);
-    atomicAdd(counters[pc.tile_index].secondary, counts.z);
+    // The counters are 64-bit as (low, high) pairs: an add that wraps the low word
+    // carries into the high one (atomicAdd returns the old value), so no count can
+    // overflow silently, without needing 64-bit atomics on the device.
+    uint old = atomicAdd(counters[pc.tile_index].primary, counts.x);
+    if (old + counts.x < old) atomicAdd(counters[pc.tile_index].high[0], 1u);
+    old = atomicAdd(counters[pc.tile_index].shadow, counts.y);
+    if (old + counts.y < old) atomicAdd(counters[pc.tile_index].high[1], 1u);
+    old = atomicAdd(counters[pc.tile_index].secondary, counts.z);
+    if (old + counts.z < old) atomicAdd(counters[pc.tile_index].high[2], 1u);
     if (counts.w > 0u) atomicAdd(counters[pc.tile_index].dropped, counts.w);
 }

@@ -190,7 +190,9 @@ pub struct RayCounters {
     /// Invocations whose loop-limit probe came up short: their loops were cut off by
     /// the driver (see `render::gpu`), so the tile must be rendered again.
     pub truncated: u32,
-    pub _pad: [u32; 3],
+    /// High 32 bits of `primary`, `shadow`, `secondary`: the shader carries into them
+    /// when a low word wraps, so counts are exact to 2⁶⁴.
+    pub high: [u32; 3],
 }
 
 #[cfg(test)]

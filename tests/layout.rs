@@ -118,7 +118,7 @@ fn rust_structs_match_the_glsl_layout() {
     check_struct!(r, "Material", Material, [base_color, kind, specular, shininess, emission, ior, attenuation, reflectance], runtime_array: true);
     check_struct!(r, "Light", Light, [position, kind, intensity, range, direction, angle_scale, angle_offset, _pad], runtime_array: true);
     check_struct!(r, "Instance", Instance, [world_to_object, blas_root, _pad], runtime_array: true);
-    check_struct!(r, "RayCounters", RayCounters, [primary, shadow, secondary, dropped, truncated, _pad], runtime_array: true);
+    check_struct!(r, "RayCounters", RayCounters, [primary, shadow, secondary, dropped, truncated, high], runtime_array: true);
     check_struct!(
         r,
         "PushConstants",
@@ -129,10 +129,11 @@ fn rust_structs_match_the_glsl_layout() {
 }
 
 #[test]
-fn the_reflection_itself_sees_a_wrong_offset() {
-    // The checker must be able to fail: a fake Rust view of BvhNode with bmax first
-    // disagrees with the SPIR-V.
+fn the_check_fails_on_a_wrong_layout() {
+    // The checker must be able to fail: a Rust view of BvhNode with its rows swapped
+    // must make check_struct! panic.
     #[repr(C)]
+    #[allow(dead_code)]
     struct Swapped {
         bmax: [f32; 3],
         count: u32,
@@ -140,6 +141,8 @@ fn the_reflection_itself_sees_a_wrong_offset() {
         right_or_first: u32,
     }
     let r = reflect(PROBE_SPV);
-    let m = &r.offsets["BvhNode"];
-    assert_ne!(m["bmin"] as usize, offset_of!(Swapped, bmin));
+    let outcome = std::panic::catch_unwind(|| {
+        check_struct!(r, "BvhNode", Swapped, [bmin, right_or_first, bmax, count], runtime_array: true);
+    });
+    assert!(outcome.is_err(), "a swapped layout passed the check");
 }

@@ -82,7 +82,7 @@ struct RayCounters {
     uint secondary;
     uint dropped;    // children lost to a full path stack
     uint truncated;  // invocations whose loop-limit probe failed
-    uint _pad[3];
+    uint high[3];    // high words of primary, shadow, secondary (carries)
 };
 
 // Descriptor set 0. Bindings 0-5 (the scene) are declared in lib/buffers.glsl.

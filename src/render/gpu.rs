@@ -577,9 +577,10 @@ impl GpuRenderer {
             .iter()
             .take(tiles.len())
         {
-            rays.primary += c.primary as u64;
-            rays.shadow += c.shadow as u64;
-            rays.secondary += c.secondary as u64;
+            let wide = |lo: u32, hi: u32| (hi as u64) << 32 | lo as u64;
+            rays.primary += wide(c.primary, c.high[0]);
+            rays.shadow += wide(c.shadow, c.high[1]);
+            rays.secondary += wide(c.secondary, c.high[2]);
             rays.dropped += c.dropped as u64;
         }
         let stats = RenderStats {
