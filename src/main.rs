@@ -332,7 +332,7 @@ fn print_summary(
         return;
     }
     println!(
-        "scene   {} ({} triangles, {} spheres, {} planes, {} lights)",
+        "scene   {} ({} triangles, {} spheres, {} planes, {} light(s))",
         scene.name,
         scene.triangle_count(),
         scene.spheres.len(),
