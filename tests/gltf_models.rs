@@ -6,7 +6,6 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use ashray::compare::srgb_diff;
 use ashray::render::gpu::GpuRenderer;
 use ashray::render::{render_cpu, RenderSettings};
 use ashray::scene::flatten::FlatScene;
@@ -65,24 +64,7 @@ fn every_sample_model_renders_or_is_refused_clearly() {
                     .render(&flat, &s)
                     .unwrap_or_else(|e| panic!("{rel}: GPU: {e:#}"));
                 let (c, _) = render_cpu(&flat, &s).unwrap();
-                for (img, what) in [(&g, "GPU"), (&c, "CPU")] {
-                    let bad = img
-                        .pixels
-                        .iter()
-                        .filter(|p| !p.iter().all(|v| v.is_finite()))
-                        .count();
-                    assert_eq!(bad, 0, "{rel}: {what} image has {bad} non-finite pixels");
-                }
-                let d = srgb_diff(&g, &c, 2);
-                if d.outlier_fraction() > 0.005 || d.mean >= 0.5 {
-                    let name = rel.replace('/', "_");
-                    let dir = write_failure_images(&name, &g, &c);
-                    panic!(
-                        "{rel}: GPU vs CPU {} (images in {})",
-                        describe(&d),
-                        dir.display()
-                    );
-                }
+                assert_agrees(&rel.replace('/', "_"), &g, &c);
                 let tris = loaded.scene.triangle_count();
                 let n = loaded.warnings.len();
                 (

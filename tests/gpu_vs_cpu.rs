@@ -13,33 +13,9 @@ mod common;
 
 use ashray::compare::srgb_diff;
 use ashray::render::gpu::GpuRenderer;
-use ashray::render::{render_cpu, Image, RenderSettings};
+use ashray::render::{render_cpu, RenderSettings};
 use ashray::scene::{builtin, flatten::FlatScene};
 use common::*;
-
-fn check_finite(img: &Image, what: &str) {
-    let bad = img
-        .pixels
-        .iter()
-        .filter(|p| !p.iter().all(|c| c.is_finite()))
-        .count();
-    assert_eq!(bad, 0, "{what}: {bad} non-finite pixels");
-}
-
-fn compare(name: &str, gpu: &Image, cpu: &Image) {
-    check_finite(gpu, "GPU");
-    check_finite(cpu, "CPU");
-    let d = srgb_diff(gpu, cpu, 2);
-    eprintln!("{name}: {}", describe(&d));
-    if d.outlier_fraction() > 0.005 || d.mean >= 0.5 {
-        let dir = write_failure_images(name, gpu, cpu);
-        panic!(
-            "{name}: GPU vs CPU {} (images in {})",
-            describe(&d),
-            dir.display()
-        );
-    }
-}
 
 #[test]
 fn every_builtin_scene_matches_the_cpu_reference() {
@@ -64,7 +40,7 @@ fn every_builtin_scene_matches_the_cpu_reference() {
             let (gimg, gst, _) = gpu.render(&flat, &s).unwrap();
             let (cimg, cst) = render_cpu(&flat, &s).unwrap();
             let name = format!("{scene_name}-{w}x{h}-spp{spp}-d{depth}");
-            compare(&name, &gimg, &cimg);
+            assert_agrees(&name, &gimg, &cimg);
             // Guard against a vacuous pass (say, two black images): the scene must
             // actually show structure.
             let distinct: std::collections::HashSet<_> = ashray::output::to_srgb8_image(&gimg)
@@ -150,7 +126,7 @@ fn extreme_image_shapes_render_without_nan() {
         };
         let (g, _, _) = gpu.render(&flat, &s).unwrap();
         let (c, _) = render_cpu(&flat, &s).unwrap();
-        compare(&format!("shape-{w}x{h}"), &g, &c);
+        assert_agrees(&format!("shape-{w}x{h}"), &g, &c);
     }
     drop(gpu);
     assert_clean(&messages);
@@ -183,7 +159,7 @@ fn high_spp_survives_the_driver_loop_limit() {
         );
         assert!(gst.samples_per_pass < 600);
     }
-    compare("high-spp", &g, &c);
+    assert_agrees("high-spp", &g, &c);
     drop(gpu);
     assert_clean(&messages);
 }
@@ -205,7 +181,7 @@ fn orthographic_camera_matches_the_cpu_reference() {
         assert!(rep.specialization.orthographic);
         let (c, cst) = render_cpu(&flat, &s).unwrap();
         assert_eq!(gst.rays.primary, cst.rays.primary);
-        compare(&format!("ortho-{}", scene.name), &g, &c);
+        assert_agrees(&format!("ortho-{}", scene.name), &g, &c);
     }
     drop(gpu);
     assert_clean(&messages);
@@ -249,7 +225,7 @@ fn spot_lights_and_ranges_match_the_cpu_reference() {
             && !rep.specialization.directional_lights
     );
     let (c, _) = render_cpu(&flat, &s).unwrap();
-    compare("spot-and-range", &g, &c);
+    assert_agrees("spot-and-range", &g, &c);
     // The cone matters: widening it to a hemisphere lights many more pixels.
     if let Light::Spot {
         outer_cone,

@@ -2,7 +2,6 @@
 //! scales with the unique geometry, and GPU == CPU (validation layer on).
 mod common;
 
-use ashray::compare::srgb_diff;
 use ashray::render::gpu::GpuRenderer;
 use ashray::render::{render_cpu, RenderSettings};
 use ashray::scene::{builtin, flatten::FlatScene};
@@ -38,24 +37,11 @@ fn instanced_and_flattened_scenes_render_the_same() {
     let (a, sa, ra) = gpu.render(&inst, &s).unwrap();
     let (b, sb, _) = gpu.render(&flat, &s).unwrap();
     assert!(ra.specialization.instances);
-    let d = srgb_diff(&a, &b, 2);
-    eprintln!("instanced vs flattened: {}", describe(&d));
-    if d.outlier_fraction() > 0.005 || d.mean >= 0.5 {
-        let dir = write_failure_images("instanced-vs-flat", &a, &b);
-        panic!(
-            "instanced vs flattened: {} ({})",
-            describe(&d),
-            dir.display()
-        );
-    }
+    assert_agrees("instanced-vs-flat", &a, &b);
     assert_eq!(sa.rays.primary, sb.rays.primary);
     // And the CPU reference agrees with the GPU on the instanced scene.
     let (c, _) = render_cpu(&inst, &s).unwrap();
-    let d = srgb_diff(&a, &c, 2);
-    if d.outlier_fraction() > 0.005 || d.mean >= 0.5 {
-        let dir = write_failure_images("instanced-gpu-vs-cpu", &a, &c);
-        panic!("instanced GPU vs CPU: {} ({})", describe(&d), dir.display());
-    }
+    assert_agrees("instanced-gpu-vs-cpu", &a, &c);
     drop(gpu);
     assert_clean(&messages);
 }

@@ -48,6 +48,27 @@ pub fn write_failure_images(name: &str, actual: &Image, expected: &Image) -> Pat
     dir
 }
 
+/// The foundation's image metric, as one assertion: no NaN/Inf in either image, and in
+/// 8-bit sRGB (largest channel difference per pixel) at most 0.5 % of pixels beyond
+/// 2/255 (silhouettes may flip) and a mean under 0.5/255. On failure the actual,
+/// expected and diff images go to target/test-output/.
+pub fn assert_agrees(name: &str, actual: &Image, expected: &Image) {
+    for (img, what) in [(actual, "actual"), (expected, "expected")] {
+        let bad = img
+            .pixels
+            .iter()
+            .filter(|p| !p.iter().all(|c| c.is_finite()))
+            .count();
+        assert_eq!(bad, 0, "{name}: {what} image has {bad} non-finite pixels");
+    }
+    let d = ashray::compare::srgb_diff(actual, expected, 2);
+    eprintln!("{name}: {}", describe(&d));
+    if d.outlier_fraction() > 0.005 || d.mean >= 0.5 {
+        let dir = write_failure_images(name, actual, expected);
+        panic!("{name}: {} (images in {})", describe(&d), dir.display());
+    }
+}
+
 pub fn describe(d: &SrgbDiff) -> String {
     format!(
         "max {}/255, mean {:.4}/255, {} of {} pixels ({:.3} %) beyond {}/255",
