@@ -250,14 +250,16 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         bail!("internal error: pixel {bad} is not finite; please report this scene and settings");
     }
     ashray::output::write_image_exposed(&image, &a.output, a.exposure)?;
-    let validation = messages.map(|m| m.lock().map(|m| m.len()).unwrap_or(0));
+    let validation = messages
+        .as_ref()
+        .map(|m| m.lock().map(|m| m.len()).unwrap_or(0));
     print_summary(
         a, &scene, &flat, &settings, &stats, timings, wall_ms, validation, &warnings,
     );
-    if let Some(n) = validation.filter(|&n| n > 0) {
-        bail!("the validation layer reported {n} message(s) (printed above)");
+    match &messages {
+        Some(m) => check_validation(m, true),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 fn mrays(stats: &RenderStats) -> f64 {

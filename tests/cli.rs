@@ -20,6 +20,16 @@ fn out_path(name: &str) -> String {
     dir.join(name).display().to_string()
 }
 
+/// Asserts success (showing stderr otherwise) and returns stdout.
+fn assert_ok(out: &Output) -> String {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
 /// Asserts a clean failure whose message contains every one of `needles`.
 fn assert_fails(out: &Output, needles: &[&str]) {
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -54,11 +64,7 @@ fn render_json_reports_everything_the_issue_lists() {
         "--validate",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let v: serde_json::Value =
         serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
     for key in [
@@ -98,11 +104,7 @@ fn cpu_render_writes_exr() {
     let out = ashray(&[
         "render", "--cpu", "-o", &exr, "--width", "16", "--height", "12", "--spp", "1",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let img = image::open(&exr).unwrap().to_rgb32f();
     assert_eq!(img.dimensions(), (16, 12));
     // Linear HDR values, unclamped: all finite, and the lamp of the default scene
@@ -252,11 +254,7 @@ fn pipeline_cache_is_persisted_unless_disabled() {
             .env("XDG_CACHE_HOME", &cache_home)
             .output()
             .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert_ok(&out);
         serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
     };
     run(&["--no-cache"]);
@@ -295,11 +293,7 @@ fn explain_lists_features_and_what_was_left_out() {
         "--no-cache",
     ]);
     let s = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     assert!(
         s.contains("uses    triangles, vertex normals, Lambert, point lights (1)"),
         "{s}"
@@ -333,11 +327,7 @@ fn bench_reports_and_rejects_bad_input() {
         "--markdown",
         &md,
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     assert_eq!(v["suite"], "ashray-bench/2");
@@ -384,11 +374,7 @@ fn no_timestamps_falls_back_to_labelled_host_timing() {
         .env("ASHRAY_FORCE_NO_TIMESTAMPS", "1")
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["gpu_timing"], "host_fallback");
     assert!(v["gpu_ms"].as_f64().unwrap() > 0.0);
@@ -419,11 +405,7 @@ fn converge_writes_csv_plot_and_slopes() {
         &dir,
     ]);
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     assert!(
         stdout.contains("slope of log RMSE vs log time, gpu spp sweep"),
         "{stdout}"
