@@ -16,6 +16,7 @@ layout(std430, set = 1, binding = 3) buffer ProbePlanes { Plane probe_planes[]; 
 layout(std430, set = 1, binding = 4) buffer ProbeMaterials { Material probe_materials[]; };
 layout(std430, set = 1, binding = 5) buffer ProbeLights { Light probe_lights[]; };
 layout(std430, set = 1, binding = 6) buffer ProbeInstances { Instance probe_instances[]; };
+layout(std430, set = 1, binding = 7) buffer ProbeAreaLights { AreaLight probe_area_lights[]; };
 
 void main() {
     uint i = gl_GlobalInvocationID.x;
@@ -26,5 +27,6 @@ void main() {
     probe_materials[i + 1u] = probe_materials[i];
     probe_lights[i + 1u] = probe_lights[i];
     probe_instances[i + 1u] = probe_instances[i];
+    probe_area_lights[i + 1u] = probe_area_lights[i];
     counters[i].primary = pc.width + uint(out_pixels.length());
 }

@@ -1,7 +1,8 @@
 #version 460
 // The one ray-tracing kernel: one invocation per pixel of the current tile.
 // Follow a ray: main() → trace_path (lib/shade.glsl) → trace_ray (lib/bvh.glsl)
-// → intersect_* (lib/intersect.glsl).
+// → intersect_* (lib/intersect.glsl); at each hit direct_light (lib/shade.glsl) →
+// brdf_cos (lib/brdf.glsl), sample_area_light (lib/area_lights.glsl).
 #extension GL_GOOGLE_include_directive : require
 
 // Workgroup size, specialised on the host (constant_id 1 and 2; default 8x8 = 64
@@ -15,6 +16,8 @@ layout(local_size_x_id = 1, local_size_y_id = 2, local_size_z = 1) in;
 #include "lib/rng.glsl"
 #include "lib/intersect.glsl"
 #include "lib/bvh.glsl"
+#include "lib/brdf.glsl"
+#include "lib/area_lights.glsl"
 #include "lib/shade.glsl"
 
 void main() {
@@ -49,7 +52,7 @@ void main() {
         } else {
             dir = normalize(sx * pc.u_scaled + sy * pc.v_scaled - pc.w);
         }
-        sum += trace_path(origin, dir, counts);
+        sum += trace_path(origin, dir, pixel_index, s, counts);
     }
     out_pixels[out_index] = vec4(end == pc.spp ? sum / float(pc.spp) : sum, 1.0);
 

@@ -83,35 +83,85 @@ pub struct Plane {
 }
 
 /// Material kinds stored in [`Material::kind`].
-/// Lambert + Blinn-Phong for direct light; no reflection ray.
+/// Diffuse + the material's specular lobe for direct light; no reflection ray.
 pub const MAT_DIFFUSE: u32 = 0;
-/// Metal mirror: reflection weighted by `reflectance · base_color`; no diffuse term.
+/// Mirror: reflection weighted by `reflectance · base_color`; its lobe adds the
+/// highlights of point and directional lights. With a Fresnel mode the reflection is
+/// weighted by `reflectance · F(cos θ)` instead and `base_color` is a diffuse part
+/// under it (glTF's smooth metallic-roughness: `baseColor·(1 − metallic)`).
 pub const MAT_METAL: u32 = 1;
 /// Diffuse base under a clear dielectric coat: reflection weighted by Fresnel(ior).
 pub const MAT_COAT: u32 = 2;
 /// Glass: Fresnel splits reflection and refraction (tinted by `base_color`).
 pub const MAT_GLASS: u32 = 3;
 
-/// A material, 64 bytes.
+/// Reflectance models for direct light, stored in [`Material::model`]. Every model is
+/// `f_r = k_d/π · (1 − F) + lobe`, the lobe weighted by `F` (see [`Material::fresnel`];
+/// without a Fresnel mode `F = k_s` and the diffuse term is not reduced). The formulas
+/// are in `shaders/lib/brdf.glsl` and, in f64 with their checks, in `src/brdf.rs`.
+/// Blinn-Phong `k_s⟨n,h⟩ᵐ` (the course's unnormalised form; the foundation's default).
+pub const MODEL_BLINN_PHONG: u32 = 0;
+/// Phong `k_s⟨v,r_l⟩ⁿ/⟨n,l⟩` (the course's asymmetric form).
+pub const MODEL_PHONG: u32 = 1;
+/// Cook–Torrance: Beckmann `D` (RMS slope `m = roughness`), V-cavity `G`, `/(4⟨n,l⟩⟨n,v⟩)`.
+pub const MODEL_COOK_TORRANCE: u32 = 2;
+/// GGX / Trowbridge–Reitz `D` (`α = roughness`) with height-correlated Smith visibility.
+pub const MODEL_GGX: u32 = 3;
+
+/// Fresnel modes stored in [`Material::fresnel`].
+/// No Fresnel: the lobe is weighted by `specular` as given.
+pub const FRESNEL_NONE: u32 = 0;
+/// Schlick's approximation with `F₀ = specular`.
+pub const FRESNEL_SCHLICK: u32 = 1;
+/// Exact unpolarised dielectric Fresnel of `ior` (times `specular` as a tint).
+pub const FRESNEL_DIELECTRIC: u32 = 2;
+/// Exact conductor Fresnel of the complex IOR `conductor_n + i·conductor_k` per RGB
+/// channel (times `specular` as a tint).
+pub const FRESNEL_CONDUCTOR: u32 = 3;
+
+/// The smallest microfacet width: below it `D` is a spike no point light can sample
+/// (at α = 10⁻³ its peak is already 1/(πα²) ≈ 3·10⁵ sr⁻¹, and α² = 10⁻⁶ still keeps 2
+/// digits of the `α²⟨n,h⟩² + |n×h|²` denominator in f32). Materials below are clamped on
+/// load, and smooth surfaces get their mirror image from a reflection ray instead.
+pub const MIN_ROUGHNESS: f32 = 1e-3;
+
+/// A material, 112 bytes.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct Material {
-    /// Diffuse albedo (Lambert `albedo/π`), metal tint, or glass transmission tint.
+    /// Diffuse albedo `k_d` (Lambert `k_d/π`), metal tint, or glass transmission tint.
     pub base_color: [f32; 3],
     pub kind: u32,
-    /// Blinn-Phong specular colour `k_s` for direct light.
+    /// Specular colour `k_s` of the direct-light lobe; `F₀` under Schlick; a tint
+    /// under the exact Fresnel modes.
     pub specular: [f32; 3],
-    /// Blinn-Phong exponent `m`.
+    /// Phong / Blinn-Phong exponent.
     pub shininess: f32,
     /// Emitted radiance.
     pub emission: [f32; 3],
-    /// Index of refraction (coat and glass).
+    /// Index of refraction (coat, glass, and the dielectric Fresnel mode).
     pub ior: f32,
     /// Glass: Beer–Lambert absorption coefficient σ per unit length (RGB); light that
     /// travels a distance `t` inside is scaled by `exp(−σ t)`. Zero: clear glass.
     pub attenuation: [f32; 3],
-    /// Metal reflectance (scalar, multiplied by `base_color`).
+    /// Metal mirror reflectance (scalar, multiplied by `base_color` without a Fresnel
+    /// mode, by `F(cos θ)` with one).
     pub reflectance: f32,
+    /// Conductor Fresnel: real part `n` of the complex IOR, per RGB channel.
+    pub conductor_n: [f32; 3],
+    /// The direct-light model (`MODEL_*`).
+    pub model: u32,
+    /// Conductor Fresnel: extinction `k`, per RGB channel.
+    pub conductor_k: [f32; 3],
+    /// The Fresnel mode (`FRESNEL_*`).
+    pub fresnel: u32,
+    /// Microfacet width: Beckmann RMS slope `m` or GGX `α` (glTF: roughness²), at
+    /// least [`MIN_ROUGHNESS`].
+    pub roughness: f32,
+    /// Non-zero: the emission is shown but lights nothing (KHR_materials_unlit): the
+    /// surface is not collected as an area light. Read by the host only.
+    pub unlit: u32,
+    pub _pad: [f32; 2],
 }
 
 /// Light kinds stored in [`Light::kind`].
@@ -141,6 +191,35 @@ pub struct Light {
     pub _pad: [f32; 3],
 }
 
+/// Area-light kinds stored in [`AreaLight::kind`].
+pub const AREA_SPHERE: u32 = 0;
+pub const AREA_QUAD: u32 = 1;
+pub const AREA_TRIANGLE: u32 = 2;
+
+/// A light with area (soft shadows), 64 bytes: an emissive sphere, a quad light, or one
+/// emissive triangle of a mesh (instanced ones in world space). Each is also geometry
+/// in the BVH, so camera and mirror rays see it. One is chosen per light sample with
+/// probability `pmf` (∝ its power), by binary search over the inclusive `cdf`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct AreaLight {
+    /// Sphere: the centre. Quad, triangle: the corner `p0`.
+    pub p0: [f32; 3],
+    pub kind: u32,
+    /// Quad, triangle: the edge `e1` (points `p0 + s·e1 + t·e2`).
+    pub e1: [f32; 3],
+    /// Sphere: the radius.
+    pub radius: f32,
+    /// Quad, triangle: the edge `e2`.
+    pub e2: [f32; 3],
+    /// Σ of `pmf` over this light and those before it (the last one is 1).
+    pub cdf: f32,
+    /// Emitted radiance (both faces of quads and triangles emit).
+    pub radiance: [f32; 3],
+    /// Probability of choosing this light for a sample.
+    pub pmf: f32,
+}
+
 /// Push constants of `trace.comp`: 128 bytes, exactly the minimum Vulkan guarantees.
 ///
 /// The camera basis is pre-scaled on the host: `u_scaled = tan(fovx/2)·u`,
@@ -163,7 +242,9 @@ pub struct PushConstants {
     /// Tile rectangle in pixels: x, y, width, height.
     pub tile: [u32; 4],
     pub num_planes: u32,
-    pub num_lights: u32,
+    /// Area-light samples per shading point (`--light-samples`). The number of lights
+    /// of each buffer is its length (`.length()` in GLSL): no push-constant room needed.
+    pub light_samples: u32,
     /// Primitives in the BVH; 0 means "no BVH" (the node buffer is a placeholder).
     pub num_prims: u32,
     pub seed: u32,
@@ -204,7 +285,8 @@ mod tests {
         assert_eq!(std::mem::size_of::<Prim>(), 48);
         assert_eq!(std::mem::size_of::<PrimNormals>(), 48);
         assert_eq!(std::mem::size_of::<Plane>(), 32);
-        assert_eq!(std::mem::size_of::<Material>(), 64);
+        assert_eq!(std::mem::size_of::<Material>(), 112);
+        assert_eq!(std::mem::size_of::<AreaLight>(), 64);
         assert_eq!(std::mem::size_of::<Light>(), 64);
         assert_eq!(std::mem::size_of::<Instance>(), 64);
         assert_eq!(std::mem::size_of::<PushConstants>(), 128);

@@ -78,6 +78,10 @@ struct RenderArgs {
     /// Seed of the sample positions.
     #[arg(long, default_value_t = 0)]
     seed: u32,
+    /// Samples of each shading point's lights with area (emissive spheres, quads and
+    /// triangles), per pixel sample: more gives smoother soft shadows.
+    #[arg(long, default_value_t = 4)]
+    light_samples: u32,
     /// Exposure in stops for the PNG: values are scaled by 2^EV before the sRGB curve
     /// (EXR output stays unscaled linear radiance).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
@@ -194,6 +198,7 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         max_depth: a.max_depth,
         min_throughput: a.min_throughput,
         seed: a.seed,
+        light_samples: a.light_samples,
     };
     settings.validate()?;
     // Check the camera before building anything.
@@ -293,6 +298,7 @@ fn print_summary(
             "max_depth": s.max_depth,
             "min_throughput": s.min_throughput,
             "seed": s.seed,
+            "light_samples": s.light_samples,
             "gpu_ms": st.gpu_ms,
             "gpu_timing": st.timing,
             "wall_ms": wall_ms,

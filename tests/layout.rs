@@ -115,15 +115,16 @@ fn rust_structs_match_the_glsl_layout() {
     check_struct!(r, "Prim", Prim, [p0, material, p1, kind, p2, _pad], runtime_array: true);
     check_struct!(r, "PrimNormals", PrimNormals, [n0, _pad0, n1, _pad1, n2, _pad2], runtime_array: true);
     check_struct!(r, "Plane", Plane, [normal, offset, material, _pad], runtime_array: true);
-    check_struct!(r, "Material", Material, [base_color, kind, specular, shininess, emission, ior, attenuation, reflectance], runtime_array: true);
+    check_struct!(r, "Material", Material, [base_color, kind, specular, shininess, emission, ior, attenuation, reflectance, conductor_n, model, conductor_k, fresnel, roughness, unlit, _pad], runtime_array: true);
     check_struct!(r, "Light", Light, [position, kind, intensity, range, direction, angle_scale, angle_offset, _pad], runtime_array: true);
+    check_struct!(r, "AreaLight", AreaLight, [p0, kind, e1, radius, e2, cdf, radiance, pmf], runtime_array: true);
     check_struct!(r, "Instance", Instance, [world_to_object, blas_root, _pad], runtime_array: true);
     check_struct!(r, "RayCounters", RayCounters, [primary, shadow, secondary, dropped, truncated, high], runtime_array: true);
     check_struct!(
         r,
         "PushConstants",
         PushConstants,
-        [eye, width, u_scaled, height, v_scaled, spp, w, max_depth, background, min_throughput, tile, num_planes, num_lights, num_prims, seed, tile_index, sample_offset, sample_count, num_point_lights],
+        [eye, width, u_scaled, height, v_scaled, spp, w, max_depth, background, min_throughput, tile, num_planes, light_samples, num_prims, seed, tile_index, sample_offset, sample_count, num_point_lights],
         runtime_array: false
     );
 }

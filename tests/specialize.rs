@@ -98,11 +98,16 @@ fn what_each_builtin_leaves_out() {
     assert!(!sp.spheres && !sp.planes && !sp.metal && !sp.coat && !sp.glass);
     assert!(!sp.directional_lights && !sp.jitter && !sp.blinn_phong && !sp.emission);
     assert_eq!(sp.stack_size, 0, "no glass: no path stack");
-    assert_eq!(r.buffers_left_out, vec!["planes", "instances"]);
+    assert_eq!(r.buffers_left_out, vec!["planes", "instances", "area lights"]);
+    assert!(!sp.area_lights);
     // The Cornell box has glass: a stack of max_depth entries; no planes, no normals buffer.
     let r = report(builtin::cornell());
     assert_eq!(r.specialization.stack_size, 5);
     assert!(r.specialization.glass && !r.specialization.planes && !r.specialization.vertex_normals);
+    // Lit by its lamp alone: area-light sampling in, the point- and directional-light
+    // loops out.
+    assert!(r.specialization.area_lights && !r.specialization.point_lights);
+    assert!(!r.specialization.directional_lights);
     assert_eq!(
         r.buffers_left_out,
         vec!["prim normals", "planes", "instances"]
@@ -110,7 +115,10 @@ fn what_each_builtin_leaves_out() {
     // Spheres on a plane: no triangles; no normals buffer.
     let r = report(builtin::spheres());
     assert!(!r.specialization.triangles && r.specialization.spheres && r.specialization.planes);
-    assert_eq!(r.buffers_left_out, vec!["prim normals", "instances"]);
+    assert_eq!(
+        r.buffers_left_out,
+        vec!["prim normals", "instances", "area lights"]
+    );
     // Depth 0 compiles the reflection code and the stack out even with mirrors and glass.
     let flat = FlatScene::from_scene(&builtin::cornell()).unwrap();
     let s0 = RenderSettings { max_depth: 0, ..s };
@@ -153,7 +161,7 @@ fn feature_detection_is_exact_on_gltf_files() {
             ..mesh
         }
     );
-    // Two unlit materials: emission only.
+    // Two unlit materials: emission only, and no light (unlit colour lights nothing).
     assert_eq!(
         detect("UnlitTest/glTF-Binary/UnlitTest.glb"),
         SceneFeatures {
@@ -169,6 +177,7 @@ fn feature_detection_is_exact_on_gltf_files() {
             lambert: true,
             blinn_phong: true,
             emission: true,
+            area_lights: true, // the label's emission lights
             ..mesh
         }
     );

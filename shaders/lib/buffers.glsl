@@ -12,9 +12,15 @@ layout(std430, set = 0, binding = 0) readonly buffer Nodes { vec4 node_data[]; }
 layout(std430, set = 0, binding = 1) readonly buffer Prims { vec4 prim_data[]; };          // 3 per prim
 layout(std430, set = 0, binding = 2) readonly buffer Normals { vec4 normal_data[]; };      // 3 per prim
 layout(std430, set = 0, binding = 3) readonly buffer Planes { vec4 plane_data[]; };        // 2 per plane
-layout(std430, set = 0, binding = 4) readonly buffer Materials { vec4 material_data[]; };  // 4 per material
+layout(std430, set = 0, binding = 4) readonly buffer Materials { vec4 material_data[]; };  // 7 per material
 layout(std430, set = 0, binding = 5) readonly buffer Lights { vec4 light_data[]; };        // 4 per light
 layout(std430, set = 0, binding = 10) readonly buffer Instances { vec4 instance_data[]; }; // 4 per instance
+layout(std430, set = 0, binding = 11) readonly buffer AreaLights { vec4 area_light_data[]; }; // 4 per light
+
+// Light counts are the buffers' lengths (a scene without lights of a kind binds a
+// 16-byte placeholder: length 1 vec4, i.e. 0 lights).
+uint num_lights() { return uint(light_data.length()) / 4u; }
+uint num_area_lights() { return uint(area_light_data.length()) / 4u; }
 
 // Uniform-buffer views of the nodes and primitives, for devices where a uniform fetch
 // is much cheaper than a storage fetch and the data fits in 64 KiB. On llvmpipe a
@@ -55,12 +61,32 @@ Plane load_plane(uint i) {
 }
 
 Material load_material(uint i) {
-    vec4 a = material_data[4u * i];
-    vec4 b = material_data[4u * i + 1u];
-    vec4 c = material_data[4u * i + 2u];
-    vec4 d = material_data[4u * i + 3u];
-    return Material(a.xyz, floatBitsToUint(a.w), b.xyz, b.w, c.xyz, c.w, d.xyz, d.w);
+    vec4 a = material_data[7u * i];
+    vec4 b = material_data[7u * i + 1u];
+    vec4 c = material_data[7u * i + 2u];
+    vec4 d = material_data[7u * i + 3u];
+    // The last three rows (model, Fresnel mode, conductor IOR, roughness) are read only
+    // where a scene has materials beyond the foundation's Blinn-Phong without Fresnel;
+    // rows of zeros mean MODEL_BLINN_PHONG and FRESNEL_NONE.
+    bool wide = HAS_PHONG || HAS_COOK_TORRANCE || HAS_GGX || HAS_FRESNEL_SCHLICK
+             || HAS_FRESNEL_DIELECTRIC || HAS_FRESNEL_CONDUCTOR;
+    vec4 e = wide ? material_data[7u * i + 4u] : vec4(0.0);
+    vec4 f = wide ? material_data[7u * i + 5u] : vec4(0.0);
+    vec4 g = HAS_COOK_TORRANCE || HAS_GGX ? material_data[7u * i + 6u] : vec4(0.0);
+    return Material(a.xyz, floatBitsToUint(a.w), b.xyz, b.w, c.xyz, c.w, d.xyz, d.w,
+                    e.xyz, floatBitsToUint(e.w), f.xyz, floatBitsToUint(f.w), g.x, 0u, float[2](0.0, 0.0));
 }
+
+AreaLight load_area_light(uint i) {
+    vec4 a = area_light_data[4u * i];
+    vec4 b = area_light_data[4u * i + 1u];
+    vec4 c = area_light_data[4u * i + 2u];
+    vec4 d = area_light_data[4u * i + 3u];
+    return AreaLight(a.xyz, floatBitsToUint(a.w), b.xyz, b.w, c.xyz, c.w, d.xyz, d.w);
+}
+
+// Only the cdf of light i (the binary search reads nothing else).
+float area_light_cdf(uint i) { return area_light_data[4u * i + 2u].w; }
 
 Instance load_instance(uint i) {
     vec4 d = instance_data[4u * i + 3u];

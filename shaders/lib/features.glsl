@@ -28,3 +28,12 @@ layout(constant_id = 19) const bool HAS_SPOT_LIGHTS = true;
 layout(constant_id = 20) const bool HAS_LIGHT_RANGE = true;
 layout(constant_id = 21) const bool HAS_INSTANCES = true;       // two-level BVH
 layout(constant_id = 22) const bool HAS_VOLUME = true;          // absorbing (coloured) glass
+// Direct-light models beyond Blinn-Phong, Fresnel modes of the lobe, and lights with
+// area (lib/brdf.glsl, lib/area_lights.glsl).
+layout(constant_id = 23) const bool HAS_PHONG = true;
+layout(constant_id = 24) const bool HAS_COOK_TORRANCE = true;
+layout(constant_id = 25) const bool HAS_GGX = true;
+layout(constant_id = 26) const bool HAS_FRESNEL_SCHLICK = true;
+layout(constant_id = 27) const bool HAS_FRESNEL_DIELECTRIC = true;      // dielectric, in the lobe
+layout(constant_id = 28) const bool HAS_FRESNEL_CONDUCTOR = true;
+layout(constant_id = 29) const bool HAS_AREA_LIGHTS = true;

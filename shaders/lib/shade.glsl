@@ -1,27 +1,5 @@
 // Surface shading and the explicit-stack path tree, mirrored in src/render/cpu/shade.rs.
-// Needs features, buffers, rng, intersect and bvh.
-
-const float PI = 3.14159265358979;
-
-// Exact unpolarised Fresnel reflectance of a dielectric interface (seed-notes):
-// r_s = (n1 cosi - n2 cost)/(n1 cosi + n2 cost), r_p = (n2 cosi - n1 cost)/(n2 cosi + n1 cost),
-// F = (r_s² + r_p²)/2; F = 1 past the critical angle (total internal reflection).
-float fresnel_dielectric(float cos_i, float n1, float n2) {
-    float eta = n1 / n2;
-    float sin2_t = eta * eta * max(0.0, 1.0 - cos_i * cos_i);
-    if (sin2_t >= 1.0) return 1.0;
-    float cos_t = sqrt(max(0.0, 1.0 - sin2_t));  // clamp before the root (lessons-from-peers)
-    float rs = (n1 * cos_i - n2 * cos_t) / (n1 * cos_i + n2 * cos_t);
-    float rp = (n2 * cos_i - n1 * cos_t) / (n2 * cos_i + n1 * cos_t);
-    return 0.5 * (rs * rs + rp * rp);
-}
-
-// Blinn-Phong lobe <n,h>^m in the seed's form f_r = k_s <n,h>^m (no energy
-// normalisation: k_s is the peak value, as the course defines it). m = 0 is a constant
-// lobe; GLSL leaves pow(0, 0) undefined, so it is special-cased.
-float blinn_phong(float n_dot_h, float m) {
-    return m == 0.0 ? 1.0 : pow(max(n_dot_h, 0.0), m);
-}
+// Needs features, buffers, rng, intersect, bvh, brdf and area_lights.
 
 struct SurfacePoint {
     vec3 p;   // hit position
@@ -80,37 +58,46 @@ SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
     return s;
 }
 
-// One light's contribution: f_r * E * <n,l> * visibility, with f_r = kd + k_s <n,h>^m.
+// One light's contribution: f_r<n,l> · E · visibility, for a light in direction l at
+// distance dist giving irradiance E (normal to l) at the surface.
 vec3 light_contribution(SurfacePoint s, vec3 v, vec3 origin, Material m, vec3 kd, vec3 l,
-                        float dist, vec3 irradiance, inout uint shadow_rays) {
-    float n_dot_l = dot(s.ns, l);
+                        float dist, vec3 irradiance, bool lobe, inout uint shadow_rays) {
     // Also require the light above the geometric surface, so that smooth shading
     // normals never let light through to the unlit side.
-    if (n_dot_l <= 0.0 || dot(s.ng, l) <= 0.0) return vec3(0.0);
+    if (dot(s.ns, l) <= 0.0 || dot(s.ng, l) <= 0.0) return vec3(0.0);
     shadow_rays++;
     // Hard shadows: any surface blocks, glass included.
     if (trace_ray(origin, l, dist, true).index != NO_HIT) return vec3(0.0);
-    vec3 f = kd;
-    if (HAS_BLINN_PHONG && m.specular != vec3(0.0)) {
-        f += m.specular * blinn_phong(dot(s.ns, normalize(l + v)), m.shininess);
-    }
-    return f * irradiance * n_dot_l;
+    return brdf_cos(m, kd, s.ns, l, v, lobe) * irradiance;
 }
 
-// Direct light: the sum over lights, E = I/d² (point and spot, times the range window
-// and the cone falloff) or I (directional). The host sorts point and spot lights before
-// directional ones, so each group has its own loop, and a loop over a group the scene
-// lacks is compiled out.
-vec3 direct_light(SurfacePoint s, vec3 v, Material m, inout uint shadow_rays) {
+// The largest float below 1: remapped uniforms stay in [0, 1).
+const float ONE_MINUS_EPS = 0.99999994;
+
+// Direct light. Point and spot lights: E = I/d² (times the range window and the cone
+// falloff); directional: E = I. The host sorts point and spot lights before directional
+// ones, so each group has its own loop, and a loop over a group the scene lacks is
+// compiled out. Lights with area: pc.light_samples samples per shading point, each
+// choosing a light by power and a point on it; the uniforms are stratified over the
+// samples (a jittered √n×√n grid when n is a square, else n strata of the first
+// coordinate), and the choice reuses the first coordinate rescaled within the chosen
+// light's cdf interval, which keeps the strata. (pixel, smp, vertex) name the random
+// numbers: vertex counts the surfaces hit so far along this sample's path tree.
+vec3 direct_light(SurfacePoint s, vec3 v, Material m, uint pixel, uint smp, uint vertex,
+                  inout uint shadow_rays) {
     vec3 kd = vec3(0.0);
     if (HAS_LAMBERT && m.kind == MAT_DIFFUSE) {
         kd = m.base_color / PI;
     } else if (HAS_LAMBERT && HAS_COAT && m.kind == MAT_COAT) {
         // The coat reflects F of the light before it reaches the diffuse base.
         kd = m.base_color / PI * (1.0 - fresnel_dielectric(dot(s.ns, v), 1.0, m.ior));
+    } else if (HAS_LAMBERT && HAS_METAL && m.kind == MAT_METAL && has_fresnel(m)) {
+        // A mirror with a Fresnel mode (glTF's smooth metallic-roughness) keeps its
+        // diffuse part under the reflection; brdf_cos scales it by 1 - F.
+        kd = m.base_color / PI;
     }
-    bool has_spec = HAS_BLINN_PHONG && m.specular != vec3(0.0);
-    if (kd == vec3(0.0) && !has_spec) return vec3(0.0);  // e.g. a pure emitter: no shadow rays
+    bool lobe = has_lobe(m);
+    if (kd == vec3(0.0) && !lobe) return vec3(0.0);  // e.g. a pure emitter: no shadow rays
     vec3 origin = offset_ray(s.p, s.ng);
     vec3 sum = vec3(0.0);
     if (HAS_POINT_LIGHTS) {
@@ -135,15 +122,44 @@ vec3 direct_light(SurfacePoint s, vec3 v, Material m, inout uint shadow_rays) {
             }
             // Outside the cone or the range: no light, and no shadow ray spent on it.
             if (irradiance == vec3(0.0)) continue;
-            sum += light_contribution(s, v, origin, m, kd, l, dist, irradiance, shadow_rays);
+            sum += light_contribution(s, v, origin, m, kd, l, dist, irradiance, true, shadow_rays);
         }
     }
     if (HAS_DIRECTIONAL_LIGHTS) {
-        for (uint i = pc.num_point_lights; i < pc.num_lights; i++) {
+        for (uint i = pc.num_point_lights; i < num_lights(); i++) {
             Light light = load_light(i);
             sum += light_contribution(s, v, origin, m, kd, light.position, INF,
-                                      light.intensity, shadow_rays);
+                                      light.intensity, true, shadow_rays);
         }
+    }
+    // Materials that trace a mirror ray (metal, coat, glass) see area lights through
+    // that ray; their lobe here would count the same light twice, so only their
+    // diffuse part samples area lights. Point lights cannot be hit by a ray: the lobe
+    // stays for them.
+    bool area_lobe = lobe && m.kind == MAT_DIFFUSE;
+    // (The full pipeline runs this on scenes without area lights too: count is 0.)
+    uint count = HAS_AREA_LIGHTS ? num_area_lights() : 0u;
+    if (HAS_AREA_LIGHTS && count > 0u && (kd != vec3(0.0) || area_lobe)) {
+        uint n = pc.light_samples;
+        uint nx = uint(sqrt(float(n)));
+        bool grid = nx * nx == n;
+        vec3 area_sum = vec3(0.0);
+        for (uint j = 0u; j < n; j++) {
+            uint dim = 2u + 2u * (vertex * n + j);
+            vec2 r = vec2(random01(pc.seed, pixel, smp, dim), random01(pc.seed, pixel, smp, dim + 1u));
+            vec2 u = grid ? (vec2(float(j % nx), float(j / nx)) + r) / float(nx)
+                          : vec2((float(j) + r.x) / float(n), r.y);
+            AreaLight a = load_area_light(choose_area_light(u.x, count));
+            u.x = clamp((u.x - (a.cdf - a.pmf)) / a.pmf, 0.0, ONE_MINUS_EPS);
+            LightSample ls = sample_area_light(a, s.p, u);
+            if (!ls.valid) continue;
+            vec3 to_q = ls.q - origin;
+            float dist = length(to_q);
+            if (dist == 0.0) continue;
+            area_sum += light_contribution(s, v, origin, m, kd, to_q / dist, dist,
+                                           ls.weight / a.pmf, area_lobe, shadow_rays);
+        }
+        sum += area_sum / float(n);
     }
     return sum;
 }
@@ -172,11 +188,12 @@ const uint STACK_ALLOC = STACK_SIZE > 0u ? STACK_SIZE : 1u;
 // order of the recursive tracer, needing at most max_depth pending entries: STACK_SIZE
 // is specialised to that (capped at render::MAX_STACK); a child that finds the stack
 // full is dropped and counted. counts = (primary, shadow, secondary, dropped).
-vec3 trace_path(vec3 o, vec3 d, inout uvec4 counts) {
+vec3 trace_path(vec3 o, vec3 d, uint pixel, uint smp, inout uvec4 counts) {
     PathEntry stack[STACK_ALLOC];
     uint sp = 0u;
     PathEntry e = PathEntry(o, d, vec3(1.0), 0u);
     vec3 radiance = vec3(0.0);
+    uint vertex = 0u;  // surfaces hit so far: names the light-sample random numbers
     counts.x++;
     while (true) {
         Hit hit = trace_ray(e.origin, e.dir, INF, false);
@@ -191,7 +208,8 @@ vec3 trace_path(vec3 o, vec3 d, inout uvec4 counts) {
             // distance travelled inside, t (e.dir is a unit vector).
             if (HAS_VOLUME && !s.front && m.kind == MAT_GLASS) e.weight *= exp(-m.attenuation * hit.t);
             vec3 emitted = HAS_EMISSION ? m.emission : vec3(0.0);
-            radiance += e.weight * (emitted + direct_light(s, v, m, counts.y));
+            radiance += e.weight * (emitted + direct_light(s, v, m, pixel, smp, vertex, counts.y));
+            vertex++;
             bool mirror = HAS_METAL && m.kind == MAT_METAL;
             bool fresnel = (HAS_COAT && m.kind == MAT_COAT) || (HAS_GLASS && m.kind == MAT_GLASS);
             if (e.depth < pc.max_depth && (mirror || fresnel)) {
@@ -200,7 +218,8 @@ vec3 trace_path(vec3 o, vec3 d, inout uvec4 counts) {
                 vec3 refr_weight = vec3(0.0);
                 vec3 refr_dir = vec3(0.0);
                 if (mirror) {
-                    refl_weight = e.weight * m.reflectance * m.base_color;
+                    refl_weight = e.weight * m.reflectance
+                                * (has_fresnel(m) ? fresnel_term(m, cos_i) : m.base_color);
                 } else {
                     // Entering through the front face goes from air (1) into the material.
                     float n1 = s.front ? 1.0 : m.ior;

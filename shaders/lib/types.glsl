@@ -50,15 +50,47 @@ const uint MAT_METAL = 1u;
 const uint MAT_COAT = 2u;
 const uint MAT_GLASS = 3u;
 
+// Direct-light models and Fresnel modes (src/gpu_types.rs documents each).
+const uint MODEL_BLINN_PHONG = 0u;
+const uint MODEL_PHONG = 1u;
+const uint MODEL_COOK_TORRANCE = 2u;
+const uint MODEL_GGX = 3u;
+const uint FRESNEL_NONE = 0u;
+const uint FRESNEL_SCHLICK = 1u;
+const uint FRESNEL_DIELECTRIC = 2u;
+const uint FRESNEL_CONDUCTOR = 3u;
+
 struct Material {
     vec3 base_color;
     uint kind;
-    vec3 specular;
+    vec3 specular;     // lobe colour k_s; F0 under Schlick; a tint under exact Fresnel
     float shininess;
     vec3 emission;
     float ior;
     vec3 attenuation;  // glass: Beer-Lambert sigma per unit length
     float reflectance;
+    vec3 conductor_n;  // complex IOR n + ik of a conductor, per RGB channel
+    uint model;
+    vec3 conductor_k;
+    uint fresnel;
+    float roughness;   // Beckmann m or GGX alpha
+    uint unlit;        // host only: emission that lights nothing
+    float _pad[2];
+};
+
+const uint AREA_SPHERE = 0u;
+const uint AREA_QUAD = 1u;
+const uint AREA_TRIANGLE = 2u;
+
+struct AreaLight {
+    vec3 p0;        // sphere: centre; quad/triangle: corner
+    uint kind;
+    vec3 e1;        // quad/triangle: edge 1
+    float radius;   // sphere: radius
+    vec3 e2;        // quad/triangle: edge 2
+    float cdf;      // inclusive CDF of the power-proportional choice
+    vec3 radiance;
+    float pmf;      // probability of choosing this light
 };
 
 const uint LIGHT_POINT = 0u;
@@ -104,7 +136,7 @@ layout(push_constant, std430) uniform PushConstants {
     float min_throughput;
     uvec4 tile;      // x, y, width, height of this dispatch's tile, in pixels
     uint num_planes;
-    uint num_lights;
+    uint light_samples;  // area-light samples per shading point
     uint num_prims;
     uint seed;
     uint tile_index;

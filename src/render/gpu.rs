@@ -84,10 +84,10 @@ pub struct GpuRenderer {
 
 /// Bindings of trace.comp: six scene buffers, the tile output, the ray counters, the
 /// uniform views of the nodes and primitives (lib/buffers.glsl), and the instances.
-const BINDING_TYPES: [vk::DescriptorType; 11] = {
+const BINDING_TYPES: [vk::DescriptorType; 12] = {
     const S: vk::DescriptorType = vk::DescriptorType::STORAGE_BUFFER;
     const U: vk::DescriptorType = vk::DescriptorType::UNIFORM_BUFFER;
-    [S, S, S, S, S, S, S, S, U, U, S]
+    [S, S, S, S, S, S, S, S, U, U, S, S]
 };
 
 /// Size of the shader's uniform views (`UBO_VEC4S` vec4s in lib/buffers.glsl).
@@ -113,7 +113,8 @@ struct SceneBuffers {
     buffers: Vec<Buffer>,
     placeholder: Buffer,
     ubo_placeholder: Buffer,
-    /// Per part (bindings 0..=5, then the instances at binding 10): index into
+    /// Per part (bindings 0..=5, then the instances at binding 10 and the area lights
+    /// at 11): index into
     /// `buffers`, or `None` for the placeholder.
     slots: Vec<Option<usize>>,
     /// Bindings 8, 9 (uniform views of bindings 0, 1): index into `buffers`, or `None`.
@@ -400,7 +401,7 @@ impl GpuRenderer {
         } else {
             bytemuck::cast_slice(&scene.normals)
         };
-        let parts: [(&'static str, &[u8], bool); 7] = [
+        let parts: [(&'static str, &[u8], bool); 8] = [
             (
                 "bvh nodes",
                 bytemuck::cast_slice(&scene.nodes),
@@ -431,6 +432,11 @@ impl GpuRenderer {
                 "instances",
                 bytemuck::cast_slice(&scene.instances),
                 !scene.instances.is_empty(),
+            ),
+            (
+                "area lights",
+                bytemuck::cast_slice(&scene.area_lights),
+                !scene.area_lights.is_empty(),
             ),
         ];
         // A storage binding cannot exceed the device's maxStorageBufferRange.
@@ -492,6 +498,7 @@ impl GpuRenderer {
         bindings.push(&counters);
         bindings.extend(scene_buffers.uniform_bindings());
         bindings.push(scene_buffers.part(6));
+        bindings.push(scene_buffers.part(7));
         let set = DescriptorSet::new(&pipeline, &bindings)?;
         let timestamps = if ctx.info.timestamps {
             Some(Timestamps::new(ctx)?)

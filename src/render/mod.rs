@@ -14,6 +14,8 @@ use crate::scene::SceneError;
 /// Largest image side accepted (larger images are rendered in tiles regardless).
 pub const MAX_DIMENSION: u32 = 16384;
 pub const MAX_SPP: u32 = 65536;
+/// Area-light samples per shading point: beyond this, more pixel samples serve better.
+pub const MAX_LIGHT_SAMPLES: u32 = 1024;
 pub const MAX_DEPTH: u32 = 1024;
 /// Cap on the shader's path-stack entries (each ~40 bytes of per-invocation memory).
 /// Depth-first order keeps at most `max_depth` pending refractions, so up to depth 64
@@ -32,6 +34,9 @@ pub struct RenderSettings {
     pub min_throughput: f32,
     /// Seed of the sample-position hash: same seed, same image.
     pub seed: u32,
+    /// Samples of lights with area per shading point (and per pixel sample); point and
+    /// directional lights are exact and need none.
+    pub light_samples: u32,
 }
 
 impl Default for RenderSettings {
@@ -43,6 +48,7 @@ impl Default for RenderSettings {
             max_depth: 5,
             min_throughput: 1e-3,
             seed: 0,
+            light_samples: 4,
         }
     }
 }
@@ -57,6 +63,8 @@ pub enum SettingsError {
     Depth(u32),
     #[error("min throughput {0} is invalid: must be finite and in [0, 1]")]
     Throughput(f32),
+    #[error("light samples {0} is invalid: must be in 1..={MAX_LIGHT_SAMPLES}")]
+    LightSamples(u32),
 }
 
 impl RenderSettings {
@@ -73,6 +81,9 @@ impl RenderSettings {
         }
         if !(0.0..=1.0).contains(&self.min_throughput) {
             return Err(SettingsError::Throughput(self.min_throughput));
+        }
+        if !(1..=MAX_LIGHT_SAMPLES).contains(&self.light_samples) {
+            return Err(SettingsError::LightSamples(self.light_samples));
         }
         Ok(())
     }
@@ -99,7 +110,7 @@ pub fn frame_constants(
         min_throughput: s.min_throughput,
         tile: [0, 0, s.width, s.height],
         num_planes: scene.planes.len() as u32,
-        num_lights: scene.lights.len() as u32,
+        light_samples: s.light_samples,
         num_prims: scene.prims.len() as u32,
         seed: s.seed,
         tile_index: 0,

@@ -39,6 +39,15 @@ pub struct Specialization {
     pub instances: bool,
     /// Beer–Lambert absorption inside glass (constant 22).
     pub volume: bool,
+    /// The lobes of the other direct-light models (23–25), the Fresnel modes (26–28)
+    /// and lights with area (29).
+    pub phong: bool,
+    pub cook_torrance: bool,
+    pub ggx: bool,
+    pub fresnel_schlick: bool,
+    pub fresnel_dielectric: bool,
+    pub fresnel_conductor: bool,
+    pub area_lights: bool,
 }
 
 /// Path-stack entries for glass at `max_depth`: a depth-first walk keeps at most one
@@ -79,6 +88,13 @@ impl Specialization {
             light_range: f.light_range,
             instances: f.instances,
             volume: f.volume,
+            phong: f.phong,
+            cook_torrance: f.cook_torrance,
+            ggx: f.ggx,
+            fresnel_schlick: f.fresnel_schlick,
+            fresnel_dielectric: f.fresnel_dielectric,
+            fresnel_conductor: f.fresnel_conductor,
+            area_lights: f.area_lights,
         }
     }
 
@@ -117,6 +133,13 @@ impl Specialization {
             b(self.light_range),
             b(self.instances),
             b(self.volume),
+            b(self.phong),
+            b(self.cook_torrance),
+            b(self.ggx),
+            b(self.fresnel_schlick),
+            b(self.fresnel_dielectric),
+            b(self.fresnel_conductor),
+            b(self.area_lights),
         ]
     }
 
@@ -138,6 +161,13 @@ impl Specialization {
         );
         skip(self.lambert, "Lambert term");
         skip(self.blinn_phong, "Blinn-Phong lobe");
+        skip(self.phong, "Phong lobe");
+        skip(self.cook_torrance, "Cook-Torrance lobe");
+        skip(self.ggx, "GGX lobe");
+        skip(self.fresnel_schlick, "Schlick Fresnel");
+        skip(self.fresnel_dielectric, "dielectric Fresnel of lobes");
+        skip(self.fresnel_conductor, "conductor Fresnel");
+        skip(self.area_lights, "area-light sampling");
         skip(self.emission, "emission");
         skip(self.metal, "metal reflection rays");
         skip(self.coat, "coat Fresnel reflection");

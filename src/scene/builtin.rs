@@ -10,7 +10,7 @@ type Entry = (&'static str, &'static str, fn() -> Scene);
 pub const BUILTINS: &[Entry] = &[
     (
         "cornell",
-        "Cornell-style box: mirror sphere, glass sphere, coated icosahedron, lamp (default)",
+        "Cornell-style box lit by its lamp (an area light): mirror, glass, coated icosahedron (default)",
         cornell,
     ),
     (
@@ -27,6 +27,16 @@ pub const BUILTINS: &[Entry] = &[
         "instances",
         "10,000 instances of one icosphere mesh (a two-level BVH), some mirrored",
         instances_scene,
+    ),
+    (
+        "ladder",
+        "the course's reflectance models side by side: a row per model, roughness across",
+        ladder,
+    ),
+    (
+        "glass",
+        "glass spheres of IOR 1.33, 1.5 and 2.42 on a checkerboard under a quad light",
+        glass_scene,
     ),
 ];
 
@@ -96,6 +106,31 @@ pub fn emissive(radiance: [f32; 3]) -> Material {
     Material {
         emission: radiance,
         ..diffuse([0.0; 3])
+    }
+}
+
+/// A material of one of the course's models for direct light, with no mirror ray:
+/// diffuse `kd` under the lobe `model` of colour/F₀ `ks`, width `roughness` (Beckmann
+/// `m`, GGX `α`) or exponent `shininess`, weighted by the Fresnel mode `fresnel`.
+pub fn model(kd: [f32; 3], ks: [f32; 3], model: u32, fresnel: u32, width: f32) -> Material {
+    let microfacet = matches!(model, gt::MODEL_COOK_TORRANCE | gt::MODEL_GGX);
+    Material {
+        specular: ks,
+        model,
+        fresnel,
+        shininess: if microfacet { 0.0 } else { width },
+        roughness: if microfacet { width.max(gt::MIN_ROUGHNESS) } else { 0.0 },
+        ..diffuse(kd)
+    }
+}
+
+/// A rough conductor: GGX lobe of width `alpha` weighted by the exact conductor Fresnel
+/// of `(n, k)` per channel (see [`crate::brdf::conductors`]); no diffuse term.
+pub fn conductor(nk: ([f64; 3], [f64; 3]), alpha: f32) -> Material {
+    Material {
+        conductor_n: nk.0.map(|x| x as f32),
+        conductor_k: nk.1.map(|x| x as f32),
+        ..model([0.0; 3], [1.0; 3], gt::MODEL_GGX, gt::FRESNEL_CONDUCTOR, alpha)
     }
 }
 
@@ -187,15 +222,15 @@ impl Mesh {
     }
 }
 
-/// The default scene: a closed box (red left wall, green right wall), a small square
-/// lamp under the ceiling (visible emitter) with a point light just below it, a mirror
-/// sphere, a glass sphere and a flat-shaded coated icosahedron.
+/// The default scene: a closed box (red left wall, green right wall) lit by a small
+/// square lamp under the ceiling (a quad area light: soft shadows), a mirror sphere, a
+/// glass sphere and a flat-shaded coated icosahedron.
 pub fn cornell() -> Scene {
     let materials = vec![
         diffuse([0.73, 0.73, 0.73]),    // 0 white
         diffuse([0.65, 0.05, 0.05]),    // 1 red
         diffuse([0.12, 0.45, 0.15]),    // 2 green
-        emissive([6.0, 5.4, 4.5]),      // 3 lamp
+        emissive([12.0, 10.8, 9.0]),    // 3 lamp
         metal([0.95, 0.95, 0.95], 0.9), // 4 mirror
         glass([1.0, 1.0, 1.0], 1.5),    // 5 glass
         coat([0.15, 0.25, 0.75], 1.5),  // 6 coated blue
@@ -273,12 +308,7 @@ pub fn cornell() -> Scene {
             },
         ],
         planes: vec![],
-        lights: vec![Light::Point {
-            position: v(0.0, 0.85, 0.0),
-            color: v(1.0, 0.92, 0.8),
-            intensity: 2.2,
-            range: None,
-        }],
+        lights: vec![],
         background: Vec3::ZERO,
     }
 }
@@ -539,5 +569,130 @@ mod tests {
         let (v, f) = (m.positions.len() as i64, m.indices.len() as i64);
         assert_eq!(v - f * 3 / 2 + f, 2);
         assert!(m.positions.iter().all(|p| (p.length() - 1.0).abs() < 1e-6));
+    }
+}
+
+/// The reflectance ladder of issue #4: one sphere per cell, a row per model (top to
+/// bottom: Lambert, Phong, Blinn-Phong, Cook–Torrance with exact dielectric Fresnel,
+/// GGX with Schlick F₀ = 0.04, GGX gold with conductor Fresnel), the lobe narrowing
+/// from left to right. Lit by a sphere light (its reflection shows in the lobes) and
+/// a point light (the highlight every model has).
+pub fn ladder() -> Scene {
+    let red = [0.6, 0.12, 0.08];
+    let widths_exp = [8.0, 32.0, 128.0, 512.0];
+    let widths_micro = [0.5, 0.25, 0.12, 0.04];
+    let mut materials = vec![diffuse([0.5, 0.5, 0.5]), emissive([40.0, 38.0, 34.0])];
+    let mut spheres = Vec::new();
+    let rows: [&dyn Fn(usize) -> Material; 6] = [
+        &|_| diffuse(red),
+        &|c| model(red, [0.4; 3], gt::MODEL_PHONG, gt::FRESNEL_NONE, widths_exp[c]),
+        &|c| model(red, [0.4; 3], gt::MODEL_BLINN_PHONG, gt::FRESNEL_NONE, 4.0 * widths_exp[c]),
+        &|c| Material {
+            ior: 1.5,
+            ..model(red, [1.0; 3], gt::MODEL_COOK_TORRANCE, gt::FRESNEL_DIELECTRIC, widths_micro[c])
+        },
+        &|c| model(red, [0.04; 3], gt::MODEL_GGX, gt::FRESNEL_SCHLICK, widths_micro[c]),
+        &|c| conductor(crate::brdf::conductors::GOLD, widths_micro[c]),
+    ];
+    for (r, make) in rows.iter().enumerate() {
+        for c in 0..4 {
+            spheres.push(Sphere {
+                center: Vec3::new(c as f32 - 1.5, 2.5 - r as f32, 0.0),
+                radius: 0.42,
+                material: materials.len() as u32,
+            });
+            materials.push(make(c));
+        }
+    }
+    // The sphere light, up and to the left in front.
+    spheres.push(Sphere {
+        center: Vec3::new(-3.0, 3.5, 4.0),
+        radius: 0.6,
+        material: 1,
+    });
+    let v = Vec3::new;
+    Scene {
+        name: "ladder".into(),
+        camera: Camera {
+            eye: v(0.0, 0.0, 9.0),
+            center: v(0.0, 0.0, 0.0),
+            up: Vec3::Y,
+            fovy_deg: 42.0,
+            ortho_half_height: None,
+        },
+        materials,
+        meshes: vec![],
+        instanced: Vec::new(),
+        spheres,
+        planes: vec![Plane {
+            point: v(0.0, 0.0, -0.6),
+            normal: Vec3::Z,
+            material: 0,
+        }],
+        lights: vec![Light::Point {
+            position: v(3.0, 2.0, 6.0),
+            color: Vec3::ONE,
+            intensity: 30.0,
+            range: None,
+        }],
+        background: Vec3::ZERO,
+    }
+}
+
+/// Glass over a checkerboard under a quad light: soft shadows and refraction, the
+/// convergence scene for glass (`ashray converge --scene glass`).
+pub fn glass_scene() -> Scene {
+    let materials = vec![
+        diffuse([0.8, 0.8, 0.8]),
+        diffuse([0.15, 0.2, 0.35]),
+        emissive([14.0, 13.0, 12.0]),
+        glass([1.0, 1.0, 1.0], 1.33),
+        glass([1.0, 1.0, 1.0], 1.5),
+        glass([1.0, 1.0, 1.0], 2.42),
+    ];
+    let v = Vec3::new;
+    let mut meshes = Vec::new();
+    let n = 8;
+    for i in 0..n {
+        for j in 0..n {
+            let (x, z) = (-4.0 + i as f32, -4.0 + j as f32);
+            meshes.push(quad(
+                v(x, 0.0, z + 1.0),
+                v(x + 1.0, 0.0, z + 1.0),
+                v(x + 1.0, 0.0, z),
+                v(x, 0.0, z),
+                ((i + j) % 2) as u32,
+            ));
+        }
+    }
+    // The light faces down from 3 units up.
+    meshes.push(quad(
+        v(-0.75, 3.0, -0.75),
+        v(0.75, 3.0, -0.75),
+        v(0.75, 3.0, 0.75),
+        v(-0.75, 3.0, 0.75),
+        2,
+    ));
+    let sphere = |x: f32, material| Sphere {
+        center: v(x, 0.6, 0.0),
+        radius: 0.6,
+        material,
+    };
+    Scene {
+        name: "glass".into(),
+        camera: Camera {
+            eye: v(0.0, 2.2, 5.5),
+            center: v(0.0, 0.4, 0.0),
+            up: Vec3::Y,
+            fovy_deg: 40.0,
+            ortho_half_height: None,
+        },
+        materials,
+        meshes,
+        instanced: Vec::new(),
+        spheres: vec![sphere(-1.5, 3), sphere(0.0, 4), sphere(1.5, 5)],
+        planes: vec![],
+        lights: vec![],
+        background: v(0.05, 0.05, 0.07),
     }
 }

@@ -20,6 +20,16 @@ pub struct SceneFeatures {
     pub lambert: bool,
     /// A non-zero Blinn-Phong lobe on some material.
     pub blinn_phong: bool,
+    /// Lobes of the other models (issue #4's ladder).
+    pub phong: bool,
+    pub cook_torrance: bool,
+    pub ggx: bool,
+    /// Fresnel modes of the lobes and mirror reflections.
+    pub fresnel_schlick: bool,
+    pub fresnel_dielectric: bool,
+    pub fresnel_conductor: bool,
+    /// Emissive spheres or triangles: lights with area, sampled for soft shadows.
+    pub area_lights: bool,
     pub emission: bool,
     /// Mirror reflection of metals.
     pub metal: bool,
@@ -69,6 +79,12 @@ impl SceneFeatures {
             let nonzero = |c: &[f32; 3]| c.iter().any(|&x| x > 0.0);
             match m.kind {
                 gt::MAT_DIFFUSE => f.lambert |= nonzero(&m.base_color),
+                gt::MAT_METAL if m.fresnel != gt::FRESNEL_NONE => {
+                    // The Fresnel-weighted mirror keeps a diffuse part (glTF's smooth
+                    // metallic-roughness).
+                    f.metal |= m.reflectance > 0.0;
+                    f.lambert |= nonzero(&m.base_color);
+                }
                 gt::MAT_METAL => f.metal |= m.reflectance > 0.0 && nonzero(&m.base_color),
                 gt::MAT_COAT => {
                     f.lambert |= nonzero(&m.base_color);
@@ -80,9 +96,23 @@ impl SceneFeatures {
                 }
                 _ => {}
             }
-            f.blinn_phong |= nonzero(&m.specular);
+            let lobe = nonzero(&m.specular) || m.fresnel != gt::FRESNEL_NONE;
+            match m.model {
+                gt::MODEL_PHONG => f.phong |= lobe,
+                gt::MODEL_COOK_TORRANCE => f.cook_torrance |= lobe,
+                gt::MODEL_GGX => f.ggx |= lobe,
+                _ => f.blinn_phong |= lobe,
+            }
+            match m.fresnel {
+                gt::FRESNEL_SCHLICK => f.fresnel_schlick = true,
+                gt::FRESNEL_DIELECTRIC => f.fresnel_dielectric = true,
+                gt::FRESNEL_CONDUCTOR => f.fresnel_conductor = true,
+                _ => {}
+            }
             f.emission |= nonzero(&m.emission);
         }
+        // Emissive planes are visible but, unbounded, not sampled as lights.
+        f.area_lights = !super::area_lights::collect(scene).is_empty();
         f.orthographic = scene.camera.ortho_half_height.is_some();
         for l in &scene.lights {
             match l {
@@ -125,6 +155,13 @@ impl SceneFeatures {
             vertex_normals: true,
             lambert: true,
             blinn_phong: true,
+            phong: true,
+            cook_torrance: true,
+            ggx: true,
+            fresnel_schlick: true,
+            fresnel_dielectric: true,
+            fresnel_conductor: true,
+            area_lights: true,
             emission: true,
             metal: true,
             coat: true,
@@ -156,6 +193,13 @@ impl SceneFeatures {
         put(self.vertex_normals, "vertex normals");
         put(self.lambert, "Lambert");
         put(self.blinn_phong, "Blinn-Phong");
+        put(self.phong, "Phong");
+        put(self.cook_torrance, "Cook-Torrance (Beckmann)");
+        put(self.ggx, "GGX");
+        put(self.fresnel_schlick, "Schlick Fresnel");
+        put(self.fresnel_dielectric, "exact dielectric Fresnel");
+        put(self.fresnel_conductor, "conductor Fresnel");
+        put(self.area_lights, "area lights");
         put(self.emission, "emission");
         put(self.metal, "metal reflection");
         put(self.coat, "coat (Fresnel reflection)");
@@ -199,11 +243,13 @@ mod tests {
             coat: true,
             glass: true,
             volume: false,
-            point_lights: 1,
+            area_lights: true, // the lamp
+            point_lights: 0,
             spot_lights: 0,
             directional_lights: 0,
             light_range: false,
             orthographic: false,
+            ..Default::default()
         };
         assert_eq!(SceneFeatures::detect(&builtin::cornell()), cornell);
         let spheres = SceneFeatures {
@@ -224,6 +270,7 @@ mod tests {
             directional_lights: 1,
             light_range: false,
             orthographic: false,
+            ..Default::default()
         };
         assert_eq!(SceneFeatures::detect(&builtin::spheres()), spheres);
         let ico = SceneFeatures {
@@ -289,6 +336,7 @@ mod tests {
                 builtin::emissive([1.0; 3]),
                 SceneFeatures {
                     emission: true,
+                    area_lights: true, // an emissive sphere is a light
                     ..f0
                 },
             ),

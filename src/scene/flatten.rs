@@ -24,6 +24,8 @@ pub struct FlatScene {
     /// shader loop); `num_point_lights` counts the first group.
     pub lights: Vec<gt::Light>,
     pub num_point_lights: u32,
+    /// Emissive spheres, quads and triangles as lights ([`super::area_lights`]).
+    pub area_lights: Vec<gt::AreaLight>,
     pub background: [f32; 3],
     /// The top-level BVH (everything, when nothing is instanced). `build_ms` includes
     /// the bottom-level builds.
@@ -78,6 +80,7 @@ impl FlatScene {
             + size_of_val(self.materials.as_slice())
             + size_of_val(self.lights.as_slice())
             + size_of_val(self.instances.as_slice())
+            + size_of_val(self.area_lights.as_slice())
     }
 
     pub fn from_scene(scene: &Scene) -> Result<FlatScene, SceneError> {
@@ -273,6 +276,7 @@ impl FlatScene {
             materials: scene.materials.clone(),
             lights,
             num_point_lights,
+            area_lights: super::area_lights::collect(scene),
             background: scene.background.to_array(),
             bvh_stats: stats,
             blas_stats,

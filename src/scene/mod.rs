@@ -3,6 +3,7 @@
 //! A [`Scene`] holds geometry (triangle meshes, spheres, infinite planes), materials,
 //! lights, a camera and a background colour. [`flatten::FlatScene`] turns it into the
 //! exact buffers the shader and the CPU reference read.
+pub mod area_lights;
 pub mod builtin;
 pub mod camera;
 pub mod features;
@@ -188,7 +189,9 @@ impl Scene {
                 .chain(&m.specular)
                 .chain(&m.emission)
                 .chain(&m.attenuation)
-                .chain([&m.shininess, &m.ior, &m.reflectance])
+                .chain(&m.conductor_n)
+                .chain(&m.conductor_k)
+                .chain([&m.shininess, &m.ior, &m.reflectance, &m.roughness])
                 .all(|x| x.is_finite());
             if !finite {
                 return Err(SceneError::InvalidMaterial(format!(
@@ -203,6 +206,7 @@ impl Scene {
                 || m.shininess < 0.0
                 || m.reflectance < 0.0
                 || m.attenuation.iter().any(|&x| x < 0.0)
+                || m.conductor_n.iter().chain(&m.conductor_k).any(|&x| x < 0.0)
             {
                 return Err(SceneError::InvalidMaterial(format!(
                     "material {i} has a negative colour or parameter"
@@ -212,6 +216,31 @@ impl Scene {
                 return Err(SceneError::InvalidMaterial(format!(
                     "material {i} has unknown kind {}",
                     m.kind
+                )));
+            }
+            if m.model > crate::gpu_types::MODEL_GGX || m.fresnel > crate::gpu_types::FRESNEL_CONDUCTOR
+            {
+                return Err(SceneError::InvalidMaterial(format!(
+                    "material {i} has unknown model {} or Fresnel mode {}",
+                    m.model, m.fresnel
+                )));
+            }
+            let microfacet = matches!(
+                m.model,
+                crate::gpu_types::MODEL_COOK_TORRANCE | crate::gpu_types::MODEL_GGX
+            );
+            if microfacet && !(crate::gpu_types::MIN_ROUGHNESS..=16.0).contains(&m.roughness) {
+                return Err(SceneError::InvalidMaterial(format!(
+                    "material {i} has roughness {} (microfacet models need {} ..= 16)",
+                    m.roughness,
+                    crate::gpu_types::MIN_ROUGHNESS
+                )));
+            }
+            if m.fresnel == crate::gpu_types::FRESNEL_CONDUCTOR
+                && (0..3).any(|c| m.conductor_n[c] == 0.0 && m.conductor_k[c] == 0.0)
+            {
+                return Err(SceneError::InvalidMaterial(format!(
+                    "material {i} is a conductor with complex IOR 0 in some channel"
                 )));
             }
             if m.ior <= 0.0 {

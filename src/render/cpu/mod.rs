@@ -1,6 +1,8 @@
 //! The CPU reference renderer: the shader's algorithm in Rust, over the very buffers
 //! the GPU gets ([`FlatScene`] + the same [`PushConstants`]), parallel over rows with
 //! rayon. It is the oracle of the GPU tests and the `--cpu` fallback.
+pub mod area;
+pub mod brdf;
 pub mod intersect;
 pub mod shade;
 pub mod traverse;
@@ -77,7 +79,7 @@ pub fn render_pixel(
         } else {
             (eye, (sx * us + sy * vs - w).normalize())
         };
-        sum += shade::trace_path(scene, pc, origin, dir, counts);
+        sum += shade::trace_path(scene, pc, origin, dir, pixel_index, s, counts);
     }
     sum / pc.spp as f32
 }

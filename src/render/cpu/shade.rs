@@ -2,34 +2,17 @@
 //! `shaders/lib/shade.glsl` (comments there give the formulas and the reasons).
 use std::f32::consts::PI;
 
-use glam::{UVec4, Vec3};
+use glam::{UVec4, Vec2, Vec3};
 
+use super::brdf::{brdf_cos, fresnel_dielectric, fresnel_term, has_fresnel, has_lobe};
 use super::intersect::offset_ray;
 use super::traverse::{trace_ray, Hit, HIT_PLANE, NO_HIT, NO_INSTANCE};
 use crate::gpu_types::{self as gt, Material, PushConstants};
 use crate::scene::flatten::FlatScene;
 
+use super::area;
 use super::intersect::INF;
-
-pub fn fresnel_dielectric(cos_i: f32, n1: f32, n2: f32) -> f32 {
-    let eta = n1 / n2;
-    let sin2_t = eta * eta * (1.0 - cos_i * cos_i).max(0.0);
-    if sin2_t >= 1.0 {
-        return 1.0;
-    }
-    let cos_t = (1.0 - sin2_t).max(0.0).sqrt();
-    let rs = (n1 * cos_i - n2 * cos_t) / (n1 * cos_i + n2 * cos_t);
-    let rp = (n2 * cos_i - n1 * cos_t) / (n2 * cos_i + n1 * cos_t);
-    0.5 * (rs * rs + rp * rp)
-}
-
-pub fn blinn_phong(n_dot_h: f32, m: f32) -> f32 {
-    if m == 0.0 {
-        1.0
-    } else {
-        n_dot_h.max(0.0).powf(m)
-    }
-}
+use crate::rng::random;
 
 /// GLSL `reflect`: `d − 2⟨n,d⟩n`.
 fn reflect(d: Vec3, n: Vec3) -> Vec3 {
@@ -112,23 +95,21 @@ fn light_contribution(
     l: Vec3,
     dist: f32,
     irradiance: Vec3,
+    lobe: bool,
     shadow_rays: &mut u32,
 ) -> Vec3 {
-    let n_dot_l = s.ns.dot(l);
-    if n_dot_l <= 0.0 || s.ng.dot(l) <= 0.0 {
+    if s.ns.dot(l) <= 0.0 || s.ng.dot(l) <= 0.0 {
         return Vec3::ZERO;
     }
     *shadow_rays += 1;
     if trace_ray(scene, pc, origin, l, dist, true).index != NO_HIT {
         return Vec3::ZERO;
     }
-    let spec = Vec3::from_array(m.specular);
-    let mut f = kd;
-    if spec != Vec3::ZERO {
-        f += spec * blinn_phong(s.ns.dot((l + v).normalize()), m.shininess);
-    }
-    f * irradiance * n_dot_l
+    brdf_cos(m, kd, s.ns, l, v, lobe) * irradiance
 }
+
+/// The largest f32 below 1.
+const ONE_MINUS_EPS: f32 = 0.999_999_94;
 
 /// Direction, distance and irradiance of a point or spot light at `p`: `I/d²` times
 /// KHR_lights_punctual's range window `clamp(1 − (d/range)⁴, 0, 1)` and, for spots, its
@@ -156,30 +137,42 @@ pub fn positional_irradiance(light: &gt::Light, p: Vec3) -> Option<(Vec3, f32, V
     (e != Vec3::ZERO).then_some((l, dist, e))
 }
 
+/// Which random numbers a shading point draws: (pixel, sample, surfaces hit before).
+#[derive(Clone, Copy)]
+struct RngSite {
+    pixel: u32,
+    smp: u32,
+    vertex: u32,
+}
+
 fn direct_light(
     scene: &FlatScene,
     pc: &PushConstants,
     s: &SurfacePoint,
     v: Vec3,
     m: &Material,
+    site: RngSite,
     shadow_rays: &mut u32,
 ) -> Vec3 {
     let base = Vec3::from_array(m.base_color);
     let kd = match m.kind {
         gt::MAT_DIFFUSE => base / PI,
         gt::MAT_COAT => base / PI * (1.0 - fresnel_dielectric(s.ns.dot(v), 1.0, m.ior)),
+        gt::MAT_METAL if has_fresnel(m) => base / PI,
         _ => Vec3::ZERO,
     };
-    if kd == Vec3::ZERO && Vec3::from_array(m.specular) == Vec3::ZERO {
+    let lobe = has_lobe(m);
+    if kd == Vec3::ZERO && !lobe {
         return Vec3::ZERO;
     }
     let origin = offset_ray(s.p, s.ng);
     let mut sum = Vec3::ZERO;
-    let (points, directionals) =
-        scene.lights[..pc.num_lights as usize].split_at(pc.num_point_lights as usize);
+    let (points, directionals) = scene.lights.split_at(pc.num_point_lights as usize);
     for light in points {
         if let Some((l, dist, e)) = positional_irradiance(light, s.p) {
-            sum += light_contribution(scene, pc, s, v, origin, m, kd, l, dist, e, shadow_rays);
+            sum += light_contribution(
+                scene, pc, s, v, origin, m, kd, l, dist, e, true, shadow_rays,
+            );
         }
     }
     for light in directionals {
@@ -187,7 +180,51 @@ fn direct_light(
             Vec3::from_array(light.position),
             Vec3::from_array(light.intensity),
         );
-        sum += light_contribution(scene, pc, s, v, origin, m, kd, l, INF, e, shadow_rays);
+        sum += light_contribution(scene, pc, s, v, origin, m, kd, l, INF, e, true, shadow_rays);
+    }
+    let area_lobe = lobe && m.kind == gt::MAT_DIFFUSE;
+    if !scene.area_lights.is_empty() && (kd != Vec3::ZERO || area_lobe) {
+        let n = pc.light_samples;
+        let nx = (n as f32).sqrt() as u32;
+        let grid = nx * nx == n;
+        let mut area_sum = Vec3::ZERO;
+        for j in 0..n {
+            let dim = 2 + 2 * (site.vertex * n + j);
+            let r = Vec2::new(
+                random(pc.seed, site.pixel, site.smp, dim),
+                random(pc.seed, site.pixel, site.smp, dim + 1),
+            );
+            let mut u = if grid {
+                (Vec2::new((j % nx) as f32, (j / nx) as f32) + r) / nx as f32
+            } else {
+                Vec2::new((j as f32 + r.x) / n as f32, r.y)
+            };
+            let a = &scene.area_lights[area::choose(&scene.area_lights, u.x)];
+            u.x = ((u.x - (a.cdf - a.pmf)) / a.pmf).clamp(0.0, ONE_MINUS_EPS);
+            let Some((q, weight)) = area::sample(a, s.p, u) else {
+                continue;
+            };
+            let to_q = q - origin;
+            let dist = to_q.length();
+            if dist == 0.0 {
+                continue;
+            }
+            area_sum += light_contribution(
+                scene,
+                pc,
+                s,
+                v,
+                origin,
+                m,
+                kd,
+                to_q / dist,
+                dist,
+                weight / a.pmf,
+                area_lobe,
+                shadow_rays,
+            );
+        }
+        sum += area_sum / n as f32;
     }
     sum
 }
@@ -214,6 +251,8 @@ pub fn trace_path(
     pc: &PushConstants,
     o: Vec3,
     d: Vec3,
+    pixel: u32,
+    smp: u32,
     counts: &mut UVec4,
 ) -> Vec3 {
     // The shader's stack is specialised to this many entries; the CPU bounds its Vec the
@@ -228,6 +267,7 @@ pub fn trace_path(
     };
     let background = Vec3::from_array(pc.background);
     let mut radiance = Vec3::ZERO;
+    let mut vertex = 0;
     counts.x += 1;
     loop {
         let hit = trace_ray(scene, pc, e.origin, e.dir, INF, false);
@@ -241,8 +281,11 @@ pub fn trace_path(
             if !s.front && m.kind == gt::MAT_GLASS {
                 e.weight *= (-Vec3::from_array(m.attenuation) * hit.t).exp();
             }
+            let site = RngSite { pixel, smp, vertex };
             radiance += e.weight
-                * (Vec3::from_array(m.emission) + direct_light(scene, pc, &s, v, m, &mut counts.y));
+                * (Vec3::from_array(m.emission)
+                    + direct_light(scene, pc, &s, v, m, site, &mut counts.y));
+            vertex += 1;
             let mirror = m.kind == gt::MAT_METAL;
             let fresnel = m.kind == gt::MAT_COAT || m.kind == gt::MAT_GLASS;
             if e.depth < pc.max_depth && (mirror || fresnel) {
@@ -252,7 +295,12 @@ pub fn trace_path(
                 let mut refr_weight = Vec3::ZERO;
                 let mut refr_dir = Vec3::ZERO;
                 if mirror {
-                    refl_weight = e.weight * m.reflectance * base;
+                    let tint = if has_fresnel(m) {
+                        fresnel_term(m, cos_i)
+                    } else {
+                        base
+                    };
+                    refl_weight = e.weight * m.reflectance * tint;
                 } else {
                     let (n1, n2) = if s.front { (1.0, m.ior) } else { (m.ior, 1.0) };
                     let fr = fresnel_dielectric(cos_i, n1, n2);

@@ -1,0 +1,87 @@
+//! Area-light sampling of `shaders/lib/area_lights.glsl`, line for line (comments there
+//! give the derivations).
+use std::f32::consts::PI;
+
+use glam::{Vec2, Vec3};
+
+use super::intersect::offset_ray;
+use crate::gpu_types::{self as gt, AreaLight};
+
+pub fn basis(n: Vec3) -> (Vec3, Vec3) {
+    let sgn = if n.z >= 0.0 { 1.0 } else { -1.0 };
+    let a = -1.0 / (sgn + n.z);
+    let b = n.x * n.y * a;
+    (
+        Vec3::new(1.0 + sgn * n.x * n.x * a, sgn * b, -sgn * n.x),
+        Vec3::new(b, sgn + n.y * n.y * a, -n.y),
+    )
+}
+
+/// The first light whose inclusive cdf exceeds `u` (binary search, as the shader).
+pub fn choose(lights: &[AreaLight], u: f32) -> usize {
+    let (mut lo, mut hi) = (0usize, lights.len() - 1);
+    while lo < hi {
+        let mid = (lo + hi) / 2;
+        if u < lights[mid].cdf {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    lo
+}
+
+/// `(q, weight)`: the point (moved off the light towards `p`) and radiance/pdf.
+pub fn sample(a: &AreaLight, p: Vec3, u: Vec2) -> Option<(Vec3, Vec3)> {
+    let radiance = Vec3::from_array(a.radiance);
+    let p0 = Vec3::from_array(a.p0);
+    let (q, nq, weight);
+    if a.kind == gt::AREA_SPHERE {
+        let to_c = p0 - p;
+        let d2 = to_c.dot(to_c);
+        let r2 = a.radius * a.radius;
+        if d2 <= r2 {
+            return None;
+        }
+        let d = d2.sqrt();
+        let w = to_c / d;
+        let sin2_max = r2 / d2;
+        let one_minus_cos_max = sin2_max / (1.0 + (1.0 - sin2_max).max(0.0).sqrt());
+        let one_minus_cos = u.x * one_minus_cos_max;
+        let cos_t = 1.0 - one_minus_cos;
+        let sin2_t = one_minus_cos * (2.0 - one_minus_cos);
+        let sin_t = sin2_t.max(0.0).sqrt();
+        let phi = 2.0 * PI * u.y;
+        let (b1, b2) = basis(w);
+        let l = cos_t * w + sin_t * (phi.cos() * b1 + phi.sin() * b2);
+        let t = d * cos_t - (r2 - d2 * sin2_t).max(0.0).sqrt();
+        q = p + t * l;
+        nq = (q - p0).normalize();
+        weight = radiance * (2.0 * PI * one_minus_cos_max);
+    } else {
+        let (e1, e2) = (Vec3::from_array(a.e1), Vec3::from_array(a.e2));
+        let (mut s, mut t, mut area_scale) = (u.x, u.y, 1.0);
+        if a.kind == gt::AREA_TRIANGLE {
+            let su = u.x.sqrt();
+            s = su * (1.0 - u.y);
+            t = su * u.y;
+            area_scale = 0.5;
+        }
+        q = p0 + s * e1 + t * e2;
+        let c = e1.cross(e2);
+        let len = c.length();
+        let to_q = q - p;
+        let d2 = to_q.dot(to_q);
+        if len == 0.0 || d2 == 0.0 {
+            return None;
+        }
+        nq = c / len;
+        let cos_l = nq.dot(to_q).abs() * (1.0 / d2.sqrt());
+        if cos_l == 0.0 {
+            return None;
+        }
+        weight = radiance * (area_scale * len * cos_l / d2);
+    }
+    let side = if nq.dot(p - q) >= 0.0 { nq } else { -nq };
+    Some((offset_ray(q, side), weight))
+}

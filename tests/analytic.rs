@@ -1,0 +1,519 @@
+//! Scene tests against closed-form radiance (issue #4), on the GPU (lavapipe, validation
+//! layer on) and the CPU reference alike: the answer comes from mathematics, not from
+//! the renderer. Each test states its bound and where the bound comes from.
+mod common;
+
+use ashray::gpu_types::{self as gt, Material};
+use ashray::render::gpu::GpuRenderer;
+use ashray::render::{frame_constants, render_cpu, Image, RenderSettings};
+use ashray::scene::flatten::FlatScene;
+use ashray::scene::{builtin, Camera, Light, Plane, Scene, Sphere};
+use common::*;
+use glam::{DVec3, Vec3};
+
+const PI: f64 = std::f64::consts::PI;
+
+fn empty_scene(camera: Camera) -> Scene {
+    Scene {
+        name: "analytic".into(),
+        camera,
+        materials: vec![],
+        meshes: vec![],
+        instanced: vec![],
+        spheres: vec![],
+        planes: vec![],
+        lights: vec![],
+        background: Vec3::ZERO,
+    }
+}
+
+/// An orthographic camera at `eye` looking at `center`, with a view 2·`half` high.
+fn ortho(eye: Vec3, center: Vec3, up: Vec3, half: f32) -> Camera {
+    Camera {
+        eye,
+        center,
+        up,
+        fovy_deg: 45.0,
+        ortho_half_height: Some(half),
+    }
+}
+
+/// Renders on the GPU and the CPU; both images are returned for the same checks.
+fn both(scene: &Scene, s: &RenderSettings) -> [(&'static str, Image); 2] {
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    let flat = FlatScene::from_scene(scene).unwrap();
+    let g = gpu.render(&flat, s).unwrap().0;
+    let c = render_cpu(&flat, s).unwrap().0;
+    drop(gpu);
+    assert_clean(&messages);
+    [("gpu", g), ("cpu", c)]
+}
+
+/// The camera ray of pixel (x, y) at its centre (1 spp), in f64, as trace.comp forms it.
+fn camera_ray(scene: &Scene, s: &RenderSettings, x: u32, y: u32) -> (DVec3, DVec3) {
+    let flat = FlatScene::from_scene(scene).unwrap();
+    let pc = frame_constants(&flat, s).unwrap();
+    let d = |a: [f32; 3]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+    let (hw, hh) = (s.width as f64 * 0.5, s.height as f64 * 0.5);
+    let sx = (x as f64 + 0.5 - hw) / hw;
+    let sy = (hh - (y as f64 + 0.5)) / hh;
+    let offset = sx * d(pc.u_scaled) + sy * d(pc.v_scaled);
+    if scene.camera.ortho_half_height.is_some() {
+        (d(pc.eye) + offset, -d(pc.w))
+    } else {
+        (d(pc.eye), (offset - d(pc.w)).normalize())
+    }
+}
+
+/// Largest relative error of the red channel against `expected(x, y)` over all pixels
+/// where it is `Some`, and the pixel where it occurs.
+fn max_rel_error(img: &Image, expected: impl Fn(u32, u32) -> Option<f64>) -> (f64, (u32, u32)) {
+    let mut worst = (0.0, (0, 0));
+    for y in 0..img.height {
+        for x in 0..img.width {
+            if let Some(e) = expected(x, y) {
+                let got = img.pixels[(y * img.width + x) as usize][0] as f64;
+                let rel = (got - e).abs() / e.abs().max(1e-30);
+                if rel > worst.0 || !got.is_finite() {
+                    worst = (if got.is_finite() { rel } else { f64::INFINITY }, (x, y));
+                }
+            }
+        }
+    }
+    worst
+}
+
+fn one_spp(w: u32, h: u32) -> RenderSettings {
+    RenderSettings {
+        width: w,
+        height: h,
+        spp: 1,
+        max_depth: 0,
+        min_throughput: 0.0,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn lambertian_plane_under_a_point_light() {
+    // L = (albedo/π)·I·cosθ/d² at every pixel, evaluated in f64 on the pixel's own
+    // camera ray. Bound: 1e-5 relative; the f32 chain (hit point, d², one division,
+    // the normalisation of l) carries a few ulps (6e-8 each) of error, far below it.
+    let (albedo, intensity, h) = (0.6f64, 7.0f64, 1.3f64);
+    let mut scene = empty_scene(ortho(Vec3::new(0.0, 5.0, 0.0), Vec3::ZERO, Vec3::Z, 2.0));
+    scene.materials.push(builtin::diffuse([albedo as f32; 3]));
+    scene.planes.push(Plane {
+        point: Vec3::ZERO,
+        normal: Vec3::Y,
+        material: 0,
+    });
+    scene.lights.push(Light::Point {
+        position: Vec3::new(0.3, h as f32, -0.2),
+        color: Vec3::ONE,
+        intensity: intensity as f32,
+        range: None,
+    });
+    let s = one_spp(33, 33);
+    let light = DVec3::new(0.3f32 as f64, h, -0.2f32 as f64);
+    let expected = |x, y| {
+        let (o, d) = camera_ray(&scene, &s, x, y);
+        let p = o + (-o.y / d.y) * d;
+        let to = light - p;
+        let d2 = to.length_squared();
+        Some(albedo / PI * intensity * (to.y / d2.sqrt()) / d2)
+    };
+    for (who, img) in both(&scene, &s) {
+        let (err, at) = max_rel_error(&img, expected);
+        assert!(err < 1e-5, "{who}: relative error {err:.2e} at {at:?}");
+    }
+}
+
+#[test]
+fn inside_a_diffuse_sphere_with_a_point_light_at_its_centre() {
+    // The pbrt test set-up, direct light only: every visible point sees the light
+    // head-on at distance r, so L = (albedo/π)·I/r² in every pixel. Bound 1e-5 relative
+    // (the f32 hit point is at distance r to within a few ulps).
+    let (albedo, intensity, r) = (0.5f64, 3.0f64, 2.0f64);
+    let camera = Camera {
+        eye: Vec3::new(0.4, -0.3, 0.5),
+        center: Vec3::new(1.0, 0.2, -1.0),
+        up: Vec3::Y,
+        fovy_deg: 100.0,
+        ortho_half_height: None,
+    };
+    let mut scene = empty_scene(camera);
+    scene.materials.push(builtin::diffuse([albedo as f32; 3]));
+    scene.spheres.push(Sphere {
+        center: Vec3::ZERO,
+        radius: r as f32,
+        material: 0,
+    });
+    scene.lights.push(Light::Point {
+        position: Vec3::ZERO,
+        color: Vec3::ONE,
+        intensity: intensity as f32,
+        range: None,
+    });
+    let expected = albedo / PI * intensity / (r * r);
+    for (who, img) in both(&scene, &one_spp(40, 30)) {
+        let (err, at) = max_rel_error(&img, |_, _| Some(expected));
+        assert!(err < 1e-5, "{who}: relative error {err:.2e} at {at:?}");
+    }
+}
+
+/// Hoeffding's bound on the mean of `n` independent samples in [lo, hi]: the mean is
+/// within the returned distance of its expectation with probability ≥ 1 − δ. It holds
+/// for stratified samples too (independent, each stratum with its own mean, the mean
+/// of those being the integral).
+fn hoeffding(lo: f64, hi: f64, n: f64, delta: f64) -> f64 {
+    (hi - lo) * ((2.0 / delta).ln() / (2.0 * n)).sqrt()
+}
+
+/// Checks a Monte Carlo image against closed-form values. `cells[i]` is
+/// `Some((exact, lo, hi))` for pixel i, with [lo, hi] the range of one sample of the
+/// estimator and `n` samples per pixel. Two rigorous bounds (δ = 1e-9 each):
+/// per pixel, Hoeffding on its n samples; over all M checked pixels, the mean relative
+/// error, whose terms are independent and sub-Gaussian with variance proxy
+/// ((hi − lo)/exact)²/(4n), so |mean| ≤ √(Σ((hi − lo)/exact)² · ln(2/δ) / (2 n M²)).
+/// The second catches a bias of a fraction of a percent that the first cannot.
+fn check_estimates(who: &str, img: &Image, cells: &[Option<(f64, f64, f64)>], n: f64) -> usize {
+    let delta: f64 = 1e-9;
+    let (mut sum_rel, mut sum_range2, mut m) = (0.0, 0.0, 0usize);
+    for (i, cell) in cells.iter().enumerate() {
+        let Some((exact, lo, hi)) = *cell else { continue };
+        let got = img.pixels[i][0] as f64;
+        let tol = hoeffding(lo, hi, n, delta) + 1e-5 * exact;
+        assert!(
+            (got - exact).abs() <= tol,
+            "{who} pixel {i}: {got} vs {exact} ± {tol}"
+        );
+        sum_rel += (got - exact) / exact;
+        sum_range2 += ((hi - lo) / exact).powi(2);
+        m += 1;
+    }
+    let mean = sum_rel / m as f64;
+    let bound = (sum_range2 * (2.0 / delta).ln() / (2.0 * n * (m * m) as f64)).sqrt() + 1e-5;
+    assert!(
+        mean.abs() <= bound,
+        "{who}: mean relative error {mean:.2e} over {m} pixels, bound {bound:.2e}"
+    );
+    m
+}
+
+#[test]
+fn sphere_light_over_a_plane_matches_the_form_factor() {
+    // A sphere light of radiance Le and radius R whose centre is at height h above a
+    // Lambertian plane, wholly above each point's horizon, gives the irradiance
+    // E = π·Le·(R/d)²·cosθ (d the distance to the centre, θ its angle from the normal),
+    // so L = albedo·Le·R²·cosθ/d². Sampling: 1024 light samples per pixel (one pixel
+    // sample at the centre). Each sample is albedo·Le·2(1 − cosθ_max)·cosθ_s, θ_s the
+    // angle of the sampled direction, which lies within θ ± θ_max: that range gives the
+    // bounds of check_estimates.
+    let (albedo, le, radius, h) = (0.7f64, 5.0f64, 0.5f64, 1.5f64);
+    let mut scene = empty_scene(ortho(Vec3::new(0.0, 6.0, 0.0), Vec3::ZERO, Vec3::Z, 2.0));
+    scene.materials.push(builtin::diffuse([albedo as f32; 3]));
+    scene.materials.push(builtin::emissive([le as f32; 3]));
+    scene.planes.push(Plane {
+        point: Vec3::ZERO,
+        normal: Vec3::Y,
+        material: 0,
+    });
+    scene.spheres.push(Sphere {
+        center: Vec3::new(0.0, h as f32, 0.0),
+        radius: radius as f32,
+        material: 1,
+    });
+    let s = RenderSettings {
+        light_samples: 1024,
+        ..one_spp(21, 21)
+    };
+    let n = s.light_samples as f64;
+    let center = DVec3::new(0.0, h, 0.0);
+    let bounds = |x, y| {
+        let (o, d) = camera_ray(&scene, &s, x, y);
+        let p = o + (-o.y / d.y) * d;
+        let to = center - p;
+        let dist = to.length();
+        // Pixels looking at the light itself, or under its silhouette, are skipped.
+        if (p.x * p.x + p.z * p.z).sqrt() < radius * 1.5 {
+            return None;
+        }
+        let cos_t = to.y / dist;
+        let sin2_max = (radius / dist).powi(2);
+        let theta = cos_t.acos();
+        let theta_max = sin2_max.sqrt().asin();
+        let scale = albedo * le * 2.0 * sin2_max / (1.0 + (1.0 - sin2_max).sqrt());
+        let (lo, hi) = (
+            scale * (theta + theta_max).min(PI / 2.0).cos(),
+            scale * (theta - theta_max).max(0.0).cos(),
+        );
+        let exact = albedo * le * sin2_max * cos_t;
+        Some((exact, lo, hi))
+    };
+    let cells: Vec<_> = (0..s.height)
+        .flat_map(|y| (0..s.width).map(move |x| (x, y)))
+        .map(|(x, y)| bounds(x, y))
+        .collect();
+    for (who, img) in both(&scene, &s) {
+        let checked = check_estimates(who, &img, &cells, n);
+        assert!(checked > 300, "{checked} pixels checked");
+    }
+}
+
+#[test]
+fn quad_light_over_a_plane_matches_lamberts_polygon_formula() {
+    // A quad light of radiance Le facing a Lambertian plane. Irradiance from a polygon
+    // (Lambert 1760): E = (Le/2)·Σ_edges β_i ⟨n, Γ_i⟩, with β_i the angle the edge
+    // subtends at the point and Γ_i the unit normal of the plane through the point and
+    // the edge. L = albedo/π·E. 1024 stratified area samples per pixel; tolerance: the
+    // Hoeffding bound over the range of the per-sample estimator albedo/π·Le·A·cos·cos/d²
+    // (bounded using the quad's corners and centre, widened ×1.5 for safety), δ = 1e-9.
+    let (albedo, le, h) = (0.5f64, 4.0f64, 1.0f64);
+    let mut scene = empty_scene(ortho(Vec3::new(0.0, 6.0, 0.0), Vec3::ZERO, Vec3::Z, 2.0));
+    scene.materials.push(builtin::diffuse([albedo as f32; 3]));
+    scene.materials.push(builtin::emissive([le as f32; 3]));
+    scene.planes.push(Plane {
+        point: Vec3::ZERO,
+        normal: Vec3::Y,
+        material: 0,
+    });
+    let c = [(-0.2, -0.15), (0.2, -0.15), (0.2, 0.15), (-0.2, 0.15)];
+    let v = |(x, z): (f64, f64)| Vec3::new(x as f32, h as f32, z as f32);
+    scene.meshes.push(builtin::quad(v(c[0]), v(c[3]), v(c[2]), v(c[1]), 1));
+    let flat = FlatScene::from_scene(&scene).unwrap();
+    assert_eq!(flat.area_lights.len(), 1);
+    assert_eq!(flat.area_lights[0].kind, gt::AREA_QUAD);
+    let s = RenderSettings {
+        light_samples: 1024,
+        ..one_spp(21, 21)
+    };
+    let corners: Vec<DVec3> = c.iter().map(|&(x, z)| DVec3::new(x, h, z)).collect();
+    let area = 0.4 * 0.3;
+    let expect = |x, y| {
+        let (o, d) = camera_ray(&scene, &s, x, y);
+        let p = o + (-o.y / d.y) * d;
+        let n = DVec3::Y;
+        let mut sum = 0.0;
+        for i in 0..4 {
+            let (a, b) = ((corners[i] - p).normalize(), (corners[(i + 1) % 4] - p).normalize());
+            let beta = a.dot(b).clamp(-1.0, 1.0).acos();
+            let gamma = a.cross(b).normalize();
+            sum += beta * n.dot(gamma);
+        }
+        let exact = albedo / PI * le / 2.0 * sum.abs();
+        // The estimator's range over the quad: its value at the corners and centre.
+        let f = |q: DVec3| {
+            let to = q - p;
+            let d2 = to.length_squared();
+            let cos = to.y / d2.sqrt();
+            albedo / PI * le * area * cos * cos / d2
+        };
+        let vals: Vec<f64> = corners
+            .iter()
+            .copied()
+            .chain([DVec3::new(0.0, h, 0.0), DVec3::new(p.x.clamp(-0.2, 0.2), h, p.z.clamp(-0.15, 0.15))])
+            .map(f)
+            .collect();
+        let (lo, hi) = vals.iter().fold((f64::MAX, 0.0f64), |(l, u), &x| (l.min(x), u.max(x)));
+        let span = 1.5 * (hi - lo);
+        (p, exact, lo.min(hi - span), hi)
+    };
+    let cells: Vec<_> = (0..s.height)
+        .flat_map(|y| (0..s.width).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            let (p, exact, lo, hi) = expect(x, y);
+            // Pixels that see the light itself (they show its radiance) are skipped.
+            let under = p.x.abs() <= 0.2 && p.z.abs() <= 0.15;
+            (!under).then_some((exact, lo, hi))
+        })
+        .collect();
+    for (who, img) in both(&scene, &s) {
+        let checked = check_estimates(who, &img, &cells, s.light_samples as f64);
+        assert!(checked > 300, "{checked} pixels checked");
+    }
+}
+
+/// A glass slab between z = ±0.1 (two planes facing out) in front of an emissive plane
+/// of radiance 1 at z = −1, seen head-on by an orthographic camera.
+fn slab_scene(ior: f32) -> Scene {
+    let mut scene = empty_scene(ortho(Vec3::new(0.0, 0.0, 2.0), Vec3::ZERO, Vec3::Y, 1.0));
+    scene.materials.push(Material {
+        specular: [0.0; 3],
+        ..builtin::glass([1.0; 3], ior)
+    });
+    scene.materials.push(builtin::emissive([1.0; 3]));
+    scene.planes = vec![
+        Plane {
+            point: Vec3::new(0.0, 0.0, 0.1),
+            normal: Vec3::Z,
+            material: 0,
+        },
+        Plane {
+            point: Vec3::new(0.0, 0.0, -0.1),
+            normal: -Vec3::Z,
+            material: 0,
+        },
+        Plane {
+            point: Vec3::new(0.0, 0.0, -1.0),
+            normal: Vec3::Z,
+            material: 1,
+        },
+    ];
+    scene
+}
+
+#[test]
+fn glass_slab_at_normal_incidence_transmits_the_truncated_series() {
+    // With F = ((n − 1)/(n + 1))², the light through the slab after k internal round
+    // trips is (1 − F)²F^{2k}; all of them sum to (1 − F)²/(1 − F²) = (1 − F)/(1 + F).
+    // The k-th reaches the emitter on a ray of depth 2 + 2k, so at max depth d the image
+    // is (1 − F)²·Σ_{k ≤ (d − 2)/2} F^{2k}. (The radiance factor (n₁/n₂)² of entering is
+    // undone on leaving.) Bound: 1e-5 relative.
+    for ior in [1.5f64, 4.0] {
+        let f = ((ior - 1.0) / (ior + 1.0)).powi(2);
+        let scene = slab_scene(ior as f32);
+        for depth in 0..=9u32 {
+            let terms = if depth < 2 { 0 } else { (depth - 2) / 2 + 1 };
+            let expected: f64 = (0..terms).map(|k| (1.0 - f).powi(2) * f.powi(2 * k as i32)).sum();
+            let s = RenderSettings {
+                max_depth: depth,
+                ..one_spp(5, 5)
+            };
+            for (who, img) in both(&scene, &s) {
+                for p in &img.pixels {
+                    let got = p[0] as f64;
+                    assert!(
+                        (got - expected).abs() <= 1e-5 * expected.max(1e-3),
+                        "{who} ior {ior} depth {depth}: {got} vs {expected}"
+                    );
+                }
+            }
+        }
+        let all = (1.0 - f) / (1.0 + f);
+        let deep = RenderSettings {
+            max_depth: 40,
+            ..one_spp(3, 3)
+        };
+        for (who, img) in both(&scene, &deep) {
+            let got = img.pixels[4][0] as f64;
+            assert!((got - all).abs() < 1e-5, "{who} ior {ior}: {got} vs {all}");
+        }
+    }
+}
+
+/// Two facing emissive mirrors of reflectance ρ at z = ±1; the camera between them
+/// looks at one. Each hit adds Le·ρ^k (k the hit's depth).
+fn mirrors_scene(rho: f32) -> Scene {
+    let mut scene = empty_scene(ortho(Vec3::ZERO, -Vec3::Z, Vec3::Y, 1.0));
+    scene.materials.push(Material {
+        base_color: [1.0; 3],
+        kind: gt::MAT_METAL,
+        reflectance: rho,
+        emission: [1.0; 3],
+        ior: 1.5,
+        ..Default::default()
+    });
+    scene.planes = vec![
+        Plane {
+            point: Vec3::new(0.0, 0.0, -1.0),
+            normal: Vec3::Z,
+            material: 0,
+        },
+        Plane {
+            point: Vec3::new(0.0, 0.0, 1.0),
+            normal: -Vec3::Z,
+            material: 0,
+        },
+    ];
+    scene
+}
+
+#[test]
+fn mirror_corridor_sums_the_truncated_geometric_series() {
+    // Radiance with max depth d: Σ_{k=0}^{d} ρ^k = (1 − ρ^{d+1})/(1 − ρ). With a
+    // throughput cut-off t, the path ends before the first k with ρ^k < t, never
+    // earlier. Bound: 1e-5 relative (f32 products of ρ accumulate ~d ulps).
+    for rho in [0.5f64, 0.9, 0.99] {
+        let scene = mirrors_scene(rho as f32);
+        for depth in [0u32, 1, 2, 5, 20, 100] {
+            let expected: f64 = (0..=depth).map(|k| (rho as f32 as f64).powi(k as i32)).sum();
+            let s = RenderSettings {
+                max_depth: depth,
+                ..one_spp(3, 3)
+            };
+            for (who, img) in both(&scene, &s) {
+                let got = img.pixels[4][0] as f64;
+                assert!(
+                    (got - expected).abs() <= 1e-5 * expected,
+                    "{who} rho {rho} depth {depth}: {got} vs {expected}"
+                );
+            }
+        }
+        // The cut-off: terms with ρ^k ≥ t are all present.
+        let t = 0.01f64;
+        let s = RenderSettings {
+            max_depth: 1000,
+            min_throughput: t as f32,
+            ..one_spp(3, 3)
+        };
+        let r = rho as f32 as f64;
+        let expected: f64 = (0..=1000).map(|k| r.powi(k)).take_while(|&w| w >= t).sum();
+        for (who, img) in both(&scene, &s) {
+            let got = img.pixels[4][0] as f64;
+            assert!(
+                (got - expected).abs() <= 1e-4 * expected,
+                "{who} rho {rho} cut-off {t}: {got} vs {expected}"
+            );
+        }
+    }
+}
+
+#[test]
+fn index_matched_glass_is_invisible() {
+    // A glass sphere of IOR 1 reflects nothing (F = 0) and bends nothing: the image of
+    // an emissive checkerboard behind it equals the image without it. Metric: the
+    // foundation's (≥ 99.5 % of pixels within 2/255, mean < 0.5/255; the refracted
+    // rays restart from offset points, so a checker edge may flip a pixel). Hard
+    // shadows count glass as opaque, so the scene is lit by its emitters only.
+    let mut scene = empty_scene(Camera {
+        eye: Vec3::new(0.0, 0.0, 3.0),
+        center: Vec3::ZERO,
+        up: Vec3::Y,
+        fovy_deg: 50.0,
+        ortho_half_height: None,
+    });
+    scene.materials.push(builtin::emissive([0.9, 0.8, 0.3]));
+    scene.materials.push(builtin::emissive([0.1, 0.2, 0.6]));
+    scene.materials.push(Material {
+        specular: [0.0; 3],
+        ..builtin::glass([1.0; 3], 1.0)
+    });
+    for i in 0..8 {
+        for j in 0..8 {
+            let (x, y) = (-2.0 + 0.5 * i as f32, -2.0 + 0.5 * j as f32);
+            let v = |a: f32, b: f32| Vec3::new(a, b, -1.0);
+            scene.meshes.push(builtin::quad(
+                v(x, y),
+                v(x + 0.5, y),
+                v(x + 0.5, y + 0.5),
+                v(x, y + 0.5),
+                ((i + j) % 2) as u32,
+            ));
+        }
+    }
+    let without = scene.clone();
+    scene.spheres.push(Sphere {
+        center: Vec3::new(0.2, 0.1, 0.0),
+        radius: 0.8,
+        material: 2,
+    });
+    let s = RenderSettings {
+        max_depth: 6,
+        ..one_spp(64, 64)
+    };
+    let [(_, g), (_, c)] = both(&scene, &s);
+    let [(_, g0), (_, c0)] = both(&without, &s);
+    assert_agrees("ior1-gpu", &g, &g0);
+    assert_agrees("ior1-cpu", &c, &c0);
+}
