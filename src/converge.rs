@@ -31,6 +31,10 @@ pub struct ConvergeArgs {
     /// Samples per pixel of the depth sweep.
     #[arg(long, default_value_t = 16)]
     depth_spp: u32,
+    /// Area-light samples per shading point (soft shadows), the same for every point of
+    /// the sweeps and the reference.
+    #[arg(long, default_value_t = 1)]
+    light_samples: u32,
     /// Samples per pixel of the rendered reference.
     #[arg(long, default_value_t = 1024)]
     ref_spp: u32,
@@ -85,6 +89,7 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
         height: a.height,
         spp: a.ref_spp,
         max_depth: deepest,
+        light_samples: a.light_samples,
         ..Default::default()
     };
     base.validate()?;
@@ -123,8 +128,8 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
                 })
                 .collect();
             let cached = a.out.join(format!(
-                "reference-{key}-{}x{}-spp{}-d{}.exr",
-                a.width, a.height, a.ref_spp, deepest
+                "reference-{key}-{}x{}-spp{}-d{}-ls{}.exr",
+                a.width, a.height, a.ref_spp, deepest, a.light_samples
             ));
             if cached.exists() {
                 eprintln!("reference: {} (cached)", cached.display());

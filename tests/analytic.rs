@@ -181,7 +181,9 @@ fn check_estimates(who: &str, img: &Image, cells: &[Option<(f64, f64, f64)>], n:
     let delta: f64 = 1e-9;
     let (mut sum_rel, mut sum_range2, mut m) = (0.0, 0.0, 0usize);
     for (i, cell) in cells.iter().enumerate() {
-        let Some((exact, lo, hi)) = *cell else { continue };
+        let Some((exact, lo, hi)) = *cell else {
+            continue;
+        };
         let got = img.pixels[i][0] as f64;
         let tol = hoeffding(lo, hi, n, delta) + 1e-5 * exact;
         assert!(
@@ -280,7 +282,9 @@ fn quad_light_over_a_plane_matches_lamberts_polygon_formula() {
     });
     let c = [(-0.2, -0.15), (0.2, -0.15), (0.2, 0.15), (-0.2, 0.15)];
     let v = |(x, z): (f64, f64)| Vec3::new(x as f32, h as f32, z as f32);
-    scene.meshes.push(builtin::quad(v(c[0]), v(c[3]), v(c[2]), v(c[1]), 1));
+    scene
+        .meshes
+        .push(builtin::quad(v(c[0]), v(c[3]), v(c[2]), v(c[1]), 1));
     let flat = FlatScene::from_scene(&scene).unwrap();
     assert_eq!(flat.area_lights.len(), 1);
     assert_eq!(flat.area_lights[0].kind, gt::AREA_QUAD);
@@ -296,7 +300,10 @@ fn quad_light_over_a_plane_matches_lamberts_polygon_formula() {
         let n = DVec3::Y;
         let mut sum = 0.0;
         for i in 0..4 {
-            let (a, b) = ((corners[i] - p).normalize(), (corners[(i + 1) % 4] - p).normalize());
+            let (a, b) = (
+                (corners[i] - p).normalize(),
+                (corners[(i + 1) % 4] - p).normalize(),
+            );
             let beta = a.dot(b).clamp(-1.0, 1.0).acos();
             let gamma = a.cross(b).normalize();
             sum += beta * n.dot(gamma);
@@ -312,10 +319,15 @@ fn quad_light_over_a_plane_matches_lamberts_polygon_formula() {
         let vals: Vec<f64> = corners
             .iter()
             .copied()
-            .chain([DVec3::new(0.0, h, 0.0), DVec3::new(p.x.clamp(-0.2, 0.2), h, p.z.clamp(-0.15, 0.15))])
+            .chain([
+                DVec3::new(0.0, h, 0.0),
+                DVec3::new(p.x.clamp(-0.2, 0.2), h, p.z.clamp(-0.15, 0.15)),
+            ])
             .map(f)
             .collect();
-        let (lo, hi) = vals.iter().fold((f64::MAX, 0.0f64), |(l, u), &x| (l.min(x), u.max(x)));
+        let (lo, hi) = vals
+            .iter()
+            .fold((f64::MAX, 0.0f64), |(l, u), &x| (l.min(x), u.max(x)));
         let span = 1.5 * (hi - lo);
         (p, exact, lo.min(hi - span), hi)
     };
@@ -375,7 +387,9 @@ fn glass_slab_at_normal_incidence_transmits_the_truncated_series() {
         let scene = slab_scene(ior as f32);
         for depth in 0..=9u32 {
             let terms = if depth < 2 { 0 } else { (depth - 2) / 2 + 1 };
-            let expected: f64 = (0..terms).map(|k| (1.0 - f).powi(2) * f.powi(2 * k as i32)).sum();
+            let expected: f64 = (0..terms)
+                .map(|k| (1.0 - f).powi(2) * f.powi(2 * k as i32))
+                .sum();
             let s = RenderSettings {
                 max_depth: depth,
                 ..one_spp(5, 5)
@@ -437,7 +451,9 @@ fn mirror_corridor_sums_the_truncated_geometric_series() {
     for rho in [0.5f64, 0.9, 0.99] {
         let scene = mirrors_scene(rho as f32);
         for depth in [0u32, 1, 2, 5, 20, 100] {
-            let expected: f64 = (0..=depth).map(|k| (rho as f32 as f64).powi(k as i32)).sum();
+            let expected: f64 = (0..=depth)
+                .map(|k| (rho as f32 as f64).powi(k as i32))
+                .sum();
             let s = RenderSettings {
                 max_depth: depth,
                 ..one_spp(3, 3)

@@ -98,7 +98,10 @@ fn what_each_builtin_leaves_out() {
     assert!(!sp.spheres && !sp.planes && !sp.metal && !sp.coat && !sp.glass);
     assert!(!sp.directional_lights && !sp.jitter && !sp.blinn_phong && !sp.emission);
     assert_eq!(sp.stack_size, 0, "no glass: no path stack");
-    assert_eq!(r.buffers_left_out, vec!["planes", "instances", "area lights"]);
+    assert_eq!(
+        r.buffers_left_out,
+        vec!["planes", "instances", "area lights"]
+    );
     assert!(!sp.area_lights);
     // The Cornell box has glass: a stack of max_depth entries; no planes, no normals buffer.
     let r = report(builtin::cornell());
@@ -110,7 +113,7 @@ fn what_each_builtin_leaves_out() {
     assert!(!r.specialization.directional_lights);
     assert_eq!(
         r.buffers_left_out,
-        vec!["prim normals", "planes", "instances"]
+        vec!["prim normals", "planes", "lights", "instances"]
     );
     // Spheres on a plane: no triangles; no normals buffer.
     let r = report(builtin::spheres());
@@ -152,13 +155,18 @@ fn feature_detection_is_exact_on_gltf_files() {
         point_lights: 1,
         ..Default::default()
     };
+    // glTF's BRDF: GGX with Schlick Fresnel.
+    let gltf_brdf = SceneFeatures {
+        ggx: true,
+        fresnel_schlick: true,
+        ..mesh
+    };
     // One red dielectric, roughness 1: Lambert + the F0 = 0.04 lobe, no reflection ray.
     assert_eq!(
         detect("Box/glTF-Binary/Box.glb"),
         SceneFeatures {
             lambert: true,
-            blinn_phong: true,
-            ..mesh
+            ..gltf_brdf
         }
     );
     // Two unlit materials: emission only, and no light (unlit colour lights nothing).
@@ -175,13 +183,14 @@ fn feature_detection_is_exact_on_gltf_files() {
         SceneFeatures {
             glass: true,
             lambert: true,
-            blinn_phong: true,
+            blinn_phong: true, // the glass's highlight
             emission: true,
             area_lights: true, // the label's emission lights
-            ..mesh
+            ..gltf_brdf
         }
     );
-    // No material at all: glTF's default (metallic 1, roughness 1): a broad lobe only;
+    // No material at all: glTF's default (metallic 1, roughness 1): a broad lobe only
+    // (no diffuse part);
     // two nodes share the one mesh, so it is instanced.
     assert!(
         detect("SimpleInstancing/glTF-Binary/SimpleInstancing.glb").instances,
@@ -190,21 +199,18 @@ fn feature_detection_is_exact_on_gltf_files() {
     assert_eq!(
         detect("SimpleMeshes/glTF/SimpleMeshes.gltf"),
         SceneFeatures {
-            blinn_phong: true,
             instances: true,
-            ..mesh
+            ..gltf_brdf
         }
     );
-    // A grid of metallic and dielectric spheres of every roughness: smooth metals get
-    // mirror rays, smooth dielectrics a coat.
+    // A grid of metallic and dielectric spheres of every roughness: smooth ones get
+    // Fresnel-weighted mirror rays, the dielectrics a diffuse part.
     assert_eq!(
         detect("MetalRoughSpheresNoTextures/glTF-Binary/MetalRoughSpheresNoTextures.glb"),
         SceneFeatures {
             metal: true,
-            coat: true,
             lambert: true,
-            blinn_phong: true,
-            ..mesh
+            ..gltf_brdf
         }
     );
     // Five point lights from KHR_lights_punctual, so no headlight.

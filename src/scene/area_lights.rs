@@ -31,7 +31,12 @@ fn parallelogram(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> bool {
     (b + d - a - c).abs().max_element() <= 4.0 * f32::EPSILON * scale
 }
 
-fn push_mesh(mesh: &Mesh, to_world: Option<Mat4>, radiance: [f32; 3], out: &mut Vec<gt::AreaLight>) {
+fn push_mesh(
+    mesh: &Mesh,
+    to_world: Option<Mat4>,
+    radiance: [f32; 3],
+    out: &mut Vec<gt::AreaLight>,
+) {
     let place = |p: Vec3| to_world.map_or(p, |m| m.transform_point3(p));
     let pos = |i: u32| place(mesh.positions[i as usize]);
     let mut k = 0;
@@ -70,7 +75,9 @@ fn power(l: &gt::AreaLight) -> f64 {
     let area = match l.kind {
         gt::AREA_SPHERE => 4.0 * std::f64::consts::PI * (l.radius as f64).powi(2),
         kind => {
-            let c = Vec3::from_array(l.e1).cross(Vec3::from_array(l.e2)).length() as f64;
+            let c = Vec3::from_array(l.e1)
+                .cross(Vec3::from_array(l.e2))
+                .length() as f64;
             // Two faces; a triangle is half its parallelogram.
             if kind == gt::AREA_TRIANGLE {
                 c
@@ -99,9 +106,18 @@ pub fn collect(scene: &Scene) -> Vec<gt::AreaLight> {
     for mesh in scene.meshes.iter().filter(|m| emits(material(m.material))) {
         push_mesh(mesh, None, material(mesh.material).emission, &mut out);
     }
-    for inst in scene.instanced.iter().filter(|i| emits(material(i.mesh.material))) {
+    for inst in scene
+        .instanced
+        .iter()
+        .filter(|i| emits(material(i.mesh.material)))
+    {
         for m in &inst.transforms {
-            push_mesh(&inst.mesh, Some(*m), material(inst.mesh.material).emission, &mut out);
+            push_mesh(
+                &inst.mesh,
+                Some(*m),
+                material(inst.mesh.material).emission,
+                &mut out,
+            );
         }
     }
     let powers: Vec<f64> = out.iter().map(power).collect();
@@ -140,7 +156,9 @@ mod tests {
         assert_eq!((lights[0].pmf, lights[0].cdf), (1.0, 1.0));
         // A sphere light of four times the lamp's power gets 4/5 of the samples.
         let lamp = power(&lights[0]);
-        let r = (4.0 * lamp / (4.0 * std::f64::consts::PI * luminance(s.materials[3].emission) as f64)).sqrt();
+        let r = (4.0 * lamp
+            / (4.0 * std::f64::consts::PI * luminance(s.materials[3].emission) as f64))
+            .sqrt();
         s.spheres.push(crate::scene::Sphere {
             center: Vec3::ZERO,
             radius: r as f32,
@@ -161,6 +179,9 @@ mod tests {
         };
         let mut out = Vec::new();
         push_mesh(&tri, None, [1.0; 3], &mut out);
-        assert_eq!(out.iter().map(|l| l.kind).collect::<Vec<_>>(), [gt::AREA_TRIANGLE; 2]);
+        assert_eq!(
+            out.iter().map(|l| l.kind).collect::<Vec<_>>(),
+            [gt::AREA_TRIANGLE; 2]
+        );
     }
 }

@@ -119,7 +119,11 @@ pub fn model(kd: [f32; 3], ks: [f32; 3], model: u32, fresnel: u32, width: f32) -
         model,
         fresnel,
         shininess: if microfacet { 0.0 } else { width },
-        roughness: if microfacet { width.max(gt::MIN_ROUGHNESS) } else { 0.0 },
+        roughness: if microfacet {
+            width.max(gt::MIN_ROUGHNESS)
+        } else {
+            0.0
+        },
         ..diffuse(kd)
     }
 }
@@ -130,7 +134,13 @@ pub fn conductor(nk: ([f64; 3], [f64; 3]), alpha: f32) -> Material {
     Material {
         conductor_n: nk.0.map(|x| x as f32),
         conductor_k: nk.1.map(|x| x as f32),
-        ..model([0.0; 3], [1.0; 3], gt::MODEL_GGX, gt::FRESNEL_CONDUCTOR, alpha)
+        ..model(
+            [0.0; 3],
+            [1.0; 3],
+            gt::MODEL_GGX,
+            gt::FRESNEL_CONDUCTOR,
+            alpha,
+        )
     }
 }
 
@@ -534,44 +544,6 @@ pub fn instances_scene() -> Scene {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn every_builtin_validates_and_unknown_names_are_errors() {
-        for (name, _, f) in BUILTINS {
-            let s = f();
-            s.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
-            assert_eq!(&s.name, name);
-        }
-        let e = by_name("nope").unwrap_err().to_string();
-        assert!(e.contains("nope") && e.contains("cornell"), "{e}");
-    }
-
-    #[test]
-    fn cornell_has_what_the_issue_asks_for() {
-        let s = cornell();
-        let kinds: Vec<u32> = s
-            .spheres
-            .iter()
-            .map(|sp| s.materials[sp.material as usize].kind)
-            .collect();
-        assert!(kinds.contains(&gt::MAT_METAL) && kinds.contains(&gt::MAT_GLASS));
-        assert!(s.triangle_count() > 12, "walls plus a mesh object");
-    }
-
-    #[test]
-    fn icosphere_is_closed_and_on_the_unit_sphere() {
-        let m = icosphere(2, true, 0);
-        assert_eq!(m.indices.len(), 20 * 16);
-        // Euler characteristic of a closed genus-0 mesh: V − E + F = 2.
-        let (v, f) = (m.positions.len() as i64, m.indices.len() as i64);
-        assert_eq!(v - f * 3 / 2 + f, 2);
-        assert!(m.positions.iter().all(|p| (p.length() - 1.0).abs() < 1e-6));
-    }
-}
-
 /// The reflectance ladder of issue #4: one sphere per cell, a row per model (top to
 /// bottom: Lambert, Phong, Blinn-Phong, Cook–Torrance with exact dielectric Fresnel,
 /// GGX with Schlick F₀ = 0.04, GGX gold with conductor Fresnel), the lobe narrowing
@@ -585,13 +557,43 @@ pub fn ladder() -> Scene {
     let mut spheres = Vec::new();
     let rows: [&dyn Fn(usize) -> Material; 6] = [
         &|_| diffuse(red),
-        &|c| model(red, [0.4; 3], gt::MODEL_PHONG, gt::FRESNEL_NONE, widths_exp[c]),
-        &|c| model(red, [0.4; 3], gt::MODEL_BLINN_PHONG, gt::FRESNEL_NONE, 4.0 * widths_exp[c]),
+        &|c| {
+            model(
+                red,
+                [0.4; 3],
+                gt::MODEL_PHONG,
+                gt::FRESNEL_NONE,
+                widths_exp[c],
+            )
+        },
+        &|c| {
+            model(
+                red,
+                [0.4; 3],
+                gt::MODEL_BLINN_PHONG,
+                gt::FRESNEL_NONE,
+                4.0 * widths_exp[c],
+            )
+        },
         &|c| Material {
             ior: 1.5,
-            ..model(red, [1.0; 3], gt::MODEL_COOK_TORRANCE, gt::FRESNEL_DIELECTRIC, widths_micro[c])
+            ..model(
+                red,
+                [1.0; 3],
+                gt::MODEL_COOK_TORRANCE,
+                gt::FRESNEL_DIELECTRIC,
+                widths_micro[c],
+            )
         },
-        &|c| model(red, [0.04; 3], gt::MODEL_GGX, gt::FRESNEL_SCHLICK, widths_micro[c]),
+        &|c| {
+            model(
+                red,
+                [0.04; 3],
+                gt::MODEL_GGX,
+                gt::FRESNEL_SCHLICK,
+                widths_micro[c],
+            )
+        },
         &|c| conductor(crate::brdf::conductors::GOLD, widths_micro[c]),
     ];
     for (r, make) in rows.iter().enumerate() {
@@ -694,5 +696,43 @@ pub fn glass_scene() -> Scene {
         planes: vec![],
         lights: vec![],
         background: v(0.05, 0.05, 0.07),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_validates_and_unknown_names_are_errors() {
+        for (name, _, f) in BUILTINS {
+            let s = f();
+            s.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(&s.name, name);
+        }
+        let e = by_name("nope").unwrap_err().to_string();
+        assert!(e.contains("nope") && e.contains("cornell"), "{e}");
+    }
+
+    #[test]
+    fn cornell_has_what_the_issue_asks_for() {
+        let s = cornell();
+        let kinds: Vec<u32> = s
+            .spheres
+            .iter()
+            .map(|sp| s.materials[sp.material as usize].kind)
+            .collect();
+        assert!(kinds.contains(&gt::MAT_METAL) && kinds.contains(&gt::MAT_GLASS));
+        assert!(s.triangle_count() > 12, "walls plus a mesh object");
+    }
+
+    #[test]
+    fn icosphere_is_closed_and_on_the_unit_sphere() {
+        let m = icosphere(2, true, 0);
+        assert_eq!(m.indices.len(), 20 * 16);
+        // Euler characteristic of a closed genus-0 mesh: V − E + F = 2.
+        let (v, f) = (m.positions.len() as i64, m.indices.len() as i64);
+        assert_eq!(v - f * 3 / 2 + f, 2);
+        assert!(m.positions.iter().all(|p| (p.length() - 1.0).abs() < 1e-6));
     }
 }

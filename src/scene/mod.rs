@@ -218,7 +218,8 @@ impl Scene {
                     m.kind
                 )));
             }
-            if m.model > crate::gpu_types::MODEL_GGX || m.fresnel > crate::gpu_types::FRESNEL_CONDUCTOR
+            if m.model > crate::gpu_types::MODEL_GGX
+                || m.fresnel > crate::gpu_types::FRESNEL_CONDUCTOR
             {
                 return Err(SceneError::InvalidMaterial(format!(
                     "material {i} has unknown model {} or Fresnel mode {}",

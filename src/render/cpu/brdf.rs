@@ -160,7 +160,12 @@ mod tests {
                     let cos = i as f64 / 20.0;
                     let exact = crate::brdf::fresnel_conductor(cos, n[c], k[c]);
                     let got = fresnel_conductor(cos as f32, n[c] as f32, k[c] as f32) as f64;
-                    assert!((got - exact).abs() < 2e-5, "n {} k {} cos {cos}: {got} vs {exact}", n[c], k[c]);
+                    assert!(
+                        (got - exact).abs() < 2e-5,
+                        "n {} k {} cos {cos}: {got} vs {exact}",
+                        n[c],
+                        k[c]
+                    );
                 }
             }
         }
@@ -173,7 +178,12 @@ mod tests {
         let n = Vec3::Z;
         let dir = |t: f32, p: f32| Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos());
         let d = |v: Vec3| DVec3::new(v.x as f64, v.y as f64, v.z as f64);
-        for model in [gt::MODEL_BLINN_PHONG, gt::MODEL_PHONG, gt::MODEL_COOK_TORRANCE, gt::MODEL_GGX] {
+        for model in [
+            gt::MODEL_BLINN_PHONG,
+            gt::MODEL_PHONG,
+            gt::MODEL_COOK_TORRANCE,
+            gt::MODEL_GGX,
+        ] {
             for rough in [0.05f32, 0.3, 0.8] {
                 let m = Material {
                     specular: [1.0; 3],
@@ -182,13 +192,20 @@ mod tests {
                     roughness: rough,
                     ..Default::default()
                 };
-                for (tl, pl, tv, pv) in [(0.3f32, 0.0f32, 0.4f32, 3.0f32), (1.2, 1.0, 0.2, 4.0), (0.7, 2.0, 1.4, 5.5), (0.1, 0.0, 0.1, 3.1)] {
+                for (tl, pl, tv, pv) in [
+                    (0.3f32, 0.0f32, 0.4f32, 3.0f32),
+                    (1.2, 1.0, 0.2, 4.0),
+                    (0.7, 2.0, 1.4, 5.5),
+                    (0.1, 0.0, 0.1, 3.1),
+                ] {
                     let (l, v) = (dir(tl, pl), dir(tv, pv));
                     let got = brdf_cos(&m, Vec3::ZERO, n, l, v, true).x as f64 / l.z as f64;
                     let (ld, vd, nd) = (d(l), d(v), DVec3::Z);
                     let want = match model {
                         gt::MODEL_PHONG => crate::brdf::phong(1.0, 20.0, nd, ld, vd),
-                        gt::MODEL_COOK_TORRANCE => crate::brdf::cook_torrance(rough as f64, nd, ld, vd, |_| 1.0),
+                        gt::MODEL_COOK_TORRANCE => {
+                            crate::brdf::cook_torrance(rough as f64, nd, ld, vd, |_| 1.0)
+                        }
                         gt::MODEL_GGX => crate::brdf::ggx(rough as f64, nd, ld, vd, |_| 1.0),
                         _ => crate::brdf::blinn_phong(1.0, 20.0, nd, ld, vd),
                     };

@@ -171,7 +171,18 @@ fn direct_light(
     for light in points {
         if let Some((l, dist, e)) = positional_irradiance(light, s.p) {
             sum += light_contribution(
-                scene, pc, s, v, origin, m, kd, l, dist, e, true, shadow_rays,
+                scene,
+                pc,
+                s,
+                v,
+                origin,
+                m,
+                kd,
+                l,
+                dist,
+                e,
+                true,
+                shadow_rays,
             );
         }
     }

@@ -41,8 +41,16 @@ pub fn metallic_roughness(
     let smooth = roughness < SMOOTH;
     Material {
         base_color: base.map(|c| c * (1.0 - metallic)),
-        kind: if smooth { gt::MAT_METAL } else { gt::MAT_DIFFUSE },
-        reflectance: if smooth { 1.0 - roughness / SMOOTH } else { 0.0 },
+        kind: if smooth {
+            gt::MAT_METAL
+        } else {
+            gt::MAT_DIFFUSE
+        },
+        reflectance: if smooth {
+            1.0 - roughness / SMOOTH
+        } else {
+            0.0
+        },
         specular: [0, 1, 2].map(|i| mix(f0_dielectric[i], base[i])),
         model: gt::MODEL_GGX,
         fresnel: gt::FRESNEL_SCHLICK,
@@ -189,7 +197,10 @@ mod tests {
         // α = roughness², clamped; smooth surfaces get a mirror ray fading out at SMOOTH.
         assert_eq!(d.roughness, 0.25);
         let s = metallic_roughness(base, 0.0, 0.0, [0.04; 3]);
-        assert_eq!((s.kind, s.reflectance, s.roughness), (gt::MAT_METAL, 1.0, gt::MIN_ROUGHNESS));
+        assert_eq!(
+            (s.kind, s.reflectance, s.roughness),
+            (gt::MAT_METAL, 1.0, gt::MIN_ROUGHNESS)
+        );
         assert_eq!(d.kind, gt::MAT_DIFFUSE);
     }
 

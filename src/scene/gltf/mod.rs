@@ -25,6 +25,7 @@ pub const SUPPORTED: &[&str] = &[
     "KHR_lights_punctual",
     "KHR_materials_emissive_strength",
     "KHR_materials_ior",
+    "KHR_materials_specular",
     "KHR_materials_transmission",
     "KHR_materials_unlit",
     "KHR_materials_volume",
@@ -33,7 +34,7 @@ pub const SUPPORTED: &[&str] = &[
 
 /// Extensions that may be required because ignoring them still gives a sensible image
 /// (the ignored parts are warned about).
-pub const TOLERATED: &[&str] = &["KHR_texture_transform", "KHR_materials_specular"];
+pub const TOLERATED: &[&str] = &["KHR_texture_transform"];
 
 #[derive(Clone, Debug, Default)]
 pub struct GltfOptions {
