@@ -17,7 +17,9 @@ use ashray::vk::{devices::DeviceInfo, ContextOptions, PipelineCache, VulkanConte
 
 /// Version of the default suite: scenes, settings and columns. Bump it when any of them
 /// changes, so that numbers from different machines are only compared like for like.
-pub const SUITE_VERSION: &str = "ashray-bench/2";
+/// /3: the Cornell box is lit by its lamp (an area light), the ladder and glass scenes
+/// joined the suite, 4 light samples per shading point.
+pub const SUITE_VERSION: &str = "ashray-bench/3";
 
 #[derive(Args)]
 pub struct BenchArgs {
@@ -33,6 +35,9 @@ pub struct BenchArgs {
     spp: u32,
     #[arg(long, default_value_t = 5)]
     max_depth: u32,
+    /// Area-light samples per shading point.
+    #[arg(long, default_value_t = 4)]
+    light_samples: u32,
     /// Timed runs per scene and path (median and spread are reported).
     #[arg(long, default_value_t = 5)]
     runs: usize,
@@ -202,6 +207,19 @@ fn with_feature(spec: Specialization, s: &RenderSettings) -> Vec<(String, Specia
     add("spot cones", spec.spot_lights, &|x| x.spot_lights = true);
     add("light ranges", spec.light_range, &|x| x.light_range = true);
     add("jitter", spec.jitter, &|x| x.jitter = true);
+    add("instances", spec.instances, &|x| x.instances = true);
+    add("volume", spec.volume, &|x| x.volume = true);
+    add("phong", spec.phong, &|x| x.phong = true);
+    add("cook-torrance", spec.cook_torrance, &|x| x.cook_torrance = true);
+    add("ggx", spec.ggx, &|x| x.ggx = true);
+    add("schlick", spec.fresnel_schlick, &|x| x.fresnel_schlick = true);
+    add("dielectric fresnel", spec.fresnel_dielectric, &|x| {
+        x.fresnel_dielectric = true
+    });
+    add("conductor fresnel", spec.fresnel_conductor, &|x| {
+        x.fresnel_conductor = true
+    });
+    add("area lights", spec.area_lights, &|x| x.area_lights = true);
     out
 }
 
@@ -256,6 +274,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         height: a.height,
         spp: a.spp,
         max_depth: a.max_depth,
+        light_samples: a.light_samples,
         ..Default::default()
     };
     settings.validate()?;
@@ -436,6 +455,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             "suite": SUITE_VERSION,
             "ashray": env!("CARGO_PKG_VERSION"),
             "settings": { "width": a.width, "height": a.height, "spp": a.spp, "max_depth": a.max_depth,
+                          "light_samples": a.light_samples,
                           "runs": a.runs, "warmup": a.warmup, "cpu_threads": rayon::current_num_threads(),
                           "mesa_shader_cache_disable": std::env::var("MESA_SHADER_CACHE_DISABLE").ok() },
             "devices": reports,
@@ -463,8 +483,8 @@ fn markdown(a: &BenchArgs, s: &RenderSettings, reports: &[DeviceReport]) -> Stri
     ));
     line(String::new());
     line(format!(
-        "Settings: {}x{}, {} spp, max depth {}, {} warm-up + {} timed runs (median [min, max]), CPU reference on {} threads, MESA_SHADER_CACHE_DISABLE={}.",
-        s.width, s.height, s.spp, s.max_depth, a.warmup, a.runs, rayon::current_num_threads(),
+        "Settings: {}x{}, {} spp, max depth {}, {} light samples, {} warm-up + {} timed runs (median [min, max]), CPU reference on {} threads, MESA_SHADER_CACHE_DISABLE={}.",
+        s.width, s.height, s.spp, s.max_depth, s.light_samples, a.warmup, a.runs, rayon::current_num_threads(),
         std::env::var("MESA_SHADER_CACHE_DISABLE").unwrap_or_else(|_| "unset".into())
     ));
     for r in reports {

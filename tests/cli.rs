@@ -330,7 +330,7 @@ fn bench_reports_and_rejects_bad_input() {
     assert_ok(&out);
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    assert_eq!(v["suite"], "ashray-bench/2");
+    assert_eq!(v["suite"], "ashray-bench/3");
     let row = &v["devices"][0]["scenes"][0];
     for key in [
         "bvh",
