@@ -210,9 +210,13 @@ fn with_feature(spec: Specialization, s: &RenderSettings) -> Vec<(String, Specia
     add("instances", spec.instances, &|x| x.instances = true);
     add("volume", spec.volume, &|x| x.volume = true);
     add("phong", spec.phong, &|x| x.phong = true);
-    add("cook-torrance", spec.cook_torrance, &|x| x.cook_torrance = true);
+    add("cook-torrance", spec.cook_torrance, &|x| {
+        x.cook_torrance = true
+    });
     add("ggx", spec.ggx, &|x| x.ggx = true);
-    add("schlick", spec.fresnel_schlick, &|x| x.fresnel_schlick = true);
+    add("schlick", spec.fresnel_schlick, &|x| {
+        x.fresnel_schlick = true
+    });
     add("dielectric fresnel", spec.fresnel_dielectric, &|x| {
         x.fresnel_dielectric = true
     });
