@@ -31,9 +31,10 @@ pub const PRIM_SPHERE: u32 = 1;
 /// index into the instance buffer.
 pub const PRIM_INSTANCE: u32 = 2;
 
-/// One instance of an instanced mesh, 64 bytes. Rays are moved into object space by
+/// One instance of an instanced mesh, 112 bytes. Rays are moved into object space by
 /// `M⁻¹` (direction not renormalised, so `t` is the same in both spaces) and normals
-/// back by `M⁻ᵀ`, both read from the three rows of `M⁻¹` stored here.
+/// back by `M⁻ᵀ`, both read from the three rows of `M⁻¹` stored here; hit points go
+/// back to world space by `M` (from their barycentrics, for accuracy).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct Instance {
@@ -42,6 +43,8 @@ pub struct Instance {
     /// Root node of the mesh's bottom-level BVH in the node buffer.
     pub blas_root: u32,
     pub _pad: [u32; 3],
+    /// Rows of the 3×4 object → world matrix `M`.
+    pub object_to_world: [[f32; 4]; 3],
 }
 
 /// One BVH primitive (triangle or sphere), 48 bytes, stored in BVH leaf order.
@@ -288,7 +291,7 @@ mod tests {
         assert_eq!(std::mem::size_of::<Material>(), 112);
         assert_eq!(std::mem::size_of::<AreaLight>(), 64);
         assert_eq!(std::mem::size_of::<Light>(), 64);
-        assert_eq!(std::mem::size_of::<Instance>(), 64);
+        assert_eq!(std::mem::size_of::<Instance>(), 112);
         assert_eq!(std::mem::size_of::<PushConstants>(), 128);
         assert_eq!(std::mem::size_of::<RayCounters>(), 32);
     }

@@ -17,4 +17,5 @@ pub mod plot;
 pub mod render;
 pub mod rng;
 pub mod scene;
+pub mod stability;
 pub mod vk;

@@ -99,6 +99,10 @@ struct RenderArgs {
     /// Render with the CPU reference instead of Vulkan.
     #[arg(long)]
     cpu: bool,
+    /// With --cpu: the reference in double precision (the ground truth of the
+    /// stability report; the same scene, BVH and random numbers).
+    #[arg(long, requires = "cpu")]
+    f64: bool,
     #[command(flatten)]
     dev: DeviceArgs,
     /// Print one JSON object on stdout instead of the human summary.
@@ -221,7 +225,18 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     // creation (about a second on some drivers, and not part of rendering a frame).
     let (image, stats, timings, messages, wall_ms) = if a.cpu {
         let wall = Instant::now();
-        let (img, st) = render::render_cpu(&flat, &settings)?;
+        let (img, st) = if a.f64 {
+            let (pixels, st) = render::render_cpu_f64(&flat, &settings)?;
+            let pixels = pixels.iter().map(|p| p.map(|c| c as f32)).collect();
+            let img = render::Image {
+                width: settings.width,
+                height: settings.height,
+                pixels,
+            };
+            (img, st)
+        } else {
+            render::render_cpu(&flat, &settings)?
+        };
         (img, st, None, None, wall.elapsed().as_secs_f64() * 1e3)
     } else {
         let ctx = context_for(&a.dev)?;
@@ -291,7 +306,7 @@ fn print_summary(
             "scene": scene.name,
             "output": a.output,
             "device": st.device,
-            "backend": if a.cpu { "cpu" } else { "vulkan" },
+            "backend": if a.f64 { "cpu-f64" } else if a.cpu { "cpu" } else { "vulkan" },
             "width": s.width,
             "height": s.height,
             "spp": s.spp,

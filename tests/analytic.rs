@@ -346,35 +346,6 @@ fn quad_light_over_a_plane_matches_lamberts_polygon_formula() {
     }
 }
 
-/// A glass slab between z = ±0.1 (two planes facing out) in front of an emissive plane
-/// of radiance 1 at z = −1, seen head-on by an orthographic camera.
-fn slab_scene(ior: f32) -> Scene {
-    let mut scene = empty_scene(ortho(Vec3::new(0.0, 0.0, 2.0), Vec3::ZERO, Vec3::Y, 1.0));
-    scene.materials.push(Material {
-        specular: [0.0; 3],
-        ..builtin::glass([1.0; 3], ior)
-    });
-    scene.materials.push(builtin::emissive([1.0; 3]));
-    scene.planes = vec![
-        Plane {
-            point: Vec3::new(0.0, 0.0, 0.1),
-            normal: Vec3::Z,
-            material: 0,
-        },
-        Plane {
-            point: Vec3::new(0.0, 0.0, -0.1),
-            normal: -Vec3::Z,
-            material: 0,
-        },
-        Plane {
-            point: Vec3::new(0.0, 0.0, -1.0),
-            normal: Vec3::Z,
-            material: 1,
-        },
-    ];
-    scene
-}
-
 #[test]
 fn glass_slab_at_normal_incidence_transmits_the_truncated_series() {
     // With F = ((n − 1)/(n + 1))², the light through the slab after k internal round
@@ -384,7 +355,7 @@ fn glass_slab_at_normal_incidence_transmits_the_truncated_series() {
     // undone on leaving.) Bound: 1e-5 relative.
     for ior in [1.5f64, 4.0] {
         let f = ((ior - 1.0) / (ior + 1.0)).powi(2);
-        let scene = slab_scene(ior as f32);
+        let scene = builtin::glass_slab(ior as f32);
         for depth in 0..=9u32 {
             let terms = if depth < 2 { 0 } else { (depth - 2) / 2 + 1 };
             let expected: f64 = (0..terms)
@@ -416,40 +387,13 @@ fn glass_slab_at_normal_incidence_transmits_the_truncated_series() {
     }
 }
 
-/// Two facing emissive mirrors of reflectance ρ at z = ±1; the camera between them
-/// looks at one. Each hit adds Le·ρ^k (k the hit's depth).
-fn mirrors_scene(rho: f32) -> Scene {
-    let mut scene = empty_scene(ortho(Vec3::ZERO, -Vec3::Z, Vec3::Y, 1.0));
-    scene.materials.push(Material {
-        base_color: [1.0; 3],
-        kind: gt::MAT_METAL,
-        reflectance: rho,
-        emission: [1.0; 3],
-        ior: 1.5,
-        ..Default::default()
-    });
-    scene.planes = vec![
-        Plane {
-            point: Vec3::new(0.0, 0.0, -1.0),
-            normal: Vec3::Z,
-            material: 0,
-        },
-        Plane {
-            point: Vec3::new(0.0, 0.0, 1.0),
-            normal: -Vec3::Z,
-            material: 0,
-        },
-    ];
-    scene
-}
-
 #[test]
 fn mirror_corridor_sums_the_truncated_geometric_series() {
     // Radiance with max depth d: Σ_{k=0}^{d} ρ^k = (1 − ρ^{d+1})/(1 − ρ). With a
     // throughput cut-off t, the path ends before the first k with ρ^k < t, never
     // earlier. Bound: 1e-5 relative (f32 products of ρ accumulate ~d ulps).
     for rho in [0.5f64, 0.9, 0.99] {
-        let scene = mirrors_scene(rho as f32);
+        let scene = builtin::mirror_corridor(rho as f32);
         for depth in [0u32, 1, 2, 5, 20, 100] {
             let expected: f64 = (0..=depth)
                 .map(|k| (rho as f32 as f64).powi(k as i32))

@@ -14,7 +14,7 @@ layout(std430, set = 0, binding = 2) readonly buffer Normals { vec4 normal_data[
 layout(std430, set = 0, binding = 3) readonly buffer Planes { vec4 plane_data[]; };        // 2 per plane
 layout(std430, set = 0, binding = 4) readonly buffer Materials { vec4 material_data[]; };  // 7 per material
 layout(std430, set = 0, binding = 5) readonly buffer Lights { vec4 light_data[]; };        // 4 per light
-layout(std430, set = 0, binding = 10) readonly buffer Instances { vec4 instance_data[]; }; // 4 per instance
+layout(std430, set = 0, binding = 10) readonly buffer Instances { vec4 instance_data[]; }; // 7 per instance
 layout(std430, set = 0, binding = 11) readonly buffer AreaLights { vec4 area_light_data[]; }; // 4 per light
 
 // Light counts are the buffers' lengths (a scene without lights of a kind binds a
@@ -88,10 +88,23 @@ AreaLight load_area_light(uint i) {
 // Only the cdf of light i (the binary search reads nothing else).
 float area_light_cdf(uint i) { return area_light_data[4u * i + 2u].w; }
 
+// M^-1 and the BVH root (what traversal needs); the rows of M are read by
+// instance_to_world only where a hit point is placed.
 Instance load_instance(uint i) {
-    vec4 d = instance_data[4u * i + 3u];
-    return Instance(vec4[3](instance_data[4u * i], instance_data[4u * i + 1u], instance_data[4u * i + 2u]),
-                    floatBitsToUint(d.x), uint[3](0u, 0u, 0u));
+    vec4 d = instance_data[7u * i + 3u];
+    return Instance(vec4[3](instance_data[7u * i], instance_data[7u * i + 1u], instance_data[7u * i + 2u]),
+                    floatBitsToUint(d.x), uint[3](0u, 0u, 0u), vec4[3](vec4(0.0), vec4(0.0), vec4(0.0)));
+}
+
+// An object-space point of instance i in world space: M p.
+vec3 instance_to_world(uint i, vec3 p) {
+    vec4 r0 = instance_data[7u * i + 4u];
+    vec4 r1 = instance_data[7u * i + 5u];
+    vec4 r2 = instance_data[7u * i + 6u];
+    precise float x = r0.x * p.x + r0.y * p.y + r0.z * p.z + r0.w;
+    precise float y = r1.x * p.x + r1.y * p.y + r1.z * p.z + r1.w;
+    precise float z = r2.x * p.x + r2.y * p.y + r2.z * p.z + r2.w;
+    return vec3(x, y, z);
 }
 
 Light load_light(uint i) {

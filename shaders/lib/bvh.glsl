@@ -21,12 +21,20 @@ struct Hit {
 // The ray o + t*d in the object space of an instance: M^-1 applied to the origin (a
 // point) and the direction (a vector, not renormalised, so t means the same in both).
 void to_object(Instance ins, vec3 o, vec3 d, out vec3 oo, out vec3 od) {
-    oo = vec3(dot(ins.world_to_object[0].xyz, o) + ins.world_to_object[0].w,
-              dot(ins.world_to_object[1].xyz, o) + ins.world_to_object[1].w,
-              dot(ins.world_to_object[2].xyz, o) + ins.world_to_object[2].w);
-    od = vec3(dot(ins.world_to_object[0].xyz, d),
-              dot(ins.world_to_object[1].xyz, d),
-              dot(ins.world_to_object[2].xyz, d));
+    // Written out and `precise` (no FMA contraction), in the CPU reference's order, so
+    // both paths trace the very same object-space ray: the watertight edge tests are
+    // exact, and so the ray is all that could make the two disagree at an edge.
+    vec4 r0 = ins.world_to_object[0];
+    vec4 r1 = ins.world_to_object[1];
+    vec4 r2 = ins.world_to_object[2];
+    precise float ox = r0.x * o.x + r0.y * o.y + r0.z * o.z + r0.w;
+    precise float oy = r1.x * o.x + r1.y * o.y + r1.z * o.z + r1.w;
+    precise float oz = r2.x * o.x + r2.y * o.y + r2.z * o.z + r2.w;
+    precise float dx = r0.x * d.x + r0.y * d.y + r0.z * d.z;
+    precise float dy = r1.x * d.x + r1.y * d.y + r1.z * d.z;
+    precise float dz = r2.x * d.x + r2.y * d.y + r2.z * d.z;
+    oo = vec3(ox, oy, oz);
+    od = vec3(dx, dy, dz);
 }
 
 // The bottom level: the same near-child-first traversal as trace_ray below, over one
@@ -38,6 +46,7 @@ void trace_blas(uint inst, vec3 o, vec3 d, bool any_hit, inout Hit hit) {
     to_object(ins, o, d, oo, od);
     vec3 inv_d = safe_inverse(od);
     bvec3 par = parallel_axes(od);
+    RayShear shear = ray_shear(od);
     uint stack_node[BVH_STACK_SIZE];
     float stack_t[BVH_STACK_SIZE];
     uint sp = 0u;
@@ -72,7 +81,7 @@ void trace_blas(uint inst, vec3 o, vec3 d, bool any_hit, inout Hit hit) {
             for (uint i = n.right_or_first; i < n.right_or_first + n.count; i++) {
                 Prim p = load_prim(i);
                 float t, u, v;
-                if (intersect_triangle(oo, od, p.p0, p.p1, p.p2, hit.t, t, u, v)) {
+                if (intersect_triangle(oo, shear, p.p0, p.p1, p.p2, hit.t, t, u, v)) {
                     hit = Hit(t, i, PRIM_TRIANGLE, u, v, inst);
                     if (any_hit) return;
                 }
@@ -93,7 +102,7 @@ void trace_blas(uint inst, vec3 o, vec3 d, bool any_hit, inout Hit hit) {
 }
 
 // Intersects prim `i`; on a hit closer than hit.t, records it.
-void intersect_prim(uint i, vec3 o, vec3 d, bool any_hit, inout Hit hit) {
+void intersect_prim(uint i, vec3 o, vec3 d, RayShear shear, bool any_hit, inout Hit hit) {
     Prim p = load_prim(i);
     float t, u, v;
     if (HAS_INSTANCES && p.kind == PRIM_INSTANCE) {
@@ -102,7 +111,7 @@ void intersect_prim(uint i, vec3 o, vec3 d, bool any_hit, inout Hit hit) {
     }
     // Specialised: a scene with one primitive kind tests only that kind.
     if (HAS_TRIANGLES && (!HAS_SPHERES || p.kind == PRIM_TRIANGLE)) {
-        if (intersect_triangle(o, d, p.p0, p.p1, p.p2, hit.t, t, u, v)) {
+        if (intersect_triangle(o, shear, p.p0, p.p1, p.p2, hit.t, t, u, v)) {
             hit = Hit(t, i, PRIM_TRIANGLE, u, v, NO_INSTANCE);
         }
     } else if (HAS_SPHERES && intersect_sphere(o, d, p.p0, p.p1.x, hit.t, t)) {
@@ -126,6 +135,7 @@ Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
 
     vec3 inv_d = safe_inverse(d);
     bvec3 par = parallel_axes(d);
+    RayShear shear = ray_shear(d);
     uint stack_node[BVH_STACK_SIZE];
     float stack_t[BVH_STACK_SIZE];
     uint sp = 0u;
@@ -164,7 +174,7 @@ Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
         }
         if (n.count > 0u) {
             for (uint i = n.right_or_first; i < n.right_or_first + n.count; i++) {
-                intersect_prim(i, o, d, any_hit, hit);
+                intersect_prim(i, o, d, shear, any_hit, hit);
                 if (any_hit && hit.index != NO_HIT) return hit;
             }
         }

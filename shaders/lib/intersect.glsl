@@ -5,25 +5,93 @@
 // directional light): GLSL has no constant infinity, and FLT_MAX compares the same way.
 const float INF = 3.402823466e38;
 
-// Möller–Trumbore (1997), exactly the seed's form: ab = b-a, ac = c-a, ap = o-a,
-// f = d x ac, g = ap x ab, [t,u,v] = [<g,ac>, <f,ap>, <g,d>] / <f,ab>.
-// No epsilon on the determinant: an absolute cut rejects small triangles of real meshes
-// (lessons-from-peers); only an exactly parallel ray (det == 0) is a miss.
-bool intersect_triangle(vec3 o, vec3 d, vec3 a, vec3 b, vec3 c, float tmax,
+// Watertight ray/triangle intersection (Woop, Benthin & Wald, "Watertight Ray/Triangle
+// Intersection", JCGT 2(1), 2013). Departs from the seed's Möller–Trumbore, whose edge
+// tests each triangle computes from its own vertices, so that a ray aimed at the edge
+// two triangles share can pass between them (a leak: `ashray stability` counts them).
+// Here a per-ray permutation and shear make the ray the +z axis; each edge test is then
+// the 2D cross product of two vertices in that frame, and the two triangles of an edge
+// evaluate the same products with the operands swapped, which IEEE arithmetic negates
+// exactly: a ray is on one side of every edge or on it (and then hits both triangles).
+// `precise` forbids fusing products into FMAs, which would break that symmetry; the
+// CPU reference (src/render/cpu/intersect.rs) rounds the same way. No epsilon anywhere:
+// only a zero determinant (the ray in the triangle's plane, or a zero-area triangle)
+// is a miss.
+// One departure from the paper: the shear x - (d_x/d_z) z is multiplied through by d_z
+// (x·d_z - d_x·z), which scales every edge function by d_z² > 0 and keeps its sign, so
+// the edge tests need no division: devices whose 1/x is not correctly rounded (llvmpipe
+// uses a reciprocal estimate) then take exactly the CPU reference's edge decisions.
+// γₙ = nε/(1 − nε) for ε = 2⁻²⁴, times (1 + 2ε) to round up: the classic bound on n
+// roundings (the same f32 values as src/render/cpu/intersect.rs).
+const float GAMMA_2 = 1.1920932e-7;
+const float GAMMA_3 = 1.7881399e-7;
+const float GAMMA_5 = 2.9802334e-7;
+
+struct RayShear {
+    uvec3 k;  // (kx, ky, kz): kz the axis of d's largest component
+    vec3 s;   // (d[kx], d[ky], d[kz])
+};
+
+RayShear ray_shear(vec3 d) {
+    vec3 ad = abs(d);
+    uint kz = ad.x > ad.y ? (ad.x > ad.z ? 0u : 2u) : (ad.y > ad.z ? 1u : 2u);
+    uint kx = kz == 2u ? 0u : kz + 1u;
+    uint ky = kx == 2u ? 0u : kx + 1u;
+    if (d[kz] < 0.0) {  // keep the winding of the sheared triangle
+        uint tmp = kx;
+        kx = ky;
+        ky = tmp;
+    }
+    return RayShear(uvec3(kx, ky, kz), vec3(d[kx], d[ky], d[kz]));
+}
+
+bool intersect_triangle(vec3 o, RayShear r, vec3 a, vec3 b, vec3 c, float tmax,
                         out float t, out float u, out float v) {
-    vec3 ab = b - a;
-    vec3 ac = c - a;
-    vec3 ap = o - a;
-    vec3 f = cross(d, ac);
-    vec3 g = cross(ap, ab);
-    float det = dot(f, ab);
     t = 0.0; u = 0.0; v = 0.0;
+    vec3 pa = a - o;
+    vec3 pb = b - o;
+    vec3 pc = c - o;
+    precise float ax = pa[r.k.x] * r.s.z - r.s.x * pa[r.k.z];
+    precise float ay = pa[r.k.y] * r.s.z - r.s.y * pa[r.k.z];
+    precise float bx = pb[r.k.x] * r.s.z - r.s.x * pb[r.k.z];
+    precise float by = pb[r.k.y] * r.s.z - r.s.y * pb[r.k.z];
+    precise float cx = pc[r.k.x] * r.s.z - r.s.x * pc[r.k.z];
+    precise float cy = pc[r.k.y] * r.s.z - r.s.y * pc[r.k.z];
+    precise float eu = cx * by - cy * bx;  // weight of a
+    precise float ev = ax * cy - ay * cx;  // weight of b
+    precise float ew = bx * ay - by * ax;  // weight of c
+    // Both sides are accepted (two-sided triangles); mixed signs are a miss.
+    if ((eu < 0.0 || ev < 0.0 || ew < 0.0) && (eu > 0.0 || ev > 0.0 || ew > 0.0)) return false;
+    float det = eu + ev + ew;
     if (det == 0.0) return false;
+    // The edge functions carry d_z², the sum below d_z³: t = T / (det·d_z).
+    precise float tt = eu * pa[r.k.z] + ev * pb[r.k.z] + ew * pc[r.k.z];
     float inv_det = 1.0 / det;
-    t = dot(g, ac) * inv_det;
-    u = dot(f, ap) * inv_det;
-    v = dot(g, d) * inv_det;
-    return u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t > 0.0 && t < tmax;
+    t = tt / (det * r.s.z);
+    u = ev * inv_det;
+    v = ew * inv_det;
+    if (!(t > 0.0 && t < tmax)) return false;
+    // T sums three products of the size of the whole triangle, so near the ray origin
+    // its rounding can flip the sign of t: a ray leaving a big triangle would hit it
+    // again at a tiny t (acne the ray offset cannot prevent, as the offset scales with
+    // the hit point, not with the far vertices). pbrt-v4's bound on that rounding
+    // (Pharr, Jakob & Humphreys, §6.8.4) rejects every t inside it, adapted to the
+    // scaled shear above: γₙ = nε/(1 − nε).
+    float max_z = max(max(abs(pa[r.k.z]), abs(pb[r.k.z])), abs(pc[r.k.z]));
+    float max_x = max(max(abs(ax), abs(bx)), abs(cx));
+    float max_y = max(max(abs(ay), abs(by)), abs(cy));
+    float shear_x = abs(r.s.z) * max(max(abs(pa[r.k.x]), abs(pb[r.k.x])), abs(pc[r.k.x]))
+                  + abs(r.s.x) * max_z;
+    float shear_y = abs(r.s.z) * max(max(abs(pa[r.k.y]), abs(pb[r.k.y])), abs(pc[r.k.y]))
+                  + abs(r.s.y) * max_z;
+    float delta_x = GAMMA_5 * shear_x;
+    float delta_y = GAMMA_5 * shear_y;
+    float delta_z = GAMMA_3 * max_z;
+    float delta_e = 2.0 * (GAMMA_2 * max_x * max_y + delta_y * max_x + delta_x * max_y);
+    float max_e = max(max(abs(eu), abs(ev)), abs(ew));
+    float delta_t = 3.0 * (GAMMA_3 * max_e * max_z + delta_e * max_z + delta_z * max_e)
+                  * abs(inv_det / r.s.z);
+    return t > delta_t;
 }
 
 // Sphere: <d,d>t² + 2<d,f>t + <f,f> - r² = 0 with f = o - c. Departs from the seed's
@@ -74,6 +142,9 @@ bvec3 parallel_axes(vec3 d) {
     return lessThan(abs(d), vec3(uintBitsToFloat(0x17800000u)));
 }
 
+// 1 + 2γ₃ rounded up: 1 + 6ε/(1 − 3ε) = 1.00000036 (the next float above it).
+const float ROBUST_EXIT = 1.0000004;
+
 // Slab test (seed-notes), branch-free. Returns the entry distance in `tnear`.
 // On a parallel axis the seed's rule applies exactly: the slab is the whole line when
 // a_x <= o_x <= b_x (inclusive, so a ray running along a face is not lost), else the
@@ -88,7 +159,12 @@ bool intersect_box(vec3 bmin, vec3 bmax, vec3 o, vec3 inv_d, bvec3 parallel, flo
     lo = mix(lo, vec3(-INF), inside);
     hi = mix(hi, vec3(INF), inside);
     tnear = max(max(lo.x, lo.y), max(lo.z, 0.0));
-    float tfar = min(min(hi.x, hi.y), min(hi.z, tmax));
+    // Robust traversal (Ize, "Robust BVH Ray Traversal", JCGT 2(2), 2013): each slab
+    // distance carries at most 3 roundings (subtract, multiply, and the box's own f32
+    // bounds are exact), so scaling the exit by 1 + 2γ₃ (γₙ = nε/(1 − nε), ε = 2⁻²⁴)
+    // keeps a box that the ray truly touches from being missed by rounding.
+    float tfar = min(min(hi.x, hi.y), hi.z) * ROBUST_EXIT;
+    tfar = min(tfar, tmax);
     return tnear <= tfar;
 }
 

@@ -9,22 +9,36 @@ struct SurfacePoint {
     uint material;
 };
 
+// The hit point is not o + t·d: the error of that grows with t (an ulp of t times |d|),
+// and a shadow ray offset by a few ulps of the point's own coordinates (offset_ray)
+// could start below the surface and hit it again (acne). Instead, as Wächter & Binder
+// and pbrt-v4 do: a triangle's point is interpolated from its vertices by the
+// barycentrics (an error of a few ulps of the vertex coordinates, per coordinate), a
+// sphere's is projected onto the sphere, a plane's is moved onto the plane.
 SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
     SurfacePoint s;
-    s.p = o + hit.t * d;
+    precise vec3 q = o + hit.t * d;
+    s.p = q;
     vec3 ns;
     if (HAS_PLANES && hit.kind == HIT_PLANE) {
         Plane pl = load_plane(hit.index);
         s.ng = pl.normal;
         ns = s.ng;
         s.material = pl.material;
+        precise float off = dot(pl.normal, q) - pl.offset;
+        s.p = q - off * pl.normal;
     } else {
         Prim p = load_prim(hit.index);
         s.material = p.material;
         if (HAS_SPHERES && (!HAS_TRIANGLES || hit.kind == PRIM_SPHERE)) {
-            s.ng = normalize(s.p - p.p0);
+            s.ng = normalize(q - p.p0);
             ns = s.ng;
+            precise vec3 on = p.p0 + p.p1.x * s.ng;
+            s.p = on;
         } else {
+            precise vec3 bary = (1.0 - hit.u - hit.v) * p.p0 + hit.u * p.p1 + hit.v * p.p2;
+            s.p = bary;
+            if (HAS_INSTANCES && hit.instance != NO_INSTANCE) s.p = instance_to_world(hit.instance, bary);
             vec3 ng = cross(p.p1 - p.p0, p.p2 - p.p0);
             vec3 interp = vec3(0.0);
             // Without vertex normals in the scene the normals buffer is a placeholder.

@@ -43,6 +43,7 @@ struct Instance {
     vec4 world_to_object[3];  // rows of M^-1 (xyz linear part, w translation)
     uint blas_root;           // root node of the mesh's bottom-level BVH
     uint _pad[3];
+    vec4 object_to_world[3];  // rows of M
 };
 
 const uint MAT_DIFFUSE = 0u;

@@ -180,7 +180,7 @@ pub struct Image {
     pub pixels: Vec<[f32; 3]>,
 }
 
-/// Renders with the CPU reference.
+/// Renders with the CPU reference (f32, the shader's arithmetic).
 pub fn render_cpu(
     scene: &FlatScene,
     s: &RenderSettings,
@@ -189,25 +189,40 @@ pub fn render_cpu(
     let start = std::time::Instant::now();
     let (pixels, c) = cpu::render(scene, &pc);
     let ms = start.elapsed().as_secs_f64() * 1e3;
-    Ok((
-        Image {
-            width: s.width,
-            height: s.height,
-            pixels,
+    let image = Image {
+        width: s.width,
+        height: s.height,
+        pixels,
+    };
+    Ok((image, cpu_stats("CPU reference", s, ms, c)))
+}
+
+/// Renders with the CPU reference in f64: the ground truth of the f32 paths (the same
+/// scene buffers, BVH and random numbers). Pixels stay f64.
+pub fn render_cpu_f64(
+    scene: &FlatScene,
+    s: &RenderSettings,
+) -> Result<(Vec<[f64; 3]>, RenderStats), RenderError> {
+    let pc = frame_constants(scene, s)?;
+    let start = std::time::Instant::now();
+    let (pixels, c) = cpu::double::render(scene, &pc);
+    let ms = start.elapsed().as_secs_f64() * 1e3;
+    Ok((pixels, cpu_stats("CPU reference, f64", s, ms, c)))
+}
+
+fn cpu_stats(what: &str, s: &RenderSettings, ms: f64, c: [u64; 4]) -> RenderStats {
+    RenderStats {
+        device: format!("{what} ({} threads)", rayon::current_num_threads()),
+        gpu_ms: ms,
+        timing: TimingSource::Cpu,
+        tiles: 1,
+        samples_per_pass: s.spp,
+        retries: 0,
+        rays: RayCounts {
+            primary: c[0],
+            shadow: c[1],
+            secondary: c[2],
+            dropped: c[3],
         },
-        RenderStats {
-            device: format!("CPU reference ({} threads)", rayon::current_num_threads()),
-            gpu_ms: ms,
-            timing: TimingSource::Cpu,
-            tiles: 1,
-            samples_per_pass: s.spp,
-            retries: 0,
-            rays: RayCounts {
-                primary: c[0],
-                shadow: c[1],
-                secondary: c[2],
-                dropped: c[3],
-            },
-        },
-    ))
+    }
 }

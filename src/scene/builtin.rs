@@ -699,6 +699,80 @@ pub fn glass_scene() -> Scene {
     }
 }
 
+/// Analytic test scene (tests/analytic.rs, `ashray stability`): a clear glass slab
+/// between z = ±0.1 (two planes facing out) in front of an emissive plane of radiance 1
+/// at z = −1, seen head-on by an orthographic camera. At normal incidence it transmits
+/// `(1 − F)²·Σ F²ᵏ`, one term per internal round trip (two more bounces each).
+pub fn glass_slab(ior: f32) -> Scene {
+    let plane = |z: f32, normal: Vec3, material| Plane {
+        point: Vec3::new(0.0, 0.0, z),
+        normal,
+        material,
+    };
+    Scene {
+        name: format!("glass-slab-{ior}"),
+        camera: Camera {
+            eye: Vec3::new(0.0, 0.0, 2.0),
+            center: Vec3::ZERO,
+            up: Vec3::Y,
+            fovy_deg: 45.0,
+            ortho_half_height: Some(1.0),
+        },
+        materials: vec![
+            Material {
+                specular: [0.0; 3],
+                ..glass([1.0; 3], ior)
+            },
+            emissive([1.0; 3]),
+        ],
+        meshes: vec![],
+        instanced: Vec::new(),
+        spheres: vec![],
+        planes: vec![
+            plane(0.1, Vec3::Z, 0),
+            plane(-0.1, -Vec3::Z, 0),
+            plane(-1.0, Vec3::Z, 1),
+        ],
+        lights: vec![],
+        background: Vec3::ZERO,
+    }
+}
+
+/// Analytic test scene: two facing emissive mirrors of reflectance `rho` at z = ±1 and
+/// an orthographic camera between them looking at one. Each hit adds `Le·ρᵏ` (k its
+/// depth), so the image is `Σ_{k≤d} ρᵏ` at max depth d — a stiff case for ρ near 1.
+pub fn mirror_corridor(rho: f32) -> Scene {
+    let plane = |z: f32, normal: Vec3| Plane {
+        point: Vec3::new(0.0, 0.0, z),
+        normal,
+        material: 0,
+    };
+    Scene {
+        name: format!("mirror-corridor-{rho}"),
+        camera: Camera {
+            eye: Vec3::ZERO,
+            center: -Vec3::Z,
+            up: Vec3::Y,
+            fovy_deg: 45.0,
+            ortho_half_height: Some(1.0),
+        },
+        materials: vec![Material {
+            base_color: [1.0; 3],
+            kind: gt::MAT_METAL,
+            reflectance: rho,
+            emission: [1.0; 3],
+            ior: 1.5,
+            ..Default::default()
+        }],
+        meshes: vec![],
+        instanced: Vec::new(),
+        spheres: vec![],
+        planes: vec![plane(-1.0, Vec3::Z), plane(1.0, -Vec3::Z)],
+        lights: vec![],
+        background: Vec3::ZERO,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -143,7 +143,8 @@ impl FlatScene {
                 bounds.push(Aabb::from_points(&corners));
                 let inv = m.inverse();
                 let rows = [inv.row(0), inv.row(1), inv.row(2)].map(|r| r.to_array());
-                instances.push((blases.len(), rows));
+                let fwd = [m.row(0), m.row(1), m.row(2)].map(|r| r.to_array());
+                instances.push((blases.len(), rows, fwd));
             }
             blases.push((blas, p, n));
         }
@@ -184,10 +185,11 @@ impl FlatScene {
         stats.build_ms += blas_stats.map_or(0.0, |b| b.build_ms);
         let instances = instances
             .into_iter()
-            .map(|(k, rows)| gt::Instance {
+            .map(|(k, rows, fwd)| gt::Instance {
                 world_to_object: rows,
                 blas_root: blas_roots[k],
                 _pad: [0; 3],
+                object_to_world: fwd,
             })
             .collect();
         // Without vertex normals anywhere the buffer would be all zeros: leave it out.

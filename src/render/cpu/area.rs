@@ -1,28 +1,27 @@
 //! Area-light sampling of `shaders/lib/area_lights.glsl`, line for line (comments there
 //! give the derivations).
-use std::f32::consts::PI;
 
-use glam::{Vec2, Vec3};
+use super::float::{v3, PI, R, V2, V3};
 
 use super::intersect::offset_ray;
 use crate::gpu_types::{self as gt, AreaLight};
 
-pub fn basis(n: Vec3) -> (Vec3, Vec3) {
+pub fn basis(n: V3) -> (V3, V3) {
     let sgn = if n.z >= 0.0 { 1.0 } else { -1.0 };
     let a = -1.0 / (sgn + n.z);
     let b = n.x * n.y * a;
     (
-        Vec3::new(1.0 + sgn * n.x * n.x * a, sgn * b, -sgn * n.x),
-        Vec3::new(b, sgn + n.y * n.y * a, -n.y),
+        V3::new(1.0 + sgn * n.x * n.x * a, sgn * b, -sgn * n.x),
+        V3::new(b, sgn + n.y * n.y * a, -n.y),
     )
 }
 
 /// The first light whose inclusive cdf exceeds `u` (binary search, as the shader).
-pub fn choose(lights: &[AreaLight], u: f32) -> usize {
+pub fn choose(lights: &[AreaLight], u: R) -> usize {
     let (mut lo, mut hi) = (0usize, lights.len() - 1);
     while lo < hi {
         let mid = (lo + hi) / 2;
-        if u < lights[mid].cdf {
+        if u < lights[mid].cdf as R {
             hi = mid;
         } else {
             lo = mid + 1;
@@ -32,14 +31,14 @@ pub fn choose(lights: &[AreaLight], u: f32) -> usize {
 }
 
 /// `(q, weight)`: the point (moved off the light towards `p`) and radiance/pdf.
-pub fn sample(a: &AreaLight, p: Vec3, u: Vec2) -> Option<(Vec3, Vec3)> {
-    let radiance = Vec3::from_array(a.radiance);
-    let p0 = Vec3::from_array(a.p0);
+pub fn sample(a: &AreaLight, p: V3, u: V2) -> Option<(V3, V3)> {
+    let radiance = v3(a.radiance);
+    let p0 = v3(a.p0);
     let (q, nq, weight);
     if a.kind == gt::AREA_SPHERE {
         let to_c = p0 - p;
         let d2 = to_c.dot(to_c);
-        let r2 = a.radius * a.radius;
+        let r2 = a.radius as R * a.radius as R;
         if d2 <= r2 {
             return None;
         }
@@ -59,7 +58,7 @@ pub fn sample(a: &AreaLight, p: Vec3, u: Vec2) -> Option<(Vec3, Vec3)> {
         nq = (q - p0).normalize();
         weight = radiance * (2.0 * PI * one_minus_cos_max);
     } else {
-        let (e1, e2) = (Vec3::from_array(a.e1), Vec3::from_array(a.e2));
+        let (e1, e2) = (v3(a.e1), v3(a.e2));
         let (mut s, mut t, mut area_scale) = (u.x, u.y, 1.0);
         if a.kind == gt::AREA_TRIANGLE {
             let su = u.x.sqrt();

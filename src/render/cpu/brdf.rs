@@ -1,13 +1,12 @@
 //! The direct-light models and Fresnel terms of `shaders/lib/brdf.glsl`, line for line
-//! in f32 (comments there give the formulas; `crate::brdf` has them in f64 with their
+//! in R (comments there give the formulas; `crate::brdf` has them in f64 with their
 //! analytic checks).
-use std::f32::consts::PI;
 
-use glam::Vec3;
+use super::float::{v3, PI, R, V3};
 
 use crate::gpu_types::{self as gt, Material};
 
-pub fn fresnel_dielectric(cos_i: f32, n1: f32, n2: f32) -> f32 {
+pub fn fresnel_dielectric(cos_i: R, n1: R, n2: R) -> R {
     let eta = n1 / n2;
     let sin2_t = eta * eta * (1.0 - cos_i * cos_i).max(0.0);
     if sin2_t >= 1.0 {
@@ -19,13 +18,13 @@ pub fn fresnel_dielectric(cos_i: f32, n1: f32, n2: f32) -> f32 {
     0.5 * (rs * rs + rp * rp)
 }
 
-pub fn fresnel_schlick(f0: Vec3, c: f32) -> Vec3 {
+pub fn fresnel_schlick(f0: V3, c: R) -> V3 {
     let m = 1.0 - c.clamp(0.0, 1.0);
     let m2 = m * m;
-    f0 + (Vec3::ONE - f0) * (m2 * m2 * m)
+    f0 + (V3::ONE - f0) * (m2 * m2 * m)
 }
 
-pub fn fresnel_conductor(c: f32, n: f32, k: f32) -> f32 {
+pub fn fresnel_conductor(c: R, n: R, k: R) -> R {
     let c = c.clamp(0.0, 1.0);
     let c2 = c * c;
     let s2 = 1.0 - c2;
@@ -46,24 +45,24 @@ pub fn has_fresnel(m: &Material) -> bool {
     m.fresnel != gt::FRESNEL_NONE
 }
 
-pub fn fresnel_term(m: &Material, c: f32) -> Vec3 {
-    let ks = Vec3::from_array(m.specular);
+pub fn fresnel_term(m: &Material, c: R) -> V3 {
+    let ks = v3(m.specular);
     match m.fresnel {
         gt::FRESNEL_SCHLICK => fresnel_schlick(ks, c),
-        gt::FRESNEL_DIELECTRIC => ks * fresnel_dielectric(c, 1.0, m.ior),
+        gt::FRESNEL_DIELECTRIC => ks * fresnel_dielectric(c, 1.0, m.ior as R),
         gt::FRESNEL_CONDUCTOR => {
             let (n, k) = (m.conductor_n, m.conductor_k);
-            ks * Vec3::new(
-                fresnel_conductor(c, n[0], k[0]),
-                fresnel_conductor(c, n[1], k[1]),
-                fresnel_conductor(c, n[2], k[2]),
+            ks * V3::new(
+                fresnel_conductor(c, n[0] as R, k[0] as R),
+                fresnel_conductor(c, n[1] as R, k[1] as R),
+                fresnel_conductor(c, n[2] as R, k[2] as R),
             )
         }
         _ => ks,
     }
 }
 
-fn power(x: f32, e: f32) -> f32 {
+fn power(x: R, e: R) -> R {
     if e == 0.0 {
         1.0
     } else {
@@ -71,7 +70,7 @@ fn power(x: f32, e: f32) -> f32 {
     }
 }
 
-fn beckmann_d(nh: f32, s2: f32, m: f32) -> f32 {
+fn beckmann_d(nh: R, s2: R, m: R) -> R {
     if nh <= 0.0 {
         return 0.0;
     }
@@ -80,7 +79,7 @@ fn beckmann_d(nh: f32, s2: f32, m: f32) -> f32 {
     (-s2 / (m2 * c2)).exp() / (PI * m2 * c2 * c2)
 }
 
-fn ggx_d(nh: f32, s2: f32, alpha: f32) -> f32 {
+fn ggx_d(nh: R, s2: R, alpha: R) -> R {
     if nh <= 0.0 {
         return 0.0;
     }
@@ -89,7 +88,7 @@ fn ggx_d(nh: f32, s2: f32, alpha: f32) -> f32 {
     a2 / (PI * d * d)
 }
 
-fn ggx_visibility(nl: f32, nv: f32, alpha: f32) -> f32 {
+fn ggx_visibility(nl: R, nv: R, alpha: R) -> R {
     let a2 = alpha * alpha;
     let gv = nl * (nv * nv * (1.0 - a2) + a2).sqrt();
     let gl = nv * (nl * nl * (1.0 - a2) + a2).sqrt();
@@ -100,30 +99,30 @@ fn ggx_visibility(nl: f32, nv: f32, alpha: f32) -> f32 {
     }
 }
 
-fn lobe_cos(m: &Material, n: Vec3, l: Vec3, v: Vec3, h: Vec3, nl: f32, nv: f32) -> f32 {
+fn lobe_cos(m: &Material, n: V3, l: V3, v: V3, h: V3, nl: R, nv: R) -> R {
     let nh = n.dot(h);
     match m.model {
         gt::MODEL_GGX => {
             let c = n.cross(h);
-            ggx_d(nh, c.dot(c), m.roughness) * ggx_visibility(nl, nv, m.roughness) * nl
+            ggx_d(nh, c.dot(c), m.roughness as R) * ggx_visibility(nl, nv, m.roughness as R) * nl
         }
         gt::MODEL_COOK_TORRANCE => {
             let c = n.cross(h);
             let vh = v.dot(h);
             let g = (2.0 * nh * nv.min(nl) / vh).min(1.0);
-            beckmann_d(nh, c.dot(c), m.roughness) * g / (4.0 * nv)
+            beckmann_d(nh, c.dot(c), m.roughness as R) * g / (4.0 * nv)
         }
-        gt::MODEL_PHONG => power((2.0 * nl * n - l).dot(v), m.shininess),
-        _ => power(nh, m.shininess) * nl,
+        gt::MODEL_PHONG => power((2.0 * nl * n - l).dot(v), m.shininess as R),
+        _ => power(nh, m.shininess as R) * nl,
     }
 }
 
 pub fn has_lobe(m: &Material) -> bool {
-    has_fresnel(m) || Vec3::from_array(m.specular) != Vec3::ZERO
+    has_fresnel(m) || v3(m.specular) != V3::ZERO
 }
 
 /// `f_r·⟨n,l⟩` (`brdf_cos` in brdf.glsl).
-pub fn brdf_cos(m: &Material, kd: Vec3, n: Vec3, l: Vec3, v: Vec3, lobe: bool) -> Vec3 {
+pub fn brdf_cos(m: &Material, kd: V3, n: V3, l: V3, v: V3, lobe: bool) -> V3 {
     let nl = n.dot(l);
     let nv = n.dot(v);
     let mut f = kd * nl;
@@ -134,7 +133,7 @@ pub fn brdf_cos(m: &Material, kd: Vec3, n: Vec3, l: Vec3, v: Vec3, lobe: bool) -
     let h = (l + v).normalize();
     let ff = fresnel_term(m, v.dot(h));
     if fres {
-        f *= Vec3::ONE - ff;
+        f *= V3::ONE - ff;
     }
     if lobe && has_lobe(m) {
         f += ff * lobe_cos(m, n, l, v, h, nl, nv);
@@ -159,7 +158,7 @@ mod tests {
                 for i in 0..=20 {
                     let cos = i as f64 / 20.0;
                     let exact = crate::brdf::fresnel_conductor(cos, n[c], k[c]);
-                    let got = fresnel_conductor(cos as f32, n[c] as f32, k[c] as f32) as f64;
+                    let got = fresnel_conductor(cos as R, n[c] as R, k[c] as R) as f64;
                     assert!(
                         (got - exact).abs() < 2e-5,
                         "n {} k {} cos {cos}: {got} vs {exact}",
@@ -175,9 +174,9 @@ mod tests {
     fn f32_models_agree_with_the_f64_formulas() {
         // The shader's rewritten forms (cancelled cosines, |n×h|² denominators) must be
         // the same functions as the textbook ones in crate::brdf.
-        let n = Vec3::Z;
-        let dir = |t: f32, p: f32| Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos());
-        let d = |v: Vec3| DVec3::new(v.x as f64, v.y as f64, v.z as f64);
+        let n = V3::Z;
+        let dir = |t: R, p: R| V3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos());
+        let d = |v: V3| DVec3::new(v.x as f64, v.y as f64, v.z as f64);
         for model in [
             gt::MODEL_BLINN_PHONG,
             gt::MODEL_PHONG,
@@ -193,13 +192,13 @@ mod tests {
                     ..Default::default()
                 };
                 for (tl, pl, tv, pv) in [
-                    (0.3f32, 0.0f32, 0.4f32, 3.0f32),
+                    (0.3 as R, 0.0 as R, 0.4 as R, 3.0 as R),
                     (1.2, 1.0, 0.2, 4.0),
                     (0.7, 2.0, 1.4, 5.5),
                     (0.1, 0.0, 0.1, 3.1),
                 ] {
                     let (l, v) = (dir(tl, pl), dir(tv, pv));
-                    let got = brdf_cos(&m, Vec3::ZERO, n, l, v, true).x as f64 / l.z as f64;
+                    let got = brdf_cos(&m, V3::ZERO, n, l, v, true).x as f64 / l.z as f64;
                     let (ld, vd, nd) = (d(l), d(v), DVec3::Z);
                     let want = match model {
                         gt::MODEL_PHONG => crate::brdf::phong(1.0, 20.0, nd, ld, vd),

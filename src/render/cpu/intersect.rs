@@ -1,32 +1,107 @@
 //! Ray-primitive intersections, line by line the same as `shaders/lib/intersect.glsl`
 //! (see the comments there for the derivations and the choices made).
-use glam::{BVec3, IVec3, Vec3};
+//! Generic over the precision (`R`, `V3` from `float_f32.rs` / `float_f64.rs`).
+use glam::BVec3;
 
-/// "No limit" distance, the same value as the shader's `INF` (FLT_MAX).
-pub const INF: f32 = f32::MAX;
+pub use super::float::{offset_ray, INF};
+use super::float::{R, ROBUST_EXIT, V3};
 
-/// Möller–Trumbore in the seed's form. Returns `(t, u, v)` for `0 < t < tmax`.
+/// γₙ = nε/(1 − nε), the bound on n roundings, for this precision's ε.
+const fn gamma(n: R) -> R {
+    n * (R::EPSILON / 2.0) / (1.0 - n * (R::EPSILON / 2.0))
+}
+const GAMMA_2: R = gamma(2.0) * (1.0 + R::EPSILON);
+const GAMMA_3: R = gamma(3.0) * (1.0 + R::EPSILON);
+const GAMMA_5: R = gamma(5.0) * (1.0 + R::EPSILON);
+
+/// The per-ray permutation and shear of the watertight triangle test (`RayShear` in
+/// `intersect.glsl`): `k = (kx, ky, kz)` with `kz` the axis of the largest component of
+/// `d`, `s = (d[kx], d[ky], d[kz])` (the shear multiplied through by `d[kz]`, see
+/// `intersect.glsl`).
+#[derive(Clone, Copy, Debug)]
+pub struct RayShear {
+    pub k: [usize; 3],
+    pub s: V3,
+}
+
 #[inline]
-pub fn triangle(o: Vec3, d: Vec3, a: Vec3, b: Vec3, c: Vec3, tmax: f32) -> Option<(f32, f32, f32)> {
-    let ab = b - a;
-    let ac = c - a;
-    let ap = o - a;
-    let f = d.cross(ac);
-    let g = ap.cross(ab);
-    let det = f.dot(ab);
+pub fn ray_shear(d: V3) -> RayShear {
+    let ad = d.abs();
+    let kz = if ad.x > ad.y {
+        if ad.x > ad.z {
+            0
+        } else {
+            2
+        }
+    } else if ad.y > ad.z {
+        1
+    } else {
+        2
+    };
+    let mut kx = if kz == 2 { 0 } else { kz + 1 };
+    let mut ky = if kx == 2 { 0 } else { kx + 1 };
+    if d[kz] < 0.0 {
+        std::mem::swap(&mut kx, &mut ky);
+    }
+    RayShear {
+        k: [kx, ky, kz],
+        s: V3::new(d[kx], d[ky], d[kz]),
+    }
+}
+
+/// Watertight ray/triangle test (Woop, Benthin & Wald 2013; see `intersect.glsl` for why
+/// it replaces the seed's Möller–Trumbore). Returns `(t, u, v)` for `0 < t < tmax`, `u`
+/// and `v` the barycentric weights of `b` and `c`.
+#[inline]
+pub fn triangle_sheared(o: V3, r: &RayShear, a: V3, b: V3, c: V3, tmax: R) -> Option<(R, R, R)> {
+    let [kx, ky, kz] = r.k;
+    let (pa, pb, pc) = (a - o, b - o, c - o);
+    let ax = pa[kx] * r.s.z - r.s.x * pa[kz];
+    let ay = pa[ky] * r.s.z - r.s.y * pa[kz];
+    let bx = pb[kx] * r.s.z - r.s.x * pb[kz];
+    let by = pb[ky] * r.s.z - r.s.y * pb[kz];
+    let cx = pc[kx] * r.s.z - r.s.x * pc[kz];
+    let cy = pc[ky] * r.s.z - r.s.y * pc[kz];
+    let eu = cx * by - cy * bx;
+    let ev = ax * cy - ay * cx;
+    let ew = bx * ay - by * ax;
+    if (eu < 0.0 || ev < 0.0 || ew < 0.0) && (eu > 0.0 || ev > 0.0 || ew > 0.0) {
+        return None;
+    }
+    let det = eu + ev + ew;
     if det == 0.0 {
         return None;
     }
+    let tt = eu * pa[kz] + ev * pb[kz] + ew * pc[kz];
     let inv_det = 1.0 / det;
-    let t = g.dot(ac) * inv_det;
-    let u = f.dot(ap) * inv_det;
-    let v = g.dot(d) * inv_det;
-    (u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t > 0.0 && t < tmax).then_some((t, u, v))
+    let t = tt / (det * r.s.z);
+    if !(t > 0.0 && t < tmax) {
+        return None;
+    }
+    // pbrt-v4's bound on the rounding of t (see `intersect.glsl`).
+    let max3 = |a: R, b: R, c: R| a.abs().max(b.abs()).max(c.abs());
+    let max_z = max3(pa[kz], pb[kz], pc[kz]);
+    let (max_x, max_y) = (max3(ax, bx, cx), max3(ay, by, cy));
+    let shear_x = r.s.z.abs() * max3(pa[kx], pb[kx], pc[kx]) + r.s.x.abs() * max_z;
+    let shear_y = r.s.z.abs() * max3(pa[ky], pb[ky], pc[ky]) + r.s.y.abs() * max_z;
+    let (delta_x, delta_y, delta_z) = (GAMMA_5 * shear_x, GAMMA_5 * shear_y, GAMMA_3 * max_z);
+    let delta_e = 2.0 * (GAMMA_2 * max_x * max_y + delta_y * max_x + delta_x * max_y);
+    let max_e = max3(eu, ev, ew);
+    let delta_t = 3.0
+        * (GAMMA_3 * max_e * max_z + delta_e * max_z + delta_z * max_e)
+        * (inv_det / r.s.z).abs();
+    (t > delta_t).then_some((t, ev * inv_det, ew * inv_det))
+}
+
+/// [`triangle_sheared`] for a single ray.
+#[inline]
+pub fn triangle(o: V3, d: V3, a: V3, b: V3, c: V3, tmax: R) -> Option<(R, R, R)> {
+    triangle_sheared(o, &ray_shear(d), a, b, c, tmax)
 }
 
 /// Sphere with the cancellation-free discriminant and roots (Haines et al. 2019).
 #[inline]
-pub fn sphere(o: Vec3, d: Vec3, center: Vec3, radius: f32, tmax: f32) -> Option<f32> {
+pub fn sphere(o: V3, d: V3, center: V3, radius: R, tmax: R) -> Option<R> {
     let f = o - center;
     let a = d.dot(d);
     let b = f.dot(d);
@@ -54,7 +129,7 @@ pub fn sphere(o: Vec3, d: Vec3, center: Vec3, radius: f32, tmax: f32) -> Option<
 
 /// Plane `⟨n,x⟩ = offset`.
 #[inline]
-pub fn plane(o: Vec3, d: Vec3, n: Vec3, offset: f32, tmax: f32) -> Option<f32> {
+pub fn plane(o: V3, d: V3, n: V3, offset: R, tmax: R) -> Option<R> {
     let denom = n.dot(d);
     if denom == 0.0 {
         return None;
@@ -63,99 +138,64 @@ pub fn plane(o: Vec3, d: Vec3, n: Vec3, offset: f32, tmax: f32) -> Option<f32> {
     (t > 0.0 && t < tmax).then_some(t)
 }
 
+/// 2⁻⁸⁰, exact in both precisions (the literal is the exact decimal of 2⁻⁸⁰ in f64).
+#[allow(clippy::excessive_precision)]
+const TINY: R = 8.271_806_125_530_277e-25;
+
 /// `1/d` with components of magnitude below 2^-80 replaced by ±2^-80 (sign kept).
 #[inline]
-pub fn safe_inverse(d: Vec3) -> Vec3 {
-    let tiny = f32::from_bits(0x1780_0000); // 2^-80
-    let fix = |x: f32| {
-        if x.abs() < tiny {
-            f32::from_bits((x.to_bits() & 0x8000_0000) | 0x1780_0000)
-        } else {
-            x
-        }
-    };
-    Vec3::ONE / Vec3::new(fix(d.x), fix(d.y), fix(d.z))
+pub fn safe_inverse(d: V3) -> V3 {
+    let fix = |x: R| if x.abs() < TINY { TINY.copysign(x) } else { x };
+    V3::ONE / V3::new(fix(d.x), fix(d.y), fix(d.z))
 }
 
 /// Axes along which the ray is parallel (below the 2^-80 of [`safe_inverse`]).
 #[inline]
-pub fn parallel_axes(d: Vec3) -> BVec3 {
-    d.abs().cmplt(Vec3::splat(f32::from_bits(0x1780_0000)))
+pub fn parallel_axes(d: V3) -> BVec3 {
+    d.abs().cmplt(V3::splat(TINY))
 }
 
 /// Slab test; returns the entry distance (clamped at 0) on a hit. Parallel axes follow
 /// the seed's inclusive rule (see `intersect.glsl`).
 #[inline]
-pub fn aabb(
-    bmin: Vec3,
-    bmax: Vec3,
-    o: Vec3,
-    inv_d: Vec3,
-    parallel: BVec3,
-    tmax: f32,
-) -> Option<f32> {
+pub fn aabb(bmin: V3, bmax: V3, o: V3, inv_d: V3, parallel: BVec3, tmax: R) -> Option<R> {
     let t1 = (bmin - o) * inv_d;
     let t2 = (bmax - o) * inv_d;
     let inside = parallel & o.cmpge(bmin) & o.cmple(bmax);
-    let lo = Vec3::select(inside, Vec3::splat(-INF), t1.min(t2));
-    let hi = Vec3::select(inside, Vec3::splat(INF), t1.max(t2));
+    let lo = V3::select(inside, V3::splat(-INF), t1.min(t2));
+    let hi = V3::select(inside, V3::splat(INF), t1.max(t2));
     let tnear = lo.x.max(lo.y).max(lo.z.max(0.0));
-    let tfar = hi.x.min(hi.y).min(hi.z.min(tmax));
+    // Ize's robust exit distance (see `intersect.glsl`).
+    let tfar = (hi.x.min(hi.y).min(hi.z) * ROBUST_EXIT).min(tmax);
     (tnear <= tfar).then_some(tnear)
-}
-
-/// Wächter & Binder's ulp-based ray origin offset (see `intersect.glsl`).
-#[inline]
-pub fn offset_ray(p: Vec3, n: Vec3) -> Vec3 {
-    const ORIGIN: f32 = 1.0 / 32.0;
-    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
-    const INT_SCALE: f32 = 256.0;
-    let of_i = IVec3::new(
-        (INT_SCALE * n.x) as i32,
-        (INT_SCALE * n.y) as i32,
-        (INT_SCALE * n.z) as i32,
-    );
-    let bump = |p: f32, o: i32, n: f32| {
-        if p.abs() < ORIGIN {
-            p + FLOAT_SCALE * n
-        } else {
-            let o = if p < 0.0 { -o } else { o };
-            f32::from_bits((p.to_bits() as i32).wrapping_add(o) as u32)
-        }
-    };
-    Vec3::new(
-        bump(p.x, of_i.x, n.x),
-        bump(p.y, of_i.y, n.y),
-        bump(p.z, of_i.z, n.z),
-    )
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    const A: Vec3 = Vec3::new(0.0, 0.0, 0.0);
-    const B: Vec3 = Vec3::new(1.0, 0.0, 0.0);
-    const C: Vec3 = Vec3::new(0.0, 1.0, 0.0);
+    const A: V3 = V3::new(0.0, 0.0, 0.0);
+    const B: V3 = V3::new(1.0, 0.0, 0.0);
+    const C: V3 = V3::new(0.0, 1.0, 0.0);
 
     #[test]
     fn triangle_hit_miss_edge_parallel_behind() {
-        let d = Vec3::new(0.0, 0.0, -1.0);
-        let (t, u, v) = triangle(Vec3::new(0.25, 0.25, 2.0), d, A, B, C, f32::MAX).unwrap();
+        let d = V3::new(0.0, 0.0, -1.0);
+        let (t, u, v) = triangle(V3::new(0.25, 0.25, 2.0), d, A, B, C, INF).unwrap();
         assert!((t - 2.0).abs() < 1e-6 && (u - 0.25).abs() < 1e-6 && (v - 0.25).abs() < 1e-6);
         // Miss outside the u+v ≤ 1 edge.
-        assert!(triangle(Vec3::new(0.8, 0.8, 2.0), d, A, B, C, f32::MAX).is_none());
+        assert!(triangle(V3::new(0.8, 0.8, 2.0), d, A, B, C, INF).is_none());
         // Exactly on the edge u = 0 (x = 0): inclusive.
-        assert!(triangle(Vec3::new(0.0, 0.5, 2.0), d, A, B, C, f32::MAX).is_some());
+        assert!(triangle(V3::new(0.0, 0.5, 2.0), d, A, B, C, INF).is_some());
         // Parallel to the triangle's plane: det = 0.
-        assert!(triangle(Vec3::new(0.2, 0.2, 0.0), Vec3::X, A, B, C, f32::MAX).is_none());
+        assert!(triangle(V3::new(0.2, 0.2, 0.0), V3::X, A, B, C, INF).is_none());
         // Behind the origin.
-        assert!(triangle(Vec3::new(0.25, 0.25, -2.0), d, A, B, C, f32::MAX).is_none());
+        assert!(triangle(V3::new(0.25, 0.25, -2.0), d, A, B, C, INF).is_none());
         // Beyond tmax.
-        assert!(triangle(Vec3::new(0.25, 0.25, 2.0), d, A, B, C, 1.5).is_none());
+        assert!(triangle(V3::new(0.25, 0.25, 2.0), d, A, B, C, 1.5).is_none());
         // Hit point = (1−u−v)a + u b + v c.
-        let o = Vec3::new(0.1, 0.6, 3.0);
-        let (t, u, v) = triangle(o, d, A, B, C, f32::MAX).unwrap();
+        let o = V3::new(0.1, 0.6, 3.0);
+        let (t, u, v) = triangle(o, d, A, B, C, INF).unwrap();
         let p = (1.0 - u - v) * A + u * B + v * C;
         assert!((o + t * d - p).length() < 1e-6);
     }
@@ -164,32 +204,32 @@ mod tests {
     fn tiny_triangles_are_not_rejected_by_an_absolute_epsilon() {
         let s = 1e-4; // det ~ 1e-8: an absolute |det| < 1e-6 cut would miss it
         let t = triangle(
-            Vec3::new(0.2 * s, 0.2 * s, 1.0),
-            -Vec3::Z,
+            V3::new(0.2 * s, 0.2 * s, 1.0),
+            -V3::Z,
             A * s,
             B * s,
             C * s,
-            f32::MAX,
+            INF,
         );
         assert!(t.is_some());
     }
 
     #[test]
     fn sphere_hit_miss_tangent_inside_behind() {
-        let c = Vec3::new(0.0, 0.0, -5.0);
-        let t = sphere(Vec3::ZERO, -Vec3::Z, c, 1.0, f32::MAX).unwrap();
+        let c = V3::new(0.0, 0.0, -5.0);
+        let t = sphere(V3::ZERO, -V3::Z, c, 1.0, INF).unwrap();
         assert!((t - 4.0).abs() < 1e-6);
-        assert!(sphere(Vec3::new(2.0, 0.0, 0.0), -Vec3::Z, c, 1.0, f32::MAX).is_none());
+        assert!(sphere(V3::new(2.0, 0.0, 0.0), -V3::Z, c, 1.0, INF).is_none());
         // Tangent: discriminant 0 gives the touching point.
-        let t = sphere(Vec3::new(1.0, 0.0, 0.0), -Vec3::Z, c, 1.0, f32::MAX).unwrap();
+        let t = sphere(V3::new(1.0, 0.0, 0.0), -V3::Z, c, 1.0, INF).unwrap();
         assert!((t - 5.0).abs() < 1e-3);
         // From inside: the far root.
-        let t = sphere(c, -Vec3::Z, c, 1.0, f32::MAX).unwrap();
+        let t = sphere(c, -V3::Z, c, 1.0, INF).unwrap();
         assert!((t - 1.0).abs() < 1e-6);
         // Behind.
-        assert!(sphere(Vec3::ZERO, Vec3::Z, c, 1.0, f32::MAX).is_none());
+        assert!(sphere(V3::ZERO, V3::Z, c, 1.0, INF).is_none());
         // Unnormalised direction: t is in units of d.
-        let t = sphere(Vec3::ZERO, -2.0 * Vec3::Z, c, 1.0, f32::MAX).unwrap();
+        let t = sphere(V3::ZERO, -2.0 * V3::Z, c, 1.0, INF).unwrap();
         assert!((t - 2.0).abs() < 1e-6);
     }
 
@@ -197,87 +237,58 @@ mod tests {
     fn sphere_far_away_and_huge_stays_accurate() {
         // Radius 1e6 "ground" sphere just below the camera: the textbook form loses
         // every digit here (b² and ac ~ 1e24, their difference ~ 1e12).
-        let c = Vec3::new(0.0, -1e6, 0.0);
-        let o = Vec3::new(0.0, 1.0, 0.0);
-        let d = Vec3::new(0.0, -1.0, 0.0);
-        let t = sphere(o, d, c, 1e6, f32::MAX).unwrap();
+        let c = V3::new(0.0, -1e6, 0.0);
+        let o = V3::new(0.0, 1.0, 0.0);
+        let d = V3::new(0.0, -1.0, 0.0);
+        let t = sphere(o, d, c, 1e6, INF).unwrap();
         assert!((t - 1.0).abs() < 0.07, "t = {t}");
     }
 
     #[test]
     fn plane_hit_parallel_behind() {
-        let n = Vec3::Y;
+        let n = V3::Y;
         assert_eq!(
-            plane(Vec3::new(0.0, 2.0, 0.0), -Vec3::Y, n, 0.0, f32::MAX),
+            plane(V3::new(0.0, 2.0, 0.0), -V3::Y, n, 0.0, INF),
             Some(2.0)
         );
-        assert!(plane(Vec3::new(0.0, 2.0, 0.0), Vec3::X, n, 0.0, f32::MAX).is_none());
-        assert!(plane(Vec3::new(0.0, 2.0, 0.0), Vec3::Y, n, 0.0, f32::MAX).is_none());
+        assert!(plane(V3::new(0.0, 2.0, 0.0), V3::X, n, 0.0, INF).is_none());
+        assert!(plane(V3::new(0.0, 2.0, 0.0), V3::Y, n, 0.0, INF).is_none());
     }
 
     #[test]
     fn slab_hit_miss_axis_parallel_no_nan() {
-        let (lo, hi) = (Vec3::splat(-1.0), Vec3::splat(1.0));
-        let o = Vec3::new(0.0, 0.0, 5.0);
-        let t = aabb(
-            lo,
-            hi,
-            o,
-            safe_inverse(-Vec3::Z),
-            parallel_axes(-Vec3::Z),
-            f32::MAX,
-        )
-        .unwrap();
+        let (lo, hi) = (V3::splat(-1.0), V3::splat(1.0));
+        let o = V3::new(0.0, 0.0, 5.0);
+        let t = aabb(lo, hi, o, safe_inverse(-V3::Z), parallel_axes(-V3::Z), INF).unwrap();
         assert_eq!(t, 4.0);
-        assert!(aabb(
-            lo,
-            hi,
-            o,
-            safe_inverse(Vec3::Z),
-            parallel_axes(Vec3::Z),
-            f32::MAX
-        )
-        .is_none());
+        assert!(aabb(lo, hi, o, safe_inverse(V3::Z), parallel_axes(V3::Z), INF).is_none());
         // Axis-parallel ray with its origin exactly on a slab plane (x = 1), with +0 and
         // −0 direction components: 0·inf would be NaN without the safe inverse.
-        for zero in [0.0f32, -0.0] {
-            let d = Vec3::new(zero, zero, -1.0);
+        for zero in [0.0 as R, -0.0] {
+            let d = V3::new(zero, zero, -1.0);
             let (inv, par) = (safe_inverse(d), parallel_axes(d));
             assert!(inv.is_finite());
             for x in [1.0, -1.0] {
                 // On the max and the min face: inside the slab (inclusive, as the seed says).
-                assert_eq!(
-                    aabb(lo, hi, Vec3::new(x, 0.0, 5.0), inv, par, f32::MAX),
-                    Some(4.0)
-                );
-                assert_eq!(
-                    aabb(lo, hi, Vec3::new(x, x, 5.0), inv, par, f32::MAX),
-                    Some(4.0)
-                );
+                assert_eq!(aabb(lo, hi, V3::new(x, 0.0, 5.0), inv, par, INF), Some(4.0));
+                assert_eq!(aabb(lo, hi, V3::new(x, x, 5.0), inv, par, INF), Some(4.0));
             }
-            assert!(aabb(lo, hi, Vec3::new(1.5, 0.0, 5.0), inv, par, f32::MAX).is_none());
-            assert!(aabb(lo, hi, Vec3::new(-1.0 - 1e-6, 0.0, 5.0), inv, par, f32::MAX).is_none());
+            assert!(aabb(lo, hi, V3::new(1.5, 0.0, 5.0), inv, par, INF).is_none());
+            assert!(aabb(lo, hi, V3::new(-1.0 - 1e-6, 0.0, 5.0), inv, par, INF).is_none());
         }
         // Origin inside: entry distance 0.
-        let x = Vec3::X;
+        let x = V3::X;
         assert_eq!(
-            aabb(
-                lo,
-                hi,
-                Vec3::ZERO,
-                safe_inverse(x),
-                parallel_axes(x),
-                f32::MAX
-            ),
+            aabb(lo, hi, V3::ZERO, safe_inverse(x), parallel_axes(x), INF),
             Some(0.0)
         );
     }
 
     #[test]
     fn offset_moves_off_the_surface_at_every_scale() {
-        for scale in [1e-3f32, 1.0, 1e3, 1e6] {
-            let p = Vec3::new(0.7, -0.3, 0.55) * scale;
-            let n = Vec3::new(0.0, 1.0, 0.0);
+        for scale in [1e-3 as R, 1.0, 1e3, 1e6] {
+            let p = V3::new(0.7, -0.3, 0.55) * scale;
+            let n = V3::new(0.0, 1.0, 0.0);
             let q = offset_ray(p, n);
             assert!(q.y > p.y, "scale {scale}");
             assert_eq!((q.x, q.z), (p.x, p.z));

@@ -1,85 +1,21 @@
 //! The CPU reference renderer: the shader's algorithm in Rust, over the very buffers
-//! the GPU gets ([`FlatScene`] + the same [`PushConstants`]), parallel over rows with
-//! rayon. It is the oracle of the GPU tests and the `--cpu` fallback.
-pub mod area;
-pub mod brdf;
-pub mod intersect;
-pub mod shade;
-pub mod traverse;
+//! the GPU gets ([`FlatScene`] + the same [`PushConstants`]). It is the oracle of the
+//! GPU tests and the `--cpu` fallback.
+//!
+//! The files of this folder are written once, over a scalar `R` and a vector `V3`, and
+//! compiled twice: [`single`] with `R = f32` — the shader's own arithmetic, rounding for
+//! rounding — and [`double`] with `R = f64`, the ground truth of the stability report
+//! (`--cpu --f64`, issue #6). Each module's `float` (`float_f32.rs`, `float_f64.rs`)
+//! holds what differs: the types, the constants, and the bit-level ray offset.
+//!
+//! [`FlatScene`]: crate::scene::flatten::FlatScene
+//! [`PushConstants`]: crate::gpu_types::PushConstants
 
-use glam::{UVec4, Vec2, Vec3};
-use rayon::prelude::*;
+// Compiling the same files twice is the point (one source, two precisions); the casts
+// `as R` that convert the scene's f32 values are no-ops in the f32 copy, needed in f64.
+#[allow(clippy::duplicate_mod, clippy::unnecessary_cast)]
+pub mod double;
+#[allow(clippy::duplicate_mod, clippy::unnecessary_cast)]
+pub mod single;
 
-use crate::gpu_types::PushConstants;
-use crate::rng::random;
-use crate::scene::flatten::FlatScene;
-
-/// Renders the whole image; returns linear RGB (row-major, top row first) and the ray
-/// counts (primary, shadow, secondary, dropped).
-pub fn render(scene: &FlatScene, pc: &PushConstants) -> (Vec<[f32; 3]>, [u64; 4]) {
-    let (w, h) = (pc.width as usize, pc.height as usize);
-    let rows: Vec<(Vec<[f32; 3]>, [u64; 4])> = (0..h)
-        .into_par_iter()
-        .map(|y| {
-            let mut row = Vec::with_capacity(w);
-            let mut totals = [0u64; 4];
-            for x in 0..w {
-                let mut counts = UVec4::ZERO;
-                row.push(render_pixel(scene, pc, x as u32, y as u32, &mut counts).to_array());
-                for (t, c) in totals.iter_mut().zip(counts.to_array()) {
-                    *t += c as u64;
-                }
-            }
-            (row, totals)
-        })
-        .collect();
-    let mut pixels = Vec::with_capacity(w * h);
-    let mut counts = [0u64; 4];
-    for (row, c) in rows {
-        pixels.extend(row);
-        for (t, c) in counts.iter_mut().zip(c) {
-            *t += c;
-        }
-    }
-    (pixels, counts)
-}
-
-/// One pixel, exactly as `main()` in `shaders/trace.comp`.
-pub fn render_pixel(
-    scene: &FlatScene,
-    pc: &PushConstants,
-    x: u32,
-    y: u32,
-    counts: &mut UVec4,
-) -> Vec3 {
-    let pixel_index = y * pc.width + x;
-    let half_w = pc.width as f32 * 0.5;
-    let half_h = pc.height as f32 * 0.5;
-    let (eye, us, vs, w) = (
-        Vec3::from_array(pc.eye),
-        Vec3::from_array(pc.u_scaled),
-        Vec3::from_array(pc.v_scaled),
-        Vec3::from_array(pc.w),
-    );
-    let mut sum = Vec3::ZERO;
-    for s in 0..pc.spp {
-        let jitter = if pc.spp == 1 {
-            Vec2::splat(0.5)
-        } else {
-            Vec2::new(
-                random(pc.seed, pixel_index, s, 0),
-                random(pc.seed, pixel_index, s, 1),
-            )
-        };
-        let ij = Vec2::new(x as f32, y as f32) + jitter;
-        let sx = (ij.x - half_w) / half_w;
-        let sy = (half_h - ij.y) / half_h;
-        let (origin, dir) = if scene.camera.ortho_half_height.is_some() {
-            (eye + sx * us + sy * vs, -w)
-        } else {
-            (eye, (sx * us + sy * vs - w).normalize())
-        };
-        sum += shade::trace_path(scene, pc, origin, dir, pixel_index, s, counts);
-    }
-    sum / pc.spp as f32
-}
+pub use single::*;

@@ -1,6 +1,5 @@
 //! BVH traversal, the same algorithm as `shaders/lib/bvh.glsl`.
-use glam::{Vec3, Vec4, Vec4Swizzles};
-
+use super::float::{v3, R, V3};
 use super::intersect;
 use crate::gpu_types::{self as gt, PushConstants};
 use crate::scene::flatten::FlatScene;
@@ -11,42 +10,46 @@ const BVH_STACK_SIZE: usize = crate::bvh::MAX_DEPTH as usize;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Hit {
-    pub t: f32,
+    pub t: R,
     pub index: u32,
     pub kind: u32,
-    pub u: f32,
-    pub v: f32,
+    pub u: R,
+    pub v: R,
     /// Instance of the hit triangle, or [`NO_INSTANCE`].
     pub instance: u32,
-}
-
-#[inline]
-fn v3(a: [f32; 3]) -> Vec3 {
-    Vec3::from_array(a)
 }
 
 pub const NO_INSTANCE: u32 = u32::MAX;
 
 #[inline]
-fn intersect_prim(scene: &FlatScene, i: u32, o: Vec3, d: Vec3, any_hit: bool, hit: &mut Hit) {
+fn intersect_prim(
+    scene: &FlatScene,
+    i: u32,
+    o: V3,
+    d: V3,
+    shear: &intersect::RayShear,
+    any_hit: bool,
+    hit: &mut Hit,
+) {
     let p = &scene.prims[i as usize];
     if p.kind == gt::PRIM_INSTANCE {
         // The bottom level: the ray in the instance's object space (M⁻¹ on the origin
         // as a point and on the direction as a vector, not renormalised: t is shared).
         let ins = &scene.instances[p.material as usize];
-        let row = |k: usize| Vec4::from_array(ins.world_to_object[k]);
+        let row = |k: usize| {
+            let r = ins.world_to_object[k];
+            (v3([r[0], r[1], r[2]]), r[3] as R)
+        };
         let (r0, r1, r2) = (row(0), row(1), row(2));
-        let oo = Vec3::new(
-            r0.xyz().dot(o) + r0.w,
-            r1.xyz().dot(o) + r1.w,
-            r2.xyz().dot(o) + r2.w,
-        );
-        let od = Vec3::new(r0.xyz().dot(d), r1.xyz().dot(d), r2.xyz().dot(d));
+        let oo = V3::new(r0.0.dot(o) + r0.1, r1.0.dot(o) + r1.1, r2.0.dot(o) + r2.1);
+        let od = V3::new(r0.0.dot(d), r1.0.dot(d), r2.0.dot(d));
         traverse(scene, ins.blas_root, oo, od, any_hit, p.material, hit);
         return;
     }
     if p.kind == gt::PRIM_TRIANGLE {
-        if let Some((t, u, v)) = intersect::triangle(o, d, v3(p.p0), v3(p.p1), v3(p.p2), hit.t) {
+        if let Some((t, u, v)) =
+            intersect::triangle_sheared(o, shear, v3(p.p0), v3(p.p1), v3(p.p2), hit.t)
+        {
             *hit = Hit {
                 t,
                 index: i,
@@ -56,7 +59,7 @@ fn intersect_prim(scene: &FlatScene, i: u32, o: Vec3, d: Vec3, any_hit: bool, hi
                 instance: NO_INSTANCE,
             };
         }
-    } else if let Some(t) = intersect::sphere(o, d, v3(p.p0), p.p1[0], hit.t) {
+    } else if let Some(t) = intersect::sphere(o, d, v3(p.p0), p.p1[0] as R, hit.t) {
         *hit = Hit {
             t,
             index: i,
@@ -72,13 +75,13 @@ fn intersect_prim(scene: &FlatScene, i: u32, o: Vec3, d: Vec3, any_hit: bool, hi
 fn intersect_planes(
     scene: &FlatScene,
     pc: &PushConstants,
-    o: Vec3,
-    d: Vec3,
+    o: V3,
+    d: V3,
     any_hit: bool,
     hit: &mut Hit,
 ) -> bool {
     for (i, pl) in scene.planes.iter().enumerate().take(pc.num_planes as usize) {
-        if let Some(t) = intersect::plane(o, d, v3(pl.normal), pl.offset, hit.t) {
+        if let Some(t) = intersect::plane(o, d, v3(pl.normal), pl.offset as R, hit.t) {
             *hit = Hit {
                 t,
                 index: i as u32,
@@ -99,9 +102,9 @@ fn intersect_planes(
 pub fn trace_ray(
     scene: &FlatScene,
     pc: &PushConstants,
-    o: Vec3,
-    d: Vec3,
-    tmax: f32,
+    o: V3,
+    d: V3,
+    tmax: R,
     any_hit: bool,
 ) -> Hit {
     let mut hit = Hit {
@@ -127,8 +130,8 @@ pub fn trace_ray(
 fn traverse(
     scene: &FlatScene,
     root: u32,
-    o: Vec3,
-    d: Vec3,
+    o: V3,
+    d: V3,
     any_hit: bool,
     instance: u32,
     hit: &mut Hit,
@@ -136,8 +139,9 @@ fn traverse(
     let nodes = &scene.nodes;
     let inv_d = intersect::safe_inverse(d);
     let par = intersect::parallel_axes(d);
+    let shear = intersect::ray_shear(d);
     let mut stack_node = [0u32; BVH_STACK_SIZE];
-    let mut stack_t = [0f32; BVH_STACK_SIZE];
+    let mut stack_t: [R; BVH_STACK_SIZE] = [0.0; BVH_STACK_SIZE];
     let mut sp = 0usize;
     let r = &nodes[root as usize];
     if intersect::aabb(v3(r.bmin), v3(r.bmax), o, inv_d, par, hit.t).is_none() {
@@ -150,12 +154,12 @@ fn traverse(
         if n.count > 0 {
             for i in n.right_or_first..n.right_or_first + n.count {
                 if instance == NO_INSTANCE {
-                    intersect_prim(scene, i, o, d, any_hit, hit);
+                    intersect_prim(scene, i, o, d, &shear, any_hit, hit);
                 } else {
                     // Bottom level: triangles of the instanced mesh.
                     let p = &scene.prims[i as usize];
                     if let Some((t, u, v)) =
-                        intersect::triangle(o, d, v3(p.p0), v3(p.p1), v3(p.p2), hit.t)
+                        intersect::triangle_sheared(o, &shear, v3(p.p0), v3(p.p1), v3(p.p2), hit.t)
                     {
                         *hit = Hit {
                             t,
@@ -217,6 +221,11 @@ fn traverse(
 mod tests {
     use super::*;
     use crate::render::{frame_constants, RenderSettings};
+    use glam::Vec3;
+    /// A test ray component in this precision.
+    fn rv(v: Vec3) -> V3 {
+        v3(v.to_array())
+    }
     use crate::rng::random;
     use crate::scene::builtin::{diffuse, icosphere};
     use crate::scene::{Camera, Mesh, Plane, Scene, Sphere};
@@ -275,7 +284,7 @@ mod tests {
         FlatScene::from_scene(&scene).unwrap()
     }
 
-    fn brute_force(scene: &FlatScene, pc: &PushConstants, o: Vec3, d: Vec3) -> Hit {
+    fn brute_force(scene: &FlatScene, pc: &PushConstants, o: V3, d: V3) -> Hit {
         let mut hit = Hit {
             t: INF_T,
             index: NO_HIT,
@@ -286,11 +295,11 @@ mod tests {
         };
         intersect_planes(scene, pc, o, d, false, &mut hit);
         for i in 0..scene.prims.len() as u32 {
-            intersect_prim(scene, i, o, d, false, &mut hit);
+            intersect_prim(scene, i, o, d, &intersect::ray_shear(d), false, &mut hit);
         }
         hit
     }
-    const INF_T: f32 = intersect::INF;
+    const INF_T: R = intersect::INF;
 
     #[test]
     fn traversal_equals_brute_force_on_random_rays() {
@@ -320,6 +329,7 @@ mod tests {
                     };
                 }
             }
+            let (o, d) = (rv(o), rv(d));
             let a = trace_ray(&scene, &pc, o, d, INF_T, false);
             let b = brute_force(&scene, &pc, o, d);
             assert_eq!((a.index, a.kind), (b.index, b.kind), "ray {i}: o {o} d {d}");
@@ -340,6 +350,11 @@ mod tests {
 mod instance_tests {
     use super::*;
     use crate::render::{frame_constants, RenderSettings};
+    use glam::Vec3;
+    /// A test ray component in this precision.
+    fn rv(v: Vec3) -> V3 {
+        v3(v.to_array())
+    }
     use crate::rng::random;
     use crate::scene::builtin::{diffuse, icosphere};
     use crate::scene::{Camera, InstancedMesh, Scene};
@@ -387,8 +402,9 @@ mod instance_tests {
             let o = Vec3::new(3.0, -1.0, 2.0) + (Vec3::new(r(0), r(1), r(2)) - 0.5) * 12.0;
             let target = Vec3::new(3.0, -1.0, 2.0) + (Vec3::new(r(3), r(4), r(5)) - 0.5) * 2.0;
             let d = (target - o).normalize();
-            let a = trace_ray(&inst, &pc, o, d, f32::MAX, false);
-            let b = trace_ray(&flat, &pcf, o, d, f32::MAX, false);
+            let (o, d) = (rv(o), rv(d));
+            let a = trace_ray(&inst, &pc, o, d, intersect::INF, false);
+            let b = trace_ray(&flat, &pcf, o, d, intersect::INF, false);
             assert_eq!(
                 a.index == NO_HIT,
                 b.index == NO_HIT,

@@ -183,20 +183,25 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
     }
     l.choose_camera(opts)?;
     if l.scene.lights.is_empty() {
-        // No lights: a headlight at the camera, giving irradiance π at the centre of the
-        // geometry, so a white Lambert surface there facing it shows radiance ≈ 1.
+        // No lights: a headlight, giving irradiance π at the centre of the geometry, so a
+        // white Lambert surface there facing it shows radiance ≈ 1. It sits a tenth of
+        // the viewing distance above the eye rather than at it: a light at the eye sends
+        // every shadow ray back along its camera ray, grazing every silhouette the camera
+        // ray grazed, and whether those pixels are lit would hinge on the last bit of
+        // the arithmetic (and differ between devices).
         let (lo, hi) = l.bounds();
-        let d2 = (l.scene.camera.eye - (lo + hi) * 0.5)
-            .length_squared()
-            .max(1e-12);
+        let cam = l.scene.camera;
+        let d2 = (cam.eye - (lo + hi) * 0.5).length_squared().max(1e-12);
+        let w = (cam.eye - cam.center).normalize_or_zero();
+        let up = w.cross(cam.up.cross(w)).normalize_or_zero();
         l.scene.lights.push(Light::Point {
-            position: l.scene.camera.eye,
+            position: cam.eye + 0.1 * d2.sqrt() * up,
             color: Vec3::ONE,
             intensity: std::f32::consts::PI * d2,
             range: None,
         });
         l.warnings
-            .add("the scene has no lights: added a headlight at the camera");
+            .add("the scene has no lights: added a headlight just above the camera");
     }
     let Loader {
         scene, warnings, ..

@@ -1,0 +1,19 @@
+//! The reference in f64: ground truth for the f32 paths. The generic files of this folder, compiled with
+//! `float` = `float_f64.rs` (see `mod.rs`).
+#[path = "float_f64.rs"]
+pub mod float;
+
+#[path = "area.rs"]
+pub mod area;
+#[path = "brdf.rs"]
+pub mod brdf;
+#[path = "intersect.rs"]
+pub mod intersect;
+#[path = "render.rs"]
+mod render;
+#[path = "shade.rs"]
+pub mod shade;
+#[path = "traverse.rs"]
+pub mod traverse;
+
+pub use render::{render, render_pixel};

@@ -1,0 +1,60 @@
+//! The CPU reference in single precision: exactly the shader's arithmetic (the oracle
+//! of the GPU tests). The generic files of this folder read `R`, `V3` and the
+//! precision-specific constants from here; `float_f64.rs` is their double-precision twin.
+pub use glam::Vec2 as V2;
+pub use glam::Vec3 as V3;
+pub const PI: R = std::f32::consts::PI;
+pub type R = f32;
+
+/// "No limit" distance, the shader's `INF` (FLT_MAX).
+pub const INF: R = f32::MAX;
+
+/// `1 + 2γ₃` rounded up, `γₙ = nε/(1 − nε)`, `ε = 2⁻²⁴` (Ize 2013; see `intersect.glsl`).
+pub const ROBUST_EXIT: R = 1.000_000_4;
+
+/// The largest value below 1.
+pub const ONE_MINUS_EPS: R = 0.999_999_94;
+
+/// A scene value (stored as f32) in this precision.
+#[inline]
+pub fn v3(a: [f32; 3]) -> V3 {
+    V3::from_array(a)
+}
+
+/// A value given in f64 (a test ray) in this precision: rounded to f32.
+#[inline]
+pub fn from_f64(v: glam::DVec3) -> V3 {
+    v.as_vec3()
+}
+
+/// To f64 (exact).
+#[inline]
+pub fn to_f64(v: V3) -> glam::DVec3 {
+    v.as_dvec3()
+}
+
+/// Back to f32 (exact here).
+#[inline]
+pub fn to_f32(v: V3) -> [f32; 3] {
+    v.to_array()
+}
+
+/// Wächter & Binder's ulp-based ray origin offset, bit for bit the shader's
+/// `offset_ray` (see `intersect.glsl`): 256 ulps along the normal, or 2⁻¹⁶ absolute
+/// within 1/32 of the origin where ulps are denormal-small.
+#[inline]
+pub fn offset_ray(p: V3, n: V3) -> V3 {
+    const ORIGIN: f32 = 1.0 / 32.0;
+    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+    const INT_SCALE: f32 = 256.0;
+    let bump = |p: f32, n: f32| {
+        if p.abs() < ORIGIN {
+            p + FLOAT_SCALE * n
+        } else {
+            let o = (INT_SCALE * n) as i32;
+            let o = if p < 0.0 { -o } else { o };
+            f32::from_bits((p.to_bits() as i32).wrapping_add(o) as u32)
+        }
+    };
+    V3::new(bump(p.x, n.x), bump(p.y, n.y), bump(p.z, n.z))
+}

@@ -1,0 +1,75 @@
+//! The frame loop: one camera ray per pixel sample, exactly as `main()` in
+//! `shaders/trace.comp`, parallel over rows with rayon.
+use glam::UVec4;
+use rayon::prelude::*;
+
+use super::float::{v3, R, V2, V3};
+use super::shade;
+use crate::gpu_types::PushConstants;
+use crate::rng::random;
+use crate::scene::flatten::FlatScene;
+
+/// Renders the whole image; returns linear RGB (row-major, top row first) and the ray
+/// counts (primary, shadow, secondary, dropped).
+pub fn render(scene: &FlatScene, pc: &PushConstants) -> (Vec<[R; 3]>, [u64; 4]) {
+    let (w, h) = (pc.width as usize, pc.height as usize);
+    let rows: Vec<(Vec<[R; 3]>, [u64; 4])> = (0..h)
+        .into_par_iter()
+        .map(|y| {
+            let mut row = Vec::with_capacity(w);
+            let mut totals = [0u64; 4];
+            for x in 0..w {
+                let mut counts = UVec4::ZERO;
+                row.push(render_pixel(scene, pc, x as u32, y as u32, &mut counts).to_array());
+                for (t, c) in totals.iter_mut().zip(counts.to_array()) {
+                    *t += c as u64;
+                }
+            }
+            (row, totals)
+        })
+        .collect();
+    let mut pixels = Vec::with_capacity(w * h);
+    let mut counts = [0u64; 4];
+    for (row, c) in rows {
+        pixels.extend(row);
+        for (t, c) in counts.iter_mut().zip(c) {
+            *t += c;
+        }
+    }
+    (pixels, counts)
+}
+
+/// One pixel, exactly as `main()` in `shaders/trace.comp`.
+pub fn render_pixel(
+    scene: &FlatScene,
+    pc: &PushConstants,
+    x: u32,
+    y: u32,
+    counts: &mut UVec4,
+) -> V3 {
+    let pixel_index = y * pc.width + x;
+    let half_w = pc.width as R * 0.5;
+    let half_h = pc.height as R * 0.5;
+    let (eye, us, vs, w) = (v3(pc.eye), v3(pc.u_scaled), v3(pc.v_scaled), v3(pc.w));
+    let mut sum = V3::ZERO;
+    for s in 0..pc.spp {
+        let jitter = if pc.spp == 1 {
+            V2::splat(0.5)
+        } else {
+            V2::new(
+                random(pc.seed, pixel_index, s, 0) as R,
+                random(pc.seed, pixel_index, s, 1) as R,
+            )
+        };
+        let ij = V2::new(x as R, y as R) + jitter;
+        let sx = (ij.x - half_w) / half_w;
+        let sy = (half_h - ij.y) / half_h;
+        let (origin, dir) = if scene.camera.ortho_half_height.is_some() {
+            (eye + sx * us + sy * vs, -w)
+        } else {
+            (eye, (sx * us + sy * vs - w).normalize())
+        };
+        sum += shade::trace_path(scene, pc, origin, dir, pixel_index, s, counts);
+    }
+    sum / pc.spp as R
+}
