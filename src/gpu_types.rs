@@ -42,7 +42,11 @@ pub struct Instance {
     pub world_to_object: [[f32; 4]; 3],
     /// Root node of the mesh's bottom-level BVH in the node buffer.
     pub blas_root: u32,
-    pub _pad: [u32; 3],
+    /// How far the two stored (f32) matrices are from exact inverses: the largest
+    /// entry of |M⁻¹M − I|, computed in f64. A hit point placed by M and a ray moved back
+    /// by M⁻¹ disagree by about this relative amount, so hit-point error bounds add it.
+    pub inverse_error: f32,
+    pub _pad: [u32; 2],
     /// Rows of the 3×4 object → world matrix `M`.
     pub object_to_world: [[f32; 4]; 3],
 }

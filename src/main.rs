@@ -15,6 +15,7 @@ use ashray::vk::{ContextOptions, VulkanContext};
 
 mod bench;
 mod converge;
+mod stability_cmd;
 
 #[derive(Parser)]
 #[command(
@@ -43,6 +44,9 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Error against run time: sweep spp and depth, compare with a reference, plot.
     Converge(converge::ConvergeArgs),
+    /// Numerical stability on stiff and extreme cases: every case of the report, GPU
+    /// and CPU f32 against the f64 reference, with its bound.
+    Stability(stability_cmd::StabilityArgs),
 }
 
 #[derive(Args, Clone)]
@@ -522,6 +526,7 @@ fn main() -> ExitCode {
         Command::Devices { json } => devices_cmd(*json),
         Command::Bench(b) => bench::run(b),
         Command::Converge(c) => converge::run(c),
+        Command::Stability(c) => stability_cmd::run(c),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -2,7 +2,9 @@
 //! `ashray stability` (which runs them at larger sizes); see src/stability/.
 mod common;
 
-use ashray::stability::{markdown, rays, Outcome};
+use ashray::render::gpu::GpuRenderer;
+use ashray::stability::{images, markdown, rays, Outcome};
+use common::*;
 
 fn assert_all_pass(outcomes: &[Outcome]) {
     let table = markdown(outcomes);
@@ -14,4 +16,19 @@ fn assert_all_pass(outcomes: &[Outcome]) {
 #[test]
 fn ray_sets_meet_their_bounds() {
     assert_all_pass(&rays::all(true));
+}
+
+#[test]
+fn scene_cases_meet_their_bounds_on_gpu_and_cpu() {
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    let runner = images::Runner {
+        gpu: Some(&gpu),
+        quick: true,
+        full: false,
+    };
+    let outcomes = images::all(&runner);
+    drop(gpu);
+    assert_clean(&messages);
+    assert_all_pass(&outcomes);
 }

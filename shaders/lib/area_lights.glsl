@@ -44,6 +44,7 @@ LightSample sample_area_light(AreaLight a, vec3 p, vec2 u) {
     ls.weight = vec3(0.0);
     vec3 q;
     vec3 nq;
+    vec3 err;
     if (a.kind == AREA_SPHERE) {
         vec3 to_c = a.p0 - p;
         float d2 = dot(to_c, to_c);
@@ -66,6 +67,7 @@ LightSample sample_area_light(AreaLight a, vec3 p, vec2 u) {
         float t = d * cos_t - sqrt(max(0.0, r2 - d2 * sin2_t));
         q = p + t * l;
         nq = normalize(q - a.p0);
+        err = GAMMA_7 * (abs(p) + abs(t * l) + abs(a.p0) + a.radius);
         ls.weight = a.radiance * (2.0 * PI * one_minus_cos_max);
     } else {
         float s = u.x;
@@ -78,6 +80,7 @@ LightSample sample_area_light(AreaLight a, vec3 p, vec2 u) {
             area_scale = 0.5;
         }
         q = a.p0 + s * a.e1 + t * a.e2;
+        err = GAMMA_5 * (abs(a.p0) + abs(s * a.e1) + abs(t * a.e2));
         vec3 c = cross(a.e1, a.e2);
         float len = length(c);
         vec3 to_q = q - p;
@@ -90,7 +93,7 @@ LightSample sample_area_light(AreaLight a, vec3 p, vec2 u) {
     }
     // Both faces emit: move q off the surface on p's side, so that a shadow ray ending
     // at q cannot hit the light itself (the same offset every spawned ray uses).
-    ls.q = offset_ray(q, dot(nq, p - q) >= 0.0 ? nq : -nq);
+    ls.q = offset_ray(q, dot(nq, p - q) >= 0.0 ? nq : -nq, err);
     ls.valid = true;
     return ls;
 }

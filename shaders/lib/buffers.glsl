@@ -93,17 +93,28 @@ float area_light_cdf(uint i) { return area_light_data[4u * i + 2u].w; }
 Instance load_instance(uint i) {
     vec4 d = instance_data[7u * i + 3u];
     return Instance(vec4[3](instance_data[7u * i], instance_data[7u * i + 1u], instance_data[7u * i + 2u]),
-                    floatBitsToUint(d.x), uint[3](0u, 0u, 0u), vec4[3](vec4(0.0), vec4(0.0), vec4(0.0)));
+                    floatBitsToUint(d.x), d.y, uint[2](0u, 0u), vec4[3](vec4(0.0), vec4(0.0), vec4(0.0)));
 }
 
-// An object-space point of instance i in world space: M p.
-vec3 instance_to_world(uint i, vec3 p) {
+// An object-space point of instance i in world space: M p. `err` (the point's error
+// bound) goes along: |M| err plus the transform's own rounding, γ₃(|M| |p| + |t|)
+// (pbrt-v4 §6.8.4; GAMMA_3 is defined in lib/intersect.glsl).
+vec3 instance_to_world(uint i, vec3 p, inout vec3 err) {
     vec4 r0 = instance_data[7u * i + 4u];
     vec4 r1 = instance_data[7u * i + 5u];
     vec4 r2 = instance_data[7u * i + 6u];
     precise float x = r0.x * p.x + r0.y * p.y + r0.z * p.z + r0.w;
     precise float y = r1.x * p.x + r1.y * p.y + r1.z * p.z + r1.w;
     precise float z = r2.x * p.x + r2.y * p.y + r2.z * p.z + r2.w;
+    vec3 ap = abs(p);
+    vec3 e = vec3(dot(abs(r0.xyz), err), dot(abs(r1.xyz), err), dot(abs(r2.xyz), err));
+    vec3 mp = vec3(dot(abs(r0.xyz), ap), dot(abs(r1.xyz), ap), dot(abs(r2.xyz), ap))
+            + abs(vec3(r0.w, r1.w, r2.w));
+    // Plus the mismatch of M and the stored M^-1 that rays come back through: about
+    // inverse_error relative to |M||p| + |t| and to the size of M (the 1 of p's w).
+    float kappa = instance_data[7u * i + 3u].y;
+    vec3 size = vec3(dot(abs(r0.xyz), vec3(1.0)), dot(abs(r1.xyz), vec3(1.0)), dot(abs(r2.xyz), vec3(1.0)));
+    err = e + 1.7881399e-7 * mp + 3.0 * kappa * (mp + size);
     return vec3(x, y, z);
 }
 

@@ -20,7 +20,11 @@ struct Hit {
 
 // The ray o + t*d in the object space of an instance: M^-1 applied to the origin (a
 // point) and the direction (a vector, not renormalised, so t means the same in both).
-void to_object(Instance ins, vec3 o, vec3 d, out vec3 oo, out vec3 od) {
+// `tmin`: the transformed origin carries rounding γ₃(|M⁻¹||o| + |t|) per component
+// (pbrt-v4 §6.8.4), so a hit closer than that along od may be the very surface the ray
+// left: pbrt-v4 moves the origin past it; here hits before it are rejected instead,
+// which keeps t shared between world and object space.
+void to_object(Instance ins, vec3 o, vec3 d, out vec3 oo, out vec3 od, out float tmin) {
     // Written out and `precise` (no FMA contraction), in the CPU reference's order, so
     // both paths trace the very same object-space ray: the watertight edge tests are
     // exact, and so the ray is all that could make the two disagree at an edge.
@@ -35,6 +39,10 @@ void to_object(Instance ins, vec3 o, vec3 d, out vec3 oo, out vec3 od) {
     precise float dz = r2.x * d.x + r2.y * d.y + r2.z * d.z;
     oo = vec3(ox, oy, oz);
     od = vec3(dx, dy, dz);
+    vec3 ao = abs(o);
+    vec3 oerr = GAMMA_3 * vec3(dot(abs(r0.xyz), ao) + abs(r0.w), dot(abs(r1.xyz), ao) + abs(r1.w),
+                               dot(abs(r2.xyz), ao) + abs(r2.w));
+    tmin = dot(abs(od), oerr) / dot(od, od);
 }
 
 // The bottom level: the same near-child-first traversal as trace_ray below, over one
@@ -43,7 +51,8 @@ void to_object(Instance ins, vec3 o, vec3 d, out vec3 oo, out vec3 od) {
 void trace_blas(uint inst, vec3 o, vec3 d, bool any_hit, inout Hit hit) {
     Instance ins = load_instance(inst);
     vec3 oo, od;
-    to_object(ins, o, d, oo, od);
+    float tmin;
+    to_object(ins, o, d, oo, od, tmin);
     vec3 inv_d = safe_inverse(od);
     bvec3 par = parallel_axes(od);
     RayShear shear = ray_shear(od);
@@ -81,7 +90,7 @@ void trace_blas(uint inst, vec3 o, vec3 d, bool any_hit, inout Hit hit) {
             for (uint i = n.right_or_first; i < n.right_or_first + n.count; i++) {
                 Prim p = load_prim(i);
                 float t, u, v;
-                if (intersect_triangle(oo, shear, p.p0, p.p1, p.p2, hit.t, t, u, v)) {
+                if (intersect_triangle(oo, shear, p.p0, p.p1, p.p2, hit.t, t, u, v) && t > tmin) {
                     hit = Hit(t, i, PRIM_TRIANGLE, u, v, inst);
                     if (any_hit) return;
                 }

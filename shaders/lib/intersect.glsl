@@ -26,6 +26,7 @@ const float INF = 3.402823466e38;
 const float GAMMA_2 = 1.1920932e-7;
 const float GAMMA_3 = 1.7881399e-7;
 const float GAMMA_5 = 2.9802334e-7;
+const float GAMMA_7 = 4.1723274e-7;
 
 struct RayShear {
     uvec3 k;  // (kx, ky, kz): kz the axis of d's largest component
@@ -111,10 +112,18 @@ bool intersect_sphere(vec3 o, vec3 d, vec3 center, float radius, float tmax, out
     if (q == 0.0) return false;  // b = 0 and tangent: the origin is on the surface
     float t0 = c / q;
     float t1 = q / a;
-    float near = min(t0, t1);
-    float far = max(t0, t1);
-    if (near > 0.0 && near < tmax) { t = near; return true; }
-    if (far > 0.0 && far < tmax) { t = far; return true; }
+    // A root closer to 0 than its rounding error (the ray leaving the sphere's surface)
+    // is not trusted, as for triangles: c = |f|² - r² carries γ₃(|f|² + r²), so c/q
+    // carries that over |q|; q/a only a few ulps of itself.
+    float e0 = GAMMA_7 * ((dot(f, f) + radius * radius) / abs(q) + abs(t0));
+    float e1 = GAMMA_7 * abs(t1);
+    bool first = t0 <= t1;
+    float near = first ? t0 : t1;
+    float far = first ? t1 : t0;
+    float en = first ? e0 : e1;
+    float ef = first ? e1 : e0;
+    if (near > en && near < tmax) { t = near; return true; }
+    if (far > ef && far < tmax) { t = far; return true; }
     return false;
 }
 
@@ -168,20 +177,34 @@ bool intersect_box(vec3 bmin, vec3 bmax, vec3 o, vec3 inv_d, bvec3 parallel, flo
     return tnear <= tfar;
 }
 
-// Wächter & Binder, "A Fast and Robust Method for Avoiding Self-Intersection" (Ray Tracing
-// Gems ch. 6): move the origin off the surface along the normal by a fixed number of ulps
-// (scale-aware, unlike a fixed epsilon), or by a tiny absolute step near the origin where
-// ulps are denormal-small.
-vec3 offset_ray(vec3 p, vec3 n) {
-    const float origin = 1.0 / 32.0;
-    const float float_scale = 1.0 / 65536.0;
-    const float int_scale = 256.0;
-    ivec3 of_i = ivec3(int_scale * n);
-    vec3 p_i = intBitsToFloat(floatBitsToInt(p) + ivec3(
-        p.x < 0.0 ? -of_i.x : of_i.x,
-        p.y < 0.0 ? -of_i.y : of_i.y,
-        p.z < 0.0 ? -of_i.z : of_i.z));
-    return vec3(abs(p.x) < origin ? p.x + float_scale * n.x : p_i.x,
-                abs(p.y) < origin ? p.y + float_scale * n.y : p_i.y,
-                abs(p.z) < origin ? p.z + float_scale * n.z : p_i.z);
+// Error-bound ray offsets (pbrt-v4 §6.8.6; Wächter & Binder, Ray Tracing Gems ch. 6,
+// offset by the same idea with a fixed count of ulps). A spawned ray starts at the
+// computed hit point p, which is within `err` (per component) of the true surface
+// point. Moving p along the normal by d = <|n|, err> puts it beyond that box, and
+// rounding the result once more away from p (next float) keeps the addition's own
+// rounding from undoing it. The offset scales with the actual error: for a scene at
+// 1e-4 it is ~1e-11, not the 2^-16 a fixed absolute step near the origin would be.
+float next_float_up(float x) {
+    if (isinf(x) && x > 0.0) return x;
+    if (x == 0.0) x = 0.0;  // -0 becomes +0
+    uint b = floatBitsToUint(x);
+    return uintBitsToFloat(x >= 0.0 ? b + 1u : b - 1u);
+}
+
+float next_float_down(float x) {
+    if (isinf(x) && x < 0.0) return x;
+    if (x == 0.0) x = -0.0;
+    uint b = floatBitsToUint(x);
+    return uintBitsToFloat(x > 0.0 ? b - 1u : b + 1u);
+}
+
+vec3 offset_ray(vec3 p, vec3 n, vec3 err) {
+    float d = dot(abs(n), err);
+    precise vec3 off = d * n;
+    precise vec3 po = p + off;
+    for (int i = 0; i < 3; i++) {
+        if (off[i] > 0.0) po[i] = next_float_up(po[i]);
+        else if (off[i] < 0.0) po[i] = next_float_down(po[i]);
+    }
+    return po;
 }

@@ -3,6 +3,7 @@
 
 struct SurfacePoint {
     vec3 p;   // hit position
+    vec3 err; // bound on the absolute rounding error of p, per component (offset_ray)
     vec3 ng;  // unit geometric normal, facing the incoming ray
     vec3 ns;  // unit shading normal, on the same side as ng
     bool front;  // the ray hit the side the geometric normal points to (entering a solid)
@@ -19,6 +20,7 @@ SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
     SurfacePoint s;
     precise vec3 q = o + hit.t * d;
     s.p = q;
+    s.err = vec3(0.0);
     vec3 ns;
     if (HAS_PLANES && hit.kind == HIT_PLANE) {
         Plane pl = load_plane(hit.index);
@@ -27,6 +29,7 @@ SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
         s.material = pl.material;
         precise float off = dot(pl.normal, q) - pl.offset;
         s.p = q - off * pl.normal;
+        s.err = GAMMA_7 * (abs(q) + abs(pl.offset));
     } else {
         Prim p = load_prim(hit.index);
         s.material = p.material;
@@ -35,10 +38,17 @@ SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
             ns = s.ng;
             precise vec3 on = p.p0 + p.p1.x * s.ng;
             s.p = on;
+            // pbrt-v4's bound for a reprojected sphere point, γ₅|p|, taken about the
+            // centre (that is where the point was computed from).
+            s.err = GAMMA_5 * (abs(p.p0) + p.p1.x);
         } else {
             precise vec3 bary = (1.0 - hit.u - hit.v) * p.p0 + hit.u * p.p1 + hit.v * p.p2;
             s.p = bary;
-            if (HAS_INSTANCES && hit.instance != NO_INSTANCE) s.p = instance_to_world(hit.instance, bary);
+            // pbrt-v4 §6.8.5: the barycentric point is within γ₇ of |b0 p0| + |b1 p1| + |b2 p2|.
+            s.err = GAMMA_7 * (abs((1.0 - hit.u - hit.v) * p.p0) + abs(hit.u * p.p1) + abs(hit.v * p.p2));
+            if (HAS_INSTANCES && hit.instance != NO_INSTANCE) {
+                s.p = instance_to_world(hit.instance, bary, s.err);
+            }
             vec3 ng = cross(p.p1 - p.p0, p.p2 - p.p0);
             vec3 interp = vec3(0.0);
             // Without vertex normals in the scene the normals buffer is a placeholder.
@@ -112,7 +122,7 @@ vec3 direct_light(SurfacePoint s, vec3 v, Material m, uint pixel, uint smp, uint
     }
     bool lobe = has_lobe(m);
     if (kd == vec3(0.0) && !lobe) return vec3(0.0);  // e.g. a pure emitter: no shadow rays
-    vec3 origin = offset_ray(s.p, s.ng);
+    vec3 origin = offset_ray(s.p, s.ng, s.err);
     vec3 sum = vec3(0.0);
     if (HAS_POINT_LIGHTS) {
         for (uint i = 0u; i < pc.num_point_lights; i++) {
@@ -170,7 +180,14 @@ vec3 direct_light(SurfacePoint s, vec3 v, Material m, uint pixel, uint smp, uint
             vec3 to_q = ls.q - origin;
             float dist = length(to_q);
             if (dist == 0.0) continue;
-            area_sum += light_contribution(s, v, origin, m, kd, to_q / dist, dist,
+            // The shadow ray ends at the light's own surface, whose intersection t has a
+            // rounding error of its own (the triangle bound of intersect_triangle is
+            // at most ~12γ₅ of the distances involved; spheres alike): stop short of it
+            // by 16γ₇ of the distance plus the light's size, so the light never hides
+            // itself and both paths round the same way.
+            float size = a.kind == AREA_SPHERE ? 2.0 * a.radius : length(a.e1) + length(a.e2);
+            dist -= 16.0 * GAMMA_7 * (dist + size);
+            area_sum += light_contribution(s, v, origin, m, kd, to_q / length(to_q), dist,
                                            ls.weight / a.pmf, area_lobe, shadow_rays);
         }
         sum += area_sum / float(n);
@@ -250,7 +267,7 @@ vec3 trace_path(vec3 o, vec3 d, uint pixel, uint smp, inout uvec4 counts) {
                 }
                 bool refl = worth_tracing(refl_weight);
                 bool refr = worth_tracing(refr_weight);
-                PathEntry refr_entry = PathEntry(offset_ray(s.p, -s.ng), refr_dir, refr_weight, e.depth + 1u);
+                PathEntry refr_entry = PathEntry(offset_ray(s.p, -s.ng, s.err), refr_dir, refr_weight, e.depth + 1u);
                 if (refl) {
                     vec3 r = reflect(e.dir, s.ns);
                     // A shading-normal reflection that dips below the geometric surface is
@@ -263,7 +280,7 @@ vec3 trace_path(vec3 o, vec3 d, uint pixel, uint smp, inout uvec4 counts) {
                             counts.w++;
                         }
                     }
-                    e = PathEntry(offset_ray(s.p, s.ng), r, refl_weight, e.depth + 1u);
+                    e = PathEntry(offset_ray(s.p, s.ng, s.err), r, refl_weight, e.depth + 1u);
                     next = true;
                 } else if (HAS_GLASS && refr) {
                     e = refr_entry;

@@ -42,7 +42,8 @@ struct Plane {
 struct Instance {
     vec4 world_to_object[3];  // rows of M^-1 (xyz linear part, w translation)
     uint blas_root;           // root node of the mesh's bottom-level BVH
-    uint _pad[3];
+    float inverse_error;      // max |M^-1 M - I| of the two stored matrices
+    uint _pad[2];
     vec4 object_to_world[3];  // rows of M
 };
 

@@ -170,6 +170,54 @@ impl Scene {
         s
     }
 
+    /// `scene` under `p ↦ scale·p + offset`: geometry, instances, lights and camera. Point
+    /// and spot intensities are scaled by scale², so that irradiance, and the image, stay
+    /// the same; radiances and directional irradiances are scale-free.
+    pub fn transformed(&self, scale: f32, offset: glam::Vec3) -> Scene {
+        let f = |p: glam::Vec3| p * scale + offset;
+        let mut s = self.clone();
+        for m in &mut s.meshes {
+            m.positions.iter_mut().for_each(|p| *p = f(*p));
+        }
+        let m4 =
+            glam::Mat4::from_translation(offset) * glam::Mat4::from_scale(glam::Vec3::splat(scale));
+        for i in &mut s.instanced {
+            i.transforms.iter_mut().for_each(|t| *t = m4 * *t);
+        }
+        for sp in &mut s.spheres {
+            sp.center = f(sp.center);
+            sp.radius *= scale;
+        }
+        for pl in &mut s.planes {
+            pl.point = f(pl.point);
+        }
+        for l in &mut s.lights {
+            match l {
+                Light::Point {
+                    position,
+                    intensity,
+                    range,
+                    ..
+                }
+                | Light::Spot {
+                    position,
+                    intensity,
+                    range,
+                    ..
+                } => {
+                    *position = f(*position);
+                    *intensity *= scale * scale;
+                    *range = range.map(|r| r * scale);
+                }
+                Light::Directional { .. } => {}
+            }
+        }
+        s.camera.eye = f(s.camera.eye);
+        s.camera.center = f(s.camera.center);
+        s.camera.ortho_half_height = s.camera.ortho_half_height.map(|h| h * scale);
+        s
+    }
+
     /// Checks everything the renderers rely on, naming the offending element.
     pub fn validate(&self) -> Result<(), SceneError> {
         let nmat = self.materials.len() as u32;

@@ -69,7 +69,7 @@ macro_rules! precision {
                 }
                 let sp = $m::shade::surface_point(s, o, d, &h);
                 Some((
-                    to_f64($m::intersect::offset_ray(sp.p, sp.ng)),
+                    to_f64($m::intersect::offset_ray(sp.p, sp.ng, sp.err)),
                     to_f64(sp.ng),
                 ))
             }

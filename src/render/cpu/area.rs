@@ -3,7 +3,7 @@
 
 use super::float::{v3, PI, R, V2, V3};
 
-use super::intersect::offset_ray;
+use super::intersect::{offset_ray, GAMMA_5, GAMMA_7};
 use crate::gpu_types::{self as gt, AreaLight};
 
 pub fn basis(n: V3) -> (V3, V3) {
@@ -34,7 +34,7 @@ pub fn choose(lights: &[AreaLight], u: R) -> usize {
 pub fn sample(a: &AreaLight, p: V3, u: V2) -> Option<(V3, V3)> {
     let radiance = v3(a.radiance);
     let p0 = v3(a.p0);
-    let (q, nq, weight);
+    let (q, nq, weight, err);
     if a.kind == gt::AREA_SPHERE {
         let to_c = p0 - p;
         let d2 = to_c.dot(to_c);
@@ -56,6 +56,7 @@ pub fn sample(a: &AreaLight, p: V3, u: V2) -> Option<(V3, V3)> {
         let t = d * cos_t - (r2 - d2 * sin2_t).max(0.0).sqrt();
         q = p + t * l;
         nq = (q - p0).normalize();
+        err = GAMMA_7 * (p.abs() + (t * l).abs() + p0.abs() + V3::splat(a.radius as R));
         weight = radiance * (2.0 * PI * one_minus_cos_max);
     } else {
         let (e1, e2) = (v3(a.e1), v3(a.e2));
@@ -67,6 +68,7 @@ pub fn sample(a: &AreaLight, p: V3, u: V2) -> Option<(V3, V3)> {
             area_scale = 0.5;
         }
         q = p0 + s * e1 + t * e2;
+        err = GAMMA_5 * (p0.abs() + (s * e1).abs() + (t * e2).abs());
         let c = e1.cross(e2);
         let len = c.length();
         let to_q = q - p;
@@ -82,5 +84,5 @@ pub fn sample(a: &AreaLight, p: V3, u: V2) -> Option<(V3, V3)> {
         weight = radiance * (area_scale * len * cos_l / d2);
     }
     let side = if nq.dot(p - q) >= 0.0 { nq } else { -nq };
-    Some((offset_ray(q, side), weight))
+    Some((offset_ray(q, side, err), weight))
 }

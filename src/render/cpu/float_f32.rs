@@ -38,23 +38,3 @@ pub fn to_f64(v: V3) -> glam::DVec3 {
 pub fn to_f32(v: V3) -> [f32; 3] {
     v.to_array()
 }
-
-/// Wächter & Binder's ulp-based ray origin offset, bit for bit the shader's
-/// `offset_ray` (see `intersect.glsl`): 256 ulps along the normal, or 2⁻¹⁶ absolute
-/// within 1/32 of the origin where ulps are denormal-small.
-#[inline]
-pub fn offset_ray(p: V3, n: V3) -> V3 {
-    const ORIGIN: f32 = 1.0 / 32.0;
-    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
-    const INT_SCALE: f32 = 256.0;
-    let bump = |p: f32, n: f32| {
-        if p.abs() < ORIGIN {
-            p + FLOAT_SCALE * n
-        } else {
-            let o = (INT_SCALE * n) as i32;
-            let o = if p < 0.0 { -o } else { o };
-            f32::from_bits((p.to_bits() as i32).wrapping_add(o) as u32)
-        }
-    };
-    V3::new(bump(p.x, n.x), bump(p.y, n.y), bump(p.z, n.z))
-}

@@ -32,23 +32,3 @@ pub fn to_f64(v: V3) -> glam::DVec3 {
 pub fn to_f32(v: V3) -> [f32; 3] {
     v.as_vec3().to_array()
 }
-
-/// The f32 offset's rule in f64 units: 256 f64 ulps along the normal, or 2⁻⁴⁵ absolute
-/// within 1/32 of the origin (the f32 constants scaled by 2⁻²⁹, the ratio of the two
-/// precisions, so the offset stays the same number of ulps above the rounding error).
-#[inline]
-pub fn offset_ray(p: V3, n: V3) -> V3 {
-    const ORIGIN: f64 = 1.0 / 32.0;
-    const FLOAT_SCALE: f64 = 1.0 / 35_184_372_088_832.0; // 2^-45
-    const INT_SCALE: f64 = 256.0;
-    let bump = |p: f64, n: f64| {
-        if p.abs() < ORIGIN {
-            p + FLOAT_SCALE * n
-        } else {
-            let o = (INT_SCALE * n) as i64;
-            let o = if p < 0.0 { -o } else { o };
-            f64::from_bits((p.to_bits() as i64).wrapping_add(o) as u64)
-        }
-    };
-    V3::new(bump(p.x, n.x), bump(p.y, n.y), bump(p.z, n.z))
-}

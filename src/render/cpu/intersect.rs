@@ -3,7 +3,7 @@
 //! Generic over the precision (`R`, `V3` from `float_f32.rs` / `float_f64.rs`).
 use glam::BVec3;
 
-pub use super::float::{offset_ray, INF};
+pub use super::float::INF;
 use super::float::{R, ROBUST_EXIT, V3};
 
 /// γₙ = nε/(1 − nε), the bound on n roundings, for this precision's ε.
@@ -11,8 +11,26 @@ const fn gamma(n: R) -> R {
     n * (R::EPSILON / 2.0) / (1.0 - n * (R::EPSILON / 2.0))
 }
 const GAMMA_2: R = gamma(2.0) * (1.0 + R::EPSILON);
-const GAMMA_3: R = gamma(3.0) * (1.0 + R::EPSILON);
-const GAMMA_5: R = gamma(5.0) * (1.0 + R::EPSILON);
+pub const GAMMA_3: R = gamma(3.0) * (1.0 + R::EPSILON);
+pub const GAMMA_5: R = gamma(5.0) * (1.0 + R::EPSILON);
+pub const GAMMA_7: R = gamma(7.0) * (1.0 + R::EPSILON);
+
+/// Error-bound ray offset (pbrt-v4; see `offset_ray` in `intersect.glsl`): `p` moved
+/// along `n` past its error box `err`, then rounded once more away from `p`.
+#[inline]
+pub fn offset_ray(p: V3, n: V3, err: V3) -> V3 {
+    let d = n.abs().dot(err);
+    let off = d * n;
+    let mut po = p + off;
+    for i in 0..3 {
+        if off[i] > 0.0 {
+            po[i] = po[i].next_up();
+        } else if off[i] < 0.0 {
+            po[i] = po[i].next_down();
+        }
+    }
+    po
+}
 
 /// The per-ray permutation and shear of the watertight triangle test (`RayShear` in
 /// `intersect.glsl`): `k = (kx, ky, kz)` with `kz` the axis of the largest component of
@@ -115,12 +133,20 @@ pub fn sphere(o: V3, d: V3, center: V3, radius: R, tmax: R) -> Option<R> {
     if q == 0.0 {
         return None;
     }
+    // Each root with its rounding error; a root within it of 0 is not trusted (see
+    // `intersect.glsl`).
     let t0 = c / q;
     let t1 = q / a;
-    let (near, far) = (t0.min(t1), t0.max(t1));
-    if near > 0.0 && near < tmax {
+    let e0 = GAMMA_7 * ((f.dot(f) + radius * radius) / q.abs() + t0.abs());
+    let e1 = GAMMA_7 * t1.abs();
+    let ((near, en), (far, ef)) = if t0 <= t1 {
+        ((t0, e0), (t1, e1))
+    } else {
+        ((t1, e1), (t0, e0))
+    };
+    if near > en && near < tmax {
         Some(near)
-    } else if far > 0.0 && far < tmax {
+    } else if far > ef && far < tmax {
         Some(far)
     } else {
         None
@@ -285,13 +311,23 @@ mod tests {
     }
 
     #[test]
-    fn offset_moves_off_the_surface_at_every_scale() {
-        for scale in [1e-3 as R, 1.0, 1e3, 1e6] {
+    fn offset_clears_the_error_box_at_every_scale() {
+        for scale in [1e-4 as R, 1e-3, 1.0, 1e3, 1e6] {
             let p = V3::new(0.7, -0.3, 0.55) * scale;
-            let n = V3::new(0.0, 1.0, 0.0);
-            let q = offset_ray(p, n);
-            assert!(q.y > p.y, "scale {scale}");
+            let err = GAMMA_7 * p.abs();
+            // Along an axis: past the error box, the other coordinates untouched.
+            let q = offset_ray(p, V3::Y, err);
+            assert!(q.y > p.y + err.y, "scale {scale}");
             assert_eq!((q.x, q.z), (p.x, p.z));
+            // Along a diagonal: the point moves by at least <|n|, err> along n.
+            let n = V3::new(1.0, -1.0, 1.0).normalize();
+            let q = offset_ray(p, n, err);
+            assert!((q - p).dot(n) >= n.abs().dot(err), "scale {scale}");
+            // And the offset is relative: tiny for a tiny scene.
+            assert!((q - p).length() < 1e-5 * scale, "scale {scale}");
         }
+        // An exact point is not moved (the intersection tests' bounds on t reject what
+        // a ray from exactly on a surface could find at t ≈ 0).
+        assert_eq!(offset_ray(V3::ONE, V3::Y, V3::ZERO), V3::ONE);
     }
 }

@@ -6,7 +6,7 @@ use glam::UVec4;
 use super::float::{v3, ONE_MINUS_EPS, PI, R, V2, V3};
 
 use super::brdf::{brdf_cos, fresnel_dielectric, fresnel_term, has_fresnel, has_lobe};
-use super::intersect::offset_ray;
+use super::intersect::{offset_ray, GAMMA_3, GAMMA_5, GAMMA_7};
 use super::traverse::{trace_ray, Hit, HIT_PLANE, NO_HIT, NO_INSTANCE};
 use crate::gpu_types::{self as gt, Material, PushConstants};
 use crate::scene::flatten::FlatScene;
@@ -24,6 +24,8 @@ fn reflect(d: V3, n: V3) -> V3 {
 /// the front face was hit, and the material.
 pub struct SurfacePoint {
     pub p: V3,
+    /// Bound on the absolute rounding error of `p`, per component.
+    pub err: V3,
     pub ng: V3,
     pub ns: V3,
     pub front: bool,
@@ -34,7 +36,7 @@ pub struct SurfacePoint {
 /// `o + t·d` (see `surface_point` in shade.glsl).
 pub fn surface_point(scene: &FlatScene, o: V3, d: V3, hit: &Hit) -> SurfacePoint {
     let q = o + hit.t * d;
-    let p;
+    let (p, err);
     let (mut ng, mut ns, material);
     if hit.kind == HIT_PLANE {
         let pl = &scene.planes[hit.index as usize];
@@ -42,6 +44,7 @@ pub fn surface_point(scene: &FlatScene, o: V3, d: V3, hit: &Hit) -> SurfacePoint
         ns = ng;
         material = pl.material;
         p = q - (ng.dot(q) - pl.offset as R) * ng;
+        err = GAMMA_7 * (q.abs() + V3::splat((pl.offset as R).abs()));
     } else {
         let prim = &scene.prims[hit.index as usize];
         material = prim.material;
@@ -50,20 +53,41 @@ pub fn surface_point(scene: &FlatScene, o: V3, d: V3, hit: &Hit) -> SurfacePoint
             ng = (q - p0).normalize();
             ns = ng;
             p = p0 + prim.p1[0] as R * ng;
+            err = GAMMA_5 * (p0.abs() + V3::splat(prim.p1[0] as R));
         } else {
             // The barycentric point, in world space (see shade.glsl).
-            let bary = (1.0 - hit.u - hit.v) * p0 + hit.u * v3(prim.p1) + hit.v * v3(prim.p2);
-            p = if hit.instance != NO_INSTANCE {
-                let w = scene.instances[hit.instance as usize].object_to_world;
+            let (b0, b1, b2) = (
+                (1.0 - hit.u - hit.v) * p0,
+                hit.u * v3(prim.p1),
+                hit.v * v3(prim.p2),
+            );
+            let bary = b0 + b1 + b2;
+            let e = GAMMA_7 * (b0.abs() + b1.abs() + b2.abs());
+            (p, err) = if hit.instance != NO_INSTANCE {
+                let ins = &scene.instances[hit.instance as usize];
+                let w = ins.object_to_world;
+                let kappa = ins.inverse_error as R;
+                let lin = |k: usize| v3([w[k][0], w[k][1], w[k][2]]);
                 let row = |k: usize| {
                     w[k][0] as R * bary.x
                         + w[k][1] as R * bary.y
                         + w[k][2] as R * bary.z
                         + w[k][3] as R
                 };
-                V3::new(row(0), row(1), row(2))
+                let ap = bary.abs();
+                // The point's error through M, M's own rounding, and the mismatch of
+                // M and the stored M⁻¹ (see `instance_to_world` in buffers.glsl).
+                let bound = |k: usize| {
+                    let mp = lin(k).abs().dot(ap) + (w[k][3] as R).abs();
+                    let size = lin(k).abs().dot(V3::ONE);
+                    lin(k).abs().dot(e) + GAMMA_3 * mp + 3.0 * kappa * (mp + size)
+                };
+                (
+                    V3::new(row(0), row(1), row(2)),
+                    V3::new(bound(0), bound(1), bound(2)),
+                )
             } else {
-                bary
+                (bary, e)
             };
             let mut g = (v3(prim.p1) - p0).cross(v3(prim.p2) - p0);
             // No normals buffer: the scene has no vertex normals (flat shading only).
@@ -98,6 +122,7 @@ pub fn surface_point(scene: &FlatScene, o: V3, d: V3, hit: &Hit) -> SurfacePoint
     let ns = if ns.dot(d) < 0.0 { ns } else { ng };
     SurfacePoint {
         p,
+        err,
         ng,
         ns,
         front,
@@ -185,7 +210,7 @@ fn direct_light(
     if kd == V3::ZERO && !lobe {
         return V3::ZERO;
     }
-    let origin = offset_ray(s.p, s.ng);
+    let origin = offset_ray(s.p, s.ng, s.err);
     let mut sum = V3::ZERO;
     let (points, directionals) = scene.lights.split_at(pc.num_point_lights as usize);
     for light in points {
@@ -237,6 +262,14 @@ fn direct_light(
             if dist == 0.0 {
                 continue;
             }
+            // Stop short of the light's own surface (see shade.glsl).
+            let size = if a.kind == gt::AREA_SPHERE {
+                2.0 * a.radius as R
+            } else {
+                v3(a.e1).length() + v3(a.e2).length()
+            };
+            let dir = to_q / dist;
+            let dist = dist - 16.0 * GAMMA_7 * (dist + size);
             area_sum += light_contribution(
                 scene,
                 pc,
@@ -245,7 +278,7 @@ fn direct_light(
                 origin,
                 m,
                 kd,
-                to_q / dist,
+                dir,
                 dist,
                 weight / a.pmf as R,
                 area_lobe,
@@ -344,7 +377,7 @@ pub fn trace_path(
                 let refl = worth_tracing(refl_weight, pc.min_throughput as R);
                 let refr = worth_tracing(refr_weight, pc.min_throughput as R);
                 let refr_entry = PathEntry {
-                    origin: offset_ray(s.p, -s.ng),
+                    origin: offset_ray(s.p, -s.ng, s.err),
                     dir: refr_dir,
                     weight: refr_weight,
                     depth: e.depth + 1,
@@ -362,7 +395,7 @@ pub fn trace_path(
                         }
                     }
                     next = Some(PathEntry {
-                        origin: offset_ray(s.p, s.ng),
+                        origin: offset_ray(s.p, s.ng, s.err),
                         dir: r,
                         weight: refl_weight,
                         depth: e.depth + 1,

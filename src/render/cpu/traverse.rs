@@ -43,7 +43,24 @@ fn intersect_prim(
         let (r0, r1, r2) = (row(0), row(1), row(2));
         let oo = V3::new(r0.0.dot(o) + r0.1, r1.0.dot(o) + r1.1, r2.0.dot(o) + r2.1);
         let od = V3::new(r0.0.dot(d), r1.0.dot(d), r2.0.dot(d));
-        traverse(scene, ins.blas_root, oo, od, any_hit, p.material, hit);
+        // Hits closer than the transformed origin's rounding are rejected (bvh.glsl).
+        let ao = o.abs();
+        let oerr = intersect::GAMMA_3
+            * V3::new(
+                r0.0.abs().dot(ao) + r0.1.abs(),
+                r1.0.abs().dot(ao) + r1.1.abs(),
+                r2.0.abs().dot(ao) + r2.1.abs(),
+            );
+        let tmin = od.abs().dot(oerr) / od.dot(od);
+        traverse(
+            scene,
+            ins.blas_root,
+            oo,
+            od,
+            any_hit,
+            (p.material, tmin),
+            hit,
+        );
         return;
     }
     if p.kind == gt::PRIM_TRIANGLE {
@@ -119,7 +136,7 @@ pub fn trace_ray(
     if intersect_planes(scene, pc, o, d, any_hit, &mut hit) || pc.num_prims == 0 {
         return hit;
     }
-    traverse(scene, 0, o, d, any_hit, NO_INSTANCE, &mut hit);
+    traverse(scene, 0, o, d, any_hit, (NO_INSTANCE, 0.0), &mut hit);
     hit
 }
 
@@ -133,7 +150,7 @@ fn traverse(
     o: V3,
     d: V3,
     any_hit: bool,
-    instance: u32,
+    (instance, tmin): (u32, R),
     hit: &mut Hit,
 ) {
     let nodes = &scene.nodes;
@@ -160,6 +177,7 @@ fn traverse(
                     let p = &scene.prims[i as usize];
                     if let Some((t, u, v)) =
                         intersect::triangle_sheared(o, &shear, v3(p.p0), v3(p.p1), v3(p.p2), hit.t)
+                            .filter(|h| h.0 > tmin)
                     {
                         *hit = Hit {
                             t,

@@ -1,0 +1,72 @@
+//! `ashray stability`: runs every case of the numerical-stability report (issue #6,
+//! `ashray::stability`) and prints, and writes as JSON and Markdown, one row per case.
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+
+use ashray::render::gpu::GpuRenderer;
+use ashray::stability::{images, markdown, rays};
+
+use crate::DeviceArgs;
+
+#[derive(Args)]
+pub struct StabilityArgs {
+    /// Output folder for stability.json and stability.md.
+    #[arg(long, default_value = "stability-out")]
+    out: PathBuf,
+    /// Smaller images and ray sets (what the test suite runs).
+    #[arg(long)]
+    quick: bool,
+    /// Also the 16384×16384 image of case 10 (minutes on lavapipe).
+    #[arg(long)]
+    full: bool,
+    /// Measure the CPU f32 path only (no Vulkan device needed).
+    #[arg(long)]
+    no_gpu: bool,
+    #[command(flatten)]
+    dev: DeviceArgs,
+}
+
+pub fn run(a: &StabilityArgs) -> Result<()> {
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("{}: cannot create the output folder", a.out.display()))?;
+    eprintln!("ray sets (CPU reference, f32 and f64) ...");
+    let mut outcomes = rays::all(a.quick);
+    let gpu = if a.no_gpu {
+        None
+    } else {
+        let ctx = crate::context_for(&a.dev)?;
+        Some(GpuRenderer::new(ctx)?)
+    };
+    eprintln!(
+        "scenes ({}, CPU f32 and the f64 reference) ...",
+        gpu.as_ref()
+            .map_or("no GPU".to_string(), |g| g.context().info.name.clone())
+    );
+    let runner = images::Runner {
+        gpu: gpu.as_ref(),
+        quick: a.quick,
+        full: a.full,
+    };
+    outcomes.extend(images::all(&runner));
+    drop(gpu);
+    let table = markdown(&outcomes);
+    println!("{table}");
+    let md = a.out.join("stability.md");
+    std::fs::write(&md, &table).with_context(|| format!("{}: cannot write", md.display()))?;
+    let json = a.out.join("stability.json");
+    std::fs::write(&json, serde_json::to_string_pretty(&outcomes)?)
+        .with_context(|| format!("{}: cannot write", json.display()))?;
+    let failed = outcomes.iter().filter(|o| !o.pass).count();
+    eprintln!(
+        "{} cases, {failed} out of bounds; wrote {} and {}",
+        outcomes.len(),
+        md.display(),
+        json.display()
+    );
+    if failed > 0 {
+        bail!("{failed} stability case(s) out of bounds");
+    }
+    Ok(())
+}
