@@ -17,6 +17,8 @@ layout(std430, set = 1, binding = 4) buffer ProbeMaterials { Material probe_mate
 layout(std430, set = 1, binding = 5) buffer ProbeLights { Light probe_lights[]; };
 layout(std430, set = 1, binding = 6) buffer ProbeInstances { Instance probe_instances[]; };
 layout(std430, set = 1, binding = 7) buffer ProbeAreaLights { AreaLight probe_area_lights[]; };
+layout(std430, set = 1, binding = 8) buffer ProbeQueryRays { QueryRay probe_query_rays[]; };
+layout(std430, set = 1, binding = 9) buffer ProbeQueryHits { QueryHit probe_query_hits[]; };
 
 void main() {
     uint i = gl_GlobalInvocationID.x;
@@ -28,5 +30,7 @@ void main() {
     probe_lights[i + 1u] = probe_lights[i];
     probe_instances[i + 1u] = probe_instances[i];
     probe_area_lights[i + 1u] = probe_area_lights[i];
+    probe_query_rays[i + 1u] = probe_query_rays[i];
+    probe_query_hits[i + 1u] = probe_query_hits[i];
     counters[i].primary = pc.width + uint(out_pixels.length());
 }

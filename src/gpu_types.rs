@@ -227,6 +227,36 @@ pub struct AreaLight {
     pub pmf: f32,
 }
 
+/// [`QueryRay::flags`]: stop at the first hit (a shadow ray).
+pub const QUERY_ANY_HIT: u32 = 1;
+/// [`QueryRay::flags`]: also report the renderer's spawn point at the hit (the surface
+/// point moved past its error bound along the geometric normal facing the ray).
+pub const QUERY_SPAWN: u32 = 2;
+
+/// One ray of a ray set traced by `shaders/rays.comp` (the stability report), 32 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct QueryRay {
+    pub origin: [f32; 3],
+    pub tmax: f32,
+    pub dir: [f32; 3],
+    pub flags: u32,
+}
+
+/// What `shaders/rays.comp` found for a [`QueryRay`], 32 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct QueryHit {
+    /// With [`QUERY_SPAWN`]: the spawn point; else zero.
+    pub point: [f32; 3],
+    /// Hit distance, or −1 for a miss.
+    pub t: f32,
+    /// With [`QUERY_SPAWN`]: the unit geometric normal facing the ray.
+    pub normal: [f32; 3],
+    /// The hit primitive (or plane), `u32::MAX` for a miss.
+    pub index: u32,
+}
+
 /// Push constants of `trace.comp`: 128 bytes, exactly the minimum Vulkan guarantees.
 ///
 /// The camera basis is pre-scaled on the host: `u_scaled = tan(fovx/2)·u`,
@@ -294,6 +324,8 @@ mod tests {
         assert_eq!(std::mem::size_of::<Plane>(), 32);
         assert_eq!(std::mem::size_of::<Material>(), 112);
         assert_eq!(std::mem::size_of::<AreaLight>(), 64);
+        assert_eq!(std::mem::size_of::<QueryRay>(), 32);
+        assert_eq!(std::mem::size_of::<QueryHit>(), 32);
         assert_eq!(std::mem::size_of::<Light>(), 64);
         assert_eq!(std::mem::size_of::<Instance>(), 112);
         assert_eq!(std::mem::size_of::<PushConstants>(), 128);

@@ -31,14 +31,14 @@ pub struct StabilityArgs {
 pub fn run(a: &StabilityArgs) -> Result<()> {
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("{}: cannot create the output folder", a.out.display()))?;
-    eprintln!("ray sets (CPU reference, f32 and f64) ...");
-    let mut outcomes = rays::all(a.quick);
     let gpu = if a.no_gpu {
         None
     } else {
         let ctx = crate::context_for(&a.dev)?;
         Some(GpuRenderer::new(ctx)?)
     };
+    eprintln!("ray sets (GPU, CPU reference in f32 and f64) ...");
+    let mut outcomes = rays::all(gpu.as_ref(), a.quick);
     eprintln!(
         "scenes ({}, CPU f32 and the f64 reference) ...",
         gpu.as_ref()

@@ -118,6 +118,8 @@ fn rust_structs_match_the_glsl_layout() {
     check_struct!(r, "Material", Material, [base_color, kind, specular, shininess, emission, ior, attenuation, reflectance, conductor_n, model, conductor_k, fresnel, roughness, unlit, _pad], runtime_array: true);
     check_struct!(r, "Light", Light, [position, kind, intensity, range, direction, angle_scale, angle_offset, _pad], runtime_array: true);
     check_struct!(r, "AreaLight", AreaLight, [p0, kind, e1, radius, e2, cdf, radiance, pmf], runtime_array: true);
+    check_struct!(r, "QueryRay", QueryRay, [origin, tmax, dir, flags], runtime_array: true);
+    check_struct!(r, "QueryHit", QueryHit, [point, t, normal, index], runtime_array: true);
     check_struct!(r, "Instance", Instance, [world_to_object, blas_root, inverse_error, _pad, object_to_world], runtime_array: true);
     check_struct!(r, "RayCounters", RayCounters, [primary, shadow, secondary, dropped, truncated, high], runtime_array: true);
     check_struct!(

@@ -14,8 +14,14 @@ fn assert_all_pass(outcomes: &[Outcome]) {
 }
 
 #[test]
-fn ray_sets_meet_their_bounds() {
-    assert_all_pass(&rays::all(true));
+fn ray_sets_meet_their_bounds_on_gpu_and_cpu() {
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    let outcomes = rays::all(Some(&gpu), true);
+    drop(gpu);
+    assert_clean(&messages);
+    assert!(outcomes.iter().any(|o| o.name.contains("GPU")));
+    assert_all_pass(&outcomes);
 }
 
 #[test]

@@ -92,7 +92,28 @@ bool intersect_triangle(vec3 o, RayShear r, vec3 a, vec3 b, vec3 c, float tmax,
     float max_e = max(max(abs(eu), abs(ev)), abs(ew));
     float delta_t = 3.0 * (GAMMA_3 * max_e * max_z + delta_e * max_z + delta_z * max_e)
                   * abs(inv_det / r.s.z);
-    return t > delta_t;
+    if (t > delta_t) return true;
+    // That bound is loose for small triangles far from the origin seen at grazing
+    // angles (the sheared coordinates carry the rounding of the whole distance): a
+    // true hit could be thrown away, and a ray would leak between two triangles. So
+    // before rejecting, ask the plane through the triangle, whose distance along the
+    // ray t_p = <n, a - o>/<n, d> has a much smaller error: |n| from rounded edges,
+    // each sum with its own γ (bounds of the same kind, pbrt-v4 §6.8).
+    vec3 e1 = pb - pa;
+    vec3 e2 = pc - pa;
+    vec3 n = cross(e1, e2);
+    vec3 a1 = abs(e1);
+    vec3 a2 = abs(e2);
+    vec3 n_abs = vec3(a1.y * a2.z + a1.z * a2.y, a1.z * a2.x + a1.x * a2.z, a1.x * a2.y + a1.y * a2.x);
+    vec3 dir = vec3(0.0);
+    dir[r.k.x] = r.s.x;
+    dir[r.k.y] = r.s.y;
+    dir[r.k.z] = r.s.z;
+    float nd = dot(n, dir);
+    float tp = dot(n, pa) / nd;
+    float err_num = GAMMA_7 * dot(n_abs + abs(n), abs(pa));
+    float err_nd = GAMMA_7 * dot(n_abs + abs(n), abs(dir));
+    return tp > (err_num + abs(tp) * err_nd) / abs(nd);
 }
 
 // Sphere: <d,d>t² + 2<d,f>t + <f,f> - r² = 0 with f = o - c. Departs from the seed's

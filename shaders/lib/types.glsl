@@ -110,6 +110,24 @@ struct Light {
     float _pad[3];
 };
 
+// A ray of a ray set and what rays.comp found for it (src/gpu_types.rs: QueryRay, QueryHit).
+const uint QUERY_ANY_HIT = 1u;
+const uint QUERY_SPAWN = 2u;
+
+struct QueryRay {
+    vec3 origin;
+    float tmax;
+    vec3 dir;
+    uint flags;
+};
+
+struct QueryHit {
+    vec3 point;
+    float t;       // -1: a miss
+    vec3 normal;
+    uint index;
+};
+
 struct RayCounters {
     uint primary;
     uint shadow;

@@ -28,7 +28,7 @@ use gpu_allocator::MemoryLocation;
 
 use super::specialize::Specialization;
 use super::{frame_constants, Image, RayCounts, RenderSettings, RenderStats, TimingSource};
-use crate::gpu_types::{PrimNormals, PushConstants, RayCounters};
+use crate::gpu_types::{PrimNormals, PushConstants, QueryHit, QueryRay, RayCounters};
 use crate::scene::flatten::FlatScene;
 use crate::vk::{
     Buffer, Commands, ComputePipeline, DescriptorSet, PipelineCache, Timestamps, VulkanContext,
@@ -36,6 +36,8 @@ use crate::vk::{
 
 /// SPIR-V of the kernel, compiled by build.rs.
 pub const TRACE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/trace.spv"));
+/// The ray-set kernel (shaders/rays.comp), for the stability report.
+pub const RAYS_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/rays.spv"));
 
 /// Camera samples per tile by default, the unit of tiling (about a second of lavapipe
 /// time on the heaviest built-in scene).
@@ -377,17 +379,120 @@ impl GpuRenderer {
 
     /// Renders with a given specialization. It must include every feature the scene
     /// uses (a superset, such as [`Specialization::full`], is always correct).
-    pub fn render_with(
-        &self,
-        scene: &FlatScene,
-        s: &RenderSettings,
-        spec: Specialization,
-    ) -> Result<(Image, RenderStats, GpuReport)> {
-        let base = frame_constants(scene, s)?;
+    /// Traces a ray set with the renderer's own traversal and intersection code
+    /// (`shaders/rays.comp`, the full pipeline's features): the GPU side of the
+    /// stability report's ray cases.
+    pub fn trace_rays(&self, scene: &FlatScene, rays: &[QueryRay]) -> Result<Vec<QueryHit>> {
+        if rays.is_empty() {
+            return Ok(Vec::new());
+        }
         let ctx = &self.ctx;
+        let s = RenderSettings {
+            width: 1,
+            height: 1,
+            spp: 1,
+            ..Default::default()
+        };
+        let pc = frame_constants(scene, &s)?;
+        let spec = self.full_specialization(scene, &s);
         let cmds = Commands::new(ctx)?;
+        let (scene_buffers, _) = self.upload_scene(&cmds, scene, &spec)?;
+        let bytes = std::mem::size_of_val(rays) as u64;
+        // Host-visible both ways: the rays are written once and the hits read once, so
+        // a staging copy would only add work.
+        let mut ray_buf = Buffer::new(
+            ctx,
+            "query rays",
+            bytes,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            MemoryLocation::CpuToGpu,
+        )?;
+        ray_buf.write(bytemuck::cast_slice(rays));
+        let hit_buf = Buffer::new(
+            ctx,
+            "query hits",
+            bytes,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            MemoryLocation::GpuToCpu,
+        )?;
+        // trace.comp's output and counters (bindings 6, 7) are declared but unused here.
+        let unused = Buffer::new(
+            ctx,
+            "unused output",
+            32,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            MemoryLocation::GpuOnly,
+        )?;
+        let mut types = BINDING_TYPES.to_vec();
+        types.extend([vk::DescriptorType::STORAGE_BUFFER; 2]);
+        let pipeline = ComputePipeline::new(
+            ctx,
+            RAYS_SPV,
+            &types,
+            std::mem::size_of::<PushConstants>() as u32,
+            &spec.constants(self.group),
+            self.cache.raw,
+        )?;
+        let mut bindings: Vec<&Buffer> = scene_buffers.bindings().collect();
+        bindings.push(&unused);
+        bindings.push(&unused);
+        bindings.extend(scene_buffers.uniform_bindings());
+        bindings.push(scene_buffers.part(6));
+        bindings.push(scene_buffers.part(7));
+        bindings.push(&ray_buf);
+        bindings.push(&hit_buf);
+        let set = DescriptorSet::new(&pipeline, &bindings)?;
+        let group = self.group[0] * self.group[1];
+        let groups = (rays.len() as u32).div_ceil(group);
+        cmds.run(|d, cmd| {
+            // SAFETY: recording into a command buffer in the recording state; every
+            // handle lives until `run` has waited for the submission's fence.
+            unsafe {
+                d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline.pipeline);
+                d.cmd_bind_descriptor_sets(
+                    cmd,
+                    vk::PipelineBindPoint::COMPUTE,
+                    pipeline.layout,
+                    0,
+                    &[set.set],
+                    &[],
+                );
+                d.cmd_push_constants(
+                    cmd,
+                    pipeline.layout,
+                    vk::ShaderStageFlags::COMPUTE,
+                    0,
+                    bytemuck::bytes_of(&pc),
+                );
+                d.cmd_dispatch(cmd, groups, 1, 1);
+                // Shader writes → host reads of the hits (made visible by the fence wait).
+                let to_host = [vk::MemoryBarrier::default()
+                    .src_access_mask(vk::AccessFlags::SHADER_WRITE)
+                    .dst_access_mask(vk::AccessFlags::HOST_READ)];
+                d.cmd_pipeline_barrier(
+                    cmd,
+                    vk::PipelineStageFlags::COMPUTE_SHADER,
+                    vk::PipelineStageFlags::HOST,
+                    vk::DependencyFlags::empty(),
+                    &to_host,
+                    &[],
+                    &[],
+                );
+            }
+        })
+        .context("tracing a ray set")?;
+        Ok(bytemuck::cast_slice::<u8, QueryHit>(&hit_buf.read()[..bytes as usize]).to_vec())
+    }
 
-        let t0 = Instant::now();
+    /// Uploads the scene buffers `spec` reads; returns them with the names of those left
+    /// out (bound to the placeholder instead).
+    fn upload_scene(
+        &self,
+        cmds: &Commands,
+        scene: &FlatScene,
+        spec: &Specialization,
+    ) -> Result<(SceneBuffers, Vec<&'static str>)> {
+        let ctx = &self.ctx;
         // A buffer the specialised shader never reads is not allocated or uploaded: its
         // binding gets one shared 16-byte placeholder (Vulkan needs every binding bound).
         let f = &scene.features;
@@ -451,7 +556,22 @@ impl GpuRenderer {
         }
         let buffers_left_out: Vec<&'static str> =
             parts.iter().filter(|p| !p.2).map(|p| p.0).collect();
-        let scene_buffers = self.upload(&cmds, &parts, [spec.uniform_nodes, spec.uniform_prims])?;
+        let scene_buffers = self.upload(cmds, &parts, [spec.uniform_nodes, spec.uniform_prims])?;
+        Ok((scene_buffers, buffers_left_out))
+    }
+
+    pub fn render_with(
+        &self,
+        scene: &FlatScene,
+        s: &RenderSettings,
+        spec: Specialization,
+    ) -> Result<(Image, RenderStats, GpuReport)> {
+        let base = frame_constants(scene, s)?;
+        let ctx = &self.ctx;
+        let cmds = Commands::new(ctx)?;
+
+        let t0 = Instant::now();
+        let (scene_buffers, buffers_left_out) = self.upload_scene(&cmds, scene, &spec)?;
         let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
 
         let tiles = tiles(s, self.samples_per_tile);

@@ -6,78 +6,136 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
 use super::{ErrorStat, Outcome};
-use crate::gpu_types::PushConstants;
+use crate::gpu_types::{self as gt, PushConstants, QueryRay};
 use crate::render::cpu::{double, single};
+use crate::render::gpu::GpuRenderer;
 use crate::render::{frame_constants, RenderSettings};
 use crate::rng::random;
 use crate::scene::builtin::{diffuse, icosphere, quad};
 use crate::scene::flatten::FlatScene;
 use crate::scene::{Camera, Mesh, Scene, Sphere};
 
-/// One precision of the CPU reference, for the ray sets (rays are given in f64 and
-/// rounded to the precision traced).
-pub trait Precision: Sync {
-    const NAME: &'static str;
-    /// Closest (or any) hit for `0 < t < tmax`: (t, prim index).
-    fn trace(
-        s: &FlatScene,
-        pc: &PushConstants,
-        o: DVec3,
-        d: DVec3,
-        tmax: f64,
-        any: bool,
-    ) -> Option<(f64, u32)>;
-    /// The first hit of the ray, made into the renderer's spawn point for secondary and
-    /// shadow rays (the surface point, offset along the geometric normal facing the
-    /// ray), with that normal.
-    fn spawn(s: &FlatScene, pc: &PushConstants, o: DVec3, d: DVec3) -> Option<(DVec3, DVec3)>;
+/// A ray of a set: origin, direction, tmax (`f64::MAX`: none), and whether it is a
+/// shadow ray (any hit) or a spawning one (report the renderer's spawn point).
+#[derive(Clone, Copy, Debug)]
+pub struct Ray {
+    pub o: DVec3,
+    pub d: DVec3,
+    pub tmax: f64,
+    pub any_hit: bool,
+    pub spawn: bool,
 }
 
-macro_rules! precision {
+impl Ray {
+    fn closest(o: DVec3, d: DVec3) -> Ray {
+        Ray {
+            o,
+            d,
+            tmax: f64::MAX,
+            any_hit: false,
+            spawn: false,
+        }
+    }
+}
+
+/// What a ray found: distance, primitive, and (for spawning rays) the spawn point and
+/// the geometric normal facing the ray.
+#[derive(Clone, Copy, Debug)]
+pub struct Found {
+    pub t: f64,
+    pub index: u32,
+    pub spawn: DVec3,
+    pub normal: DVec3,
+}
+
+/// Something that traces ray sets: the GPU (`shaders/rays.comp`) or the CPU reference
+/// in f32 or f64. Rays are given in f64 and rounded to the precision traced.
+pub trait Tracer: Sync {
+    fn name(&self) -> &'static str;
+    fn trace(&self, scene: &FlatScene, pc: &PushConstants, rays: &[Ray]) -> Vec<Option<Found>>;
+}
+
+macro_rules! cpu_tracer {
     ($name:ident, $m:ident, $label:literal) => {
+        /// The CPU reference in this precision.
         pub struct $name;
-        impl Precision for $name {
-            const NAME: &'static str = $label;
-            fn trace(
-                s: &FlatScene,
-                pc: &PushConstants,
-                o: DVec3,
-                d: DVec3,
-                tmax: f64,
-                any: bool,
-            ) -> Option<(f64, u32)> {
-                use $m::float::{from_f64, R};
-                let tmax = if tmax >= f64::MAX {
-                    $m::float::INF
-                } else {
-                    tmax as R
-                };
-                let h = $m::traverse::trace_ray(s, pc, from_f64(o), from_f64(d), tmax, any);
-                (h.index != $m::traverse::NO_HIT).then_some((h.t as f64, h.index))
+        impl Tracer for $name {
+            fn name(&self) -> &'static str {
+                $label
             }
-            fn spawn(
-                s: &FlatScene,
-                pc: &PushConstants,
-                o: DVec3,
-                d: DVec3,
-            ) -> Option<(DVec3, DVec3)> {
-                use $m::float::{from_f64, to_f64, INF};
-                let (o, d) = (from_f64(o), from_f64(d));
-                let h = $m::traverse::trace_ray(s, pc, o, d, INF, false);
-                if h.index == $m::traverse::NO_HIT {
-                    return None;
-                }
-                let sp = $m::shade::surface_point(s, o, d, &h);
-                Some((
-                    to_f64($m::intersect::offset_ray(sp.p, sp.ng, sp.err)),
-                    to_f64(sp.ng),
-                ))
+            fn trace(&self, s: &FlatScene, pc: &PushConstants, rays: &[Ray]) -> Vec<Option<Found>> {
+                use $m::float::{from_f64, to_f64, R};
+                rays.par_iter()
+                    .map(|r| {
+                        let tmax = if r.tmax >= f64::MAX {
+                            $m::float::INF
+                        } else {
+                            r.tmax as R
+                        };
+                        let (o, d) = (from_f64(r.o), from_f64(r.d));
+                        let h = $m::traverse::trace_ray(s, pc, o, d, tmax, r.any_hit);
+                        if h.index == $m::traverse::NO_HIT {
+                            return None;
+                        }
+                        let (mut spawn, mut normal) = (DVec3::ZERO, DVec3::ZERO);
+                        if r.spawn {
+                            let sp = $m::shade::surface_point(s, o, d, &h);
+                            spawn = to_f64($m::intersect::offset_ray(sp.p, sp.ng, sp.err));
+                            normal = to_f64(sp.ng);
+                        }
+                        Some(Found {
+                            t: h.t as f64,
+                            index: h.index,
+                            spawn,
+                            normal,
+                        })
+                    })
+                    .collect()
             }
         }
     };
 }
-precision!(F32, single, "f32");
-precision!(F64, double, "f64");
+cpu_tracer!(CpuF32, single, "CPU f32");
+cpu_tracer!(CpuF64, double, "CPU f64");
+
+/// The GPU path: `shaders/rays.comp` through [`GpuRenderer::trace_rays`].
+pub struct Gpu<'a>(pub &'a GpuRenderer);
+
+impl Tracer for Gpu<'_> {
+    fn name(&self) -> &'static str {
+        "GPU f32"
+    }
+    fn trace(&self, s: &FlatScene, _pc: &PushConstants, rays: &[Ray]) -> Vec<Option<Found>> {
+        let q: Vec<QueryRay> = rays
+            .iter()
+            .map(|r| QueryRay {
+                origin: r.o.as_vec3().to_array(),
+                tmax: if r.tmax >= f64::MAX {
+                    f32::MAX
+                } else {
+                    r.tmax as f32
+                },
+                dir: r.d.as_vec3().to_array(),
+                flags: ((r.any_hit as u32) * gt::QUERY_ANY_HIT)
+                    | ((r.spawn as u32) * gt::QUERY_SPAWN),
+            })
+            .collect();
+        let hits = self
+            .0
+            .trace_rays(s, &q)
+            .expect("the GPU traces the ray set");
+        hits.iter()
+            .map(|h| {
+                (h.t >= 0.0).then(|| Found {
+                    t: h.t as f64,
+                    index: h.index,
+                    spawn: Vec3::from_array(h.point).as_dvec3(),
+                    normal: Vec3::from_array(h.normal).as_dvec3(),
+                })
+            })
+            .collect()
+    }
+}
 
 fn flat_of(meshes: Vec<Mesh>, spheres: Vec<Sphere>) -> (FlatScene, PushConstants) {
     let scene = Scene {
@@ -190,10 +248,11 @@ fn weld(m: Mesh) -> Mesh {
 /// grid that includes the cube's slab planes exactly (|u| = 1: rays running along its
 /// faces and edges). A ray with |u|, |v| ≤ 1 must hit at t = 4 (to within 4 ulps), one
 /// outside must miss; no distance may be NaN.
-pub fn axis_parallel<P: Precision>() -> Outcome {
+pub fn axis_parallel(tr: &dyn Tracer) -> Outcome {
     let (flat, pc) = flat_of(vec![cube()], vec![]);
     let grid = [-1.5, -1.0, -0.999, -0.5, 0.0, 0.5, 0.999, 1.0, 1.5];
-    let (mut rays, mut wrong, mut nan, mut err_max, mut err_sum) = (0u64, 0u64, 0u64, 0.0f64, 0.0);
+    let mut rays = Vec::new();
+    let mut expect = Vec::new();
     for axis in 0..3 {
         for sign in [1.0, -1.0] {
             for zeros in [(0.0, 0.0), (0.0, -0.0), (-0.0, 0.0), (-0.0, -0.0)] {
@@ -208,46 +267,53 @@ pub fn axis_parallel<P: Precision>() -> Outcome {
                         o[axis] = -5.0 * sign;
                         o[ua] = a;
                         o[ub] = b;
-                        let expect = f64::abs(a) <= 1.0 && f64::abs(b) <= 1.0;
-                        rays += 1;
-                        match P::trace(&flat, &pc, o, d, f64::MAX, false) {
-                            Some((t, _)) if t.is_nan() => nan += 1,
-                            Some((t, _)) if expect => {
-                                let e = (t - 4.0).abs() / 4.0;
-                                err_max = err_max.max(e);
-                                err_sum += e;
-                                if e > 4.0 * f32::EPSILON as f64 {
-                                    wrong += 1;
-                                }
-                            }
-                            None if !expect => {}
-                            _ => wrong += 1,
-                        }
+                        rays.push(Ray::closest(o, d));
+                        expect.push(f64::abs(a) <= 1.0 && f64::abs(b) <= 1.0);
                     }
                 }
             }
         }
     }
+    let found = tr.trace(&flat, &pc, &rays);
+    let (mut wrong, mut nan, mut err_max, mut err_sum) = (0u64, 0u64, 0.0f64, 0.0);
+    for (f, &e) in found.iter().zip(&expect) {
+        match f {
+            Some(h) if h.t.is_nan() => nan += 1,
+            Some(h) if e => {
+                let err = (h.t - 4.0).abs() / 4.0;
+                err_max = err_max.max(err);
+                err_sum += err;
+                if err > 4.0 * f32::EPSILON as f64 {
+                    wrong += 1;
+                }
+            }
+            None if !e => {}
+            _ => wrong += 1,
+        }
+    }
+    let n = rays.len() as u64;
+    let stat = Some(ErrorStat {
+        max: err_max,
+        mean: err_sum / n as f64,
+        beyond: wrong as f64 / n as f64,
+    });
+    let gpu = tr.name().starts_with("GPU");
     Outcome {
         case: 1,
         name: format!(
             "axis-parallel rays, ±0 components, origins on slab planes ({})",
-            P::NAME
+            tr.name()
         ),
         reference: "exact: hit at t = 4 iff |u|, |v| ≤ 1".into(),
-        rays,
-        gpu: None,
-        cpu: Some(ErrorStat {
-            max: err_max,
-            mean: err_sum / rays as f64,
-            beyond: wrong as f64 / rays as f64,
-        }),
+        rays: n,
+        gpu: if gpu { stat } else { None },
+        cpu: if gpu { None } else { stat },
         nan_inf: nan,
         leaks: Some(wrong),
         acne: None,
         bound: "0 NaN, 0 missed or false hits, |Δt|/t ≤ 4ε".into(),
         pass: nan == 0 && wrong == 0,
-        note: "leaks column: missed or false hits".into(),
+        note: "leaks column: missed or false hits; error columns: |Δt|/t".into(),
     }
 }
 
@@ -292,7 +358,7 @@ fn targets(m: &Mesh, per_edge: u32) -> Vec<(Vec3, Vec<usize>)> {
         let (pa, pb) = (m.positions[a as usize], m.positions[b as usize]);
         for j in 0..per_edge {
             // Away from the ends, which are vertex targets with their whole fan.
-            let s = 0.01 + 0.98 * random(0x1eaf, i as u32, j, 0);
+            let s = 0.1 + 0.8 * random(0x1eaf, i as u32, j, 0);
             out.push((pa + s * (pb - pa), tris.clone()));
         }
     }
@@ -312,7 +378,7 @@ fn targets(m: &Mesh, per_edge: u32) -> Vec<(Vec3, Vec<usize>)> {
 /// closed meshes, through faces that all face the origin: each must hit the mesh no
 /// further than the target (else it leaked through). Also counted, as the baseline:
 /// rays that pass between the target's own triangles under the seed's Möller–Trumbore.
-pub fn watertight<P: Precision>(name: &str, mesh: &Mesh, rays_per_target: u32) -> Outcome {
+pub fn watertight(tr: &dyn Tracer, name: &str, mesh: &Mesh, rays_per_target: u32) -> Outcome {
     let (flat, pc) = flat_of(vec![mesh.clone()], vec![]);
     let centre = mesh.positions.iter().copied().sum::<Vec3>() / mesh.positions.len() as f32;
     let radius = mesh
@@ -328,11 +394,12 @@ pub fn watertight<P: Precision>(name: &str, mesh: &Mesh, rays_per_target: u32) -
     let normal = |k: usize| (tris[k][1] - tris[k][0]).cross(tris[k][2] - tris[k][0]);
     let per_edge = 4;
     let tg = targets(mesh, per_edge);
-    let counts: Vec<(u64, u64, u64)> = tg
+    // (ray, distance to the target, the target's triangles)
+    let set: Vec<(Ray, f64, usize)> = tg
         .par_iter()
         .enumerate()
-        .map(|(i, (p, around))| {
-            let (mut rays, mut leaks, mut mt_leaks) = (0, 0, 0);
+        .flat_map_iter(|(i, (p, around))| {
+            let mut out = Vec::new();
             for j in 0..rays_per_target {
                 let r = |k| random(0xface, i as u32, j, k) as f64;
                 // A uniform direction, then the origin 3 radii out along it.
@@ -342,61 +409,84 @@ pub fn watertight<P: Precision>(name: &str, mesh: &Mesh, rays_per_target: u32) -
                 let dir = DVec3::new(s * phi.cos(), s * phi.sin(), z);
                 let o = centre.as_dvec3() + 3.0 * radius as f64 * dir;
                 let to = p.as_dvec3() - o;
-                // Only rays entering through faces that all face the origin, at 10⁻³ or
-                // more from grazing: a ray along a face may pass just outside the solid
-                // once rounded, which is no leak.
+                // Only rays entering through faces that all face the origin, with a
+                // cosine of 10⁻² or more: rounding the ray to f32 moves where it crosses
+                // the surface by up to |o − p|·2ε/cos ≈ 4·10⁻⁶ here, and a ray that
+                // grazes more could cross beyond the target's own faces (or pass just
+                // outside the solid), which is no leak. Edge targets stay a tenth of the
+                // edge (≥ 2·10⁻⁵ on the bunny) from its ends for the same reason.
                 let entering = |k: usize| {
                     let n = normal(k).as_dvec3();
-                    n.dot(-to) > 1e-3 * n.length() * to.length()
+                    n.dot(-to) > 1e-2 * n.length() * to.length()
                 };
-                if !around.iter().all(|&k| entering(k)) {
-                    continue;
-                }
-                let dist = to.length();
-                let d = to / dist;
-                rays += 1;
-                match P::trace(&flat, &pc, o, d, f64::MAX, false) {
-                    Some((t, _)) if t <= dist * (1.0 + 1e-4) => {}
-                    _ => leaks += 1,
-                }
-                let (of, df) = (o.as_vec3(), d.as_vec3());
-                if !around
-                    .iter()
-                    .any(|&k| moller_trumbore(of, df, tris[k][0], tris[k][1], tris[k][2]))
-                {
-                    mt_leaks += 1;
+                if around.iter().all(|&k| entering(k)) {
+                    let dist = to.length();
+                    out.push((Ray::closest(o, to / dist), dist, i));
                 }
             }
-            (rays, leaks, mt_leaks)
+            out
         })
         .collect();
-    let (rays, leaks, mt) = counts
+    let rays: Vec<Ray> = set.iter().map(|x| x.0).collect();
+    let found = tr.trace(&flat, &pc, &rays);
+    let escaped: Vec<usize> = found
         .iter()
-        .fold((0, 0, 0), |a, c| (a.0 + c.0, a.1 + c.1, a.2 + c.2));
+        .zip(&set)
+        .enumerate()
+        .filter(|(_, (f, (_, dist, _)))| !matches!(f, Some(h) if h.t <= dist * (1.0 + 1e-4)))
+        .map(|(k, _)| k)
+        .collect();
+    // A ray the f64 reference also sees escape went through a crack of the mesh itself
+    // (scanned meshes have some: vertices a hair apart, not shared), not through the
+    // renderer's arithmetic: counted apart.
+    let again: Vec<Ray> = escaped.iter().map(|&k| set[k].0).collect();
+    let cracks = CpuF64
+        .trace(&flat, &pc, &again)
+        .iter()
+        .zip(&escaped)
+        .filter(|(f, &k)| !matches!(f, Some(h) if h.t <= set[k].1 * (1.0 + 1e-4)))
+        .count() as u64;
+    let leaks = escaped.len() as u64 - cracks;
+    // The baseline: the seed's Möller–Trumbore on the target's own triangles.
+    let mt = set
+        .par_iter()
+        .filter(|(ray, _, i)| {
+            let (of, df) = (ray.o.as_vec3(), ray.d.as_vec3());
+            !tg[*i]
+                .1
+                .iter()
+                .any(|&k| moller_trumbore(of, df, tris[k][0], tris[k][1], tris[k][2]))
+        })
+        .count();
     Outcome {
         case: 2,
         name: format!(
             "watertight: {name} ({} triangles, {})",
             mesh.indices.len(),
-            P::NAME
+            tr.name()
         ),
         reference: "a ray through front faces must hit by the target".into(),
-        rays,
+        rays: rays.len() as u64,
         gpu: None,
         cpu: None,
-        nan_inf: 0,
+        nan_inf: found
+            .iter()
+            .filter(|f| f.is_some_and(|h| h.t.is_nan()))
+            .count() as u64,
         leaks: Some(leaks),
         acne: None,
         bound: "0 leaks".into(),
         pass: leaks == 0,
-        note: format!("seed's Möller–Trumbore on the same rays: {mt} leaks"),
+        note: format!(
+            "seed's Möller–Trumbore on the same rays: {mt} leaks; through cracks of the mesh (f64 escapes too): {cracks}"
+        ),
     }
 }
 
 /// Case 3: shadow and secondary rays leaving surfaces at coordinates of magnitude
 /// `scale`, at elevations from 10⁻⁴ rad (grazing) to 1.5 rad above the surface: from a
 /// lone triangle or sphere nothing can be hit, so every hit is acne.
-pub fn acne<P: Precision>(scale: f64, sphere: bool, n: u32) -> Outcome {
+pub fn acne(tr: &dyn Tracer, scale: f64, sphere: bool, n: u32) -> Outcome {
     let s = scale as f32;
     let c = Vec3::new(0.7, -0.3, 0.55) * s;
     let (meshes, spheres) = if sphere {
@@ -423,41 +513,51 @@ pub fn acne<P: Precision>(scale: f64, sphere: bool, n: u32) -> Outcome {
     };
     let (flat, pc) = flat_of(meshes, spheres);
     let elevations: [f64; 6] = [1e-4, 1e-3, 1e-2, 0.1, 0.5, 1.5];
-    let counts: Vec<(u64, u64)> = (0..n)
-        .into_par_iter()
+    // Camera rays from random points 3 sizes away, aimed near the centre; each hit is
+    // made into the renderer's spawn point.
+    let r = |i: u32, k: u32| random(0xac9e, i, 0, k) as f64;
+    let primaries: Vec<Ray> = (0..n)
         .map(|i| {
-            let r = |k| random(0xac9e, i, 0, k) as f64;
-            // A camera ray from a random point 3 sizes away, aimed near the centre.
-            let z = 2.0 * r(0) - 1.0;
-            let phi = 2.0 * std::f64::consts::PI * r(1);
+            let z = 2.0 * r(i, 0) - 1.0;
+            let phi = 2.0 * std::f64::consts::PI * r(i, 1);
             let sz = (1.0 - z * z).max(0.0).sqrt();
             let dir = DVec3::new(sz * phi.cos(), sz * phi.sin(), z);
-            let target =
-                c.as_dvec3() + 0.3 * scale * DVec3::new(r(2) - 0.5, r(3) - 0.5, r(4) - 0.5);
+            let target = c.as_dvec3()
+                + 0.3 * scale * DVec3::new(r(i, 2) - 0.5, r(i, 3) - 0.5, r(i, 4) - 0.5);
             let o = target + 3.0 * scale * dir;
-            let Some((origin, ng)) = P::spawn(&flat, &pc, o, (target - o).normalize()) else {
-                return (0, 0);
-            };
-            let (mut rays, mut acne) = (0, 0);
-            let (t1, t2) = crate::render::cpu::double::area::basis(ng);
-            for (k, e) in elevations.iter().enumerate() {
-                let a = 2.0 * std::f64::consts::PI * r(5 + k as u32);
-                let l = (e.cos() * (a.cos() * t1 + a.sin() * t2) + e.sin() * ng).normalize();
-                rays += 1;
-                if P::trace(&flat, &pc, origin, l, f64::MAX, true).is_some() {
-                    acne += 1;
-                }
+            Ray {
+                spawn: true,
+                ..Ray::closest(o, (target - o).normalize())
             }
-            (rays, acne)
         })
         .collect();
-    let (rays, acne) = counts.iter().fold((0, 0), |a, c| (a.0 + c.0, a.1 + c.1));
+    let spawned = tr.trace(&flat, &pc, &primaries);
+    // From each spawn point, rays leaving the surface at every elevation.
+    let mut shadow = Vec::new();
+    for (i, h) in spawned.iter().enumerate() {
+        let Some(h) = h else { continue };
+        let (t1, t2) = crate::render::cpu::double::area::basis(h.normal);
+        for (k, e) in elevations.iter().enumerate() {
+            let a = 2.0 * std::f64::consts::PI * r(i as u32, 5 + k as u32);
+            let l = (e.cos() * (a.cos() * t1 + a.sin() * t2) + e.sin() * h.normal).normalize();
+            shadow.push(Ray {
+                any_hit: true,
+                ..Ray::closest(h.spawn, l)
+            });
+        }
+    }
+    let acne = tr
+        .trace(&flat, &pc, &shadow)
+        .iter()
+        .filter(|f| f.is_some())
+        .count() as u64;
+    let rays = shadow.len() as u64;
     Outcome {
         case: 3,
         name: format!(
             "self-intersection: {} at coordinates ~{scale:e} ({})",
             if sphere { "sphere" } else { "triangle" },
-            P::NAME
+            tr.name()
         ),
         reference: "a lone convex surface: any hit is acne".into(),
         rays,
@@ -472,9 +572,17 @@ pub fn acne<P: Precision>(scale: f64, sphere: bool, n: u32) -> Outcome {
     }
 }
 
-/// Every ray-set case, in both precisions.
-pub fn all(quick: bool) -> Vec<Outcome> {
-    let mut out = vec![axis_parallel::<F32>(), axis_parallel::<F64>()];
+/// Every ray-set case: on the GPU when given, and by the CPU reference in f32 and f64.
+pub fn all(gpu: Option<&GpuRenderer>, quick: bool) -> Vec<Outcome> {
+    let gpu = gpu.map(Gpu);
+    let mut tracers: Vec<(&dyn Tracer, u32)> = vec![(&CpuF32, 1), (&CpuF64, 4)];
+    if let Some(g) = &gpu {
+        tracers.insert(0, (g, 1));
+    }
+    let mut out = Vec::new();
+    for (t, _) in &tracers {
+        out.push(axis_parallel(*t));
+    }
     let per_target = if quick { 8 } else { 64 };
     let mut meshes = vec![
         ("cube".to_string(), cube()),
@@ -484,14 +592,16 @@ pub fn all(quick: bool) -> Vec<Outcome> {
         meshes.push(("bunny".to_string(), bunny));
     }
     for (name, m) in &meshes {
-        out.push(watertight::<F32>(name, m, per_target));
-        out.push(watertight::<F64>(name, m, per_target / 4));
+        for (t, div) in &tracers {
+            out.push(watertight(*t, name, m, (per_target / div).max(1)));
+        }
     }
     let n = if quick { 2_000 } else { 20_000 };
     for scale in [1e-3, 1.0, 1e3, 1e6] {
         for sphere in [false, true] {
-            out.push(acne::<F32>(scale, sphere, n));
-            out.push(acne::<F64>(scale, sphere, n / 4));
+            for (t, div) in &tracers {
+                out.push(acne(*t, scale, sphere, n / div));
+            }
         }
     }
     out

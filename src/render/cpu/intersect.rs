@@ -108,7 +108,32 @@ pub fn triangle_sheared(o: V3, r: &RayShear, a: V3, b: V3, c: V3, tmax: R) -> Op
     let delta_t = 3.0
         * (GAMMA_3 * max_e * max_z + delta_e * max_z + delta_z * max_e)
         * (inv_det / r.s.z).abs();
-    (t > delta_t).then_some((t, ev * inv_det, ew * inv_det))
+    let hit = Some((t, ev * inv_det, ew * inv_det));
+    if t > delta_t {
+        return hit;
+    }
+    // Before rejecting, the plane's own, tighter, bound (see `intersect.glsl`).
+    let (e1, e2) = (pb - pa, pc - pa);
+    let n = e1.cross(e2);
+    let (a1, a2) = (e1.abs(), e2.abs());
+    let n_abs = V3::new(
+        a1.y * a2.z + a1.z * a2.y,
+        a1.z * a2.x + a1.x * a2.z,
+        a1.x * a2.y + a1.y * a2.x,
+    );
+    let mut dir = V3::ZERO;
+    dir[kx] = r.s.x;
+    dir[ky] = r.s.y;
+    dir[kz] = r.s.z;
+    let nd = n.dot(dir);
+    let tp = n.dot(pa) / nd;
+    let err_num = GAMMA_7 * (n_abs + n.abs()).dot(pa.abs());
+    let err_nd = GAMMA_7 * (n_abs + n.abs()).dot(dir.abs());
+    if tp > (err_num + tp.abs() * err_nd) / nd.abs() {
+        hit
+    } else {
+        None
+    }
 }
 
 /// [`triangle_sheared`] for a single ray.
