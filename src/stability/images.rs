@@ -485,10 +485,15 @@ pub fn stiff_mirrors(r: &Runner) -> Vec<Outcome> {
         out.push(Outcome {
             case: 9,
             name: format!("facing mirrors, ρ = {rho}"),
-            reference: "Σ_{k≤d} ρᵏ".into(),
+            reference: "exact Σ_{k≤d} ρᵏ (error: relative)".into(),
             rays: 0,
-            gpu: None,
-            cpu: Some(ErrorStat {
+            // The depth sweep ran on the GPU when there is one, else on the CPU f32 path.
+            gpu: r.gpu.map(|_| ErrorStat {
+                max: worst,
+                mean: worst,
+                beyond: 0.0,
+            }),
+            cpu: r.gpu.is_none().then_some(ErrorStat {
                 max: worst,
                 mean: worst,
                 beyond: 0.0,
