@@ -14,17 +14,7 @@ use glam::{DVec3, Vec3};
 const PI: f64 = std::f64::consts::PI;
 
 fn empty_scene(camera: Camera) -> Scene {
-    Scene {
-        name: "analytic".into(),
-        camera,
-        materials: vec![],
-        meshes: vec![],
-        instanced: vec![],
-        spheres: vec![],
-        planes: vec![],
-        lights: vec![],
-        background: Vec3::ZERO,
-    }
+    Scene::empty("analytic", camera)
 }
 
 /// An orthographic camera at `eye` looking at `center`, with a view 2·`half` high.

@@ -351,3 +351,37 @@ fn absorbing_glass_follows_beer_lambert() {
     drop(gpu);
     assert_clean(&messages);
 }
+
+#[test]
+fn gltf_materials_agree_at_every_depth() {
+    // glTF's metallic-roughness materials (smooth ones: a Fresnel-weighted mirror over a
+    // diffuse part) on spheres under a point light, at depth 0 (the specialised pipeline
+    // then compiles the mirror ray out, but not the diffuse part) and depth 3.
+    use ashray::scene::gltf::material::metallic_roughness;
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    let mut scene = builtin::spheres();
+    for (k, m) in scene.materials.iter_mut().enumerate().skip(1) {
+        *m = metallic_roughness(
+            [0.8, 0.5, 0.3],
+            (k % 3) as f32 * 0.5,
+            0.1 * k as f32,
+            [0.04; 3],
+        );
+    }
+    let flat = FlatScene::from_scene(&scene).unwrap();
+    for depth in [0, 3] {
+        let s = RenderSettings {
+            width: 64,
+            height: 48,
+            spp: 1,
+            max_depth: depth,
+            ..Default::default()
+        };
+        let (g, _, _) = gpu.render(&flat, &s).unwrap();
+        let (c, _) = render_cpu(&flat, &s).unwrap();
+        assert_agrees(&format!("gltf-materials-depth{depth}"), &g, &c);
+    }
+    drop(gpu);
+    assert_clean(&messages);
+}

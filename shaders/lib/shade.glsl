@@ -115,7 +115,7 @@ vec3 direct_light(SurfacePoint s, vec3 v, Material m, uint pixel, uint smp, uint
     } else if (HAS_LAMBERT && HAS_COAT && m.kind == MAT_COAT) {
         // The coat reflects F of the light before it reaches the diffuse base.
         kd = m.base_color / PI * (1.0 - fresnel_dielectric(dot(s.ns, v), 1.0, m.ior));
-    } else if (HAS_LAMBERT && HAS_METAL && m.kind == MAT_METAL && has_fresnel(m)) {
+    } else if (HAS_LAMBERT && m.kind == MAT_METAL && has_fresnel(m)) {
         // A mirror with a Fresnel mode (glTF's smooth metallic-roughness) keeps its
         // diffuse part under the reflection; brdf_cos scales it by 1 - F.
         kd = m.base_color / PI;

@@ -170,6 +170,21 @@ impl Scene {
         s
     }
 
+    /// A scene with nothing in it yet but its camera (black background).
+    pub fn empty(name: &str, camera: Camera) -> Scene {
+        Scene {
+            name: name.into(),
+            camera,
+            materials: vec![],
+            meshes: vec![],
+            instanced: vec![],
+            spheres: vec![],
+            planes: vec![],
+            lights: vec![],
+            background: glam::Vec3::ZERO,
+        }
+    }
+
     /// `scene` under `p ↦ scale·p + offset`: geometry, instances, lights and camera. Point
     /// and spot intensities are scaled by scale², so that irradiance, and the image, stay
     /// the same; radiances and directional irradiances are scale-free.

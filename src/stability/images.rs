@@ -164,15 +164,8 @@ pub fn translation_and_scale(r: &Runner) -> Vec<Outcome> {
 
 fn open_scene(camera: Camera) -> Scene {
     Scene {
-        name: "stability".into(),
-        camera,
-        materials: vec![],
-        meshes: vec![],
-        instanced: vec![],
-        spheres: vec![],
-        planes: vec![],
-        lights: vec![],
         background: Vec3::new(0.3, 0.45, 0.7),
+        ..Scene::empty("stability", camera)
     }
 }
 

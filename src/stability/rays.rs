@@ -138,22 +138,18 @@ impl Tracer for Gpu<'_> {
 }
 
 fn flat_of(meshes: Vec<Mesh>, spheres: Vec<Sphere>) -> (FlatScene, PushConstants) {
+    let camera = Camera {
+        eye: Vec3::new(0.0, 0.0, 10.0),
+        center: Vec3::ZERO,
+        up: Vec3::Y,
+        fovy_deg: 40.0,
+        ortho_half_height: None,
+    };
     let scene = Scene {
-        name: "rays".into(),
-        camera: Camera {
-            eye: Vec3::new(0.0, 0.0, 10.0),
-            center: Vec3::ZERO,
-            up: Vec3::Y,
-            fovy_deg: 40.0,
-            ortho_half_height: None,
-        },
         materials: vec![diffuse([0.5; 3])],
         meshes,
-        instanced: vec![],
         spheres,
-        planes: vec![],
-        lights: vec![],
-        background: Vec3::ZERO,
+        ..Scene::empty("rays", camera)
     };
     let flat = FlatScene::from_scene(&scene).expect("a valid test scene");
     let pc = frame_constants(&flat, &RenderSettings::default()).expect("valid settings");
