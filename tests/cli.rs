@@ -129,6 +129,7 @@ fn bad_settings_are_clear_errors() {
         (&["--height", "100000"], &["invalid", "16384"]),
         (&["--spp", "0"], &["spp 0"]),
         (&["--max-depth", "5000"], &["max depth"]),
+        (&["--light-samples", "0"], &["light samples 0", "1..=1024"]),
         (&["--fov", "180"], &["invalid camera", "field of view"]),
         (
             &["builtin:nope"],
