@@ -678,7 +678,7 @@ impl GpuRenderer {
                     bail!(
                         "{}: the driver cut the shader's loops short even at one sample per \
                          dispatch (lavapipe allows 65535 loop iterations per 8 invocations); \
-                         lower --max-depth or use another device",
+                         lower --max-depth or --light-samples, or use another device",
                         ctx.info.name
                     );
                 }
