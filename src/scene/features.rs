@@ -50,6 +50,15 @@ pub struct SceneFeatures {
 
 impl SceneFeatures {
     pub fn detect(scene: &Scene) -> SceneFeatures {
+        Self::detect_with(scene, &super::area_lights::collect(scene))
+    }
+
+    /// [`detect`](Self::detect) for a scene whose area lights are already collected
+    /// (flattening needs them anyway: collecting them once serves both).
+    pub fn detect_with(
+        scene: &Scene,
+        area_lights: &[crate::gpu_types::AreaLight],
+    ) -> SceneFeatures {
         let mut f = SceneFeatures::default();
         let mut used = vec![false; scene.materials.len()];
         for inst in scene
@@ -112,7 +121,7 @@ impl SceneFeatures {
             f.emission |= nonzero(&m.emission);
         }
         // Emissive planes are visible but, unbounded, not sampled as lights.
-        f.area_lights = !super::area_lights::collect(scene).is_empty();
+        f.area_lights = !area_lights.is_empty();
         f.orthographic = scene.camera.ortho_half_height.is_some();
         for l in &scene.lights {
             match l {

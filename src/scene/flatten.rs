@@ -121,7 +121,8 @@ impl FlatScene {
         } else {
             scene
         };
-        let features = SceneFeatures::detect(scene);
+        let area_lights = super::area_lights::collect(scene);
+        let features = SceneFeatures::detect_with(scene, &area_lights);
         let mut prims = Vec::with_capacity(scene.unique_triangle_count() + scene.spheres.len());
         let mut normals = Vec::with_capacity(prims.capacity());
         let mut bounds = Vec::with_capacity(prims.capacity());
@@ -315,7 +316,7 @@ impl FlatScene {
             materials: scene.materials.clone(),
             lights,
             num_point_lights,
-            area_lights: super::area_lights::collect(scene),
+            area_lights,
             background: scene.background.to_array(),
             bvh_stats: stats,
             blas_stats,
