@@ -47,18 +47,11 @@ impl Runner<'_> {
         }
     }
 
-    /// Renders `scene` three ways; errors are against the f64 render of `reference`
-    /// (the scene itself, or its untransformed original), both scaled by `exposure`.
-    fn measure(
-        &self,
-        scene: &Scene,
-        reference: &Scene,
-        s: &RenderSettings,
-        exposure: f64,
-    ) -> Measured {
+    /// Renders `scene` three ways; errors are against its f64 render, both scaled by
+    /// `exposure`.
+    fn measure(&self, scene: &Scene, s: &RenderSettings, exposure: f64) -> Measured {
         let flat = FlatScene::from_scene(scene).expect("a valid case scene");
-        let flat_ref = FlatScene::from_scene(reference).expect("a valid case scene");
-        let (truth, _) = render_cpu_f64(&flat_ref, s).expect("valid settings");
+        let (truth, _) = render_cpu_f64(&flat, s).expect("valid settings");
         let mut nan_inf = truth
             .iter()
             .filter(|p| !p.iter().all(|c| c.is_finite()))
@@ -136,7 +129,7 @@ pub fn translation_and_scale(r: &Runner) -> Vec<Outcome> {
     let mut out = Vec::new();
     let dir = Vec3::new(1.0, 0.5, -0.7).normalize();
     let mut case = |case: u32, name: String, scene: Scene| {
-        let m = r.measure(&scene, &scene, &s, 1.0);
+        let m = r.measure(&scene, &s, 1.0);
         let storage = image_error(&original, &m.truth, 1.0);
         let note = format!(
             "f32 storage alone (f64 moved vs f64 original): {:.2} % beyond 2/255, mean {:.3}.",
@@ -218,7 +211,7 @@ pub fn spheres(r: &Runner) -> Vec<Outcome> {
     let s = r.settings(96, 72, 1);
     vec![
         {
-            let m = r.measure(&ground, &ground, &s, 1.0);
+            let m = r.measure(&ground, &s, 1.0);
             let mean = m.gpu.unwrap_or(m.cpu).mean;
             let mut o = r.image_case(
                 6,
@@ -239,7 +232,7 @@ pub fn spheres(r: &Runner) -> Vec<Outcome> {
             o
         },
         {
-            let m = r.measure(&far, &far, &s, 1.0);
+            let m = r.measure(&far, &s, 1.0);
             r.image_case(
                 6,
                 "sphere r = 0.06 at 1e3, fov 0.01° (rim tangents)".into(),
@@ -301,7 +294,7 @@ pub fn degenerate(r: &Runner) -> Vec<Outcome> {
         material: mat,
     });
     let s = r.settings(96, 72, 1);
-    let m = r.measure(&scene, &scene, &s, 1.0);
+    let m = r.measure(&scene, &s, 1.0);
     out.push(r.image_case(
         7,
         "zero-area, needle and duplicate-vertex triangles".into(),
@@ -360,7 +353,7 @@ pub fn degenerate(r: &Runner) -> Vec<Outcome> {
             ),
         ],
     });
-    let m = r.measure(&inst, &inst, &s, 1.0);
+    let m = r.measure(&inst, &s, 1.0);
     out.push(r.image_case(
         7,
         "near-singular (scale 1e-6) and mirrored instances".into(),
@@ -414,7 +407,7 @@ pub fn refraction(r: &Runner) -> Vec<Outcome> {
     ]
     .into_iter()
     .map(|(scene, name)| {
-        let m = r.measure(&scene, &scene, &s, 1.0);
+        let m = r.measure(&scene, &s, 1.0);
         r.image_case(8, name.into(), m, "f64", String::new())
     })
     .collect()
@@ -511,7 +504,7 @@ pub fn cameras(r: &Runner) -> Vec<Outcome> {
     for fov in [0.01f32, 179.0] {
         let mut sc = base.clone();
         sc.camera.fovy_deg = fov;
-        let m = r.measure(&sc, &sc, &r.settings(96, 72, 1), 1.0);
+        let m = r.measure(&sc, &r.settings(96, 72, 1), 1.0);
         out.push(r.image_case(10, format!("fov {fov}°"), m, "f64", String::new()));
     }
     for (w, h, spp) in [(1, 1, 1), (1, 8192, 1), (8, 8, 4096), (8, 8, 1)] {
@@ -523,7 +516,7 @@ pub fn cameras(r: &Runner) -> Vec<Outcome> {
             light_samples: 1,
             ..Default::default()
         };
-        let m = r.measure(&base, &base, &s, 1.0);
+        let m = r.measure(&base, &s, 1.0);
         out.push(r.image_case(
             10,
             format!("{w}×{h}, {} spp", s.spp),
@@ -598,7 +591,7 @@ pub fn lights(r: &Runner) -> Vec<Outcome> {
     let mut out = Vec::new();
     for i in [1e-10f32, 1e10] {
         let sc = scene(i, above);
-        let m = r.measure(&sc, &sc, &s, 10.0 / i as f64);
+        let m = r.measure(&sc, &s, 10.0 / i as f64);
         out.push(r.image_case(
             11,
             format!("point light of intensity {i:e}"),
@@ -608,7 +601,7 @@ pub fn lights(r: &Runner) -> Vec<Outcome> {
         ));
     }
     let on = scene(10.0, Vec3::new(-0.5, -1.0, 0.5));
-    let m = r.measure(&on, &on, &s, 1.0);
+    let m = r.measure(&on, &s, 1.0);
     out.push(r.image_case(
         11,
         "point light on the floor".into(),
@@ -660,7 +653,7 @@ pub fn lights(r: &Runner) -> Vec<Outcome> {
     ] {
         boxed.meshes.push(quad(a, b, cc, d, 0));
     }
-    let m = r.measure(&boxed, &boxed, &s, 1.0);
+    let m = r.measure(&boxed, &s, 1.0);
     out.push(r.image_case(
         11,
         "point light inside a closed box".into(),
