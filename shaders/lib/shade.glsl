@@ -186,8 +186,9 @@ vec3 direct_light(SurfacePoint s, vec3 v, Material m, uint pixel, uint smp, uint
             // by 16γ₇ of the distance plus the light's size, so the light never hides
             // itself and both paths round the same way.
             float size = a.kind == AREA_SPHERE ? 2.0 * a.radius : length(a.e1) + length(a.e2);
+            vec3 l = to_q / dist;
             dist -= 16.0 * GAMMA_7 * (dist + size);
-            area_sum += light_contribution(s, v, origin, m, kd, to_q / length(to_q), dist,
+            area_sum += light_contribution(s, v, origin, m, kd, l, dist,
                                            ls.weight / a.pmf, area_lobe, shadow_rays);
         }
         sum += area_sum / float(n);
