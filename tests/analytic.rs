@@ -28,31 +28,56 @@ fn ortho(eye: Vec3, center: Vec3, up: Vec3, half: f32) -> Camera {
     }
 }
 
-/// Renders on the GPU and the CPU; both images are returned for the same checks.
-fn both(scene: &Scene, s: &RenderSettings) -> [(&'static str, Image); 2] {
-    let (ctx, messages) = validated_context();
-    let gpu = GpuRenderer::new(ctx).unwrap();
-    let flat = FlatScene::from_scene(scene).unwrap();
-    let g = gpu.render(&flat, s).unwrap().0;
-    let c = render_cpu(&flat, s).unwrap().0;
-    drop(gpu);
-    assert_clean(&messages);
-    [("gpu", g), ("cpu", c)]
+/// The GPU (validation layer on) and the CPU reference, one of each per test, so that a
+/// test's many renders share one device and its compiled pipelines.
+struct Paths {
+    gpu: GpuRenderer,
+    messages: ashray::vk::Messages,
 }
 
-/// The camera ray of pixel (x, y) at its centre (1 spp), in f64, as trace.comp forms it.
-fn camera_ray(scene: &Scene, s: &RenderSettings, x: u32, y: u32) -> (DVec3, DVec3) {
+impl Paths {
+    fn new() -> Paths {
+        let (ctx, messages) = validated_context();
+        Paths {
+            gpu: GpuRenderer::new(ctx).unwrap(),
+            messages,
+        }
+    }
+
+    /// Renders on the GPU and the CPU; both images are returned for the same checks.
+    fn both(&self, scene: &Scene, s: &RenderSettings) -> [(&'static str, Image); 2] {
+        let flat = FlatScene::from_scene(scene).unwrap();
+        let g = self.gpu.render(&flat, s).unwrap().0;
+        let c = render_cpu(&flat, s).unwrap().0;
+        [("gpu", g), ("cpu", c)]
+    }
+
+    /// Tears the device down and fails on any validation message, teardown included.
+    fn finish(self) {
+        let Paths { gpu, messages } = self;
+        drop(gpu);
+        assert_clean(&messages);
+    }
+}
+
+/// The camera rays of the pixels (x, y) at their centres (1 spp), in f64, as trace.comp
+/// forms them.
+fn camera_rays(scene: &Scene, s: &RenderSettings) -> impl Fn(u32, u32) -> (DVec3, DVec3) {
     let flat = FlatScene::from_scene(scene).unwrap();
     let pc = frame_constants(&flat, s).unwrap();
-    let d = |a: [f32; 3]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
-    let (hw, hh) = (s.width as f64 * 0.5, s.height as f64 * 0.5);
-    let sx = (x as f64 + 0.5 - hw) / hw;
-    let sy = (hh - (y as f64 + 0.5)) / hh;
-    let offset = sx * d(pc.u_scaled) + sy * d(pc.v_scaled);
-    if scene.camera.ortho_half_height.is_some() {
-        (d(pc.eye) + offset, -d(pc.w))
-    } else {
-        (d(pc.eye), (offset - d(pc.w)).normalize())
+    let ortho = scene.camera.ortho_half_height.is_some();
+    let (width, height) = (s.width, s.height);
+    move |x, y| {
+        let d = |a: [f32; 3]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+        let (hw, hh) = (width as f64 * 0.5, height as f64 * 0.5);
+        let sx = (x as f64 + 0.5 - hw) / hw;
+        let sy = (hh - (y as f64 + 0.5)) / hh;
+        let offset = sx * d(pc.u_scaled) + sy * d(pc.v_scaled);
+        if ortho {
+            (d(pc.eye) + offset, -d(pc.w))
+        } else {
+            (d(pc.eye), (offset - d(pc.w)).normalize())
+        }
     }
 }
 
@@ -87,6 +112,7 @@ fn one_spp(w: u32, h: u32) -> RenderSettings {
 
 #[test]
 fn lambertian_plane_under_a_point_light() {
+    let paths = Paths::new();
     // L = (albedo/π)·I·cosθ/d² at every pixel, evaluated in f64 on the pixel's own
     // camera ray. Bound: 1e-5 relative; the f32 chain (hit point, d², one division,
     // the normalisation of l) carries a few ulps (6e-8 each) of error, far below it.
@@ -106,21 +132,24 @@ fn lambertian_plane_under_a_point_light() {
     });
     let s = one_spp(33, 33);
     let light = DVec3::new(0.3f32 as f64, h, -0.2f32 as f64);
+    let camera_ray = camera_rays(&scene, &s);
     let expected = |x, y| {
-        let (o, d) = camera_ray(&scene, &s, x, y);
+        let (o, d) = camera_ray(x, y);
         let p = o + (-o.y / d.y) * d;
         let to = light - p;
         let d2 = to.length_squared();
         Some(albedo / PI * intensity * (to.y / d2.sqrt()) / d2)
     };
-    for (who, img) in both(&scene, &s) {
+    for (who, img) in paths.both(&scene, &s) {
         let (err, at) = max_rel_error(&img, expected);
         assert!(err < 1e-5, "{who}: relative error {err:.2e} at {at:?}");
     }
+    paths.finish();
 }
 
 #[test]
 fn inside_a_diffuse_sphere_with_a_point_light_at_its_centre() {
+    let paths = Paths::new();
     // The pbrt test set-up, direct light only: every visible point sees the light
     // head-on at distance r, so L = (albedo/π)·I/r² in every pixel. Bound 1e-5 relative
     // (the f32 hit point is at distance r to within a few ulps).
@@ -146,10 +175,11 @@ fn inside_a_diffuse_sphere_with_a_point_light_at_its_centre() {
         range: None,
     });
     let expected = albedo / PI * intensity / (r * r);
-    for (who, img) in both(&scene, &one_spp(40, 30)) {
+    for (who, img) in paths.both(&scene, &one_spp(40, 30)) {
         let (err, at) = max_rel_error(&img, |_, _| Some(expected));
         assert!(err < 1e-5, "{who}: relative error {err:.2e} at {at:?}");
     }
+    paths.finish();
 }
 
 /// Hoeffding's bound on the mean of `n` independent samples in [lo, hi]: the mean is
@@ -195,6 +225,7 @@ fn check_estimates(who: &str, img: &Image, cells: &[Option<(f64, f64, f64)>], n:
 
 #[test]
 fn sphere_light_over_a_plane_matches_the_form_factor() {
+    let paths = Paths::new();
     // A sphere light of radiance Le and radius R whose centre is at height h above a
     // Lambertian plane, wholly above each point's horizon, gives the irradiance
     // E = π·Le·(R/d)²·cosθ (d the distance to the centre, θ its angle from the normal),
@@ -222,8 +253,9 @@ fn sphere_light_over_a_plane_matches_the_form_factor() {
     };
     let n = s.light_samples as f64;
     let center = DVec3::new(0.0, h, 0.0);
+    let camera_ray = camera_rays(&scene, &s);
     let bounds = |x, y| {
-        let (o, d) = camera_ray(&scene, &s, x, y);
+        let (o, d) = camera_ray(x, y);
         let p = o + (-o.y / d.y) * d;
         let to = center - p;
         let dist = to.length();
@@ -247,14 +279,16 @@ fn sphere_light_over_a_plane_matches_the_form_factor() {
         .flat_map(|y| (0..s.width).map(move |x| (x, y)))
         .map(|(x, y)| bounds(x, y))
         .collect();
-    for (who, img) in both(&scene, &s) {
+    for (who, img) in paths.both(&scene, &s) {
         let checked = check_estimates(who, &img, &cells, n);
         assert!(checked > 300, "{checked} pixels checked");
     }
+    paths.finish();
 }
 
 #[test]
 fn quad_light_over_a_plane_matches_lamberts_polygon_formula() {
+    let paths = Paths::new();
     // A quad light of radiance Le facing a Lambertian plane. Irradiance from a polygon
     // (Lambert 1760): E = (Le/2)·Σ_edges β_i ⟨n, Γ_i⟩, with β_i the angle the edge
     // subtends at the point and Γ_i the unit normal of the plane through the point and
@@ -284,8 +318,9 @@ fn quad_light_over_a_plane_matches_lamberts_polygon_formula() {
     };
     let corners: Vec<DVec3> = c.iter().map(|&(x, z)| DVec3::new(x, h, z)).collect();
     let area = 0.4 * 0.3;
+    let camera_ray = camera_rays(&scene, &s);
     let expect = |x, y| {
-        let (o, d) = camera_ray(&scene, &s, x, y);
+        let (o, d) = camera_ray(x, y);
         let p = o + (-o.y / d.y) * d;
         let n = DVec3::Y;
         let mut sum = 0.0;
@@ -330,14 +365,16 @@ fn quad_light_over_a_plane_matches_lamberts_polygon_formula() {
             (!under).then_some((exact, lo, hi))
         })
         .collect();
-    for (who, img) in both(&scene, &s) {
+    for (who, img) in paths.both(&scene, &s) {
         let checked = check_estimates(who, &img, &cells, s.light_samples as f64);
         assert!(checked > 300, "{checked} pixels checked");
     }
+    paths.finish();
 }
 
 #[test]
 fn glass_slab_at_normal_incidence_transmits_the_truncated_series() {
+    let paths = Paths::new();
     // With F = ((n − 1)/(n + 1))², the light through the slab after k internal round
     // trips is (1 − F)²F^{2k}; all of them sum to (1 − F)²/(1 − F²) = (1 − F)/(1 + F).
     // The k-th reaches the emitter on a ray of depth 2 + 2k, so at max depth d the image
@@ -355,7 +392,7 @@ fn glass_slab_at_normal_incidence_transmits_the_truncated_series() {
                 max_depth: depth,
                 ..one_spp(5, 5)
             };
-            for (who, img) in both(&scene, &s) {
+            for (who, img) in paths.both(&scene, &s) {
                 for p in &img.pixels {
                     let got = p[0] as f64;
                     assert!(
@@ -370,15 +407,17 @@ fn glass_slab_at_normal_incidence_transmits_the_truncated_series() {
             max_depth: 40,
             ..one_spp(3, 3)
         };
-        for (who, img) in both(&scene, &deep) {
+        for (who, img) in paths.both(&scene, &deep) {
             let got = img.pixels[4][0] as f64;
             assert!((got - all).abs() < 1e-5, "{who} ior {ior}: {got} vs {all}");
         }
     }
+    paths.finish();
 }
 
 #[test]
 fn mirror_corridor_sums_the_truncated_geometric_series() {
+    let paths = Paths::new();
     // Radiance with max depth d: Σ_{k=0}^{d} ρ^k = (1 − ρ^{d+1})/(1 − ρ). With a
     // throughput cut-off t, the path ends before the first k with ρ^k < t, never
     // earlier. Bound: 1e-5 relative (f32 products of ρ accumulate ~d ulps).
@@ -392,7 +431,7 @@ fn mirror_corridor_sums_the_truncated_geometric_series() {
                 max_depth: depth,
                 ..one_spp(3, 3)
             };
-            for (who, img) in both(&scene, &s) {
+            for (who, img) in paths.both(&scene, &s) {
                 let got = img.pixels[4][0] as f64;
                 assert!(
                     (got - expected).abs() <= 1e-5 * expected,
@@ -409,7 +448,7 @@ fn mirror_corridor_sums_the_truncated_geometric_series() {
         };
         let r = rho as f32 as f64;
         let expected: f64 = (0..=1000).map(|k| r.powi(k)).take_while(|&w| w >= t).sum();
-        for (who, img) in both(&scene, &s) {
+        for (who, img) in paths.both(&scene, &s) {
             let got = img.pixels[4][0] as f64;
             assert!(
                 (got - expected).abs() <= 1e-4 * expected,
@@ -417,10 +456,12 @@ fn mirror_corridor_sums_the_truncated_geometric_series() {
             );
         }
     }
+    paths.finish();
 }
 
 #[test]
 fn index_matched_glass_is_invisible() {
+    let paths = Paths::new();
     // A glass sphere of IOR 1 reflects nothing (F = 0) and bends nothing: the image of
     // an emissive checkerboard behind it equals the image without it. Metric: the
     // foundation's (≥ 99.5 % of pixels within 2/255, mean < 0.5/255; the refracted
@@ -462,8 +503,9 @@ fn index_matched_glass_is_invisible() {
         max_depth: 6,
         ..one_spp(64, 64)
     };
-    let [(_, g), (_, c)] = both(&scene, &s);
-    let [(_, g0), (_, c0)] = both(&without, &s);
+    let [(_, g), (_, c)] = paths.both(&scene, &s);
+    let [(_, g0), (_, c0)] = paths.both(&without, &s);
     assert_agrees("ior1-gpu", &g, &g0);
     assert_agrees("ior1-cpu", &c, &c0);
+    paths.finish();
 }
