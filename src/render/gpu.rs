@@ -36,6 +36,16 @@ use crate::vk::{
 
 /// SPIR-V of the kernel, compiled by build.rs.
 pub const TRACE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/trace.spv"));
+/// The compute kernels: the renderer and the ray-set kernel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+enum Kernel {
+    Trace,
+    Rays,
+}
+
+/// A compiled pipeline's identity: its kernel and specialization constants.
+type PipelineKey = (Kernel, Vec<u32>);
+
 /// The ray-set kernel (shaders/rays.comp), for the stability report.
 pub const RAYS_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/rays.spv"));
 
@@ -77,9 +87,9 @@ pub struct GpuRenderer {
     pub specialize: bool,
     /// Read small node/primitive buffers through uniform views; see [`uniform_fetch`].
     pub uniform_fetch: bool,
-    /// Compiled pipelines by specialization constants: creating one makes the driver
-    /// compile the shader, so frames reuse them.
-    pipelines: Mutex<HashMap<Vec<u32>, Arc<ComputePipeline>>>,
+    /// Compiled pipelines by kernel and specialization constants: creating one makes
+    /// the driver compile the shader, so frames (and ray sets) reuse them.
+    pipelines: Mutex<HashMap<PipelineKey, Arc<ComputePipeline>>>,
     /// Driver-side cache of compiled shaders (optionally persisted on disk).
     cache: PipelineCache,
 }
@@ -223,22 +233,41 @@ impl GpuRenderer {
         &self.ctx
     }
 
-    /// The pipeline for this specialization, compiled on first use.
+    /// The render pipeline for this specialization, compiled on first use.
     pub fn pipeline(&self, spec: &Specialization) -> Result<Arc<ComputePipeline>> {
+        self.kernel_pipeline(Kernel::Trace, spec)
+    }
+
+    /// `kernel`'s pipeline for this specialization, compiled on first use. The ray-set
+    /// kernel has trace.comp's bindings plus the rays and hits (12, 13).
+    fn kernel_pipeline(
+        &self,
+        kernel: Kernel,
+        spec: &Specialization,
+    ) -> Result<Arc<ComputePipeline>> {
         let constants = spec.constants(self.group);
         let mut pipelines = self.pipelines.lock().expect("pipeline map poisoned");
-        if let Some(p) = pipelines.get(&constants) {
+        let key = (kernel, constants);
+        if let Some(p) = pipelines.get(&key) {
             return Ok(p.clone());
         }
+        let mut types = BINDING_TYPES.to_vec();
+        let spirv = match kernel {
+            Kernel::Trace => TRACE_SPV,
+            Kernel::Rays => {
+                types.extend([vk::DescriptorType::STORAGE_BUFFER; 2]);
+                RAYS_SPV
+            }
+        };
         let p = Arc::new(ComputePipeline::new(
             &self.ctx,
-            TRACE_SPV,
-            &BINDING_TYPES,
+            spirv,
+            &types,
             std::mem::size_of::<PushConstants>() as u32,
-            &constants,
+            &key.1,
             self.cache.raw,
         )?);
-        pipelines.insert(constants, p.clone());
+        pipelines.insert(key, p.clone());
         Ok(p)
     }
 
@@ -423,16 +452,7 @@ impl GpuRenderer {
             vk::BufferUsageFlags::STORAGE_BUFFER,
             MemoryLocation::GpuOnly,
         )?;
-        let mut types = BINDING_TYPES.to_vec();
-        types.extend([vk::DescriptorType::STORAGE_BUFFER; 2]);
-        let pipeline = ComputePipeline::new(
-            ctx,
-            RAYS_SPV,
-            &types,
-            std::mem::size_of::<PushConstants>() as u32,
-            &spec.constants(self.group),
-            self.cache.raw,
-        )?;
+        let pipeline = self.kernel_pipeline(Kernel::Rays, &spec)?;
         let mut bindings: Vec<&Buffer> = scene_buffers.bindings().collect();
         bindings.push(&unused);
         bindings.push(&unused);
