@@ -19,6 +19,9 @@ layout(std430, set = 1, binding = 6) buffer ProbeInstances { Instance probe_inst
 layout(std430, set = 1, binding = 7) buffer ProbeAreaLights { AreaLight probe_area_lights[]; };
 layout(std430, set = 1, binding = 8) buffer ProbeQueryRays { QueryRay probe_query_rays[]; };
 layout(std430, set = 1, binding = 9) buffer ProbeQueryHits { QueryHit probe_query_hits[]; };
+layout(std430, set = 1, binding = 10) buffer ProbeMaps { MaterialMaps probe_maps[]; };
+layout(std430, set = 1, binding = 11) buffer ProbeVec4s { PrimVec4s probe_vec4s[]; };
+layout(std430, set = 1, binding = 12) buffer ProbeTexQ { TextureQuery probe_texq[]; };
 
 void main() {
     uint i = gl_GlobalInvocationID.x;
@@ -32,5 +35,8 @@ void main() {
     probe_area_lights[i + 1u] = probe_area_lights[i];
     probe_query_rays[i + 1u] = probe_query_rays[i];
     probe_query_hits[i + 1u] = probe_query_hits[i];
+    probe_maps[i + 1u] = probe_maps[i];
+    probe_vec4s[i + 1u] = probe_vec4s[i];
+    probe_texq[i + 1u] = probe_texq[i];
     counters[i].primary = pc.width + uint(out_pixels.length());
 }

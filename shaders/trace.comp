@@ -15,6 +15,7 @@ layout(local_size_x_id = 1, local_size_y_id = 2, local_size_z = 1) in;
 #include "lib/buffers.glsl"
 #include "lib/rng.glsl"
 #include "lib/intersect.glsl"
+#include "lib/textures.glsl"
 #include "lib/bvh.glsl"
 #include "lib/brdf.glsl"
 #include "lib/area_lights.glsl"

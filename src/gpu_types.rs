@@ -168,7 +168,91 @@ pub struct Material {
     /// Non-zero: the emission is shown but lights nothing (KHR_materials_unlit): the
     /// surface is not collected as an area light. Read by the host only.
     pub unlit: u32,
-    pub _pad: [f32; 2],
+    /// Index + 1 of this material's [`MaterialMaps`] record (textures, vertex colours,
+    /// and the glTF factors they modulate); 0: none, the fields above are final.
+    pub maps: u32,
+    /// Non-zero: single-sided (glTF `doubleSided: false`): rays pass through the back
+    /// of its triangles, as a rasteriser culls back faces. Glass is always two-sided.
+    pub single_sided: u32,
+}
+
+/// One texture slot of a [`MaterialMaps`] record, 32 bytes: which texture, which UV
+/// set, and the KHR_texture_transform as a 2×3 matrix (uv' = (⟨u_row.xy, uv⟩ + u_row.z,
+/// ⟨v_row.xy, uv⟩ + v_row.z)).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct TextureSlot {
+    pub u_row: [f32; 3],
+    /// Texture index + 1 (into the scene's textures); 0: no texture in this slot.
+    pub texture: u32,
+    pub v_row: [f32; 3],
+    /// The UV set (TEXCOORD_0 or TEXCOORD_1).
+    pub texcoord: u32,
+}
+
+impl Default for TextureSlot {
+    /// No texture, identity transform.
+    fn default() -> Self {
+        TextureSlot {
+            u_row: [1.0, 0.0, 0.0],
+            texture: 0,
+            v_row: [0.0, 1.0, 0.0],
+            texcoord: 0,
+        }
+    }
+}
+
+/// How a [`MaterialMaps`] record turns its inputs into the [`Material`] fields.
+/// glTF metallic-roughness: base, metallic and roughness build the Appendix-B
+/// material (`scene::gltf::material::metallic_roughness`, mirrored in the shader).
+pub const MAPS_METALLIC_ROUGHNESS: u32 = 0;
+/// KHR_materials_unlit: the base colour is the emission.
+pub const MAPS_UNLIT: u32 = 1;
+/// Glass (KHR_materials_transmission): the base colour tints the refraction.
+pub const MAPS_GLASS: u32 = 2;
+
+/// The texture-modulated inputs of a glTF material, 176 bytes, evaluated per hit on
+/// both paths (`apply_maps` in shaders/lib/maps.glsl and src/render/cpu/maps.rs).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct MaterialMaps {
+    pub base_color: TextureSlot,
+    /// Metallic in B, roughness in G (glTF).
+    pub metallic_roughness: TextureSlot,
+    /// Tangent-space normals (glTF: +Y up, OpenGL convention).
+    pub normal: TextureSlot,
+    pub emissive: TextureSlot,
+    /// baseColorFactor (linear RGBA).
+    pub base_color_factor: [f32; 4],
+    /// F₀ of the non-metal part (from the IOR and KHR_materials_specular).
+    pub f0_dielectric: [f32; 3],
+    pub metallic_factor: f32,
+    pub roughness_factor: f32,
+    /// normalTexture.scale: scales the map's X and Y.
+    pub normal_scale: f32,
+    /// alphaMode MASK (and BLEND, read as MASK at 0.5): the cutoff; 0 = opaque.
+    pub alpha_cutoff: f32,
+    /// `MAPS_*`.
+    pub mapping: u32,
+}
+
+/// One lookup of the sampler tests (`GpuRenderer::sample_textures`, shaders/texels.comp):
+/// `textureLod` of texture `texture` at `uv` with level of detail `lod`, 16 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct TextureQuery {
+    pub uv: [f32; 2],
+    pub lod: f32,
+    pub texture: u32,
+}
+
+/// Per-vertex attributes of a triangle, parallel to the `Prim` array (48 bytes): UV0 in
+/// `xy`, UV1 in `zw` (texture coordinates), or a linear RGBA colour (COLOR_0), or a
+/// tangent with its bitangent sign in `w`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct PrimVec4s {
+    pub v: [[f32; 4]; 3],
 }
 
 /// Light kinds stored in [`Light::kind`].

@@ -66,10 +66,13 @@ struct RenderArgs {
     /// Output image: `.png` (8-bit sRGB) or `.exr` (linear float32 RGB).
     #[arg(short, long, default_value = "render.png")]
     output: PathBuf,
-    #[arg(long, default_value_t = 640)]
-    width: u32,
-    #[arg(long, default_value_t = 480)]
-    height: u32,
+    /// Image width [default: 640, or from --height and the camera's aspect ratio]
+    #[arg(long)]
+    width: Option<u32>,
+    /// Image height [default: 480, or from the width and the camera's aspect ratio
+    /// (glTF aspectRatio, or xmag/ymag of an orthographic camera)]
+    #[arg(long)]
+    height: Option<u32>,
     /// Samples per pixel (1 = pixel centres, more = jittered anti-aliasing).
     #[arg(long, default_value_t = 4)]
     spp: u32,
@@ -155,6 +158,19 @@ pub fn load_scene(arg: Option<&str>, opts: &GltfOptions) -> Result<(Scene, Vec<S
     }
 }
 
+/// The image size from --width/--height and the camera's aspect ratio (width/height):
+/// a side not given follows from the other and the ratio; neither given: 640 wide.
+fn image_size(width: Option<u32>, height: Option<u32>, aspect: Option<f32>) -> (u32, u32) {
+    let from = |x: u32, r: f32| ((x as f32 * r).round() as u32).max(1);
+    match (width, height, aspect.filter(|r| r.is_finite() && *r > 0.0)) {
+        (Some(w), Some(h), _) => (w, h),
+        (Some(w), None, Some(r)) => (w, from(w, 1.0 / r)),
+        (None, Some(h), Some(r)) => (from(h, r), h),
+        (None, None, Some(r)) => (640, from(640, 1.0 / r)),
+        (w, h, None) => (w.unwrap_or(640), h.unwrap_or(480)),
+    }
+}
+
 fn render_cmd(a: &RenderArgs) -> Result<()> {
     if !a.exposure.is_finite() || a.exposure.abs() > 64.0 {
         bail!(
@@ -199,9 +215,17 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
             );
         }
     }
+    let (width, height) = image_size(a.width, a.height, scene.aspect_ratio);
+    if let (Some(w), Some(h), Some(r)) = (a.width, a.height, scene.aspect_ratio) {
+        if ((w as f32 / h as f32) / r - 1.0).abs() > 0.01 {
+            eprintln!(
+                "warning: the camera's aspect ratio {r} differs from --width/--height ({w}x{h}): the vertical field of view is kept, the horizontal one follows the image"
+            );
+        }
+    }
     let settings = RenderSettings {
-        width: a.width,
-        height: a.height,
+        width,
+        height,
         spp: a.spp,
         max_depth: a.max_depth,
         min_throughput: a.min_throughput,

@@ -293,6 +293,10 @@ fn absorbing_glass_follows_beer_lambert() {
             1,
         );
         Scene {
+            textures: vec![],
+            samplers: vec![],
+            material_maps: vec![],
+            aspect_ratio: None,
             name: "slab".into(),
             camera: Camera {
                 eye: Vec3::new(0.0, 0.0, 5.0),
@@ -304,6 +308,9 @@ fn absorbing_glass_follows_beer_lambert() {
             materials: vec![glass, builtin::emissive([1.0; 3])],
             meshes: vec![
                 Mesh {
+                    uv: Default::default(),
+                    colors: None,
+                    tangents: None,
                     positions,
                     normals: None,
                     indices,

@@ -72,9 +72,20 @@ Material load_material(uint i) {
              || HAS_FRESNEL_DIELECTRIC || HAS_FRESNEL_CONDUCTOR;
     vec4 e = wide ? material_data[7u * i + 4u] : vec4(0.0);
     vec4 f = wide ? material_data[7u * i + 5u] : vec4(0.0);
-    vec4 g = HAS_COOK_TORRANCE || HAS_GGX ? material_data[7u * i + 6u] : vec4(0.0);
+    vec4 g = HAS_COOK_TORRANCE || HAS_GGX || HAS_MATERIAL_MAPS ? material_data[7u * i + 6u] : vec4(0.0);
     return Material(a.xyz, floatBitsToUint(a.w), b.xyz, b.w, c.xyz, c.w, d.xyz, d.w,
-                    e.xyz, floatBitsToUint(e.w), f.xyz, floatBitsToUint(f.w), g.x, 0u, float[2](0.0, 0.0));
+                    e.xyz, floatBitsToUint(e.w), f.xyz, floatBitsToUint(f.w), g.x, 0u,
+                    HAS_MATERIAL_MAPS ? floatBitsToUint(g.z) : 0u, HAS_BACK_FACE_CULLING ? floatBitsToUint(g.w) : 0u);
+}
+
+// Whether material i is single-sided (what back-face culling in traversal needs).
+bool material_single_sided(uint i) {
+    return HAS_BACK_FACE_CULLING && floatBitsToUint(material_data[7u * i + 6u].w) != 0u;
+}
+
+// Only the maps index of material i (what the alpha test in traversal needs).
+uint material_maps_index(uint i) {
+    return HAS_MATERIAL_MAPS ? floatBitsToUint(material_data[7u * i + 6u].z) : 0u;
 }
 
 AreaLight load_area_light(uint i) {

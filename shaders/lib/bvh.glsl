@@ -45,6 +45,22 @@ void to_object(Instance ins, vec3 o, vec3 d, out vec3 oo, out vec3 od, out float
     tmin = dot(abs(od), oerr) / dot(od, od);
 }
 
+// A triangle hit is no hit where the surface is not there for this ray: an alpha
+// cut-out, or the back of a single-sided material. A single-sided surface exists for
+// light arriving at its front: a camera or secondary ray (light travels along -d) sees
+// it from the front only, dot(n, d) < 0; a shadow ray (`any_hit`; light travels from
+// the light, along -d too, but the ray runs from the surface towards the light) is
+// blocked by it only when the light would meet its front: dot(n, d) > 0. Closed meshes
+// still cast shadows (the ray leaves through a face it sees from behind). d is in the
+// triangle's own space: the winding test has the same sign in object and world space.
+bool surface_stays(uint i, Prim p, vec3 d, float u, float v, bool any_hit) {
+    if (HAS_BACK_FACE_CULLING && material_single_sided(p.material)) {
+        float facing = dot(cross(p.p1 - p.p0, p.p2 - p.p0), d);
+        if (any_hit ? facing < 0.0 : facing > 0.0) return false;
+    }
+    return !HAS_ALPHA_MASK || alpha_passes(i, p.material, u, v);
+}
+
 // The bottom level: the same near-child-first traversal as trace_ray below, over one
 // instanced mesh's BVH, in its object space (triangles only). A separate copy because
 // GLSL forbids recursion, and trace_ray's leaves call this.
@@ -90,7 +106,8 @@ void trace_blas(uint inst, vec3 o, vec3 d, bool any_hit, inout Hit hit) {
             for (uint i = n.right_or_first; i < n.right_or_first + n.count; i++) {
                 Prim p = load_prim(i);
                 float t, u, v;
-                if (intersect_triangle(oo, shear, p.p0, p.p1, p.p2, hit.t, t, u, v) && t > tmin) {
+                if (intersect_triangle(oo, shear, p.p0, p.p1, p.p2, hit.t, t, u, v) && t > tmin
+                    && surface_stays(i, p, od, u, v, any_hit)) {
                     hit = Hit(t, i, PRIM_TRIANGLE, u, v, inst);
                     if (any_hit) return;
                 }
@@ -120,7 +137,9 @@ void intersect_prim(uint i, vec3 o, vec3 d, RayShear shear, bool any_hit, inout 
     }
     // Specialised: a scene with one primitive kind tests only that kind.
     if (HAS_TRIANGLES && (!HAS_SPHERES || p.kind == PRIM_TRIANGLE)) {
-        if (intersect_triangle(o, shear, p.p0, p.p1, p.p2, hit.t, t, u, v)) {
+        // A hit that an alpha cut-out removes is no hit, for every kind of ray.
+        if (intersect_triangle(o, shear, p.p0, p.p1, p.p2, hit.t, t, u, v)
+            && surface_stays(i, p, d, u, v, any_hit)) {
             hit = Hit(t, i, PRIM_TRIANGLE, u, v, NO_INSTANCE);
         }
     } else if (HAS_SPHERES && intersect_sphere(o, d, p.p0, p.p1.x, hit.t, t)) {

@@ -37,3 +37,14 @@ layout(constant_id = 26) const bool HAS_FRESNEL_SCHLICK = true;
 layout(constant_id = 27) const bool HAS_FRESNEL_DIELECTRIC = true;      // dielectric, in the lobe
 layout(constant_id = 28) const bool HAS_FRESNEL_CONDUCTOR = true;
 layout(constant_id = 29) const bool HAS_AREA_LIGHTS = true;
+// Material maps (lib/textures.glsl, lib/maps.glsl): the number of textures and
+// samplers (array sizes, so set from the scene even in the full pipeline), and what the
+// per-hit evaluation needs.
+layout(constant_id = 30) const uint TEXTURE_COUNT = 0u;
+layout(constant_id = 31) const uint SAMPLER_COUNT = 0u;
+layout(constant_id = 32) const bool HAS_MATERIAL_MAPS = true;
+layout(constant_id = 33) const bool HAS_NORMAL_MAPS = true;
+layout(constant_id = 34) const bool HAS_ALPHA_MASK = true;
+layout(constant_id = 35) const bool HAS_VERTEX_COLORS = true;
+// Single-sided materials: back faces are culled in traversal (glTF doubleSided false).
+layout(constant_id = 36) const bool HAS_BACK_FACE_CULLING = true;

@@ -82,6 +82,8 @@ SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
     return s;
 }
 
+#include "lib/maps.glsl"
+
 // One light's contribution: f_r<n,l> · E · visibility, for a light in direction l at
 // distance dist giving irradiance E (normal to l) at the surface.
 vec3 light_contribution(SurfacePoint s, vec3 v, vec3 origin, Material m, vec3 kd, vec3 l,
@@ -207,6 +209,7 @@ struct PathEntry {
     vec3 dir;
     vec3 weight;  // throughput from the camera to this ray
     uint depth;   // 0 = camera ray
+    float cone;   // the ray cone's width at origin (texture level of detail, lib/maps.glsl)
 };
 
 // The path stack holds refraction rays waiting while the reflection side of a glass
@@ -223,7 +226,8 @@ const uint STACK_ALLOC = STACK_SIZE > 0u ? STACK_SIZE : 1u;
 vec3 trace_path(vec3 o, vec3 d, uint pixel, uint smp, inout uvec4 counts) {
     PathEntry stack[STACK_ALLOC];
     uint sp = 0u;
-    PathEntry e = PathEntry(o, d, vec3(1.0), 0u);
+    vec2 cam_cone = camera_cone();
+    PathEntry e = PathEntry(o, d, vec3(1.0), 0u, cam_cone.x);
     vec3 radiance = vec3(0.0);
     uint vertex = 0u;  // surfaces hit so far: names the light-sample random numbers
     counts.x++;
@@ -235,6 +239,9 @@ vec3 trace_path(vec3 o, vec3 d, uint pixel, uint smp, inout uvec4 counts) {
         } else {
             SurfacePoint s = surface_point(e.origin, e.dir, hit);
             Material m = load_material(s.material);
+            // The cone widens with the distance travelled (curvature is ignored).
+            float cone = e.cone + cam_cone.y * hit.t;
+            apply_maps(s, m, hit, e.dir, cone);
             vec3 v = -e.dir;
             // Leaving a glass volume (its surface hit from inside): Beer-Lambert over the
             // distance travelled inside, t (e.dir is a unit vector).
@@ -268,7 +275,7 @@ vec3 trace_path(vec3 o, vec3 d, uint pixel, uint smp, inout uvec4 counts) {
                 }
                 bool refl = worth_tracing(refl_weight);
                 bool refr = worth_tracing(refr_weight);
-                PathEntry refr_entry = PathEntry(offset_ray(s.p, -s.ng, s.err), refr_dir, refr_weight, e.depth + 1u);
+                PathEntry refr_entry = PathEntry(offset_ray(s.p, -s.ng, s.err), refr_dir, refr_weight, e.depth + 1u, cone);
                 if (refl) {
                     vec3 r = reflect(e.dir, s.ns);
                     // A shading-normal reflection that dips below the geometric surface is
@@ -281,7 +288,7 @@ vec3 trace_path(vec3 o, vec3 d, uint pixel, uint smp, inout uvec4 counts) {
                             counts.w++;
                         }
                     }
-                    e = PathEntry(offset_ray(s.p, s.ng, s.err), r, refl_weight, e.depth + 1u);
+                    e = PathEntry(offset_ray(s.p, s.ng, s.err), r, refl_weight, e.depth + 1u, cone);
                     next = true;
                 } else if (HAS_GLASS && refr) {
                     e = refr_entry;

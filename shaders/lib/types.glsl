@@ -77,7 +77,44 @@ struct Material {
     uint fresnel;
     float roughness;   // Beckmann m or GGX alpha
     uint unlit;        // host only: emission that lights nothing
-    float _pad[2];
+    uint maps;         // index + 1 of the MaterialMaps record; 0: none
+    uint single_sided; // rays pass through the back of its triangles
+};
+
+// Textured glTF inputs (src/gpu_types.rs: TextureSlot, MaterialMaps); lib/maps.glsl.
+struct TextureSlot {
+    vec3 u_row;     // KHR_texture_transform: u' = dot(u_row.xy, uv) + u_row.z
+    uint texture;   // index + 1; 0: none
+    vec3 v_row;
+    uint texcoord;  // UV set 0 or 1
+};
+
+const uint MAPS_METALLIC_ROUGHNESS = 0u;
+const uint MAPS_UNLIT = 1u;
+const uint MAPS_GLASS = 2u;
+
+struct MaterialMaps {
+    TextureSlot base_color;
+    TextureSlot metallic_roughness;  // metallic in B, roughness in G
+    TextureSlot normal;
+    TextureSlot emissive;
+    vec4 base_color_factor;
+    vec3 f0_dielectric;
+    float metallic_factor;
+    float roughness_factor;
+    float normal_scale;
+    float alpha_cutoff;  // 0: opaque
+    uint mapping;
+};
+
+struct TextureQuery {
+    vec2 uv;
+    float lod;
+    uint texture;
+};
+
+struct PrimVec4s {
+    vec4 v[3];
 };
 
 const uint AREA_SPHERE = 0u;

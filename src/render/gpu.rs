@@ -28,10 +28,12 @@ use gpu_allocator::MemoryLocation;
 
 use super::specialize::Specialization;
 use super::{frame_constants, Image, RayCounts, RenderSettings, RenderStats, TimingSource};
-use crate::gpu_types::{PrimNormals, PushConstants, QueryHit, QueryRay, RayCounters};
+use crate::gpu_types::{PrimNormals, PushConstants, QueryHit, QueryRay, RayCounters, TextureQuery};
 use crate::scene::flatten::FlatScene;
+use crate::vk::texture::{self, GpuSampler, GpuTexture};
 use crate::vk::{
-    Buffer, Commands, ComputePipeline, DescriptorSet, PipelineCache, Timestamps, VulkanContext,
+    Binding, Buffer, Commands, ComputePipeline, DescriptorSet, PipelineCache, Resource, Timestamps,
+    VulkanContext,
 };
 
 /// SPIR-V of the kernel, compiled by build.rs.
@@ -41,6 +43,8 @@ pub const TRACE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/trace.spv
 enum Kernel {
     Trace,
     Rays,
+    /// Texture lookups (shaders/texels.comp), for the sampler tests.
+    Texels,
 }
 
 /// A compiled pipeline's identity: its kernel and specialization constants.
@@ -48,6 +52,8 @@ type PipelineKey = (Kernel, Vec<u32>);
 
 /// The ray-set kernel (shaders/rays.comp), for the stability report.
 pub const RAYS_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/rays.spv"));
+/// SPIR-V of the texture-lookup kernel.
+pub const TEXELS_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/texels.spv"));
 
 /// Camera samples per tile by default, the unit of tiling (about a second of lavapipe
 /// time on the heaviest built-in scene).
@@ -102,6 +108,31 @@ const BINDING_TYPES: [vk::DescriptorType; 12] = {
     [S, S, S, S, S, S, S, S, U, U, S, S]
 };
 
+/// Bindings of set 1 (lib/textures.glsl): texture coordinates, vertex colours,
+/// tangents, material maps, texture info (storage buffers), then the arrays of sampled
+/// images and samplers, at least one element each.
+fn detail_bindings(spec: &Specialization) -> Vec<Binding> {
+    let s = Binding::one(vk::DescriptorType::STORAGE_BUFFER);
+    vec![
+        s,
+        s,
+        s,
+        s,
+        s,
+        Binding {
+            ty: vk::DescriptorType::SAMPLED_IMAGE,
+            count: spec.textures.max(1),
+        },
+        Binding {
+            ty: vk::DescriptorType::SAMPLER,
+            count: spec.samplers.max(1),
+        },
+    ]
+}
+
+/// Index in the scene parts of the first set-1 buffer (texture coordinates).
+const DETAIL_PART: usize = 8;
+
 /// Size of the shader's uniform views (`UBO_VEC4S` vec4s in lib/buffers.glsl).
 const UBO_BYTES: u64 = 65536;
 
@@ -131,6 +162,9 @@ struct SceneBuffers {
     slots: Vec<Option<usize>>,
     /// Bindings 8, 9 (uniform views of bindings 0, 1): index into `buffers`, or `None`.
     uniform_slots: [Option<usize>; 2],
+    /// The scene's textures (or one 1×1 placeholder) and samplers (or one).
+    images: Vec<GpuTexture>,
+    samplers: Vec<GpuSampler>,
 }
 
 impl SceneBuffers {
@@ -142,6 +176,20 @@ impl SceneBuffers {
     /// Bindings 0..=5.
     fn bindings(&self) -> impl Iterator<Item = &Buffer> {
         (0..6).map(|k| self.part(k))
+    }
+
+    /// Set 1: the five buffers, the images and the samplers.
+    fn detail_resources(&self) -> Vec<Resource<'_>> {
+        let mut r: Vec<Resource> = (DETAIL_PART..DETAIL_PART + 5)
+            .map(|k| Resource::Buffer(self.part(k)))
+            .collect();
+        r.push(Resource::Images(
+            self.images.iter().map(|i| i.view).collect(),
+        ));
+        r.push(Resource::Samplers(
+            self.samplers.iter().map(|s| s.raw).collect(),
+        ));
+        r
     }
 
     /// Bindings 8 and 9.
@@ -258,11 +306,19 @@ impl GpuRenderer {
                 types.extend([vk::DescriptorType::STORAGE_BUFFER; 2]);
                 RAYS_SPV
             }
+            Kernel::Texels => {
+                types.extend([vk::DescriptorType::STORAGE_BUFFER; 2]);
+                TEXELS_SPV
+            }
         };
+        let sets = vec![
+            types.into_iter().map(Binding::one).collect(),
+            detail_bindings(spec),
+        ];
         let p = Arc::new(ComputePipeline::new(
             &self.ctx,
             spirv,
-            &types,
+            &sets,
             std::mem::size_of::<PushConstants>() as u32,
             &key.1,
             self.cache.raw,
@@ -290,6 +346,9 @@ impl GpuRenderer {
         // The camera model is not an optional feature: even the full pipeline must use
         // the scene's.
         spec.orthographic = scene.features.orthographic;
+        // Array sizes of set 1 are the scene's, whatever else is compiled in.
+        spec.textures = scene.features.textures;
+        spec.samplers = scene.features.samplers;
         let fits = |bytes: usize| self.uniform_fetch && bytes as u64 <= UBO_BYTES;
         spec.uniform_nodes = fits(std::mem::size_of_val(scene.nodes.as_slice()));
         spec.uniform_prims = fits(std::mem::size_of_val(scene.prims.as_slice()));
@@ -395,6 +454,8 @@ impl GpuRenderer {
             ubo_placeholder,
             slots,
             uniform_slots,
+            images: Vec::new(),
+            samplers: Vec::new(),
         })
     }
 
@@ -412,9 +473,44 @@ impl GpuRenderer {
     /// (`shaders/rays.comp`, the full pipeline's features): the GPU side of the
     /// stability report's ray cases.
     pub fn trace_rays(&self, scene: &FlatScene, rays: &[QueryRay]) -> Result<Vec<QueryHit>> {
-        if rays.is_empty() {
+        let out = self
+            .run_queries(Kernel::Rays, scene, bytemuck::cast_slice(rays), rays.len())
+            .context("tracing a ray set")?;
+        Ok(bytemuck::cast_slice::<u8, QueryHit>(&out).to_vec())
+    }
+
+    /// Samples the scene's textures on the device (`shaders/texels.comp`: the
+    /// renderer's own `texture_lookup`, through the scene's Vulkan images and samplers),
+    /// one RGBA result per query: the GPU side of the sampler tests.
+    pub fn sample_textures(
+        &self,
+        scene: &FlatScene,
+        queries: &[TextureQuery],
+    ) -> Result<Vec<[f32; 4]>> {
+        let out = self
+            .run_queries(
+                Kernel::Texels,
+                scene,
+                bytemuck::cast_slice(queries),
+                queries.len(),
+            )
+            .context("sampling textures")?;
+        Ok(bytemuck::cast_slice::<u8, [f32; 4]>(&out).to_vec())
+    }
+
+    /// Runs a query kernel (bindings 12: the queries, 13: one 16- or 32-byte result per
+    /// query, as many bytes as the query) over `count` queries of `input`.
+    fn run_queries(
+        &self,
+        kernel: Kernel,
+        scene: &FlatScene,
+        input: &[u8],
+        count: usize,
+    ) -> Result<Vec<u8>> {
+        if count == 0 {
             return Ok(Vec::new());
         }
+        let rays = input;
         let ctx = &self.ctx;
         let s = RenderSettings {
             width: 1,
@@ -426,7 +522,7 @@ impl GpuRenderer {
         let spec = self.full_specialization(scene, &s);
         let cmds = Commands::new(ctx)?;
         let (scene_buffers, _) = self.upload_scene(&cmds, scene, &spec)?;
-        let bytes = std::mem::size_of_val(rays) as u64;
+        let bytes = rays.len() as u64;
         // Host-visible both ways: the rays are written once and the hits read once, so
         // a staging copy would only add work.
         let mut ray_buf = Buffer::new(
@@ -436,7 +532,7 @@ impl GpuRenderer {
             vk::BufferUsageFlags::STORAGE_BUFFER,
             MemoryLocation::CpuToGpu,
         )?;
-        ray_buf.write(bytemuck::cast_slice(rays));
+        ray_buf.write(rays);
         let hit_buf = Buffer::new(
             ctx,
             "query hits",
@@ -452,7 +548,7 @@ impl GpuRenderer {
             vk::BufferUsageFlags::STORAGE_BUFFER,
             MemoryLocation::GpuOnly,
         )?;
-        let pipeline = self.kernel_pipeline(Kernel::Rays, &spec)?;
+        let pipeline = self.kernel_pipeline(kernel, &spec)?;
         let mut bindings: Vec<&Buffer> = scene_buffers.bindings().collect();
         bindings.push(&unused);
         bindings.push(&unused);
@@ -462,8 +558,10 @@ impl GpuRenderer {
         bindings.push(&ray_buf);
         bindings.push(&hit_buf);
         let set = DescriptorSet::new(&pipeline, &bindings)?;
+        let detail_set =
+            DescriptorSet::with_resources(&pipeline, 1, &scene_buffers.detail_resources())?;
         let group = self.group[0] * self.group[1];
-        let groups = (rays.len() as u32).div_ceil(group);
+        let groups = (count as u32).div_ceil(group);
         cmds.run(|d, cmd| {
             // SAFETY: recording into a command buffer in the recording state; every
             // handle lives until `run` has waited for the submission's fence.
@@ -474,7 +572,7 @@ impl GpuRenderer {
                     vk::PipelineBindPoint::COMPUTE,
                     pipeline.layout,
                     0,
-                    &[set.set],
+                    &[set.set, detail_set.set],
                     &[],
                 );
                 d.cmd_push_constants(
@@ -499,9 +597,8 @@ impl GpuRenderer {
                     &[],
                 );
             }
-        })
-        .context("tracing a ray set")?;
-        Ok(bytemuck::cast_slice::<u8, QueryHit>(&hit_buf.read()[..bytes as usize]).to_vec())
+        })?;
+        Ok(hit_buf.read()[..bytes as usize].to_vec())
     }
 
     /// Uploads the scene buffers `spec` reads; returns them with the names of those left
@@ -526,7 +623,21 @@ impl GpuRenderer {
         } else {
             bytemuck::cast_slice(&scene.normals)
         };
-        let parts: [(&'static str, &[u8], bool); 8] = [
+        // Set 1's texture info: per texture its sampler and ½·log₂(width·height).
+        let texture_info: Vec<[f32; 4]> = scene
+            .textures
+            .iter()
+            .map(|t| {
+                [
+                    f32::from_bits(t.sampler),
+                    crate::render::cpu::single::maps::half_log2_area(t),
+                    0.0,
+                    0.0,
+                ]
+            })
+            .collect();
+        let textured = spec.textures > 0;
+        let parts: [(&'static str, &[u8], bool); 13] = [
             (
                 "bvh nodes",
                 bytemuck::cast_slice(&scene.nodes),
@@ -563,6 +674,31 @@ impl GpuRenderer {
                 bytemuck::cast_slice(&scene.area_lights),
                 !scene.area_lights.is_empty(),
             ),
+            (
+                "texture coordinates",
+                bytemuck::cast_slice(&scene.texcoords),
+                textured && !scene.texcoords.is_empty(),
+            ),
+            (
+                "vertex colours",
+                bytemuck::cast_slice(&scene.colors),
+                spec.vertex_colors && !scene.colors.is_empty(),
+            ),
+            (
+                "tangents",
+                bytemuck::cast_slice(&scene.tangents),
+                spec.normal_maps && !scene.tangents.is_empty(),
+            ),
+            (
+                "material maps",
+                bytemuck::cast_slice(&scene.material_maps),
+                spec.material_maps && !scene.material_maps.is_empty(),
+            ),
+            (
+                "texture info",
+                bytemuck::cast_slice(&texture_info),
+                textured,
+            ),
         ];
         // A storage binding cannot exceed the device's maxStorageBufferRange.
         let limit = ctx.info.max_storage_buffer_range as usize;
@@ -574,9 +710,50 @@ impl GpuRenderer {
                 limit / 1_000_000
             );
         }
-        let buffers_left_out: Vec<&'static str> =
+        // Set 1's arrays count against the device's per-stage limits.
+        let info = &ctx.info;
+        let resources = spec.textures.max(1) + spec.samplers.max(1) + 19;
+        if spec.textures > info.max_sampled_images
+            || spec.samplers > info.max_samplers
+            || resources > info.max_stage_resources
+        {
+            bail!(
+                "the scene has {} textures and {} samplers; {} allows {} sampled images, {} samplers and {} resources per shader",
+                spec.textures,
+                spec.samplers,
+                info.name,
+                info.max_sampled_images,
+                info.max_samplers,
+                info.max_stage_resources
+            );
+        }
+        let mut buffers_left_out: Vec<&'static str> =
             parts.iter().filter(|p| !p.2).map(|p| p.0).collect();
-        let scene_buffers = self.upload(cmds, &parts, [spec.uniform_nodes, spec.uniform_prims])?;
+        let mut scene_buffers =
+            self.upload(cmds, &parts, [spec.uniform_nodes, spec.uniform_prims])?;
+        if textured {
+            scene_buffers.images = texture::upload_textures(ctx, cmds, &scene.textures)?;
+            for (k, desc) in scene.samplers.iter().enumerate() {
+                let levels = scene
+                    .textures
+                    .iter()
+                    .filter(|t| t.sampler as usize == k)
+                    .map(|t| t.levels.len())
+                    .max()
+                    .unwrap_or(1);
+                scene_buffers
+                    .samplers
+                    .push(GpuSampler::new(ctx, desc, levels)?);
+            }
+        } else {
+            buffers_left_out.push("textures");
+            scene_buffers.images.push(texture::placeholder(ctx, cmds)?);
+            scene_buffers.samplers.push(GpuSampler::new(
+                ctx,
+                &crate::scene::texture::SamplerDesc::default(),
+                1,
+            )?);
+        }
         Ok((scene_buffers, buffers_left_out))
     }
 
@@ -640,6 +817,8 @@ impl GpuRenderer {
         bindings.push(scene_buffers.part(6));
         bindings.push(scene_buffers.part(7));
         let set = DescriptorSet::new(&pipeline, &bindings)?;
+        let detail_set =
+            DescriptorSet::with_resources(&pipeline, 1, &scene_buffers.detail_resources())?;
         let timestamps = if ctx.info.timestamps {
             Some(Timestamps::new(ctx)?)
         } else {
@@ -648,6 +827,7 @@ impl GpuRenderer {
         let frame = Frame {
             pipeline: &pipeline,
             set: &set,
+            detail_set: &detail_set,
             group: self.group,
             timestamps: timestamps.as_ref(),
             output: &output,
@@ -764,6 +944,7 @@ impl GpuRenderer {
 struct Frame<'a> {
     pipeline: &'a ComputePipeline,
     set: &'a DescriptorSet,
+    detail_set: &'a DescriptorSet,
     group: [u32; 2],
     timestamps: Option<&'a Timestamps>,
     output: &'a Buffer,
@@ -783,6 +964,7 @@ impl Frame<'_> {
         let Frame {
             pipeline: p,
             set,
+            detail_set,
             group,
             timestamps: ts,
             output,
@@ -803,7 +985,7 @@ impl Frame<'_> {
                 vk::PipelineBindPoint::COMPUTE,
                 p.layout,
                 0,
-                &[set.set],
+                &[set.set, detail_set.set],
                 &[],
             );
             let spp = pc.spp;

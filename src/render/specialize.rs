@@ -48,6 +48,19 @@ pub struct Specialization {
     pub fresnel_dielectric: bool,
     pub fresnel_conductor: bool,
     pub area_lights: bool,
+    /// Array sizes of set 1 (constants 30, 31): the scene's textures and samplers.
+    /// Sizes, not switches, so `GpuRenderer` sets them from the scene for the full
+    /// pipeline too.
+    pub textures: u32,
+    pub samplers: u32,
+    /// Per-hit material evaluation (32), normal maps (33), alpha cut-outs in traversal
+    /// (34), vertex colours (35).
+    pub material_maps: bool,
+    pub normal_maps: bool,
+    pub alpha_mask: bool,
+    pub vertex_colors: bool,
+    /// Back-face culling of single-sided materials in traversal (36).
+    pub back_face_culling: bool,
 }
 
 /// Path-stack entries for glass at `max_depth`: a depth-first walk keeps at most one
@@ -95,6 +108,13 @@ impl Specialization {
             fresnel_dielectric: f.fresnel_dielectric,
             fresnel_conductor: f.fresnel_conductor,
             area_lights: f.area_lights,
+            textures: f.textures,
+            samplers: f.samplers,
+            material_maps: f.material_maps,
+            normal_maps: f.normal_maps && f.textures > 0,
+            alpha_mask: f.alpha_mask,
+            vertex_colors: f.vertex_colors && f.material_maps,
+            back_face_culling: f.back_face_culling && f.triangles,
         }
     }
 
@@ -140,6 +160,13 @@ impl Specialization {
             b(self.fresnel_dielectric),
             b(self.fresnel_conductor),
             b(self.area_lights),
+            self.textures,
+            self.samplers,
+            b(self.material_maps),
+            b(self.normal_maps),
+            b(self.alpha_mask),
+            b(self.vertex_colors),
+            b(self.back_face_culling),
         ]
     }
 
@@ -179,6 +206,14 @@ impl Specialization {
         skip(self.light_range, "light range windows");
         skip(self.directional_lights, "directional-light loop");
         skip(self.jitter, "sample jitter (1 spp: pixel centres)");
+        skip(
+            self.material_maps,
+            "material maps (textures, vertex colours)",
+        );
+        skip(self.normal_maps, "normal mapping");
+        skip(self.alpha_mask, "alpha cut-out tests");
+        skip(self.vertex_colors, "vertex colours");
+        skip(self.back_face_culling, "back-face culling");
         out
     }
 }

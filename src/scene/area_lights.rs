@@ -20,8 +20,17 @@ fn luminance(c: [f32; 3]) -> f32 {
 }
 
 /// Emits light that shading samples (unlit materials only show their colour).
-fn emits(m: &gt::Material) -> bool {
-    m.unlit == 0 && m.emission.iter().any(|&x| x > 0.0)
+/// Emission under an emissive texture varies over the surface; a light's radiance here
+/// is one colour, so such surfaces are shown (the texture is applied where a ray hits
+/// them) but not sampled as lights (the loader says so).
+fn emits(scene: &Scene, m: &gt::Material) -> bool {
+    let textured = m.maps.checked_sub(1).is_some_and(|i| {
+        scene
+            .material_maps
+            .get(i as usize)
+            .is_some_and(|mm| mm.emissive.texture != 0)
+    });
+    m.unlit == 0 && !textured && m.emission.iter().any(|&x| x > 0.0)
 }
 
 /// Whether `[a, b, c]` followed by `[a, c, d]` is a parallelogram: `c = b + d − a` to
@@ -94,6 +103,7 @@ fn power(l: &gt::AreaLight) -> f64 {
 pub fn collect(scene: &Scene) -> Vec<gt::AreaLight> {
     let mut out = Vec::new();
     let material = |i: u32| &scene.materials[i as usize];
+    let emits = |m: &gt::Material| emits(scene, m);
     for s in scene.spheres.iter().filter(|s| emits(material(s.material))) {
         out.push(gt::AreaLight {
             p0: s.center.to_array(),
@@ -172,6 +182,9 @@ mod tests {
         assert_eq!(lights[1].cdf, 1.0);
         // A triangle that does not complete a parallelogram stays a triangle.
         let tri = Mesh {
+            uv: Default::default(),
+            colors: None,
+            tangents: None,
             positions: vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::new(-1.0, 2.0, 0.0)],
             normals: None,
             indices: vec![[0, 1, 2], [0, 2, 3]],

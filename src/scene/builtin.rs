@@ -147,6 +147,9 @@ pub fn conductor(nk: ([f64; 3], [f64; 3]), alpha: f32) -> Material {
 /// A quad `a, b, c, d` (counter-clockwise seen from the front) as two triangles.
 pub fn quad(a: Vec3, b: Vec3, c: Vec3, d: Vec3, material: u32) -> Mesh {
     Mesh {
+        uv: Default::default(),
+        colors: None,
+        tangents: None,
         positions: vec![a, b, c, d],
         normals: None,
         indices: vec![[0, 1, 2], [0, 2, 3]],
@@ -215,6 +218,9 @@ pub fn icosphere(levels: u32, smooth: bool, material: u32) -> Mesh {
         indices = next;
     }
     Mesh {
+        uv: Default::default(),
+        colors: None,
+        tangents: None,
         normals: smooth.then(|| positions.clone()),
         positions,
         indices,
@@ -294,6 +300,10 @@ pub fn cornell() -> Scene {
     let rot = Mat3::from_rotation_y(0.6) * Mat3::from_rotation_x(0.4);
     meshes.push(icosphere(1, false, 6).transformed(rot * 0.28, v(0.2, -0.72, -0.6)));
     Scene {
+        textures: vec![],
+        samplers: vec![],
+        material_maps: vec![],
+        aspect_ratio: None,
         name: "cornell".into(),
         camera: Camera {
             eye: v(0.0, 0.0, 3.9),
@@ -335,6 +345,10 @@ pub fn spheres() -> Scene {
     ];
     let v = Vec3::new;
     Scene {
+        textures: vec![],
+        samplers: vec![],
+        material_maps: vec![],
+        aspect_ratio: None,
         name: "spheres".into(),
         camera: Camera {
             eye: v(0.0, 1.6, 6.0),
@@ -399,6 +413,10 @@ pub fn spheres() -> Scene {
 pub fn icosphere_scene() -> Scene {
     let v = Vec3::new;
     Scene {
+        textures: vec![],
+        samplers: vec![],
+        material_maps: vec![],
+        aspect_ratio: None,
         name: "icosphere".into(),
         camera: Camera {
             eye: v(0.0, 0.5, 3.2),
@@ -437,6 +455,10 @@ pub fn triangle_soup(n: u32) -> Scene {
     }
     let v = Vec3::new;
     Scene {
+        textures: vec![],
+        samplers: vec![],
+        material_maps: vec![],
+        aspect_ratio: None,
         name: format!("soup-{n}"),
         camera: Camera {
             eye: v(0.0, 0.5, 4.0),
@@ -447,6 +469,9 @@ pub fn triangle_soup(n: u32) -> Scene {
         },
         materials: vec![diffuse([0.7, 0.7, 0.7])],
         meshes: vec![Mesh {
+            uv: Default::default(),
+            colors: None,
+            tangents: None,
             positions,
             normals: None,
             indices: (0..n).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect(),
@@ -505,6 +530,10 @@ pub fn instances_scene() -> Scene {
     }
     let v = Vec3::new;
     Scene {
+        textures: vec![],
+        samplers: vec![],
+        material_maps: vec![],
+        aspect_ratio: None,
         name: "instances".into(),
         camera: Camera {
             eye: v(0.0, 14.0, 60.0),
@@ -614,6 +643,10 @@ pub fn ladder() -> Scene {
     });
     let v = Vec3::new;
     Scene {
+        textures: vec![],
+        samplers: vec![],
+        material_maps: vec![],
+        aspect_ratio: None,
         name: "ladder".into(),
         camera: Camera {
             eye: v(0.0, 0.0, 9.0),
@@ -681,6 +714,10 @@ pub fn glass_scene() -> Scene {
         material,
     };
     Scene {
+        textures: vec![],
+        samplers: vec![],
+        material_maps: vec![],
+        aspect_ratio: None,
         name: "glass".into(),
         camera: Camera {
             eye: v(0.0, 2.2, 5.5),
@@ -710,6 +747,10 @@ pub fn glass_slab(ior: f32) -> Scene {
         material,
     };
     Scene {
+        textures: vec![],
+        samplers: vec![],
+        material_maps: vec![],
+        aspect_ratio: None,
         name: format!("glass-slab-{ior}"),
         camera: Camera {
             eye: Vec3::new(0.0, 0.0, 2.0),
@@ -748,6 +789,10 @@ pub fn mirror_corridor(rho: f32) -> Scene {
         material: 0,
     };
     Scene {
+        textures: vec![],
+        samplers: vec![],
+        material_maps: vec![],
+        aspect_ratio: None,
         name: format!("mirror-corridor-{rho}"),
         camera: Camera {
             eye: Vec3::ZERO,

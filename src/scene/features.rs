@@ -46,6 +46,20 @@ pub struct SceneFeatures {
     pub light_range: bool,
     /// The camera is orthographic (parallel rays) rather than a pinhole.
     pub orthographic: bool,
+    /// Materials with a per-hit evaluation (textures, vertex colours, alpha cut-outs).
+    pub material_maps: bool,
+    /// Textures sampled (their number; each is a Vulkan sampled image).
+    pub textures: u32,
+    /// Distinct samplers among them.
+    pub samplers: u32,
+    /// Normal maps (tangent frames per vertex).
+    pub normal_maps: bool,
+    /// Alpha MASK (or BLEND read as MASK): cut-outs tested during traversal.
+    pub alpha_mask: bool,
+    /// COLOR_0 vertex colours.
+    pub vertex_colors: bool,
+    /// Single-sided triangle materials: back faces culled in traversal.
+    pub back_face_culling: bool,
 }
 
 impl SceneFeatures {
@@ -69,11 +83,13 @@ impl SceneFeatures {
             f.instances = true;
             f.triangles = true;
             f.vertex_normals |= inst.mesh.normals.is_some();
+            f.vertex_colors |= inst.mesh.colors.is_some();
             used[inst.mesh.material as usize] = true;
         }
         for mesh in scene.meshes.iter().filter(|m| !m.indices.is_empty()) {
             f.triangles = true;
             f.vertex_normals |= mesh.normals.is_some();
+            f.vertex_colors |= mesh.colors.is_some();
             used[mesh.material as usize] = true;
         }
         for s in &scene.spheres {
@@ -119,6 +135,45 @@ impl SceneFeatures {
                 _ => {}
             }
             f.emission |= nonzero(&m.emission);
+            f.back_face_culling |= m.single_sided != 0;
+            if let Some(mm) = m
+                .maps
+                .checked_sub(1)
+                .map(|i| &scene.material_maps[i as usize])
+            {
+                f.material_maps = true;
+                // The per-hit evaluation can change what the material's own fields say:
+                // a texture can make a rough surface smooth (a mirror ray) and a metal
+                // partly diffuse; an unlit surface shows its base colour.
+                let base = [0, 1, 2].map(|i| mm.base_color_factor[i]);
+                match mm.mapping {
+                    gt::MAPS_UNLIT => f.emission |= nonzero(&base),
+                    gt::MAPS_GLASS => {}
+                    _ => {
+                        let mr = mm.metallic_roughness.texture;
+                        let metallic_lowered = mr != 0 || mm.metallic_factor < 1.0;
+                        f.lambert |= nonzero(&base) && metallic_lowered;
+                        let min_roughness = match mr {
+                            0 => mm.roughness_factor,
+                            t => {
+                                mm.roughness_factor * scene.textures[t as usize - 1].min_channel(1)
+                            }
+                        };
+                        if min_roughness < crate::scene::gltf::material::SMOOTH {
+                            f.metal = true;
+                            f.fresnel_schlick = true;
+                        }
+                    }
+                }
+                f.normal_maps |= mm.normal.texture != 0;
+                f.alpha_mask |= mm.alpha_cutoff > 0.0;
+            }
+        }
+        // Every texture the scene holds is referenced by some record (the loader adds
+        // them on use); a scene without records uses none.
+        if f.material_maps {
+            f.textures = scene.textures.len() as u32;
+            f.samplers = scene.samplers.len() as u32;
         }
         // Emissive planes are visible but, unbounded, not sampled as lights.
         f.area_lights = !area_lights.is_empty();
@@ -181,6 +236,13 @@ impl SceneFeatures {
             directional_lights: 1,
             light_range: true,
             orthographic: false,
+            material_maps: true,
+            textures: 0,
+            samplers: 0,
+            normal_maps: true,
+            alpha_mask: true,
+            vertex_colors: true,
+            back_face_culling: true,
         }
     }
 
@@ -228,6 +290,15 @@ impl SceneFeatures {
         );
         put(self.light_range, "light ranges");
         put(self.orthographic, "orthographic camera");
+        put(self.material_maps, "material maps");
+        put(
+            self.textures > 0,
+            &format!("textures ({}, {} samplers)", self.textures, self.samplers),
+        );
+        put(self.normal_maps, "normal maps");
+        put(self.alpha_mask, "alpha cut-outs");
+        put(self.vertex_colors, "vertex colours");
+        put(self.back_face_culling, "single-sided materials");
         (present, absent)
     }
 }

@@ -36,6 +36,96 @@ pub struct FlatScene {
     pub instances: Vec<gt::Instance>,
     /// What the scene uses; see [`SceneFeatures`].
     pub features: SceneFeatures,
+    /// Per-prim vertex attributes, parallel to `prims`, each present only when the scene
+    /// uses it (else empty): UV0/UV1, COLOR_0, tangents.
+    pub texcoords: Vec<gt::PrimVec4s>,
+    pub colors: Vec<gt::PrimVec4s>,
+    pub tangents: Vec<gt::PrimVec4s>,
+    /// Records of the materials' textured inputs (empty when no material has one).
+    pub material_maps: Vec<gt::MaterialMaps>,
+    /// Shared, not copied: textures can be large.
+    pub textures: std::sync::Arc<Vec<super::texture::Texture>>,
+    pub samplers: Vec<super::texture::SamplerDesc>,
+}
+
+/// The per-prim attribute arrays being built, `None` where the scene lacks them.
+#[derive(Default)]
+struct Attrs {
+    texcoords: Option<Vec<gt::PrimVec4s>>,
+    colors: Option<Vec<gt::PrimVec4s>>,
+    tangents: Option<Vec<gt::PrimVec4s>>,
+}
+
+impl Attrs {
+    fn like(f: &SceneFeatures) -> Attrs {
+        let on = |b: bool| b.then(Vec::new);
+        Attrs {
+            texcoords: on(f.material_maps && (f.textures > 0)),
+            colors: on(f.vertex_colors),
+            tangents: on(f.normal_maps),
+        }
+    }
+
+    /// Entries for a prim without the attributes (spheres, instance entries, meshes
+    /// without them): zero UVs and tangents, white.
+    fn push_default(&mut self) {
+        if let Some(t) = &mut self.texcoords {
+            t.push(gt::PrimVec4s::default());
+        }
+        if let Some(c) = &mut self.colors {
+            c.push(gt::PrimVec4s { v: [[1.0; 4]; 3] });
+        }
+        if let Some(t) = &mut self.tangents {
+            t.push(gt::PrimVec4s::default());
+        }
+    }
+
+    fn push_triangle(&mut self, mesh: &super::Mesh, tri: [u32; 3]) {
+        let corner = |f: &dyn Fn(usize) -> [f32; 4]| gt::PrimVec4s {
+            v: tri.map(|i| f(i as usize)),
+        };
+        if let Some(t) = &mut self.texcoords {
+            let uv = |k: usize, i: usize| mesh.uv[k].as_ref().map_or([0.0; 2], |v| v[i].to_array());
+            t.push(corner(&|i| {
+                let (a, b) = (uv(0, i), uv(1, i));
+                [a[0], a[1], b[0], b[1]]
+            }));
+        }
+        if let Some(c) = &mut self.colors {
+            c.push(corner(&|i| {
+                mesh.colors.as_ref().map_or([1.0; 4], |v| v[i].to_array())
+            }));
+        }
+        if let Some(t) = &mut self.tangents {
+            t.push(corner(&|i| {
+                mesh.tangents.as_ref().map_or([0.0; 4], |v| v[i].to_array())
+            }));
+        }
+    }
+
+    fn permuted(&self, order: &[u32]) -> Attrs {
+        let p = |v: &Option<Vec<gt::PrimVec4s>>| {
+            v.as_ref()
+                .map(|v| order.iter().map(|&i| v[i as usize]).collect())
+        };
+        Attrs {
+            texcoords: p(&self.texcoords),
+            colors: p(&self.colors),
+            tangents: p(&self.tangents),
+        }
+    }
+
+    fn extend(&mut self, other: Attrs) {
+        for (a, b) in [
+            (&mut self.texcoords, other.texcoords),
+            (&mut self.colors, other.colors),
+            (&mut self.tangents, other.tangents),
+        ] {
+            if let (Some(a), Some(b)) = (a, b) {
+                a.extend(b);
+            }
+        }
+    }
 }
 
 /// Appends a mesh's triangles (with their shading normals and bounds).
@@ -44,8 +134,10 @@ fn push_mesh(
     prims: &mut Vec<gt::Prim>,
     normals: &mut Vec<gt::PrimNormals>,
     bounds: &mut Vec<Aabb>,
+    attrs: &mut Attrs,
 ) {
     for tri in &mesh.indices {
+        attrs.push_triangle(mesh, *tri);
         let [a, b, c] = tri.map(|i| mesh.positions[i as usize]);
         prims.push(gt::Prim {
             p0: a.to_array(),
@@ -103,6 +195,11 @@ impl FlatScene {
             + size_of_val(self.lights.as_slice())
             + size_of_val(self.instances.as_slice())
             + size_of_val(self.area_lights.as_slice())
+            + size_of_val(self.texcoords.as_slice())
+            + size_of_val(self.colors.as_slice())
+            + size_of_val(self.tangents.as_slice())
+            + size_of_val(self.material_maps.as_slice())
+            + self.textures.iter().map(|t| t.bytes()).sum::<usize>()
     }
 
     pub fn from_scene(scene: &Scene) -> Result<FlatScene, SceneError> {
@@ -126,8 +223,9 @@ impl FlatScene {
         let mut prims = Vec::with_capacity(scene.unique_triangle_count() + scene.spheres.len());
         let mut normals = Vec::with_capacity(prims.capacity());
         let mut bounds = Vec::with_capacity(prims.capacity());
+        let mut attrs = Attrs::like(&features);
         for mesh in &scene.meshes {
-            push_mesh(mesh, &mut prims, &mut normals, &mut bounds);
+            push_mesh(mesh, &mut prims, &mut normals, &mut bounds, &mut attrs);
         }
         for s in &scene.spheres {
             prims.push(gt::Prim {
@@ -138,6 +236,7 @@ impl FlatScene {
                 ..Default::default()
             });
             normals.push(gt::PrimNormals::default());
+            attrs.push_default();
             bounds.push(Aabb {
                 min: s.center - Vec3::splat(s.radius),
                 max: s.center + Vec3::splat(s.radius),
@@ -154,7 +253,8 @@ impl FlatScene {
             .filter(|i| !i.mesh.indices.is_empty() && !i.transforms.is_empty())
         {
             let (mut p, mut n, mut b) = (Vec::new(), Vec::new(), Vec::new());
-            push_mesh(&inst.mesh, &mut p, &mut n, &mut b);
+            let mut a = Attrs::like(&features);
+            push_mesh(&inst.mesh, &mut p, &mut n, &mut b, &mut a);
             let blas = bvh::build(&b, BuildOptions::default());
             let root = Aabb {
                 min: blas.nodes[0].bmin.into(),
@@ -177,13 +277,14 @@ impl FlatScene {
                     ..Default::default()
                 });
                 normals.push(gt::PrimNormals::default());
+                attrs.push_default();
                 bounds.push(Aabb::from_points(&corners));
                 let inv = m.inverse();
                 let rows = [inv.row(0), inv.row(1), inv.row(2)].map(|r| r.to_array());
                 let fwd = [m.row(0), m.row(1), m.row(2)].map(|r| r.to_array());
                 instances.push((blases.len(), rows, fwd));
             }
-            blases.push((blas, p, n));
+            blases.push((blas, p, n, a));
         }
         if prims.len() + blases.iter().map(|b| b.1.len()).sum::<usize>() > (u32::MAX / 2) as usize {
             return Err(SceneError::InvalidGeometry(format!(
@@ -197,11 +298,12 @@ impl FlatScene {
         let mut prims: Vec<gt::Prim> = bvh.order.iter().map(|&i| prims[i as usize]).collect();
         let mut normals: Vec<gt::PrimNormals> =
             bvh.order.iter().map(|&i| normals[i as usize]).collect();
+        let mut attrs = attrs.permuted(&bvh.order);
         // Append each bottom-level BVH after the top level, shifting its node and
         // primitive indices to their place in the shared buffers.
         let mut blas_roots = Vec::new();
         let mut blas_stats = None::<BvhStats>;
-        for (blas, p, n) in blases {
+        for (blas, p, n, a) in blases {
             let (node_base, prim_base) = (nodes.len() as u32, prims.len() as u32);
             blas_roots.push(node_base);
             nodes.extend(blas.nodes.iter().map(|nd| {
@@ -211,6 +313,7 @@ impl FlatScene {
             }));
             prims.extend(blas.order.iter().map(|&i| p[i as usize]));
             normals.extend(blas.order.iter().map(|&i| n[i as usize]));
+            attrs.extend(a.permuted(&blas.order));
             let agg = blas_stats.get_or_insert_with(BvhStats::default);
             agg.nodes += blas.stats.nodes;
             agg.leaves += blas.stats.leaves;
@@ -313,7 +416,15 @@ impl FlatScene {
             prims,
             normals,
             planes,
-            materials: scene.materials.clone(),
+            // Without records in use, no material refers to one.
+            materials: scene
+                .materials
+                .iter()
+                .map(|m| gt::Material {
+                    maps: if features.material_maps { m.maps } else { 0 },
+                    ..*m
+                })
+                .collect(),
             lights,
             num_point_lights,
             area_lights,
@@ -322,6 +433,24 @@ impl FlatScene {
             blas_stats,
             instances,
             features,
+            texcoords: attrs.texcoords.unwrap_or_default(),
+            colors: attrs.colors.unwrap_or_default(),
+            tangents: attrs.tangents.unwrap_or_default(),
+            material_maps: if features.material_maps {
+                scene.material_maps.clone()
+            } else {
+                Vec::new()
+            },
+            textures: std::sync::Arc::new(if features.textures > 0 {
+                scene.textures.clone()
+            } else {
+                Vec::new()
+            }),
+            samplers: if features.textures > 0 {
+                scene.samplers.clone()
+            } else {
+                Vec::new()
+            },
         })
     }
 }

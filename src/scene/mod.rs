@@ -9,6 +9,8 @@ pub mod camera;
 pub mod features;
 pub mod flatten;
 pub mod gltf;
+pub mod tangents;
+pub mod texture;
 
 pub use camera::{Camera, CameraBasis};
 use glam::Vec3;
@@ -38,6 +40,12 @@ pub struct Mesh {
     pub normals: Option<Vec<Vec3>>,
     pub indices: Vec<[u32; 3]>,
     pub material: u32,
+    /// Per-vertex texture coordinates: TEXCOORD_0 and TEXCOORD_1 (`None`: absent).
+    pub uv: [Option<Vec<glam::Vec2>>; 2],
+    /// Per-vertex linear RGBA colours (glTF COLOR_0), multiplying the base colour.
+    pub colors: Option<Vec<glam::Vec4>>,
+    /// Per-vertex tangents (xyz) with the bitangent's sign (w), for normal maps.
+    pub tangents: Option<Vec<glam::Vec4>>,
 }
 
 impl Mesh {
@@ -53,6 +61,15 @@ impl Mesh {
         if let Some(n) = &mut mesh.normals {
             for v in n {
                 *v = (nm * *v).normalize_or_zero();
+            }
+        }
+        // Tangents are directions on the surface: they go by M. Under a mirroring M the
+        // cross product N × T turns round, so the bitangent sign flips with it.
+        let flip = if m.determinant() < 0.0 { -1.0 } else { 1.0 };
+        if let Some(t) = &mut mesh.tangents {
+            for v in t {
+                let d = m.transform_vector3(v.truncate()).normalize_or_zero();
+                *v = d.extend(v.w * flip);
             }
         }
         if m.determinant() < 0.0 {
@@ -134,6 +151,15 @@ pub struct Scene {
     pub lights: Vec<Light>,
     /// Radiance of rays that hit nothing (default black).
     pub background: Vec3,
+    /// Textures, referenced by [`crate::gpu_types::TextureSlot::texture`] − 1.
+    pub textures: Vec<texture::Texture>,
+    /// Distinct samplers, referenced by [`texture::Texture::sampler`].
+    pub samplers: Vec<texture::SamplerDesc>,
+    /// Texture-modulated material inputs, referenced by [`Material::maps`] − 1.
+    pub material_maps: Vec<crate::gpu_types::MaterialMaps>,
+    /// The camera's own width/height ratio (glTF `aspectRatio`, or `xmag/ymag`): the
+    /// image size follows it where the user leaves a side open.
+    pub aspect_ratio: Option<f32>,
 }
 
 impl Scene {
@@ -182,6 +208,10 @@ impl Scene {
             planes: vec![],
             lights: vec![],
             background: glam::Vec3::ZERO,
+            textures: vec![],
+            samplers: vec![],
+            material_maps: vec![],
+            aspect_ratio: None,
         }
     }
 
@@ -314,6 +344,56 @@ impl Scene {
                 )));
             }
         }
+        for (i, m) in self.materials.iter().enumerate() {
+            if m.maps as usize > self.material_maps.len() {
+                return Err(SceneError::InvalidMaterial(format!(
+                    "material {i} refers to texture record {}, but the scene has {}",
+                    m.maps,
+                    self.material_maps.len()
+                )));
+            }
+        }
+        for (i, mm) in self.material_maps.iter().enumerate() {
+            let slots = [mm.base_color, mm.metallic_roughness, mm.normal, mm.emissive];
+            if let Some(s) = slots
+                .iter()
+                .find(|s| s.texture as usize > self.textures.len() || s.texcoord > 1)
+            {
+                return Err(SceneError::InvalidMaterial(format!(
+                    "texture record {i} refers to texture {} (of {}) and UV set {}",
+                    s.texture as i64 - 1,
+                    self.textures.len(),
+                    s.texcoord
+                )));
+            }
+            let finite = slots
+                .iter()
+                .flat_map(|s| s.u_row.iter().chain(&s.v_row))
+                .chain(&mm.base_color_factor)
+                .chain(&mm.f0_dielectric)
+                .chain([
+                    &mm.metallic_factor,
+                    &mm.roughness_factor,
+                    &mm.normal_scale,
+                    &mm.alpha_cutoff,
+                ])
+                .all(|x| x.is_finite());
+            if !finite {
+                return Err(SceneError::InvalidMaterial(format!(
+                    "texture record {i} has a non-finite factor or transform"
+                )));
+            }
+        }
+        for (i, t) in self.textures.iter().enumerate() {
+            if t.sampler as usize >= self.samplers.len() {
+                return Err(SceneError::InvalidMaterial(format!(
+                    "texture {i} ({}) uses sampler {} of {}",
+                    t.name,
+                    t.sampler,
+                    self.samplers.len()
+                )));
+            }
+        }
         for (ii, inst) in self.instanced.iter().enumerate() {
             for (k, m) in inst.transforms.iter().enumerate() {
                 let det = m.determinant();
@@ -349,6 +429,29 @@ impl Scene {
                         "mesh {mi} normal {k} is not finite"
                     )));
                 }
+            }
+            let n = mesh.positions.len();
+            let lens = [
+                ("TEXCOORD_0", mesh.uv[0].as_ref().map(|v| v.len())),
+                ("TEXCOORD_1", mesh.uv[1].as_ref().map(|v| v.len())),
+                ("COLOR_0", mesh.colors.as_ref().map(|v| v.len())),
+                ("TANGENT", mesh.tangents.as_ref().map(|v| v.len())),
+            ];
+            for (what, len) in lens {
+                if len.is_some_and(|l| l != n) {
+                    return Err(SceneError::InvalidGeometry(format!(
+                        "mesh {mi} has {} {what} values for {n} vertices",
+                        len.unwrap_or(0)
+                    )));
+                }
+            }
+            let finite = mesh.uv.iter().flatten().flatten().all(|v| v.is_finite())
+                && mesh.colors.iter().flatten().all(|v| v.is_finite())
+                && mesh.tangents.iter().flatten().all(|v| v.is_finite());
+            if !finite {
+                return Err(SceneError::InvalidGeometry(format!(
+                    "mesh {mi} has a non-finite texture coordinate, colour or tangent"
+                )));
             }
             let nv = mesh.positions.len() as u32;
             if let Some(t) = mesh.indices.iter().position(|t| t.iter().any(|&i| i >= nv)) {

@@ -274,6 +274,9 @@ pub fn degenerate(r: &Runner) -> Vec<Outcome> {
     let mat = scene.materials.len() as u32 - 1;
     let v = Vec3::new;
     scene.meshes.push(Mesh {
+        uv: Default::default(),
+        colors: None,
+        tangents: None,
         positions: vec![
             v(-1.0, 0.0, 0.0),
             v(1.0, 0.0, 0.0),

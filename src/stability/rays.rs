@@ -198,6 +198,9 @@ pub fn cube() -> Mesh {
         ],
     ];
     let mut m = Mesh {
+        uv: Default::default(),
+        colors: None,
+        tangents: None,
         positions: vec![],
         normals: None,
         indices: vec![],
@@ -496,6 +499,9 @@ pub fn acne(tr: &dyn Tracer, scale: f64, sphere: bool, n: u32) -> Outcome {
         )
     } else {
         let tri = Mesh {
+            uv: Default::default(),
+            colors: None,
+            tangents: None,
             positions: vec![
                 c + Vec3::new(-0.9, -0.2, 0.3) * s,
                 c + Vec3::new(0.8, -0.5, 0.1) * s,

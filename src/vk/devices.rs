@@ -23,6 +23,11 @@ pub struct DeviceInfo {
     pub max_workgroup_size: [u32; 3],
     pub max_workgroup_count: [u32; 3],
     pub max_storage_buffer_range: u32,
+    pub max_image_dimension_2d: u32,
+    /// Per shader stage: sampled images, samplers, and resources of every kind.
+    pub max_sampled_images: u32,
+    pub max_samplers: u32,
+    pub max_stage_resources: u32,
     pub max_uniform_buffer_range: u32,
     pub max_push_constants_size: u32,
     /// Nanoseconds per timestamp tick.
@@ -118,6 +123,10 @@ pub fn describe(instance: &ash::Instance, pd: vk::PhysicalDevice, index: usize) 
         max_workgroup_size: props.limits.max_compute_work_group_size,
         max_workgroup_count: props.limits.max_compute_work_group_count,
         max_storage_buffer_range: props.limits.max_storage_buffer_range,
+        max_image_dimension_2d: props.limits.max_image_dimension2_d,
+        max_sampled_images: props.limits.max_per_stage_descriptor_sampled_images,
+        max_samplers: props.limits.max_per_stage_descriptor_samplers,
+        max_stage_resources: props.limits.max_per_stage_resources,
         max_uniform_buffer_range: props.limits.max_uniform_buffer_range,
         max_push_constants_size: props.limits.max_push_constants_size,
         timestamp_period_ns: props.limits.timestamp_period,

@@ -7,9 +7,10 @@ mod context;
 pub mod devices;
 mod pipeline;
 mod pipeline_cache;
+pub mod texture;
 
 pub use buffer::Buffer;
 pub use commands::{Commands, Timestamps};
 pub use context::{ContextOptions, Messages, VulkanContext};
-pub use pipeline::{ComputePipeline, DescriptorSet};
+pub use pipeline::{Binding, ComputePipeline, DescriptorSet, Resource};
 pub use pipeline_cache::{cache_path, PipelineCache};

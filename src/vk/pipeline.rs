@@ -1,6 +1,7 @@
-//! A compute pipeline whose descriptor set layout is N buffers (bindings 0..N, storage or uniform)
-//! plus one push-constant block, with optional `u32` specialization constants; and the
-//! descriptor sets that point its bindings at concrete buffers.
+//! A compute pipeline whose descriptor sets are lists of bindings 0..N (buffers, or
+//! arrays of sampled images or samplers) plus one push-constant block, with optional
+//! `u32` specialization constants; and the descriptor sets that point its bindings at
+//! concrete resources.
 //!
 //! The two are separate objects because their lifetimes differ: a pipeline is costly
 //! (the driver compiles the shader) and is reused across frames, while a descriptor set
@@ -12,13 +13,34 @@ use ash::vk;
 
 use super::{Buffer, VulkanContext};
 
+/// One binding of a set layout: its type and array size (1 for a single resource).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Binding {
+    pub ty: vk::DescriptorType,
+    pub count: u32,
+}
+
+impl Binding {
+    pub fn one(ty: vk::DescriptorType) -> Binding {
+        Binding { ty, count: 1 }
+    }
+}
+
+/// What one binding of a descriptor set points at.
+pub enum Resource<'a> {
+    Buffer(&'a Buffer),
+    /// Sampled images, in SHADER_READ_ONLY_OPTIMAL layout.
+    Images(Vec<vk::ImageView>),
+    Samplers(Vec<vk::Sampler>),
+}
+
 pub struct ComputePipeline {
     ctx: Arc<VulkanContext>,
-    set_layout: vk::DescriptorSetLayout,
+    set_layouts: Vec<vk::DescriptorSetLayout>,
     pub layout: vk::PipelineLayout,
     pub pipeline: vk::Pipeline,
-    /// Descriptor type of each binding 0..n.
-    bindings: Vec<vk::DescriptorType>,
+    /// The bindings 0..n of each set.
+    sets: Vec<Vec<Binding>>,
 }
 
 /// One descriptor set (and the pool it came from) for a [`ComputePipeline`].
@@ -29,11 +51,12 @@ pub struct DescriptorSet {
 }
 
 impl ComputePipeline {
-    /// `spirv`: the compiled kernel; `spec`: values for `constant_id = 0, 1, …`.
+    /// `spirv`: the compiled kernel; `sets[k]`: the bindings of descriptor set k;
+    /// `spec`: values for `constant_id = 0, 1, …`.
     pub fn new(
         ctx: &Arc<VulkanContext>,
         spirv: &[u8],
-        bindings: &[vk::DescriptorType],
+        sets: &[Vec<Binding>],
         push_constant_size: u32,
         spec: &[u32],
         cache: vk::PipelineCache,
@@ -41,40 +64,41 @@ impl ComputePipeline {
         let d = &ctx.device;
         let words =
             ash::util::read_spv(&mut std::io::Cursor::new(spirv)).context("reading SPIR-V")?;
-        let binding_list: Vec<_> = bindings
-            .iter()
-            .enumerate()
-            .map(|(b, &ty)| {
-                vk::DescriptorSetLayoutBinding::default()
-                    .binding(b as u32)
-                    .descriptor_type(ty)
-                    .descriptor_count(1)
-                    .stage_flags(vk::ShaderStageFlags::COMPUTE)
-            })
-            .collect();
         let mut p = ComputePipeline {
             ctx: ctx.clone(),
-            set_layout: vk::DescriptorSetLayout::null(),
+            set_layouts: Vec::new(),
             layout: vk::PipelineLayout::null(),
             pipeline: vk::Pipeline::null(),
-            bindings: bindings.to_vec(),
+            sets: sets.to_vec(),
         };
         // SAFETY: each create info points at live locals; every handle is stored in `p`
         // as soon as it exists, so an early `?` return destroys what was made (Drop skips
         // null handles).
         unsafe {
-            p.set_layout = d.create_descriptor_set_layout(
-                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&binding_list),
-                None,
-            )?;
+            for set in sets {
+                let binding_list: Vec<_> = set
+                    .iter()
+                    .enumerate()
+                    .map(|(b, binding)| {
+                        vk::DescriptorSetLayoutBinding::default()
+                            .binding(b as u32)
+                            .descriptor_type(binding.ty)
+                            .descriptor_count(binding.count)
+                            .stage_flags(vk::ShaderStageFlags::COMPUTE)
+                    })
+                    .collect();
+                p.set_layouts.push(d.create_descriptor_set_layout(
+                    &vk::DescriptorSetLayoutCreateInfo::default().bindings(&binding_list),
+                    None,
+                )?);
+            }
             let ranges = [vk::PushConstantRange::default()
                 .stage_flags(vk::ShaderStageFlags::COMPUTE)
                 .offset(0)
                 .size(push_constant_size)];
-            let set_layouts = [p.set_layout];
             p.layout = d.create_pipeline_layout(
                 &vk::PipelineLayoutCreateInfo::default()
-                    .set_layouts(&set_layouts)
+                    .set_layouts(&p.set_layouts)
                     .push_constant_ranges(&ranges),
                 None,
             )?;
@@ -115,26 +139,87 @@ impl ComputePipeline {
 }
 
 impl DescriptorSet {
-    /// Allocates a set for `pipeline` with binding i pointing at `buffers[i]`.
+    /// Allocates set 0 for `pipeline` with binding i pointing at `buffers[i]`.
     pub fn new(pipeline: &ComputePipeline, buffers: &[&Buffer]) -> Result<DescriptorSet> {
-        assert_eq!(
-            buffers.len(),
-            pipeline.bindings.len(),
-            "one buffer per binding"
-        );
+        let resources: Vec<Resource> = buffers.iter().map(|b| Resource::Buffer(b)).collect();
+        Self::with_resources(pipeline, 0, &resources)
+    }
+
+    /// Allocates set `set` for `pipeline` with binding i pointing at `resources[i]`.
+    pub fn with_resources(
+        pipeline: &ComputePipeline,
+        set: usize,
+        resources: &[Resource],
+    ) -> Result<DescriptorSet> {
+        let bindings = &pipeline.sets[set];
+        assert_eq!(resources.len(), bindings.len(), "one resource per binding");
         let ctx = &pipeline.ctx;
         let d = &ctx.device;
         let sizes: Vec<_> = [
             vk::DescriptorType::STORAGE_BUFFER,
             vk::DescriptorType::UNIFORM_BUFFER,
+            vk::DescriptorType::SAMPLED_IMAGE,
+            vk::DescriptorType::SAMPLER,
         ]
         .into_iter()
         .map(|ty| vk::DescriptorPoolSize {
             ty,
-            descriptor_count: pipeline.bindings.iter().filter(|&&t| t == ty).count() as u32,
+            descriptor_count: bindings
+                .iter()
+                .filter(|b| b.ty == ty)
+                .map(|b| b.count)
+                .sum(),
         })
         .filter(|s| s.descriptor_count > 0)
         .collect();
+        // The infos the writes point at, built before any Vulkan call.
+        let mut buffer_infos = Vec::new();
+        let mut image_infos = Vec::new();
+        for (i, (r, b)) in resources.iter().zip(bindings).enumerate() {
+            match r {
+                Resource::Buffer(buf) => buffer_infos.push((
+                    i,
+                    [vk::DescriptorBufferInfo {
+                        buffer: buf.raw,
+                        offset: 0,
+                        range: vk::WHOLE_SIZE,
+                    }],
+                )),
+                Resource::Images(views) => {
+                    assert_eq!(views.len() as u32, b.count, "one view per array element");
+                    image_infos.push((
+                        i,
+                        views
+                            .iter()
+                            .map(|&v| vk::DescriptorImageInfo {
+                                sampler: vk::Sampler::null(),
+                                image_view: v,
+                                // The layout the upload left the images in.
+                                image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                            })
+                            .collect::<Vec<_>>(),
+                    ))
+                }
+                Resource::Samplers(samplers) => {
+                    assert_eq!(
+                        samplers.len() as u32,
+                        b.count,
+                        "one sampler per array element"
+                    );
+                    image_infos.push((
+                        i,
+                        samplers
+                            .iter()
+                            .map(|&s| vk::DescriptorImageInfo {
+                                sampler: s,
+                                image_view: vk::ImageView::null(),
+                                image_layout: vk::ImageLayout::UNDEFINED,
+                            })
+                            .collect(),
+                    ))
+                }
+            }
+        }
         // SAFETY: valid create/allocate infos on a live device; the pool is destroyed in
         // Drop (also on the error path, through `s`).
         unsafe {
@@ -149,34 +234,29 @@ impl DescriptorSet {
                 pool,
                 set: vk::DescriptorSet::null(),
             };
-            let layouts = [pipeline.set_layout];
+            let layouts = [pipeline.set_layouts[set]];
             s.set = d.allocate_descriptor_sets(
                 &vk::DescriptorSetAllocateInfo::default()
                     .descriptor_pool(pool)
                     .set_layouts(&layouts),
             )?[0];
-            // Point binding i at buffer i, whole range.
-            let infos: Vec<[vk::DescriptorBufferInfo; 1]> = buffers
+            let mut writes: Vec<_> = buffer_infos
                 .iter()
-                .map(|b| {
-                    [vk::DescriptorBufferInfo {
-                        buffer: b.raw,
-                        offset: 0,
-                        range: vk::WHOLE_SIZE,
-                    }]
-                })
-                .collect();
-            let writes: Vec<_> = infos
-                .iter()
-                .enumerate()
                 .map(|(i, info)| {
                     vk::WriteDescriptorSet::default()
                         .dst_set(s.set)
-                        .dst_binding(i as u32)
-                        .descriptor_type(pipeline.bindings[i])
+                        .dst_binding(*i as u32)
+                        .descriptor_type(bindings[*i].ty)
                         .buffer_info(info)
                 })
                 .collect();
+            writes.extend(image_infos.iter().map(|(i, info)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(s.set)
+                    .dst_binding(*i as u32)
+                    .descriptor_type(bindings[*i].ty)
+                    .image_info(info)
+            }));
             d.update_descriptor_sets(&writes, &[]);
             Ok(s)
         }
@@ -199,7 +279,9 @@ impl Drop for ComputePipeline {
         unsafe {
             d.destroy_pipeline(self.pipeline, None);
             d.destroy_pipeline_layout(self.layout, None);
-            d.destroy_descriptor_set_layout(self.set_layout, None);
+            for &l in &self.set_layouts {
+                d.destroy_descriptor_set_layout(l, None);
+            }
         }
     }
 }

@@ -9,6 +9,8 @@ pub mod area;
 pub mod brdf;
 #[path = "intersect.rs"]
 pub mod intersect;
+#[path = "maps.rs"]
+pub mod maps;
 #[path = "render.rs"]
 mod render;
 #[path = "shade.rs"]

@@ -296,6 +296,8 @@ struct PathEntry {
     dir: V3,
     weight: V3,
     depth: u32,
+    /// The ray cone's width at `origin` (texture level of detail, lib/maps.glsl).
+    cone: R,
 }
 
 /// A child is traced when its throughput is non-zero and at least `min_throughput`.
@@ -320,11 +322,13 @@ pub fn trace_path(
     // same way so the overflow rule behaves identically.
     let stack_size = crate::render::specialize::stack_size(pc.max_depth) as usize;
     let mut stack: Vec<PathEntry> = Vec::new();
+    let (cone0, spread) = super::maps::camera_cone(scene, pc);
     let mut e = PathEntry {
         origin: o,
         dir: d,
         weight: V3::ONE,
         depth: 0,
+        cone: cone0,
     };
     let background = v3(pc.background);
     let mut radiance = V3::ZERO;
@@ -336,8 +340,12 @@ pub fn trace_path(
         if hit.index == NO_HIT {
             radiance += e.weight * background;
         } else {
-            let s = surface_point(scene, e.origin, e.dir, &hit);
-            let m = &scene.materials[s.material as usize];
+            let mut s = surface_point(scene, e.origin, e.dir, &hit);
+            let mut material = scene.materials[s.material as usize];
+            // The cone widens with the distance travelled (curvature is ignored).
+            let cone = e.cone + spread * hit.t;
+            super::maps::apply_maps(scene, &mut s, &mut material, &hit, e.dir, cone);
+            let m = &material;
             let v = -e.dir;
             if !s.front && m.kind == gt::MAT_GLASS {
                 e.weight *= (-v3(m.attenuation) * hit.t).exp();
@@ -381,6 +389,7 @@ pub fn trace_path(
                     dir: refr_dir,
                     weight: refr_weight,
                     depth: e.depth + 1,
+                    cone,
                 };
                 if refl {
                     let mut r = reflect(e.dir, s.ns);
@@ -399,6 +408,7 @@ pub fn trace_path(
                         dir: r,
                         weight: refl_weight,
                         depth: e.depth + 1,
+                        cone,
                     });
                 } else if refr {
                     next = Some(refr_entry);

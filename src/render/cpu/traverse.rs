@@ -66,6 +66,7 @@ fn intersect_prim(
     if p.kind == gt::PRIM_TRIANGLE {
         if let Some((t, u, v)) =
             intersect::triangle_sheared(o, shear, v3(p.p0), v3(p.p1), v3(p.p2), hit.t)
+                .filter(|h| surface_stays(scene, i, p, d, h, any_hit))
         {
             *hit = Hit {
                 t,
@@ -86,6 +87,29 @@ fn intersect_prim(
             instance: NO_INSTANCE,
         };
     }
+}
+
+/// A triangle hit is no hit where the surface is not there for this ray: the back of a
+/// single-sided material (for shadow rays, `any_hit`, as the light sees it) or an alpha
+/// cut-out (`surface_stays` in bvh.glsl gives the reasons).
+#[inline]
+fn surface_stays(
+    scene: &FlatScene,
+    prim: u32,
+    p: &gt::Prim,
+    d: V3,
+    h: &(R, R, R),
+    any_hit: bool,
+) -> bool {
+    let f = &scene.features;
+    if f.back_face_culling && scene.materials[p.material as usize].single_sided != 0 {
+        let (p0, p1, p2) = (v3(p.p0), v3(p.p1), v3(p.p2));
+        let facing = (p1 - p0).cross(p2 - p0).dot(d);
+        if if any_hit { facing < 0.0 } else { facing > 0.0 } {
+            return false;
+        }
+    }
+    !f.alpha_mask || super::maps::alpha_passes(scene, prim, p.material, h.1, h.2)
 }
 
 /// The planes' closest hit into `hit`; true when `any_hit` is satisfied.
@@ -177,7 +201,7 @@ fn traverse(
                     let p = &scene.prims[i as usize];
                     if let Some((t, u, v)) =
                         intersect::triangle_sheared(o, &shear, v3(p.p0), v3(p.p1), v3(p.p2), hit.t)
-                            .filter(|h| h.0 > tmin)
+                            .filter(|h| h.0 > tmin && surface_stays(scene, i, p, d, h, any_hit))
                     {
                         *hit = Hit {
                             t,
@@ -269,6 +293,9 @@ mod tests {
             })
             .collect();
         let mut meshes = vec![Mesh {
+            uv: Default::default(),
+            colors: None,
+            tangents: None,
             positions,
             normals: None,
             indices,
@@ -279,6 +306,10 @@ mod tests {
             Vec3::splat(5.0),
         ));
         let scene = Scene {
+            textures: vec![],
+            samplers: vec![],
+            material_maps: vec![],
+            aspect_ratio: None,
             name: "soup".into(),
             camera: Camera {
                 eye: Vec3::splat(-5.0),
@@ -391,6 +422,10 @@ mod instance_tests {
         );
         let mesh = icosphere(2, true, 0);
         let base = Scene {
+            textures: vec![],
+            samplers: vec![],
+            material_maps: vec![],
+            aspect_ratio: None,
             name: "i".into(),
             camera: Camera {
                 eye: Vec3::Z * 10.0,

@@ -7,7 +7,8 @@
 //! (roughness below [`SMOOTH`]) also get a mirror-reflection ray weighted by the same
 //! Fresnel term. Everything a material sets that the mapping cannot honour is
 //! reported as a warning.
-use crate::gpu_types::{self as gt, Material};
+use super::textures::TextureSet;
+use crate::gpu_types::{self as gt, Material, MaterialMaps, TextureSlot};
 
 /// Blinn-Phong exponent for a glTF roughness: α = roughness² (the glTF convention),
 /// m = 2/α² − 2 (the usual Blinn-Phong ↔ Beckmann correspondence, Walter et al. 2007),
@@ -62,11 +63,23 @@ pub fn metallic_roughness(
 
 pub struct Mapped {
     pub material: Material,
-    /// Things the material asks for that are ignored, e.g. "baseColorTexture".
+    /// The glTF inputs, for a per-hit evaluation with textures and vertex colours.
+    pub maps: MaterialMaps,
+    /// Things the material asks for that are ignored, e.g. "thicknessTexture".
     pub ignored: Vec<String>,
 }
 
-pub fn map(m: &gltf::Material) -> Mapped {
+type TexRef<'a> = (
+    gltf::Texture<'a>,
+    u32,
+    Option<gltf::texture::TextureTransform<'a>>,
+);
+
+fn info<'a>(i: Option<gltf::texture::Info<'a>>) -> Option<TexRef<'a>> {
+    i.map(|i| (i.texture(), i.tex_coord(), i.texture_transform()))
+}
+
+pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped {
     let mut ignored = Vec::new();
     let pbr = m.pbr_metallic_roughness();
     let [r, g, b, _a] = pbr.base_color_factor();
@@ -76,24 +89,62 @@ pub fn map(m: &gltf::Material) -> Mapped {
     let strength = m.emissive_strength().unwrap_or(1.0);
     let emission = m.emissive_factor().map(|c| c * strength);
     let ior = m.ior().unwrap_or(1.5);
-    let mut tex = |present: bool, name: &str| {
-        if present {
-            ignored.push(format!("{name} (textures are not supported yet)"));
-        }
+    let mut slot = |t: Option<TexRef>, name: &str, srgb: bool| {
+        t.and_then(|(tex, coord, tr)| {
+            textures.slot(&format!("{label} {name}"), tex, coord, tr, srgb)
+        })
+        .unwrap_or_default()
     };
-    tex(pbr.base_color_texture().is_some(), "baseColorTexture");
-    tex(
-        pbr.metallic_roughness_texture().is_some(),
-        "metallicRoughnessTexture",
-    );
-    tex(m.normal_texture().is_some(), "normalTexture");
-    tex(m.emissive_texture().is_some(), "emissiveTexture");
+    let mut maps = MaterialMaps {
+        base_color: slot(info(pbr.base_color_texture()), "baseColorTexture", true),
+        metallic_roughness: slot(
+            info(pbr.metallic_roughness_texture()),
+            "metallicRoughnessTexture",
+            false,
+        ),
+        // (Normal textures have no KHR_texture_transform accessor in the crate; the
+        // extension on them is rare and reported below.)
+        normal: slot(
+            m.normal_texture()
+                .map(|n| (n.texture(), n.tex_coord(), None)),
+            "normalTexture",
+            false,
+        ),
+        emissive: slot(info(m.emissive_texture()), "emissiveTexture", true),
+        base_color_factor: pbr.base_color_factor(),
+        metallic_factor: metallic.clamp(0.0, 1.0),
+        roughness_factor: roughness,
+        normal_scale: m.normal_texture().map_or(1.0, |n| n.scale()),
+        ..Default::default()
+    };
+    if m.normal_texture()
+        .and_then(|n| {
+            n.extensions()
+                .and_then(|e| e.get("KHR_texture_transform").cloned())
+        })
+        .is_some()
+    {
+        ignored.push("KHR_texture_transform on the normalTexture".into());
+    }
     if m.occlusion_texture().is_some() {
         ignored.push("occlusionTexture (ambient occlusion has no place in a ray tracer)".into());
     }
+    // MASK: cut out where alpha < alphaCutoff, for camera and shadow rays alike. BLEND
+    // has no order-independent meaning in a ray tracer without transparency: read as
+    // MASK at 0.5 (said in a warning).
     match m.alpha_mode() {
         gltf::material::AlphaMode::Opaque => {}
-        mode => ignored.push(format!("alphaMode {mode:?} (rendered opaque)")),
+        gltf::material::AlphaMode::Mask => maps.alpha_cutoff = m.alpha_cutoff().unwrap_or(0.5),
+        gltf::material::AlphaMode::Blend => {
+            maps.alpha_cutoff = 0.5;
+            ignored.push(
+                "alphaMode BLEND's partial transparency (cut out at alpha 0.5 as MASK)".into(),
+            );
+        }
+    }
+    // A cutoff of 0 would mean "opaque" in the record: nudge it (alpha ≥ 0 always passes).
+    if m.alpha_mode() != gltf::material::AlphaMode::Opaque && maps.alpha_cutoff <= 0.0 {
+        maps.alpha_cutoff = f32::MIN_POSITIVE;
     }
     // KHR_materials_volume: after a distance `attenuationDistance` inside, the light
     // is tinted by `attenuationColor`: σ = −ln(colour)/distance (Beer–Lambert). The
@@ -129,7 +180,9 @@ pub fn map(m: &gltf::Material) -> Mapped {
         }
     }
 
+    maps.f0_dielectric = f0_dielectric;
     let material = if m.unlit() {
+        maps.mapping = gt::MAPS_UNLIT;
         // Unlit: the base colour is what the camera sees, whatever the lights.
         Material {
             base_color: [0.0; 3],
@@ -140,6 +193,7 @@ pub fn map(m: &gltf::Material) -> Mapped {
             ..Default::default()
         }
     } else if let Some(t) = m.transmission().filter(|t| t.transmission_factor() > 0.0) {
+        maps.mapping = gt::MAPS_GLASS;
         if t.transmission_texture().is_some() {
             ignored.push("transmissionTexture".into());
         }
@@ -171,12 +225,45 @@ pub fn map(m: &gltf::Material) -> Mapped {
             ..metallic_roughness(base, metallic, roughness, f0_dielectric)
         }
     };
-    Mapped { material, ignored }
+    // glTF: "When this value is false, back-face culling is enabled." Glass needs its
+    // back faces (rays leave through them).
+    let single_sided = !m.double_sided() && maps.mapping != gt::MAPS_GLASS;
+    Mapped {
+        material: Material {
+            single_sided: single_sided as u32,
+            ..material
+        },
+        maps,
+        ignored,
+    }
+}
+
+/// Whether a record changes anything beyond the material's own fields: a texture in
+/// some slot, or a cutoff.
+pub fn maps_used(m: &MaterialMaps) -> bool {
+    let slots: [TextureSlot; 4] = [m.base_color, m.metallic_roughness, m.normal, m.emissive];
+    slots.iter().any(|s| s.texture != 0) || m.alpha_cutoff > 0.0
 }
 
 /// glTF's default material (no `material` on a primitive): white, metallic 1, roughness 1.
 pub fn default_material() -> Material {
-    metallic_roughness([1.0; 3], 1.0, 1.0, [0.04; 3])
+    Material {
+        // glTF's default is doubleSided: false.
+        single_sided: 1,
+        ..metallic_roughness([1.0; 3], 1.0, 1.0, [0.04; 3])
+    }
+}
+
+/// The inputs of [`default_material`] (for vertex colours on it).
+pub fn default_maps() -> MaterialMaps {
+    MaterialMaps {
+        base_color_factor: [1.0; 4],
+        f0_dielectric: [0.04; 3],
+        metallic_factor: 1.0,
+        roughness_factor: 1.0,
+        normal_scale: 1.0,
+        ..Default::default()
+    }
 }
 
 #[cfg(test)]

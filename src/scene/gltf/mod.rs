@@ -4,10 +4,13 @@
 //! world matrix `M`, normals by `M⁻ᵀ`, as the course's "transformed objects" prescribe);
 //! a mesh used by several nodes (or by EXT_mesh_gpu_instancing) is instanced: stored
 //! once in object space under a two-level BVH. Cameras and KHR_lights_punctual lights
-//! take their node's world transform. What the renderer cannot honour yet (textures,
-//! vertex colours, alpha modes, ...) is listed in warnings, never silently dropped.
+//! take their node's world transform. Textures are decoded once per use
+//! ([`textures`]), with their samplers and KHR_texture_transform. What the renderer
+//! cannot honour (occlusion, skins, morph targets, ...) is listed in warnings, never
+//! silently dropped.
 mod accessor;
 pub mod material;
+pub mod textures;
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
@@ -30,11 +33,12 @@ pub const SUPPORTED: &[&str] = &[
     "KHR_materials_unlit",
     "KHR_materials_volume",
     "KHR_mesh_quantization",
+    "KHR_texture_transform",
 ];
 
 /// Extensions that may be required because ignoring them still gives a sensible image
 /// (the ignored parts are warned about).
-pub const TOLERATED: &[&str] = &["KHR_texture_transform"];
+pub const TOLERATED: &[&str] = &[];
 
 #[derive(Clone, Debug, Default)]
 pub struct GltfOptions {
@@ -76,6 +80,7 @@ struct Loader<'a> {
     mesh_uses: Vec<(usize, Mat4)>,
     visited: std::collections::HashSet<usize>,
     doc: &'a gltf::Document,
+    textures: textures::TextureSet<'a>,
     /// Warnings raised where only `&self` is at hand.
     late_warnings: std::cell::RefCell<Vec<String>>,
     warnings: Warnings,
@@ -147,6 +152,10 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
     let mut l = Loader {
         buffers: &buffers,
         scene: Scene {
+            textures: vec![],
+            samplers: vec![],
+            material_maps: vec![],
+            aspect_ratio: None,
             name,
             camera: Camera {
                 eye: Vec3::Z,
@@ -168,6 +177,7 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
         mesh_uses: Vec::new(),
         visited: Default::default(),
         doc: &doc,
+        textures: textures::TextureSet::new(&buffers, base),
         late_warnings: Default::default(),
         warnings,
     };
@@ -177,6 +187,24 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
     l.place_meshes(&doc)?;
     for w in l.late_warnings.take() {
         l.warnings.add(w);
+    }
+    for w in std::mem::take(&mut l.textures.warnings) {
+        l.warnings.add(w);
+    }
+    l.scene.textures = std::mem::take(&mut l.textures.textures);
+    l.scene.samplers = std::mem::take(&mut l.textures.samplers);
+    // Texture records are kept only where something needs the per-hit evaluation: a
+    // texture, an alpha cutoff or vertex colours. Otherwise every material's own
+    // fields are final and the renderers skip the evaluation (and its buffers).
+    let colours = l
+        .scene
+        .meshes
+        .iter()
+        .chain(l.scene.instanced.iter().map(|i| &i.mesh))
+        .any(|m| m.colors.is_some());
+    if !colours && !l.scene.material_maps.iter().any(material::maps_used) {
+        l.scene.material_maps.clear();
+        l.scene.materials.iter_mut().for_each(|m| m.maps = 0);
     }
     if l.scene.triangle_count() == 0 {
         l.warnings.add("the scene has no triangles to render");
@@ -285,19 +313,21 @@ impl<'a> Loader<'a> {
         if let Some(&i) = self.materials.get(&key) {
             return i;
         }
-        let mat: Material = match key {
-            None => material::default_material(),
+        let (mut mat, maps): (Material, _) = match key {
+            None => (material::default_material(), material::default_maps()),
             Some(_) => {
-                let mapped = material::map(&m);
                 let label = m.name().map_or(format!("material {}", key.unwrap()), |n| {
                     format!("material '{n}'")
                 });
+                let mapped = material::map(&m, &mut self.textures, &label);
                 for w in mapped.ignored {
                     self.warnings.add(format!("{label}: {w} ignored"));
                 }
-                mapped.material
+                (mapped.material, mapped.maps)
             }
         };
+        self.scene.material_maps.push(maps);
+        mat.maps = self.scene.material_maps.len() as u32;
         let i = self.scene.materials.len() as u32;
         self.scene.materials.push(mat);
         self.materials.insert(key, i);
@@ -454,12 +484,58 @@ impl<'a> Loader<'a> {
                 }
                 None => None,
             };
+            let n = positions.len();
+            let read_vecs =
+                |sem: gltf::Semantic, dims: &[usize]| -> Result<Option<Vec<glam::Vec4>>> {
+                    let Some(acc) = prim.get(&sem) else {
+                        return Ok(None);
+                    };
+                    let v = accessor::read_floats(&acc, self.buffers).with_context(what)?;
+                    let d = dims
+                        .iter()
+                        .copied()
+                        .find(|&d| v.len() == n * d)
+                        .ok_or_else(|| {
+                            anyhow!(
+                                "{}: {sem:?} has {} values for {n} vertices",
+                                what(),
+                                v.len()
+                            )
+                        })?;
+                    Ok(Some(
+                        v.chunks_exact(d)
+                            .map(|c| {
+                                glam::Vec4::new(
+                                    c[0],
+                                    c[1],
+                                    *c.get(2).unwrap_or(&0.0),
+                                    *c.get(3).unwrap_or(&1.0),
+                                )
+                            })
+                            .collect(),
+                    ))
+                };
+            let uv = [0, 1].map(|k| read_vecs(gltf::Semantic::TexCoords(k), &[2]));
+            let [uv0, uv1] = uv;
+            let uv = [uv0?, uv1?].map(|o| {
+                o.map(|v| {
+                    v.iter()
+                        .map(|p| p.truncate().truncate())
+                        .collect::<Vec<_>>()
+                })
+            });
+            // COLOR_0: RGB or RGBA, linear (glTF), multiplying the base colour.
+            let colors = read_vecs(gltf::Semantic::Colors(0), &[3, 4])?;
+            let mut tangents = read_vecs(gltf::Semantic::Tangents, &[4])?;
             for (sem, _) in prim.attributes() {
                 use gltf::Semantic::*;
                 match sem {
-                    Positions | Normals => {}
-                    Colors(_) => self.warnings.add("vertex colours (COLOR_n) are ignored"),
-                    TexCoords(_) | Tangents => {}
+                    Positions | Normals | Tangents => {}
+                    Colors(0) | TexCoords(0) | TexCoords(1) => {}
+                    Colors(k) => self.warnings.add(format!(
+                        "vertex colours COLOR_{k} are ignored (COLOR_0 is used)"
+                    )),
+                    TexCoords(_) => {}
                     Joints(_) | Weights(_) => self.warnings.add("skinning attributes are ignored"),
                 }
             }
@@ -474,12 +550,35 @@ impl<'a> Loader<'a> {
             // negative determinant, glTF's rule; instances keep outward normals by M⁻ᵀ.)
             let tris = triangulate(mode, &raw);
             let material = self.material(prim.material());
-            out.push(Mesh {
+            let maps = self.scene.materials[material as usize].maps;
+            let normal_map = maps.checked_sub(1).and_then(|i| {
+                let slot = self.scene.material_maps[i as usize].normal;
+                (slot.texture != 0).then_some(slot.texcoord)
+            });
+            let mut mesh = Mesh {
                 positions,
                 normals,
                 indices: tris,
                 material,
-            });
+                uv,
+                colors,
+                tangents: None,
+            };
+            // Normal maps need tangents: the file's, or MikkTSpace's (what glTF asks
+            // implementations to generate when TANGENT is absent).
+            if let Some(set) = normal_map {
+                if tangents.is_none() {
+                    tangents = crate::scene::tangents::generate(&mesh, set as usize);
+                    if tangents.is_none() {
+                        self.warnings.add(format!(
+                            "{}: no TEXCOORD_{set} for its normal map: the map is ignored there",
+                            what()
+                        ));
+                    }
+                }
+                mesh.tangents = tangents;
+            }
+            out.push(mesh);
         }
         Ok(out)
     }
@@ -565,11 +664,7 @@ impl<'a> Loader<'a> {
                         fovy_deg: p.yfov().to_degrees(),
                         ortho_half_height: None,
                     };
-                    if let Some(a) = p.aspect_ratio() {
-                        self.warnings.add(format!(
-                            "camera {pick}: aspectRatio {a} is not applied; the image aspect follows --width/--height"
-                        ));
-                    }
+                    self.scene.aspect_ratio = p.aspect_ratio();
                     return Ok(());
                 }
                 gltf::camera::Projection::Orthographic(o) => {
@@ -581,10 +676,11 @@ impl<'a> Loader<'a> {
                         fovy_deg: 45.0,
                         ortho_half_height: Some(o.ymag()),
                     };
-                    self.warnings.add(format!(
-                        "camera {pick}: orthographic xmag {} is not applied; the width follows the image aspect",
-                        o.xmag()
-                    ));
+                    // xmag/ymag is the camera's aspect: the image follows it unless
+                    // both sides are given (then ymag is kept).
+                    if o.xmag() > 0.0 && o.ymag() > 0.0 {
+                        self.scene.aspect_ratio = Some(o.xmag() / o.ymag());
+                    }
                     return Ok(());
                 }
             }

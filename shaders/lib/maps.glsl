@@ -1,0 +1,100 @@
+// Material maps at a hit, mirrored in src/render/cpu/maps.rs: texture lookups with a
+// ray-cone level of detail, vertex colours, glTF's metallic-roughness material rebuilt
+// from its textured inputs, and normal maps. Needs lib/textures.glsl and shade.glsl's
+// SurfacePoint (shade.glsl includes this file after it).
+
+// glTF roughness below which a surface also traces a Fresnel-weighted mirror ray
+// (src/scene/gltf/material.rs: SMOOTH, MIN_ROUGHNESS in src/gpu_types.rs).
+const float SMOOTH_ROUGHNESS = 0.25;
+const float MIN_GGX_ALPHA = 1e-3;
+
+// The camera's ray cone: (width at the eye, widening per unit distance), one pixel
+// across. A pinhole's cone starts at the eye and widens by 2 tan(fovy/2) / height; an
+// orthographic camera's stays one pixel (2 half_height / height) wide.
+vec2 camera_cone() {
+    float pixel = 2.0 * length(pc.v_scaled) / float(pc.height);
+    return ORTHOGRAPHIC ? vec2(pixel, 0.0) : vec2(0.0, pixel);
+}
+
+// An instance's M (linear part) on a vector: object to world.
+vec3 instance_vector(uint inst, vec3 x) {
+    if (!HAS_INSTANCES || inst == NO_INSTANCE) return x;
+    return vec3(dot(instance_data[7u * inst + 4u].xyz, x), dot(instance_data[7u * inst + 5u].xyz, x),
+                dot(instance_data[7u * inst + 6u].xyz, x));
+}
+
+// Ray-cone level of detail (Akenine-Moller et al., "Texture Level of Detail Strategies
+// for Real-Time Ray Tracing", Ray Tracing Gems, ch. 20), without the texture's own size:
+// lambda = 0.5 log2(uv area / world area) + log2(cone width / |n.d|). Compute shaders
+// have no screen-space derivatives; the cone is what a ray tracer has instead.
+float geometric_lod(Hit hit, vec3 ng, vec3 d, float cone, uint set) {
+    Prim p = load_prim(hit.index);
+    vec3 e1 = instance_vector(hit.instance, p.p1 - p.p0);
+    vec3 e2 = instance_vector(hit.instance, p.p2 - p.p0);
+    float world = length(cross(e1, e2));
+    vec2 c0 = corner_uv(hit.index, 0u, set);
+    vec2 a = corner_uv(hit.index, 1u, set) - c0;
+    vec2 b = corner_uv(hit.index, 2u, set) - c0;
+    float uv = abs(a.x * b.y - a.y * b.x);
+    return 0.5 * log2(max(uv, TINY) / max(world, TINY)) + log2(max(cone, TINY) / max(abs(dot(ng, d)), 1e-4));
+}
+
+vec4 map_lookup(TextureSlot slot, Hit hit, vec3 ng, vec3 d, float cone) {
+    vec2 uv = hit_uv(hit.index, slot.texcoord, hit.u, hit.v);
+    return slot_lookup(slot, uv, geometric_lod(hit, ng, d, cone, slot.texcoord));
+}
+
+// The material at this hit: textures, vertex colours and the normal map applied to `m`
+// and `s.ns`. `cone` is the ray cone's width at the hit.
+void apply_maps(inout SurfacePoint s, inout Material m, Hit hit, vec3 d, float cone) {
+    if (!HAS_MATERIAL_MAPS || m.maps == 0u || hit.kind != PRIM_TRIANGLE) return;
+    MaterialMaps mm = load_maps(m.maps - 1u);
+    bool textured = TEXTURE_COUNT > 0u;
+    vec4 vc = HAS_VERTEX_COLORS ? hit_vec4(hit.index, hit.u, hit.v, true) : vec4(1.0);
+    vec4 bt = textured && mm.base_color.texture != 0u ? map_lookup(mm.base_color, hit, s.ng, d, cone) : vec4(1.0);
+    vec3 base = mm.base_color_factor.rgb * bt.rgb * vc.rgb;
+    bool has_emissive = textured && mm.emissive.texture != 0u;
+    vec3 emissive = has_emissive ? map_lookup(mm.emissive, hit, s.ng, d, cone).rgb : vec3(1.0);
+    if (mm.mapping == MAPS_UNLIT) {
+        m.emission = base;
+    } else if (mm.mapping == MAPS_GLASS) {
+        m.base_color = base;
+        m.emission *= emissive;
+    } else {
+        // glTF Appendix B, as src/scene/gltf/material.rs builds it on the host.
+        vec4 mr = textured && mm.metallic_roughness.texture != 0u
+            ? map_lookup(mm.metallic_roughness, hit, s.ng, d, cone) : vec4(1.0);
+        float metallic = clamp(mm.metallic_factor * mr.b, 0.0, 1.0);
+        float roughness = clamp(mm.roughness_factor * mr.g, 0.0, 1.0);
+        bool smooth_surface = roughness < SMOOTH_ROUGHNESS;
+        m.base_color = base * (1.0 - metallic);
+        m.kind = smooth_surface ? MAT_METAL : MAT_DIFFUSE;
+        m.reflectance = smooth_surface ? 1.0 - roughness / SMOOTH_ROUGHNESS : 0.0;
+        m.specular = mm.f0_dielectric * (1.0 - metallic) + base * metallic;
+        m.roughness = max(roughness * roughness, MIN_GGX_ALPHA);
+        m.emission *= emissive;
+    }
+    if (HAS_NORMAL_MAPS && textured && mm.normal.texture != 0u) {
+        vec3 n = map_lookup(mm.normal, hit, s.ng, d, cone).rgb;
+        vec4 t4 = hit_vec4(hit.index, hit.u, hit.v, false);
+        // s.ns faces the viewer; the tangent frame is the surface's own (front side).
+        float sigma = s.front ? 1.0 : -1.0;
+        vec3 nn = sigma * s.ns;
+        vec3 t = instance_vector(hit.instance, t4.xyz);
+        // Gram-Schmidt: the interpolated tangent is not quite perpendicular to the
+        // interpolated normal.
+        t = t - nn * dot(nn, t);
+        if (dot(t, t) > 0.0) {
+            t = normalize(t);
+            vec3 b = cross(nn, t) * (t4.w < 0.0 ? -1.0 : 1.0);
+            vec3 tn = vec3((2.0 * n.x - 1.0) * mm.normal_scale, (2.0 * n.y - 1.0) * mm.normal_scale, 2.0 * n.z - 1.0);
+            vec3 pn = t * tn.x + b * tn.y + nn * tn.z;
+            if (dot(pn, pn) > 0.0) {
+                vec3 pf = sigma * normalize(pn);
+                // A mapped normal facing away from the viewer falls back to the
+                // geometric one, as interpolated normals do.
+                s.ns = dot(pf, d) < 0.0 ? pf : s.ng;
+            }
+        }
+    }
+}

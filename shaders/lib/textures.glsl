@@ -1,0 +1,102 @@
+// Descriptor set 1: what textured materials read (src/render/gpu.rs binds it; a scene
+// without material maps gets 16-byte placeholder buffers and one 1x1 placeholder image,
+// because Vulkan needs every declared binding bound, used or not). The CPU twin of
+// everything here is src/render/cpu/maps.rs.
+const uint TEXTURE_SLOTS = TEXTURE_COUNT > 0u ? TEXTURE_COUNT : 1u;
+const uint SAMPLER_SLOTS = SAMPLER_COUNT > 0u ? SAMPLER_COUNT : 1u;
+layout(std430, set = 1, binding = 0) readonly buffer TexCoords { vec4 texcoord_data[]; };  // 3 per prim: uv0.xy, uv1.xy
+layout(std430, set = 1, binding = 1) readonly buffer VertexColors { vec4 color_data[]; };  // 3 per prim
+layout(std430, set = 1, binding = 2) readonly buffer Tangents { vec4 tangent_data[]; };    // 3 per prim
+layout(std430, set = 1, binding = 3) readonly buffer Maps { vec4 maps_data[]; };           // 11 per record
+// Per texture: x = its sampler's index (bits), y = 0.5 * log2(width * height).
+layout(std430, set = 1, binding = 4) readonly buffer TextureInfo { vec4 texture_info[]; };
+// Images and samplers apart (not combined image samplers): a device allows far fewer
+// samplers per stage than sampled images (lavapipe: 32 and 128), and glTF files share
+// a handful of samplers between many images.
+layout(set = 1, binding = 5) uniform texture2D images[TEXTURE_SLOTS];
+layout(set = 1, binding = 6) uniform sampler samplers[SAMPLER_SLOTS];
+
+// Stands in for 0 inside log2 (the CPU uses the same).
+const float TINY = 1e-30;
+
+TextureSlot load_slot(uint rec, uint k) {
+    vec4 a = maps_data[11u * rec + 2u * k];
+    vec4 b = maps_data[11u * rec + 2u * k + 1u];
+    return TextureSlot(a.xyz, floatBitsToUint(a.w), b.xyz, floatBitsToUint(b.w));
+}
+
+MaterialMaps load_maps(uint rec) {
+    vec4 f = maps_data[11u * rec + 8u];
+    vec4 g = maps_data[11u * rec + 9u];
+    vec4 h = maps_data[11u * rec + 10u];
+    return MaterialMaps(load_slot(rec, 0u), load_slot(rec, 1u), load_slot(rec, 2u), load_slot(rec, 3u),
+                        f, g.xyz, g.w, h.x, h.y, h.z, floatBitsToUint(h.w));
+}
+
+// textureLod on texture t (0-based). Without the descriptor-indexing features (lavapipe
+// has none of them), Vulkan requires an index into an array of images to be the same
+// for all invocations (dynamically uniform), and `t` differs from pixel to pixel. So the
+// loop runs over every texture with a counter that is the same for all, and each
+// invocation samples only at its own: a SIMD batch pays once for each distinct texture
+// its lanes need, and the sampler index read at a uniform address is uniform too.
+vec4 texture_lookup(uint t, vec2 uv, float lod) {
+    vec4 r = vec4(0.0);
+    for (uint i = 0u; i < TEXTURE_COUNT; i++) {
+        if (i == t) {
+            uint s = floatBitsToUint(texture_info[i].x);
+            for (uint j = 0u; j < SAMPLER_COUNT; j++) {
+                if (j == s) r = textureLod(sampler2D(images[i], samplers[j]), uv, lod);
+            }
+        }
+    }
+    return r;
+}
+
+// A slot's lookup at uv (in its UV set, before its transform), `lod` the geometric part
+// of the level of detail: the transform scales UV areas by |det|, the texture's size by
+// width * height.
+vec4 slot_lookup(TextureSlot s, vec2 uv, float lod) {
+    vec2 st = vec2(s.u_row.x * uv.x + s.u_row.y * uv.y + s.u_row.z,
+                   s.v_row.x * uv.x + s.v_row.y * uv.y + s.v_row.z);
+    float det = abs(s.u_row.x * s.v_row.y - s.u_row.y * s.v_row.x);
+    float level = lod + 0.5 * log2(max(det, TINY)) + texture_info[s.texture - 1u].y;
+    return texture_lookup(s.texture - 1u, st, level);
+}
+
+vec2 corner_uv(uint prim, uint corner, uint set) {
+    vec4 c = texcoord_data[3u * prim + corner];
+    return set == 0u ? c.xy : c.zw;
+}
+
+vec2 hit_uv(uint prim, uint set, float u, float v) {
+    return (1.0 - u - v) * corner_uv(prim, 0u, set) + u * corner_uv(prim, 1u, set)
+         + v * corner_uv(prim, 2u, set);
+}
+
+vec4 hit_vec4(uint prim, float u, float v, bool colors) {
+    uint b = 3u * prim;
+    return colors ? (1.0 - u - v) * color_data[b] + u * color_data[b + 1u] + v * color_data[b + 2u]
+                  : (1.0 - u - v) * tangent_data[b] + u * tangent_data[b + 1u] + v * tangent_data[b + 2u];
+}
+
+// Alpha cut-outs (glTF alphaMode MASK): does triangle `prim` with `material`, hit at
+// barycentrics (u, v), stay? Tested at level 0 (lod exactly 0: the magnification filter)
+// so that camera and shadow rays, which carry no cone, see the same cut-out.
+bool alpha_passes(uint prim, uint material, float u, float v) {
+    uint maps = material_maps_index(material);
+    if (maps == 0u) return true;
+    uint rec = maps - 1u;
+    vec4 h = maps_data[11u * rec + 10u];
+    float cutoff = h.z;
+    if (cutoff <= 0.0) return true;
+    float a = maps_data[11u * rec + 8u].w;
+    TextureSlot slot = load_slot(rec, 0u);
+    if (TEXTURE_COUNT > 0u && slot.texture != 0u) {
+        vec2 uv = hit_uv(prim, slot.texcoord, u, v);
+        vec2 st = vec2(slot.u_row.x * uv.x + slot.u_row.y * uv.y + slot.u_row.z,
+                       slot.v_row.x * uv.x + slot.v_row.y * uv.y + slot.v_row.z);
+        a *= texture_lookup(slot.texture - 1u, st, 0.0).a;
+    }
+    if (HAS_VERTEX_COLORS) a *= hit_vec4(prim, u, v, true).a;
+    return a >= cutoff;
+}

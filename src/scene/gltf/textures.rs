@@ -1,0 +1,260 @@
+//! glTF textures → [`Texture`]s and [`SamplerDesc`]s, decoded once per (image, colour
+//! space, sampler): the same image used as sRGB colour and as linear data (or under two
+//! samplers) becomes two textures, because the GPU path gives each its own Vulkan
+//! format and the sampler is part of the texture's record.
+use std::collections::HashMap;
+use std::path::Path;
+
+use anyhow::{anyhow, bail, Result};
+
+use crate::gpu_types::TextureSlot;
+use crate::scene::texture::{Filter, SamplerDesc, Texture, Wrap};
+
+/// The largest image side accepted (the Vulkan limit of most devices; lavapipe's too).
+pub const MAX_SIDE: u32 = 16384;
+
+/// A decoded image: width, height, RGBA8 texels.
+type Decoded = std::sync::Arc<(u32, u32, Vec<[u8; 4]>)>;
+
+pub struct TextureSet<'a> {
+    buffers: &'a [gltf::buffer::Data],
+    base: Option<&'a Path>,
+    pub textures: Vec<Texture>,
+    pub samplers: Vec<SamplerDesc>,
+    by_key: HashMap<(usize, bool, usize), u32>,
+    sampler_index: HashMap<SamplerDesc, u32>,
+    /// Decoded images (RGBA8) by glTF image index, or why they could not be decoded.
+    decoded: HashMap<usize, std::result::Result<Decoded, String>>,
+    pub warnings: Vec<String>,
+}
+
+fn wrap_mode(w: gltf::texture::WrappingMode) -> Wrap {
+    use gltf::texture::WrappingMode::*;
+    match w {
+        Repeat => Wrap::Repeat,
+        ClampToEdge => Wrap::ClampToEdge,
+        MirroredRepeat => Wrap::MirroredRepeat,
+    }
+}
+
+/// A glTF sampler as Vulkan sampler state (defaults: see [`SamplerDesc::default`]).
+pub fn sampler_desc(s: &gltf::texture::Sampler) -> SamplerDesc {
+    use gltf::texture::{MagFilter, MinFilter};
+    let d = SamplerDesc::default();
+    let mag = match s.mag_filter() {
+        Some(MagFilter::Nearest) => Filter::Nearest,
+        Some(MagFilter::Linear) => Filter::Linear,
+        None => d.mag,
+    };
+    let (min, mipmap) = match s.min_filter() {
+        None => (d.min, d.mipmap),
+        Some(MinFilter::Nearest) => (Filter::Nearest, None),
+        Some(MinFilter::Linear) => (Filter::Linear, None),
+        Some(MinFilter::NearestMipmapNearest) => (Filter::Nearest, Some(Filter::Nearest)),
+        Some(MinFilter::LinearMipmapNearest) => (Filter::Linear, Some(Filter::Nearest)),
+        Some(MinFilter::NearestMipmapLinear) => (Filter::Nearest, Some(Filter::Linear)),
+        Some(MinFilter::LinearMipmapLinear) => (Filter::Linear, Some(Filter::Linear)),
+    };
+    SamplerDesc {
+        wrap_s: wrap_mode(s.wrap_s()),
+        wrap_t: wrap_mode(s.wrap_t()),
+        mag,
+        min,
+        mipmap,
+    }
+}
+
+/// KHR_texture_transform as the 2×3 matrix T·R·S of the extension's specification
+/// (uv' = T R S uv: scale, then rotate by −rotation in UV space, then offset).
+pub fn transform_rows(offset: [f32; 2], rotation: f32, scale: [f32; 2]) -> ([f32; 3], [f32; 3]) {
+    let (s, c) = rotation.sin_cos();
+    (
+        [c * scale[0], s * scale[1], offset[0]],
+        [-s * scale[0], c * scale[1], offset[1]],
+    )
+}
+
+impl<'a> TextureSet<'a> {
+    pub fn new(buffers: &'a [gltf::buffer::Data], base: Option<&'a Path>) -> Self {
+        TextureSet {
+            buffers,
+            base,
+            textures: Vec::new(),
+            samplers: Vec::new(),
+            by_key: HashMap::new(),
+            sampler_index: HashMap::new(),
+            decoded: HashMap::new(),
+            warnings: Vec::new(),
+        }
+    }
+
+    fn image_bytes(&self, image: &gltf::Image) -> Result<Vec<u8>> {
+        match image.source() {
+            gltf::image::Source::View { view, .. } => {
+                let buf = &self.buffers[view.buffer().index()];
+                let (start, len) = (view.offset(), view.length());
+                buf.get(start..start.saturating_add(len))
+                    .map(|b| b.to_vec())
+                    .ok_or_else(|| {
+                        anyhow!(
+                            "its buffer view {} ({len} bytes at {start}) lies outside buffer {} ({} bytes)",
+                            view.index(),
+                            view.buffer().index(),
+                            buf.len()
+                        )
+                    })
+            }
+            gltf::image::Source::Uri { uri, .. } => {
+                if let Some(rest) = uri.strip_prefix("data:") {
+                    let (_, data) = rest
+                        .split_once(";base64,")
+                        .ok_or_else(|| anyhow!("its data URI is not base64"))?;
+                    base64::decode(data).map_err(|e| anyhow!("its data URI: {e}"))
+                } else {
+                    let rel = urlencoding::decode(uri).map_err(|e| anyhow!("its URI: {e}"))?;
+                    let file = self.base.unwrap_or(Path::new(".")).join(rel.as_ref());
+                    std::fs::read(&file).map_err(|e| anyhow!("{}: {e}", file.display()))
+                }
+            }
+        }
+    }
+
+    fn decode(&self, image: &gltf::Image) -> Result<(u32, u32, Vec<[u8; 4]>)> {
+        let bytes = self.image_bytes(image)?;
+        // Refuse absurd sizes before decoding allocates them.
+        let reader = image::ImageReader::new(std::io::Cursor::new(&bytes))
+            .with_guessed_format()
+            .map_err(|e| anyhow!("{e}"))?;
+        let (w, h) = reader
+            .into_dimensions()
+            .map_err(|e| anyhow!("not a readable PNG or JPEG: {e}"))?;
+        if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
+            bail!("its size {w}×{h} is outside 1..={MAX_SIDE} per side");
+        }
+        let img = image::load_from_memory(&bytes).map_err(|e| anyhow!("{e}"))?;
+        let rgba = img.to_rgba8();
+        let texels = rgba.pixels().map(|p| p.0).collect();
+        Ok((w, h, texels))
+    }
+
+    fn image(&mut self, image: &gltf::Image) -> std::result::Result<Decoded, String> {
+        let i = image.index();
+        if !self.decoded.contains_key(&i) {
+            let d = self
+                .decode(image)
+                .map(std::sync::Arc::new)
+                .map_err(|e| e.to_string());
+            self.decoded.insert(i, d);
+        }
+        self.decoded[&i].clone()
+    }
+
+    /// The slot for a material's texture reference, or `None` (with a warning) when its
+    /// image cannot be read; the material then renders with its factor alone.
+    pub fn slot(
+        &mut self,
+        what: &str,
+        tex: gltf::Texture,
+        tex_coord: u32,
+        transform: Option<gltf::texture::TextureTransform>,
+        srgb: bool,
+    ) -> Option<TextureSlot> {
+        let image = tex.source();
+        let sampler = sampler_desc(&tex.sampler());
+        let sampler_count = self.samplers.len() as u32;
+        let s = *self.sampler_index.entry(sampler).or_insert(sampler_count);
+        if s == sampler_count {
+            self.samplers.push(sampler);
+        }
+        let key = (image.index(), srgb, s as usize);
+        let index = match self.by_key.get(&key) {
+            Some(&i) => i,
+            None => {
+                let data = match self.image(&image) {
+                    Ok(d) => d,
+                    Err(e) => {
+                        let name = image
+                            .name()
+                            .map_or(format!("{}", image.index()), str::to_string);
+                        self.warnings.push(format!(
+                            "{what}: image {name} cannot be used ({e}); the texture is ignored"
+                        ));
+                        return None;
+                    }
+                };
+                let name = image
+                    .name()
+                    .map(str::to_string)
+                    .or_else(|| match image.source() {
+                        gltf::image::Source::Uri { uri, .. } if !uri.starts_with("data:") => {
+                            Some(uri.to_string())
+                        }
+                        _ => None,
+                    })
+                    .unwrap_or_else(|| format!("image {}", image.index()));
+                let t = Texture::new(
+                    name,
+                    data.0,
+                    data.1,
+                    data.2.clone(),
+                    srgb,
+                    s,
+                    sampler.mipmap.is_some(),
+                );
+                let i = self.textures.len() as u32;
+                self.textures.push(t);
+                self.by_key.insert(key, i);
+                i
+            }
+        };
+        let (mut u_row, mut v_row) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
+        let mut texcoord = tex_coord;
+        if let Some(t) = transform {
+            (u_row, v_row) = transform_rows(t.offset(), t.rotation(), t.scale());
+            if let Some(c) = t.tex_coord() {
+                texcoord = c;
+            }
+        }
+        if texcoord > 1 {
+            self.warnings.push(format!(
+                "{what}: TEXCOORD_{texcoord} is not supported (only 0 and 1); TEXCOORD_0 is used"
+            ));
+            texcoord = 0;
+        }
+        Some(TextureSlot {
+            u_row,
+            texture: index + 1,
+            v_row,
+            texcoord,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn texture_transform_matches_the_extension() {
+        // The extension's example: rotate 90° (π/2) then offset (0, 1) maps (1, 0) to
+        // (0, 0) and (0, 1) to (1, 1)  (rotation is counter-clockwise in UV space,
+        // which has v down, hence the sign pattern).
+        let (u, v) = transform_rows([0.0, 1.0], std::f32::consts::FRAC_PI_2, [1.0, 1.0]);
+        let apply = |p: [f32; 2]| {
+            [
+                u[0] * p[0] + u[1] * p[1] + u[2],
+                v[0] * p[0] + v[1] * p[1] + v[2],
+            ]
+        };
+        let a = apply([1.0, 0.0]);
+        let b = apply([0.0, 1.0]);
+        assert!(a[0].abs() < 1e-6 && a[1].abs() < 1e-6, "{a:?}");
+        assert!(
+            (b[0] - 1.0).abs() < 1e-6 && (b[1] - 1.0).abs() < 1e-6,
+            "{b:?}"
+        );
+        // Scale applies before the offset.
+        let (u, v) = transform_rows([0.5, 0.25], 0.0, [2.0, 3.0]);
+        assert_eq!((u, v), ([2.0, 0.0, 0.5], [0.0, 3.0, 0.25]));
+    }
+}
