@@ -115,3 +115,44 @@ fn every_sample_model_renders_or_is_refused_clearly() {
         );
     }
 }
+
+/// The named models, and the texture test models, at a size where textures are
+/// resolved (128×96, 2 jittered samples, depth 5): GPU and CPU agree by the metric.
+#[test]
+fn named_models_agree_with_the_cpu_reference_at_a_readable_size() {
+    let root = assets().join("gltf");
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    let s = RenderSettings {
+        width: 128,
+        height: 96,
+        spp: 2,
+        max_depth: 5,
+        ..Default::default()
+    };
+    for rel in [
+        "Box/glTF-Binary/Box.glb",
+        "BoxTextured/glTF-Binary/BoxTextured.glb",
+        "Duck/glTF-Binary/Duck.glb",
+        "DamagedHelmet/glTF-Binary/DamagedHelmet.glb",
+        "NegativeScaleTest/glTF-Binary/NegativeScaleTest.glb",
+        "SimpleInstancing/glTF-Binary/SimpleInstancing.glb",
+        "TransmissionTest/glTF-Binary/TransmissionTest.glb",
+        "TextureSettingsTest/glTF-Binary/TextureSettingsTest.glb",
+        "LightsPunctualLamp/glTF/LightsPunctualLamp.gltf",
+        "AlphaBlendModeTest/glTF-Binary/AlphaBlendModeTest.glb",
+        "NormalTangentMirrorTest/glTF-Binary/NormalTangentMirrorTest.glb",
+        "TextureTransformTest/glTF/TextureTransformTest.gltf",
+        "TextureCoordinateTest/glTF-Binary/TextureCoordinateTest.glb",
+        "MultiUVTest/glTF-Binary/MultiUVTest.glb",
+        "VertexColorTest/glTF-Binary/VertexColorTest.glb",
+    ] {
+        let loaded = load(&root.join(rel), &GltfOptions::default()).unwrap();
+        let flat = FlatScene::from_scene(&loaded.scene).unwrap();
+        let (g, _, _) = gpu.render(&flat, &s).unwrap();
+        let (c, _) = render_cpu(&flat, &s).unwrap();
+        assert_agrees(&format!("named_{}", rel.replace('/', "_")), &g, &c);
+    }
+    drop(gpu);
+    assert_clean(&messages);
+}

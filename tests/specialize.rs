@@ -100,7 +100,7 @@ fn what_each_builtin_leaves_out() {
     assert_eq!(sp.stack_size, 0, "no glass: no path stack");
     assert_eq!(
         r.buffers_left_out,
-        vec!["planes", "instances", "area lights"]
+        [&["planes", "instances", "area lights"], NO_MAPS].concat()
     );
     assert!(!sp.area_lights);
     // The Cornell box has glass: a stack of max_depth entries; no planes, no normals buffer.
@@ -113,15 +113,38 @@ fn what_each_builtin_leaves_out() {
     assert!(!r.specialization.directional_lights);
     assert_eq!(
         r.buffers_left_out,
-        vec!["prim normals", "planes", "lights", "instances"]
+        [&["prim normals", "planes", "lights", "instances"], NO_MAPS].concat()
     );
     // Spheres on a plane: no triangles; no normals buffer.
     let r = report(builtin::spheres());
     assert!(!r.specialization.triangles && r.specialization.spheres && r.specialization.planes);
     assert_eq!(
         r.buffers_left_out,
-        vec!["prim normals", "instances", "area lights"]
+        [&["prim normals", "instances", "area lights"], NO_MAPS].concat()
     );
+    // A textured glTF model: its UVs, records and images are uploaded; it has neither
+    // vertex colours nor normal maps, so those stay out.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/gltf");
+    let boxed = ashray::scene::gltf::load(
+        &root.join("BoxTextured/glTF-Binary/BoxTextured.glb"),
+        &Default::default(),
+    )
+    .unwrap()
+    .scene;
+    let r = report(boxed);
+    assert_eq!(
+        r.buffers_left_out,
+        [
+            "planes",
+            "instances",
+            "area lights",
+            "vertex colours",
+            "tangents"
+        ]
+    );
+    let sp = r.specialization;
+    assert!(sp.material_maps && !sp.normal_maps && !sp.alpha_mask && !sp.vertex_colors);
+    assert_eq!((sp.textures, sp.samplers), (1, 1));
     // Depth 0 compiles the reflection code and the stack out even with mirrors and glass.
     let flat = FlatScene::from_scene(&builtin::cornell()).unwrap();
     let s0 = RenderSettings { max_depth: 0, ..s };
@@ -136,6 +159,16 @@ fn what_each_builtin_leaves_out() {
     assert_clean(&messages);
 }
 
+/// The set-1 buffers and images a scene without material maps leaves out.
+const NO_MAPS: &[&str] = &[
+    "texture coordinates",
+    "vertex colours",
+    "tangents",
+    "material maps",
+    "texture info",
+    "textures",
+];
+
 #[test]
 fn feature_detection_is_exact_on_gltf_files() {
     use ashray::scene::features::SceneFeatures;
@@ -149,10 +182,12 @@ fn feature_detection_is_exact_on_gltf_files() {
     };
     // Expectations read off each file (materials, lights) through the mapping of
     // docs/gltf.md; files without lights get one headlight (a point light).
+    // glTF materials are single-sided unless doubleSided: back faces are culled.
     let mesh = SceneFeatures {
         triangles: true,
         vertex_normals: true,
         point_lights: 1,
+        back_face_culling: true,
         ..Default::default()
     };
     // glTF's BRDF: GGX with Schlick Fresnel.
@@ -177,7 +212,8 @@ fn feature_detection_is_exact_on_gltf_files() {
             ..mesh
         }
     );
-    // Transmissive spheres (glass), a cloth backdrop (Lambert), an emissive label.
+    // Transmissive spheres (glass), a cloth backdrop (Lambert), labels with an emissive
+    // texture (shown, not sampled as lights) and alpha-masked glass panels: 8 textures.
     assert_eq!(
         detect("TransmissionTest/glTF-Binary/TransmissionTest.glb"),
         SceneFeatures {
@@ -185,7 +221,10 @@ fn feature_detection_is_exact_on_gltf_files() {
             lambert: true,
             blinn_phong: true, // the glass's highlight
             emission: true,
-            area_lights: true, // the label's emission lights
+            material_maps: true,
+            textures: 8,
+            samplers: 1,
+            alpha_mask: true,
             ..gltf_brdf
         }
     );
@@ -213,6 +252,33 @@ fn feature_detection_is_exact_on_gltf_files() {
             ..gltf_brdf
         }
     );
+    // Textures: one base-colour image; the helmet's five maps (base colour, metallic-
+    // roughness, normal, emissive; occlusion is not read) under one sampler, a normal
+    // map and an emissive texture (visible, not a light); cut-outs; vertex colours.
+    assert_eq!(
+        detect("BoxTextured/glTF-Binary/BoxTextured.glb"),
+        SceneFeatures {
+            lambert: true,
+            material_maps: true,
+            textures: 1,
+            samplers: 1,
+            ..gltf_brdf
+        }
+    );
+    let helmet = detect("DamagedHelmet/glTF-Binary/DamagedHelmet.glb");
+    assert_eq!(
+        (
+            helmet.textures,
+            helmet.samplers,
+            helmet.normal_maps,
+            helmet.emission,
+            helmet.area_lights
+        ),
+        (4, 1, true, true, false)
+    );
+    assert!(detect("AlphaBlendModeTest/glTF-Binary/AlphaBlendModeTest.glb").alpha_mask);
+    let colours = detect("VertexColorTest/glTF-Binary/VertexColorTest.glb");
+    assert!(colours.vertex_colors && colours.material_maps && !colours.alpha_mask);
     // Five point lights from KHR_lights_punctual, so no headlight.
     let lamp = detect("LightsPunctualLamp/glTF/LightsPunctualLamp.gltf");
     assert_eq!((lamp.point_lights, lamp.directional_lights), (5, 0));

@@ -181,6 +181,12 @@ pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped
     }
 
     maps.f0_dielectric = f0_dielectric;
+    if maps.emissive.texture != 0 && !m.unlit() && emission.iter().any(|&c| c > 0.0) {
+        ignored.push(
+            "light from its emissiveTexture (the surface glows where seen, but is not sampled as a light)"
+                .into(),
+        );
+    }
     let material = if m.unlit() {
         maps.mapping = gt::MAPS_UNLIT;
         // Unlit: the base colour is what the camera sees, whatever the lights.
