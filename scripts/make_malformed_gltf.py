@@ -85,4 +85,22 @@ with open(os.path.join(out, "truncated.glb"), "wb") as f:
 # 11. Not glTF at all.
 with open(os.path.join(out, "not-gltf.glb"), "wb") as f:
     f.write(b"this is not a glTF file\n")
+# 12-15. Textures: a missing image file, an image that is not an image, a texture
+# index past the end, and a texture on a primitive without TEXCOORD_0. The first two
+# and the last render (the texture ignored or read at one point, with a warning).
+def textured(uri, texture=0):
+    d = doc(TRI, [0, 1, 2])
+    d["materials"] = [{"pbrMetallicRoughness": {"baseColorTexture": {"index": texture}}}]
+    d["meshes"][0]["primitives"][0]["material"] = 0
+    d["textures"] = [{"source": 0}]
+    d["images"] = [{"uri": uri}]
+    return d
+write("missing-image.gltf", textured("missing.png"))
+write("corrupt-image.gltf", textured("data:image/png;base64," + base64.b64encode(b"not a png at all").decode()))
+write("texture-index-out-of-range.gltf", textured("missing.png", texture=7))
+# A valid 1x1 red RGBA PNG.
+png = base64.b64encode(bytes.fromhex(
+    "89504e470d0a1a0a0000000d49484452000000010000000108060000001f15c489"
+    "0000000d49444154789c63f8cfc0f01f00050001ff89993d1d0000000049454e44ae426082")).decode()
+write("no-texcoord.gltf", textured("data:image/png;base64," + png))
 print("wrote", len(os.listdir(out)), "files to", out)

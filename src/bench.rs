@@ -224,6 +224,17 @@ fn with_feature(spec: Specialization, s: &RenderSettings) -> Vec<(String, Specia
         x.fresnel_conductor = true
     });
     add("area lights", spec.area_lights, &|x| x.area_lights = true);
+    add("material maps", spec.material_maps, &|x| {
+        x.material_maps = true
+    });
+    add("normal maps", spec.normal_maps, &|x| x.normal_maps = true);
+    add("alpha cut-outs", spec.alpha_mask, &|x| x.alpha_mask = true);
+    add("vertex colours", spec.vertex_colors, &|x| {
+        x.vertex_colors = true
+    });
+    add("back-face culling", spec.back_face_culling, &|x| {
+        x.back_face_culling = true
+    });
     out
 }
 

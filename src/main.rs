@@ -66,11 +66,11 @@ struct RenderArgs {
     /// Output image: `.png` (8-bit sRGB) or `.exr` (linear float32 RGB).
     #[arg(short, long, default_value = "render.png")]
     output: PathBuf,
-    /// Image width [default: 640, or from --height and the camera's aspect ratio]
+    /// Image width [default: 640, or from --height and the camera's aspect ratio (4:3 without one)]
     #[arg(long)]
     width: Option<u32>,
-    /// Image height [default: 480, or from the width and the camera's aspect ratio
-    /// (glTF aspectRatio, or xmag/ymag of an orthographic camera)]
+    /// Image height [default: from the width and the camera's aspect ratio (glTF
+    /// aspectRatio, or xmag/ymag of an orthographic camera; 4:3 without one)]
     #[arg(long)]
     height: Option<u32>,
     /// Samples per pixel (1 = pixel centres, more = jittered anti-aliasing).
@@ -158,16 +158,19 @@ pub fn load_scene(arg: Option<&str>, opts: &GltfOptions) -> Result<(Scene, Vec<S
     }
 }
 
-/// The image size from --width/--height and the camera's aspect ratio (width/height):
-/// a side not given follows from the other and the ratio; neither given: 640 wide.
+/// The image size from --width/--height and the camera's aspect ratio (width/height,
+/// 4:3 when the scene has none): a side not given follows from the other and the
+/// ratio; neither given: 640 wide.
 fn image_size(width: Option<u32>, height: Option<u32>, aspect: Option<f32>) -> (u32, u32) {
-    let from = |x: u32, r: f32| ((x as f32 * r).round() as u32).max(1);
-    match (width, height, aspect.filter(|r| r.is_finite() && *r > 0.0)) {
-        (Some(w), Some(h), _) => (w, h),
-        (Some(w), None, Some(r)) => (w, from(w, 1.0 / r)),
-        (None, Some(h), Some(r)) => (from(h, r), h),
-        (None, None, Some(r)) => (640, from(640, 1.0 / r)),
-        (w, h, None) => (w.unwrap_or(640), h.unwrap_or(480)),
+    let r = aspect
+        .filter(|r| r.is_finite() && *r > 0.0)
+        .unwrap_or(4.0 / 3.0);
+    let from = |x: u32, r: f32| ((x as f64 * r as f64).round() as u32).max(1);
+    match (width, height) {
+        (Some(w), Some(h)) => (w, h),
+        (Some(w), None) => (w, from(w, 1.0 / r)),
+        (None, Some(h)) => (from(h, r), h),
+        (None, None) => (640, from(640, 1.0 / r)),
     }
 }
 

@@ -122,10 +122,41 @@ fn cpu_render_writes_exr() {
 }
 
 #[test]
+fn the_image_follows_the_cameras_aspect_ratio_where_a_side_is_left_open() {
+    // Duck's camera has aspectRatio 1.5: --height 40 gives 60 wide; both sides given
+    // win, with a warning that the ratio differs; a scene without one keeps 4:3.
+    let duck = format!(
+        "{}/../shared/assets/gltf/Duck/glTF-Binary/Duck.glb",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let png = out_path("cli-aspect.png");
+    let size = |args: &[&str]| {
+        let mut all = vec!["render", "--cpu", "--spp", "1", "-o", &png];
+        all.extend_from_slice(args);
+        let out = ashray(&all);
+        let stdout = assert_ok(&out);
+        let img = image::open(&png).unwrap();
+        (
+            img.width(),
+            img.height(),
+            stdout,
+            String::from_utf8_lossy(&out.stderr).to_string(),
+        )
+    };
+    let (w, h, _, _) = size(&[&duck, "--height", "40"]);
+    assert_eq!((w, h), (60, 40));
+    let (w, h, _, err) = size(&[&duck, "--width", "40", "--height", "40"]);
+    assert_eq!((w, h), (40, 40));
+    assert!(err.contains("aspect ratio 1.5 differs"), "{err}");
+    let (w, h, _, _) = size(&["--width", "64"]);
+    assert_eq!((w, h), (64, 48));
+}
+
+#[test]
 fn bad_settings_are_clear_errors() {
     let png = out_path("cli-bad.png");
     let cases: &[(&[&str], &[&str])] = &[
-        (&["--width", "0"], &["0x480", "invalid"]),
+        (&["--width", "0"], &["0x1", "invalid"]),
         (&["--height", "100000"], &["invalid", "16384"]),
         (&["--spp", "0"], &["spp 0"]),
         (&["--max-depth", "5000"], &["max depth"]),

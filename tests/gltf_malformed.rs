@@ -46,6 +46,10 @@ fn malformed_files_are_clear_errors() {
         ),
         ("truncated.glb", "not a valid glTF 2.0 file"),
         ("not-gltf.glb", "not a valid glTF 2.0 file"),
+        (
+            "texture-index-out-of-range.gltf",
+            "baseColorTexture.index: Index out of bounds",
+        ),
     ] {
         let msg = error_of(name);
         assert!(
@@ -81,6 +85,26 @@ fn degenerate_but_valid_input_renders_or_is_skipped_with_a_warning() {
     assert!(
         w.iter()
             .any(|w| w.contains("node 0 has a singular transform: its mesh is skipped")),
+        "{w:?}"
+    );
+    // Textures that cannot be read are ignored with a warning naming the problem; a
+    // texture on a primitive without UVs is read at one point, with a warning.
+    let w = renders_finite("missing-image.gltf");
+    assert!(
+        w.iter()
+            .any(|w| w.contains("cannot be used") && w.contains("missing.png")),
+        "{w:?}"
+    );
+    let w = renders_finite("corrupt-image.gltf");
+    assert!(
+        w.iter()
+            .any(|w| w.contains("cannot be used") && w.contains("not a readable PNG or JPEG")),
+        "{w:?}"
+    );
+    let w = renders_finite("no-texcoord.gltf");
+    assert!(
+        w.iter()
+            .any(|w| w.contains("reads TEXCOORD_0, which the primitive lacks")),
         "{w:?}"
     );
     let loaded = load(&path("singular-matrix.gltf"), &GltfOptions::default()).unwrap();

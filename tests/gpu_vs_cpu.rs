@@ -293,7 +293,7 @@ fn absorbing_glass_follows_beer_lambert() {
             1,
         );
         Scene {
-            textures: vec![],
+            textures: Default::default(),
             samplers: vec![],
             material_maps: vec![],
             aspect_ratio: None,

@@ -63,7 +63,7 @@ fn add_material(scene: &mut Scene, m: gt::Material, maps: MaterialMaps) -> u32 {
 
 fn add_texture(scene: &mut Scene, t: Texture, sampler: SamplerDesc) -> u32 {
     scene.samplers.push(sampler);
-    scene.textures.push(Texture {
+    std::sync::Arc::make_mut(&mut scene.textures).push(Texture {
         sampler: scene.samplers.len() as u32 - 1,
         ..t
     });

@@ -467,8 +467,6 @@ impl GpuRenderer {
         self.render_with(scene, s, self.specialization(scene, s))
     }
 
-    /// Renders with a given specialization. It must include every feature the scene
-    /// uses (a superset, such as [`Specialization::full`], is always correct).
     /// Traces a ray set with the renderer's own traversal and intersection code
     /// (`shaders/rays.comp`, the full pipeline's features): the GPU side of the
     /// stability report's ray cases.
@@ -712,6 +710,7 @@ impl GpuRenderer {
         }
         // Set 1's arrays count against the device's per-stage limits.
         let info = &ctx.info;
+        // The buffers of the largest layout: 14 in set 0 (the query kernels'), 5 in set 1.
         let resources = spec.textures.max(1) + spec.samplers.max(1) + 19;
         if spec.textures > info.max_sampled_images
             || spec.samplers > info.max_samplers
@@ -757,6 +756,8 @@ impl GpuRenderer {
         Ok((scene_buffers, buffers_left_out))
     }
 
+    /// Renders with a given specialization. It must include every feature the scene
+    /// uses (a superset, such as [`Specialization::full`], is always correct).
     pub fn render_with(
         &self,
         scene: &FlatScene,

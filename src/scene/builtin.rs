@@ -300,7 +300,7 @@ pub fn cornell() -> Scene {
     let rot = Mat3::from_rotation_y(0.6) * Mat3::from_rotation_x(0.4);
     meshes.push(icosphere(1, false, 6).transformed(rot * 0.28, v(0.2, -0.72, -0.6)));
     Scene {
-        textures: vec![],
+        textures: Default::default(),
         samplers: vec![],
         material_maps: vec![],
         aspect_ratio: None,
@@ -345,7 +345,7 @@ pub fn spheres() -> Scene {
     ];
     let v = Vec3::new;
     Scene {
-        textures: vec![],
+        textures: Default::default(),
         samplers: vec![],
         material_maps: vec![],
         aspect_ratio: None,
@@ -413,7 +413,7 @@ pub fn spheres() -> Scene {
 pub fn icosphere_scene() -> Scene {
     let v = Vec3::new;
     Scene {
-        textures: vec![],
+        textures: Default::default(),
         samplers: vec![],
         material_maps: vec![],
         aspect_ratio: None,
@@ -455,7 +455,7 @@ pub fn triangle_soup(n: u32) -> Scene {
     }
     let v = Vec3::new;
     Scene {
-        textures: vec![],
+        textures: Default::default(),
         samplers: vec![],
         material_maps: vec![],
         aspect_ratio: None,
@@ -530,7 +530,7 @@ pub fn instances_scene() -> Scene {
     }
     let v = Vec3::new;
     Scene {
-        textures: vec![],
+        textures: Default::default(),
         samplers: vec![],
         material_maps: vec![],
         aspect_ratio: None,
@@ -643,7 +643,7 @@ pub fn ladder() -> Scene {
     });
     let v = Vec3::new;
     Scene {
-        textures: vec![],
+        textures: Default::default(),
         samplers: vec![],
         material_maps: vec![],
         aspect_ratio: None,
@@ -714,7 +714,7 @@ pub fn glass_scene() -> Scene {
         material,
     };
     Scene {
-        textures: vec![],
+        textures: Default::default(),
         samplers: vec![],
         material_maps: vec![],
         aspect_ratio: None,
@@ -747,7 +747,7 @@ pub fn glass_slab(ior: f32) -> Scene {
         material,
     };
     Scene {
-        textures: vec![],
+        textures: Default::default(),
         samplers: vec![],
         material_maps: vec![],
         aspect_ratio: None,
@@ -789,7 +789,7 @@ pub fn mirror_corridor(rho: f32) -> Scene {
         material: 0,
     };
     Scene {
-        textures: vec![],
+        textures: Default::default(),
         samplers: vec![],
         material_maps: vec![],
         aspect_ratio: None,

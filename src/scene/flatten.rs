@@ -441,11 +441,11 @@ impl FlatScene {
             } else {
                 Vec::new()
             },
-            textures: std::sync::Arc::new(if features.textures > 0 {
+            textures: if features.textures > 0 {
                 scene.textures.clone()
             } else {
-                Vec::new()
-            }),
+                Default::default()
+            },
             samplers: if features.textures > 0 {
                 scene.samplers.clone()
             } else {

@@ -151,8 +151,9 @@ pub struct Scene {
     pub lights: Vec<Light>,
     /// Radiance of rays that hit nothing (default black).
     pub background: Vec3,
-    /// Textures, referenced by [`crate::gpu_types::TextureSlot::texture`] − 1.
-    pub textures: Vec<texture::Texture>,
+    /// Textures, referenced by [`crate::gpu_types::TextureSlot::texture`] − 1; shared
+    /// with the flattened scene, not copied (textures can be large).
+    pub textures: std::sync::Arc<Vec<texture::Texture>>,
     /// Distinct samplers, referenced by [`texture::Texture::sampler`].
     pub samplers: Vec<texture::SamplerDesc>,
     /// Texture-modulated material inputs, referenced by [`Material::maps`] − 1.
@@ -208,7 +209,7 @@ impl Scene {
             planes: vec![],
             lights: vec![],
             background: glam::Vec3::ZERO,
-            textures: vec![],
+            textures: Default::default(),
             samplers: vec![],
             material_maps: vec![],
             aspect_ratio: None,

@@ -306,7 +306,7 @@ mod tests {
             Vec3::splat(5.0),
         ));
         let scene = Scene {
-            textures: vec![],
+            textures: Default::default(),
             samplers: vec![],
             material_maps: vec![],
             aspect_ratio: None,
@@ -422,7 +422,7 @@ mod instance_tests {
         );
         let mesh = icosphere(2, true, 0);
         let base = Scene {
-            textures: vec![],
+            textures: Default::default(),
             samplers: vec![],
             material_maps: vec![],
             aspect_ratio: None,

@@ -102,8 +102,7 @@ pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped
             "metallicRoughnessTexture",
             false,
         ),
-        // (Normal textures have no KHR_texture_transform accessor in the crate; the
-        // extension on them is rare and reported below.)
+        // (Its KHR_texture_transform is read below.)
         normal: slot(
             m.normal_texture()
                 .map(|n| (n.texture(), n.tex_coord(), None)),
@@ -117,14 +116,36 @@ pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped
         normal_scale: m.normal_texture().map_or(1.0, |n| n.scale()),
         ..Default::default()
     };
-    if m.normal_texture()
-        .and_then(|n| {
-            n.extensions()
-                .and_then(|e| e.get("KHR_texture_transform").cloned())
-        })
-        .is_some()
-    {
-        ignored.push("KHR_texture_transform on the normalTexture".into());
+    // The crate models KHR_texture_transform on texture infos but not on the normal
+    // texture: read it from the raw JSON there (same fields, same meaning).
+    let normal_transform = m.normal_texture().and_then(|n| {
+        n.extensions()
+            .and_then(|e| e.get("KHR_texture_transform").cloned())
+    });
+    if let (Some(t), true) = (normal_transform, maps.normal.texture != 0) {
+        let pair = |k: &str, d: [f32; 2]| {
+            t.get(k)
+                .and_then(|v| v.as_array())
+                .filter(|a| a.len() == 2)
+                .map_or(d, |a| {
+                    [0, 1].map(|i| a[i].as_f64().unwrap_or(d[i] as f64) as f32)
+                })
+        };
+        let rotation = t.get("rotation").and_then(|v| v.as_f64()).unwrap_or(0.0) as f32;
+        let (u, v) = super::textures::transform_rows(
+            pair("offset", [0.0, 0.0]),
+            rotation,
+            pair("scale", [1.0, 1.0]),
+        );
+        maps.normal.u_row = u;
+        maps.normal.v_row = v;
+        match t.get("texCoord").and_then(|v| v.as_u64()) {
+            Some(c @ 0..=1) => maps.normal.texcoord = c as u32,
+            Some(c) => ignored.push(format!(
+                "normalTexture's KHR_texture_transform texCoord {c} (only 0 and 1; the texture's own set is used)"
+            )),
+            None => {}
+        }
     }
     if m.occlusion_texture().is_some() {
         ignored.push("occlusionTexture (ambient occlusion has no place in a ray tracer)".into());

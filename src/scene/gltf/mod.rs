@@ -152,7 +152,7 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
     let mut l = Loader {
         buffers: &buffers,
         scene: Scene {
-            textures: vec![],
+            textures: Default::default(),
             samplers: vec![],
             material_maps: vec![],
             aspect_ratio: None,
@@ -191,7 +191,7 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
     for w in std::mem::take(&mut l.textures.warnings) {
         l.warnings.add(w);
     }
-    l.scene.textures = std::mem::take(&mut l.textures.textures);
+    l.scene.textures = std::sync::Arc::new(std::mem::take(&mut l.textures.textures));
     l.scene.samplers = std::mem::take(&mut l.textures.samplers);
     // Texture records are kept only where something needs the per-hit evaluation: a
     // texture, an alpha cutoff or vertex colours. Otherwise every material's own
@@ -555,6 +555,25 @@ impl<'a> Loader<'a> {
                 let slot = self.scene.material_maps[i as usize].normal;
                 (slot.texture != 0).then_some(slot.texcoord)
             });
+            // A texture reading a UV set the primitive lacks would sample one texel.
+            if let Some(rec) = maps.checked_sub(1) {
+                let mm = &self.scene.material_maps[rec as usize];
+                let slots = [
+                    ("baseColorTexture", mm.base_color),
+                    ("metallicRoughnessTexture", mm.metallic_roughness),
+                    ("normalTexture", mm.normal),
+                    ("emissiveTexture", mm.emissive),
+                ];
+                for (name, slot) in slots {
+                    if slot.texture != 0 && uv[slot.texcoord as usize].is_none() {
+                        self.warnings.add(format!(
+                            "{}: its {name} reads TEXCOORD_{}, which the primitive lacks: it is sampled at (0, 0)",
+                            what(),
+                            slot.texcoord
+                        ));
+                    }
+                }
+            }
             let mut mesh = Mesh {
                 positions,
                 normals,
