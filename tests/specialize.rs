@@ -75,6 +75,47 @@ fn specialised_and_full_pipelines_give_identical_images() {
     assert_clean(&messages);
 }
 
+/// Textured glTF scenes: specialised and full pipelines trace the same rays and agree by
+/// the GPU-vs-CPU metric. Not bit-identical: with the reflection code compiled in (the
+/// full pipeline) the texture level of detail comes out an ulp apart (seen: 3e-8 in
+/// radiance on BoxTextured; with the level of detail pinned to 0 the images are
+/// identical), so the compiler evidently rounds some part of the hit distance or cone
+/// differently there. This test caught the full pipeline reading the placeholder of
+/// the vertex colours as black, and leaving normal maps out.
+#[test]
+fn textured_scenes_agree_between_specialised_and_full_pipelines() {
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/gltf");
+    for rel in [
+        "BoxTextured/glTF-Binary/BoxTextured.glb",
+        "AlphaBlendModeTest/glTF-Binary/AlphaBlendModeTest.glb",
+        "NormalTangentMirrorTest/glTF-Binary/NormalTangentMirrorTest.glb",
+        "VertexColorTest/glTF-Binary/VertexColorTest.glb",
+    ] {
+        let scene = ashray::scene::gltf::load(&root.join(rel), &Default::default())
+            .unwrap()
+            .scene;
+        let flat = FlatScene::from_scene(&scene).unwrap();
+        let s = RenderSettings {
+            width: 48,
+            height: 36,
+            spp: 1,
+            max_depth: 5,
+            ..Default::default()
+        };
+        let spec = gpu.specialization(&flat, &s);
+        let full = gpu.full_specialization(&flat, &s);
+        assert_ne!(spec, full, "{rel}: leaves something out");
+        let (a, sa, _) = gpu.render_with(&flat, &s, spec).unwrap();
+        let (b, sb, _) = gpu.render_with(&flat, &s, full).unwrap();
+        assert_eq!(sa.rays, sb.rays, "{rel}: ray counts");
+        assert_agrees(&format!("spec-vs-full-{}", rel.replace('/', "_")), &a, &b);
+    }
+    drop(gpu);
+    assert_clean(&messages);
+}
+
 #[test]
 fn what_each_builtin_leaves_out() {
     let (ctx, messages) = validated_context();

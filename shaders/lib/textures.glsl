@@ -73,10 +73,17 @@ vec2 hit_uv(uint prim, uint set, float u, float v) {
          + v * corner_uv(prim, 2u, set);
 }
 
+// The hit's vertex colour or tangent. A pipeline that reads them on a scene without
+// them (the full pipeline) finds a 16-byte placeholder: white, or no tangent (no
+// normal mapping), as the CPU reference's empty arrays mean.
 vec4 hit_vec4(uint prim, float u, float v, bool colors) {
     uint b = 3u * prim;
-    return colors ? (1.0 - u - v) * color_data[b] + u * color_data[b + 1u] + v * color_data[b + 2u]
-                  : (1.0 - u - v) * tangent_data[b] + u * tangent_data[b + 1u] + v * tangent_data[b + 2u];
+    if (colors) {
+        if (uint(color_data.length()) < b + 3u) return vec4(1.0);
+        return (1.0 - u - v) * color_data[b] + u * color_data[b + 1u] + v * color_data[b + 2u];
+    }
+    if (uint(tangent_data.length()) < b + 3u) return vec4(0.0);
+    return (1.0 - u - v) * tangent_data[b] + u * tangent_data[b + 1u] + v * tangent_data[b + 2u];
 }
 
 // Alpha cut-outs (glTF alphaMode MASK): does triangle `prim` with `material`, hit at

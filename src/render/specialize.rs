@@ -111,7 +111,8 @@ impl Specialization {
             textures: f.textures,
             samplers: f.samplers,
             material_maps: f.material_maps,
-            normal_maps: f.normal_maps && f.textures > 0,
+            // (Normal maps also need textures: the shader tests TEXTURE_COUNT itself.)
+            normal_maps: f.normal_maps,
             alpha_mask: f.alpha_mask,
             vertex_colors: f.vertex_colors && f.material_maps,
             back_face_culling: f.back_face_culling && f.triangles,
