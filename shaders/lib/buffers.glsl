@@ -72,7 +72,8 @@ Material load_material(uint i) {
              || HAS_FRESNEL_DIELECTRIC || HAS_FRESNEL_CONDUCTOR;
     vec4 e = wide ? material_data[7u * i + 4u] : vec4(0.0);
     vec4 f = wide ? material_data[7u * i + 5u] : vec4(0.0);
-    vec4 g = HAS_COOK_TORRANCE || HAS_GGX || HAS_MATERIAL_MAPS ? material_data[7u * i + 6u] : vec4(0.0);
+    vec4 g = HAS_COOK_TORRANCE || HAS_GGX || HAS_MATERIAL_MAPS || HAS_BACK_FACE_CULLING
+        ? material_data[7u * i + 6u] : vec4(0.0);
     return Material(a.xyz, floatBitsToUint(a.w), b.xyz, b.w, c.xyz, c.w, d.xyz, d.w,
                     e.xyz, floatBitsToUint(e.w), f.xyz, floatBitsToUint(f.w), g.x, 0u,
                     HAS_MATERIAL_MAPS ? floatBitsToUint(g.z) : 0u, HAS_BACK_FACE_CULLING ? floatBitsToUint(g.w) : 0u);

@@ -137,7 +137,7 @@ void intersect_prim(uint i, vec3 o, vec3 d, RayShear shear, bool any_hit, inout 
     }
     // Specialised: a scene with one primitive kind tests only that kind.
     if (HAS_TRIANGLES && (!HAS_SPHERES || p.kind == PRIM_TRIANGLE)) {
-        // A hit that an alpha cut-out removes is no hit, for every kind of ray.
+        // surface_stays: alpha cut-outs and the backs of single-sided surfaces.
         if (intersect_triangle(o, shear, p.p0, p.p1, p.p2, hit.t, t, u, v)
             && surface_stays(i, p, d, u, v, any_hit)) {
             hit = Hit(t, i, PRIM_TRIANGLE, u, v, NO_INSTANCE);

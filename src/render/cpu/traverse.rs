@@ -105,7 +105,8 @@ fn surface_stays(
     if f.back_face_culling && scene.materials[p.material as usize].single_sided != 0 {
         let (p0, p1, p2) = (v3(p.p0), v3(p.p1), v3(p.p2));
         let facing = (p1 - p0).cross(p2 - p0).dot(d);
-        if if any_hit { facing < 0.0 } else { facing > 0.0 } {
+        let culled = if any_hit { facing < 0.0 } else { facing > 0.0 };
+        if culled {
             return false;
         }
     }
