@@ -4,8 +4,7 @@
 mod common;
 
 use ashray::gpu_types::{self as gt, Material};
-use ashray::render::gpu::GpuRenderer;
-use ashray::render::{frame_constants, render_cpu, Image, RenderSettings};
+use ashray::render::{frame_constants, Image, RenderSettings};
 use ashray::scene::flatten::FlatScene;
 use ashray::scene::{builtin, Camera, Light, Plane, Scene, Sphere};
 use common::*;
@@ -25,38 +24,6 @@ fn ortho(eye: Vec3, center: Vec3, up: Vec3, half: f32) -> Camera {
         up,
         fovy_deg: 45.0,
         ortho_half_height: Some(half),
-    }
-}
-
-/// The GPU (validation layer on) and the CPU reference, one of each per test, so that a
-/// test's many renders share one device and its compiled pipelines.
-struct Paths {
-    gpu: GpuRenderer,
-    messages: ashray::vk::Messages,
-}
-
-impl Paths {
-    fn new() -> Paths {
-        let (ctx, messages) = validated_context();
-        Paths {
-            gpu: GpuRenderer::new(ctx).unwrap(),
-            messages,
-        }
-    }
-
-    /// Renders on the GPU and the CPU; both images are returned for the same checks.
-    fn both(&self, scene: &Scene, s: &RenderSettings) -> [(&'static str, Image); 2] {
-        let flat = FlatScene::from_scene(scene).unwrap();
-        let g = self.gpu.render(&flat, s).unwrap().0;
-        let c = render_cpu(&flat, s).unwrap().0;
-        [("gpu", g), ("cpu", c)]
-    }
-
-    /// Tears the device down and fails on any validation message, teardown included.
-    fn finish(self) {
-        let Paths { gpu, messages } = self;
-        drop(gpu);
-        assert_clean(&messages);
     }
 }
 

@@ -5,9 +5,7 @@
 mod common;
 
 use ashray::gpu_types::{self as gt, MaterialMaps, TextureSlot};
-use ashray::render::gpu::GpuRenderer;
-use ashray::render::{render_cpu, Image, RenderSettings};
-use ashray::scene::flatten::FlatScene;
+use ashray::render::{Image, RenderSettings};
 use ashray::scene::gltf::material::metallic_roughness;
 use ashray::scene::texture::{Filter, SamplerDesc, Texture};
 use ashray::scene::{builtin, Camera, Light, Mesh, Scene};
@@ -83,34 +81,6 @@ fn nearest() -> SamplerDesc {
         min: Filter::Nearest,
         mipmap: None,
         ..Default::default()
-    }
-}
-
-struct Paths {
-    gpu: GpuRenderer,
-    messages: ashray::vk::Messages,
-}
-
-impl Paths {
-    fn new() -> Paths {
-        let (ctx, messages) = validated_context();
-        Paths {
-            gpu: GpuRenderer::new(ctx).unwrap(),
-            messages,
-        }
-    }
-
-    fn both(&self, scene: &Scene, s: &RenderSettings) -> [(&'static str, Image); 2] {
-        let flat = FlatScene::from_scene(scene).unwrap();
-        let g = self.gpu.render(&flat, s).unwrap().0;
-        let c = render_cpu(&flat, s).unwrap().0;
-        [("gpu", g), ("cpu", c)]
-    }
-
-    fn finish(self) {
-        let Paths { gpu, messages } = self;
-        drop(gpu);
-        assert_clean(&messages);
     }
 }
 

@@ -4,7 +4,11 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use ashray::compare::{diff_image, SrgbDiff};
+use ashray::render::gpu::GpuRenderer;
 use ashray::render::Image;
+use ashray::render::{render_cpu, RenderSettings};
+use ashray::scene::flatten::FlatScene;
+use ashray::scene::Scene;
 use ashray::vk::{ContextOptions, Messages, VulkanContext};
 
 /// A context on the default device (lavapipe here) with the Khronos validation layer
@@ -79,4 +83,36 @@ pub fn describe(d: &SrgbDiff) -> String {
         100.0 * d.outlier_fraction(),
         d.tolerance
     )
+}
+
+/// The GPU (validation layer on) and the CPU reference, one of each per test, so that a
+/// test's many renders share one device and its compiled pipelines.
+pub struct Paths {
+    pub gpu: GpuRenderer,
+    pub messages: ashray::vk::Messages,
+}
+
+impl Paths {
+    pub fn new() -> Paths {
+        let (ctx, messages) = validated_context();
+        Paths {
+            gpu: GpuRenderer::new(ctx).unwrap(),
+            messages,
+        }
+    }
+
+    /// Renders on the GPU and the CPU; both images are returned for the same checks.
+    pub fn both(&self, scene: &Scene, s: &RenderSettings) -> [(&'static str, Image); 2] {
+        let flat = FlatScene::from_scene(scene).unwrap();
+        let g = self.gpu.render(&flat, s).unwrap().0;
+        let c = render_cpu(&flat, s).unwrap().0;
+        [("gpu", g), ("cpu", c)]
+    }
+
+    /// Tears the device down and fails on any validation message, teardown included.
+    pub fn finish(self) {
+        let Paths { gpu, messages } = self;
+        drop(gpu);
+        assert_clean(&messages);
+    }
 }

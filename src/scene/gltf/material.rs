@@ -163,10 +163,8 @@ pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped
             );
         }
     }
-    // A cutoff of 0 would mean "opaque" in the record: nudge it (alpha ≥ 0 always passes).
-    if m.alpha_mode() != gltf::material::AlphaMode::Opaque && maps.alpha_cutoff <= 0.0 {
-        maps.alpha_cutoff = f32::MIN_POSITIVE;
-    }
+    // A cutoff ≤ 0 passes every alpha (≥ 0): the same as opaque, which is what a cutoff
+    // of 0 means in the record.
     // KHR_materials_volume: after a distance `attenuationDistance` inside, the light
     // is tinted by `attenuationColor`: σ = −ln(colour)/distance (Beer–Lambert). The
     // thickness factor stands in for geometry a rasteriser lacks: a ray tracer has it.
