@@ -235,9 +235,14 @@ fn find_split(
         bounds: Box3A::EMPTY,
         count: 0,
     }; BINS]; 3];
+    // The three axes' bins at once: the same arithmetic as `bin_of` (subtract, scale,
+    // saturating cast, clamp), lane by lane.
+    let (cmin, scale3) = (Vec3A::from(cbounds.min), Vec3A::from(scale));
+    let last = glam::UVec3::splat(BINS as u32 - 1);
     for r in refs.iter() {
+        let k = ((r.centroid - cmin) * scale3).as_uvec3().min(last);
         for (axis, axis_bins) in bins.iter_mut().enumerate() {
-            let b = &mut axis_bins[bin_of(r.centroid[axis], axis)];
+            let b = &mut axis_bins[k[axis] as usize];
             b.bounds = b.bounds.union(r.bounds);
             b.count += 1;
         }
