@@ -39,9 +39,29 @@ float geometric_lod(Hit hit, vec3 ng, vec3 d, float cone, uint set) {
     return 0.5 * log2(max(uv, TINY) / max(world, TINY)) + log2(max(cone, TINY) / max(abs(dot(ng, d)), 1e-4));
 }
 
-vec4 map_lookup(TextureSlot slot, Hit hit, vec3 ng, vec3 d, float cone) {
-    vec2 uv = hit_uv(hit.index, slot.texcoord, hit.u, hit.v);
-    return slot_lookup(slot, uv, geometric_lod(hit, ng, d, cone, slot.texcoord));
+// The hit's UV and geometric level of detail in each UV set, computed once per hit
+// for the sets some textured slot reads (several slots share a set).
+struct HitUvs {
+    vec2 uv[2];
+    float lod[2];
+};
+
+HitUvs hit_uvs(MaterialMaps mm, Hit hit, vec3 ng, vec3 d, float cone) {
+    HitUvs h = HitUvs(vec2[2](vec2(0.0), vec2(0.0)), float[2](0.0, 0.0));
+    TextureSlot slots[4] = TextureSlot[4](mm.base_color, mm.metallic_roughness, mm.normal, mm.emissive);
+    for (uint set = 0u; set < 2u; set++) {
+        bool used = false;
+        for (uint k = 0u; k < 4u; k++) used = used || (slots[k].texture != 0u && slots[k].texcoord == set);
+        if (used) {
+            h.uv[set] = hit_uv(hit.index, set, hit.u, hit.v);
+            h.lod[set] = geometric_lod(hit, ng, d, cone, set);
+        }
+    }
+    return h;
+}
+
+vec4 map_lookup(TextureSlot slot, HitUvs h) {
+    return slot_lookup(slot, h.uv[slot.texcoord], h.lod[slot.texcoord]);
 }
 
 // The material at this hit: textures, vertex colours and the normal map applied to `m`
@@ -50,11 +70,12 @@ void apply_maps(inout SurfacePoint s, inout Material m, Hit hit, vec3 d, float c
     if (!HAS_MATERIAL_MAPS || m.maps == 0u || hit.kind != PRIM_TRIANGLE) return;
     MaterialMaps mm = load_maps(m.maps - 1u);
     bool textured = TEXTURE_COUNT > 0u;
+    HitUvs h = textured ? hit_uvs(mm, hit, s.ng, d, cone) : HitUvs(vec2[2](vec2(0.0), vec2(0.0)), float[2](0.0, 0.0));
     vec4 vc = HAS_VERTEX_COLORS ? hit_vec4(hit.index, hit.u, hit.v, true) : vec4(1.0);
-    vec4 bt = textured && mm.base_color.texture != 0u ? map_lookup(mm.base_color, hit, s.ng, d, cone) : vec4(1.0);
+    vec4 bt = textured && mm.base_color.texture != 0u ? map_lookup(mm.base_color, h) : vec4(1.0);
     vec3 base = mm.base_color_factor.rgb * bt.rgb * vc.rgb;
     bool has_emissive = textured && mm.emissive.texture != 0u;
-    vec3 emissive = has_emissive ? map_lookup(mm.emissive, hit, s.ng, d, cone).rgb : vec3(1.0);
+    vec3 emissive = has_emissive ? map_lookup(mm.emissive, h).rgb : vec3(1.0);
     if (mm.mapping == MAPS_UNLIT) {
         m.emission = base;
     } else if (mm.mapping == MAPS_GLASS) {
@@ -63,7 +84,7 @@ void apply_maps(inout SurfacePoint s, inout Material m, Hit hit, vec3 d, float c
     } else {
         // glTF Appendix B, as src/scene/gltf/material.rs builds it on the host.
         vec4 mr = textured && mm.metallic_roughness.texture != 0u
-            ? map_lookup(mm.metallic_roughness, hit, s.ng, d, cone) : vec4(1.0);
+            ? map_lookup(mm.metallic_roughness, h) : vec4(1.0);
         float metallic = clamp(mm.metallic_factor * mr.b, 0.0, 1.0);
         float roughness = clamp(mm.roughness_factor * mr.g, 0.0, 1.0);
         bool smooth_surface = roughness < SMOOTH_ROUGHNESS;
@@ -75,7 +96,7 @@ void apply_maps(inout SurfacePoint s, inout Material m, Hit hit, vec3 d, float c
         m.emission *= emissive;
     }
     if (HAS_NORMAL_MAPS && textured && mm.normal.texture != 0u) {
-        vec3 n = map_lookup(mm.normal, hit, s.ng, d, cone).rgb;
+        vec3 n = map_lookup(mm.normal, h).rgb;
         vec4 t4 = hit_vec4(hit.index, hit.u, hit.v, false);
         // s.ns faces the viewer; the tangent frame is the surface's own (front side).
         float sigma = s.front ? 1.0 : -1.0;

@@ -52,12 +52,17 @@ vec4 texture_lookup(uint t, vec2 uv, float lod) {
     return r;
 }
 
+// A slot's texture coordinates for uv in its UV set: its KHR_texture_transform.
+vec2 slot_uv(TextureSlot s, vec2 uv) {
+    return vec2(s.u_row.x * uv.x + s.u_row.y * uv.y + s.u_row.z,
+                s.v_row.x * uv.x + s.v_row.y * uv.y + s.v_row.z);
+}
+
 // A slot's lookup at uv (in its UV set, before its transform), `lod` the geometric part
 // of the level of detail: the transform scales UV areas by |det|, the texture's size by
 // width * height.
 vec4 slot_lookup(TextureSlot s, vec2 uv, float lod) {
-    vec2 st = vec2(s.u_row.x * uv.x + s.u_row.y * uv.y + s.u_row.z,
-                   s.v_row.x * uv.x + s.v_row.y * uv.y + s.v_row.z);
+    vec2 st = slot_uv(s, uv);
     float det = abs(s.u_row.x * s.v_row.y - s.u_row.y * s.v_row.x);
     float level = lod + 0.5 * log2(max(det, TINY)) + texture_info[s.texture - 1u].y;
     return texture_lookup(s.texture - 1u, st, level);
@@ -99,10 +104,7 @@ bool alpha_passes(uint prim, uint material, float u, float v) {
     float a = maps_data[11u * rec + 8u].w;
     TextureSlot slot = load_slot(rec, 0u);
     if (TEXTURE_COUNT > 0u && slot.texture != 0u) {
-        vec2 uv = hit_uv(prim, slot.texcoord, u, v);
-        vec2 st = vec2(slot.u_row.x * uv.x + slot.u_row.y * uv.y + slot.u_row.z,
-                       slot.v_row.x * uv.x + slot.v_row.y * uv.y + slot.v_row.z);
-        a *= texture_lookup(slot.texture - 1u, st, 0.0).a;
+        a *= texture_lookup(slot.texture - 1u, slot_uv(slot, hit_uv(prim, slot.texcoord, u, v)), 0.0).a;
     }
     if (HAS_VERTEX_COLORS) a *= hit_vec4(prim, u, v, true).a;
     return a >= cutoff;

@@ -625,14 +625,7 @@ impl GpuRenderer {
         let texture_info: Vec<[f32; 4]> = scene
             .textures
             .iter()
-            .map(|t| {
-                [
-                    f32::from_bits(t.sampler),
-                    crate::render::cpu::single::maps::half_log2_area(t),
-                    0.0,
-                    0.0,
-                ]
-            })
+            .map(|t| [f32::from_bits(t.sampler), t.half_log2_area(), 0.0, 0.0])
             .collect();
         let textured = spec.textures > 0;
         let parts: [(&'static str, &[u8], bool); 13] = [

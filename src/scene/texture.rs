@@ -102,6 +102,16 @@ thread_local! {
     };
 }
 
+/// Channel `ch` of a texel in [0, 1]: RGB decoded to linear when `srgb`, alpha always
+/// linear (Vulkan converts before filtering).
+fn decode(c: u8, ch: usize, srgb: bool) -> f32 {
+    if srgb && ch < 3 {
+        srgb_to_linear(c)
+    } else {
+        c as f32 / 255.0
+    }
+}
+
 /// Linear → 8-bit sRGB code, rounded to nearest.
 fn linear_to_srgb(l: f32) -> u8 {
     let l = l.clamp(0.0, 1.0) as f64;
@@ -125,13 +135,6 @@ impl Level {
             let hi = if i == n - 1 { size - 1 } else { 2 * i + 1 };
             lo..=hi.min(size - 1)
         };
-        let decode = |c: u8, ch: usize| {
-            if srgb && ch < 3 {
-                srgb_to_linear(c)
-            } else {
-                c as f32 / 255.0
-            }
-        };
         let mut texels = Vec::with_capacity((nw * nh) as usize);
         for y in 0..nh {
             for x in 0..nw {
@@ -141,7 +144,7 @@ impl Level {
                     for sx in span(x, nw, w) {
                         let t = self.texels[(sy * w + sx) as usize];
                         for (ch, s) in sum.iter_mut().enumerate() {
-                            *s += decode(t[ch], ch);
+                            *s += decode(t[ch], ch, srgb);
                         }
                         n += 1.0;
                     }
@@ -210,6 +213,13 @@ impl Texture {
         m as f32 / 255.0
     }
 
+    /// ½·log₂(width·height) of level 0, in f32: the texture's share of its level of
+    /// detail (the host stores it for the shader; the CPU reference uses it as is).
+    pub fn half_log2_area(&self) -> f32 {
+        let l = &self.levels[0];
+        0.5 * ((l.width as f32) * (l.height as f32)).log2()
+    }
+
     /// Bytes of texel data, all levels.
     pub fn bytes(&self) -> usize {
         self.levels.iter().map(|l| l.texels.len() * 4).sum()
@@ -220,13 +230,7 @@ impl Texture {
     fn texel(&self, level: usize, x: u32, y: u32) -> [f32; 4] {
         let l = &self.levels[level];
         let t = l.texels[(y * l.width + x) as usize];
-        std::array::from_fn(|ch| {
-            if self.srgb && ch < 3 {
-                srgb_to_linear(t[ch])
-            } else {
-                t[ch] as f32 / 255.0
-            }
-        })
+        std::array::from_fn(|ch| decode(t[ch], ch, self.srgb))
     }
 
     /// Level `level` filtered at `uv` (Vulkan: unnormalised coordinates u = s·width;

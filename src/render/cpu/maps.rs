@@ -23,28 +23,29 @@ pub fn camera_cone(scene: &FlatScene, pc: &gt::PushConstants) -> (R, R) {
     }
 }
 
+/// A slot's texture coordinates for `uv` in its UV set: its KHR_texture_transform
+/// (`slot_uv` in textures.glsl).
+fn slot_uv(slot: &TextureSlot, uv: V2) -> [f32; 2] {
+    let (a, b) = (slot.u_row, slot.v_row);
+    let x = a[0] as R * uv.x + a[1] as R * uv.y + a[2] as R;
+    let y = b[0] as R * uv.x + b[1] as R * uv.y + b[2] as R;
+    [x as f32, y as f32]
+}
+
 /// `textureLod` of a slot at `uv` (in the slot's UV set, before its transform) with
 /// the geometric part of the level of detail, `lod`.
 fn lookup(scene: &FlatScene, slot: &TextureSlot, uv: V2, lod: R) -> [R; 4] {
     let t = &scene.textures[slot.texture as usize - 1];
     let (a, b) = (slot.u_row, slot.v_row);
-    let x = a[0] as R * uv.x + a[1] as R * uv.y + a[2] as R;
-    let y = b[0] as R * uv.x + b[1] as R * uv.y + b[2] as R;
     // The transform scales UV areas by |det|; the texture's own size by w·h.
     let det = (a[0] * b[1] - a[1] * b[0]).abs() as R;
-    let level = lod + 0.5 * det.max(TINY).log2() + half_log2_area(t) as R;
+    let level = lod + 0.5 * det.max(TINY).log2() + t.half_log2_area() as R;
     t.sample(
         &scene.samplers[t.sampler as usize],
-        [x as f32, y as f32],
+        slot_uv(slot, uv),
         level as f32,
     )
     .map(|c| c as R)
-}
-
-/// ½·log₂(width·height) of level 0, in f32 (what the host stores for the shader).
-pub fn half_log2_area(t: &crate::scene::texture::Texture) -> f32 {
-    let l = &t.levels[0];
-    0.5 * ((l.width as f32) * (l.height as f32)).log2()
 }
 
 /// The hit's UV in set `k` and (for lookups) the vertex UVs.
@@ -104,14 +105,7 @@ pub fn alpha_passes(scene: &FlatScene, prim: u32, material: u32, u: R, v: R) -> 
         let uv = interpolate2(corner_uvs(scene, prim, slot.texcoord as usize), u, v);
         // λ = 0 exactly: level 0 through the magnification filter.
         let t = &scene.textures[slot.texture as usize - 1];
-        let (ra, rb) = (slot.u_row, slot.v_row);
-        let x = ra[0] as R * uv.x + ra[1] as R * uv.y + ra[2] as R;
-        let y = rb[0] as R * uv.x + rb[1] as R * uv.y + rb[2] as R;
-        a *= t.sample(
-            &scene.samplers[t.sampler as usize],
-            [x as f32, y as f32],
-            0.0,
-        )[3] as R;
+        a *= t.sample(&scene.samplers[t.sampler as usize], slot_uv(slot, uv), 0.0)[3] as R;
     }
     if let Some(c) = scene.colors.get(prim as usize) {
         a *= interpolate4(&c.v, u, v)[3];
@@ -134,13 +128,23 @@ pub fn apply_maps(
     }
     let mm = scene.material_maps[m.maps as usize - 1];
     let textured = !scene.texcoords.is_empty();
+    // The hit's UV and geometric level of detail per UV set, once per hit, for the sets
+    // some textured slot reads (`hit_uvs` in maps.glsl).
+    let slots = [mm.base_color, mm.metallic_roughness, mm.normal, mm.emissive];
+    let per_set: [Option<(V2, R)>; 2] = [0, 1].map(|k| {
+        let used = slots
+            .iter()
+            .any(|s| s.texture != 0 && s.texcoord as usize == k);
+        (textured && used).then(|| {
+            let uv = interpolate2(corner_uvs(scene, hit.index, k), hit.u, hit.v);
+            (uv, geometric_lod(scene, hit, s.ng, d, cone, k))
+        })
+    });
     let tex = |slot: &TextureSlot| -> Option<[R; 4]> {
-        if slot.texture == 0 || !textured {
+        if slot.texture == 0 {
             return None;
         }
-        let k = slot.texcoord as usize;
-        let uv = interpolate2(corner_uvs(scene, hit.index, k), hit.u, hit.v);
-        let lod = geometric_lod(scene, hit, s.ng, d, cone, k);
+        let (uv, lod) = per_set[slot.texcoord as usize]?;
         Some(lookup(scene, slot, uv, lod))
     };
     let vc = match scene.colors.get(hit.index as usize) {
