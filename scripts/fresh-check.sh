@@ -15,6 +15,10 @@
 #   FRESH_SHARED  folder mounted read-only as ../shared beside the clone (default: the
 #                 repository's ../shared, when there is one: the sample models the tests use)
 #   FRESH_TOOLCHAIN  Rust toolchain folder to lend (default: `rustc --print sysroot`)
+#   FRESH_CA_BUNDLE  CA bundle cargo trusts inside the root (default: this machine's
+#                 /etc/ssl/certs/ca-certificates.crt): on a network that intercepts TLS,
+#                 the fresh root's own certificates cannot reach crates.io. Only cargo
+#                 gets it; the root's ca-certificates package is still setup.sh's to install.
 # The pristine root is kept as a tarball beside FRESH_ROOT so a second run skips
 # debootstrap; delete it to start from debootstrap again.
 set -euo pipefail
@@ -24,6 +28,7 @@ fresh="${FRESH_ROOT:-/var/tmp/ashray-fresh}"
 pristine="$fresh.pristine.tar"
 toolchain="${FRESH_TOOLCHAIN:-$(rustc --print sysroot)}"
 shared="${FRESH_SHARED:-$repo/../shared}"
+ca_bundle="${FRESH_CA_BUNDLE:-/etc/ssl/certs/ca-certificates.crt}"
 
 [ "$(id -u)" -eq 0 ] || { echo "fresh-check: needs root (debootstrap, chroot, mount)" >&2; exit 1; }
 command -v debootstrap >/dev/null || { echo "fresh-check: install debootstrap first (apt-get install debootstrap)" >&2; exit 1; }
@@ -71,12 +76,17 @@ bind "$toolchain" "$fresh/opt/rust" ro
 git clone --quiet --no-hardlinks "$repo" "$fresh/root/ashray"
 if [ -d "$shared" ]; then bind "$(realpath "$shared")" "$fresh/root/shared" ro; fi
 commit="$(git -C "$repo" rev-parse --short HEAD)"
+cainfo=()
+if [ -f "$ca_bundle" ]; then
+  cp "$ca_bundle" "$fresh/root/lent-ca.crt"
+  cainfo=(CARGO_HTTP_CAINFO=/root/lent-ca.crt)
+fi
 
 # The chroot's environment: a login-like PATH with the lent toolchain, a fresh cargo home.
 in_root() {
   chroot "$fresh" /usr/bin/env -i HOME=/root TERM=dumb LANG=C.UTF-8 \
     PATH=/opt/rust/bin:/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \
-    CARGO_HOME=/root/.cargo /bin/bash -c "cd /root/ashray && $1"
+    CARGO_HOME=/root/.cargo "${cainfo[@]}" /bin/bash -c "cd /root/ashray && $1"
 }
 
 status=0
