@@ -238,7 +238,7 @@ fn with_feature(spec: Specialization, s: &RenderSettings) -> Vec<(String, Specia
     out
 }
 
-fn load(names: &[String]) -> Result<Vec<(String, Scene)>> {
+pub(crate) fn load(names: &[String]) -> Result<Vec<(String, Scene)>> {
     let mut scenes = Vec::new();
     for n in names {
         let arg = if builtin::BUILTINS.iter().any(|b| b.0 == n) {

@@ -16,9 +16,44 @@ pub struct SrgbDiff {
     pub tolerance: u8,
 }
 
+/// The GPU-vs-CPU agreement metric of the tests, `ashray verify` and the bench: two
+/// renders of the same scene agree when at most [`MAX_OUTLIER_FRACTION`] of the pixels
+/// differ by more than [`TOLERANCE`] steps of 1/255 in some sRGB channel and the mean
+/// difference stays below [`MAX_MEAN`] steps. Why these numbers: the GPU and the CPU
+/// evaluate the same f32 formulas, but the shader compiler may fuse multiply-adds and
+/// uses its own transcendental functions, so a few pixels on edges and shadow
+/// boundaries flip (a ray grazing an edge hits on one path and misses on the other);
+/// a real divergence (a wrong term, a wrong convention) moves whole regions and the
+/// mean with them.
+pub const TOLERANCE: u8 = 2;
+/// See [`TOLERANCE`].
+pub const MAX_OUTLIER_FRACTION: f64 = 0.005;
+/// See [`TOLERANCE`].
+pub const MAX_MEAN: f64 = 0.5;
+
 impl SrgbDiff {
     pub fn outlier_fraction(&self) -> f64 {
         self.outliers as f64 / self.pixels.max(1) as f64
+    }
+
+    /// Whether the two images agree by the tests' metric (see [`TOLERANCE`]).
+    pub fn agrees(&self) -> bool {
+        self.tolerance <= TOLERANCE
+            && self.outlier_fraction() <= MAX_OUTLIER_FRACTION
+            && self.mean < MAX_MEAN
+    }
+
+    /// One line: max, mean, and the pixels beyond the tolerance.
+    pub fn describe(&self) -> String {
+        format!(
+            "max {}/255, mean {:.4}/255, {} of {} pixels ({:.3} %) beyond {}/255",
+            self.max,
+            self.mean,
+            self.outliers,
+            self.pixels,
+            100.0 * self.outlier_fraction(),
+            self.tolerance
+        )
     }
 }
 
@@ -69,6 +104,26 @@ pub fn diff_image(a: &Image, b: &Image) -> image::RgbImage {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn agreement_follows_the_stated_thresholds() {
+        let d = |outliers: usize, mean: f64| SrgbDiff {
+            max: 9,
+            mean,
+            outliers,
+            pixels: 1000,
+            tolerance: TOLERANCE,
+        };
+        assert!(d(0, 0.0).agrees());
+        assert!(d(5, 0.49).agrees(), "0.5 % outliers is allowed");
+        assert!(!d(6, 0.0).agrees(), "0.6 % outliers is not");
+        assert!(!d(0, 0.5).agrees(), "a mean of 0.5/255 is not");
+        let loose = SrgbDiff {
+            tolerance: TOLERANCE + 1,
+            ..d(0, 0.0)
+        };
+        assert!(!loose.agrees(), "counted against a looser tolerance");
+    }
 
     #[test]
     fn diff_counts_outliers_and_means() {

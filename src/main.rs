@@ -1,4 +1,5 @@
-//! The `ashray` command line: `render`, `scenes`, `devices`, `bench`.
+//! The `ashray` command line: `render`, `scenes`, `devices`, `bench`, `converge`,
+//! `stability` and `verify`.
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -16,6 +17,7 @@ use ashray::vk::{ContextOptions, VulkanContext};
 mod bench;
 mod converge;
 mod stability_cmd;
+mod verify;
 
 #[derive(Parser)]
 #[command(
@@ -47,6 +49,9 @@ enum Command {
     /// Numerical stability on stiff and extreme cases: every case of the report, GPU
     /// and CPU f32 against the f64 reference, with its bound.
     Stability(stability_cmd::StabilityArgs),
+    /// Check a Vulkan device against the CPU reference: render scenes on both and
+    /// compare with the tests' image metric.
+    Verify(verify::VerifyArgs),
 }
 
 #[derive(Args, Clone)]
@@ -61,7 +66,9 @@ pub struct DeviceArgs {
 
 #[derive(Args)]
 struct RenderArgs {
-    /// Scene: `builtin:NAME` (see `ashray scenes`); default: the built-in default scene.
+    /// Scene: a glTF 2.0 file (`.gltf` or `.glb`), or `builtin:NAME` for a built-in scene
+    /// (`ashray scenes` lists them) [default: builtin:cornell]
+    #[arg(value_name = "SCENE")]
     scene: Option<String>,
     /// Output image: `.png` (8-bit sRGB) or `.exr` (linear float32 RGB).
     #[arg(short, long, default_value = "render.png")]
@@ -254,6 +261,7 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
 
     // wall_ms covers upload, pipeline creation, dispatches and readback; not device
     // creation (about a second on some drivers, and not part of rendering a frame).
+    let mut cpu_driver_only = false;
     let (image, stats, timings, messages, wall_ms) = if a.cpu {
         let wall = Instant::now();
         let (img, st) = if a.f64 {
@@ -271,6 +279,7 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         (img, st, None, None, wall.elapsed().as_secs_f64() * 1e3)
     } else {
         let ctx = context_for(&a.dev)?;
+        cpu_driver_only = ctx.only_cpu_devices;
         let messages = ctx.messages();
         let mut r = if a.no_cache {
             GpuRenderer::new(ctx)?
@@ -304,9 +313,14 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     let validation = messages
         .as_ref()
         .map(|m| m.lock().map(|m| m.len()).unwrap_or(0));
-    print_summary(
-        a, &scene, &flat, &settings, &stats, timings, wall_ms, validation, &warnings,
-    );
+    let summary = Summary {
+        timings,
+        wall_ms,
+        validation,
+        warnings: &warnings,
+        cpu_driver_only,
+    };
+    print_summary(a, &scene, &flat, &settings, &stats, summary);
     match &messages {
         Some(m) => check_validation(m, true),
         None => Ok(()),
@@ -317,18 +331,39 @@ fn mrays(stats: &RenderStats) -> f64 {
     stats.rays.total() as f64 / (stats.gpu_ms * 1e3).max(1e-9)
 }
 
-#[allow(clippy::too_many_arguments)]
+/// Printed once in the summary when the only Vulkan devices are CPU implementations:
+/// measured with `ashray bench` and `ashray render` on a 2-core machine with lavapipe
+/// (see the README's "Benchmarks").
+const CPU_DRIVER_NOTE: &str = "the only Vulkan device here is a CPU driver: `--cpu` (the CPU \
+     reference) renders the same image faster on these cores (measured with lavapipe on 2 \
+     cores: 1.1-3.0x faster on every built-in scene in `ashray bench`, 1.5x on the default \
+     render)";
+
+/// What the render produced besides the image and its statistics.
+struct Summary<'a> {
+    timings: Option<render::gpu::GpuReport>,
+    wall_ms: f64,
+    validation: Option<usize>,
+    warnings: &'a [String],
+    /// Rendered through Vulkan, and every Vulkan device here is a CPU driver.
+    cpu_driver_only: bool,
+}
+
 fn print_summary(
     a: &RenderArgs,
     scene: &Scene,
     flat: &FlatScene,
     s: &RenderSettings,
     st: &RenderStats,
-    timings: Option<render::gpu::GpuReport>,
-    wall_ms: f64,
-    validation: Option<usize>,
-    warnings: &[String],
+    sum: Summary,
 ) {
+    let Summary {
+        timings,
+        wall_ms,
+        validation,
+        warnings,
+        cpu_driver_only,
+    } = sum;
     let b = &flat.bvh_stats;
     let (features, absent) = flat.features.describe();
     let left_out = timings.as_ref().map(|t| t.specialization.left_out());
@@ -381,6 +416,7 @@ fn print_summary(
             },
             "validation_messages": validation,
             "warnings": warnings,
+            "cpu_driver_only": cpu_driver_only,
         });
         println!("{v}");
         return;
@@ -394,6 +430,9 @@ fn print_summary(
         scene.lights.len()
     );
     println!("device  {}", st.device);
+    if cpu_driver_only {
+        println!("note    {CPU_DRIVER_NOTE}");
+    }
     println!(
         "image   {}x{}, {} spp, max depth {} -> {}",
         s.width,
@@ -498,7 +537,7 @@ fn devices_cmd(json_out: bool) -> Result<()> {
         return Ok(());
     }
     if devices.is_empty() {
-        println!("no Vulkan devices (install mesa-vulkan-drivers for lavapipe)");
+        println!("no Vulkan devices. {}", ashray::vk::devices::INSTALL_HINT);
     }
     for d in &devices {
         println!("{}: {} ({})", d.index, d.name, d.device_type);
@@ -554,6 +593,7 @@ fn main() -> ExitCode {
         Command::Bench(b) => bench::run(b),
         Command::Converge(c) => converge::run(c),
         Command::Stability(c) => stability_cmd::run(c),
+        Command::Verify(v) => verify::run(v),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,5 +1,5 @@
-//! `ashray stability`: runs every case of the numerical-stability report (issue #6,
-//! `ashray::stability`) and prints, and writes as JSON and Markdown, one row per case.
+//! `ashray stability`: runs every case of the numerical-stability report
+//! (`ashray::stability`) and prints, and writes as JSON and Markdown, one row per case.
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
@@ -31,10 +31,12 @@ pub struct StabilityArgs {
 pub fn run(a: &StabilityArgs) -> Result<()> {
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("{}: cannot create the output folder", a.out.display()))?;
+    let mut messages = None;
     let gpu = if a.no_gpu {
         None
     } else {
         let ctx = crate::context_for(&a.dev)?;
+        messages = Some(ctx.messages());
         Some(GpuRenderer::new(ctx)?)
     };
     eprintln!("ray sets (GPU, CPU reference in f32 and f64) ...");
@@ -50,6 +52,7 @@ pub fn run(a: &StabilityArgs) -> Result<()> {
         full: a.full,
     };
     outcomes.extend(images::all(&runner));
+    // Teardown first, so that messages about destroying objects count too.
     drop(gpu);
     let table = markdown(&outcomes);
     println!("{table}");
@@ -65,6 +68,9 @@ pub fn run(a: &StabilityArgs) -> Result<()> {
         md.display(),
         json.display()
     );
+    if let Some(m) = &messages {
+        crate::check_validation(m, a.dev.validate)?;
+    }
     if failed > 0 {
         bail!("{failed} stability case(s) out of bounds");
     }

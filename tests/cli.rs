@@ -223,7 +223,114 @@ fn no_vulkan_device_is_a_clear_error() {
         .env("VK_DRIVER_FILES", "/nonexistent/icd.json")
         .output()
         .unwrap();
-    assert_fails(&out, &["Vulkan", "--cpu"]);
+    // What to install, how to diagnose the loader, and the way around Vulkan.
+    assert_fails(
+        &out,
+        &[
+            "no Vulkan",
+            "apt-get install libvulkan1 mesa-vulkan-drivers",
+            "VK_LOADER_DEBUG=driver",
+            "--cpu",
+        ],
+    );
+}
+
+#[test]
+fn render_help_names_gltf_files_and_the_scene_list() {
+    let out = ashray(&["render", "--help"]);
+    let help = assert_ok(&out);
+    for needle in [".gltf", ".glb", "builtin:NAME", "ashray scenes"] {
+        assert!(
+            help.contains(needle),
+            "render --help lacks '{needle}':\n{help}"
+        );
+    }
+}
+
+#[test]
+fn a_cpu_driver_as_the_only_device_is_said_once_in_the_summary() {
+    // lavapipe is the only Vulkan device on the test machines.
+    let out = ashray(&[
+        "render",
+        "builtin:icosphere",
+        "-o",
+        &out_path("cli-cpu-driver.png"),
+        "--width",
+        "16",
+        "--height",
+        "12",
+    ]);
+    let stdout = assert_ok(&out);
+    let notes: Vec<&str> = stdout.lines().filter(|l| l.starts_with("note")).collect();
+    assert_eq!(notes.len(), 1, "one note expected:\n{stdout}");
+    assert!(notes[0].contains("--cpu"), "{}", notes[0]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !stderr.contains("--cpu"),
+        "not a warning on stderr: {stderr}"
+    );
+    // The CPU reference itself has nothing to say about it.
+    let out = ashray(&[
+        "render",
+        "builtin:icosphere",
+        "--cpu",
+        "-o",
+        &out_path("cli-cpu-driver-cpu.png"),
+        "--width",
+        "16",
+        "--height",
+        "12",
+    ]);
+    let stdout = assert_ok(&out);
+    assert!(!stdout.lines().any(|l| l.starts_with("note")), "{stdout}");
+    let out = ashray(&[
+        "render",
+        "builtin:icosphere",
+        "--json",
+        "-o",
+        &out_path("cli-cpu-driver.png"),
+        "--width",
+        "16",
+        "--height",
+        "12",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["cpu_driver_only"], true);
+}
+
+#[test]
+fn verify_compares_the_device_with_the_cpu_reference() {
+    let json = out_path("cli-verify.json");
+    let out = ashray(&[
+        "verify",
+        "--scenes",
+        "icosphere,spheres",
+        "--width",
+        "40",
+        "--height",
+        "30",
+        "--spp",
+        "1",
+        "--validate",
+        "--out",
+        &out_path("cli-verify"),
+        "--json",
+        &json,
+    ]);
+    let stdout = assert_ok(&out);
+    assert!(stdout.contains("all 2 scene(s) agree"), "{stdout}");
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&json).unwrap()).expect("JSON results");
+    let scenes = v["scenes"].as_array().unwrap();
+    assert_eq!(scenes.len(), 2);
+    for s in scenes {
+        assert_eq!(s["agrees"], true, "{s}");
+        assert_eq!(s["diff"]["pixels"], 40 * 30);
+    }
+    assert_eq!(v["validation_messages"], 0);
+    // Bad input is an error naming it, not a panic.
+    let out = ashray(&["verify", "--scenes", "no-such-scene.glb"]);
+    assert_fails(&out, &["no-such-scene.glb"]);
 }
 
 #[test]

@@ -93,6 +93,10 @@ pub struct GpuRenderer {
     pub specialize: bool,
     /// Read small node/primitive buffers through uniform views; see [`uniform_fetch`].
     pub uniform_fetch: bool,
+    /// At most this many queries (rays, texture lookups) per dispatch of a query kernel,
+    /// below the device's own limits (group count, storage-buffer range), which are
+    /// always respected. Lowered in tests so that chunking runs on small sets.
+    pub max_queries_per_dispatch: usize,
     /// Compiled pipelines by kernel and specialization constants: creating one makes
     /// the driver compile the shader, so frames (and ray sets) reuse them.
     pipelines: Mutex<HashMap<PipelineKey, Arc<ComputePipeline>>>,
@@ -267,6 +271,7 @@ impl GpuRenderer {
             samples_per_pass: SAMPLES_PER_PASS,
             group,
             specialize: true,
+            max_queries_per_dispatch: usize::MAX,
             uniform_fetch: uniform,
             pipelines: Mutex::default(),
             cache,
@@ -508,7 +513,6 @@ impl GpuRenderer {
         if count == 0 {
             return Ok(Vec::new());
         }
-        let rays = input;
         let ctx = &self.ctx;
         let s = RenderSettings {
             width: 1,
@@ -520,24 +524,6 @@ impl GpuRenderer {
         let spec = self.full_specialization(scene, &s);
         let cmds = Commands::new(ctx)?;
         let (scene_buffers, _) = self.upload_scene(&cmds, scene, &spec)?;
-        let bytes = rays.len() as u64;
-        // Host-visible both ways: the rays are written once and the hits read once, so
-        // a staging copy would only add work.
-        let mut ray_buf = Buffer::new(
-            ctx,
-            "query rays",
-            bytes,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
-            MemoryLocation::CpuToGpu,
-        )?;
-        ray_buf.write(rays);
-        let hit_buf = Buffer::new(
-            ctx,
-            "query hits",
-            bytes,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
-            MemoryLocation::GpuToCpu,
-        )?;
         // trace.comp's output and counters (bindings 6, 7) are declared but unused here.
         let unused = Buffer::new(
             ctx,
@@ -547,56 +533,89 @@ impl GpuRenderer {
             MemoryLocation::GpuOnly,
         )?;
         let pipeline = self.kernel_pipeline(kernel, &spec)?;
-        let mut bindings: Vec<&Buffer> = scene_buffers.bindings().collect();
-        bindings.push(&unused);
-        bindings.push(&unused);
-        bindings.extend(scene_buffers.uniform_bindings());
-        bindings.push(scene_buffers.part(6));
-        bindings.push(scene_buffers.part(7));
-        bindings.push(&ray_buf);
-        bindings.push(&hit_buf);
-        let set = DescriptorSet::new(&pipeline, &bindings)?;
         let detail_set =
             DescriptorSet::with_resources(&pipeline, 1, &scene_buffers.detail_resources())?;
+        // One dispatch covers at most maxComputeWorkGroupCount[0] groups, and one
+        // storage-buffer binding at most maxStorageBufferRange bytes: a larger set goes
+        // in chunks, each with buffers of its own (the kernels take the query count from
+        // the buffer's length).
         let group = self.group[0] * self.group[1];
-        let groups = (count as u32).div_ceil(group);
-        cmds.run(|d, cmd| {
-            // SAFETY: recording into a command buffer in the recording state; every
-            // handle lives until `run` has waited for the submission's fence.
-            unsafe {
-                d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline.pipeline);
-                d.cmd_bind_descriptor_sets(
-                    cmd,
-                    vk::PipelineBindPoint::COMPUTE,
-                    pipeline.layout,
-                    0,
-                    &[set.set, detail_set.set],
-                    &[],
-                );
-                d.cmd_push_constants(
-                    cmd,
-                    pipeline.layout,
-                    vk::ShaderStageFlags::COMPUTE,
-                    0,
-                    bytemuck::bytes_of(&pc),
-                );
-                d.cmd_dispatch(cmd, groups, 1, 1);
-                // Shader writes → host reads of the hits (made visible by the fence wait).
-                let to_host = [vk::MemoryBarrier::default()
-                    .src_access_mask(vk::AccessFlags::SHADER_WRITE)
-                    .dst_access_mask(vk::AccessFlags::HOST_READ)];
-                d.cmd_pipeline_barrier(
-                    cmd,
-                    vk::PipelineStageFlags::COMPUTE_SHADER,
-                    vk::PipelineStageFlags::HOST,
-                    vk::DependencyFlags::empty(),
-                    &to_host,
-                    &[],
-                    &[],
-                );
-            }
-        })?;
-        Ok(hit_buf.read()[..bytes as usize].to_vec())
+        let stride = input.len() / count;
+        let info = &ctx.info;
+        let per_chunk = (info.max_storage_buffer_range as usize / stride)
+            .min(info.max_workgroup_count[0] as usize * group as usize)
+            .min(self.max_queries_per_dispatch)
+            .max(1);
+        let mut out = Vec::with_capacity(input.len());
+        for chunk in input.chunks(per_chunk * stride) {
+            let bytes = chunk.len() as u64;
+            // Host-visible both ways: the queries are written once and the results read
+            // once, so a staging copy would only add work.
+            let mut ray_buf = Buffer::new(
+                ctx,
+                "queries",
+                bytes,
+                vk::BufferUsageFlags::STORAGE_BUFFER,
+                MemoryLocation::CpuToGpu,
+            )?;
+            ray_buf.write(chunk);
+            let hit_buf = Buffer::new(
+                ctx,
+                "query results",
+                bytes,
+                vk::BufferUsageFlags::STORAGE_BUFFER,
+                MemoryLocation::GpuToCpu,
+            )?;
+            let mut bindings: Vec<&Buffer> = scene_buffers.bindings().collect();
+            bindings.push(&unused);
+            bindings.push(&unused);
+            bindings.extend(scene_buffers.uniform_bindings());
+            bindings.push(scene_buffers.part(6));
+            bindings.push(scene_buffers.part(7));
+            bindings.push(&ray_buf);
+            bindings.push(&hit_buf);
+            let set = DescriptorSet::new(&pipeline, &bindings)?;
+            let groups = ((chunk.len() / stride) as u32).div_ceil(group);
+            cmds.run(|d, cmd| {
+                // SAFETY: recording into a command buffer in the recording state; every
+                // handle lives until `run` has waited for the submission's fence.
+                unsafe {
+                    d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline.pipeline);
+                    d.cmd_bind_descriptor_sets(
+                        cmd,
+                        vk::PipelineBindPoint::COMPUTE,
+                        pipeline.layout,
+                        0,
+                        &[set.set, detail_set.set],
+                        &[],
+                    );
+                    d.cmd_push_constants(
+                        cmd,
+                        pipeline.layout,
+                        vk::ShaderStageFlags::COMPUTE,
+                        0,
+                        bytemuck::bytes_of(&pc),
+                    );
+                    d.cmd_dispatch(cmd, groups, 1, 1);
+                    // Shader writes → host reads of the results (made visible by the
+                    // fence wait).
+                    let to_host = [vk::MemoryBarrier::default()
+                        .src_access_mask(vk::AccessFlags::SHADER_WRITE)
+                        .dst_access_mask(vk::AccessFlags::HOST_READ)];
+                    d.cmd_pipeline_barrier(
+                        cmd,
+                        vk::PipelineStageFlags::COMPUTE_SHADER,
+                        vk::PipelineStageFlags::HOST,
+                        vk::DependencyFlags::empty(),
+                        &to_host,
+                        &[],
+                        &[],
+                    );
+                }
+            })?;
+            out.extend_from_slice(&hit_buf.read()[..chunk.len()]);
+        }
+        Ok(out)
     }
 
     /// Uploads the scene buffers `spec` reads; returns them with the names of those left

@@ -35,6 +35,9 @@ pub struct VulkanContext {
     debug_user_data: *mut Messages,
     pub physical: vk::PhysicalDevice,
     pub info: DeviceInfo,
+    /// Every device the loader found is a CPU implementation (lavapipe, SwiftShader):
+    /// there is no GPU to prefer, and the CPU reference (`--cpu`) is the faster path.
+    pub only_cpu_devices: bool,
     pub device: ash::Device,
     pub queue: vk::Queue,
     pub queue_family: u32,
@@ -130,6 +133,28 @@ fn create_instance(
         layers.push(VALIDATION_LAYER.as_ptr());
         extensions.push(ash::ext::debug_utils::NAME.as_ptr());
     }
+    // Synchronisation validation (missing or wrong barriers, read/write hazards) is off
+    // by default in the layer because it is slow; ASHRAY_SYNC_VALIDATION=1 turns it on.
+    // Barriers that a CPU driver tolerates (lavapipe executes everything in order) can
+    // break on a GPU, so this is worth running wherever a real device is at hand.
+    let sync = validate && std::env::var_os("ASHRAY_SYNC_VALIDATION").is_some_and(|v| v != "0");
+    let enabled_features = [vk::ValidationFeatureEnableEXT::SYNCHRONIZATION_VALIDATION];
+    let mut features_info =
+        vk::ValidationFeaturesEXT::default().enabled_validation_features(&enabled_features);
+    if sync {
+        // VK_EXT_validation_features is an extension of the layer itself.
+        // SAFETY: plain query on a loaded entry.
+        let layer_exts =
+            unsafe { entry.enumerate_instance_extension_properties(Some(VALIDATION_LAYER)) }?;
+        let name = ash::ext::validation_features::NAME;
+        if !layer_exts
+            .iter()
+            .any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == name))
+        {
+            bail!("ASHRAY_SYNC_VALIDATION: the validation layer lacks VK_EXT_validation_features");
+        }
+        extensions.push(name.as_ptr());
+    }
     let mut messenger_info = vk::DebugUtilsMessengerCreateInfoEXT::default()
         .message_severity(
             vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
@@ -151,13 +176,15 @@ fn create_instance(
         // Chained here, the messenger also reports on vkCreateInstance/vkDestroyInstance.
         info = info.push_next(&mut messenger_info);
     }
+    if sync {
+        info = info.push_next(&mut features_info);
+    }
     // SAFETY: every pointer in `info` refers to locals that outlive the call.
     let instance = unsafe { entry.create_instance(&info, None) }.map_err(|e| match e {
         // The loader's answer when it finds no driver (ICD) at all.
-        vk::Result::ERROR_INCOMPATIBLE_DRIVER => anyhow!(
-            "no Vulkan driver found. Install one (Debian/Ubuntu: `apt-get install \
-                 mesa-vulkan-drivers` gives the lavapipe CPU device), or render with --cpu"
-        ),
+        vk::Result::ERROR_INCOMPATIBLE_DRIVER => {
+            anyhow!("no Vulkan driver found. {}", devices::INSTALL_HINT)
+        }
         e => anyhow!("vkCreateInstance failed: {e}"),
     })?;
     let debug = if validate {
@@ -171,15 +198,20 @@ fn create_instance(
     Ok((instance, debug))
 }
 
+/// Opens the system's Vulkan loader (libvulkan.so.1), which finds the drivers.
+fn load_loader() -> Result<ash::Entry> {
+    // SAFETY: loading the system Vulkan loader library; its symbols follow the spec.
+    unsafe { ash::Entry::load() }.map_err(|e| {
+        anyhow!(
+            "cannot load the Vulkan loader ({e}). {}",
+            devices::INSTALL_HINT
+        )
+    })
+}
+
 impl VulkanContext {
     pub fn new(opts: &ContextOptions) -> Result<Arc<VulkanContext>> {
-        // SAFETY: loading the system Vulkan loader library; its symbols follow the spec.
-        let entry = unsafe { ash::Entry::load() }.map_err(|e| {
-            anyhow!(
-                "cannot load the Vulkan loader ({e}). Install it (Debian/Ubuntu: apt-get \
-                 install libvulkan1 mesa-vulkan-drivers), or render with --cpu"
-            )
-        })?;
+        let entry = load_loader()?;
         let messages: Messages = Arc::default();
         let user_data = Box::into_raw(Box::new(messages.clone()));
         let (instance, debug) = match create_instance(&entry, opts.validate, user_data) {
@@ -209,6 +241,9 @@ impl VulkanContext {
             .collect();
         let index = devices::select(&infos, opts.device.as_deref()).map_err(|e| anyhow!(e))?;
         let physical = physicals[index];
+        let only_cpu_devices = infos
+            .iter()
+            .all(|d| d.raw_type == vk::PhysicalDeviceType::CPU);
         let mut info = infos[index].clone();
         // Test hook: behave as a device without compute timestamps, so that the host-
         // timing fallback can be exercised on devices that have them.
@@ -255,6 +290,7 @@ impl VulkanContext {
             debug_user_data: user_data,
             physical,
             info,
+            only_cpu_devices,
             device,
             queue,
             queue_family,
@@ -266,9 +302,7 @@ impl VulkanContext {
 
     /// Lists the devices without creating a logical device.
     pub fn list_devices() -> Result<Vec<DeviceInfo>> {
-        // SAFETY: see `new`.
-        let entry = unsafe { ash::Entry::load() }
-            .map_err(|e| anyhow!("cannot load the Vulkan loader ({e}); install libvulkan1"))?;
+        let entry = load_loader()?;
         let (instance, debug) = create_instance(&entry, false, std::ptr::null_mut())?;
         // The guard destroys the instance when this function returns.
         let partial = Partial {

@@ -43,6 +43,15 @@ pub struct DeviceInfo {
     pub raw_api: u32,
 }
 
+/// What to do when Vulkan finds no driver or device: every place that can fail so ends
+/// its error with this, so the advice is the same wherever a newcomer meets it.
+pub const INSTALL_HINT: &str = "Install the Vulkan loader and a driver: on Debian/Ubuntu \
+     `apt-get install libvulkan1 mesa-vulkan-drivers` (lavapipe, a Vulkan device that runs on \
+     the CPU, and Mesa's AMD and Intel GPU drivers); an NVIDIA GPU needs the Vulkan part of \
+     NVIDIA's driver (libnvidia-gl-VERSION). To see which drivers the loader finds and why \
+     it skips one, run again with VK_LOADER_DEBUG=driver. Or render without Vulkan: --cpu \
+     (the CPU reference renderer, same image).";
+
 fn type_name(t: vk::PhysicalDeviceType) -> &'static str {
     match t {
         vk::PhysicalDeviceType::DISCRETE_GPU => "discrete GPU",
@@ -167,12 +176,7 @@ pub fn usable(d: &DeviceInfo) -> Result<(), String> {
 /// substring of the name; `None` takes the best-ranked usable device.
 pub fn select(devices: &[DeviceInfo], selector: Option<&str>) -> Result<usize, String> {
     if devices.is_empty() {
-        return Err(
-            "no Vulkan device found. Install a Vulkan driver (on Debian/Ubuntu: \
-             `apt-get install mesa-vulkan-drivers` gives the lavapipe CPU device), or render \
-             with --cpu"
-                .into(),
-        );
+        return Err(format!("no Vulkan device found. {INSTALL_HINT}"));
     }
     let list = || {
         devices

@@ -41,7 +41,7 @@ pub fn out_dir() -> PathBuf {
     dir
 }
 
-/// Writes `<name>-gpu.png`, `<name>-cpu.png` (expected) and `<name>-diff.png` (×8).
+/// Writes `<name>-actual.png`, `<name>-expected.png` and `<name>-diff.png` (×8).
 pub fn write_failure_images(name: &str, actual: &Image, expected: &Image) -> PathBuf {
     let dir = out_dir();
     ashray::output::write_image(actual, &dir.join(format!("{name}-actual.png"))).unwrap();
@@ -52,9 +52,9 @@ pub fn write_failure_images(name: &str, actual: &Image, expected: &Image) -> Pat
     dir
 }
 
-/// The foundation's image metric, as one assertion: no NaN/Inf in either image, and in
-/// 8-bit sRGB (largest channel difference per pixel) at most 0.5 % of pixels beyond
-/// 2/255 (silhouettes may flip) and a mean under 0.5/255. On failure the actual,
+/// The GPU-vs-CPU image metric (`ashray::compare::TOLERANCE`), as one assertion: no
+/// NaN/Inf in either image, and in 8-bit sRGB (largest channel difference per pixel) at
+/// most 0.5 % of pixels beyond 2/255 (silhouettes may flip) and a mean under 0.5/255. On failure the actual,
 /// expected and diff images go to target/test-output/.
 pub fn assert_agrees(name: &str, actual: &Image, expected: &Image) {
     for (img, what) in [(actual, "actual"), (expected, "expected")] {
@@ -65,24 +65,16 @@ pub fn assert_agrees(name: &str, actual: &Image, expected: &Image) {
             .count();
         assert_eq!(bad, 0, "{name}: {what} image has {bad} non-finite pixels");
     }
-    let d = ashray::compare::srgb_diff(actual, expected, 2);
+    let d = ashray::compare::srgb_diff(actual, expected, ashray::compare::TOLERANCE);
     eprintln!("{name}: {}", describe(&d));
-    if d.outlier_fraction() > 0.005 || d.mean >= 0.5 {
+    if !d.agrees() {
         let dir = write_failure_images(name, actual, expected);
         panic!("{name}: {} (images in {})", describe(&d), dir.display());
     }
 }
 
 pub fn describe(d: &SrgbDiff) -> String {
-    format!(
-        "max {}/255, mean {:.4}/255, {} of {} pixels ({:.3} %) beyond {}/255",
-        d.max,
-        d.mean,
-        d.outliers,
-        d.pixels,
-        100.0 * d.outlier_fraction(),
-        d.tolerance
-    )
+    d.describe()
 }
 
 /// The GPU (validation layer on) and the CPU reference, one of each per test, so that a
