@@ -132,9 +132,9 @@ pub const FRESNEL_CONDUCTOR: u32 = 3;
 /// load, and smooth surfaces get their mirror image from a reflection ray instead.
 pub const MIN_ROUGHNESS: f32 = 1e-3;
 
-/// A material, 112 bytes.
+/// A material, 128 bytes.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 pub struct Material {
     /// Diffuse albedo `k_d` (Lambert `k_d/π`), metal tint, or glass transmission tint.
     pub base_color: [f32; 3],
@@ -174,6 +174,21 @@ pub struct Material {
     /// Non-zero: single-sided (glTF `doubleSided: false`): rays pass through the back
     /// of its triangles, as a rasteriser culls back faces. Glass is always two-sided.
     pub single_sided: u32,
+    /// Schlick: the reflectance at grazing incidence, `F = F₀ + (F90 − F₀)(1 − cos θ)⁵`.
+    /// 1 in Schlick's own formula; glTF's KHR_materials_specular lowers it for the
+    /// dielectric part (`specularFactor`: 0 means no specular reflection at all).
+    pub f90: f32,
+    pub _pad: [u32; 3],
+}
+
+impl Default for Material {
+    /// All zeros (black, diffuse, Blinn-Phong without Fresnel) but `f90 = 1`.
+    fn default() -> Self {
+        Material {
+            f90: 1.0,
+            ..bytemuck::Zeroable::zeroed()
+        }
+    }
 }
 
 /// One texture slot of a [`MaterialMaps`] record, 32 bytes: which texture, which UV
@@ -211,10 +226,10 @@ pub const MAPS_UNLIT: u32 = 1;
 /// Glass (KHR_materials_transmission): the base colour tints the refraction.
 pub const MAPS_GLASS: u32 = 2;
 
-/// The texture-modulated inputs of a glTF material, 176 bytes, evaluated per hit on
+/// The texture-modulated inputs of a glTF material, 256 bytes, evaluated per hit on
 /// both paths (`apply_maps` in shaders/lib/maps.glsl and src/render/cpu/maps.rs).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 pub struct MaterialMaps {
     pub base_color: TextureSlot,
     /// Metallic in B, roughness in G (glTF).
@@ -224,8 +239,11 @@ pub struct MaterialMaps {
     pub emissive: TextureSlot,
     /// baseColorFactor (linear RGBA).
     pub base_color_factor: [f32; 4],
-    /// F₀ of the non-metal part (from the IOR and KHR_materials_specular).
-    pub f0_dielectric: [f32; 3],
+    /// F₀ of the non-metal part from the IOR, times KHR_materials_specular's
+    /// specularColorFactor: `((ior − 1)/(ior + 1))²·specularColorFactor`. Per hit the
+    /// dielectric `F₀ = min(specular_f0 · specularColorTexture, 1) · specular_factor ·
+    /// specularTexture.a` and `F90 = specular_factor · specularTexture.a`.
+    pub specular_f0: [f32; 3],
     pub metallic_factor: f32,
     pub roughness_factor: f32,
     /// normalTexture.scale: scales the map's X and Y.
@@ -234,6 +252,37 @@ pub struct MaterialMaps {
     pub alpha_cutoff: f32,
     /// `MAPS_*`.
     pub mapping: u32,
+    /// KHR_materials_specular specularTexture: the strength of the dielectric specular
+    /// reflection in A (linear).
+    pub specular: TextureSlot,
+    /// KHR_materials_specular specularColorTexture: the dielectric F₀ colour in RGB (sRGB).
+    pub specular_color: TextureSlot,
+    /// KHR_materials_specular specularFactor (1 without the extension).
+    pub specular_factor: f32,
+    pub _pad: [u32; 3],
+}
+
+impl Default for MaterialMaps {
+    /// No textures (identity transforms), zero factors, but `specular_factor = 1`.
+    fn default() -> Self {
+        MaterialMaps {
+            base_color: TextureSlot::default(),
+            metallic_roughness: TextureSlot::default(),
+            normal: TextureSlot::default(),
+            emissive: TextureSlot::default(),
+            base_color_factor: [0.0; 4],
+            specular_f0: [0.0; 3],
+            metallic_factor: 0.0,
+            roughness_factor: 0.0,
+            normal_scale: 0.0,
+            alpha_cutoff: 0.0,
+            mapping: MAPS_METALLIC_ROUGHNESS,
+            specular: TextureSlot::default(),
+            specular_color: TextureSlot::default(),
+            specular_factor: 1.0,
+            _pad: [0; 3],
+        }
+    }
 }
 
 /// One lookup of the sampler tests (`GpuRenderer::sample_textures`, shaders/texels.comp):
@@ -282,10 +331,16 @@ pub struct Light {
     pub _pad: [f32; 3],
 }
 
-/// Area-light kinds stored in [`AreaLight::kind`].
+/// Area-light shapes stored in [`AreaLight::kind`] (`kind & AREA_SHAPE`).
 pub const AREA_SPHERE: u32 = 0;
 pub const AREA_QUAD: u32 = 1;
 pub const AREA_TRIANGLE: u32 = 2;
+pub const AREA_SHAPE: u32 = 3;
+/// Flag in [`AreaLight::kind`] of a quad or triangle whose material is single-sided:
+/// only its front face (the side `e1 × e2` points to, glTF's counter-clockwise side)
+/// emits, as only its front is there for rays. Without it both faces emit. Spheres
+/// emit outwards: a point inside one is not lit by it.
+pub const AREA_ONE_SIDED: u32 = 4;
 
 /// A light with area (soft shadows), 64 bytes: an emissive sphere, a quad light, or one
 /// emissive triangle of a mesh (instanced ones in world space). Each is also geometry
@@ -305,7 +360,8 @@ pub struct AreaLight {
     pub e2: [f32; 3],
     /// Σ of `pmf` over this light and those before it (the last one is 1).
     pub cdf: f32,
-    /// Emitted radiance (both faces of quads and triangles emit).
+    /// Emitted radiance (from both faces of quads and triangles, or from the front
+    /// only with [`AREA_ONE_SIDED`]).
     pub radiance: [f32; 3],
     /// Probability of choosing this light for a sample.
     pub pmf: f32,
@@ -406,7 +462,8 @@ mod tests {
         assert_eq!(std::mem::size_of::<Prim>(), 48);
         assert_eq!(std::mem::size_of::<PrimNormals>(), 48);
         assert_eq!(std::mem::size_of::<Plane>(), 32);
-        assert_eq!(std::mem::size_of::<Material>(), 112);
+        assert_eq!(std::mem::size_of::<Material>(), 128);
+        assert_eq!(std::mem::size_of::<MaterialMaps>(), 256);
         assert_eq!(std::mem::size_of::<AreaLight>(), 64);
         assert_eq!(std::mem::size_of::<QueryRay>(), 32);
         assert_eq!(std::mem::size_of::<QueryHit>(), 32);

@@ -110,6 +110,10 @@ struct RenderArgs {
     /// first; without one the scene's bounds are framed).
     #[arg(long)]
     camera: Option<usize>,
+    /// glTF: add a point light just above the camera even if the scene has lights (by
+    /// default one is added only when the scene has no light that shading samples).
+    #[arg(long)]
+    headlight: bool,
     /// Render with the CPU reference instead of Vulkan.
     #[arg(long)]
     cpu: bool,
@@ -191,12 +195,15 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     let gltf_opts = GltfOptions {
         scene_index: a.scene_index,
         camera: a.camera,
+        headlight: a.headlight,
     };
     let (mut scene, warnings) = load_scene(a.scene.as_deref(), &gltf_opts)?;
     if a.scene.as_deref().is_none_or(|s| s.starts_with("builtin:"))
-        && (a.scene_index.is_some() || a.camera.is_some())
+        && (a.scene_index.is_some() || a.camera.is_some() || a.headlight)
     {
-        bail!("--scene-index and --camera apply to glTF files, not to built-in scenes");
+        bail!(
+            "--scene-index, --camera and --headlight apply to glTF files, not to built-in scenes"
+        );
     }
     for w in &warnings {
         eprintln!("warning: {w}");

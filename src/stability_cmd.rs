@@ -6,7 +6,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 
 use ashray::render::gpu::GpuRenderer;
-use ashray::stability::{images, markdown, rays};
+use ashray::stability::{far_gltf, images, markdown, rays};
 
 use crate::DeviceArgs;
 
@@ -52,6 +52,8 @@ pub fn run(a: &StabilityArgs) -> Result<()> {
         full: a.full,
     };
     outcomes.extend(images::all(&runner));
+    eprintln!("glTF scenes placed far away and scaled through their root node ...");
+    outcomes.extend(far_gltf::all(gpu.as_ref(), a.quick, &a.out));
     // Teardown first, so that messages about destroying objects count too.
     drop(gpu);
     let table = markdown(&outcomes);

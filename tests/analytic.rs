@@ -115,6 +115,69 @@ fn lambertian_plane_under_a_point_light() {
 }
 
 #[test]
+fn gltf_dielectric_without_specular_is_lambertian_even_at_grazing_angles() {
+    // KHR_materials_specular with specularFactor 0: F₀ = 0 and F90 = 0, so glTF's BRDF
+    // (Appendix B) loses its specular lobe and keeps the whole diffuse term: exactly
+    // Lambert, L = (albedo/π)·I·cosθ/d². The view and the light graze the plane from
+    // opposite sides, near the mirror configuration, where Schlick's (1 − cos)⁵ is
+    // largest: F90 = 1 with F₀ = 0 would add a highlight there (checked below, so the
+    // test can tell the two apart). Bound: 1e-5 relative, as for the Lambert plane.
+    use ashray::scene::gltf::material::metallic_roughness;
+    let paths = Paths::new();
+    let (albedo, intensity) = (0.6f64, 7.0f64);
+    let camera = Camera {
+        eye: Vec3::new(0.0, 0.4, -4.0),
+        center: Vec3::new(0.0, 0.0, 0.0),
+        up: Vec3::Y,
+        fovy_deg: 8.0,
+        ortho_half_height: None,
+    };
+    let mut scene = empty_scene(camera);
+    scene.materials.push(metallic_roughness(
+        [albedo as f32; 3],
+        0.0,
+        0.5,
+        [0.0; 3],
+        0.0,
+    ));
+    scene.planes.push(Plane {
+        point: Vec3::ZERO,
+        normal: Vec3::Y,
+        material: 0,
+    });
+    let light = DVec3::new(0.0, 0.35f32 as f64, 4.0);
+    scene.lights.push(Light::Point {
+        position: light.as_vec3(),
+        color: Vec3::ONE,
+        intensity: intensity as f32,
+        range: None,
+    });
+    let s = one_spp(24, 24);
+    let camera_ray = camera_rays(&scene, &s);
+    let expected = |x, y| {
+        let (o, d) = camera_ray(x, y);
+        let p = o + (-o.y / d.y) * d;
+        let to = light - p;
+        let d2 = to.length_squared();
+        Some(albedo / PI * intensity * (to.y / d2.sqrt()) / d2)
+    };
+    for (who, img) in paths.both(&scene, &s) {
+        let (err, at) = max_rel_error(&img, expected);
+        assert!(err < 1e-5, "{who}: relative error {err:.2e} at {at:?}");
+    }
+    // The same F₀ with Schlick's own F90 = 1 is visibly not Lambert here.
+    scene.materials[0] = metallic_roughness([albedo as f32; 3], 0.0, 0.5, [0.0; 3], 1.0);
+    let flat = FlatScene::from_scene(&scene).unwrap();
+    let img = ashray::render::render_cpu(&flat, &s).unwrap().0;
+    let (err, _) = max_rel_error(&img, expected);
+    assert!(
+        err > 1e-2,
+        "F90 = 1 should add a grazing highlight (error {err:.2e})"
+    );
+    paths.finish();
+}
+
+#[test]
 fn inside_a_diffuse_sphere_with_a_point_light_at_its_centre() {
     let paths = Paths::new();
     // The pbrt test set-up, direct light only: every visible point sees the light
@@ -255,6 +318,27 @@ fn sphere_light_over_a_plane_matches_the_form_factor() {
 
 #[test]
 fn quad_light_over_a_plane_matches_lamberts_polygon_formula() {
+    // Double-sided: its back faces the plane, and lights it as its front would.
+    quad_light_over_a_plane(false, false);
+}
+
+#[test]
+fn one_sided_quad_light_lights_the_plane_it_faces() {
+    // Single-sided, its front towards the plane: the polygon formula, and the camera
+    // above sees its back culled, so the pixels under it see the lit plane too.
+    quad_light_over_a_plane(true, true);
+}
+
+#[test]
+fn one_sided_quad_light_facing_away_leaves_the_plane_dark() {
+    // Single-sided, its front away from the plane: no light reaches the plane at all.
+    quad_light_over_a_plane(true, false);
+}
+
+/// A quad light over a Lambertian plane, seen from above by an orthographic camera.
+/// `one_sided`: its material is single-sided (it emits from its front only);
+/// `front_down`: its winding faces the plane.
+fn quad_light_over_a_plane(one_sided: bool, front_down: bool) {
     let paths = Paths::new();
     // A quad light of radiance Le facing a Lambertian plane. Irradiance from a polygon
     // (Lambert 1760): E = (Le/2)·Σ_edges β_i ⟨n, Γ_i⟩, with β_i the angle the edge
@@ -265,7 +349,10 @@ fn quad_light_over_a_plane_matches_lamberts_polygon_formula() {
     let (albedo, le, h) = (0.5f64, 4.0f64, 1.0f64);
     let mut scene = empty_scene(ortho(Vec3::new(0.0, 6.0, 0.0), Vec3::ZERO, Vec3::Z, 2.0));
     scene.materials.push(builtin::diffuse([albedo as f32; 3]));
-    scene.materials.push(builtin::emissive([le as f32; 3]));
+    scene.materials.push(Material {
+        single_sided: one_sided as u32,
+        ..builtin::emissive([le as f32; 3])
+    });
     scene.planes.push(Plane {
         point: Vec3::ZERO,
         normal: Vec3::Y,
@@ -273,12 +360,17 @@ fn quad_light_over_a_plane_matches_lamberts_polygon_formula() {
     });
     let c = [(-0.2, -0.15), (0.2, -0.15), (0.2, 0.15), (-0.2, 0.15)];
     let v = |(x, z): (f64, f64)| Vec3::new(x as f32, h as f32, z as f32);
-    scene
-        .meshes
-        .push(builtin::quad(v(c[0]), v(c[3]), v(c[2]), v(c[1]), 1));
+    // Wound a→d→c→b the quad's front (e1 × e2) faces up, +y, away from the plane.
+    let quad = if front_down {
+        builtin::quad(v(c[0]), v(c[1]), v(c[2]), v(c[3]), 1)
+    } else {
+        builtin::quad(v(c[0]), v(c[3]), v(c[2]), v(c[1]), 1)
+    };
+    scene.meshes.push(quad);
     let flat = FlatScene::from_scene(&scene).unwrap();
     assert_eq!(flat.area_lights.len(), 1);
-    assert_eq!(flat.area_lights[0].kind, gt::AREA_QUAD);
+    let flag = if one_sided { gt::AREA_ONE_SIDED } else { 0 };
+    assert_eq!(flat.area_lights[0].kind, gt::AREA_QUAD | flag);
     let s = RenderSettings {
         light_samples: 1024,
         ..one_spp(21, 21)
@@ -327,14 +419,36 @@ fn quad_light_over_a_plane_matches_lamberts_polygon_formula() {
         .flat_map(|y| (0..s.width).map(move |x| (x, y)))
         .map(|(x, y)| {
             let (p, exact, lo, hi) = expect(x, y);
-            // Pixels that see the light itself (they show its radiance) are skipped.
+            // Pixels that see the light itself (they show its radiance) are skipped;
+            // a light whose back faces the camera is not there for camera rays.
             let under = p.x.abs() <= 0.2 && p.z.abs() <= 0.15;
-            (!under).then_some((exact, lo, hi))
+            let sees_light = under && !(one_sided && front_down);
+            (!sees_light).then_some((exact, lo, hi))
         })
         .collect();
     for (who, img) in paths.both(&scene, &s) {
-        let checked = check_estimates(who, &img, &cells, s.light_samples as f64);
-        assert!(checked > 300, "{checked} pixels checked");
+        if one_sided && !front_down {
+            // Behind a one-sided light: exactly nothing, on every pixel of the plane.
+            let lit: Vec<usize> = cells
+                .iter()
+                .enumerate()
+                .filter(|(i, c)| c.is_some() && img.pixels[*i] != [0.0; 3])
+                .map(|(i, _)| i)
+                .collect();
+            let checked = cells.iter().filter(|c| c.is_some()).count();
+            assert!(checked > 300, "{checked} pixels checked");
+            assert!(
+                lit.is_empty(),
+                "{who}: {} of {checked} pixels behind a one-sided light are lit, e.g. pixel {} = {:?}",
+                lit.len(),
+                lit[0],
+                img.pixels[lit[0]]
+            );
+        } else {
+            let checked = check_estimates(who, &img, &cells, s.light_samples as f64);
+            let expected = if one_sided { 21 * 21 } else { 300 };
+            assert!(checked >= expected, "{checked} pixels checked");
+        }
     }
     paths.finish();
 }

@@ -374,6 +374,7 @@ fn gltf_materials_agree_at_every_depth() {
             (k % 3) as f32 * 0.5,
             0.1 * k as f32,
             [0.04; 3],
+            1.0,
         );
     }
     let flat = FlatScene::from_scene(&scene).unwrap();

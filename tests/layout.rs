@@ -115,9 +115,9 @@ fn rust_structs_match_the_glsl_layout() {
     check_struct!(r, "Prim", Prim, [p0, material, p1, kind, p2, _pad], runtime_array: true);
     check_struct!(r, "PrimNormals", PrimNormals, [n0, _pad0, n1, _pad1, n2, _pad2], runtime_array: true);
     check_struct!(r, "Plane", Plane, [normal, offset, material, _pad], runtime_array: true);
-    check_struct!(r, "Material", Material, [base_color, kind, specular, shininess, emission, ior, attenuation, reflectance, conductor_n, model, conductor_k, fresnel, roughness, unlit, maps, single_sided], runtime_array: true);
+    check_struct!(r, "Material", Material, [base_color, kind, specular, shininess, emission, ior, attenuation, reflectance, conductor_n, model, conductor_k, fresnel, roughness, unlit, maps, single_sided, f90, _pad], runtime_array: true);
     check_struct!(r, "TextureSlot", TextureSlot, [u_row, texture, v_row, texcoord], runtime_array: false);
-    check_struct!(r, "MaterialMaps", MaterialMaps, [base_color, metallic_roughness, normal, emissive, base_color_factor, f0_dielectric, metallic_factor, roughness_factor, normal_scale, alpha_cutoff, mapping], runtime_array: true);
+    check_struct!(r, "MaterialMaps", MaterialMaps, [base_color, metallic_roughness, normal, emissive, base_color_factor, specular_f0, metallic_factor, roughness_factor, normal_scale, alpha_cutoff, mapping, specular, specular_color, specular_factor, _pad], runtime_array: true);
     check_struct!(r, "PrimVec4s", PrimVec4s, [v], runtime_array: true);
     check_struct!(r, "TextureQuery", TextureQuery, [uv, lod, texture], runtime_array: true);
     check_struct!(r, "Light", Light, [position, kind, intensity, range, direction, angle_scale, angle_offset, _pad], runtime_array: true);

@@ -37,10 +37,10 @@ fn uv_quad(a: Vec3, b: Vec3, c: Vec3, d: Vec3, material: u32) -> Mesh {
 
 /// A glTF-style dielectric (roughness 0.6, so no mirror ray) and its record.
 fn mr_material(base: [f32; 3]) -> (gt::Material, MaterialMaps) {
-    let m = metallic_roughness(base, 0.0, 0.6, [0.04; 3]);
+    let m = metallic_roughness(base, 0.0, 0.6, [0.04; 3], 1.0);
     let maps = MaterialMaps {
         base_color_factor: [base[0], base[1], base[2], 1.0],
-        f0_dielectric: [0.04; 3],
+        specular_f0: [0.04; 3],
         metallic_factor: 0.0,
         roughness_factor: 0.6,
         normal_scale: 1.0,
@@ -419,6 +419,105 @@ fn the_ray_cone_picks_the_mip_level_a_pixel_covers() {
         assert!(
             lo < 0.01 && hi > 0.99,
             "{path}: checks not resolved at one texel per pixel ({lo}, {hi})"
+        );
+    }
+    paths.finish();
+}
+
+#[test]
+fn specular_textures_shade_like_the_factors_they_encode() {
+    // KHR_materials_specular: a quad whose specularTexture (strength in A, linear) and
+    // specularColorTexture (F₀ colour in RGB, sRGB) hold one texel each must shade
+    // exactly like the same quad with those values as factors: dielectric
+    // F₀ = min(F₀(ior)·colour, 1)·strength and F90 = strength. The colour texel uses
+    // 0 and 255, exact in sRGB; the strength 128/255 is exact in both UNORM formats.
+    let paths = Paths::new();
+    let s = settings(16);
+    let light = Light::Directional {
+        direction: Vec3::new(-0.8, 0.1, -0.5).normalize(),
+        color: Vec3::ONE,
+        intensity: 3.0,
+    };
+    let base = [0.5, 0.4, 0.3];
+    let strength = 128.0 / 255.0;
+    let colour = [1.0, 1.0, 0.0];
+    let quad = |mat| {
+        uv_quad(
+            Vec3::new(-2.0, -2.0, 0.0),
+            Vec3::new(2.0, -2.0, 0.0),
+            Vec3::new(2.0, 2.0, 0.0),
+            Vec3::new(-2.0, 2.0, 0.0),
+            mat,
+        )
+    };
+    let mut mapped = Scene::empty("specular maps", top_camera(1.0));
+    let (m, mut maps) = {
+        let m = metallic_roughness(base, 0.0, 0.4, [0.04; 3], 1.0);
+        let maps = MaterialMaps {
+            base_color_factor: [base[0], base[1], base[2], 1.0],
+            specular_f0: [0.04; 3],
+            specular_factor: 1.0,
+            roughness_factor: 0.4,
+            normal_scale: 1.0,
+            ..Default::default()
+        };
+        (m, maps)
+    };
+    let strength_tex = add_texture(
+        &mut mapped,
+        Texture::new(
+            "strength".into(),
+            1,
+            1,
+            vec![[7, 99, 200, 128]],
+            false,
+            0,
+            false,
+        ),
+        nearest(),
+    );
+    let colour_tex = add_texture(
+        &mut mapped,
+        Texture::new(
+            "colour".into(),
+            1,
+            1,
+            vec![[255, 255, 0, 255]],
+            true,
+            0,
+            false,
+        ),
+        nearest(),
+    );
+    maps.specular = slot(strength_tex);
+    maps.specular_color = slot(colour_tex);
+    let mat = add_material(&mut mapped, m, maps);
+    mapped.meshes.push(quad(mat));
+    mapped.lights.push(light);
+
+    let factors = |f0: [f32; 3], f90: f32| {
+        let mut sc = Scene::empty("specular factors", top_camera(1.0));
+        sc.materials
+            .push(metallic_roughness(base, 0.0, 0.4, f0, f90));
+        sc.meshes.push(quad(0));
+        sc.lights.push(light);
+        sc
+    };
+    let f0 = colour.map(|c: f32| (0.04f32 * c).min(1.0) * strength);
+    let want = factors(f0, strength);
+    let plain = factors([0.04; 3], 1.0);
+    for (((path, img), (_, want)), (_, plain)) in paths
+        .both(&mapped, &s)
+        .iter()
+        .zip(paths.both(&want, &s).iter())
+        .zip(paths.both(&plain, &s).iter())
+    {
+        let d = max_diff(img, want, |_, _| true);
+        assert!(d < 2e-4, "{path}: textured vs factors differ by {d}");
+        let changed = max_diff(img, plain, |_, _| true);
+        assert!(
+            changed > 1e-3,
+            "{path}: the specular textures changed nothing ({changed})"
         );
     }
     paths.finish();

@@ -80,3 +80,16 @@ fn ray_sets_larger_than_one_dispatch_go_in_chunks_with_the_same_hits() {
     assert_eq!(whole.len(), rays.len());
     assert_eq!(whole, chunked);
 }
+
+#[test]
+fn gltf_scenes_moved_or_scaled_by_their_root_node_render_as_at_the_origin() {
+    // Case 12: translations of 1e5 to 1e7 along every axis and scales of 1e-4 to 1e4
+    // through the root node: relMSE < 1e-4 against the file at the origin, GPU and CPU.
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    let outcomes = ashray::stability::far_gltf::all(Some(&gpu), true, &out_dir());
+    drop(gpu);
+    assert_clean(&messages);
+    assert_eq!(outcomes.len(), ashray::stability::far_gltf::MOVES.len());
+    assert_all_pass(&outcomes);
+}

@@ -73,7 +73,7 @@ LightSample sample_area_light(AreaLight a, vec3 p, vec2 u) {
         float s = u.x;
         float t = u.y;
         float area_scale = 1.0;
-        if (a.kind == AREA_TRIANGLE) {
+        if ((a.kind & AREA_SHAPE) == AREA_TRIANGLE) {
             float su = sqrt(u.x);
             s = su * (1.0 - u.y);
             t = su * u.y;
@@ -87,12 +87,17 @@ LightSample sample_area_light(AreaLight a, vec3 p, vec2 u) {
         float d2 = dot(to_q, to_q);
         if (len == 0.0 || d2 == 0.0) return ls;
         nq = c / len;
-        float cos_l = abs(dot(nq, to_q)) * inversesqrt(d2);
+        float facing = dot(nq, to_q);
+        // A single-sided emitter emits from its front only (the side e1 × e2 faces,
+        // the triangle's counter-clockwise side): a point behind it gets nothing.
+        if ((a.kind & AREA_ONE_SIDED) != 0u && facing >= 0.0) return ls;
+        float cos_l = abs(facing) * inversesqrt(d2);
         if (cos_l == 0.0) return ls;  // seen edge-on
         ls.weight = a.radiance * (area_scale * len * cos_l / d2);
     }
-    // Both faces emit: move q off the surface on p's side, so that a shadow ray ending
-    // at q cannot hit the light itself (the same offset every spawned ray uses).
+    // Move q off the surface on p's side (the front of a one-sided light), so that a
+    // shadow ray ending at q cannot hit the light itself (the same offset every spawned
+    // ray uses).
     ls.q = offset_ray(q, dot(nq, p - q) >= 0.0 ? nq : -nq, err);
     ls.valid = true;
     return ls;

@@ -24,11 +24,12 @@ float fresnel_dielectric(float cos_i, float n1, float n2) {
     return 0.5 * (rs * rs + rp * rp);
 }
 
-// Schlick (1994): F = F0 + (1 - F0)(1 - cos θ)^5.
-vec3 fresnel_schlick(vec3 f0, float c) {
+// Schlick (1994): F = F0 + (F90 - F0)(1 - cos θ)^5, with F90 = 1 in Schlick's own
+// form; glTF's KHR_materials_specular lowers F90 for dielectrics.
+vec3 fresnel_schlick(vec3 f0, float f90, float c) {
     float m = 1.0 - clamp(c, 0.0, 1.0);
     float m2 = m * m;
-    return f0 + (vec3(1.0) - f0) * (m2 * m2 * m);
+    return f0 + (vec3(f90) - f0) * (m2 * m2 * m);
 }
 
 // Exact unpolarised reflectance (|r_s|² + |r_p|²)/2 of a conductor with complex IOR
@@ -60,7 +61,7 @@ bool has_fresnel(Material m) {
 
 // The material's F at cos θ (per channel), or k_s itself without a Fresnel mode.
 vec3 fresnel_term(Material m, float c) {
-    if (HAS_FRESNEL_SCHLICK && m.fresnel == FRESNEL_SCHLICK) return fresnel_schlick(m.specular, c);
+    if (HAS_FRESNEL_SCHLICK && m.fresnel == FRESNEL_SCHLICK) return fresnel_schlick(m.specular, m.f90, c);
     if (HAS_FRESNEL_DIELECTRIC && m.fresnel == FRESNEL_DIELECTRIC) {
         return m.specular * fresnel_dielectric(c, 1.0, m.ior);
     }

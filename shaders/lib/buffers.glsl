@@ -12,7 +12,7 @@ layout(std430, set = 0, binding = 0) readonly buffer Nodes { vec4 node_data[]; }
 layout(std430, set = 0, binding = 1) readonly buffer Prims { vec4 prim_data[]; };          // 3 per prim
 layout(std430, set = 0, binding = 2) readonly buffer Normals { vec4 normal_data[]; };      // 3 per prim
 layout(std430, set = 0, binding = 3) readonly buffer Planes { vec4 plane_data[]; };        // 2 per plane
-layout(std430, set = 0, binding = 4) readonly buffer Materials { vec4 material_data[]; };  // 7 per material
+layout(std430, set = 0, binding = 4) readonly buffer Materials { vec4 material_data[]; };  // 8 per material
 layout(std430, set = 0, binding = 5) readonly buffer Lights { vec4 light_data[]; };        // 4 per light
 layout(std430, set = 0, binding = 10) readonly buffer Instances { vec4 instance_data[]; }; // 7 per instance
 layout(std430, set = 0, binding = 11) readonly buffer AreaLights { vec4 area_light_data[]; }; // 4 per light
@@ -61,32 +61,35 @@ Plane load_plane(uint i) {
 }
 
 Material load_material(uint i) {
-    vec4 a = material_data[7u * i];
-    vec4 b = material_data[7u * i + 1u];
-    vec4 c = material_data[7u * i + 2u];
-    vec4 d = material_data[7u * i + 3u];
+    vec4 a = material_data[8u * i];
+    vec4 b = material_data[8u * i + 1u];
+    vec4 c = material_data[8u * i + 2u];
+    vec4 d = material_data[8u * i + 3u];
     // The last three rows (model, Fresnel mode, conductor IOR, roughness) are read only
     // where a scene has materials beyond the foundation's Blinn-Phong without Fresnel;
     // rows of zeros mean MODEL_BLINN_PHONG and FRESNEL_NONE.
     bool wide = HAS_PHONG || HAS_COOK_TORRANCE || HAS_GGX || HAS_FRESNEL_SCHLICK
              || HAS_FRESNEL_DIELECTRIC || HAS_FRESNEL_CONDUCTOR;
-    vec4 e = wide ? material_data[7u * i + 4u] : vec4(0.0);
-    vec4 f = wide ? material_data[7u * i + 5u] : vec4(0.0);
+    vec4 e = wide ? material_data[8u * i + 4u] : vec4(0.0);
+    vec4 f = wide ? material_data[8u * i + 5u] : vec4(0.0);
     vec4 g = HAS_COOK_TORRANCE || HAS_GGX || HAS_MATERIAL_MAPS || HAS_BACK_FACE_CULLING
-        ? material_data[7u * i + 6u] : vec4(0.0);
+        ? material_data[8u * i + 6u] : vec4(0.0);
+    // F90 only matters to Schlick's Fresnel; elsewhere it keeps Schlick's own 1.
+    float f90 = HAS_FRESNEL_SCHLICK ? material_data[8u * i + 7u].x : 1.0;
     return Material(a.xyz, floatBitsToUint(a.w), b.xyz, b.w, c.xyz, c.w, d.xyz, d.w,
                     e.xyz, floatBitsToUint(e.w), f.xyz, floatBitsToUint(f.w), g.x, 0u,
-                    HAS_MATERIAL_MAPS ? floatBitsToUint(g.z) : 0u, HAS_BACK_FACE_CULLING ? floatBitsToUint(g.w) : 0u);
+                    HAS_MATERIAL_MAPS ? floatBitsToUint(g.z) : 0u, HAS_BACK_FACE_CULLING ? floatBitsToUint(g.w) : 0u,
+                    f90, uint[3](0u, 0u, 0u));
 }
 
 // Whether material i is single-sided (what back-face culling in traversal needs).
 bool material_single_sided(uint i) {
-    return HAS_BACK_FACE_CULLING && floatBitsToUint(material_data[7u * i + 6u].w) != 0u;
+    return HAS_BACK_FACE_CULLING && floatBitsToUint(material_data[8u * i + 6u].w) != 0u;
 }
 
 // Only the maps index of material i (what the alpha test in traversal needs).
 uint material_maps_index(uint i) {
-    return HAS_MATERIAL_MAPS ? floatBitsToUint(material_data[7u * i + 6u].z) : 0u;
+    return HAS_MATERIAL_MAPS ? floatBitsToUint(material_data[8u * i + 6u].z) : 0u;
 }
 
 AreaLight load_area_light(uint i) {

@@ -48,10 +48,11 @@ struct HitUvs {
 
 HitUvs hit_uvs(MaterialMaps mm, Hit hit, vec3 ng, vec3 d, float cone) {
     HitUvs h = HitUvs(vec2[2](vec2(0.0), vec2(0.0)), float[2](0.0, 0.0));
-    TextureSlot slots[4] = TextureSlot[4](mm.base_color, mm.metallic_roughness, mm.normal, mm.emissive);
+    TextureSlot slots[6] = TextureSlot[6](mm.base_color, mm.metallic_roughness, mm.normal, mm.emissive,
+                                          mm.specular, mm.specular_color);
     for (uint set = 0u; set < 2u; set++) {
         bool used = false;
-        for (uint k = 0u; k < 4u; k++) used = used || (slots[k].texture != 0u && slots[k].texcoord == set);
+        for (uint k = 0u; k < 6u; k++) used = used || (slots[k].texture != 0u && slots[k].texcoord == set);
         if (used) {
             h.uv[set] = hit_uv(hit.index, set, hit.u, hit.v);
             h.lod[set] = geometric_lod(hit, ng, d, cone, set);
@@ -91,7 +92,15 @@ void apply_maps(inout SurfacePoint s, inout Material m, Hit hit, vec3 d, float c
         m.base_color = base * (1.0 - metallic);
         m.kind = smooth_surface ? MAT_METAL : MAT_DIFFUSE;
         m.reflectance = smooth_surface ? 1.0 - roughness / SMOOTH_ROUGHNESS : 0.0;
-        m.specular = mm.f0_dielectric * (1.0 - metallic) + base * metallic;
+        // KHR_materials_specular: the dielectric F0 = min(F0(ior)·colour, 1)·weight and
+        // F90 = weight, the weight being specularFactor · specularTexture.a.
+        vec3 f0_d = mm.specular_f0;
+        float weight = mm.specular_factor;
+        if (textured && mm.specular_color.texture != 0u) f0_d *= map_lookup(mm.specular_color, h).rgb;
+        if (textured && mm.specular.texture != 0u) weight *= map_lookup(mm.specular, h).a;
+        f0_d = min(f0_d, vec3(1.0)) * weight;
+        m.specular = f0_d * (1.0 - metallic) + base * metallic;
+        m.f90 = weight * (1.0 - metallic) + metallic;
         m.roughness = max(roughness * roughness, MIN_GGX_ALPHA);
         m.emission *= emissive;
     }

@@ -7,7 +7,7 @@ const uint SAMPLER_SLOTS = SAMPLER_COUNT > 0u ? SAMPLER_COUNT : 1u;
 layout(std430, set = 1, binding = 0) readonly buffer TexCoords { vec4 texcoord_data[]; };  // 3 per prim: uv0.xy, uv1.xy
 layout(std430, set = 1, binding = 1) readonly buffer VertexColors { vec4 color_data[]; };  // 3 per prim
 layout(std430, set = 1, binding = 2) readonly buffer Tangents { vec4 tangent_data[]; };    // 3 per prim
-layout(std430, set = 1, binding = 3) readonly buffer Maps { vec4 maps_data[]; };           // 11 per record
+layout(std430, set = 1, binding = 3) readonly buffer Maps { vec4 maps_data[]; };           // 16 per record
 // Per texture: x = its sampler's index (bits), y = 0.5 * log2(width * height).
 layout(std430, set = 1, binding = 4) readonly buffer TextureInfo { vec4 texture_info[]; };
 // Images and samplers apart (not combined image samplers): a device allows far fewer
@@ -19,18 +19,22 @@ layout(set = 1, binding = 6) uniform sampler samplers[SAMPLER_SLOTS];
 // Stands in for 0 inside log2 (the CPU uses the same).
 const float TINY = 1e-30;
 
-TextureSlot load_slot(uint rec, uint k) {
-    vec4 a = maps_data[11u * rec + 2u * k];
-    vec4 b = maps_data[11u * rec + 2u * k + 1u];
+// The slot starting at vec4 row `row` of record `rec` (two rows each: 0, 2, 4, 6 for
+// base colour, metallic-roughness, normal, emissive; 11, 13 for the specular pair).
+TextureSlot load_slot(uint rec, uint row) {
+    vec4 a = maps_data[16u * rec + row];
+    vec4 b = maps_data[16u * rec + row + 1u];
     return TextureSlot(a.xyz, floatBitsToUint(a.w), b.xyz, floatBitsToUint(b.w));
 }
 
 MaterialMaps load_maps(uint rec) {
-    vec4 f = maps_data[11u * rec + 8u];
-    vec4 g = maps_data[11u * rec + 9u];
-    vec4 h = maps_data[11u * rec + 10u];
-    return MaterialMaps(load_slot(rec, 0u), load_slot(rec, 1u), load_slot(rec, 2u), load_slot(rec, 3u),
-                        f, g.xyz, g.w, h.x, h.y, h.z, floatBitsToUint(h.w));
+    vec4 f = maps_data[16u * rec + 8u];
+    vec4 g = maps_data[16u * rec + 9u];
+    vec4 h = maps_data[16u * rec + 10u];
+    vec4 k = maps_data[16u * rec + 15u];
+    return MaterialMaps(load_slot(rec, 0u), load_slot(rec, 2u), load_slot(rec, 4u), load_slot(rec, 6u),
+                        f, g.xyz, g.w, h.x, h.y, h.z, floatBitsToUint(h.w),
+                        load_slot(rec, 11u), load_slot(rec, 13u), k.x, uint[3](0u, 0u, 0u));
 }
 
 // textureLod on texture t (0-based). Without the descriptor-indexing features (lavapipe
@@ -98,10 +102,10 @@ bool alpha_passes(uint prim, uint material, float u, float v) {
     uint maps = material_maps_index(material);
     if (maps == 0u) return true;
     uint rec = maps - 1u;
-    vec4 h = maps_data[11u * rec + 10u];
+    vec4 h = maps_data[16u * rec + 10u];
     float cutoff = h.z;
     if (cutoff <= 0.0) return true;
-    float a = maps_data[11u * rec + 8u].w;
+    float a = maps_data[16u * rec + 8u].w;
     TextureSlot slot = load_slot(rec, 0u);
     if (TEXTURE_COUNT > 0u && slot.texture != 0u) {
         a *= texture_lookup(slot.texture - 1u, slot_uv(slot, hit_uv(prim, slot.texcoord, u, v)), 0.0).a;

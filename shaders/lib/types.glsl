@@ -79,6 +79,8 @@ struct Material {
     uint unlit;        // host only: emission that lights nothing
     uint maps;         // index + 1 of the MaterialMaps record; 0: none
     uint single_sided; // rays pass through the back of its triangles
+    float f90;         // Schlick: reflectance at grazing incidence (1: Schlick's own)
+    uint _pad[3];
 };
 
 // Textured glTF inputs (src/gpu_types.rs: TextureSlot, MaterialMaps); lib/maps.glsl.
@@ -99,12 +101,16 @@ struct MaterialMaps {
     TextureSlot normal;
     TextureSlot emissive;
     vec4 base_color_factor;
-    vec3 f0_dielectric;
+    vec3 specular_f0;    // ((ior-1)/(ior+1))^2 * specularColorFactor
     float metallic_factor;
     float roughness_factor;
     float normal_scale;
     float alpha_cutoff;  // 0: opaque
     uint mapping;
+    TextureSlot specular;        // KHR_materials_specular strength in A
+    TextureSlot specular_color;  // KHR_materials_specular F0 colour in RGB
+    float specular_factor;
+    uint _pad[3];
 };
 
 struct TextureQuery {
@@ -120,6 +126,8 @@ struct PrimVec4s {
 const uint AREA_SPHERE = 0u;
 const uint AREA_QUAD = 1u;
 const uint AREA_TRIANGLE = 2u;
+const uint AREA_SHAPE = 3u;
+const uint AREA_ONE_SIDED = 4u;
 
 struct AreaLight {
     vec3 p0;        // sphere: centre; quad/triangle: corner

@@ -6,8 +6,12 @@
 //! rectangle. Triangles of instanced meshes are placed in world space, one light per
 //! instance.
 //!
+//! A quad or triangle of a single-sided material emits from its front face only (the
+//! counter-clockwise side, where rays can see it), one of a double-sided material from
+//! both ([`gt::AREA_ONE_SIDED`]); a sphere emits outwards.
+//!
 //! Each light is chosen with probability proportional to its emitted power
-//! `π · L_lum · area` (both faces of quads and triangles emit; a sphere's area is 4πr²),
+//! `π · L_lum · area` (area counted once per emitting face; a sphere's is 4πr²),
 //! stored as `pmf` and an inclusive `cdf` whose last entry is exactly 1.
 use glam::{Mat4, Vec3};
 
@@ -33,6 +37,24 @@ fn emits(scene: &Scene, m: &gt::Material) -> bool {
     m.unlit == 0 && !textured && m.emission.iter().any(|&x| x > 0.0)
 }
 
+/// Whether any geometry emits light: an emissive material (textured or not, but not
+/// unlit) on a sphere, a mesh or an instanced mesh with at least one instance. A scene
+/// lit only by its emitters needs no other light.
+pub fn anything_emits(scene: &Scene) -> bool {
+    let emissive = |i: u32| {
+        let m = &scene.materials[i as usize];
+        m.unlit == 0 && m.emission.iter().any(|&x| x > 0.0)
+    };
+    scene.spheres.iter().any(|s| emissive(s.material))
+        || scene
+            .meshes
+            .iter()
+            .any(|m| !m.indices.is_empty() && emissive(m.material))
+        || scene.instanced.iter().any(|i| {
+            !i.transforms.is_empty() && !i.mesh.indices.is_empty() && emissive(i.mesh.material)
+        })
+}
+
 /// Whether `[a, b, c]` followed by `[a, c, d]` is a parallelogram: `c = b + d − a` to
 /// within f32 rounding of the coordinates (4 ulps of the largest one).
 fn parallelogram(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> bool {
@@ -40,14 +62,30 @@ fn parallelogram(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> bool {
     (b + d - a - c).abs().max_element() <= 4.0 * f32::EPSILON * scale
 }
 
+/// The lights of one mesh (placed by `to_world` if instanced). `one_sided`: its
+/// material is single-sided, so each light emits from its front only.
 fn push_mesh(
     mesh: &Mesh,
     to_world: Option<Mat4>,
     radiance: [f32; 3],
+    one_sided: bool,
     out: &mut Vec<gt::AreaLight>,
 ) {
     let place = |p: Vec3| to_world.map_or(p, |m| m.transform_point3(p));
     let pos = |i: u32| place(mesh.positions[i as usize]);
+    // The front is the counter-clockwise side in the mesh's own space. A mirroring
+    // instance transform (negative determinant) turns it clockwise in world space
+    // (cross(Ma, Mb) = det(M)·M⁻ᵀ·cross(a, b)), so the edges swap there to keep
+    // e1 × e2 on the front.
+    let mirrored = to_world.is_some_and(|m| m.determinant() < 0.0);
+    let flag = if one_sided { gt::AREA_ONE_SIDED } else { 0 };
+    let edges = |e1: Vec3, e2: Vec3| {
+        if mirrored {
+            (e2.to_array(), e1.to_array())
+        } else {
+            (e1.to_array(), e2.to_array())
+        }
+    };
     let mut k = 0;
     while k < mesh.indices.len() {
         let [i0, i1, i2] = mesh.indices[k];
@@ -55,11 +93,12 @@ fn push_mesh(
         if let Some(&[j0, j2, i3]) = mesh.indices.get(k + 1) {
             let d = pos(i3);
             if j0 == i0 && j2 == i2 && parallelogram(a, b, c, d) {
+                let (e1, e2) = edges(b - a, d - a);
                 out.push(gt::AreaLight {
                     p0: a.to_array(),
-                    kind: gt::AREA_QUAD,
-                    e1: (b - a).to_array(),
-                    e2: (d - a).to_array(),
+                    kind: gt::AREA_QUAD | flag,
+                    e1,
+                    e2,
                     radiance,
                     ..Default::default()
                 });
@@ -67,11 +106,12 @@ fn push_mesh(
                 continue;
             }
         }
+        let (e1, e2) = edges(b - a, c - a);
         out.push(gt::AreaLight {
             p0: a.to_array(),
-            kind: gt::AREA_TRIANGLE,
-            e1: (b - a).to_array(),
-            e2: (c - a).to_array(),
+            kind: gt::AREA_TRIANGLE | flag,
+            e1,
+            e2,
             radiance,
             ..Default::default()
         });
@@ -81,17 +121,22 @@ fn push_mesh(
 
 /// Emitted power (up to the common factor π) of one light.
 fn power(l: &gt::AreaLight) -> f64 {
-    let area = match l.kind {
+    let area = match l.kind & gt::AREA_SHAPE {
         gt::AREA_SPHERE => 4.0 * std::f64::consts::PI * (l.radius as f64).powi(2),
-        kind => {
+        shape => {
             let c = Vec3::from_array(l.e1)
                 .cross(Vec3::from_array(l.e2))
                 .length() as f64;
-            // Two faces; a triangle is half its parallelogram.
-            if kind == gt::AREA_TRIANGLE {
-                c
+            // A triangle is half its parallelogram; a double-sided light has two faces.
+            let faces = if l.kind & gt::AREA_ONE_SIDED != 0 {
+                1.0
             } else {
-                2.0 * c
+                2.0
+            };
+            if shape == gt::AREA_TRIANGLE {
+                0.5 * c * faces
+            } else {
+                c * faces
             }
         }
     };
@@ -114,7 +159,8 @@ pub fn collect(scene: &Scene) -> Vec<gt::AreaLight> {
         });
     }
     for mesh in scene.meshes.iter().filter(|m| emits(material(m.material))) {
-        push_mesh(mesh, None, material(mesh.material).emission, &mut out);
+        let m = material(mesh.material);
+        push_mesh(mesh, None, m.emission, m.single_sided != 0, &mut out);
     }
     for inst in scene
         .instanced
@@ -122,10 +168,12 @@ pub fn collect(scene: &Scene) -> Vec<gt::AreaLight> {
         .filter(|i| emits(material(i.mesh.material)))
     {
         for m in &inst.transforms {
+            let mat = material(inst.mesh.material);
             push_mesh(
                 &inst.mesh,
                 Some(*m),
-                material(inst.mesh.material).emission,
+                mat.emission,
+                mat.single_sided != 0,
                 &mut out,
             );
         }
@@ -191,7 +239,7 @@ mod tests {
             material: 3,
         };
         let mut out = Vec::new();
-        push_mesh(&tri, None, [1.0; 3], &mut out);
+        push_mesh(&tri, None, [1.0; 3], false, &mut out);
         assert_eq!(
             out.iter().map(|l| l.kind).collect::<Vec<_>>(),
             [gt::AREA_TRIANGLE; 2]

@@ -355,7 +355,14 @@ impl Scene {
             }
         }
         for (i, mm) in self.material_maps.iter().enumerate() {
-            let slots = [mm.base_color, mm.metallic_roughness, mm.normal, mm.emissive];
+            let slots = [
+                mm.base_color,
+                mm.metallic_roughness,
+                mm.normal,
+                mm.emissive,
+                mm.specular,
+                mm.specular_color,
+            ];
             if let Some(s) = slots
                 .iter()
                 .find(|s| s.texture as usize > self.textures.len() || s.texcoord > 1)
@@ -371,8 +378,9 @@ impl Scene {
                 .iter()
                 .flat_map(|s| s.u_row.iter().chain(&s.v_row))
                 .chain(&mm.base_color_factor)
-                .chain(&mm.f0_dielectric)
+                .chain(&mm.specular_f0)
                 .chain([
+                    &mm.specular_factor,
                     &mm.metallic_factor,
                     &mm.roughness_factor,
                     &mm.normal_scale,

@@ -1,4 +1,4 @@
-//! Scene cases (4–11): each scene is rendered on the GPU (f32), by the CPU reference in
+//! Scene cases (4–11; case 12 is in `far_gltf`): each scene is rendered on the GPU (f32), by the CPU reference in
 //! f32, and by the CPU reference in f64 — the ground truth both are measured against,
 //! with the foundation's metric (8-bit sRGB, at most 0.5 % of pixels beyond 2/255 and a
 //! mean under 0.5/255) unless a case says otherwise.
@@ -113,9 +113,9 @@ impl Runner<'_> {
 /// difference) moved and scaled with its camera. The renderer's
 /// error is measured against the f64 render of the same moved scene; the note gives
 /// how far that f64 image is from the f64 image of the original — the part no
-/// renderer arithmetic can remove, because the scene is stored in f32 (at 10⁶ its
-/// coordinates are quantised to 1/16 and the box is 2 wide; host-side f64 placement
-/// relative to the camera, which would keep that, is not implemented).
+/// renderer arithmetic can remove, because this scene is built in f32 (at 10⁶ its
+/// coordinates are quantised to 1/16 and the box is 2 wide). glTF files are placed in
+/// f64 relative to the camera on load, which keeps that: case 12 (`far_gltf`).
 pub fn translation_and_scale(r: &Runner) -> Vec<Outcome> {
     let base = builtin::spheres();
     let s = r.settings(96, 72, 1);

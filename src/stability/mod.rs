@@ -5,6 +5,7 @@
 //! for rounding (the GPU-vs-CPU tests hold it to that) — and in f64; scenes
 //! ([`images`]) are rendered on the GPU (f32), by the CPU reference in f32, and by the
 //! CPU reference in f64, the ground truth both are measured against.
+pub mod far_gltf;
 pub mod images;
 pub mod rays;
 
@@ -28,7 +29,7 @@ pub struct ErrorStat {
 /// One row of the report.
 #[derive(Clone, Debug, Serialize)]
 pub struct Outcome {
-    /// The case number (1–11).
+    /// The case number (1–12).
     pub case: u32,
     pub name: String,
     /// What the errors are measured against.

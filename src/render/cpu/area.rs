@@ -61,7 +61,7 @@ pub fn sample(a: &AreaLight, p: V3, u: V2) -> Option<(V3, V3)> {
     } else {
         let (e1, e2) = (v3(a.e1), v3(a.e2));
         let (mut s, mut t, mut area_scale) = (u.x, u.y, 1.0);
-        if a.kind == gt::AREA_TRIANGLE {
+        if a.kind & gt::AREA_SHAPE == gt::AREA_TRIANGLE {
             let su = u.x.sqrt();
             s = su * (1.0 - u.y);
             t = su * u.y;
@@ -77,7 +77,12 @@ pub fn sample(a: &AreaLight, p: V3, u: V2) -> Option<(V3, V3)> {
             return None;
         }
         nq = c / len;
-        let cos_l = nq.dot(to_q).abs() * (1.0 / d2.sqrt());
+        let facing = nq.dot(to_q);
+        // A single-sided emitter emits from its front only.
+        if a.kind & gt::AREA_ONE_SIDED != 0 && facing >= 0.0 {
+            return None;
+        }
+        let cos_l = facing.abs() * (1.0 / d2.sqrt());
         if cos_l == 0.0 {
             return None;
         }

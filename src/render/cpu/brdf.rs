@@ -18,10 +18,10 @@ pub fn fresnel_dielectric(cos_i: R, n1: R, n2: R) -> R {
     0.5 * (rs * rs + rp * rp)
 }
 
-pub fn fresnel_schlick(f0: V3, c: R) -> V3 {
+pub fn fresnel_schlick(f0: V3, f90: R, c: R) -> V3 {
     let m = 1.0 - c.clamp(0.0, 1.0);
     let m2 = m * m;
-    f0 + (V3::ONE - f0) * (m2 * m2 * m)
+    f0 + (V3::splat(f90) - f0) * (m2 * m2 * m)
 }
 
 pub fn fresnel_conductor(c: R, n: R, k: R) -> R {
@@ -48,7 +48,7 @@ pub fn has_fresnel(m: &Material) -> bool {
 pub fn fresnel_term(m: &Material, c: R) -> V3 {
     let ks = v3(m.specular);
     match m.fresnel {
-        gt::FRESNEL_SCHLICK => fresnel_schlick(ks, c),
+        gt::FRESNEL_SCHLICK => fresnel_schlick(ks, m.f90 as R, c),
         gt::FRESNEL_DIELECTRIC => ks * fresnel_dielectric(c, 1.0, m.ior as R),
         gt::FRESNEL_CONDUCTOR => {
             let (n, k) = (m.conductor_n, m.conductor_k);

@@ -130,7 +130,14 @@ pub fn apply_maps(
     let textured = !scene.texcoords.is_empty();
     // The hit's UV and geometric level of detail per UV set, once per hit, for the sets
     // some textured slot reads (`hit_uvs` in maps.glsl).
-    let slots = [mm.base_color, mm.metallic_roughness, mm.normal, mm.emissive];
+    let slots = [
+        mm.base_color,
+        mm.metallic_roughness,
+        mm.normal,
+        mm.emissive,
+        mm.specular,
+        mm.specular_color,
+    ];
     let per_set: [Option<(V2, R)>; 2] = [0, 1].map(|k| {
         let used = slots
             .iter()
@@ -167,16 +174,24 @@ pub fn apply_maps(
             let mr = tex(&mm.metallic_roughness).unwrap_or([1.0; 4]);
             let metallic = (mm.metallic_factor as R * mr[2]) as f32;
             let roughness = ((mm.roughness_factor as R * mr[1]) as f32).clamp(0.0, 1.0);
+            // KHR_materials_specular, as maps.glsl: F0 = min(F0(ior)·colour, 1)·weight.
+            let mut f0 = mm.specular_f0;
+            let mut weight = mm.specular_factor;
+            if let Some(c) = tex(&mm.specular_color) {
+                f0 = std::array::from_fn(|i| (f0[i] as R * c[i]) as f32);
+            }
+            if let Some(t) = tex(&mm.specular) {
+                weight = (weight as R * t[3]) as f32;
+            }
+            let f0 = f0.map(|c| c.min(1.0) * weight);
             let built = crate::scene::gltf::material::metallic_roughness(
-                base,
-                metallic,
-                roughness,
-                mm.f0_dielectric,
+                base, metallic, roughness, f0, weight,
             );
             m.base_color = built.base_color;
             m.kind = built.kind;
             m.reflectance = built.reflectance;
             m.specular = built.specular;
+            m.f90 = built.f90;
             m.roughness = built.roughness;
             if let Some(e) = emissive {
                 m.emission = std::array::from_fn(|i| (m.emission[i] as R * e[i]) as f32);

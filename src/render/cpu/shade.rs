@@ -263,7 +263,7 @@ fn direct_light(
                 continue;
             }
             // Stop short of the light's own surface (see shade.glsl).
-            let size = if a.kind == gt::AREA_SPHERE {
+            let size = if a.kind & gt::AREA_SHAPE == gt::AREA_SPHERE {
                 2.0 * a.radius as R
             } else {
                 v3(a.e1).length() + v3(a.e2).length()

@@ -3,7 +3,11 @@
 //! pbrMetallicRoughness maps onto the BRDF of glTF's Appendix B: GGX with α =
 //! roughness², height-correlated Smith visibility, Schlick Fresnel with
 //! F₀ = mix(0.04, baseColor, metallic) and the diffuse term (1 − F)·c_diff/π with
-//! c_diff = baseColor·(1 − metallic) (`MODEL_GGX` + `FRESNEL_SCHLICK`). Smooth surfaces
+//! c_diff = baseColor·(1 − metallic) (`MODEL_GGX` + `FRESNEL_SCHLICK`).
+//! KHR_materials_ior replaces 0.04 by ((ior − 1)/(ior + 1))²; KHR_materials_specular
+//! scales the dielectric part: F₀_d = min(F₀(ior)·specularColor, 1)·specular and
+//! F90_d = specular (specular = specularFactor·specularTexture.a, specularColor =
+//! specularColorFactor·specularColorTexture.rgb), so F90 = mix(F90_d, 1, metallic). Smooth surfaces
 //! (roughness below [`SMOOTH`]) also get a mirror-reflection ray weighted by the same
 //! Fresnel term. Everything a material sets that the mapping cannot honour is
 //! reported as a warning.
@@ -29,13 +33,14 @@ pub fn ggx_alpha(roughness: f32) -> f32 {
 pub const SMOOTH: f32 = 0.25;
 
 /// The metallic-roughness material: glTF's BRDF for direct light and, when smooth, a
-/// Fresnel-weighted mirror ray. `f0_dielectric` is F₀ of the non-metal part (0.04 at
-/// IOR 1.5, changed by KHR_materials_ior and KHR_materials_specular).
+/// Fresnel-weighted mirror ray. `f0_dielectric` and `f90_dielectric` are F₀ and F90
+/// of the non-metal part (0.04 and 1 at IOR 1.5 without KHR_materials_specular).
 pub fn metallic_roughness(
     base: [f32; 3],
     metallic: f32,
     roughness: f32,
     f0_dielectric: [f32; 3],
+    f90_dielectric: f32,
 ) -> Material {
     let metallic = metallic.clamp(0.0, 1.0);
     let mix = |d: f32, m: f32| d * (1.0 - metallic) + m * metallic;
@@ -53,6 +58,7 @@ pub fn metallic_roughness(
             0.0
         },
         specular: [0, 1, 2].map(|i| mix(f0_dielectric[i], base[i])),
+        f90: f90_dielectric * (1.0 - metallic) + metallic,
         model: gt::MODEL_GGX,
         fresnel: gt::FRESNEL_SCHLICK,
         roughness: ggx_alpha(roughness),
@@ -180,26 +186,42 @@ pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped
             ignored.push("thicknessTexture (the real geometry is used)".into());
         }
     }
-    // Dielectric F0 from the IOR, ((n − 1)/(n + 1))², scaled by KHR_materials_specular
-    // (glTF: min(F0·specularColor, 1)·specularFactor). Its F90 (= specularFactor) has no
-    // place in Schlick with F90 = 1: a factor below 1 scales F0 only.
+    // Dielectric F0 from the IOR, ((n − 1)/(n + 1))², and KHR_materials_specular:
+    // F0 = min(F0(ior)·specularColor, 1)·specular, F90 = specular (see the module
+    // header). Without textures the material below is final; with them the per-hit
+    // evaluation (maps.glsl, cpu/maps.rs) multiplies the texels in first.
     let f0_ior = ((ior - 1.0) / (ior + 1.0)).powi(2);
-    let mut f0_dielectric = [f0_ior; 3];
+    maps.specular_f0 = [f0_ior; 3];
+    maps.specular_factor = 1.0;
     if let Some(sp) = m.specular() {
         let color = sp.specular_color_factor();
-        let factor = sp.specular_factor();
-        f0_dielectric = [0, 1, 2].map(|i| (f0_ior * color[i]).min(1.0) * factor);
-        if sp.specular_texture().is_some() || sp.specular_color_texture().is_some() {
-            ignored.push("KHR_materials_specular textures".into());
-        }
-        if factor < 1.0 {
-            ignored.push(format!(
-                "specularFactor {factor} at grazing angles (F90 stays 1; F0 is scaled)"
-            ));
-        }
+        maps.specular_f0 = color.map(|c| f0_ior * c);
+        maps.specular_factor = sp.specular_factor().clamp(0.0, 1.0);
+        maps.specular = slot(
+            sp.specular_texture()
+                .map(|t| (t.texture(), t.tex_coord(), t.texture_transform())),
+            "specularTexture",
+            false,
+        );
+        maps.specular_color = slot(
+            sp.specular_color_texture()
+                .map(|t| (t.texture(), t.tex_coord(), t.texture_transform())),
+            "specularColorTexture",
+            true,
+        );
+    }
+    let f0_dielectric = maps.specular_f0.map(|c| c.min(1.0) * maps.specular_factor);
+    let f90_dielectric = maps.specular_factor;
+    if m.specular().is_some()
+        && m.transmission()
+            .is_some_and(|t| t.transmission_factor() > 0.0)
+    {
+        ignored.push(
+            "KHR_materials_specular on a transmissive material (glass reflects by the exact dielectric Fresnel of its IOR)"
+                .into(),
+        );
     }
 
-    maps.f0_dielectric = f0_dielectric;
     if maps.emissive.texture != 0 && !m.unlit() && emission.iter().any(|&c| c > 0.0) {
         ignored.push(
             "light from its emissiveTexture (the surface glows where seen, but is not sampled as a light)"
@@ -247,7 +269,7 @@ pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped
         Material {
             emission,
             ior,
-            ..metallic_roughness(base, metallic, roughness, f0_dielectric)
+            ..metallic_roughness(base, metallic, roughness, f0_dielectric, f90_dielectric)
         }
     };
     // glTF: "When this value is false, back-face culling is enabled." Glass needs its
@@ -266,7 +288,14 @@ pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped
 /// Whether a record changes anything beyond the material's own fields: a texture in
 /// some slot, or a cutoff.
 pub fn maps_used(m: &MaterialMaps) -> bool {
-    let slots: [TextureSlot; 4] = [m.base_color, m.metallic_roughness, m.normal, m.emissive];
+    let slots: [TextureSlot; 6] = [
+        m.base_color,
+        m.metallic_roughness,
+        m.normal,
+        m.emissive,
+        m.specular,
+        m.specular_color,
+    ];
     slots.iter().any(|s| s.texture != 0) || m.alpha_cutoff > 0.0
 }
 
@@ -275,7 +304,7 @@ pub fn default_material() -> Material {
     Material {
         // glTF's default is doubleSided: false.
         single_sided: 1,
-        ..metallic_roughness([1.0; 3], 1.0, 1.0, [0.04; 3])
+        ..metallic_roughness([1.0; 3], 1.0, 1.0, [0.04; 3], 1.0)
     }
 }
 
@@ -283,7 +312,8 @@ pub fn default_material() -> Material {
 pub fn default_maps() -> MaterialMaps {
     MaterialMaps {
         base_color_factor: [1.0; 4],
-        f0_dielectric: [0.04; 3],
+        specular_f0: [0.04; 3],
+        specular_factor: 1.0,
         metallic_factor: 1.0,
         roughness_factor: 1.0,
         normal_scale: 1.0,
@@ -299,16 +329,16 @@ mod tests {
     fn metallic_roughness_follows_appendix_b() {
         let base = [0.8, 0.4, 0.2];
         // Dielectric: all diffuse colour, F0 = 0.04; metal: no diffuse, F0 = base.
-        let d = metallic_roughness(base, 0.0, 0.5, [0.04; 3]);
+        let d = metallic_roughness(base, 0.0, 0.5, [0.04; 3], 1.0);
         assert_eq!((d.base_color, d.specular), (base, [0.04; 3]));
-        let m = metallic_roughness(base, 1.0, 0.5, [0.04; 3]);
+        let m = metallic_roughness(base, 1.0, 0.5, [0.04; 3], 1.0);
         assert_eq!((m.base_color, m.specular), ([0.0; 3], base));
         // Half metallic: halfway (Schlick is linear in F0, so this is exact).
-        let h = metallic_roughness(base, 0.5, 0.5, [0.04; 3]);
+        let h = metallic_roughness(base, 0.5, 0.5, [0.04; 3], 1.0);
         assert!((h.specular[0] - 0.42).abs() < 1e-6 && (h.base_color[0] - 0.4).abs() < 1e-6);
         // α = roughness², clamped; smooth surfaces get a mirror ray fading out at SMOOTH.
         assert_eq!(d.roughness, 0.25);
-        let s = metallic_roughness(base, 0.0, 0.0, [0.04; 3]);
+        let s = metallic_roughness(base, 0.0, 0.0, [0.04; 3], 1.0);
         assert_eq!(
             (s.kind, s.reflectance, s.roughness),
             (gt::MAT_METAL, 1.0, gt::MIN_ROUGHNESS)

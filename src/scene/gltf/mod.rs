@@ -10,13 +10,14 @@
 //! silently dropped.
 mod accessor;
 pub mod material;
+pub mod placement;
 pub mod textures;
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 use anyhow::{anyhow, bail, Context, Result};
-use glam::{Mat4, Vec3};
+use glam::{DMat4, DVec3, Mat4, Vec3};
 
 use super::{Camera, InstancedMesh, Light, Mesh, Scene};
 use crate::gpu_types::Material;
@@ -46,6 +47,10 @@ pub struct GltfOptions {
     pub scene_index: Option<usize>,
     /// Camera to use, counted over the camera nodes of the scene in traversal order.
     pub camera: Option<usize>,
+    /// Add the headlight even when the scene has lights of its own (sample models that
+    /// expect a viewer's environment light, say). Without it, the headlight is added
+    /// only when the scene has no light that shading samples.
+    pub headlight: bool,
 }
 
 pub struct Loaded {
@@ -75,9 +80,14 @@ struct Loader<'a> {
     scene: Scene,
     /// glTF material index (None = default material) → index in `scene.materials`.
     materials: HashMap<Option<usize>, u32>,
-    cameras: Vec<(Mat4, gltf::Camera<'a>)>,
+    /// Node transforms in f64 (see [`placement`]).
+    transforms: placement::NodeTransforms,
+    /// World matrices (f64, before rebasing) of the camera nodes, in traversal order.
+    cameras: Vec<(DMat4, gltf::Camera<'a>)>,
     /// (mesh index, world matrix) of every mesh node, in traversal order.
-    mesh_uses: Vec<(usize, Mat4)>,
+    mesh_uses: Vec<(usize, DMat4)>,
+    /// The punctual lights and their nodes' world matrices.
+    light_uses: Vec<(gltf::khr_lights_punctual::Light<'a>, DMat4)>,
     visited: std::collections::HashSet<usize>,
     doc: &'a gltf::Document,
     textures: textures::TextureSet<'a>,
@@ -173,8 +183,10 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
             background: Vec3::ZERO,
         },
         materials: HashMap::new(),
+        transforms: placement::NodeTransforms::new(placement::raw_json(&bytes).as_ref()),
         cameras: Vec::new(),
         mesh_uses: Vec::new(),
+        light_uses: Vec::new(),
         visited: Default::default(),
         doc: &doc,
         textures: textures::TextureSet::new(&buffers, base),
@@ -182,9 +194,20 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
         warnings,
     };
     for node in gscene.nodes() {
-        l.visit(&node, Mat4::IDENTITY, 0)?;
+        l.visit(&node, DMat4::IDENTITY, 0)?;
     }
-    l.place_meshes(&doc)?;
+    if let Some(i) = opts.camera {
+        if i >= l.cameras.len() {
+            bail!("--camera {i}: the scene has {} camera(s)", l.cameras.len());
+        }
+    }
+    // Everything becomes f32 relative to this point (see `placement`).
+    let origin = l.origin(opts.camera.unwrap_or(0));
+    let lights = std::mem::take(&mut l.light_uses);
+    for (light, world) in lights {
+        l.add_light(&light, placement::rebased(&world, origin));
+    }
+    l.place_meshes(&doc, origin)?;
     for w in l.late_warnings.take() {
         l.warnings.add(w);
     }
@@ -209,9 +232,17 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
     if l.scene.triangle_count() == 0 {
         l.warnings.add("the scene has no triangles to render");
     }
-    l.choose_camera(opts)?;
-    if l.scene.lights.is_empty() {
-        // No lights: a headlight, giving irradiance π at the centre of the geometry, so a
+    l.choose_camera(opts, origin)?;
+    // The headlight stands in for lights only where the scene has none that shading
+    // samples: no punctual light and no emissive surface that is an area light. A scene
+    // lit by its emitters (a Cornell box with an emissive lamp) gets nothing added.
+    // Surfaces under an emissive texture glow where seen but are not sampled as lights,
+    // so a scene lit by those alone still gets the headlight (said in the warning).
+    let sampled_lights =
+        !l.scene.lights.is_empty() || !crate::scene::area_lights::collect(&l.scene).is_empty();
+    let glows = crate::scene::area_lights::anything_emits(&l.scene);
+    if opts.headlight || !sampled_lights {
+        // A headlight, giving irradiance π at the centre of the geometry, so a
         // white Lambert surface there facing it shows radiance ≈ 1. It sits a tenth of
         // the viewing distance above the eye rather than at it: a light at the eye sends
         // every shadow ray back along its camera ray, grazing every silhouette the camera
@@ -228,8 +259,17 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
             intensity: std::f32::consts::PI * d2,
             range: None,
         });
-        l.warnings
-            .add("the scene has no lights: added a headlight just above the camera");
+        if sampled_lights {
+            // Asked for with --headlight: nothing to warn about.
+        } else if glows {
+            l.warnings.add(
+                "the scene's only emitters have emissive textures, which glow where seen but \
+                 are not sampled as lights: added a headlight just above the camera",
+            );
+        } else {
+            l.warnings
+                .add("nothing in the scene emits light: added a headlight just above the camera");
+        }
     }
     let Loader {
         scene, warnings, ..
@@ -260,7 +300,7 @@ fn validate(doc: &gltf::Document) -> Result<()> {
 }
 
 impl<'a> Loader<'a> {
-    fn visit(&mut self, node: &gltf::Node<'a>, parent: Mat4, depth: u32) -> Result<()> {
+    fn visit(&mut self, node: &gltf::Node<'a>, parent: DMat4, depth: u32) -> Result<()> {
         // glTF nodes form a forest: a node reached twice (a cycle, or two parents, which
         // could make the walk exponential) is invalid.
         if !self.visited.insert(node.index()) {
@@ -272,21 +312,23 @@ impl<'a> Loader<'a> {
                 node.index()
             );
         }
-        let local = Mat4::from_cols_array_2d(&node.transform().matrix());
+        let local = self
+            .transforms
+            .local(node.index(), node.transform().matrix());
         let world = parent * local;
-        if !world.is_finite() {
+        if !world.is_finite() || !world.as_mat4().is_finite() {
             bail!("node {} has a non-finite transform", node.index());
         }
         if let Some(mesh) = node.mesh() {
             // A singular matrix flattens the mesh and has no normal matrix: skip it.
-            if world.determinant().abs() <= f32::MIN_POSITIVE {
+            if world.determinant().abs() <= f32::MIN_POSITIVE as f64 {
                 self.warnings.add(format!(
                     "node {} has a singular transform: its mesh is skipped",
                     node.index()
                 ));
             } else if let Some(ext) = node.extension_value("EXT_mesh_gpu_instancing") {
                 for m in self.gpu_instances(ext, node.index())? {
-                    self.mesh_uses.push((mesh.index(), world * m));
+                    self.mesh_uses.push((mesh.index(), world * m.as_dmat4()));
                 }
             } else {
                 self.mesh_uses.push((mesh.index(), world));
@@ -300,7 +342,7 @@ impl<'a> Loader<'a> {
             self.cameras.push((world, camera));
         }
         if let Some(light) = node.light() {
-            self.add_light(&light, world);
+            self.light_uses.push((light, world));
         }
         for child in node.children() {
             self.visit(&child, world, depth + 1)?;
@@ -417,10 +459,13 @@ impl<'a> Loader<'a> {
     /// A mesh used by one node is transformed into world space; a mesh used by several
     /// is instanced: stored once in object space, placed by each node's world matrix
     /// (a two-level BVH), so memory scales with the unique geometry.
-    fn place_meshes(&mut self, doc: &'a gltf::Document) -> Result<()> {
+    fn place_meshes(&mut self, doc: &'a gltf::Document, origin: DVec3) -> Result<()> {
         let mut by_mesh: BTreeMap<usize, Vec<Mat4>> = BTreeMap::new();
         for (m, world) in std::mem::take(&mut self.mesh_uses) {
-            by_mesh.entry(m).or_default().push(world);
+            by_mesh
+                .entry(m)
+                .or_default()
+                .push(placement::rebased(&world, origin));
         }
         for (index, worlds) in by_mesh {
             let mesh = doc.meshes().nth(index).expect("validated mesh index");
@@ -465,6 +510,15 @@ impl<'a> Loader<'a> {
                 bail!("{}: POSITION is not a VEC3 accessor", what());
             }
             let positions: Vec<Vec3> = pos.chunks_exact(3).map(Vec3::from_slice).collect();
+            if let Some((largest, extent)) = placement::far_from_its_extent(&positions) {
+                self.warnings.add(format!(
+                    "{}: its vertex coordinates reach {largest:.3e} for an extent of {extent:.3e}; \
+                     stored as f32 in the file they resolve the mesh only to {:.1e} (place a mesh \
+                     far away with its node's transform instead: that is read in f64)",
+                    what(),
+                    largest * f32::EPSILON
+                ));
+            }
             let normals = match prim.get(&gltf::Semantic::Normals) {
                 Some(acc) => {
                     let n = accessor::read_floats(&acc, self.buffers).with_context(what)?;
@@ -659,17 +713,58 @@ impl<'a> Loader<'a> {
         }
     }
 
-    fn choose_camera(&mut self, opts: &GltfOptions) -> Result<()> {
-        if let Some(i) = opts.camera {
-            if i >= self.cameras.len() {
-                bail!(
-                    "--camera {i}: the scene has {} camera(s)",
-                    self.cameras.len()
-                );
+    /// The point the world is rebased on, in f64 world coordinates: the eye of the
+    /// camera `pick` if there is one, else the centre of the meshes' bounds (from their
+    /// POSITION accessors' min/max, placed by each use's world matrix), else the origin.
+    fn origin(&self, pick: usize) -> DVec3 {
+        if let Some((world, _)) = self.cameras.get(pick) {
+            return world.transform_point3(DVec3::ZERO);
+        }
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for (index, world) in &self.mesh_uses {
+            let Some(mesh) = self.doc.meshes().nth(*index) else {
+                continue;
+            };
+            for prim in mesh.primitives() {
+                let Some(acc) = prim.get(&gltf::Semantic::Positions) else {
+                    continue;
+                };
+                let corner = |v: Option<gltf::json::Value>| -> Option<DVec3> {
+                    let a = v?;
+                    let a = a.as_array()?;
+                    Some(DVec3::new(
+                        a.first()?.as_f64()?,
+                        a.get(1)?.as_f64()?,
+                        a.get(2)?.as_f64()?,
+                    ))
+                };
+                let (Some(mlo), Some(mhi)) = (corner(acc.min()), corner(acc.max())) else {
+                    continue;
+                };
+                for k in 0..8 {
+                    let c = DVec3::select(
+                        glam::BVec3::new(k & 1 != 0, k & 2 != 0, k & 4 != 0),
+                        mhi,
+                        mlo,
+                    );
+                    let w = world.transform_point3(c);
+                    lo = lo.min(w);
+                    hi = hi.max(w);
+                }
             }
         }
+        if lo.is_finite() && hi.is_finite() {
+            (lo + hi) * 0.5
+        } else {
+            DVec3::ZERO
+        }
+    }
+
+    fn choose_camera(&mut self, opts: &GltfOptions, origin: DVec3) -> Result<()> {
         let pick = opts.camera.unwrap_or(0);
         if let Some((world, cam)) = self.cameras.get(pick) {
+            let world = placement::rebased(world, origin);
             // glTF cameras look down their node's −Z with +Y up.
             let eye = world.transform_point3(Vec3::ZERO);
             let forward = world.transform_vector3(-Vec3::Z);
@@ -786,6 +881,38 @@ pub fn triangulate(mode: gltf::mesh::Mode, idx: &[u32]) -> Vec<[u32; 3]> {
 mod tests {
     use super::*;
 
+    #[test]
+    fn emitters_alone_light_a_scene_and_far_scenes_are_rebased_on_the_camera() {
+        let dir = std::env::temp_dir().join(format!("ashray-gltf-far-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let far =
+            crate::stability::far_gltf::write_scene(&dir, "far", [6378137.3, -1e7, 6.4e6], 1.0);
+        let loaded = load(&far, &GltfOptions::default()).unwrap();
+        // Lit by its emissive lamp only: no headlight, no warning about one.
+        assert!(loaded.scene.lights.is_empty(), "{:?}", loaded.scene.lights);
+        assert!(
+            !loaded.warnings.iter().any(|w| w.contains("headlight")),
+            "{:?}",
+            loaded.warnings
+        );
+        // The world is rebased on the camera: it sits at the origin, and the geometry
+        // a few units from it, with all of f32's digits for the detail.
+        assert_eq!(loaded.scene.camera.eye, Vec3::ZERO);
+        let lamp = loaded.scene.meshes.last().unwrap();
+        assert!(
+            lamp.positions.iter().all(|p| p.length() < 10.0),
+            "{:?}",
+            lamp.positions
+        );
+        // Asked for, the headlight comes even so.
+        let opts = GltfOptions {
+            headlight: true,
+            ..Default::default()
+        };
+        assert_eq!(load(&far, &opts).unwrap().scene.lights.len(), 1);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
     /// A .gltf + .bin pair in a temp folder: one triangle, used by `nodes` (JSON).
     fn write_scene(name: &str, nodes: &str, scene_nodes: &str) -> std::path::PathBuf {
         let dir = std::env::temp_dir().join(format!("ashray-gltf-{name}-{}", std::process::id()));
@@ -815,11 +942,13 @@ mod tests {
             r#"[{"translation":[10,0,0],"scale":[2,2,2],"children":[1]},{"translation":[0,1,0],"mesh":0}]"#,
             "[0]",
         );
+        // Without a camera the world is rebased on the centre of the geometry's bounds,
+        // (11, 3, 0): the vertices (10, 2, 0), (12, 2, 0), (10, 4, 0) land 11, 3, 0 lower.
         let scene = load(&path, &GltfOptions::default()).unwrap().scene;
         let p = &scene.meshes[0].positions;
-        assert_eq!(p[0], Vec3::new(10.0, 2.0, 0.0));
-        assert_eq!(p[1], Vec3::new(12.0, 2.0, 0.0));
-        assert_eq!(p[2], Vec3::new(10.0, 4.0, 0.0));
+        assert_eq!(p[0], Vec3::new(-1.0, -1.0, 0.0));
+        assert_eq!(p[1], Vec3::new(1.0, -1.0, 0.0));
+        assert_eq!(p[2], Vec3::new(-1.0, 1.0, 0.0));
     }
 
     #[test]
