@@ -132,7 +132,7 @@ step() {
   return "$rc"
 }
 
-step devices 60 "$bin" devices --json
+step devices 30 "$bin" devices --json
 cp "$out/devices.log" "$out/devices.json"
 "$bin" devices >"$out/devices.txt" 2>&1
 sed 's/^/    /' "$out/devices.txt" >>"$summary"
@@ -161,7 +161,7 @@ unset ASHRAY_SYNC_VALIDATION
 # Speed: no validation; every device; the built-in suite plus the benchmark meshes.
 meshes_csv="$(printf '%s,' "$kit"/assets/{bunny,dragon-100k,buddha-100k,conference}.glb)"
 size="${DEVICE_CHECK_BENCH_SIZE:-1920x1080}"
-step bench 240 "$bin" bench --device all --width "${size%x*}" --height "${size#*x}" --runs 5 --warmup 1 \
+step bench 210 "$bin" bench --device all --width "${size%x*}" --height "${size#*x}" --runs 5 --warmup 1 \
   --scenes "$builtins,${meshes_csv%,}" \
   --json "$out/bench.json" --markdown "$out/bench.md"
 if [ -f "$out/bench.md" ]; then
