@@ -238,7 +238,15 @@ fn with_feature(spec: Specialization, s: &RenderSettings) -> Vec<(String, Specia
     out
 }
 
+/// Loads the named scenes (built-in names or glTF files); no names: every built-in scene.
 pub(crate) fn load(names: &[String]) -> Result<Vec<(String, Scene)>> {
+    let all: Vec<String>;
+    let names = if names.is_empty() {
+        all = builtin::BUILTINS.iter().map(|b| b.0.to_string()).collect();
+        &all[..]
+    } else {
+        names
+    };
     let mut scenes = Vec::new();
     for n in names {
         let arg = if builtin::BUILTINS.iter().any(|b| b.0 == n) {
@@ -279,11 +287,6 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     );
     check_writable(&a.json)?;
     check_writable(&a.markdown)?;
-    let names: Vec<String> = if a.scenes.is_empty() {
-        builtin::BUILTINS.iter().map(|b| b.0.to_string()).collect()
-    } else {
-        a.scenes.clone()
-    };
     let settings = RenderSettings {
         width: a.width,
         height: a.height,
@@ -293,7 +296,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         ..Default::default()
     };
     settings.validate()?;
-    let scenes = load(&names)?;
+    let scenes = load(&a.scenes)?;
     let devices = VulkanContext::list_devices()?;
     let chosen: Vec<Option<String>> = match a.device.as_deref() {
         Some("all") => {

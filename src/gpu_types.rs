@@ -262,6 +262,21 @@ pub struct MaterialMaps {
     pub _pad: [u32; 3],
 }
 
+impl MaterialMaps {
+    /// Every texture slot of the record (the list the per-hit evaluation, the UV-set
+    /// choice and the scene's validation go over).
+    pub fn slots(&self) -> [TextureSlot; 6] {
+        [
+            self.base_color,
+            self.metallic_roughness,
+            self.normal,
+            self.emissive,
+            self.specular,
+            self.specular_color,
+        ]
+    }
+}
+
 impl Default for MaterialMaps {
     /// No textures (identity transforms), zero factors, but `specular_factor = 1`.
     fn default() -> Self {

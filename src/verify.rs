@@ -59,14 +59,6 @@ fn non_finite(img: &Image) -> usize {
 }
 
 pub fn run(a: &VerifyArgs) -> Result<()> {
-    let names: Vec<String> = if a.scenes.is_empty() {
-        ashray::scene::builtin::BUILTINS
-            .iter()
-            .map(|b| b.0.to_string())
-            .collect()
-    } else {
-        a.scenes.clone()
-    };
     let settings = RenderSettings {
         width: a.width,
         height: a.height,
@@ -75,7 +67,7 @@ pub fn run(a: &VerifyArgs) -> Result<()> {
         ..Default::default()
     };
     settings.validate()?;
-    let scenes = crate::bench::load(&names)?;
+    let scenes = crate::bench::load(&a.scenes)?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("{}: cannot create the output folder", a.out.display()))?;
     let ctx = crate::context_for(&a.dev)?;

@@ -355,14 +355,7 @@ impl Scene {
             }
         }
         for (i, mm) in self.material_maps.iter().enumerate() {
-            let slots = [
-                mm.base_color,
-                mm.metallic_roughness,
-                mm.normal,
-                mm.emissive,
-                mm.specular,
-                mm.specular_color,
-            ];
+            let slots = mm.slots();
             if let Some(s) = slots
                 .iter()
                 .find(|s| s.texture as usize > self.textures.len() || s.texcoord > 1)

@@ -130,14 +130,7 @@ pub fn apply_maps(
     let textured = !scene.texcoords.is_empty();
     // The hit's UV and geometric level of detail per UV set, once per hit, for the sets
     // some textured slot reads (`hit_uvs` in maps.glsl).
-    let slots = [
-        mm.base_color,
-        mm.metallic_roughness,
-        mm.normal,
-        mm.emissive,
-        mm.specular,
-        mm.specular_color,
-    ];
+    let slots = mm.slots();
     let per_set: [Option<(V2, R)>; 2] = [0, 1].map(|k| {
         let used = slots
             .iter()

@@ -12,7 +12,7 @@
 //! Fresnel term. Everything a material sets that the mapping cannot honour is
 //! reported as a warning.
 use super::textures::TextureSet;
-use crate::gpu_types::{self as gt, Material, MaterialMaps, TextureSlot};
+use crate::gpu_types::{self as gt, Material, MaterialMaps};
 
 /// Blinn-Phong exponent for a glTF roughness: α = roughness² (the glTF convention),
 /// m = 2/α² − 2 (the usual Blinn-Phong ↔ Beckmann correspondence, Walter et al. 2007),
@@ -288,15 +288,7 @@ pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped
 /// Whether a record changes anything beyond the material's own fields: a texture in
 /// some slot, or a cutoff.
 pub fn maps_used(m: &MaterialMaps) -> bool {
-    let slots: [TextureSlot; 6] = [
-        m.base_color,
-        m.metallic_roughness,
-        m.normal,
-        m.emissive,
-        m.specular,
-        m.specular_color,
-    ];
-    slots.iter().any(|s| s.texture != 0) || m.alpha_cutoff > 0.0
+    m.slots().iter().any(|s| s.texture != 0) || m.alpha_cutoff > 0.0
 }
 
 /// glTF's default material (no `material` on a primitive): white, metallic 1, roughness 1.
