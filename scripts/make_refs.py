@@ -830,7 +830,7 @@ def convert_material(doc, index, folder):
         # No specular term at all (F0 = F90 = 0): Lambert.
         return {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": rgb(base)}}, emission
     assert rough == 0.0 or rough >= 0.25 or not STRICT_ROUGHNESS, \
-        "0 < roughness < 0.25: ashray fades a mirror ray there (docs/oracle.md); not compared"
+        "0 < roughness < 0.25: ashray adds a mirror ray of the whole scene there (docs/oracle.md); not compared"
     return {"type": "gltf_pbr", "base_color": texture or rgb([1, 1, 1]),
             "fr": float(base[0]), "fg": float(base[1]), "fb": float(base[2]),
             "metallic": float(metallic), "roughness": float(rough),

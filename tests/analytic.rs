@@ -590,3 +590,144 @@ fn index_matched_glass_is_invisible() {
     assert_agrees("ior1-cpu", &c, &c0);
     paths.finish();
 }
+
+#[test]
+fn smooth_metal_reflects_a_lamps_whole_energy_at_every_roughness() {
+    // A glTF metal plane (metallic 1, base 0.8) under a small one-sided lamp facing it,
+    // seen straight down by an orthographic camera through the lamp's culled back.
+    // Below roughness 0.25 a mirror ray of weight `reflectance = 1 − r/0.25` shares
+    // the lamp's reflection with the GGX lobe (weight 1 − reflectance). Integrated over
+    // the plane, the reflected power does not depend on how it is shared:
+    //   ∫ L dA = Le·A_lamp·(reflectance·F(1) + (1 − reflectance)·E(α)),
+    // E(α) = ∫ f_r(l, n)·⟨n,l⟩ dω the lobe's albedo at normal view (for each lamp point
+    // the plane's cos·cos/d² dA is the solid angle seen from that point). E is brack-
+    // eted by 1-D quadrature: from below over the cone inside the viewed square, from
+    // above over the hemisphere. Bound: 2 % beyond the bracket, for the lobe's noise
+    // (about 0.5 % here: ≈ 65k light samples on the pixels near the lamp, each with a
+    // relative spread of √(A_lamp/(πα²h²)) ≤ 2.5). Before the sharing, the lamp's
+    // reflection faded with roughness (a quarter of it at 0.2), which this catches.
+    use ashray::brdf::{ggx, schlick};
+    use ashray::scene::gltf::material::metallic_roughness;
+    let paths = Paths::new();
+    let (f0, le, h, w, half) = (0.8f64, 10.0f64, 1.0f64, 0.05f64, 1.05f64);
+    let px = 84u32; // pixels 0.025 wide: the lamp's edges lie on pixel edges
+    let s = RenderSettings {
+        width: px,
+        height: px,
+        spp: 16,
+        light_samples: 64,
+        max_depth: 1,
+        min_throughput: 0.0,
+        ..Default::default()
+    };
+    let pixel_area = (2.0 * half / px as f64).powi(2);
+    let albedo = |alpha: f64, theta_max: f64| {
+        let n = 200_000;
+        let dt = theta_max / n as f64;
+        (0..n)
+            .map(|i| {
+                let t = (i as f64 + 0.5) * dt;
+                let l = DVec3::new(t.sin(), t.cos(), 0.0);
+                ggx(alpha, DVec3::Y, l, DVec3::Y, |c| schlick(f0, c)) * t.cos() * t.sin()
+            })
+            .sum::<f64>()
+            * 2.0
+            * PI
+            * dt
+    };
+    for r in [0.0f32, 0.15, 0.2, 0.24, 0.25, 0.3] {
+        let mut scene = empty_scene(ortho(
+            Vec3::new(0.0, 6.0, 0.0),
+            Vec3::ZERO,
+            Vec3::Z,
+            half as f32,
+        ));
+        let metal = metallic_roughness([f0 as f32; 3], 1.0, r, [0.04; 3], 1.0);
+        let (refl, alpha) = (metal.reflectance as f64, metal.roughness as f64);
+        scene.materials.push(metal);
+        scene.materials.push(Material {
+            single_sided: 1,
+            ..builtin::emissive([le as f32; 3])
+        });
+        scene.planes.push(Plane {
+            point: Vec3::ZERO,
+            normal: Vec3::Y,
+            material: 0,
+        });
+        let v = |x: f64, z: f64| Vec3::new(x as f32, h as f32, z as f32);
+        // Wound so that its front faces down, towards the plane.
+        scene
+            .meshes
+            .push(builtin::quad(v(-w, -w), v(w, -w), v(w, w), v(-w, w), 1));
+        let lamp = le * (2.0 * w).powi(2);
+        let lobe = |theta_max: f64| (1.0 - refl) * albedo(alpha, theta_max);
+        let lo = lamp * (refl * f0 + lobe(((half - w) / h).atan()));
+        let hi = lamp * (refl * f0 + lobe(PI / 2.0));
+        for (who, img) in paths.both(&scene, &s) {
+            let got: f64 = img.pixels.iter().map(|p| p[0] as f64).sum::<f64>() * pixel_area;
+            assert!(
+                got >= 0.98 * lo && got <= 1.02 * hi,
+                "{who}, roughness {r}: reflected power {got:.5}, expected [{lo:.5}, {hi:.5}] \
+                 (mirror weight {refl:.3}, GGX α {alpha:.4})"
+            );
+        }
+    }
+    paths.finish();
+}
+
+#[test]
+fn gltf_glass_reflects_a_point_light_by_the_ggx_lobe_with_dielectric_fresnel() {
+    // A transmissive glTF surface of roughness 0.5 under a point light, camera and
+    // light near the mirror configuration, direct light only (max depth 0):
+    // L = F_dielectric(⟨v,h⟩; 1 → 1.5)·D·V·⟨n,l⟩·I/d², GGX with α = roughness² and
+    // height-correlated Smith V, in f64 on the pixel's own camera ray. Bound: 1e-4
+    // relative; the f32 chain of D and V (a few dozen operations, 6e-8 each) stays far
+    // below it, and a Blinn-Phong or Schlick stand-in misses by percent.
+    use ashray::brdf::{fresnel_dielectric, ggx};
+    use ashray::scene::gltf::material::transmissive;
+    let paths = Paths::new();
+    let (intensity, roughness, ior) = (9.0f64, 0.5f32, 1.5f64);
+    let camera = Camera {
+        eye: Vec3::new(0.0, 1.0, -3.0),
+        center: Vec3::new(0.0, 0.0, 0.0),
+        up: Vec3::Y,
+        fovy_deg: 30.0,
+        ortho_half_height: None,
+    };
+    let mut scene = empty_scene(camera);
+    scene
+        .materials
+        .push(transmissive([1.0; 3], roughness, ior as f32));
+    scene.planes.push(Plane {
+        point: Vec3::ZERO,
+        normal: Vec3::Y,
+        material: 0,
+    });
+    let light = DVec3::new(0.2f32 as f64, 1.2f32 as f64, 3.0);
+    scene.lights.push(Light::Point {
+        position: light.as_vec3(),
+        color: Vec3::ONE,
+        intensity: intensity as f32,
+        range: None,
+    });
+    let s = one_spp(24, 24);
+    let alpha = (roughness as f64).powi(2);
+    let camera_ray = camera_rays(&scene, &s);
+    let expected = |x, y| {
+        let (o, d) = camera_ray(x, y);
+        if d.y >= 0.0 {
+            return None;
+        }
+        let p = o + (-o.y / d.y) * d;
+        let to = light - p;
+        let d2 = to.length_squared();
+        let l = to / d2.sqrt();
+        let f = ggx(alpha, DVec3::Y, l, -d, |c| fresnel_dielectric(c, 1.0, ior));
+        Some(f * l.y * intensity / d2)
+    };
+    for (who, img) in paths.both(&scene, &s) {
+        let (err, at) = max_rel_error(&img, expected);
+        assert!(err < 1e-4, "{who}: relative error {err:.2e} at {at:?}");
+    }
+    paths.finish();
+}

@@ -260,7 +260,7 @@ fn feature_detection_is_exact_on_gltf_files() {
         SceneFeatures {
             glass: true,
             lambert: true,
-            blinn_phong: true, // the glass's highlight
+            fresnel_dielectric: true, // the glass's GGX highlight
             emission: true,
             material_maps: true,
             textures: 8,

@@ -139,18 +139,19 @@ bool has_lobe(Material m) {
 }
 
 // f_r·<n,l> for a light in direction l with <n,l> > 0. kd is the diffuse part k_d/π
-// (zero for metals and glass); `lobe` false leaves the specular lobe out (see
-// direct_light: materials with a mirror ray get the lobe from point lights only).
-vec3 brdf_cos(Material m, vec3 kd, vec3 n, vec3 l, vec3 v, bool lobe) {
+// (zero for metals and glass); the specular lobe is scaled by lobe_weight, 0 leaving it
+// out (see direct_light: a mirror ray carries part or all of an area light's reflection).
+vec3 brdf_cos(Material m, vec3 kd, vec3 n, vec3 l, vec3 v, float lobe_weight) {
     float nl = dot(n, l);
     float nv = dot(n, v);
     vec3 f = kd * nl;
     bool fres = has_fresnel(m);
-    if (nv <= 0.0 || !(fres || (lobe && has_lobe(m)))) return f;
+    bool lobe = lobe_weight > 0.0 && has_lobe(m);
+    if (nv <= 0.0 || !(fres || lobe)) return f;
     vec3 h = normalize(l + v);  // l + v != 0: <n,l> > 0 and <n,v> > 0
     // Fresnel of a microfacet reflection is evaluated at <v,h> (= <l,h>).
     vec3 F = fresnel_term(m, dot(v, h));
     if (fres) f *= vec3(1.0) - F;
-    if (lobe && has_lobe(m)) f += F * lobe_cos(m, n, l, v, h, nl, nv);
+    if (lobe) f += lobe_weight * F * lobe_cos(m, n, l, v, h, nl, nv);
     return f;
 }

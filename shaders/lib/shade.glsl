@@ -87,14 +87,14 @@ SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
 // One light's contribution: f_r<n,l> · E · visibility, for a light in direction l at
 // distance dist giving irradiance E (normal to l) at the surface.
 vec3 light_contribution(SurfacePoint s, vec3 v, vec3 origin, Material m, vec3 kd, vec3 l,
-                        float dist, vec3 irradiance, bool lobe, inout uint shadow_rays) {
+                        float dist, vec3 irradiance, float lobe_weight, inout uint shadow_rays) {
     // Also require the light above the geometric surface, so that smooth shading
     // normals never let light through to the unlit side.
     if (dot(s.ns, l) <= 0.0 || dot(s.ng, l) <= 0.0) return vec3(0.0);
     shadow_rays++;
     // Hard shadows: any surface blocks, glass included.
     if (trace_ray(origin, l, dist, true).index != NO_HIT) return vec3(0.0);
-    return brdf_cos(m, kd, s.ns, l, v, lobe) * irradiance;
+    return brdf_cos(m, kd, s.ns, l, v, lobe_weight) * irradiance;
 }
 
 // The largest float below 1: remapped uniforms stay in [0, 1).
@@ -148,24 +148,30 @@ vec3 direct_light(SurfacePoint s, vec3 v, Material m, uint pixel, uint smp, uint
             }
             // Outside the cone or the range: no light, and no shadow ray spent on it.
             if (irradiance == vec3(0.0)) continue;
-            sum += light_contribution(s, v, origin, m, kd, l, dist, irradiance, true, shadow_rays);
+            sum += light_contribution(s, v, origin, m, kd, l, dist, irradiance, 1.0, shadow_rays);
         }
     }
     if (HAS_DIRECTIONAL_LIGHTS) {
         for (uint i = pc.num_point_lights; i < num_lights(); i++) {
             Light light = load_light(i);
             sum += light_contribution(s, v, origin, m, kd, light.position, INF,
-                                      light.intensity, true, shadow_rays);
+                                      light.intensity, 1.0, shadow_rays);
         }
     }
     // Materials that trace a mirror ray (metal, coat, glass) see area lights through
-    // that ray; their lobe here would count the same light twice, so only their
-    // diffuse part samples area lights. Point lights cannot be hit by a ray: the lobe
-    // stays for them.
-    bool area_lobe = lobe && m.kind == MAT_DIFFUSE;
+    // that ray; their lobe here would count the same light twice. A glTF smooth
+    // surface (a metal with a Fresnel mode) weights its mirror ray by its reflectance
+    // and the lobe by the rest, so the two share a lamp's reflection and it neither
+    // fades nor jumps as roughness crosses SMOOTH_ROUGHNESS; other mirrors, coats and
+    // glass leave the lobe to the ray. Point lights cannot be hit by a ray: the lobe
+    // stays whole for them.
+    float area_lobe = !lobe ? 0.0
+                    : m.kind == MAT_DIFFUSE ? 1.0
+                    : (m.kind == MAT_METAL && has_fresnel(m)) ? 1.0 - m.reflectance
+                    : 0.0;
     // (The full pipeline runs this on scenes without area lights too: count is 0.)
     uint count = HAS_AREA_LIGHTS ? num_area_lights() : 0u;
-    if (HAS_AREA_LIGHTS && count > 0u && (kd != vec3(0.0) || area_lobe)) {
+    if (HAS_AREA_LIGHTS && count > 0u && (kd != vec3(0.0) || area_lobe > 0.0)) {
         uint n = pc.light_samples;
         uint nx = uint(sqrt(float(n)));
         bool grid = nx * nx == n;

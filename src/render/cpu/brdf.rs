@@ -122,12 +122,13 @@ pub fn has_lobe(m: &Material) -> bool {
 }
 
 /// `f_r·⟨n,l⟩` (`brdf_cos` in brdf.glsl).
-pub fn brdf_cos(m: &Material, kd: V3, n: V3, l: V3, v: V3, lobe: bool) -> V3 {
+pub fn brdf_cos(m: &Material, kd: V3, n: V3, l: V3, v: V3, lobe_weight: R) -> V3 {
     let nl = n.dot(l);
     let nv = n.dot(v);
     let mut f = kd * nl;
     let fres = has_fresnel(m);
-    if nv <= 0.0 || !(fres || (lobe && has_lobe(m))) {
+    let lobe = lobe_weight > 0.0 && has_lobe(m);
+    if nv <= 0.0 || !(fres || lobe) {
         return f;
     }
     let h = (l + v).normalize();
@@ -135,8 +136,8 @@ pub fn brdf_cos(m: &Material, kd: V3, n: V3, l: V3, v: V3, lobe: bool) -> V3 {
     if fres {
         f *= V3::ONE - ff;
     }
-    if lobe && has_lobe(m) {
-        f += ff * lobe_cos(m, n, l, v, h, nl, nv);
+    if lobe {
+        f += lobe_weight * ff * lobe_cos(m, n, l, v, h, nl, nv);
     }
     f
 }
@@ -198,7 +199,7 @@ mod tests {
                     (0.1, 0.0, 0.1, 3.1),
                 ] {
                     let (l, v) = (dir(tl, pl), dir(tv, pv));
-                    let got = brdf_cos(&m, V3::ZERO, n, l, v, true).x as f64 / l.z as f64;
+                    let got = brdf_cos(&m, V3::ZERO, n, l, v, 1.0).x as f64 / l.z as f64;
                     let (ld, vd, nd) = (d(l), d(v), DVec3::Z);
                     let want = match model {
                         gt::MODEL_PHONG => crate::brdf::phong(1.0, 20.0, nd, ld, vd),

@@ -143,7 +143,7 @@ fn light_contribution(
     l: V3,
     dist: R,
     irradiance: V3,
-    lobe: bool,
+    lobe_weight: R,
     shadow_rays: &mut u32,
 ) -> V3 {
     if s.ns.dot(l) <= 0.0 || s.ng.dot(l) <= 0.0 {
@@ -153,7 +153,7 @@ fn light_contribution(
     if trace_ray(scene, pc, origin, l, dist, true).index != NO_HIT {
         return V3::ZERO;
     }
-    brdf_cos(m, kd, s.ns, l, v, lobe) * irradiance
+    brdf_cos(m, kd, s.ns, l, v, lobe_weight) * irradiance
 }
 
 /// Direction, distance and irradiance of a point or spot light at `p`: `I/d²` times
@@ -215,28 +215,21 @@ fn direct_light(
     let (points, directionals) = scene.lights.split_at(pc.num_point_lights as usize);
     for light in points {
         if let Some((l, dist, e)) = positional_irradiance(light, s.p) {
-            sum += light_contribution(
-                scene,
-                pc,
-                s,
-                v,
-                origin,
-                m,
-                kd,
-                l,
-                dist,
-                e,
-                true,
-                shadow_rays,
-            );
+            sum += light_contribution(scene, pc, s, v, origin, m, kd, l, dist, e, 1.0, shadow_rays);
         }
     }
     for light in directionals {
         let (l, e) = (v3(light.position), v3(light.intensity));
-        sum += light_contribution(scene, pc, s, v, origin, m, kd, l, INF, e, true, shadow_rays);
+        sum += light_contribution(scene, pc, s, v, origin, m, kd, l, INF, e, 1.0, shadow_rays);
     }
-    let area_lobe = lobe && m.kind == gt::MAT_DIFFUSE;
-    if !scene.area_lights.is_empty() && (kd != V3::ZERO || area_lobe) {
+    // The lobe's share of an area light's reflection (see shade.glsl).
+    let area_lobe: R = match m.kind {
+        _ if !lobe => 0.0,
+        gt::MAT_DIFFUSE => 1.0,
+        gt::MAT_METAL if has_fresnel(m) => 1.0 - m.reflectance as R,
+        _ => 0.0,
+    };
+    if !scene.area_lights.is_empty() && (kd != V3::ZERO || area_lobe > 0.0) {
         let n = pc.light_samples;
         let nx = (n as R).sqrt() as u32;
         let grid = nx * nx == n;

@@ -14,15 +14,6 @@
 use super::textures::TextureSet;
 use crate::gpu_types::{self as gt, Material, MaterialMaps};
 
-/// Blinn-Phong exponent for a glTF roughness: α = roughness² (the glTF convention),
-/// m = 2/α² − 2 (the usual Blinn-Phong ↔ Beckmann correspondence, Walter et al. 2007),
-/// clamped to [1, 10000] so that roughness 1 stays a broad lobe and roughness 0 finite.
-/// Used for the highlight of glass, whose direct light is not the GGX model.
-pub fn blinn_exponent(roughness: f32) -> f32 {
-    let a = (roughness * roughness).max(1e-4);
-    (2.0 / (a * a) - 2.0).clamp(1.0, 10_000.0)
-}
-
 /// GGX α for a glTF roughness: roughness², at least [`gt::MIN_ROUGHNESS`].
 pub fn ggx_alpha(roughness: f32) -> f32 {
     (roughness * roughness).max(gt::MIN_ROUGHNESS)
@@ -63,6 +54,24 @@ pub fn metallic_roughness(
         fresnel: gt::FRESNEL_SCHLICK,
         roughness: ggx_alpha(roughness),
         ior: 1.5,
+        ..Default::default()
+    }
+}
+
+/// A transmissive material (KHR_materials_transmission): smooth glass, tinted by
+/// `base`, reflecting and refracting by the exact dielectric Fresnel of `ior`. Point
+/// and directional lights reflect in it as in any glTF surface, through the GGX lobe
+/// of α = roughness² with that same Fresnel: a glint of energy F·E when smooth, the
+/// delta limit of Appendix B's specular term. (The transmission itself stays smooth.)
+pub fn transmissive(base: [f32; 3], roughness: f32, ior: f32) -> Material {
+    Material {
+        base_color: base,
+        kind: gt::MAT_GLASS,
+        ior,
+        specular: [1.0; 3],
+        model: gt::MODEL_GGX,
+        fresnel: gt::FRESNEL_DIELECTRIC,
+        roughness: ggx_alpha(roughness),
         ..Default::default()
     }
 }
@@ -256,14 +265,9 @@ pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped
             ));
         }
         Material {
-            base_color: base,
-            kind: gt::MAT_GLASS,
-            ior,
             emission,
-            specular: [0.5; 3],
-            shininess: blinn_exponent(roughness),
             attenuation,
-            ..Default::default()
+            ..transmissive(base, roughness, ior)
         }
     } else {
         Material {
@@ -336,14 +340,5 @@ mod tests {
             (gt::MAT_METAL, 1.0, gt::MIN_ROUGHNESS)
         );
         assert_eq!(d.kind, gt::MAT_DIFFUSE);
-    }
-
-    #[test]
-    fn exponent_falls_with_roughness() {
-        assert_eq!(blinn_exponent(1.0), 1.0);
-        assert_eq!(blinn_exponent(0.0), 10_000.0);
-        assert!(blinn_exponent(0.3) > blinn_exponent(0.5));
-        // α = 0.25 → 2/0.0625 − 2 = 30.
-        assert!((blinn_exponent(0.5) - 30.0).abs() < 1e-3);
     }
 }
