@@ -114,6 +114,11 @@ struct RenderArgs {
     /// default one is added only when the scene has no light that shading samples).
     #[arg(long)]
     headlight: bool,
+    /// glTF: a folder besides the scene's own that its buffer and image URIs may name
+    /// files in (repeatable). Without it, a URI that resolves outside the scene's folder
+    /// (by `..`, an absolute path or a symlink) is refused.
+    #[arg(long, value_name = "DIR")]
+    asset_root: Vec<std::path::PathBuf>,
     /// Render with the CPU reference instead of Vulkan.
     #[arg(long)]
     cpu: bool,
@@ -196,13 +201,17 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         scene_index: a.scene_index,
         camera: a.camera,
         headlight: a.headlight,
+        asset_roots: a.asset_root.clone(),
     };
     let (mut scene, warnings) = load_scene(a.scene.as_deref(), &gltf_opts)?;
     if a.scene.as_deref().is_none_or(|s| s.starts_with("builtin:"))
-        && (a.scene_index.is_some() || a.camera.is_some() || a.headlight)
+        && (a.scene_index.is_some()
+            || a.camera.is_some()
+            || a.headlight
+            || !a.asset_root.is_empty())
     {
         bail!(
-            "--scene-index, --camera and --headlight apply to glTF files, not to built-in scenes"
+            "--scene-index, --camera, --headlight and --asset-root apply to glTF files, not to built-in scenes"
         );
     }
     for w in &warnings {

@@ -36,8 +36,8 @@ fn malformed_files_are_clear_errors() {
             "indexes vertex [0, 1, 99], but the mesh has 3",
         ),
         ("nan-position.gltf", "vertex 1 is not finite"),
-        ("huge-bytelength.gltf", "expected 2147483648 bytes"),
-        ("missing-bin.gltf", "missing.bin, which does not exist"),
+        ("huge-bytelength.gltf", "byteLength is 2147483648"),
+        ("missing-bin.gltf", "missing.bin does not exist"),
         ("cyclic-nodes.gltf", "node 0 is reached twice"),
         ("shared-child.gltf", "node 1 is reached twice"),
         (

@@ -49,6 +49,57 @@ pub struct Mesh {
 }
 
 impl Mesh {
+    /// The geometry's own consistency: finite positions, normals, texture coordinates,
+    /// colours and tangents, one of each per vertex, and indices within the vertices.
+    /// (The error reads after "mesh N ".)
+    pub fn check(&self) -> Result<(), String> {
+        let mesh = self;
+        if let Some(p) = mesh.positions.iter().position(|p| !p.is_finite()) {
+            return Err(format!("vertex {p} is not finite: {:?}", mesh.positions[p]));
+        }
+        if let Some(n) = &mesh.normals {
+            if n.len() != mesh.positions.len() {
+                return Err(format!(
+                    "has {} normals for {} vertices",
+                    n.len(),
+                    mesh.positions.len()
+                ));
+            }
+            if let Some(k) = n.iter().position(|n| !n.is_finite()) {
+                return Err(format!("normal {k} is not finite"));
+            }
+        }
+        let n = mesh.positions.len();
+        let lens = [
+            ("TEXCOORD_0", mesh.uv[0].as_ref().map(|v| v.len())),
+            ("TEXCOORD_1", mesh.uv[1].as_ref().map(|v| v.len())),
+            ("COLOR_0", mesh.colors.as_ref().map(|v| v.len())),
+            ("TANGENT", mesh.tangents.as_ref().map(|v| v.len())),
+        ];
+        for (what, len) in lens {
+            if len.is_some_and(|l| l != n) {
+                return Err(format!(
+                    "has {} {what} values for {n} vertices",
+                    len.unwrap_or(0)
+                ));
+            }
+        }
+        let finite = mesh.uv.iter().flatten().flatten().all(|v| v.is_finite())
+            && mesh.colors.iter().flatten().all(|v| v.is_finite())
+            && mesh.tangents.iter().flatten().all(|v| v.is_finite());
+        if !finite {
+            return Err("has a non-finite texture coordinate, colour or tangent".to_string());
+        }
+        let nv = mesh.positions.len() as u32;
+        if let Some(t) = mesh.indices.iter().position(|t| t.iter().any(|&i| i >= nv)) {
+            return Err(format!(
+                "triangle {t} indexes vertex {:?}, but the mesh has {nv}",
+                mesh.indices[t]
+            ));
+        }
+        Ok(())
+    }
+
     /// This mesh placed by `m`: positions by `M`, normals by `M⁻ᵀ` (renormalised), and
     /// under a negative determinant the winding swapped back to counter-clockwise, so
     /// that geometric normals still point out (glTF's rule).
@@ -412,56 +463,8 @@ impl Scene {
             .chain(self.instanced.iter().map(|i| &i.mesh));
         for (mi, mesh) in all_meshes.enumerate() {
             check_mat(&format!("mesh {mi}"), mesh.material)?;
-            if let Some(p) = mesh.positions.iter().position(|p| !p.is_finite()) {
-                return Err(SceneError::InvalidGeometry(format!(
-                    "mesh {mi} vertex {p} is not finite: {:?}",
-                    mesh.positions[p]
-                )));
-            }
-            if let Some(n) = &mesh.normals {
-                if n.len() != mesh.positions.len() {
-                    return Err(SceneError::InvalidGeometry(format!(
-                        "mesh {mi} has {} normals for {} vertices",
-                        n.len(),
-                        mesh.positions.len()
-                    )));
-                }
-                if let Some(k) = n.iter().position(|n| !n.is_finite()) {
-                    return Err(SceneError::InvalidGeometry(format!(
-                        "mesh {mi} normal {k} is not finite"
-                    )));
-                }
-            }
-            let n = mesh.positions.len();
-            let lens = [
-                ("TEXCOORD_0", mesh.uv[0].as_ref().map(|v| v.len())),
-                ("TEXCOORD_1", mesh.uv[1].as_ref().map(|v| v.len())),
-                ("COLOR_0", mesh.colors.as_ref().map(|v| v.len())),
-                ("TANGENT", mesh.tangents.as_ref().map(|v| v.len())),
-            ];
-            for (what, len) in lens {
-                if len.is_some_and(|l| l != n) {
-                    return Err(SceneError::InvalidGeometry(format!(
-                        "mesh {mi} has {} {what} values for {n} vertices",
-                        len.unwrap_or(0)
-                    )));
-                }
-            }
-            let finite = mesh.uv.iter().flatten().flatten().all(|v| v.is_finite())
-                && mesh.colors.iter().flatten().all(|v| v.is_finite())
-                && mesh.tangents.iter().flatten().all(|v| v.is_finite());
-            if !finite {
-                return Err(SceneError::InvalidGeometry(format!(
-                    "mesh {mi} has a non-finite texture coordinate, colour or tangent"
-                )));
-            }
-            let nv = mesh.positions.len() as u32;
-            if let Some(t) = mesh.indices.iter().position(|t| t.iter().any(|&i| i >= nv)) {
-                return Err(SceneError::InvalidGeometry(format!(
-                    "mesh {mi} triangle {t} indexes vertex {:?}, but the mesh has {nv}",
-                    mesh.indices[t]
-                )));
-            }
+            mesh.check()
+                .map_err(|e| SceneError::InvalidGeometry(format!("mesh {mi} {e}")))?;
         }
         for (i, s) in self.spheres.iter().enumerate() {
             check_mat(&format!("sphere {i}"), s.material)?;

@@ -9,8 +9,11 @@
 //! cannot honour (occlusion, skins, morph targets, ...) is listed in warnings, never
 //! silently dropped.
 mod accessor;
+mod buffers;
+pub mod files;
 pub mod material;
 pub mod placement;
+mod prevalidate;
 pub mod textures;
 
 use std::collections::{BTreeMap, HashMap};
@@ -51,6 +54,8 @@ pub struct GltfOptions {
     /// expect a viewer's environment light, say). Without it, the headlight is added
     /// only when the scene has no light that shading samples.
     pub headlight: bool,
+    /// Folders besides the scene's own that its URIs may name files in (see [`files`]).
+    pub asset_roots: Vec<std::path::PathBuf>,
 }
 
 pub struct Loaded {
@@ -93,6 +98,9 @@ struct Loader<'a> {
     textures: textures::TextureSet<'a>,
     /// Warnings raised where only `&self` is at hand.
     late_warnings: std::cell::RefCell<Vec<String>>,
+    /// Bytes of accessor data decoded so far, and the most this load may decode.
+    decoded: std::cell::Cell<u64>,
+    decode_budget: u64,
     warnings: Warnings,
 }
 
@@ -102,11 +110,19 @@ pub fn load(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
 }
 
 fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
-    let bytes = std::fs::read(path).map_err(|e| anyhow!("cannot read the file: {e}"))?;
-    // Parse .gltf (JSON) and .glb alike, then validate every index in the document, so
-    // the code below never chases a dangling reference. (The crate's own validation
+    let bytes = files::read_scene_file(path)?;
+    let policy = files::AssetPolicy::new(path, &opts.asset_roots)?;
+    check_json_size(&bytes)?;
+    // The crate's own validation indexes some arrays without checking, and its
+    // accessors unwrap a few optional fields: both are checked first on the raw JSON.
+    // Then the document is parsed (.gltf and .glb alike) and every index in it validated,
+    // so the code below never chases a dangling reference. (The crate's validation
     // would refuse KHR_mesh_quantization, which it does not know but this loader reads;
     // required extensions are checked here instead.)
+    let raw = placement::raw_json(&bytes);
+    if let Some(json) = &raw {
+        prevalidate::check(json)?;
+    }
     let gltf::Gltf {
         document: doc,
         blob,
@@ -124,23 +140,7 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
             warnings.add(format!("extension {ext} is ignored"));
         }
     }
-    let base = path.parent();
-    for b in doc.buffers() {
-        if let gltf::buffer::Source::Uri(uri) = b.source() {
-            if !uri.starts_with("data:") {
-                let file = base.unwrap_or(Path::new(".")).join(uri);
-                if !file.exists() {
-                    bail!(
-                        "buffer {} refers to {}, which does not exist",
-                        b.index(),
-                        file.display()
-                    );
-                }
-            }
-        }
-    }
-    let buffers =
-        gltf::import_buffers(&doc, base, blob).map_err(|e| anyhow!("loading buffers: {e}"))?;
+    let buffers = buffers::load(&doc, blob, &policy)?;
 
     let gscene = match opts.scene_index {
         Some(i) => doc.scenes().nth(i).ok_or_else(|| {
@@ -183,18 +183,27 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
             background: Vec3::ZERO,
         },
         materials: HashMap::new(),
-        transforms: placement::NodeTransforms::new(placement::raw_json(&bytes).as_ref()),
+        transforms: placement::NodeTransforms::new(raw.as_ref()),
         cameras: Vec::new(),
         mesh_uses: Vec::new(),
         light_uses: Vec::new(),
         visited: Default::default(),
         doc: &doc,
-        textures: textures::TextureSet::new(&buffers, base),
+        textures: textures::TextureSet::new(&buffers, &policy),
         late_warnings: Default::default(),
+        decoded: Default::default(),
+        decode_budget: decode_budget(&buffers),
         warnings,
     };
     for node in gscene.nodes() {
         l.visit(&node, DMat4::IDENTITY, 0)?;
+    }
+    if l.light_uses.len() > MAX_PUNCTUAL_LIGHTS {
+        bail!(
+            "the scene places {} punctual lights; ashray samples every punctual light at every \
+             shading point and reads at most {MAX_PUNCTUAL_LIGHTS}",
+            l.light_uses.len()
+        );
     }
     if let Some(i) = opts.camera {
         if i >= l.cameras.len() {
@@ -210,6 +219,9 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
     l.place_meshes(&doc, origin)?;
     for w in l.late_warnings.take() {
         l.warnings.add(w);
+    }
+    if let Some(r) = l.textures.refused.first() {
+        bail!("{r}");
     }
     for w in std::mem::take(&mut l.textures.warnings) {
         l.warnings.add(w);
@@ -281,6 +293,47 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
     })
 }
 
+/// The most bytes of accessor data (vertices, indices, instance transforms) one load
+/// decodes, as f32 and u32 values: 2 GiB, and at most 16 times the bytes its buffers hold
+/// plus 64 MiB. Real data expands at most 4× (8-bit quantised components), or a few
+/// times more where primitives share an accessor; an accessor without a buffer view is
+/// all zeros but for its sparse entries, and a small file with a huge one would
+/// otherwise take gigabytes. The scene's memory peaks at a few times this (world-space
+/// copies, the flattened buffers, the BVH).
+pub const MAX_DECODED_BYTES: u64 = 2 << 30;
+
+fn decode_budget(buffers: &[gltf::buffer::Data]) -> u64 {
+    let held: u64 = buffers.iter().map(|b| b.len() as u64).sum();
+    MAX_DECODED_BYTES.min(16 * held + (64 << 20))
+}
+
+/// The most punctual lights a scene may place: every one is evaluated, with a shadow
+/// ray, at every shading point, so render time grows linearly with their number.
+pub const MAX_PUNCTUAL_LIGHTS: usize = 1024;
+
+/// The most mesh placements (nodes and EXT_mesh_gpu_instancing instances together).
+/// Rays traverse every instance whose box they enter, so many overlapping instances
+/// cost time in proportion, and each placement takes a transform and a BVH node.
+pub const MAX_INSTANCES: usize = 1 << 18;
+
+/// Refuses a JSON part larger than [`files::MAX_JSON`] before anything parses it.
+fn check_json_size(bytes: &[u8]) -> Result<()> {
+    let len = if bytes.starts_with(b"glTF") {
+        bytes
+            .get(12..16)
+            .map_or(0, |b| u32::from_le_bytes(b.try_into().unwrap()) as u64)
+    } else {
+        bytes.len() as u64
+    };
+    if len > files::MAX_JSON {
+        bail!(
+            "its JSON has {len} bytes; ashray parses at most {} (bulk data belongs in buffers)",
+            files::MAX_JSON
+        );
+    }
+    Ok(())
+}
+
 /// The `gltf` crate's structural validation, minus its verdict on required extensions.
 fn validate(doc: &gltf::Document) -> Result<()> {
     use gltf::json::validation::Validate;
@@ -331,6 +384,11 @@ impl<'a> Loader<'a> {
                     self.mesh_uses.push((mesh.index(), world * m.as_dmat4()));
                 }
             } else {
+                if self.mesh_uses.len() >= MAX_INSTANCES {
+                    bail!(
+                        "the scene places more than {MAX_INSTANCES} meshes, the most ashray places"
+                    );
+                }
                 self.mesh_uses.push((mesh.index(), world));
             }
             if node.skin().is_some() {
@@ -393,7 +451,7 @@ impl<'a> Loader<'a> {
                         .nth(i as usize)
                         .ok_or_else(|| anyhow!("node {node}: EXT_mesh_gpu_instancing {name} refers to missing accessor {i}"))?;
                     Ok(Some(
-                        accessor::read_floats(&acc, self.buffers)
+                        self.floats(&acc)
                             .with_context(|| format!("node {node}: {name}"))?,
                     ))
                 }
@@ -418,6 +476,12 @@ impl<'a> Loader<'a> {
         .flatten()
         .max()
         .unwrap_or(0);
+        if count + self.mesh_uses.len() > MAX_INSTANCES {
+            bail!(
+                "node {node}: EXT_mesh_gpu_instancing places {count} instances; ashray places at \
+                 most {MAX_INSTANCES} meshes per scene"
+            );
+        }
         if count == 0 {
             self.warnings_note(format!(
                 "node {node}: EXT_mesh_gpu_instancing has no instances: its mesh is not drawn"
@@ -450,6 +514,34 @@ impl<'a> Loader<'a> {
             }
         }
         Ok(out)
+    }
+
+    /// Charges `acc`'s decoded size against the load's budget, before decoding it.
+    fn charge(&self, acc: &gltf::Accessor) -> Result<()> {
+        let bytes = 4 * acc.count() as u64 * acc.dimensions().multiplicity() as u64;
+        let total = self.decoded.get() + bytes;
+        if total > self.decode_budget {
+            bail!(
+                "accessor {} ({} elements) would bring the decoded geometry to {total} bytes, past \
+                 this file's budget of {} (16 × its {} bytes of buffers + 64 MiB, at most {MAX_DECODED_BYTES})",
+                acc.index(),
+                acc.count(),
+                self.decode_budget,
+                self.buffers.iter().map(|b| b.len() as u64).sum::<u64>()
+            );
+        }
+        self.decoded.set(total);
+        Ok(())
+    }
+
+    fn floats(&self, acc: &gltf::Accessor) -> Result<Vec<f32>> {
+        self.charge(acc)?;
+        accessor::read_floats(acc, self.buffers)
+    }
+
+    fn indices(&self, acc: &gltf::Accessor) -> Result<Vec<u32>> {
+        self.charge(acc)?;
+        accessor::read_indices(acc, self.buffers)
     }
 
     fn warnings_note(&self, w: String) {
@@ -505,7 +597,7 @@ impl<'a> Loader<'a> {
             let pos_acc = prim
                 .get(&gltf::Semantic::Positions)
                 .ok_or_else(|| anyhow!("{} has no POSITION attribute", what()))?;
-            let pos = accessor::read_floats(&pos_acc, self.buffers).with_context(what)?;
+            let pos = self.floats(&pos_acc).with_context(what)?;
             if pos.len() != pos_acc.count() * 3 {
                 bail!("{}: POSITION is not a VEC3 accessor", what());
             }
@@ -521,7 +613,7 @@ impl<'a> Loader<'a> {
             }
             let normals = match prim.get(&gltf::Semantic::Normals) {
                 Some(acc) => {
-                    let n = accessor::read_floats(&acc, self.buffers).with_context(what)?;
+                    let n = self.floats(&acc).with_context(what)?;
                     if n.len() != positions.len() * 3 {
                         bail!(
                             "{}: NORMAL has {} values for {} vertices",
@@ -544,7 +636,7 @@ impl<'a> Loader<'a> {
                     let Some(acc) = prim.get(&sem) else {
                         return Ok(None);
                     };
-                    let v = accessor::read_floats(&acc, self.buffers).with_context(what)?;
+                    let v = self.floats(&acc).with_context(what)?;
                     let d = dims
                         .iter()
                         .copied()
@@ -597,7 +689,7 @@ impl<'a> Loader<'a> {
                 self.warnings.add("morph targets are ignored");
             }
             let raw: Vec<u32> = match prim.indices() {
-                Some(acc) => accessor::read_indices(&acc, self.buffers).with_context(what)?,
+                Some(acc) => self.indices(&acc).with_context(what)?,
                 None => (0..positions.len() as u32).collect(),
             };
             // (Mesh::transformed_by restores the counter-clockwise winding under a
@@ -637,6 +729,9 @@ impl<'a> Loader<'a> {
                 colors,
                 tangents: None,
             };
+            // Checked here, not only with the scene: tangent generation below indexes the
+            // vertices and must not see non-finite positions.
+            mesh.check().map_err(|e| anyhow!("{}: {e}", what()))?;
             // Normal maps need tangents: the file's, or MikkTSpace's (what glTF asks
             // implementations to generate when TANGENT is absent).
             if let Some(set) = normal_map {

@@ -3,28 +3,46 @@
 //! samplers) becomes two textures, because the GPU path gives each its own Vulkan
 //! format and the sampler is part of the texture's record.
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::PathBuf;
 
 use anyhow::{anyhow, bail, Result};
 
+use super::files::{AssetPolicy, Refused, MAX_IMAGE_FILE};
 use crate::gpu_types::TextureSlot;
 use crate::scene::texture::{Filter, SamplerDesc, Texture, Wrap};
 
 /// The largest image side accepted (the Vulkan limit of most devices; lavapipe's too).
 pub const MAX_SIDE: u32 = 16384;
 
+/// The most texels all of a scene's decoded images may hold together (each decoded
+/// once, as RGBA8: 2 GiB), checked from the image headers before decoding.
+pub const MAX_TEXELS: u64 = 1 << 29;
+
 /// A decoded image: width, height, RGBA8 texels.
 type Decoded = std::sync::Arc<(u32, u32, Vec<[u8; 4]>)>;
 
+/// Where an image's bytes come from: images naming the same source are decoded once.
+#[derive(Clone, PartialEq, Eq, Hash)]
+enum SourceKey {
+    View(usize),
+    DataUri(usize),
+    File(PathBuf),
+}
+
 pub struct TextureSet<'a> {
     buffers: &'a [gltf::buffer::Data],
-    base: Option<&'a Path>,
+    policy: &'a AssetPolicy,
     pub textures: Vec<Texture>,
     pub samplers: Vec<SamplerDesc>,
-    by_key: HashMap<(usize, bool, usize), u32>,
+    by_key: HashMap<(SourceKey, bool, usize), u32>,
     sampler_index: HashMap<SamplerDesc, u32>,
-    /// Decoded images (RGBA8) by glTF image index, or why they could not be decoded.
-    decoded: HashMap<usize, std::result::Result<Decoded, String>>,
+    /// Decoded images (RGBA8) by source, or why they could not be decoded.
+    decoded: HashMap<SourceKey, std::result::Result<Decoded, String>>,
+    /// Texels decoded so far, against [`MAX_TEXELS`].
+    texels: u64,
+    /// Image URIs the asset policy refused: the load fails on them (a missing or
+    /// unreadable image is only a warning).
+    pub refused: Vec<String>,
     pub warnings: Vec<String>,
 }
 
@@ -75,10 +93,12 @@ pub fn transform_rows(offset: [f32; 2], rotation: f32, scale: [f32; 2]) -> ([f32
 }
 
 impl<'a> TextureSet<'a> {
-    pub fn new(buffers: &'a [gltf::buffer::Data], base: Option<&'a Path>) -> Self {
+    pub fn new(buffers: &'a [gltf::buffer::Data], policy: &'a AssetPolicy) -> Self {
         TextureSet {
             buffers,
-            base,
+            policy,
+            texels: 0,
+            refused: Vec::new(),
             textures: Vec::new(),
             samplers: Vec::new(),
             by_key: HashMap::new(),
@@ -86,6 +106,17 @@ impl<'a> TextureSet<'a> {
             decoded: HashMap::new(),
             warnings: Vec::new(),
         }
+    }
+
+    /// Where `image`'s bytes come from (a file URI resolved under the policy).
+    fn source_key(&self, image: &gltf::Image) -> Result<SourceKey> {
+        Ok(match image.source() {
+            gltf::image::Source::View { view, .. } => SourceKey::View(view.index()),
+            gltf::image::Source::Uri { uri, .. } if uri.starts_with("data:") => {
+                SourceKey::DataUri(image.index())
+            }
+            gltf::image::Source::Uri { uri, .. } => SourceKey::File(self.policy.resolve(uri)?),
+        })
     }
 
     fn image_bytes(&self, image: &gltf::Image) -> Result<Vec<u8>> {
@@ -111,15 +142,13 @@ impl<'a> TextureSet<'a> {
                         .ok_or_else(|| anyhow!("its data URI is not base64"))?;
                     base64::decode(data).map_err(|e| anyhow!("its data URI: {e}"))
                 } else {
-                    let rel = urlencoding::decode(uri).map_err(|e| anyhow!("its URI: {e}"))?;
-                    let file = self.base.unwrap_or(Path::new(".")).join(rel.as_ref());
-                    std::fs::read(&file).map_err(|e| anyhow!("{}: {e}", file.display()))
+                    self.policy.read_whole(uri, MAX_IMAGE_FILE)
                 }
             }
         }
     }
 
-    fn decode(&self, image: &gltf::Image) -> Result<(u32, u32, Vec<[u8; 4]>)> {
+    fn decode(&mut self, image: &gltf::Image) -> Result<(u32, u32, Vec<[u8; 4]>)> {
         let bytes = self.image_bytes(image)?;
         // Refuse absurd sizes before decoding allocates them.
         let reader = image::ImageReader::new(std::io::Cursor::new(&bytes))
@@ -131,22 +160,42 @@ impl<'a> TextureSet<'a> {
         if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
             bail!("its size {w}×{h} is outside 1..={MAX_SIDE} per side");
         }
-        let img = image::load_from_memory(&bytes).map_err(|e| anyhow!("{e}"))?;
-        let rgba = img.to_rgba8();
-        let texels = rgba.pixels().map(|p| p.0).collect();
+        let n = w as u64 * h as u64;
+        if self.texels + n > MAX_TEXELS {
+            bail!("its {w}×{h} texels would bring the scene's textures past {MAX_TEXELS} texels");
+        }
+        self.texels += n;
+        let mut reader = image::ImageReader::new(std::io::Cursor::new(&bytes))
+            .with_guessed_format()
+            .map_err(|e| anyhow!("{e}"))?;
+        // The decoder's own allocation limit, for formats whose header understates.
+        let mut limits = image::Limits::default();
+        limits.max_alloc = Some(n * 16 + (1 << 20));
+        reader.limits(limits);
+        let img = reader.decode().map_err(|e| anyhow!("{e}"))?;
+        // One RGBA8 copy, reinterpreted as texels without another.
+        let rgba = img.into_rgba8().into_raw();
+        let texels: Vec<[u8; 4]> = bytemuck::allocation::try_cast_vec(rgba)
+            .unwrap_or_else(|(_, v)| bytemuck::cast_slice(&v).to_vec());
         Ok((w, h, texels))
     }
 
-    fn image(&mut self, image: &gltf::Image) -> std::result::Result<Decoded, String> {
-        let i = image.index();
-        if !self.decoded.contains_key(&i) {
-            let d = self
-                .decode(image)
-                .map(std::sync::Arc::new)
-                .map_err(|e| e.to_string());
-            self.decoded.insert(i, d);
+    /// The decoded image of `key` (decoded on first use).
+    fn image(
+        &mut self,
+        image: &gltf::Image,
+        key: &SourceKey,
+    ) -> std::result::Result<Decoded, String> {
+        if !self.decoded.contains_key(key) {
+            let d = self.decode(image).map(std::sync::Arc::new).map_err(|e| {
+                if e.downcast_ref::<Refused>().is_some() {
+                    self.refused.push(e.to_string());
+                }
+                e.to_string()
+            });
+            self.decoded.insert(key.clone(), d);
         }
-        self.decoded[&i].clone()
+        self.decoded[key].clone()
     }
 
     /// The slot for a material's texture reference, or `None` (with a warning) when its
@@ -166,18 +215,34 @@ impl<'a> TextureSet<'a> {
         if s == sampler_count {
             self.samplers.push(sampler);
         }
-        let key = (image.index(), srgb, s as usize);
+        let name = || {
+            image
+                .name()
+                .map_or(format!("{}", image.index()), str::to_string)
+        };
+        let source = match self.source_key(&image) {
+            Ok(k) => k,
+            Err(e) => {
+                if e.downcast_ref::<Refused>().is_some() {
+                    self.refused.push(format!("{what}: image {}: {e}", name()));
+                }
+                self.warnings.push(format!(
+                    "{what}: image {} cannot be used ({e}); the texture is ignored",
+                    name()
+                ));
+                return None;
+            }
+        };
+        let key = (source.clone(), srgb, s as usize);
         let index = match self.by_key.get(&key) {
             Some(&i) => i,
             None => {
-                let data = match self.image(&image) {
+                let data = match self.image(&image, &source) {
                     Ok(d) => d,
                     Err(e) => {
-                        let name = image
-                            .name()
-                            .map_or(format!("{}", image.index()), str::to_string);
                         self.warnings.push(format!(
-                            "{what}: image {name} cannot be used ({e}); the texture is ignored"
+                            "{what}: image {} cannot be used ({e}); the texture is ignored",
+                            name()
                         ));
                         return None;
                     }
