@@ -328,3 +328,92 @@ fn tiny_files_cannot_claim_huge_memory_or_time() {
     // Base colour and emissive are sRGB, metallic-roughness linear: two textures.
     assert_eq!(loaded.scene.textures.len(), 2, "{:?}", loaded.warnings);
 }
+
+/// The triangle scene with a point light, everything scaled by `k` through the nodes.
+fn scaled_scene(dir: &Path, k: f64) -> PathBuf {
+    write_scene(dir, |doc| {
+        doc["extensionsUsed"] = json!(["KHR_lights_punctual"]);
+        doc["extensions"] = json!({"KHR_lights_punctual": {"lights": [
+            {"type": "point", "intensity": 10.0 * k * k}]}});
+        doc["nodes"] = json!([
+            {"mesh": 0, "scale": [k, k, k]},
+            {"camera": 0, "translation": [0.3 * k, 0.3 * k, 3.0 * k]},
+            {"extensions": {"KHR_lights_punctual": {"light": 0}}, "translation": [0.3 * k, 0.3 * k, 2.0 * k]}
+        ]);
+        doc["scenes"][0]["nodes"] = json!([0, 1, 2]);
+        doc["cameras"][0]["perspective"]["znear"] = json!(0.01 * k);
+    })
+}
+
+#[test]
+fn the_unit_of_length_does_not_change_the_image() {
+    // A scene's size far from 1 overflows or underflows f32 in the renderers' squared
+    // lengths and triple products (black at 1e10 before the world was rescaled by a
+    // power of two); rescaled, every scale gives the same image, to the last bit on
+    // the CPU path (a power of two changes no mantissa).
+    let dir = tempfile::tempdir().unwrap();
+    let s = RenderSettings {
+        width: 24,
+        height: 16,
+        spp: 2,
+        ..Default::default()
+    };
+    let image = |k: f64| {
+        let loaded = load_with(&scaled_scene(dir.path(), k), &GltfOptions::default()).unwrap();
+        let flat = FlatScene::from_scene(&loaded.scene).unwrap();
+        render_cpu(&flat, &s).unwrap().0.pixels
+    };
+    let reference = image(1.0);
+    assert!(
+        reference.iter().flatten().any(|&c| c > 0.1),
+        "the reference is lit"
+    );
+    // Scales that are powers of two: bit for bit. Others round each vertex once (the
+    // f64 node transform to f32): relMSE = mean((a − b)²/(b² + 10⁻²)) below 10⁻⁴, the
+    // bound of `ashray stability`'s placement case.
+    for k in [2f64.powi(-50), 2f64.powi(40), 2f64.powi(60)] {
+        assert!(
+            image(k) == reference,
+            "scale {k:e}: the image differs from scale 1"
+        );
+    }
+    for k in [1e-15, 1e-9, 1e10, 1e12, 1e18] {
+        let img = image(k);
+        let rel: f64 = img
+            .iter()
+            .flatten()
+            .zip(reference.iter().flatten())
+            .map(|(&a, &b)| ((a - b) as f64).powi(2) / ((b as f64).powi(2) + 1e-2))
+            .sum::<f64>()
+            / (3 * img.len()) as f64;
+        assert!(rel < 1e-4, "scale {k:e}: relMSE {rel:.2e} against scale 1");
+    }
+}
+
+#[test]
+fn absurd_texture_coordinates_give_finite_pixels() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_png(d, "c.png");
+    let base = |doc: &mut Value| {
+        doc["images"] = json!([{ "uri": "c.png" }]);
+        doc["textures"] = json!([{ "source": 0 }]);
+        doc["materials"] = json!([{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}]);
+        doc["meshes"][0]["primitives"][0]["material"] = json!(0);
+    };
+    let p = write_scene(d, |doc| {
+        base(doc);
+        doc["extensionsUsed"] = json!(["KHR_texture_transform"]);
+        doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["extensions"] =
+            json!({"KHR_texture_transform": {"offset": [1e38, -1e38], "scale": [1e38, 1e38]}});
+    });
+    renders(&load_with(&p, &GltfOptions::default()).unwrap());
+    let p = write_scene(d, base);
+    let mut b = std::fs::read(d.join("tri.bin")).unwrap();
+    for k in 0..6 {
+        b[36 + 4 * k..40 + 4 * k]
+            .copy_from_slice(&(3e38f32 * if k % 2 == 0 { 1.0 } else { -1.0 }).to_le_bytes());
+    }
+    std::fs::write(d.join("tri.bin"), b).unwrap();
+    renders(&load_with(&p, &GltfOptions::default()).unwrap());
+}

@@ -16,6 +16,15 @@ struct SurfacePoint {
 // and pbrt-v4 do: a triangle's point is interpolated from its vertices by the
 // barycentrics (an error of a few ulps of the vertex coordinates, per coordinate), a
 // sphere's is projected onto the sphere, a plane's is moved onto the plane.
+// v scaled so that its largest component is ±1: a triangle's edge cross product grows
+// with the square of its size, and |v|² under normalize() overflows f32 for edges past
+// about 1e9 (and underflows below about 1e-10). Dividing by the largest component first
+// keeps normalize() in range at every scale the buffers can hold.
+vec3 unit_max(vec3 v) {
+    float m = max(abs(v.x), max(abs(v.y), abs(v.z)));
+    return m > 0.0 ? v / m : v;
+}
+
 SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
     SurfacePoint s;
     precise vec3 q = o + hit.t * d;
@@ -49,7 +58,7 @@ SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
             if (HAS_INSTANCES && hit.instance != NO_INSTANCE) {
                 s.p = instance_to_world(hit.instance, bary, s.err);
             }
-            vec3 ng = cross(p.p1 - p.p0, p.p2 - p.p0);
+            vec3 ng = unit_max(cross(p.p1 - p.p0, p.p2 - p.p0));
             vec3 interp = vec3(0.0);
             // Without vertex normals in the scene the normals buffer is a placeholder.
             if (HAS_VERTEX_NORMALS) {
@@ -66,7 +75,7 @@ SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
                 interp = ins.world_to_object[0].xyz * interp.x + ins.world_to_object[1].xyz * interp.y
                        + ins.world_to_object[2].xyz * interp.z;
             }
-            s.ng = normalize(ng);
+            s.ng = normalize(unit_max(ng));
             // All-zero vertex normals mean "flat"; a degenerate interpolation falls back too.
             ns = dot(interp, interp) > 0.0 ? normalize(interp) : s.ng;
         }

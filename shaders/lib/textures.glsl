@@ -56,10 +56,18 @@ vec4 texture_lookup(uint t, vec2 uv, float lod) {
     return r;
 }
 
-// A slot's texture coordinates for uv in its UV set: its KHR_texture_transform.
+// Beyond 2^24 an f32 texture coordinate has no fractional bits left: every texel of a
+// repeating texture falls on the same spot, so nothing is lost by clamping there, and
+// coordinate × size stays finite.
+const float MAX_UV = 16777216.0;
+
+// A slot's texture coordinates for uv in its UV set: its KHR_texture_transform. Absurd
+// inputs (UVs or offsets near FLT_MAX) can overflow to ±inf or NaN: those read (0, 0).
 vec2 slot_uv(TextureSlot s, vec2 uv) {
-    return vec2(s.u_row.x * uv.x + s.u_row.y * uv.y + s.u_row.z,
-                s.v_row.x * uv.x + s.v_row.y * uv.y + s.v_row.z);
+    vec2 st = vec2(s.u_row.x * uv.x + s.u_row.y * uv.y + s.u_row.z,
+                   s.v_row.x * uv.x + s.v_row.y * uv.y + s.v_row.z);
+    st = mix(st, vec2(0.0), isnan(st));
+    return clamp(st, vec2(-MAX_UV), vec2(MAX_UV));
 }
 
 // A slot's lookup at uv (in its UV set, before its transform), `lod` the geometric part
@@ -68,6 +76,8 @@ vec2 slot_uv(TextureSlot s, vec2 uv) {
 vec4 slot_lookup(TextureSlot s, vec2 uv, float lod) {
     vec2 st = slot_uv(s, uv);
     float det = abs(s.u_row.x * s.v_row.y - s.u_row.y * s.v_row.x);
+    // (An overflowing or NaN det reads the coarsest level rather than NaN.)
+    det = isnan(det) ? 1.0 : min(det, 3.0e38);
     float level = lod + 0.5 * log2(max(det, TINY)) + texture_info[s.texture - 1u].y;
     return texture_lookup(s.texture - 1u, st, level);
 }

@@ -267,9 +267,10 @@ impl Scene {
         }
     }
 
-    /// `scene` under `p ↦ scale·p + offset`: geometry, instances, lights and camera. Point
-    /// and spot intensities are scaled by scale², so that irradiance, and the image, stay
-    /// the same; radiances and directional irradiances are scale-free.
+    /// `scene` under `p ↦ scale·p + offset`: geometry, instances, lights, camera and the
+    /// absorption of volumes. Point and spot intensities are scaled by scale², so that
+    /// irradiance, and the image, stay the same; radiances and directional irradiances
+    /// are scale-free.
     pub fn transformed(&self, scale: f32, offset: glam::Vec3) -> Scene {
         let f = |p: glam::Vec3| p * scale + offset;
         let mut s = self.clone();
@@ -308,6 +309,10 @@ impl Scene {
                 }
                 Light::Directional { .. } => {}
             }
+        }
+        // Absorption is per unit length.
+        for m in &mut s.materials {
+            m.attenuation = m.attenuation.map(|a| a / scale);
         }
         s.camera.eye = f(s.camera.eye);
         s.camera.center = f(s.camera.center);

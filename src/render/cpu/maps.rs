@@ -29,8 +29,16 @@ fn slot_uv(slot: &TextureSlot, uv: V2) -> [f32; 2] {
     let (a, b) = (slot.u_row, slot.v_row);
     let x = a[0] as R * uv.x + a[1] as R * uv.y + a[2] as R;
     let y = b[0] as R * uv.x + b[1] as R * uv.y + b[2] as R;
-    [x as f32, y as f32]
+    // NaN (from ±inf − ±inf) reads (0, 0); beyond 2²⁴ nothing is left of the fraction.
+    let fix = |c: R| {
+        let c = if c.is_nan() { 0.0 } else { c as f32 };
+        c.clamp(-MAX_UV, MAX_UV)
+    };
+    [fix(x), fix(y)]
 }
+
+/// `MAX_UV` of textures.glsl: 2²⁴, where an f32 coordinate has no fractional bits left.
+const MAX_UV: f32 = 16_777_216.0;
 
 /// `textureLod` of a slot at `uv` (in the slot's UV set, before its transform) with
 /// the geometric part of the level of detail, `lod`.
@@ -39,6 +47,7 @@ fn lookup(scene: &FlatScene, slot: &TextureSlot, uv: V2, lod: R) -> [R; 4] {
     let (a, b) = (slot.u_row, slot.v_row);
     // The transform scales UV areas by |det|; the texture's own size by w·h.
     let det = (a[0] * b[1] - a[1] * b[0]).abs() as R;
+    let det = if det.is_nan() { 1.0 } else { det.min(3.0e38) };
     let level = lod + 0.5 * det.max(TINY).log2() + t.half_log2_area() as R;
     t.sample(
         &scene.samplers[t.sampler as usize],

@@ -20,6 +20,17 @@ fn reflect(d: V3, n: V3) -> V3 {
     d - 2.0 * n.dot(d) * n
 }
 
+/// `v` scaled so that its largest component is ±1, so that normalising it cannot
+/// overflow or underflow (`unit_max` in shade.glsl).
+fn unit_max(v: V3) -> V3 {
+    let m = v.abs().max_element();
+    if m > 0.0 {
+        v / m
+    } else {
+        v
+    }
+}
+
 /// A hit, ready for shading: position, unit normals facing the incoming ray, whether
 /// the front face was hit, and the material.
 pub struct SurfacePoint {
@@ -89,7 +100,7 @@ pub fn surface_point(scene: &FlatScene, o: V3, d: V3, hit: &Hit) -> SurfacePoint
             } else {
                 (bary, e)
             };
-            let mut g = (v3(prim.p1) - p0).cross(v3(prim.p2) - p0);
+            let mut g = unit_max((v3(prim.p1) - p0).cross(v3(prim.p2) - p0));
             // No normals buffer: the scene has no vertex normals (flat shading only).
             let mut interp = V3::ZERO;
             if let Some(pn) = scene.normals.get(hit.index as usize) {
@@ -106,7 +117,7 @@ pub fn surface_point(scene: &FlatScene, o: V3, d: V3, hit: &Hit) -> SurfacePoint
                 g = to_world(g);
                 interp = to_world(interp);
             }
-            ng = g.normalize();
+            ng = unit_max(g).normalize();
             ns = if interp.dot(interp) > 0.0 {
                 interp.normalize()
             } else {

@@ -101,6 +101,9 @@ struct Loader<'a> {
     /// Bytes of accessor data decoded so far, and the most this load may decode.
     decoded: std::cell::Cell<u64>,
     decode_budget: u64,
+    /// The power of two the world was scaled by to bring its size near 1 (see
+    /// [`Loader::rescale`]); the file's camera is scaled by it too.
+    world_scale: f32,
     warnings: Warnings,
 }
 
@@ -193,6 +196,7 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
         late_warnings: Default::default(),
         decoded: Default::default(),
         decode_budget: decode_budget(&buffers),
+        world_scale: 1.0,
         warnings,
     };
     for node in gscene.nodes() {
@@ -244,6 +248,7 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
     if l.scene.triangle_count() == 0 {
         l.warnings.add("the scene has no triangles to render");
     }
+    l.rescale();
     l.choose_camera(opts, origin)?;
     // The headlight stands in for lights only where the scene has none that shading
     // samples: no punctual light and no emissive surface that is an area light. A scene
@@ -316,6 +321,16 @@ pub const MAX_PUNCTUAL_LIGHTS: usize = 1024;
 /// cost time in proportion, and each placement takes a transform and a BVH node.
 pub const MAX_INSTANCES: usize = 1 << 18;
 
+/// Whether `m` flattens space: |det M| against the product of its column lengths (the
+/// largest |det| those columns allow), so that a scene modelled in nanometres or
+/// light years is not mistaken for a degenerate one.
+fn singular(m: &DMat4) -> bool {
+    let cols =
+        m.x_axis.truncate().length() * m.y_axis.truncate().length() * m.z_axis.truncate().length();
+    let det = m.determinant().abs();
+    det.is_nan() || det <= 1e-12 * cols
+}
+
 /// Refuses a JSON part larger than [`files::MAX_JSON`] before anything parses it.
 fn check_json_size(bytes: &[u8]) -> Result<()> {
     let len = if bytes.starts_with(b"glTF") {
@@ -374,7 +389,7 @@ impl<'a> Loader<'a> {
         }
         if let Some(mesh) = node.mesh() {
             // A singular matrix flattens the mesh and has no normal matrix: skip it.
-            if world.determinant().abs() <= f32::MIN_POSITIVE as f64 {
+            if singular(&world) {
                 self.warnings.add(format!(
                     "node {} has a singular transform: its mesh is skipped",
                     node.index()
@@ -505,7 +520,7 @@ impl<'a> Loader<'a> {
                 rot,
                 get3(&t, Vec3::ZERO),
             );
-            if m.is_finite() && m.determinant().abs() > f32::MIN_POSITIVE {
+            if m.is_finite() && !singular(&m.as_dmat4()) {
                 out.push(m);
             } else {
                 self.warnings_note(format!(
@@ -861,8 +876,9 @@ impl<'a> Loader<'a> {
         if let Some((world, cam)) = self.cameras.get(pick) {
             let world = placement::rebased(world, origin);
             // glTF cameras look down their node's −Z with +Y up.
-            let eye = world.transform_point3(Vec3::ZERO);
-            let forward = world.transform_vector3(-Vec3::Z);
+            let k = self.world_scale;
+            let eye = world.transform_point3(Vec3::ZERO) * k;
+            let forward = world.transform_vector3(-Vec3::Z) * k;
             let up = world.transform_vector3(Vec3::Y);
             match cam.projection() {
                 gltf::camera::Projection::Perspective(p) => {
@@ -883,7 +899,7 @@ impl<'a> Loader<'a> {
                         center: eye + forward,
                         up,
                         fovy_deg: 45.0,
-                        ortho_half_height: Some(o.ymag()),
+                        ortho_half_height: Some(o.ymag() * k),
                     };
                     // xmag/ymag is the camera's aspect: the image follows it unless
                     // both sides are given (then ymag is kept).
@@ -896,6 +912,25 @@ impl<'a> Loader<'a> {
         }
         self.frame_bounds();
         Ok(())
+    }
+
+    /// Scales a very large or very small world (after rebasing) by a power of two so
+    /// that its size is near 1. The renderers' arithmetic squares lengths (normals,
+    /// sphere tests, d² of lights) and multiplies three of them (triangle tests), so
+    /// f32 overflows for sizes far above 1e9 and underflows far below 1e-9; an image
+    /// does not depend on the unit of length, and a power of two changes no mantissa.
+    /// Lights and the camera follow (`Scene::transformed`), and so does the
+    /// absorption of glass volumes.
+    fn rescale(&mut self) {
+        let (lo, hi) = self.bounds();
+        let extent = (hi - lo).max_element();
+        const FAR: f32 = 65536.0;
+        if !extent.is_finite() || extent <= 0.0 || (1.0 / FAR..=FAR).contains(&extent) {
+            return;
+        }
+        let k = (-extent.log2().round()).exp2();
+        self.scene = self.scene.transformed(k, Vec3::ZERO);
+        self.world_scale = k;
     }
 
     /// Bounds of all vertices (the unit cube when there are none or they are not finite).
