@@ -48,7 +48,7 @@ pub fn glb_split(b: &[u8]) -> Option<(Vec<u8>, Option<Vec<u8>>)> {
 /// A GLB with valid framing around `json` (space-padded) and `bin` (zero-padded).
 pub fn glb_build(json: &[u8], bin: Option<&[u8]>) -> Vec<u8> {
     let mut j = json.to_vec();
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
     let mut out = Vec::new();
@@ -60,7 +60,7 @@ pub fn glb_build(json: &[u8], bin: Option<&[u8]>) -> Vec<u8> {
     out.extend_from_slice(&j);
     if let Some(bin) = bin {
         let mut b = bin.to_vec();
-        while b.len() % 4 != 0 {
+        while !b.len().is_multiple_of(4) {
             b.push(0);
         }
         out.extend_from_slice(&(b.len() as u32).to_le_bytes());
