@@ -153,6 +153,9 @@ pub fn load_scene(arg: Option<&str>, opts: &GltfOptions) -> Result<(Scene, Vec<S
             None if builtin::BUILTINS.iter().any(|b| b.0 == s) => {
                 bail!("'{s}' is a built-in scene: write it as builtin:{s}")
             }
+            None if s.is_empty() => {
+                bail!("no scene given: the SCENE argument is empty (a glTF file, or builtin:NAME)")
+            }
             None => {
                 let path = std::path::Path::new(s);
                 if !path.exists() {
@@ -260,7 +263,10 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     };
     settings.validate()?;
     // Check the camera before building anything.
-    scene.camera.basis(settings.width, settings.height)?;
+    scene
+        .camera
+        .basis(settings.width, settings.height)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", a.scene.as_deref().unwrap_or(builtin::DEFAULT)))?;
     // Check the output format before rendering, not after.
     let ext = a
         .output

@@ -417,3 +417,93 @@ fn absurd_texture_coordinates_give_finite_pixels() {
     std::fs::write(d.join("tri.bin"), b).unwrap();
     renders(&load_with(&p, &GltfOptions::default()).unwrap());
 }
+
+#[test]
+fn inputs_the_fuzzer_found_are_clear_errors_or_render() {
+    // tests/data/fuzz-found/ (README there): each through the real binary, as a user
+    // would run it. An error exits 1, names the file and leaves no image; a render
+    // exits 0 with a complete image.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/fuzz-found");
+    let out_dir = tempfile::tempdir().unwrap();
+    let cases: &[(&str, Option<&str>)] = &[
+        (
+            "attribute-accessor-past-the-end.gltf",
+            Some("attribute POSITION refers to accessor 7, but the file has 2"),
+        ),
+        ("bounds-min-3e38-no-camera.gltf", Some("invalid camera")),
+        (
+            "buffer-uri-dev-urandom.gltf",
+            Some("relative to its own folder"),
+        ),
+        (
+            "buffer-uri-dev-zero.gltf",
+            Some("relative to its own folder"),
+        ),
+        (
+            "camera-orthographic-without-orthographic.gltf",
+            Some("camera 0 is of type \"orthographic\" but has no \"orthographic\" object"),
+        ),
+        (
+            "camera-perspective-without-perspective.gltf",
+            Some("camera 0 is of type \"perspective\" but has no \"perspective\" object"),
+        ),
+        ("camera-yfov-negative.gltf", Some("vertical field of view")),
+        (
+            "image-bufferview-without-mimetype.gltf",
+            Some("image 0 has a bufferView but no mimeType"),
+        ),
+        ("normal-map-on-degenerate-triangle.gltf", None),
+        (
+            "normal-map-on-inf-scalar-positions.glb",
+            Some("is not finite"),
+        ),
+        (
+            "normal-map-on-nan-vertices.glb",
+            Some("vertex 0 is not finite"),
+        ),
+        (
+            "outside/buffer-uri-etc-passwd.gltf",
+            Some("outside the scene's folder"),
+        ),
+        (
+            "outside/buffer-uri-parent.gltf",
+            Some("outside the scene's folder"),
+        ),
+        (
+            "outside/buffer-uri-percent-parent.gltf",
+            Some("outside the scene's folder"),
+        ),
+        (
+            "outside/image-uri-parent.gltf",
+            Some("outside the scene's folder"),
+        ),
+    ];
+    for (i, (name, expected)) in cases.iter().enumerate() {
+        let file = root.join(name);
+        let out = out_dir.path().join(format!("{i}.png"));
+        let run = std::process::Command::new(env!("CARGO_BIN_EXE_ashray"))
+            .args(["render", file.to_str().unwrap(), "--cpu", "--width", "16"])
+            .args(["--height", "12", "--spp", "1", "-o", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        match expected {
+            Some(needle) => {
+                assert_eq!(run.status.code(), Some(1), "{name}: {stderr}");
+                let line = stderr
+                    .lines()
+                    .find(|l| l.starts_with("error:"))
+                    .unwrap_or("");
+                assert!(
+                    line.contains(name.rsplit('/').next().unwrap()) && line.contains(needle),
+                    "{name}: expected the file and '{needle}' in: {stderr}"
+                );
+                assert!(!out.exists(), "{name}: an image was written");
+            }
+            None => {
+                assert!(run.status.success(), "{name}: {stderr}");
+                image::open(&out).unwrap_or_else(|e| panic!("{name}: {e}"));
+            }
+        }
+    }
+}

@@ -113,7 +113,7 @@ pub fn far_from_its_extent(positions: &[glam::Vec3]) -> Option<(f32, f32)> {
     }
     let extent = (hi - lo).max_element();
     let largest = lo.abs().max(hi.abs()).max_element();
-    (largest > 16384.0 * extent && largest > 0.0).then_some((largest, extent))
+    (extent > 0.0 && largest > 16384.0 * extent).then_some((largest, extent))
 }
 
 #[cfg(test)]
