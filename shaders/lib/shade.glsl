@@ -75,7 +75,10 @@ SurfacePoint surface_point(vec3 o, vec3 d, Hit hit) {
                 interp = ins.world_to_object[0].xyz * interp.x + ins.world_to_object[1].xyz * interp.y
                        + ins.world_to_object[2].xyz * interp.z;
             }
-            s.ng = normalize(unit_max(ng));
+            // A sliver whose edges are parallel in f32 has no normal; the ray that hit
+            // it (the shear test rounds differently) sees it face on instead of NaN.
+            ng = unit_max(ng);
+            s.ng = dot(ng, ng) > 0.0 ? normalize(ng) : -d;
             // All-zero vertex normals mean "flat"; a degenerate interpolation falls back too.
             ns = dot(interp, interp) > 0.0 ? normalize(interp) : s.ng;
         }

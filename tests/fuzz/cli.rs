@@ -229,6 +229,10 @@ pub fn mutate_cli(case: &mut Case, rng: &mut Rng) {
                     _ => "scene/../scene/./".to_string() + &name,
                 };
                 case.needles.push(v.clone());
+                if v.is_empty() {
+                    // Nothing to quote: the message must say which argument is empty.
+                    case.needles.push("SCENE argument is empty".into());
+                }
                 if let Some(b) = v.strip_prefix("builtin:") {
                     case.needles.push(format!("'{b}'"));
                 }

@@ -117,7 +117,9 @@ pub fn surface_point(scene: &FlatScene, o: V3, d: V3, hit: &Hit) -> SurfacePoint
                 g = to_world(g);
                 interp = to_world(interp);
             }
-            ng = unit_max(g).normalize();
+            // A sliver with parallel edges in f32: face on to the ray (see shade.glsl).
+            let g = unit_max(g);
+            ng = if g.dot(g) > 0.0 { g.normalize() } else { -d };
             ns = if interp.dot(interp) > 0.0 {
                 interp.normalize()
             } else {

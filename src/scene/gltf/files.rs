@@ -91,9 +91,21 @@ impl AssetPolicy {
             )));
         }
         let joined = self.base.join(rel);
-        let real = joined
-            .canonicalize()
-            .map_err(|e| anyhow!("URI {uri:?}: {} {}", joined.display(), not_found(&e)))?;
+        let real = match joined.canonicalize() {
+            Ok(r) => r,
+            Err(e) => {
+                // Missing: still say "outside" where the path leads out by its `..`s.
+                let lexical = lexical_join(&self.roots[0], rel);
+                if !self.roots.iter().any(|r| lexical.starts_with(r)) {
+                    bail!(Refused(format!(
+                        "URI {uri:?} is refused: it leads outside the scene's folder {} \
+                         (a folder of shared assets can be allowed with --asset-root DIR)",
+                        self.roots[0].display()
+                    )));
+                }
+                bail!("URI {uri:?}: {} {}", joined.display(), not_found(&e));
+            }
+        };
         if !self.roots.iter().any(|r| real.starts_with(r)) {
             bail!(Refused(format!(
                 "URI {uri:?} is refused: it resolves to {}, outside the scene's folder {} \
@@ -137,6 +149,22 @@ impl AssetPolicy {
         }
         read_up_to(file, size).map_err(|e| anyhow!("URI {uri:?}: reading {}: {e}", path.display()))
     }
+}
+
+/// `base` joined with `rel`, `.` and `..` applied to the components alone (for a path
+/// that does not exist, which `canonicalize` cannot resolve).
+fn lexical_join(base: &Path, rel: &Path) -> PathBuf {
+    let mut out = base.to_path_buf();
+    for c in rel.components() {
+        match c {
+            Component::ParentDir => {
+                out.pop();
+            }
+            Component::Normal(n) => out.push(n),
+            _ => {}
+        }
+    }
+    out
 }
 
 fn not_found(e: &std::io::Error) -> String {
@@ -211,7 +239,13 @@ mod tests {
         assert_eq!(p.read_exact("./my model.bin", 10).unwrap().len(), 10);
         let short = p.read_exact("my model.bin", 11).unwrap_err().to_string();
         assert!(short.contains("holds 10 bytes"), "{short}");
-        for uri in ["../secret.bin", "%2e%2e/secret.bin", "%2e%2e%2Fsecret.bin"] {
+        for uri in [
+            "../secret.bin",
+            "%2e%2e/secret.bin",
+            "%2e%2e%2Fsecret.bin",
+            "missing/../../secret.bin",
+            "../missing.bin",
+        ] {
             let e = p.resolve(uri).unwrap_err().to_string();
             assert!(e.contains("outside the scene's folder"), "{uri}: {e}");
         }

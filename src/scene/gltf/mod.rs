@@ -144,6 +144,20 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
         }
     }
     let buffers = buffers::load(&doc, blob, &policy)?;
+    // Every image URI is held to the policy up front, used or not: a file that names
+    // one outside its folder is refused whatever its materials do. (A missing image is
+    // only warned about where a material uses it.)
+    for image in doc.images() {
+        if let gltf::image::Source::Uri { uri, .. } = image.source() {
+            if !uri.starts_with("data:") {
+                if let Err(e) = policy.resolve(uri) {
+                    if e.downcast_ref::<files::Refused>().is_some() {
+                        bail!("image {}: {e}", image.index());
+                    }
+                }
+            }
+        }
+    }
 
     let gscene = match opts.scene_index {
         Some(i) => doc.scenes().nth(i).ok_or_else(|| {
