@@ -4,7 +4,7 @@
 //! specialised pipeline against the full one; and scaling in pixels and triangles.
 use std::path::PathBuf;
 
-use anyhow::{bail, ensure, Context, Result};
+use anyhow::{bail, ensure, Result};
 use clap::Args;
 use serde::Serialize;
 
@@ -271,11 +271,11 @@ pub(crate) fn load(names: &[String]) -> Result<Vec<(String, Scene)>> {
     Ok(scenes)
 }
 
-/// Checks that an output file can be written before spending minutes on the benchmark.
+/// Checks that an output file can be written before spending minutes on the benchmark
+/// (without touching an existing one: it is replaced only once the results are in).
 fn check_writable(p: &Option<PathBuf>) -> Result<()> {
     if let Some(p) = p {
-        std::fs::write(p, b"")
-            .with_context(|| format!("{}: cannot write the output file", p.display()))?;
+        ashray::output::check_writable(p)?;
     }
     Ok(())
 }
@@ -333,6 +333,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         let ctx = VulkanContext::new(&ContextOptions {
             validate: a.validate,
             device: sel.clone(),
+            ..Default::default()
         })?;
         let messages = ctx.messages();
         let info = ctx.info.clone();
@@ -466,7 +467,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     let md = markdown(a, &settings, &reports);
     println!("{md}");
     if let Some(p) = &a.markdown {
-        std::fs::write(p, &md).with_context(|| format!("{}: cannot write", p.display()))?;
+        ashray::output::write_file(p, md.as_bytes())?;
     }
     if let Some(p) = &a.json {
         let out = serde_json::json!({
@@ -478,8 +479,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                           "mesa_shader_cache_disable": std::env::var("MESA_SHADER_CACHE_DISABLE").ok() },
             "devices": reports,
         });
-        std::fs::write(p, serde_json::to_string_pretty(&out)?)
-            .with_context(|| format!("{}: cannot write", p.display()))?;
+        ashray::output::write_file(p, serde_json::to_string_pretty(&out)?.as_bytes())?;
     }
     Ok(())
 }

@@ -245,7 +245,7 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
         .unwrap();
     }
     let csv_path = a.out.join("converge.csv");
-    std::fs::write(&csv_path, csv).with_context(|| format!("writing {}", csv_path.display()))?;
+    ashray::output::write_file(&csv_path, csv.as_bytes())?;
 
     // Table, slopes, plot.
     println!(

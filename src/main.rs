@@ -8,6 +8,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use serde_json::json;
 
+use ashray::render::control::{Cancel, Interrupted};
 use ashray::render::gpu::GpuRenderer;
 use ashray::render::{self, RenderSettings, RenderStats};
 use ashray::scene::gltf::GltfOptions;
@@ -252,19 +253,44 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     settings.validate()?;
     // Check the camera before building anything.
     scene.camera.basis(settings.width, settings.height)?;
-    // Check the output format before rendering, not after.
-    let ext = a
-        .output
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    if !matches!(ext.as_deref(), Some("png" | "exr")) {
-        bail!(
-            "{}: unknown output format; use a .png or .exr file name",
-            a.output.display()
-        );
-    }
+    // Check the output before rendering, not after: its format, and that the target
+    // can be written (kind of file, folder accepting a new file).
+    let format = ashray::output::Format::of(&a.output)?;
+    ashray::output::check_writable(&a.output)?;
+    // The largest images hold gigabytes on the host: say so before allocating. Per
+    // pixel: the renderer's image, the f64 reference's conversion to f32, and what the
+    // encoder holds (the 8-bit copy for PNG; the float copy and the encoder's own
+    // buffers for EXR).
+    let frame = if a.cpu {
+        render::cpu_bytes_per_pixel(a.f64) + if a.f64 { 12 } else { 0 }
+    } else {
+        render::GPU_BYTES_PER_PIXEL
+    };
+    let encode = match format {
+        ashray::output::Format::Png => 3,
+        ashray::output::Format::Exr => 24,
+    };
+    render::check_host_memory(&settings, frame + encode, "the image and its encoding")?;
     let flat = FlatScene::from_scene(&scene)?;
+
+    // Ctrl-C stops the render between units of work (tiles on the GPU, pixels on the
+    // CPU); the error path tears Vulkan down and writes nothing. A second Ctrl-C exits
+    // at once (the output is still never half-written: it is renamed into place whole).
+    let cancel = Cancel::new();
+    {
+        let cancel = cancel.clone();
+        let handler = ctrlc::set_handler(move || {
+            if cancel.is_cancelled() {
+                eprintln!("interrupted again: exiting now");
+                std::process::exit(INTERRUPTED_EXIT);
+            }
+            eprintln!("interrupt: stopping the render (Ctrl-C again to exit at once)");
+            cancel.cancel();
+        });
+        if let Err(e) = handler {
+            eprintln!("warning: Ctrl-C will not stop the render cleanly: {e}");
+        }
+    }
 
     // wall_ms covers upload, pipeline creation, dispatches and readback; not device
     // creation (about a second on some drivers, and not part of rendering a frame).
@@ -272,7 +298,7 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     let (image, stats, timings, messages, wall_ms) = if a.cpu {
         let wall = Instant::now();
         let (img, st) = if a.f64 {
-            let (pixels, st) = render::render_cpu_f64(&flat, &settings)?;
+            let (pixels, st) = render::render_cpu_f64_with(&flat, &settings, &cancel, true)?;
             let pixels = pixels.iter().map(|p| p.map(|c| c as f32)).collect();
             let img = render::Image {
                 width: settings.width,
@@ -281,7 +307,7 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
             };
             (img, st)
         } else {
-            render::render_cpu(&flat, &settings)?
+            render::render_cpu_with(&flat, &settings, &cancel, true)?
         };
         (img, st, None, None, wall.elapsed().as_secs_f64() * 1e3)
     } else {
@@ -293,7 +319,8 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         } else {
             GpuRenderer::with_disk_cache(ctx)?
         };
-        r.progress = !a.json;
+        r.progress = true;
+        r.cancel = cancel.clone();
         r.specialize = !a.full_pipeline;
         let wall = Instant::now();
         let (img, st, t) = r.render(&flat, &settings)?;
@@ -316,6 +343,8 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     {
         bail!("internal error: pixel {bad} is not finite; please report this scene and settings");
     }
+    // An interrupt that came after the last tile still means: no output.
+    cancel.check()?;
     ashray::output::write_image_exposed(&image, &a.output, a.exposure)?;
     let validation = messages
         .as_ref()
@@ -604,11 +633,29 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if interrupted(&e) => {
+            eprintln!("error: {e:#}; no output was written");
+            ExitCode::from(INTERRUPTED_EXIT as u8)
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
     }
+}
+
+/// The exit status of a run stopped by Ctrl-C: 128 + SIGINT, as shells report it.
+const INTERRUPTED_EXIT: i32 = 130;
+
+/// Whether `e` is (or wraps) a render stopped through its [`Cancel`].
+fn interrupted(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<Interrupted>().is_some()
+            || matches!(
+                c.downcast_ref::<render::RenderError>(),
+                Some(render::RenderError::Interrupted(_))
+            )
+    })
 }
 
 /// Fails when validation was on and the layer reported anything (after teardown).
@@ -624,6 +671,7 @@ pub fn context_for(dev: &DeviceArgs) -> Result<std::sync::Arc<VulkanContext>> {
     VulkanContext::new(&ContextOptions {
         validate: dev.validate,
         device: dev.device.clone(),
+        ..Default::default()
     })
     .context("creating the Vulkan context")
 }

@@ -2,7 +2,7 @@
 use std::path::Path;
 use std::sync::OnceLock;
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{anyhow, bail, Result};
 use plotters::prelude::*;
 
 /// One curve: a name for the legend and (x, y) points, x and y > 0.
@@ -43,9 +43,13 @@ pub fn loglog(
     let (w, h) = (900u32, 600u32);
     match path.extension().and_then(|e| e.to_str()) {
         Some("svg") => {
-            let root = SVGBackend::new(path, (w, h)).into_drawing_area();
-            draw(&root, title, x_label, y_label, series)?;
-            root.present().map_err(|e| anyhow!("{e}"))?;
+            let mut svg = String::new();
+            {
+                let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+                draw(&root, title, x_label, y_label, series)?;
+                root.present().map_err(|e| anyhow!("{e}"))?;
+            }
+            crate::output::write_file(path, svg.as_bytes())?;
         }
         Some("png") => {
             let mut buf = vec![0u8; (w * h * 3) as usize];
@@ -54,10 +58,8 @@ pub fn loglog(
                 draw(&root, title, x_label, y_label, series)?;
                 root.present().map_err(|e| anyhow!("{e}"))?;
             }
-            image::RgbImage::from_raw(w, h, buf)
-                .expect("buffer matches the size")
-                .save(path)
-                .with_context(|| format!("writing {}", path.display()))?;
+            let img = image::RgbImage::from_raw(w, h, buf).expect("buffer matches the size");
+            crate::output::save_rgb8(&img, path)?;
         }
         _ => bail!("{}: plots are written as .png or .svg", path.display()),
     }

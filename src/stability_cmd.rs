@@ -59,10 +59,9 @@ pub fn run(a: &StabilityArgs) -> Result<()> {
     let table = markdown(&outcomes);
     println!("{table}");
     let md = a.out.join("stability.md");
-    std::fs::write(&md, &table).with_context(|| format!("{}: cannot write", md.display()))?;
+    ashray::output::write_file(&md, table.as_bytes())?;
     let json = a.out.join("stability.json");
-    std::fs::write(&json, serde_json::to_string_pretty(&outcomes)?)
-        .with_context(|| format!("{}: cannot write", json.display()))?;
+    ashray::output::write_file(&json, serde_json::to_string_pretty(&outcomes)?.as_bytes())?;
     let failed = outcomes.iter().filter(|o| !o.pass).count();
     eprintln!(
         "{} cases, {failed} out of bounds; wrote {} and {}",

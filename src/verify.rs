@@ -108,9 +108,7 @@ pub fn run(a: &VerifyArgs) -> Result<()> {
                 ashray::output::write_image(img, &a.out.join(format!("{name}-{what}.png")))?;
             }
             let p = a.out.join(format!("{name}-diff.png"));
-            diff_image(&gimg, &cimg)
-                .save(&p)
-                .with_context(|| format!("{}: cannot write", p.display()))?;
+            ashray::output::save_rgb8(&diff_image(&gimg, &cimg), &p)?;
         }
         rows.push(Row {
             scene: name.clone(),
@@ -135,8 +133,7 @@ pub fn run(a: &VerifyArgs) -> Result<()> {
             "validation_messages": validation,
             "scenes": rows,
         });
-        std::fs::write(p, serde_json::to_string_pretty(&v)?)
-            .with_context(|| format!("{}: cannot write", p.display()))?;
+        ashray::output::write_file(p, serde_json::to_string_pretty(&v)?.as_bytes())?;
     }
     let failed: Vec<&str> = rows
         .iter()

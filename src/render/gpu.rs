@@ -6,7 +6,11 @@
 //!    device-local memory (one command buffer of copies, then a barrier);
 //! 2. per tile: timestamp → dispatch → timestamp → barrier → copy the tile's output to
 //!    a host-visible readback buffer → barrier → submit, wait on the fence, read;
-//! 3. ray counters (one slot per tile) are read once at the end.
+//! 3. the ray counters (one slot, zeroed before each tile) are read after each tile
+//!    and summed on the host, so their buffer does not grow with the image.
+//!
+//! Tiles are rendered in a spread order ([`spread_order`]), and a render stops between
+//! tiles once its [`Cancel`] is set (see [`super::control`]).
 //!
 //! Within a tile, the samples of each pixel are traced in passes of at most
 //! `samples_per_pass`, one dispatch each, each pass adding to the running sum the
@@ -26,6 +30,7 @@ use anyhow::{bail, Context, Result};
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
+use super::control::{Cancel, Progress};
 use super::specialize::Specialization;
 use super::{frame_constants, Image, RayCounts, RenderSettings, RenderStats, TimingSource};
 use crate::gpu_types::{PrimNormals, PushConstants, QueryHit, QueryRay, RayCounters, TextureQuery};
@@ -80,8 +85,11 @@ pub struct GpuReport {
 
 pub struct GpuRenderer {
     ctx: Arc<VulkanContext>,
-    /// Show a progress bar on stderr for multi-tile frames (hidden when not a terminal).
+    /// Report long frames on stderr: an estimate, then progress (see [`super::control`]).
     pub progress: bool,
+    /// Stops a frame between tiles once set; the render then fails with
+    /// [`Interrupted`](super::control::Interrupted).
+    pub cancel: Cancel,
     /// Camera samples per dispatch (tile size × spp); see [`SAMPLES_PER_TILE`].
     pub samples_per_tile: u32,
     /// Samples per pixel per dispatch; see [`SAMPLES_PER_PASS`].
@@ -204,6 +212,24 @@ impl SceneBuffers {
     }
 }
 
+/// A permutation of `0..n` that visits the tiles spread over the whole image (a stride
+/// of about n/φ, coprime to n): whatever share of tiles is done, it samples every part
+/// of the image, so an estimate extrapolated from it holds for the rest.
+pub fn spread_order(n: usize) -> impl Iterator<Item = usize> {
+    fn gcd(a: usize, b: usize) -> usize {
+        if b == 0 {
+            a
+        } else {
+            gcd(b, a % b)
+        }
+    }
+    let mut step = ((n as f64 * 0.618_033_988_75).round() as usize).max(1);
+    while n > 1 && gcd(step, n) != 1 {
+        step += 1;
+    }
+    (0..n).map(move |i| (i * step) % n.max(1))
+}
+
 /// Tile rectangles (x, y, w, h) covering the image in row-major order, each holding
 /// about `samples_per_tile` camera samples (at least 64 pixels).
 pub fn tiles(s: &RenderSettings, samples_per_tile: u32) -> Vec<[u32; 4]> {
@@ -267,6 +293,7 @@ impl GpuRenderer {
         GpuRenderer {
             ctx,
             progress: false,
+            cancel: Cancel::new(),
             samples_per_tile: SAMPLES_PER_TILE,
             samples_per_pass: SAMPLES_PER_PASS,
             group,
@@ -738,6 +765,18 @@ impl GpuRenderer {
                 info.max_stage_resources
             );
         }
+        if textured && !ctx.missing_texture_features.is_empty() {
+            static WARNED: std::sync::Once = std::sync::Once::new();
+            WARNED.call_once(|| {
+                eprintln!(
+                    "warning: {} lacks {}, which texture lookups rely on (an image array \
+                     indexed by a loop counter); rendering anyway, outside the Vulkan \
+                     specification (lavapipe samples correctly without it)",
+                    info.name,
+                    ctx.missing_texture_features.join(", ")
+                )
+            });
+        }
         let mut buffers_left_out: Vec<&'static str> =
             parts.iter().filter(|p| !p.2).map(|p| p.0).collect();
         let mut scene_buffers =
@@ -777,6 +816,8 @@ impl GpuRenderer {
         spec: Specialization,
     ) -> Result<(Image, RenderStats, GpuReport)> {
         let base = frame_constants(scene, s)?;
+        super::check_host_memory(s, super::GPU_BYTES_PER_PIXEL, "the rendered image")?;
+        self.cancel.check()?;
         let ctx = &self.ctx;
         let cmds = Commands::new(ctx)?;
 
@@ -809,8 +850,9 @@ impl GpuRenderer {
         )?;
         // Counters are few and touched once per invocation: host-visible memory is fine,
         // and the host zeroes them directly (host writes before a submit are visible to
-        // it without a barrier).
-        let counter_bytes = (tiles.len() * std::mem::size_of::<RayCounters>()) as u64;
+        // it without a barrier). One slot serves every tile: it is read and zeroed
+        // after each tile's fence.
+        let counter_bytes = std::mem::size_of::<RayCounters>() as u64;
         let mut counters = Buffer::new(
             ctx,
             "ray counters",
@@ -847,36 +889,43 @@ impl GpuRenderer {
             readback: &readback,
         };
 
-        let mut pixels = vec![[0.0f32; 3]; (s.width * s.height) as usize];
-        let mut gpu_ns = 0.0;
-        let bar = if self.progress && tiles.len() > 1 {
-            indicatif::ProgressBar::new(tiles.len() as u64).with_style(
-                indicatif::ProgressStyle::with_template(
-                    "rendering tiles {bar:40} {pos}/{len} [{elapsed} < {eta}]",
-                )
-                .expect("valid template"),
+        let n_pixels = s.width as usize * s.height as usize;
+        let mut pixels = Vec::new();
+        pixels.try_reserve_exact(n_pixels).map_err(|_| {
+            anyhow::anyhow!(
+                "cannot allocate the {}x{} image in host memory",
+                s.width,
+                s.height
             )
-        } else {
-            indicatif::ProgressBar::hidden()
-        };
-        let slot_bytes = std::mem::size_of::<RayCounters>();
+        })?;
+        pixels.resize(n_pixels, [0.0f32; 3]);
+        let mut gpu_ns = 0.0;
+        let progress = Progress::new(self.progress, "rendering", super::samples(s));
+        let mut rays = RayCounts::default();
         let mut per_pass = self.samples_per_pass.clamp(1, s.spp);
         let mut retries = 0u32;
-        for (index, tile) in tiles.iter().enumerate() {
-            bar.inc(1);
+        for index in spread_order(tiles.len()) {
+            let tile = &tiles[index];
             let pc = PushConstants {
                 tile: *tile,
-                tile_index: index as u32,
+                tile_index: 0,
                 ..base
             };
             loop {
+                // Stop between submissions: the last one has reached its fence, so
+                // everything is torn down with the queue idle.
+                self.cancel.check()?;
                 let host_start = Instant::now();
                 cmds.run(|d, cmd| frame.record_tile(d, cmd, &pc, per_pass))
                     .with_context(|| format!("rendering tile {index} ({tile:?})"))?;
-                let slot: RayCounters = bytemuck::pod_read_unaligned(
-                    &counters.read()[index * slot_bytes..(index + 1) * slot_bytes],
-                );
+                let slot: RayCounters = bytemuck::pod_read_unaligned(counters.read());
                 if slot.truncated == 0 {
+                    let wide = |lo: u32, hi: u32| (hi as u64) << 32 | lo as u64;
+                    rays.primary += wide(slot.primary, slot.high[0]);
+                    rays.shadow += wide(slot.shadow, slot.high[1]);
+                    rays.secondary += wide(slot.secondary, slot.high[2]);
+                    rays.dropped += slot.dropped as u64;
+                    counters.write(bytemuck::bytes_of(&RayCounters::default()));
                     gpu_ns += match &timestamps {
                         Some(ts) => ts.elapsed_ns()?,
                         None => host_start.elapsed().as_secs_f64() * 1e9,
@@ -897,10 +946,7 @@ impl GpuRenderer {
                 }
                 per_pass = (per_pass / 4).max(1);
                 retries += 1;
-                counters.write_at(
-                    index * slot_bytes,
-                    bytemuck::bytes_of(&RayCounters::default()),
-                );
+                counters.write(bytemuck::bytes_of(&RayCounters::default()));
             }
             let texels: &[[f32; 4]] =
                 bytemuck::cast_slice(&readback.read()[..(tile[2] * tile[3] * 16) as usize]);
@@ -910,19 +956,9 @@ impl GpuRenderer {
                     pixels[((tile[1] + ty) * s.width + tile[0] + tx) as usize] = [t[0], t[1], t[2]];
                 }
             }
+            progress.advance(tile[2] as u64 * tile[3] as u64 * s.spp as u64);
         }
-        bar.finish_and_clear();
-        let mut rays = RayCounts::default();
-        for c in bytemuck::cast_slice::<u8, RayCounters>(counters.read())
-            .iter()
-            .take(tiles.len())
-        {
-            let wide = |lo: u32, hi: u32| (hi as u64) << 32 | lo as u64;
-            rays.primary += wide(c.primary, c.high[0]);
-            rays.shadow += wide(c.shadow, c.high[1]);
-            rays.secondary += wide(c.secondary, c.high[2]);
-            rays.dropped += c.dropped as u64;
-        }
+        progress.finish();
         let stats = RenderStats {
             device: ctx.info.name.clone(),
             gpu_ms: gpu_ns / 1e6,

@@ -1,6 +1,7 @@
 //! Rendering: the settings and results shared by the GPU path ([`gpu`]) and the CPU
 //! reference ([`cpu`]). Both consume a [`FlatScene`] plus one [`PushConstants`] block
 //! built here, so they see exactly the same inputs.
+pub mod control;
 pub mod cpu;
 pub mod gpu;
 pub mod specialize;
@@ -128,7 +129,63 @@ pub enum RenderError {
     Scene(#[from] SceneError),
     #[error("Vulkan: {0}")]
     Vulkan(String),
+    #[error(transparent)]
+    Interrupted(#[from] control::Interrupted),
+    #[error(
+        "a {width}x{height} image needs about {:.1} GB of host memory ({what}); only {:.1} GB are available",
+        *need as f64 / 1e9,
+        *available as f64 / 1e9
+    )]
+    HostMemory {
+        width: u32,
+        height: u32,
+        what: &'static str,
+        need: u64,
+        available: u64,
+    },
 }
+
+/// Bytes of host memory the system can still hand out (Linux: `MemAvailable` of
+/// /proc/meminfo), or `None` where that is not known.
+pub fn host_memory_available() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// Fails before allocation when an image of `s`'s size at `bytes_per_pixel` would not
+/// fit in the host memory available (a render of the largest size holds gigabytes).
+pub fn check_host_memory(
+    s: &RenderSettings,
+    bytes_per_pixel: u64,
+    what: &'static str,
+) -> Result<(), RenderError> {
+    let need = s.width as u64 * s.height as u64 * bytes_per_pixel;
+    match host_memory_available() {
+        Some(available) if need > available => Err(RenderError::HostMemory {
+            width: s.width,
+            height: s.height,
+            what,
+            need,
+            available,
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// Host bytes per pixel the CPU reference holds at its peak: the rows it renders and
+/// the image they are gathered into (`f64`: of doubles).
+pub fn cpu_bytes_per_pixel(f64: bool) -> u64 {
+    if f64 {
+        48
+    } else {
+        24
+    }
+}
+
+/// Host bytes per pixel the GPU path holds: the linear f32 image.
+pub const GPU_BYTES_PER_PIXEL: u64 = 12;
 
 /// Rays traced, by kind. Counted by the renderers, not estimated.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
@@ -185,9 +242,22 @@ pub fn render_cpu(
     scene: &FlatScene,
     s: &RenderSettings,
 ) -> Result<(Image, RenderStats), RenderError> {
+    render_cpu_with(scene, s, &control::Cancel::new(), false)
+}
+
+/// As [`render_cpu`], stopped by `cancel` (then `Err(RenderError::Interrupted)`), with
+/// progress on stderr for long renders when `progress` is set.
+pub fn render_cpu_with(
+    scene: &FlatScene,
+    s: &RenderSettings,
+    cancel: &control::Cancel,
+    progress: bool,
+) -> Result<(Image, RenderStats), RenderError> {
     let pc = frame_constants(scene, s)?;
+    check_host_memory(s, cpu_bytes_per_pixel(false), "the CPU reference's image")?;
+    let p = control::Progress::new(progress, "rendering", samples(s));
     let start = std::time::Instant::now();
-    let (pixels, c) = cpu::render(scene, &pc);
+    let (pixels, c) = cpu::render_controlled(scene, &pc, cancel, &p)?;
     let ms = start.elapsed().as_secs_f64() * 1e3;
     let image = Image {
         width: s.width,
@@ -203,11 +273,28 @@ pub fn render_cpu_f64(
     scene: &FlatScene,
     s: &RenderSettings,
 ) -> Result<(Vec<[f64; 3]>, RenderStats), RenderError> {
+    render_cpu_f64_with(scene, s, &control::Cancel::new(), false)
+}
+
+/// As [`render_cpu_f64`], stopped by `cancel`, with progress as [`render_cpu_with`].
+pub fn render_cpu_f64_with(
+    scene: &FlatScene,
+    s: &RenderSettings,
+    cancel: &control::Cancel,
+    progress: bool,
+) -> Result<(Vec<[f64; 3]>, RenderStats), RenderError> {
     let pc = frame_constants(scene, s)?;
+    check_host_memory(s, cpu_bytes_per_pixel(true), "the f64 reference's image")?;
+    let p = control::Progress::new(progress, "rendering", samples(s));
     let start = std::time::Instant::now();
-    let (pixels, c) = cpu::double::render(scene, &pc);
+    let (pixels, c) = cpu::double::render_controlled(scene, &pc, cancel, &p)?;
     let ms = start.elapsed().as_secs_f64() * 1e3;
     Ok((pixels, cpu_stats("CPU reference, f64", s, ms, c)))
+}
+
+/// Camera samples in a frame (pixels × samples per pixel).
+pub fn samples(s: &RenderSettings) -> u64 {
+    s.width as u64 * s.height as u64 * s.spp as u64
 }
 
 fn cpu_stats(what: &str, s: &RenderSettings, ms: f64, c: [u64; 4]) -> RenderStats {

@@ -22,6 +22,62 @@ pub struct ContextOptions {
     pub validate: bool,
     /// Device index or name substring (see [`devices::select`]).
     pub device: Option<String>,
+    /// With `validate`: also the layer's synchronisation validation (missing or wrong
+    /// barriers, read/write hazards). `ASHRAY_SYNC_VALIDATION=1` turns it on as well.
+    pub sync_validation: bool,
+    /// With `validate`: also GPU-assisted validation (the layer instruments the shaders
+    /// to check descriptor indexing and buffer accesses as they run).
+    pub gpu_assisted: bool,
+}
+
+/// A core device feature the shaders need: it is checked for and enabled at device
+/// creation. `why` names the shader code that relies on it.
+pub struct RequiredFeature {
+    /// The member of `VkPhysicalDeviceFeatures`, as the specification spells it.
+    pub name: &'static str,
+    pub why: &'static str,
+    /// Only textured scenes run the code that needs it. A device without such a
+    /// feature is still created (without it); rendering a textured scene on it then
+    /// warns (see `VulkanContext::missing_texture_features`), because Mesa's lavapipe
+    /// up to 22.x lacks shaderSampledImageArrayDynamicIndexing yet samples correctly
+    /// (the texture tests compare it with the CPU reference).
+    pub textures_only: bool,
+    pub get: fn(&vk::PhysicalDeviceFeatures) -> vk::Bool32,
+    pub set: fn(&mut vk::PhysicalDeviceFeatures),
+}
+
+/// Every device feature the shaders use; the one list both the check and the
+/// `pEnabledFeatures` of vkCreateDevice are built from. Storage buffers are single
+/// blocks with runtime arrays inside (no arrays of buffers), and no shader uses 64- or
+/// 16-bit types or subgroup operations, so nothing else is needed.
+pub const REQUIRED_FEATURES: &[RequiredFeature] = &[RequiredFeature {
+    name: "shaderSampledImageArrayDynamicIndexing",
+    why: "shaders/lib/textures.glsl: texture_lookup indexes the arrays `images` and \
+          `samplers` with loop counters (dynamically uniform, not constant)",
+    textures_only: true,
+    get: |f| f.shader_sampled_image_array_dynamic_indexing,
+    set: |f| f.shader_sampled_image_array_dynamic_indexing = vk::TRUE,
+}];
+
+/// The features of [`REQUIRED_FEATURES`] that `available` lacks, by name.
+pub fn missing_features(available: &vk::PhysicalDeviceFeatures) -> Vec<&'static str> {
+    REQUIRED_FEATURES
+        .iter()
+        .filter(|f| (f.get)(available) != vk::TRUE)
+        .map(|f| f.name)
+        .collect()
+}
+
+/// The `VkPhysicalDeviceFeatures` that enables exactly the [`REQUIRED_FEATURES`] that
+/// `available` has.
+pub fn required_features(available: &vk::PhysicalDeviceFeatures) -> vk::PhysicalDeviceFeatures {
+    let mut f = vk::PhysicalDeviceFeatures::default();
+    for r in REQUIRED_FEATURES {
+        if (r.get)(available) == vk::TRUE {
+            (r.set)(&mut f);
+        }
+    }
+    f
 }
 
 /// Validation messages (warnings and errors) collected by the debug messenger.
@@ -44,6 +100,10 @@ pub struct VulkanContext {
     /// vkQueueSubmit needs the queue externally synchronised: every submission holds
     /// this lock (see `Commands::run`), so renderers on several threads are sound.
     pub queue_lock: Mutex<()>,
+    /// The features the device was created with: the [`REQUIRED_FEATURES`] it has.
+    pub enabled_features: vk::PhysicalDeviceFeatures,
+    /// The `textures_only` features of [`REQUIRED_FEATURES`] the device lacks.
+    pub missing_texture_features: Vec<&'static str>,
     allocator: ManuallyDrop<Mutex<Allocator>>,
     messages: Messages,
 }
@@ -89,7 +149,7 @@ unsafe extern "system" fn debug_callback(
 /// Loads the Vulkan loader and creates a headless instance (plus debug messenger).
 fn create_instance(
     entry: &ash::Entry,
-    validate: bool,
+    opts: &ContextOptions,
     user_data: *mut Messages,
 ) -> Result<(
     ash::Instance,
@@ -114,6 +174,7 @@ fn create_instance(
         extensions.push(ash::khr::portability_enumeration::NAME.as_ptr());
         flags |= vk::InstanceCreateFlags::ENUMERATE_PORTABILITY_KHR;
     }
+    let validate = opts.validate;
     let mut layers = Vec::new();
     if validate {
         // SAFETY: plain query on a loaded entry.
@@ -134,14 +195,25 @@ fn create_instance(
         extensions.push(ash::ext::debug_utils::NAME.as_ptr());
     }
     // Synchronisation validation (missing or wrong barriers, read/write hazards) is off
-    // by default in the layer because it is slow; ASHRAY_SYNC_VALIDATION=1 turns it on.
-    // Barriers that a CPU driver tolerates (lavapipe executes everything in order) can
-    // break on a GPU, so this is worth running wherever a real device is at hand.
-    let sync = validate && std::env::var_os("ASHRAY_SYNC_VALIDATION").is_some_and(|v| v != "0");
-    let enabled_features = [vk::ValidationFeatureEnableEXT::SYNCHRONIZATION_VALIDATION];
+    // by default in the layer because it is slow; the option or ASHRAY_SYNC_VALIDATION=1
+    // turns it on. Barriers that a CPU driver tolerates (lavapipe executes everything in
+    // order) can break on a GPU, so this is worth running wherever a real device is at
+    // hand.
+    let sync = validate
+        && (opts.sync_validation
+            || std::env::var_os("ASHRAY_SYNC_VALIDATION").is_some_and(|v| v != "0"));
+    let gpu_assisted = validate && opts.gpu_assisted;
+    let mut enabled_features = Vec::new();
+    if sync {
+        enabled_features.push(vk::ValidationFeatureEnableEXT::SYNCHRONIZATION_VALIDATION);
+    }
+    if gpu_assisted {
+        enabled_features.push(vk::ValidationFeatureEnableEXT::GPU_ASSISTED);
+    }
     let mut features_info =
         vk::ValidationFeaturesEXT::default().enabled_validation_features(&enabled_features);
-    if sync {
+    let extra_validation = !enabled_features.is_empty();
+    if extra_validation {
         // VK_EXT_validation_features is an extension of the layer itself.
         // SAFETY: plain query on a loaded entry.
         let layer_exts =
@@ -151,7 +223,10 @@ fn create_instance(
             .iter()
             .any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == name))
         {
-            bail!("ASHRAY_SYNC_VALIDATION: the validation layer lacks VK_EXT_validation_features");
+            bail!(
+                "synchronisation or GPU-assisted validation requested, but the validation \
+                 layer lacks VK_EXT_validation_features"
+            );
         }
         extensions.push(name.as_ptr());
     }
@@ -176,7 +251,7 @@ fn create_instance(
         // Chained here, the messenger also reports on vkCreateInstance/vkDestroyInstance.
         info = info.push_next(&mut messenger_info);
     }
-    if sync {
+    if extra_validation {
         info = info.push_next(&mut features_info);
     }
     // SAFETY: every pointer in `info` refers to locals that outlive the call.
@@ -214,7 +289,7 @@ impl VulkanContext {
         let entry = load_loader()?;
         let messages: Messages = Arc::default();
         let user_data = Box::into_raw(Box::new(messages.clone()));
-        let (instance, debug) = match create_instance(&entry, opts.validate, user_data) {
+        let (instance, debug) = match create_instance(&entry, opts, user_data) {
             Ok(x) => x,
             Err(e) => {
                 // SAFETY: the instance (and so any messenger) was not created; nobody
@@ -254,13 +329,35 @@ impl VulkanContext {
             .compute_queue_family
             .expect("select() checks for a compute queue");
 
-        // One compute queue. No device features or extensions are needed: storage
-        // buffers, push constants and timestamps are all core Vulkan 1.0.
+        // One compute queue, and the core features the shaders need (no extensions:
+        // storage buffers, push constants and timestamps are all core Vulkan 1.0).
+        // SAFETY: plain query on a physical device of this instance.
+        let available = unsafe { instance.get_physical_device_features(physical) };
+        let missing = missing_features(&available);
+        let fatal: Vec<&RequiredFeature> = REQUIRED_FEATURES
+            .iter()
+            .filter(|f| missing.contains(&f.name) && !f.textures_only)
+            .collect();
+        if !fatal.is_empty() {
+            let why: Vec<String> = fatal
+                .iter()
+                .map(|f| format!("{} (for {})", f.name, f.why))
+                .collect();
+            bail!(
+                "{} lacks the device feature(s) the shaders need: {}",
+                info.name,
+                why.join("; ")
+            );
+        }
+        let enabled_features = required_features(&available);
+        let missing_texture_features = missing;
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(queue_family)
             .queue_priorities(&priorities)];
-        let device_info = vk::DeviceCreateInfo::default().queue_create_infos(&queue_info);
+        let device_info = vk::DeviceCreateInfo::default()
+            .queue_create_infos(&queue_info)
+            .enabled_features(&enabled_features);
         // SAFETY: `physical` belongs to `instance`; the create info points at live locals.
         let device = unsafe { instance.create_device(physical, &device_info, None) }
             .with_context(|| format!("vkCreateDevice failed on {}", info.name))?;
@@ -295,6 +392,8 @@ impl VulkanContext {
             queue,
             queue_family,
             queue_lock: Mutex::new(()),
+            enabled_features,
+            missing_texture_features,
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
             messages,
         }))
@@ -303,7 +402,8 @@ impl VulkanContext {
     /// Lists the devices without creating a logical device.
     pub fn list_devices() -> Result<Vec<DeviceInfo>> {
         let entry = load_loader()?;
-        let (instance, debug) = create_instance(&entry, false, std::ptr::null_mut())?;
+        let (instance, debug) =
+            create_instance(&entry, &ContextOptions::default(), std::ptr::null_mut())?;
         // The guard destroys the instance when this function returns.
         let partial = Partial {
             entry: Some(entry),

@@ -11,6 +11,9 @@ pub mod texture;
 
 pub use buffer::Buffer;
 pub use commands::{Commands, Timestamps};
-pub use context::{ContextOptions, Messages, VulkanContext};
+pub use context::{
+    missing_features, required_features, ContextOptions, Messages, RequiredFeature, VulkanContext,
+    REQUIRED_FEATURES,
+};
 pub use pipeline::{Binding, ComputePipeline, DescriptorSet, Resource};
 pub use pipeline_cache::{cache_path, PipelineCache};

@@ -18,6 +18,7 @@ pub fn validated_context() -> (Arc<VulkanContext>, Messages) {
     let ctx = VulkanContext::new(&ContextOptions {
         validate: true,
         device: None,
+        ..Default::default()
     })
     .expect("a Vulkan device with the validation layer (run scripts/setup.sh)");
     let messages = ctx.messages();

@@ -6,28 +6,50 @@ use rayon::prelude::*;
 use super::float::{v3, R, V2, V3};
 use super::shade;
 use crate::gpu_types::PushConstants;
+use crate::render::control::{Cancel, Interrupted, Progress};
 use crate::rng::random;
 use crate::scene::flatten::FlatScene;
+
+/// One rendered row and its ray counts.
+type Row = (Vec<[R; 3]>, [u64; 4]);
 
 /// Renders the whole image; returns linear RGB (row-major, top row first) and the ray
 /// counts (primary, shadow, secondary, dropped).
 pub fn render(scene: &FlatScene, pc: &PushConstants) -> (Vec<[R; 3]>, [u64; 4]) {
+    render_controlled(scene, pc, &Cancel::new(), &Progress::hidden())
+        .expect("a fresh Cancel is never set")
+}
+
+/// As [`render`], stopping between pixels once `cancel` is set (no image then), and
+/// reporting each pixel's samples to `progress`.
+pub fn render_controlled(
+    scene: &FlatScene,
+    pc: &PushConstants,
+    cancel: &Cancel,
+    progress: &Progress,
+) -> Result<(Vec<[R; 3]>, [u64; 4]), Interrupted> {
+    cancel.check()?;
     let (w, h) = (pc.width as usize, pc.height as usize);
-    let rows: Vec<(Vec<[R; 3]>, [u64; 4])> = (0..h)
+    let rows: Option<Vec<Row>> = (0..h)
         .into_par_iter()
         .map(|y| {
             let mut row = Vec::with_capacity(w);
             let mut totals = [0u64; 4];
             for x in 0..w {
+                if cancel.is_cancelled() {
+                    return None;
+                }
                 let mut counts = UVec4::ZERO;
                 row.push(render_pixel(scene, pc, x as u32, y as u32, &mut counts).to_array());
                 for (t, c) in totals.iter_mut().zip(counts.to_array()) {
                     *t += c as u64;
                 }
+                progress.advance(pc.spp as u64);
             }
-            (row, totals)
+            Some((row, totals))
         })
         .collect();
+    let rows = rows.ok_or(Interrupted)?;
     let mut pixels = Vec::with_capacity(w * h);
     let mut counts = [0u64; 4];
     for (row, c) in rows {
@@ -36,7 +58,7 @@ pub fn render(scene: &FlatScene, pc: &PushConstants) -> (Vec<[R; 3]>, [u64; 4]) 
             *t += c;
         }
     }
-    (pixels, counts)
+    Ok((pixels, counts))
 }
 
 /// One pixel, exactly as `main()` in `shaders/trace.comp`.
