@@ -108,7 +108,7 @@ pub fn resolve_target(path: &Path) -> Result<PathBuf> {
     let link = match std::fs::symlink_metadata(path) {
         Ok(m) => m,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(path.to_path_buf()),
-        Err(e) => bail!("{}: cannot inspect the output file: {e}", path.display()),
+        Err(e) => bail!("{}: cannot write the output: {e}", path.display()),
     };
     let (meta, target) = if link.file_type().is_symlink() {
         let target = std::fs::canonicalize(path).map_err(|e| {

@@ -1126,6 +1126,24 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_spread_order_visits_every_tile_once_and_spreads_the_first_ones() {
+        for n in [0, 1, 2, 3, 10, 64, 97, 1000, 4096] {
+            let order: Vec<usize> = spread_order(n).collect();
+            let mut sorted = order.clone();
+            sorted.sort();
+            assert_eq!(sorted, (0..n).collect::<Vec<_>>(), "n = {n}");
+        }
+        // The first tenth of 1000 tiles reaches into every tenth of the image.
+        let first: Vec<usize> = spread_order(1000).take(100).collect();
+        for decile in 0..10 {
+            assert!(
+                first.iter().any(|&i| i / 100 == decile),
+                "decile {decile} unvisited"
+            );
+        }
+    }
+
+    #[test]
     fn tiles_cover_every_pixel_exactly_once() {
         for (w, h, spp, budget) in [
             (640, 480, 4, SAMPLES_PER_TILE),
