@@ -279,13 +279,20 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     let cancel = Cancel::new();
     {
         let cancel = cancel.clone();
-        let handler = ctrlc::set_handler(move || {
-            if cancel.is_cancelled() {
+        let mut first: Option<Instant> = None;
+        let handler = ctrlc::set_handler(move || match first {
+            // One keypress can arrive twice (to the process and to its group, as
+            // `timeout -s INT` sends it): only a second interrupt a moment later counts.
+            Some(t) if t.elapsed().as_secs_f64() > 0.5 => {
                 eprintln!("interrupted again: exiting now");
                 std::process::exit(INTERRUPTED_EXIT);
             }
-            eprintln!("interrupt: stopping the render (Ctrl-C again to exit at once)");
-            cancel.cancel();
+            Some(_) => {}
+            None => {
+                first = Some(Instant::now());
+                eprintln!("interrupt: stopping the render (Ctrl-C again to exit at once)");
+                cancel.cancel();
+            }
         });
         if let Err(e) = handler {
             eprintln!("warning: Ctrl-C will not stop the render cleanly: {e}");

@@ -128,11 +128,11 @@ impl Progress {
             st.shown = true;
             st.last_line = now;
             eprintln!(
-                "{}: estimated {} in all, {} to go (extrapolated from {:.2} % of the samples in {})",
+                "{}: estimated {} in all, {} to go (extrapolated from {} of the samples in {})",
                 self.what,
                 duration(elapsed + remaining),
                 duration(remaining),
-                share * 100.0,
+                percent(share),
                 duration(elapsed)
             );
             if std::io::stderr().is_terminal() {
@@ -180,6 +180,16 @@ impl Progress {
 impl Drop for Progress {
     fn drop(&mut self) {
         self.finish();
+    }
+}
+
+/// A share as a percentage with two significant digits at least: "12.34 %", "0.0031 %".
+fn percent(share: f64) -> String {
+    let p = share * 100.0;
+    if p >= 0.01 || p == 0.0 {
+        format!("{p:.2} %")
+    } else {
+        format!("{p:.1e} %")
     }
 }
 
