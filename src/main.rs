@@ -286,6 +286,15 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         ashray::output::Format::Exr => 24,
     };
     render::check_host_memory(&settings, frame + encode, "the image and its encoding")?;
+    // The device first, so that a scene too large for it is refused before the BVH
+    // build rather than after.
+    let mut gpu_ctx = if a.cpu {
+        None
+    } else {
+        let ctx = context_for(&a.dev)?;
+        ashray::render::gpu::check_scene_fits(&ctx.info, &scene)?;
+        Some(ctx)
+    };
     let flat = FlatScene::from_scene(&scene)?;
 
     // Ctrl-C stops the render between units of work (tiles on the GPU, pixels on the
@@ -333,7 +342,7 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         };
         (img, st, None, None, wall.elapsed().as_secs_f64() * 1e3)
     } else {
-        let ctx = context_for(&a.dev)?;
+        let ctx = gpu_ctx.take().expect("created above for the GPU path");
         cpu_driver_only = ctx.only_cpu_devices;
         let messages = ctx.messages();
         let mut r = if a.no_cache {

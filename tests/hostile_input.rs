@@ -1,6 +1,8 @@
 //! Hostile and careless glTF input, each case built here in a fresh folder: a clear
 //! error naming the file and the problem (or a render with a warning), never a panic,
 //! a hang, gigabytes of memory, or a file read from outside the scene's folder.
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use ashray::render::{render_cpu, RenderSettings};
@@ -506,4 +508,26 @@ fn inputs_the_fuzzer_found_are_clear_errors_or_render() {
             }
         }
     }
+}
+
+#[test]
+fn a_scene_too_large_for_the_device_is_refused_before_the_bvh_build() {
+    // The device's own limit passes the one-triangle scene; the same device with a
+    // storage-buffer range of 40 bytes (less than one primitive) refuses it, naming what
+    // does not fit.
+    let (ctx, messages) = common::validated_context();
+    let dir = tempfile::tempdir().unwrap();
+    let loaded = load_with(&write_scene(dir.path(), |_| {}), &GltfOptions::default()).unwrap();
+    ashray::render::gpu::check_scene_fits(&ctx.info, &loaded.scene).unwrap();
+    let mut small = ctx.info.clone();
+    small.max_storage_buffer_range = 40;
+    let e = ashray::render::gpu::check_scene_fits(&small, &loaded.scene)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("in one storage buffer") && e.contains("--cpu"),
+        "{e}"
+    );
+    drop(ctx);
+    common::assert_clean(&messages);
 }

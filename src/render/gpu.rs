@@ -215,6 +215,48 @@ impl SceneBuffers {
 /// A permutation of `0..n` that visits the tiles spread over the whole image (a stride
 /// of about n/φ, coprime to n): whatever share of tiles is done, it samples every part
 /// of the image, so an estimate extrapolated from it holds for the rest.
+/// Whether `scene`'s largest buffers fit the device's storage-buffer bindings, checked
+/// from the scene's counts before the flattening and the BVH build (which take time and
+/// host memory of their own); `upload` checks the exact sizes again.
+pub fn check_scene_fits(
+    info: &crate::vk::devices::DeviceInfo,
+    scene: &crate::scene::Scene,
+) -> Result<()> {
+    use std::mem::size_of;
+    let prims = scene.unique_triangle_count() + scene.spheres.len();
+    let instances: usize = scene.instanced.iter().map(|i| i.transforms.len()).sum();
+    let limit = info.max_storage_buffer_range as u64;
+    let parts = [
+        (
+            "primitives",
+            prims as u64 * size_of::<crate::gpu_types::Prim>() as u64,
+        ),
+        (
+            "vertex normals",
+            prims as u64 * size_of::<PrimNormals>() as u64,
+        ),
+        // A binary BVH has fewer than 2 nodes per primitive.
+        (
+            "BVH nodes",
+            2 * (prims + instances) as u64 * size_of::<crate::gpu_types::BvhNode>() as u64,
+        ),
+        (
+            "instances",
+            instances as u64 * size_of::<crate::gpu_types::Instance>() as u64,
+        ),
+    ];
+    if let Some((name, bytes)) = parts.iter().find(|p| p.1 > limit) {
+        bail!(
+            "the scene's {name} would take {} MB ({prims} primitives, {instances} instances), \
+             more than {} allows in one storage buffer ({} MB); render it with --cpu",
+            bytes / 1_000_000,
+            info.name,
+            limit / 1_000_000
+        );
+    }
+    Ok(())
+}
+
 pub fn spread_order(n: usize) -> impl Iterator<Item = usize> {
     fn gcd(a: usize, b: usize) -> usize {
         if b == 0 {
