@@ -372,7 +372,10 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         .iter()
         .position(|p| !p.iter().all(|c| c.is_finite()))
     {
-        bail!("internal error: pixel {bad} is not finite; please report this scene and settings");
+        bail!(
+            "{}: internal error: pixel {bad} is not finite; please report this scene and settings",
+            a.scene.as_deref().unwrap_or(builtin::DEFAULT)
+        );
     }
     // An interrupt that came after the last tile still means: no output.
     cancel.check()?;

@@ -531,3 +531,37 @@ fn a_scene_too_large_for_the_device_is_refused_before_the_bvh_build() {
     drop(ctx);
     common::assert_clean(&messages);
 }
+
+#[test]
+fn out_of_range_factors_and_stretched_nodes_render_finite_with_a_warning() {
+    // Found by the fuzzer: a baseColorFactor of FLT_MAX overflowed the image, and a node
+    // scaled by FLT_MAX along one axis swamped the f32 error bounds of its mesh.
+    let dir = tempfile::tempdir().unwrap();
+    let p = write_scene(dir.path(), |doc| {
+        doc["materials"] =
+            json!([{"pbrMetallicRoughness": {"baseColorFactor": [3.4028235e38, 0.5, 0.5, 1.0]}}]);
+        doc["meshes"][0]["primitives"][0]["material"] = json!(0);
+    });
+    let loaded = load_with(&p, &GltfOptions::default()).unwrap();
+    assert!(
+        loaded
+            .warnings
+            .iter()
+            .any(|w| w.contains("baseColorFactor") && w.contains("clamped to 1")),
+        "{:?}",
+        loaded.warnings
+    );
+    renders(&loaded);
+    let p = write_scene(dir.path(), |doc| {
+        doc["nodes"][0]["scale"] = json!([1.0, 1.0, 3.4028235e38]);
+    });
+    let loaded = load_with(&p, &GltfOptions::default()).unwrap();
+    assert!(
+        loaded
+            .warnings
+            .iter()
+            .any(|w| w.contains("node 0 has a singular transform")),
+        "{:?}",
+        loaded.warnings
+    );
+}

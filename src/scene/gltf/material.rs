@@ -76,6 +76,15 @@ pub fn transmissive(base: [f32; 3], roughness: f32, ior: f32) -> Material {
     }
 }
 
+/// `v` within [lo, hi] (NaN → lo); a change is reported in `ignored`.
+fn in_range(ignored: &mut Vec<String>, name: &str, v: f32, lo: f32, hi: f32) -> f32 {
+    let c = if v.is_nan() { lo } else { v.clamp(lo, hi) };
+    if c != v {
+        ignored.push(format!("{name} {v} outside [{lo}, {hi}] (clamped to {c})"));
+    }
+    c
+}
+
 pub struct Mapped {
     pub material: Material,
     /// The glTF inputs, for a per-hit evaluation with textures and vertex colours.
@@ -97,13 +106,46 @@ fn info<'a>(i: Option<gltf::texture::Info<'a>>) -> Option<TexRef<'a>> {
 pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped {
     let mut ignored = Vec::new();
     let pbr = m.pbr_metallic_roughness();
-    let [r, g, b, _a] = pbr.base_color_factor();
-    let base = [r, g, b];
-    let metallic = pbr.metallic_factor();
-    let roughness = pbr.roughness_factor().clamp(0.0, 1.0);
-    let strength = m.emissive_strength().unwrap_or(1.0);
-    let emission = m.emissive_factor().map(|c| c * strength);
-    let ior = m.ior().unwrap_or(1.5);
+    // Factors outside the ranges the specification gives (or not finite) are brought
+    // into them, with a warning: a base colour of 1e38 would make light out of nothing
+    // and overflow the image.
+    let bcf = pbr.base_color_factor();
+    let bcf = [0, 1, 2, 3].map(|i| {
+        in_range(
+            &mut ignored,
+            "a baseColorFactor component",
+            bcf[i],
+            0.0,
+            1.0,
+        )
+    });
+    let base = [bcf[0], bcf[1], bcf[2]];
+    let metallic = in_range(
+        &mut ignored,
+        "metallicFactor",
+        pbr.metallic_factor(),
+        0.0,
+        1.0,
+    );
+    let roughness = in_range(
+        &mut ignored,
+        "roughnessFactor",
+        pbr.roughness_factor(),
+        0.0,
+        1.0,
+    );
+    // (The strength has no upper bound in its extension; 1e6 keeps sums finite.)
+    let strength = in_range(
+        &mut ignored,
+        "emissiveStrength",
+        m.emissive_strength().unwrap_or(1.0),
+        0.0,
+        1e6,
+    );
+    let emission = m
+        .emissive_factor()
+        .map(|c| in_range(&mut ignored, "an emissiveFactor component", c, 0.0, 1.0) * strength);
+    let ior = in_range(&mut ignored, "ior", m.ior().unwrap_or(1.5), 1.0, 10.0);
     let mut slot = |t: Option<TexRef>, name: &str, srgb: bool| {
         t.and_then(|(tex, coord, tr)| {
             textures.slot(&format!("{label} {name}"), tex, coord, tr, srgb)
@@ -125,8 +167,8 @@ pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped
             false,
         ),
         emissive: slot(info(m.emissive_texture()), "emissiveTexture", true),
-        base_color_factor: pbr.base_color_factor(),
-        metallic_factor: metallic.clamp(0.0, 1.0),
+        base_color_factor: bcf,
+        metallic_factor: metallic,
         roughness_factor: roughness,
         normal_scale: m.normal_texture().map_or(1.0, |n| n.scale()),
         ..Default::default()
@@ -203,7 +245,9 @@ pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped
     maps.specular_f0 = [f0_ior; 3];
     maps.specular_factor = 1.0;
     if let Some(sp) = m.specular() {
-        let color = sp.specular_color_factor();
+        let color = sp
+            .specular_color_factor()
+            .map(|c| in_range(&mut ignored, "a specularColorFactor component", c, 0.0, 1e3));
         maps.specular_f0 = color.map(|c| f0_ior * c);
         maps.specular_factor = sp.specular_factor().clamp(0.0, 1.0);
         maps.specular = slot(

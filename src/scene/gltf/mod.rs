@@ -337,12 +337,18 @@ pub const MAX_INSTANCES: usize = 1 << 18;
 
 /// Whether `m` flattens space: |det M| against the product of its column lengths (the
 /// largest |det| those columns allow), so that a scene modelled in nanometres or
-/// light years is not mistaken for a degenerate one.
+/// light years is not mistaken for a degenerate one; or stretches it beyond what f32
+/// can carry.
 fn singular(m: &DMat4) -> bool {
-    let cols =
-        m.x_axis.truncate().length() * m.y_axis.truncate().length() * m.z_axis.truncate().length();
+    let lens = [m.x_axis, m.y_axis, m.z_axis].map(|c| c.truncate().length());
+    let cols = lens[0] * lens[1] * lens[2];
     let det = m.determinant().abs();
-    det.is_nan() || det <= 1e-12 * cols
+    // Stretched by more than 2⁴⁰ along one axis against another, the f32 error bounds of
+    // the placed mesh (which grow with its longest axis) swamp the shortest: treated as
+    // flat, as a rounding of it would be.
+    let lo = lens[0].min(lens[1]).min(lens[2]);
+    let hi = lens[0].max(lens[1]).max(lens[2]);
+    det.is_nan() || det <= 1e-12 * cols || hi.is_nan() || hi > lo * 2f64.powi(40)
 }
 
 /// Refuses a JSON part larger than [`files::MAX_JSON`] before anything parses it.
