@@ -53,7 +53,7 @@ pub fn run(a: &StabilityArgs) -> Result<()> {
     };
     outcomes.extend(images::all(&runner));
     eprintln!("glTF scenes placed far away and scaled through their root node ...");
-    outcomes.extend(far_gltf::all(gpu.as_ref(), a.quick, &a.out));
+    outcomes.extend(far_gltf::all(gpu.as_ref(), a.quick, &a.out)?);
     // Teardown first, so that messages about destroying objects count too.
     drop(gpu);
     let table = markdown(&outcomes);

@@ -87,7 +87,7 @@ fn gltf_scenes_moved_or_scaled_by_their_root_node_render_as_at_the_origin() {
     // through the root node: relMSE < 1e-4 against the file at the origin, GPU and CPU.
     let (ctx, messages) = validated_context();
     let gpu = GpuRenderer::new(ctx).unwrap();
-    let outcomes = ashray::stability::far_gltf::all(Some(&gpu), true, &out_dir());
+    let outcomes = ashray::stability::far_gltf::all(Some(&gpu), true, &out_dir()).unwrap();
     drop(gpu);
     assert_clean(&messages);
     assert_eq!(outcomes.len(), ashray::stability::far_gltf::MOVES.len());

@@ -9,6 +9,7 @@
 //! `I/d²` would change with the scale.
 use std::path::{Path, PathBuf};
 
+use anyhow::{Context, Result};
 use serde_json::json;
 
 use super::Outcome;
@@ -167,10 +168,11 @@ pub fn scene_json(translation: [f64; 3], scale: f64) -> String {
 }
 
 /// Writes the scene for one move into `dir` and returns its path.
-pub fn write_scene(dir: &Path, name: &str, translation: [f64; 3], scale: f64) -> PathBuf {
+pub fn write_scene(dir: &Path, name: &str, translation: [f64; 3], scale: f64) -> Result<PathBuf> {
     let p = dir.join(format!("{name}.gltf"));
-    std::fs::write(&p, scene_json(translation, scale)).expect("the output folder is writable");
-    p
+    std::fs::write(&p, scene_json(translation, scale))
+        .with_context(|| format!("writing the case scene {}", p.display()))?;
+    Ok(p)
 }
 
 /// The settings the case renders at.
@@ -191,12 +193,12 @@ pub fn render(
     path: &Path,
     gpu: Option<&GpuRenderer>,
     s: &RenderSettings,
-) -> (Option<Image>, Image) {
-    let loaded = crate::scene::gltf::load(path, &Default::default()).expect("the case scene loads");
-    let flat = FlatScene::from_scene(&loaded.scene).expect("a valid case scene");
-    let g = gpu.map(|g| g.render(&flat, s).expect("the GPU renders the case").0);
-    let c = render_cpu(&flat, s).expect("valid settings").0;
-    (g, c)
+) -> Result<(Option<Image>, Image)> {
+    let loaded = crate::scene::gltf::load(path, &Default::default())?;
+    let flat = FlatScene::from_scene(&loaded.scene)?;
+    let g = gpu.map(|g| g.render(&flat, s)).transpose()?.map(|r| r.0);
+    let c = render_cpu(&flat, s)?.0;
+    Ok((g, c))
 }
 
 /// The bound of the case: relMSE against the scene rendered at the origin.
@@ -204,17 +206,17 @@ pub const BOUND: f64 = 1e-4;
 
 /// Case 12, every move: relMSE of the moved render against the origin render on each
 /// path, which must stay below [`BOUND`].
-pub fn all(gpu: Option<&GpuRenderer>, quick: bool, dir: &Path) -> Vec<Outcome> {
+pub fn all(gpu: Option<&GpuRenderer>, quick: bool, dir: &Path) -> Result<Vec<Outcome>> {
     let s = settings(quick);
-    let origin = write_scene(dir, "far-origin", [0.0; 3], 1.0);
-    let (g0, c0) = render(&origin, gpu, &s);
+    let origin = write_scene(dir, "far-origin", [0.0; 3], 1.0)?;
+    let (g0, c0) = render(&origin, gpu, &s)?;
     // The comparison means something only if the origin image shows the room lit.
     let mean = c0.pixels.iter().map(|p| p[0] as f64).sum::<f64>() / c0.pixels.len() as f64;
     let lit = mean > 0.05;
     let mut out = Vec::new();
     for (i, (label, t, scale)) in MOVES.iter().enumerate() {
-        let path = write_scene(dir, &format!("far-{i}"), *t, *scale);
-        let (g, c) = render(&path, gpu, &s);
+        let path = write_scene(dir, &format!("far-{i}"), *t, *scale)?;
+        let (g, c) = render(&path, gpu, &s)?;
         let gpu_err = g.as_ref().zip(g0.as_ref()).map(|(a, b)| rel_mse(a, b));
         let cpu_err = rel_mse(&c, &c0);
         let nan_inf = super::non_finite(&c) + g.as_ref().map_or(0, super::non_finite);
@@ -237,5 +239,5 @@ pub fn all(gpu: Option<&GpuRenderer>, quick: bool, dir: &Path) -> Vec<Outcome> {
             ),
         });
     }
-    out
+    Ok(out)
 }

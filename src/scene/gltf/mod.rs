@@ -1036,7 +1036,8 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("ashray-gltf-far-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let far =
-            crate::stability::far_gltf::write_scene(&dir, "far", [6378137.3, -1e7, 6.4e6], 1.0);
+            crate::stability::far_gltf::write_scene(&dir, "far", [6378137.3, -1e7, 6.4e6], 1.0)
+                .unwrap();
         let loaded = load(&far, &GltfOptions::default()).unwrap();
         // Lit by its emissive lamp only: no headlight, no warning about one.
         assert!(loaded.scene.lights.is_empty(), "{:?}", loaded.scene.lights);
