@@ -238,9 +238,6 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
     for w in l.late_warnings.take() {
         l.warnings.add(w);
     }
-    if let Some(r) = l.textures.refused.first() {
-        bail!("{r}");
-    }
     for w in std::mem::take(&mut l.textures.warnings) {
         l.warnings.add(w);
     }

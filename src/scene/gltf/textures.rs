@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use anyhow::{anyhow, bail, Result};
 
-use super::files::{AssetPolicy, Refused, MAX_IMAGE_FILE};
+use super::files::{AssetPolicy, MAX_IMAGE_FILE};
 use crate::gpu_types::TextureSlot;
 use crate::scene::texture::{Filter, SamplerDesc, Texture, Wrap};
 
@@ -40,9 +40,6 @@ pub struct TextureSet<'a> {
     decoded: HashMap<SourceKey, std::result::Result<Decoded, String>>,
     /// Texels decoded so far, against [`MAX_TEXELS`].
     texels: u64,
-    /// Image URIs the asset policy refused: the load fails on them (a missing or
-    /// unreadable image is only a warning).
-    pub refused: Vec<String>,
     pub warnings: Vec<String>,
 }
 
@@ -98,7 +95,6 @@ impl<'a> TextureSet<'a> {
             buffers,
             policy,
             texels: 0,
-            refused: Vec::new(),
             textures: Vec::new(),
             samplers: Vec::new(),
             by_key: HashMap::new(),
@@ -187,12 +183,10 @@ impl<'a> TextureSet<'a> {
         key: &SourceKey,
     ) -> std::result::Result<Decoded, String> {
         if !self.decoded.contains_key(key) {
-            let d = self.decode(image).map(std::sync::Arc::new).map_err(|e| {
-                if e.downcast_ref::<Refused>().is_some() {
-                    self.refused.push(e.to_string());
-                }
-                e.to_string()
-            });
+            let d = self
+                .decode(image)
+                .map(std::sync::Arc::new)
+                .map_err(|e| e.to_string());
             self.decoded.insert(key.clone(), d);
         }
         self.decoded[key].clone()
@@ -222,10 +216,9 @@ impl<'a> TextureSet<'a> {
         };
         let source = match self.source_key(&image) {
             Ok(k) => k,
+            // (A URI the policy refuses never gets here: the loader refuses the file
+            // first.)
             Err(e) => {
-                if e.downcast_ref::<Refused>().is_some() {
-                    self.refused.push(format!("{what}: image {}: {e}", name()));
-                }
                 self.warnings.push(format!(
                     "{what}: image {} cannot be used ({e}); the texture is ignored",
                     name()
