@@ -297,8 +297,9 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     };
     let flat = FlatScene::from_scene(&scene)?;
 
-    // Ctrl-C stops the render between units of work (tiles on the GPU, pixels on the
-    // CPU); the error path tears Vulkan down and writes nothing. A second Ctrl-C exits
+    // Ctrl-C (SIGINT), SIGTERM (what `kill`, `timeout` and batch schedulers send) and
+    // SIGHUP stop the render between units of work (tiles on the GPU, pixels on the
+    // CPU); the error path tears Vulkan down and writes nothing. A second signal exits
     // at once (the output is still never half-written: it is renamed into place whole).
     let cancel = Cancel::new();
     {
@@ -314,12 +315,12 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
             Some(_) => {}
             None => {
                 first = Some(Instant::now());
-                eprintln!("interrupt: stopping the render (Ctrl-C again to exit at once)");
+                eprintln!("interrupted: stopping the render (interrupt again to exit at once)");
                 cancel.cancel();
             }
         });
         if let Err(e) = handler {
-            eprintln!("warning: Ctrl-C will not stop the render cleanly: {e}");
+            eprintln!("warning: Ctrl-C and SIGTERM will not stop the render cleanly: {e}");
         }
     }
 
@@ -627,6 +628,14 @@ fn devices_cmd(json_out: bool) -> Result<()> {
             d.max_push_constants_size
         );
         println!(
+            "   memory       {} MiB device-local heap{}",
+            d.device_local_bytes >> 20,
+            match d.device_local_budget {
+                Some(b) => format!(", {} MiB free by its budget", b >> 20),
+                None => ", no VK_EXT_memory_budget".into(),
+            }
+        );
+        println!(
             "   timestamps   {}",
             if d.timestamps {
                 format!(
@@ -678,7 +687,8 @@ fn main() -> ExitCode {
     }
 }
 
-/// The exit status of a run stopped by Ctrl-C: 128 + SIGINT, as shells report it.
+/// The exit status of a run stopped by Ctrl-C, SIGTERM or SIGHUP: 128 + SIGINT, as
+/// shells report Ctrl-C (the handler cannot tell the three signals apart).
 const INTERRUPTED_EXIT: i32 = 130;
 
 /// Whether `e` is (or wraps) a render stopped through its [`Cancel`].

@@ -528,6 +528,15 @@ fn a_scene_too_large_for_the_device_is_refused_before_the_bvh_build() {
         e.contains("in one storage buffer") && e.contains("--cpu"),
         "{e}"
     );
+    // And the same device with a heap (or memory budget) smaller than the scene's
+    // buffers together: refused by the total, before anything is allocated.
+    let mut tiny_heap = ctx.info.clone();
+    tiny_heap.device_local_bytes = 64;
+    tiny_heap.device_local_budget = tiny_heap.device_local_budget.map(|_| 64);
+    let e = ashray::render::gpu::check_scene_fits(&tiny_heap, &loaded.scene)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("of device memory") && e.contains("--cpu"), "{e}");
     drop(ctx);
     common::assert_clean(&messages);
 }

@@ -249,3 +249,59 @@ fn a_cancelled_gpu_render_is_interrupted_and_tears_down_cleanly() {
     drop(gpu);
     common::assert_clean(&messages);
 }
+
+/// Starts a render far too long to finish, waits for its estimate (printed once the
+/// signal handler is in place), sends `signal` and returns the exit status, stderr,
+/// and whether the output file exists afterwards.
+fn signalled_render(extra: &[&str], signal: libc::c_int) -> (Option<i32>, String, bool) {
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let dir = tempfile::tempdir().unwrap();
+    let target = dir.path().join("long.png");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ashray"))
+        .args([
+            "render", "--width", "1920", "--height", "1080", "--spp", "4096",
+        ])
+        .args(extra)
+        .arg("-o")
+        .arg(&target)
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut stderr = BufReader::new(child.stderr.take().unwrap());
+    let mut seen = String::new();
+    loop {
+        let mut line = String::new();
+        if stderr.read_line(&mut line).unwrap() == 0 {
+            panic!("the render ended before its estimate: {seen}");
+        }
+        seen.push_str(&line);
+        if line.contains("estimated") {
+            break;
+        }
+    }
+    let pid = child.id() as libc::pid_t;
+    // SAFETY: sends a signal to the child process started above, which has not been
+    // waited for yet (so the pid is still its own).
+    assert_eq!(unsafe { libc::kill(pid, signal) }, 0);
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut stderr, &mut rest).unwrap();
+    seen.push_str(&rest);
+    let status = child.wait().unwrap();
+    (status.code(), seen, target.exists())
+}
+
+#[test]
+fn sigterm_and_ctrl_c_stop_a_running_render_and_write_nothing() {
+    for (extra, signal, name) in [
+        (&["--cpu"][..], libc::SIGTERM, "SIGTERM, CPU"),
+        (&[][..], libc::SIGINT, "SIGINT, GPU"),
+    ] {
+        let (code, stderr, exists) = signalled_render(extra, signal);
+        assert_eq!(code, Some(130), "{name}: {stderr}");
+        assert!(stderr.contains("no output was written"), "{name}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{name}: {stderr}");
+        assert!(!exists, "{name}: an output file was written");
+    }
+}

@@ -139,10 +139,9 @@ fn renders_pass_synchronisation_validation() {
 }
 
 /// The shaders' buffer and descriptor accesses pass GPU-assisted validation (the layer
-/// instruments the shaders with bounds checks on every access). On lavapipe the layer
-/// (1.3.239) accepts the option and the renders come out clean; this test does not
-/// prove the instrumentation ran, since provoking a GPU-AV error takes a deliberately
-/// faulty shader, which the project does not carry.
+/// instruments the shaders with bounds checks on every access).
+/// `gpu_assisted_validation_reports_an_out_of_bounds_write` shows that the
+/// instrumentation runs on this device, so a clean result here means something.
 #[test]
 fn renders_pass_gpu_assisted_validation() {
     let (ctx, messages) = context_with(false, true);
@@ -238,4 +237,77 @@ fn the_device_enables_the_features_the_shaders_use() {
     }
     drop(ctx);
     common::assert_clean(&messages);
+}
+
+/// GPU-assisted validation is really on: `shaders/oob_probe.comp` writes one word at a
+/// pushed index into a 16-byte buffer. Inside the buffer the layer stays silent; past
+/// its end the layer's instrumented bounds check reports the access.
+#[test]
+fn gpu_assisted_validation_reports_an_out_of_bounds_write() {
+    const PROBE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/oob_probe.spv"));
+    let mut found = Vec::new();
+    for index in [3u32, 64] {
+        let (ctx, messages) = context_with(false, true);
+        let buf = ashray::vk::Buffer::new(
+            &ctx,
+            "probe",
+            16,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            gpu_allocator::MemoryLocation::GpuOnly,
+        )
+        .unwrap();
+        let pipeline = ashray::vk::ComputePipeline::new(
+            &ctx,
+            PROBE,
+            &[vec![ashray::vk::Binding::one(
+                vk::DescriptorType::STORAGE_BUFFER,
+            )]],
+            4,
+            &[],
+            vk::PipelineCache::null(),
+        )
+        .unwrap();
+        let set = ashray::vk::DescriptorSet::new(&pipeline, &[&buf]).unwrap();
+        let cmds = ashray::vk::Commands::new(&ctx).unwrap();
+        cmds.run(|d, cmd| {
+            // SAFETY: recording into a command buffer in the recording state; the
+            // pipeline, set and buffer outlive the submission (`run` waits for it).
+            unsafe {
+                d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline.pipeline);
+                d.cmd_bind_descriptor_sets(
+                    cmd,
+                    vk::PipelineBindPoint::COMPUTE,
+                    pipeline.layout,
+                    0,
+                    &[set.set],
+                    &[],
+                );
+                d.cmd_push_constants(
+                    cmd,
+                    pipeline.layout,
+                    vk::ShaderStageFlags::COMPUTE,
+                    0,
+                    &index.to_ne_bytes(),
+                );
+                d.cmd_dispatch(cmd, 1, 1, 1);
+            }
+        })
+        .unwrap();
+        drop((cmds, set, pipeline, buf, ctx));
+        found.push(messages.lock().unwrap().clone());
+    }
+    assert!(
+        found[0].is_empty(),
+        "an in-bounds write was reported: {:?}",
+        found[0]
+    );
+    assert!(
+        // The layer names the rule broken: a storage-buffer access outside the
+        // descriptor's range, found by the instrumented shader ("access out of bounds").
+        found[1]
+            .iter()
+            .any(|m| m.contains("VUID-vkCmdDispatch-None-02706") && m.contains("out of bounds")),
+        "no out-of-bounds report: {:?}",
+        found[1]
+    );
 }

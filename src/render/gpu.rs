@@ -212,12 +212,12 @@ impl SceneBuffers {
     }
 }
 
-/// A permutation of `0..n` that visits the tiles spread over the whole image (a stride
-/// of about n/φ, coprime to n): whatever share of tiles is done, it samples every part
-/// of the image, so an estimate extrapolated from it holds for the rest.
-/// Whether `scene`'s largest buffers fit the device's storage-buffer bindings, checked
-/// from the scene's counts before the flattening and the BVH build (which take time and
-/// host memory of their own); `upload` checks the exact sizes again.
+/// Whether `scene` fits the device, checked from the scene's counts before the
+/// flattening and the BVH build (which take time and host memory of their own): each
+/// large buffer against the storage-buffer binding range, and all buffers and textures
+/// together against the device-local heap, or against what VK_EXT_memory_budget says
+/// this process may still allocate from it. `upload` checks the exact sizes again, and
+/// an allocation that fails anyway is an error naming the buffer.
 pub fn check_scene_fits(
     info: &crate::vk::devices::DeviceInfo,
     scene: &crate::scene::Scene,
@@ -254,9 +254,47 @@ pub fn check_scene_fits(
             limit / 1_000_000
         );
     }
+    // Set 1's per-primitive rows (texture coordinates, vertex colours, tangents: three
+    // vec4 each) and the textures' mip chains (4 bytes a texel in sRGB, 8 in 16-bit
+    // linear formats), beside the buffers above.
+    let per_prim_maps = 3 * 3 * 16 * prims as u64;
+    let texels: u64 = scene
+        .textures
+        .iter()
+        .map(|t| {
+            let bytes = if t.srgb { 4 } else { 8 };
+            t.levels
+                .iter()
+                .map(|l| bytes * l.width as u64 * l.height as u64)
+                .sum::<u64>()
+        })
+        .sum();
+    let total = parts.iter().map(|p| p.1).sum::<u64>() + per_prim_maps + texels;
+    let (available, what) = match info.device_local_budget {
+        Some(b) => (b, "its memory budget (VK_EXT_memory_budget) leaves"),
+        None => (
+            info.device_local_bytes,
+            "its largest device-local heap holds",
+        ),
+    };
+    // A device reporting no device-local heap at all is left to the allocator.
+    if available > 0 && total > available {
+        bail!(
+            "the scene needs about {} MB of device memory ({prims} primitives, {instances} \
+             instances, {} MB of textures), more than {} {} ({} MB); render it with --cpu",
+            total.div_ceil(1_000_000),
+            texels.div_ceil(1_000_000),
+            info.name,
+            what,
+            available / 1_000_000
+        );
+    }
     Ok(())
 }
 
+/// A permutation of `0..n` that visits the tiles spread over the whole image (a stride
+/// of about n/φ, coprime to n): whatever share of tiles is done, it samples every part
+/// of the image, so an estimate extrapolated from it holds for the rest.
 pub fn spread_order(n: usize) -> impl Iterator<Item = usize> {
     fn gcd(a: usize, b: usize) -> usize {
         if b == 0 {

@@ -37,6 +37,13 @@ pub struct DeviceInfo {
     pub timestamp_valid_bits: u32,
     /// A queue family with compute support, if any.
     pub compute_queue_family: Option<u32>,
+    /// Size of the largest device-local memory heap, where the scene's buffers and
+    /// textures live (on a CPU device: the share of system memory the driver offers).
+    pub device_local_bytes: u64,
+    /// What this process may still allocate from that heap, by VK_EXT_memory_budget
+    /// (heapBudget − heapUsage): less than the heap when other programs hold memory.
+    /// `None` when the device lacks the extension.
+    pub device_local_budget: Option<u64>,
     #[serde(skip)]
     pub raw_type: vk::PhysicalDeviceType,
     #[serde(skip)]
@@ -88,6 +95,8 @@ pub fn describe(instance: &ash::Instance, pd: vk::PhysicalDevice, index: usize) 
         // SAFETY: the pNext chain holds structs valid for this device's API version.
         unsafe { instance.get_physical_device_properties2(pd, &mut props2) };
     }
+    let (device_local_bytes, device_local_budget) =
+        device_local_memory(instance, pd, props.api_version);
     // SAFETY: as above.
     let families = unsafe { instance.get_physical_device_queue_family_properties(pd) };
     let compute = families
@@ -142,9 +151,52 @@ pub fn describe(instance: &ash::Instance, pd: vk::PhysicalDevice, index: usize) 
         timestamps: timestamp_bits > 0,
         timestamp_valid_bits: timestamp_bits,
         compute_queue_family: compute.map(|i| i as u32),
+        device_local_bytes,
+        device_local_budget,
         raw_type: props.device_type,
         raw_api: v,
     }
+}
+
+/// The largest device-local heap's size and, with VK_EXT_memory_budget, what this
+/// process may still allocate from it.
+fn device_local_memory(
+    instance: &ash::Instance,
+    pd: vk::PhysicalDevice,
+    api_version: u32,
+) -> (u64, Option<u64>) {
+    // The budget is a physical-device query: the extension need only be supported by
+    // the device (not enabled on a logical one) for its struct to be chained into
+    // vkGetPhysicalDeviceMemoryProperties2, which is core in Vulkan 1.1.
+    // SAFETY: `pd` was enumerated from this live instance.
+    let has_budget = api_version >= vk::API_VERSION_1_1
+        && unsafe { instance.enumerate_device_extension_properties(pd) }
+            .map(|exts| {
+                exts.iter()
+                    .any(|e| e.extension_name_as_c_str() == Ok(ash::ext::memory_budget::NAME))
+            })
+            .unwrap_or(false);
+    let mut budget = vk::PhysicalDeviceMemoryBudgetPropertiesEXT::default();
+    let memory = if has_budget {
+        let mut props2 = vk::PhysicalDeviceMemoryProperties2::default().push_next(&mut budget);
+        // SAFETY: the chained struct's extension is supported by `pd` (checked above).
+        unsafe { instance.get_physical_device_memory_properties2(pd, &mut props2) };
+        props2.memory_properties
+    } else {
+        // SAFETY: plain query on a physical device of this instance.
+        unsafe { instance.get_physical_device_memory_properties(pd) }
+    };
+    let heaps = &memory.memory_heaps[..memory.memory_heap_count as usize];
+    let Some((i, heap)) = heaps
+        .iter()
+        .enumerate()
+        .filter(|(_, h)| h.flags.contains(vk::MemoryHeapFlags::DEVICE_LOCAL))
+        .max_by_key(|(_, h)| h.size)
+    else {
+        return (0, None);
+    };
+    let left = has_budget.then(|| budget.heap_budget[i].saturating_sub(budget.heap_usage[i]));
+    (heap.size, left)
 }
 
 /// Preference order for the default device: discrete, integrated, virtual, CPU.
