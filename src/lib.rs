@@ -7,6 +7,7 @@
 //! 3. [`render::gpu::GpuRenderer`] uploads them through [`vk`] and dispatches
 //!    `shaders/trace.comp` per tile (or [`render::cpu`] runs the same algorithm in Rust);
 //! 4. [`output`] writes the linear float image as sRGB PNG or linear EXR.
+pub mod batch;
 pub mod brdf;
 pub mod bvh;
 pub mod color;

@@ -19,6 +19,7 @@ mod bench;
 mod converge;
 mod stability_cmd;
 mod verify;
+mod views_cmd;
 
 #[derive(Parser)]
 #[command(
@@ -107,10 +108,53 @@ struct RenderArgs {
     /// glTF: which scene of the file to render (default: its default scene).
     #[arg(long)]
     scene_index: Option<usize>,
-    /// glTF: which camera to use, counted over the scene's camera nodes (default: the
-    /// first; without one the scene's bounds are framed).
+    /// glTF: which camera to use, counted from 0 over the scene's camera nodes
+    /// (default: the first; without one the scene's bounds are framed); a list such as
+    /// `0,2,3` or `all` renders one image per camera (name the outputs with # or {view}).
+    #[arg(long, value_name = "N|N,M,...|all")]
+    camera: Option<String>,
+    /// Render N views on a circle around the scene's bounds (per --elevation ring),
+    /// all looking at its centre, +Y up; the first from +Z.
+    #[arg(long, value_name = "N", conflicts_with_all = ["camera", "views"])]
+    orbit: Option<usize>,
+    /// With --orbit: the rings' elevations in degrees above the horizontal [default: 20]
+    #[arg(
+        long,
+        value_name = "DEG[,DEG...]",
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        requires = "orbit"
+    )]
+    elevation: Vec<f32>,
+    /// With --orbit: the distance from the centre as a multiple of the bounding radius
+    /// [default: the bounding sphere just fits the vertical field of view]
+    #[arg(long, requires = "orbit")]
+    distance: Option<f32>,
+    /// Render the views of a JSON file, in the scene file's coordinates: ashray's own
+    /// (`{"views": [{"eye", "center", "up", "fov"} or {"camera_to_world", "fov"}]}`),
+    /// nerfstudio's camera_path.json or a transforms.json (docs/batch.md).
+    #[arg(long, value_name = "FILE", conflicts_with = "camera")]
+    views: Option<PathBuf>,
+    /// Also write the views' camera poses and intrinsics as a transforms.json
+    /// (instant-ngp / nerfstudio convention) to this path.
+    #[arg(long, value_name = "PATH")]
+    transforms: Option<PathBuf>,
+    /// Skip views whose output already exists (to resume a run that was stopped).
+    #[arg(long, visible_alias = "resume")]
+    skip_existing: bool,
+    /// Render only every N-th view starting at I (0-based): shard I of N of a job split
+    /// over processes. Without it, read from Slurm's SLURM_ARRAY_TASK_ID/COUNT or
+    /// Kubernetes' JOB_COMPLETION_INDEX with ASHRAY_SHARD_COUNT.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Stop at the first view that fails (by default the others are still rendered and
+    /// the exit status says that some failed).
     #[arg(long)]
-    camera: Option<usize>,
+    fail_fast: bool,
+    /// Append one JSON line per finished view to this file (stderr gets them too when
+    /// it is not a terminal).
+    #[arg(long, value_name = "FILE.jsonl")]
+    log: Option<PathBuf>,
     /// glTF: add a point light just above the camera even if the scene has lights (by
     /// default one is added only when the scene has no light that shading samples).
     #[arg(long)]
@@ -147,10 +191,36 @@ struct RenderArgs {
 /// Resolves the SCENE argument: a built-in scene or a glTF file. Returns the scene
 /// and the loader's warnings (what was ignored or approximated).
 pub fn load_scene(arg: Option<&str>, opts: &GltfOptions) -> Result<(Scene, Vec<String>)> {
+    let input = load_input(arg, opts)?;
+    Ok((input.scene, input.warnings))
+}
+
+/// A loaded scene with what many-view renders need besides: the file's cameras and how
+/// its coordinates map to the scene's.
+pub struct Input {
+    pub scene: Scene,
+    pub warnings: Vec<String>,
+    pub cameras: Vec<ashray::scene::gltf::FileCamera>,
+    pub frame: ashray::scene::WorldFrame,
+}
+
+impl Input {
+    fn builtin(scene: Scene) -> Input {
+        Input {
+            scene,
+            warnings: Vec::new(),
+            cameras: Vec::new(),
+            frame: Default::default(),
+        }
+    }
+}
+
+/// As [`load_scene`], keeping the file's cameras and coordinate frame.
+pub fn load_input(arg: Option<&str>, opts: &GltfOptions) -> Result<Input> {
     match arg {
-        None => Ok((builtin::by_name(builtin::DEFAULT)?, Vec::new())),
+        None => Ok(Input::builtin(builtin::by_name(builtin::DEFAULT)?)),
         Some(s) => match s.strip_prefix("builtin:") {
-            Some(name) => Ok((builtin::by_name(name)?, Vec::new())),
+            Some(name) => Ok(Input::builtin(builtin::by_name(name)?)),
             None if builtin::BUILTINS.iter().any(|b| b.0 == s) => {
                 bail!("'{s}' is a built-in scene: write it as builtin:{s}")
             }
@@ -169,7 +239,12 @@ pub fn load_scene(arg: Option<&str>, opts: &GltfOptions) -> Result<(Scene, Vec<S
                 match ext.as_deref() {
                     Some("gltf" | "glb") => {
                         let loaded = ashray::scene::gltf::load(path, opts)?;
-                        Ok((loaded.scene, loaded.warnings))
+                        Ok(Input {
+                            scene: loaded.scene,
+                            warnings: loaded.warnings,
+                            cameras: loaded.cameras,
+                            frame: loaded.frame,
+                        })
                     }
                     _ => bail!("{s}: unknown scene format; ashray reads glTF 2.0 (.gltf, .glb)"),
                 }
@@ -194,20 +269,52 @@ fn image_size(width: Option<u32>, height: Option<u32>, aspect: Option<f32>) -> (
     }
 }
 
-fn render_cmd(a: &RenderArgs) -> Result<()> {
-    if !a.exposure.is_finite() || a.exposure.abs() > 64.0 {
-        bail!(
-            "--exposure {} is invalid: use a finite number of stops in [-64, 64]",
-            a.exposure
+/// `--exposure` is a finite number of stops in [-64, 64].
+fn check_exposure(exposure: f32) -> Result<()> {
+    if !exposure.is_finite() || exposure.abs() > 64.0 {
+        bail!("--exposure {exposure} is invalid: use a finite number of stops in [-64, 64]");
+    }
+    Ok(())
+}
+
+/// Says which of the flags given mean nothing to the CPU reference, rather than drop
+/// them silently.
+fn warn_gpu_only_flags(a: &RenderArgs) {
+    let gpu_only: Vec<&str> = [
+        (a.dev.device.is_some(), "--device"),
+        (a.dev.validate, "--validate"),
+        (a.full_pipeline, "--full-pipeline"),
+        (a.no_cache, "--no-cache"),
+    ]
+    .into_iter()
+    .filter_map(|(set, name)| set.then_some(name))
+    .collect();
+    if !gpu_only.is_empty() {
+        eprintln!(
+            "warning: {} ignored: --cpu renders with the CPU reference",
+            gpu_only.join(", ")
         );
     }
+}
+
+fn render_cmd(a: &RenderArgs) -> Result<()> {
+    check_exposure(a.exposure)?;
+    let camera_pick = views_cmd::CameraPick::parse(a.camera.as_deref())?;
     let gltf_opts = GltfOptions {
         scene_index: a.scene_index,
-        camera: a.camera,
+        camera: camera_pick.first(),
         headlight: a.headlight,
         asset_roots: a.asset_root.clone(),
     };
-    let (mut scene, warnings) = load_scene(a.scene.as_deref(), &gltf_opts)?;
+    let input = load_input(a.scene.as_deref(), &gltf_opts)?;
+    if views_cmd::many_views(a, &camera_pick) {
+        return views_cmd::render_views(a, input, &camera_pick);
+    }
+    let Input {
+        mut scene,
+        warnings,
+        ..
+    } = input;
     if a.scene.as_deref().is_none_or(|s| s.starts_with("builtin:"))
         && (a.scene_index.is_some()
             || a.camera.is_some()
@@ -228,22 +335,7 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         scene.camera.fovy_deg = fov;
     }
     if a.cpu {
-        // Say what --cpu makes meaningless rather than drop it silently.
-        let gpu_only: Vec<&str> = [
-            (a.dev.device.is_some(), "--device"),
-            (a.dev.validate, "--validate"),
-            (a.full_pipeline, "--full-pipeline"),
-            (a.no_cache, "--no-cache"),
-        ]
-        .into_iter()
-        .filter_map(|(set, name)| set.then_some(name))
-        .collect();
-        if !gpu_only.is_empty() {
-            eprintln!(
-                "warning: {} ignored: --cpu renders with the CPU reference",
-                gpu_only.join(", ")
-            );
-        }
+        warn_gpu_only_flags(a);
     }
     let (width, height) = image_size(a.width, a.height, scene.aspect_ratio);
     if let (Some(w), Some(h), Some(r)) = (a.width, a.height, scene.aspect_ratio) {
@@ -301,28 +393,7 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     // SIGHUP stop the render between units of work (tiles on the GPU, pixels on the
     // CPU); the error path tears Vulkan down and writes nothing. A second signal exits
     // at once (the output is still never half-written: it is renamed into place whole).
-    let cancel = Cancel::new();
-    {
-        let cancel = cancel.clone();
-        let mut first: Option<Instant> = None;
-        let handler = ctrlc::set_handler(move || match first {
-            // One keypress can arrive twice (to the process and to its group, as
-            // `timeout -s INT` sends it): only a second interrupt a moment later counts.
-            Some(t) if t.elapsed().as_secs_f64() > 0.5 => {
-                eprintln!("interrupted again: exiting now");
-                std::process::exit(INTERRUPTED_EXIT);
-            }
-            Some(_) => {}
-            None => {
-                first = Some(Instant::now());
-                eprintln!("interrupted: stopping the render (interrupt again to exit at once)");
-                cancel.cancel();
-            }
-        });
-        if let Err(e) = handler {
-            eprintln!("warning: Ctrl-C and SIGTERM will not stop the render cleanly: {e}");
-        }
-    }
+    let cancel = interrupt_handler();
 
     // wall_ms covers upload, pipeline creation, dispatches and readback; not device
     // creation (about a second on some drivers, and not part of rendering a frame).
@@ -685,6 +756,34 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// A [`Cancel`] set by the first Ctrl-C, SIGTERM or SIGHUP; a second one a moment
+/// later exits at once.
+pub fn interrupt_handler() -> Cancel {
+    let cancel = Cancel::new();
+    {
+        let cancel = cancel.clone();
+        let mut first: Option<Instant> = None;
+        let handler = ctrlc::set_handler(move || match first {
+            // One keypress can arrive twice (to the process and to its group, as
+            // `timeout -s INT` sends it): only a second interrupt a moment later counts.
+            Some(t) if t.elapsed().as_secs_f64() > 0.5 => {
+                eprintln!("interrupted again: exiting now");
+                std::process::exit(INTERRUPTED_EXIT);
+            }
+            Some(_) => {}
+            None => {
+                first = Some(Instant::now());
+                eprintln!("interrupted: stopping the render (interrupt again to exit at once)");
+                cancel.cancel();
+            }
+        });
+        if let Err(e) = handler {
+            eprintln!("warning: Ctrl-C and SIGTERM will not stop the render cleanly: {e}");
+        }
+    }
+    cancel
 }
 
 /// The exit status of a run stopped by Ctrl-C, SIGTERM or SIGHUP: 128 + SIGINT, as

@@ -470,7 +470,7 @@ impl GpuRenderer {
     /// Copies each needed byte slice into its own device-local storage buffer; the
     /// others share one placeholder.
     /// `uniform[i]`: part i is also read through a 64 KiB uniform view (bindings 8, 9).
-    fn upload(
+    fn upload_parts(
         &self,
         cmds: &Commands,
         parts: &[(&'static str, &[u8], bool)],
@@ -860,7 +860,7 @@ impl GpuRenderer {
         let mut buffers_left_out: Vec<&'static str> =
             parts.iter().filter(|p| !p.2).map(|p| p.0).collect();
         let mut scene_buffers =
-            self.upload(cmds, &parts, [spec.uniform_nodes, spec.uniform_prims])?;
+            self.upload_parts(cmds, &parts, [spec.uniform_nodes, spec.uniform_prims])?;
         if textured {
             scene_buffers.images = texture::upload_textures(ctx, cmds, &scene.textures)?;
             for (k, desc) in scene.samplers.iter().enumerate() {
@@ -895,15 +895,72 @@ impl GpuRenderer {
         s: &RenderSettings,
         spec: Specialization,
     ) -> Result<(Image, RenderStats, GpuReport)> {
+        // Check what is cheap to check before uploading anything.
+        frame_constants(scene, s)?;
+        super::check_host_memory(s, super::GPU_BYTES_PER_PIXEL, "the rendered image")?;
+        let uploaded = self.upload_with(scene, s, spec)?;
+        self.render_uploaded(scene, s, &uploaded)
+    }
+
+    /// Uploads `scene`'s buffers and textures for the pipeline specialised to it under
+    /// `s`, once for many views: [`render_uploaded`](Self::render_uploaded) then renders
+    /// any camera of the scene (the camera is a push constant) from them.
+    pub fn upload(&self, scene: &FlatScene, s: &RenderSettings) -> Result<UploadedScene> {
+        self.upload_with(scene, s, self.specialization(scene, s))
+    }
+
+    fn upload_with(
+        &self,
+        scene: &FlatScene,
+        s: &RenderSettings,
+        spec: Specialization,
+    ) -> Result<UploadedScene> {
+        self.cancel.check()?;
+        let cmds = Commands::new(&self.ctx)?;
+        let t0 = Instant::now();
+        let (buffers, left_out) = self.upload_scene(&cmds, scene, &spec)?;
+        Ok(UploadedScene {
+            buffers,
+            left_out,
+            spec,
+            spp: s.spp,
+            max_depth: s.max_depth,
+            upload_ms: t0.elapsed().as_secs_f64() * 1e3,
+        })
+    }
+
+    /// Renders `scene` (its current camera) from buffers [`upload`](Self::upload)ed
+    /// before. Only the camera may differ from the scene that was uploaded: the
+    /// specialization is the uploaded one, with the camera's projection.
+    pub fn render_uploaded(
+        &self,
+        scene: &FlatScene,
+        s: &RenderSettings,
+        uploaded: &UploadedScene,
+    ) -> Result<(Image, RenderStats, GpuReport)> {
         let base = frame_constants(scene, s)?;
         super::check_host_memory(s, super::GPU_BYTES_PER_PIXEL, "the rendered image")?;
         self.cancel.check()?;
         let ctx = &self.ctx;
         let cmds = Commands::new(ctx)?;
-
-        let t0 = Instant::now();
-        let (scene_buffers, buffers_left_out) = self.upload_scene(&cmds, scene, &spec)?;
-        let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let scene_buffers = &uploaded.buffers;
+        let buffers_left_out = uploaded.left_out.clone();
+        let upload_ms = uploaded.upload_ms;
+        let mut spec = uploaded.spec;
+        // The projection is the one choice a view makes (push constants carry the rest
+        // of the camera). Jitter and the path stack were specialised to the upload's
+        // spp and depth, which must therefore be these.
+        spec.orthographic = scene.features.orthographic;
+        if (s.spp > 1, s.max_depth) != (uploaded.spp > 1, uploaded.max_depth) {
+            bail!(
+                "internal error: views of an uploaded scene must keep its spp and depth \
+                 (uploaded for {} spp, depth {}; asked for {} spp, depth {})",
+                uploaded.spp,
+                uploaded.max_depth,
+                s.spp,
+                s.max_depth
+            );
+        }
 
         let tiles = tiles(s, self.samples_per_tile);
         let max_pixels = tiles
@@ -1066,6 +1123,24 @@ impl GpuRenderer {
                 buffers_left_out,
             },
         ))
+    }
+}
+
+/// A scene's buffers and textures on the device, uploaded once and rendered from for
+/// every view of it (see [`GpuRenderer::upload`]).
+pub struct UploadedScene {
+    buffers: SceneBuffers,
+    left_out: Vec<&'static str>,
+    spec: Specialization,
+    spp: u32,
+    max_depth: u32,
+    upload_ms: f64,
+}
+
+impl UploadedScene {
+    /// How long the upload took.
+    pub fn upload_ms(&self) -> f64 {
+        self.upload_ms
     }
 }
 

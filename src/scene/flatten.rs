@@ -15,6 +15,9 @@ use crate::gpu_types as gt;
 pub struct FlatScene {
     pub name: String,
     pub camera: super::Camera,
+    /// What was added to the scene's coordinates to place it here (see the
+    /// camera-relative placement in [`FlatScene::from_scene`]): zero, or minus the eye.
+    pub offset: Vec3,
     pub nodes: Vec<gt::BvhNode>,
     pub prims: Vec<gt::Prim>,
     pub normals: Vec<gt::PrimNormals>,
@@ -202,6 +205,28 @@ impl FlatScene {
             + self.textures.iter().map(|t| t.bytes()).sum::<usize>()
     }
 
+    /// Looks through `camera`, given in the coordinates of the [`Scene`] this was
+    /// flattened from: the buffers stay, only the camera (and the projection the
+    /// pipeline is specialised to) changes. This is how many views of one scene share
+    /// one flattening, BVH and upload.
+    pub fn set_camera(&mut self, camera: super::Camera) {
+        self.camera = super::Camera {
+            eye: camera.eye + self.offset,
+            center: camera.center + self.offset,
+            ..camera
+        };
+        self.features.orthographic = camera.ortho_half_height.is_some();
+    }
+
+    /// The bounds of everything in the BVH (planes, being unbounded, are not), in the
+    /// coordinates of the [`Scene`] this was flattened from; `None` when it is empty.
+    pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
+        let root = self.nodes.first()?;
+        let (lo, hi) = (Vec3::from(root.bmin), Vec3::from(root.bmax));
+        (lo.is_finite() && hi.is_finite() && lo.cmple(hi).all())
+            .then(|| (lo - self.offset, hi - self.offset))
+    }
+
     pub fn from_scene(scene: &Scene) -> Result<FlatScene, SceneError> {
         scene.validate()?;
         // Camera-relative placement: a scene seen from far from the origin is moved so
@@ -212,11 +237,11 @@ impl FlatScene {
         // against f64 falls from 13 % of pixels to none). Beyond 2¹⁰ an f32 ulp exceeds
         // 10⁻⁴; nearer, the scene is left where it is.
         let recentred;
-        let scene = if scene.camera.eye.abs().max_element() > 1024.0 {
+        let (scene, offset) = if scene.camera.eye.abs().max_element() > 1024.0 {
             recentred = scene.transformed(1.0, -scene.camera.eye);
-            &recentred
+            (&recentred, -scene.camera.eye)
         } else {
-            scene
+            (scene, Vec3::ZERO)
         };
         let area_lights = super::area_lights::collect(scene);
         let features = SceneFeatures::detect_with(scene, &area_lights);
@@ -412,6 +437,7 @@ impl FlatScene {
         Ok(FlatScene {
             name: scene.name.clone(),
             camera: scene.camera,
+            offset,
             nodes,
             prims,
             normals,

@@ -13,6 +13,38 @@ pub mod tangents;
 pub mod texture;
 
 pub use camera::{Camera, CameraBasis};
+
+/// How a scene file's coordinates map to the loaded [`Scene`]'s: `scene = (file −
+/// origin) · scale`. The glTF loader rebases the world on a point near the camera and
+/// may rescale it by a power of two, both for f32 precision; views given in the file's
+/// coordinates (`--views`) and camera poses written for other tools (`--transforms`)
+/// go through this.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WorldFrame {
+    pub origin: glam::DVec3,
+    pub scale: f64,
+}
+
+impl Default for WorldFrame {
+    fn default() -> Self {
+        WorldFrame {
+            origin: glam::DVec3::ZERO,
+            scale: 1.0,
+        }
+    }
+}
+
+impl WorldFrame {
+    /// A point of the file in the scene.
+    pub fn to_scene(&self, p: glam::DVec3) -> glam::Vec3 {
+        ((p - self.origin) * self.scale).as_vec3()
+    }
+
+    /// A point of the scene in the file.
+    pub fn to_file(&self, p: glam::Vec3) -> glam::DVec3 {
+        p.as_dvec3() / self.scale + self.origin
+    }
+}
 use glam::Vec3;
 
 use crate::gpu_types::Material;

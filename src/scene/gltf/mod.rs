@@ -62,6 +62,23 @@ pub struct Loaded {
     pub scene: Scene,
     /// Everything ignored or approximated, one line each.
     pub warnings: Vec<String>,
+    /// Every camera node of the rendered scene, in traversal order (what `--camera N`
+    /// counts), in the scene's coordinates; `scene.camera` is one of them, or frames
+    /// the bounds when there is none.
+    pub cameras: Vec<FileCamera>,
+    /// How the file's coordinates map to the scene's (the loader rebases and may
+    /// rescale the world for f32 precision).
+    pub frame: crate::scene::WorldFrame,
+}
+
+/// A camera of the glTF file, placed in the scene.
+#[derive(Clone, Debug)]
+pub struct FileCamera {
+    /// The glTF camera's `name`, if it has one.
+    pub name: Option<String>,
+    pub camera: Camera,
+    /// Width/height from the camera (`aspectRatio`, or `xmag/ymag`).
+    pub aspect_ratio: Option<f32>,
 }
 
 /// Groups repeated warnings ("… in 12 primitives") so that large files stay readable.
@@ -299,6 +316,13 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
                 .add("nothing in the scene emits light: added a headlight just above the camera");
         }
     }
+    let cameras = (0..l.cameras.len())
+        .filter_map(|i| l.file_camera(i, origin))
+        .collect();
+    let frame = crate::scene::WorldFrame {
+        origin,
+        scale: l.world_scale as f64,
+    };
     let Loader {
         scene, warnings, ..
     } = l;
@@ -306,6 +330,8 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
     Ok(Loaded {
         scene,
         warnings: warnings.finish(),
+        cameras,
+        frame,
     })
 }
 
@@ -889,46 +915,53 @@ impl<'a> Loader<'a> {
     }
 
     fn choose_camera(&mut self, opts: &GltfOptions, origin: DVec3) -> Result<()> {
-        let pick = opts.camera.unwrap_or(0);
-        if let Some((world, cam)) = self.cameras.get(pick) {
-            let world = placement::rebased(world, origin);
-            // glTF cameras look down their node's −Z with +Y up.
-            let k = self.world_scale;
-            let eye = world.transform_point3(Vec3::ZERO) * k;
-            let forward = world.transform_vector3(-Vec3::Z) * k;
-            let up = world.transform_vector3(Vec3::Y);
-            match cam.projection() {
-                gltf::camera::Projection::Perspective(p) => {
-                    self.scene.camera = Camera {
-                        eye,
-                        center: eye + forward,
-                        up,
-                        fovy_deg: p.yfov().to_degrees(),
-                        ortho_half_height: None,
-                    };
-                    self.scene.aspect_ratio = p.aspect_ratio();
-                    return Ok(());
-                }
-                gltf::camera::Projection::Orthographic(o) => {
-                    // ymag is the half height; the width follows the image aspect.
-                    self.scene.camera = Camera {
-                        eye,
-                        center: eye + forward,
-                        up,
-                        fovy_deg: 45.0,
-                        ortho_half_height: Some(o.ymag() * k),
-                    };
-                    // xmag/ymag is the camera's aspect: the image follows it unless
-                    // both sides are given (then ymag is kept).
-                    if o.xmag() > 0.0 && o.ymag() > 0.0 {
-                        self.scene.aspect_ratio = Some(o.xmag() / o.ymag());
-                    }
-                    return Ok(());
-                }
+        match self.file_camera(opts.camera.unwrap_or(0), origin) {
+            Some(view) => {
+                self.scene.camera = view.camera;
+                self.scene.aspect_ratio = view.aspect_ratio;
             }
+            None => self.frame_bounds(),
         }
-        self.frame_bounds();
         Ok(())
+    }
+
+    /// Camera node `i` of the scene (in traversal order) in the scene's coordinates.
+    fn file_camera(&self, i: usize, origin: DVec3) -> Option<FileCamera> {
+        let (world, cam) = self.cameras.get(i)?;
+        let world = placement::rebased(world, origin);
+        // glTF cameras look down their node's −Z with +Y up.
+        let k = self.world_scale;
+        let eye = world.transform_point3(Vec3::ZERO) * k;
+        let forward = world.transform_vector3(-Vec3::Z) * k;
+        let up = world.transform_vector3(Vec3::Y);
+        let name = cam.name().map(str::to_owned);
+        Some(match cam.projection() {
+            gltf::camera::Projection::Perspective(p) => FileCamera {
+                name,
+                camera: Camera {
+                    eye,
+                    center: eye + forward,
+                    up,
+                    fovy_deg: p.yfov().to_degrees(),
+                    ortho_half_height: None,
+                },
+                aspect_ratio: p.aspect_ratio(),
+            },
+            // ymag is the half height; the width follows the image aspect. xmag/ymag is
+            // the camera's aspect: the image follows it unless both sides are given
+            // (then ymag is kept).
+            gltf::camera::Projection::Orthographic(o) => FileCamera {
+                name,
+                camera: Camera {
+                    eye,
+                    center: eye + forward,
+                    up,
+                    fovy_deg: 45.0,
+                    ortho_half_height: Some(o.ymag() * k),
+                },
+                aspect_ratio: (o.xmag() > 0.0 && o.ymag() > 0.0).then(|| o.xmag() / o.ymag()),
+            },
+        })
     }
 
     /// Scales a very large or very small world (after rebasing) by a power of two so

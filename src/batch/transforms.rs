@@ -1,0 +1,93 @@
+//! `--transforms`: the camera poses of a many-view render in the instant-ngp /
+//! nerfstudio `transforms.json` convention, which NeRF and Gaussian-splatting training
+//! code reads.
+//!
+//! The conventions, restated: `transform_matrix` is camera-to-world (4 rows of 4) with
+//! OpenGL camera axes — +X right, +Y up, the camera looking down its −Z — in the scene
+//! file's coordinates. The intrinsics are those of a pinhole with square pixels and
+//! pixel centres at half-integers: `fl_x = (w/2) / tan(fovx/2)`, `fl_y = (h/2) /
+//! tan(fovy/2)`, principal point `cx = w/2`, `cy = h/2`; `camera_angle_x` is the
+//! horizontal field of view in radians. ashray's camera basis is exactly this frame: u
+//! (right), v (up) and w (backwards, from the centre to the eye).
+use std::path::Path;
+
+use anyhow::{bail, Result};
+use serde_json::{json, Value};
+
+use crate::scene::{Camera, WorldFrame};
+
+/// One written view: its camera (scene coordinates), image size and file.
+pub struct Frame<'a> {
+    pub camera: &'a Camera,
+    pub width: u32,
+    pub height: u32,
+    pub image: &'a Path,
+}
+
+/// The pinhole intrinsics of `camera` for a `width`×`height` image.
+fn intrinsics(camera: &Camera, width: u32, height: u32) -> Result<(f64, f64, f64)> {
+    let b = camera.basis(width, height)?;
+    if b.orthographic {
+        bail!("--transforms describes pinhole cameras; this view is orthographic");
+    }
+    let fl_x = 0.5 * width as f64 / b.tan_half_fovx as f64;
+    let fl_y = 0.5 * height as f64 / b.tan_half_fovy as f64;
+    Ok((fl_x, fl_y, 2.0 * (b.tan_half_fovx as f64).atan()))
+}
+
+/// The transforms.json document for `frames`, with file paths relative to `dir` (the
+/// folder the document is written to) where the images lie under it. Intrinsics are
+/// given once at the top; a frame whose image size or field of view differs from the
+/// first's carries its own (nerfstudio reads per-frame intrinsics).
+pub fn document(frames: &[Frame], frame: &WorldFrame, dir: &Path) -> Result<Value> {
+    let Some(first) = frames.first() else {
+        bail!("--transforms: no view was rendered");
+    };
+    let (fl_x, fl_y, angle_x) = intrinsics(first.camera, first.width, first.height)?;
+    let mut out = Vec::with_capacity(frames.len());
+    for f in frames {
+        let b = f.camera.basis(f.width, f.height)?;
+        let (fx, fy, ax) = intrinsics(f.camera, f.width, f.height)?;
+        let eye = frame.to_file(b.eye);
+        let (u, v, w) = (b.u.as_dvec3(), b.v.as_dvec3(), b.w.as_dvec3());
+        // Rows of [u v w eye]: the columns are the camera's axes in the world.
+        let m = [
+            [u.x, v.x, w.x, eye.x],
+            [u.y, v.y, w.y, eye.y],
+            [u.z, v.z, w.z, eye.z],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
+        // Relative to the document's folder, as readers resolve it; an image outside
+        // that folder gets its absolute path.
+        let image = std::path::absolute(f.image)?;
+        let path = image
+            .strip_prefix(std::path::absolute(dir)?)
+            .unwrap_or(&image);
+        let mut entry = json!({
+            "file_path": path.to_string_lossy(),
+            "transform_matrix": m,
+        });
+        if (fx, fy, f.width, f.height) != (fl_x, fl_y, first.width, first.height) {
+            entry["fl_x"] = json!(fx);
+            entry["fl_y"] = json!(fy);
+            entry["cx"] = json!(0.5 * f.width as f64);
+            entry["cy"] = json!(0.5 * f.height as f64);
+            entry["w"] = json!(f.width);
+            entry["h"] = json!(f.height);
+            entry["camera_angle_x"] = json!(ax);
+        }
+        out.push(entry);
+    }
+    Ok(json!({
+        "camera_angle_x": angle_x,
+        "fl_x": fl_x,
+        "fl_y": fl_y,
+        "cx": 0.5 * first.width as f64,
+        "cy": 0.5 * first.height as f64,
+        "w": first.width,
+        "h": first.height,
+        "camera_model": "OPENCV",
+        "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0,
+        "frames": out,
+    }))
+}

@@ -1,0 +1,568 @@
+//! `ashray render` with many views: every camera of a glTF file, an orbit or a views
+//! file, from one loaded scene, one BVH and one upload, one image per view.
+//!
+//! The loop, per view: point the flattened scene at the view's camera
+//! (`FlatScene::set_camera`), render it from the buffers uploaded once
+//! (`GpuRenderer::render_uploaded`, or the CPU reference), check the pixels, write the
+//! image atomically, report one line. A view that fails is reported and the others go
+//! on; an interrupt stops between views (and between a view's tiles) and keeps the
+//! images already written, which are whole.
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use serde_json::json;
+
+use ashray::batch::naming::{self, Names};
+use ashray::batch::shard::Shard;
+use ashray::batch::transforms;
+use ashray::batch::views::{self, Orbit};
+use ashray::batch::View;
+use ashray::render::gpu::{GpuRenderer, UploadedScene};
+use ashray::render::{self, RenderSettings};
+use ashray::scene::flatten::FlatScene;
+use ashray::scene::Camera;
+
+use crate::{Input, RenderArgs};
+
+/// `--camera`: which of the file's cameras to render.
+pub enum CameraPick {
+    Default,
+    List(Vec<usize>),
+    All,
+}
+
+impl CameraPick {
+    pub fn parse(arg: Option<&str>) -> Result<CameraPick> {
+        let Some(arg) = arg.map(str::trim) else {
+            return Ok(CameraPick::Default);
+        };
+        if arg.eq_ignore_ascii_case("all") {
+            return Ok(CameraPick::All);
+        }
+        let list = arg
+            .split(',')
+            .map(|x| {
+                x.trim().parse::<usize>().with_context(|| {
+                    format!(
+                        "--camera {arg}: give a camera index (from 0), a list such as 0,2 or `all`"
+                    )
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(CameraPick::List(list))
+    }
+
+    /// The camera the loader places the scene around (the first asked for).
+    pub fn first(&self) -> Option<usize> {
+        match self {
+            CameraPick::List(l) => l.first().copied(),
+            _ => None,
+        }
+    }
+}
+
+/// Whether the render takes the many-view path: several views, or any option that
+/// only it implements (a named output pattern, poses, resuming, sharding, a log).
+pub fn many_views(a: &RenderArgs, pick: &CameraPick) -> bool {
+    matches!(pick, CameraPick::All)
+        || matches!(pick, CameraPick::List(l) if l.len() > 1)
+        || a.orbit.is_some()
+        || a.views.is_some()
+        || a.transforms.is_some()
+        || a.skip_existing
+        || a.shard.is_some()
+        || a.log.is_some()
+        || naming::has_view_placeholder(&a.output)
+        || a.output.to_string_lossy().contains('{')
+}
+
+/// The scene's name for `{scene}`: the file's stem, or the built-in's name.
+fn scene_name(arg: Option<&str>) -> String {
+    match arg {
+        None => ashray::scene::builtin::DEFAULT.to_string(),
+        Some(s) => match s.strip_prefix("builtin:") {
+            Some(n) => n.to_string(),
+            None => Path::new(s)
+                .file_stem()
+                .map(|x| x.to_string_lossy().into_owned())
+                .unwrap_or_else(|| s.to_string()),
+        },
+    }
+}
+
+/// One view to render: the view, its image size and output.
+struct Job {
+    view: View,
+    width: u32,
+    height: u32,
+    output: PathBuf,
+}
+
+pub fn render_views(a: &RenderArgs, input: Input, pick: &CameraPick) -> Result<()> {
+    let scene_arg = a.scene.as_deref();
+    let is_builtin = scene_arg.is_none_or(|s| s.starts_with("builtin:"));
+    if is_builtin
+        && (a.scene_index.is_some()
+            || a.camera.is_some()
+            || a.headlight
+            || !a.asset_root.is_empty())
+    {
+        bail!("--scene-index, --camera, --headlight and --asset-root apply to glTF files, not to built-in scenes");
+    }
+    crate::check_exposure(a.exposure)?;
+    let Input {
+        scene,
+        warnings,
+        cameras,
+        frame,
+    } = input;
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
+    if a.cpu {
+        crate::warn_gpu_only_flags(a);
+    }
+    let base = RenderSettings {
+        width: 1,
+        height: 1,
+        spp: a.spp,
+        max_depth: a.max_depth,
+        min_throughput: a.min_throughput,
+        seed: a.seed,
+        light_samples: a.light_samples,
+    };
+    base.validate()?;
+    let default_fovy = a
+        .fov
+        .unwrap_or(if scene.camera.ortho_half_height.is_none() {
+            scene.camera.fovy_deg
+        } else {
+            45.0
+        });
+    // Views from a file or the glTF cameras are read (and every pose checked) before
+    // the BVH build; an orbit needs the built scene's bounds.
+    let from_file = match &a.views {
+        Some(path) => {
+            let (w, h) = crate::image_size(a.width, a.height, scene.aspect_ratio);
+            Some(views::read_file(
+                path,
+                &frame,
+                default_fovy,
+                w as f32 / h as f32,
+            )?)
+        }
+        None => None,
+    };
+    let from_cameras = match pick {
+        CameraPick::Default => None,
+        CameraPick::All | CameraPick::List(_) => {
+            let idx: Vec<usize> = match pick {
+                CameraPick::List(l) => l.clone(),
+                _ => (0..cameras.len()).collect(),
+            };
+            if idx.is_empty() {
+                bail!(
+                    "--camera all: {} has no cameras (try --orbit N)",
+                    scene_arg.unwrap_or("the scene")
+                );
+            }
+            let mut list = Vec::with_capacity(idx.len());
+            for (k, &i) in idx.iter().enumerate() {
+                let c = cameras.get(i).with_context(|| {
+                    format!("--camera {i}: the scene has {} camera(s)", cameras.len())
+                })?;
+                list.push(View {
+                    index: k,
+                    label: match &c.name {
+                        Some(n) => format!("camera {i} ({n})"),
+                        None => format!("camera {i}"),
+                    },
+                    camera: c.camera,
+                    aspect_ratio: c.aspect_ratio,
+                });
+            }
+            Some(list)
+        }
+    };
+    let mut gpu_ctx = if a.cpu {
+        None
+    } else {
+        let ctx = crate::context_for(&a.dev)?;
+        ashray::render::gpu::check_scene_fits(&ctx.info, &scene)?;
+        Some(ctx)
+    };
+    let mut flat = FlatScene::from_scene(&scene)?;
+    let mut list = match (from_file, from_cameras, a.orbit) {
+        (Some(v), _, _) | (None, Some(v), _) => v,
+        (None, None, Some(count)) => {
+            let bounds = flat
+                .bounds()
+                .context("--orbit: the scene has nothing with bounds to circle (planes only)")?;
+            Orbit {
+                count,
+                elevations: if a.elevation.is_empty() {
+                    vec![20.0]
+                } else {
+                    a.elevation.clone()
+                },
+                distance: a.distance,
+                fovy_deg: a.fov.unwrap_or(45.0),
+            }
+            .views(bounds)?
+        }
+        (None, None, None) => vec![View {
+            index: 0,
+            label: "the scene's camera".into(),
+            camera: scene.camera,
+            aspect_ratio: scene.aspect_ratio,
+        }],
+    };
+    // --fov applies to every pinhole view that did not set its own.
+    if let Some(fov) = a.fov {
+        if a.views.is_none() {
+            for v in &mut list {
+                if v.camera.ortho_half_height.is_none() {
+                    v.camera.fovy_deg = fov;
+                }
+            }
+        }
+    }
+    let total = list.len();
+
+    // The shard: this process's share of the whole list.
+    let shard = match &a.shard {
+        Some(s) => Shard::parse(s)?,
+        None => match Shard::from_env(|k| std::env::var(k).ok())? {
+            Some((s, why)) => {
+                eprintln!("{why}");
+                s
+            }
+            None => Shard::ALL,
+        },
+    };
+    let name = scene_name(scene_arg);
+    let names: Vec<Names> = list
+        .iter()
+        .map(|v| Names {
+            scene: &name,
+            view: v.index,
+            frame: 0,
+        })
+        .collect();
+    if total > 1 && !naming::has_view_placeholder(&a.output) {
+        bail!(
+            "{total} views would all be written to {}: put # or {{view}} in the output name (-o), e.g. rgb_####.png",
+            a.output.display()
+        );
+    }
+    let outputs = naming::outputs(&a.output, &names)?;
+    drop(names);
+    let mut jobs = Vec::new();
+    for (view, output) in list.into_iter().zip(outputs) {
+        let (width, height) = crate::image_size(a.width, a.height, view.aspect_ratio);
+        view.camera
+            .basis(width, height)
+            .with_context(|| format!("{}: invalid camera", view.label))?;
+        jobs.push(Job {
+            view,
+            width,
+            height,
+            output,
+        });
+    }
+    let mine: Vec<&Job> = jobs.iter().filter(|j| shard.takes(j.view.index)).collect();
+    // Check every output before rendering: its format, and that its folder (created
+    // if missing) takes a new file.
+    for j in &mine {
+        ashray::output::Format::of(&j.output)?;
+        if let Some(dir) = j.output.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("{}: cannot create the folder", dir.display()))?;
+        }
+        ashray::output::check_writable(&j.output)?;
+    }
+    let (todo, skipped): (Vec<&Job>, Vec<&Job>) = mine
+        .iter()
+        .partition(|j| !(a.skip_existing && output_exists(&j.output)));
+    let frame_bytes = if a.cpu {
+        render::cpu_bytes_per_pixel(a.f64) + if a.f64 { 12 } else { 0 }
+    } else {
+        render::GPU_BYTES_PER_PIXEL
+    };
+    for j in &todo {
+        let s = RenderSettings {
+            width: j.width,
+            height: j.height,
+            ..base
+        };
+        s.validate()?;
+        render::check_host_memory(&s, frame_bytes + 24, "the image and its encoding")?;
+    }
+
+    let cancel = crate::interrupt_handler();
+    let mut log = match &a.log {
+        Some(p) => Some(
+            std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(p)
+                .with_context(|| format!("{}: cannot open the log", p.display()))?,
+        ),
+        None => None,
+    };
+    let terminal = std::io::stderr().is_terminal();
+    let bar = (terminal && !a.json && todo.len() > 1).then(|| {
+        let b = indicatif::ProgressBar::new(todo.len() as u64).with_style(
+            indicatif::ProgressStyle::with_template(
+                "views {pos}/{len} {bar:40} {per_sec} [{elapsed} < {eta}]",
+            )
+            .expect("valid template"),
+        );
+        b.set_position(0);
+        b
+    });
+    if !skipped.is_empty() {
+        eprintln!(
+            "{} of {} views skipped: their outputs exist (--skip-existing)",
+            skipped.len(),
+            mine.len()
+        );
+    }
+
+    let wall = Instant::now();
+    let mut renderer = match gpu_ctx.take() {
+        Some(ctx) => {
+            let messages = ctx.messages();
+            let mut r = if a.no_cache {
+                GpuRenderer::new(ctx)?
+            } else {
+                GpuRenderer::with_disk_cache(ctx)?
+            };
+            r.progress = todo.len() == 1;
+            r.cancel = cancel.clone();
+            r.specialize = !a.full_pipeline;
+            Renderer::Gpu {
+                r: Box::new(r),
+                uploaded: None,
+                messages,
+            }
+        }
+        None => Renderer::Cpu { f64: a.f64 },
+    };
+    let mut done = 0usize;
+    let mut failed: Vec<(usize, String)> = Vec::new();
+    let mut device = String::new();
+    let mut interrupted = false;
+    for j in &todo {
+        let start = Instant::now();
+        let s = RenderSettings {
+            width: j.width,
+            height: j.height,
+            ..base
+        };
+        let result = render_one(
+            &mut renderer,
+            &mut flat,
+            &j.view.camera,
+            &s,
+            &cancel,
+            todo.len() == 1,
+        )
+        .and_then(|(img, dev)| {
+            if let Some(bad) = img
+                .pixels
+                .iter()
+                .position(|p| !p.iter().all(|c| c.is_finite()))
+            {
+                bail!(
+                    "internal error: pixel {bad} is not finite; please report this scene and view"
+                );
+            }
+            cancel.check()?;
+            ashray::output::write_image_exposed(&img, &j.output, a.exposure)?;
+            Ok(dev)
+        });
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        let line = match &result {
+            Ok(dev) => {
+                done += 1;
+                device.clone_from(dev);
+                json!({"view": j.view.index, "output": j.output, "ms": ms, "done": done, "of": todo.len()})
+            }
+            Err(e) => {
+                if crate::interrupted(e) {
+                    interrupted = true;
+                    break;
+                }
+                let msg = format!("{}: {e:#}", j.view.label);
+                eprintln!("error: view {}: {msg}", j.view.index);
+                failed.push((j.view.index, msg.clone()));
+                json!({"view": j.view.index, "output": j.output, "ms": ms, "error": msg})
+            }
+        };
+        if let Some(f) = &mut log {
+            writeln!(f, "{line}").with_context(|| "writing the --log file")?;
+        }
+        match &bar {
+            Some(b) => b.inc(1),
+            None if !a.json || a.log.is_none() => eprintln!("{line}"),
+            None => {}
+        }
+        if a.fail_fast && !failed.is_empty() {
+            break;
+        }
+    }
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let wall_s = wall.elapsed().as_secs_f64();
+    let (upload_ms, messages) = match &renderer {
+        Renderer::Gpu {
+            uploaded, messages, ..
+        } => (
+            uploaded.as_ref().map(|u| u.upload_ms()),
+            a.dev.validate.then(|| messages.clone()),
+        ),
+        Renderer::Cpu { .. } => (None, None),
+    };
+    // Tear the context down before counting validation messages.
+    drop(renderer);
+
+    // The poses of every view of this shard whose image exists, rendered now or
+    // skipped as done before.
+    if let Some(path) = &a.transforms {
+        let written: Vec<&Job> = mine
+            .iter()
+            .copied()
+            .filter(|j| output_exists(&j.output))
+            .collect();
+        let frames: Vec<transforms::Frame> = written
+            .iter()
+            .map(|j| transforms::Frame {
+                camera: &j.view.camera,
+                width: j.width,
+                height: j.height,
+                image: &j.output,
+            })
+            .collect();
+        if !frames.is_empty() {
+            let dir = path.parent().unwrap_or(Path::new(""));
+            let doc = transforms::document(&frames, &frame, dir)?;
+            ashray::output::write_file(path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
+        }
+    }
+
+    let views_per_s = done as f64 / wall_s.max(1e-9);
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({
+                "scene": scene.name,
+                "views": total,
+                "shard": format!("{}/{}", shard.index, shard.count),
+                "this_shard": mine.len(),
+                "rendered": done,
+                "skipped": skipped.len(),
+                "failed": failed.len(),
+                "failures": failed.iter().map(|f| json!({"view": f.0, "error": f.1})).collect::<Vec<_>>(),
+                "interrupted": interrupted,
+                "wall_s": wall_s,
+                "views_per_s": views_per_s,
+                "upload_ms": upload_ms,
+                "device": device,
+                "width": a.width,
+                "height": a.height,
+                "spp": a.spp,
+                "max_depth": a.max_depth,
+            }))?
+        );
+    } else {
+        println!(
+            "{}: {done} of {} views rendered in {wall_s:.2} s ({views_per_s:.2} views/s), {} skipped, {} failed{}",
+            scene.name,
+            mine.len(),
+            skipped.len(),
+            failed.len(),
+            if shard == Shard::ALL { String::new() } else { format!(" (shard {}/{} of {total} views)", shard.index, shard.count) }
+        );
+    }
+    if let Some(m) = &messages {
+        crate::check_validation(m, true)?;
+    }
+    if interrupted {
+        return Err(ashray::render::control::Interrupted).with_context(|| {
+            format!(
+                "stopped after {done} of {} views (the images written are whole)",
+                todo.len()
+            )
+        });
+    }
+    if !failed.is_empty() {
+        bail!(
+            "{} of {} views failed (first: view {}: {})",
+            failed.len(),
+            todo.len(),
+            failed[0].0,
+            failed[0].1
+        );
+    }
+    Ok(())
+}
+
+/// A finished output: a non-empty regular file (outputs are renamed into place whole,
+/// so one that exists is complete).
+fn output_exists(p: &Path) -> bool {
+    std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.len() > 0)
+}
+
+enum Renderer {
+    Gpu {
+        r: Box<GpuRenderer>,
+        /// Uploaded on the first view, reused by the others.
+        uploaded: Option<UploadedScene>,
+        messages: ashray::vk::Messages,
+    },
+    Cpu {
+        f64: bool,
+    },
+}
+
+/// Renders one view; returns the image and the device's name.
+fn render_one(
+    renderer: &mut Renderer,
+    flat: &mut FlatScene,
+    camera: &Camera,
+    s: &RenderSettings,
+    cancel: &ashray::render::control::Cancel,
+    progress: bool,
+) -> Result<(render::Image, String)> {
+    flat.set_camera(*camera);
+    match renderer {
+        Renderer::Gpu { r, uploaded, .. } => {
+            if uploaded.is_none() {
+                *uploaded = Some(r.upload(flat, s)?);
+            }
+            let u = uploaded.as_ref().expect("uploaded above");
+            let (img, st, _) = r.render_uploaded(flat, s, u)?;
+            Ok((img, st.device))
+        }
+        Renderer::Cpu { f64: true } => {
+            let (pixels, st) = render::render_cpu_f64_with(flat, s, cancel, progress)?;
+            let pixels = pixels.iter().map(|p| p.map(|c| c as f32)).collect();
+            Ok((
+                render::Image {
+                    width: s.width,
+                    height: s.height,
+                    pixels,
+                },
+                st.device,
+            ))
+        }
+        Renderer::Cpu { f64: false } => {
+            let (img, st) = render::render_cpu_with(flat, s, cancel, progress)?;
+            Ok((img, st.device))
+        }
+    }
+}

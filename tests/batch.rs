@@ -1,0 +1,440 @@
+//! Many views from one process (`ashray render --orbit/--views/--camera all`): the
+//! images equal those of separate runs, transforms.json follows the NeRF conventions,
+//! shards split a job exactly, and a killed run resumes with only the missing views.
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+fn ashray() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_ashray"))
+}
+
+fn run(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{cmd:?} failed: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    stderr
+}
+
+fn pixels(p: &Path) -> image::RgbImage {
+    image::open(p)
+        .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+        .to_rgb8()
+}
+
+/// The files of `dir` ending in `ext`, sorted.
+fn files(dir: &Path, ext: &str) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(ext))
+        .collect();
+    v.sort();
+    v
+}
+
+/// The view indices of a --log file's lines that rendered (no error).
+fn logged_views(p: &Path) -> Vec<u64> {
+    let text = std::fs::read_to_string(p).unwrap_or_default();
+    text.lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|v| v.get("error").is_none())
+        .map(|v| v["view"].as_u64().unwrap())
+        .collect()
+}
+
+/// One view of an orbit, rendered alone in a new process from the pose its
+/// transforms.json gives (read back with --views), is the very image the orbit run
+/// wrote: the upload shared between views changes nothing, and the written pose is
+/// the rendered one. On the GPU and on the CPU.
+#[test]
+fn an_orbit_view_equals_its_pose_rendered_alone() {
+    for backend in [&[][..], &["--cpu"][..]] {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        run(ashray()
+            .args([
+                "render",
+                "builtin:spheres",
+                "--orbit",
+                "3",
+                "--elevation",
+                "10,35",
+            ])
+            .args(["--width", "48", "--height", "36", "--spp", "2"])
+            .args(backend)
+            .arg("-o")
+            .arg(d.join("orbit/v_##.png"))
+            .arg("--transforms")
+            .arg(d.join("orbit/transforms.json")));
+        assert_eq!(
+            files(&d.join("orbit"), ".png"),
+            ["v_00.png", "v_01.png", "v_02.png", "v_03.png", "v_04.png", "v_05.png"]
+        );
+        let t: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(d.join("orbit/transforms.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(t["frames"].as_array().unwrap().len(), 6);
+        // View 4 alone, its pose from the transforms file.
+        let frame = &t["frames"][4];
+        assert_eq!(frame["file_path"], "v_04.png");
+        let one = serde_json::json!({
+            "fl_y": t["fl_y"], "h": t["h"], "w": t["w"],
+            "frames": [{"transform_matrix": frame["transform_matrix"]}],
+        });
+        std::fs::write(d.join("one.json"), one.to_string()).unwrap();
+        run(ashray()
+            .args([
+                "render",
+                "builtin:spheres",
+                "--width",
+                "48",
+                "--height",
+                "36",
+                "--spp",
+                "2",
+            ])
+            .args(backend)
+            .arg("--views")
+            .arg(d.join("one.json"))
+            .arg("-o")
+            .arg(d.join("alone_#.png")));
+        let (a, b) = (
+            pixels(&d.join("orbit/v_04.png")),
+            pixels(&d.join("alone_0.png")),
+        );
+        // The pose went through f64 text and back: allow the last bit of the camera,
+        // not a different image.
+        let differ = a
+            .pixels()
+            .zip(b.pixels())
+            .filter(|(p, q)| p.0.iter().zip(q.0).any(|(x, y)| x.abs_diff(y) > 1))
+            .count();
+        assert!(differ <= 2, "{backend:?}: {differ} pixels differ");
+        // And the views do differ from each other.
+        assert_ne!(a, pixels(&d.join("orbit/v_01.png")));
+    }
+}
+
+/// Writes a glTF scene of two small emissive octahedra (red and green) on black, off
+/// the centre of their joint bounds, with no camera and no other light.
+fn two_markers(dir: &Path) -> (PathBuf, [[f64; 3]; 2]) {
+    let centres = [[0.7, 0.25, -0.3], [-0.5, -0.2, 0.45]];
+    let r = 0.06f32;
+    let mut bytes: Vec<u8> = Vec::new();
+    for c in centres {
+        for (axis, sign) in [
+            (0, 1.0),
+            (0, -1.0),
+            (1, 1.0),
+            (1, -1.0),
+            (2, 1.0),
+            (2, -1.0),
+        ] {
+            let mut p = [c[0] as f32, c[1] as f32, c[2] as f32];
+            p[axis] += sign * r;
+            for x in p {
+                bytes.extend_from_slice(&x.to_le_bytes());
+            }
+        }
+    }
+    let idx: [u16; 24] = [
+        0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5,
+    ];
+    let index_offset = bytes.len();
+    for i in idx {
+        bytes.extend_from_slice(&i.to_le_bytes());
+    }
+    std::fs::write(dir.join("markers.bin"), &bytes).unwrap();
+    let mut accessors = Vec::new();
+    let mut meshes = Vec::new();
+    let mut nodes = Vec::new();
+    for (k, c) in centres.iter().enumerate() {
+        let lo: Vec<f64> = c.iter().map(|x| x - r as f64).collect();
+        let hi: Vec<f64> = c.iter().map(|x| x + r as f64).collect();
+        accessors.push(
+            serde_json::json!({"bufferView": 0, "byteOffset": 72 * k, "componentType": 5126,
+            "count": 6, "type": "VEC3", "min": lo, "max": hi}),
+        );
+        meshes.push(serde_json::json!({"primitives": [{"attributes": {"POSITION": k}, "indices": 2, "material": k}]}));
+        nodes.push(serde_json::json!({"mesh": k}));
+    }
+    accessors.push(
+        serde_json::json!({"bufferView": 1, "componentType": 5123, "count": 24, "type": "SCALAR"}),
+    );
+    let gltf = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "buffers": [{"uri": "markers.bin", "byteLength": bytes.len()}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": index_offset},
+            {"buffer": 0, "byteOffset": index_offset, "byteLength": 48}
+        ],
+        "accessors": accessors,
+        "materials": [
+            {"pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1]}, "emissiveFactor": [1, 0, 0], "doubleSided": true},
+            {"pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1]}, "emissiveFactor": [0, 1, 0], "doubleSided": true}
+        ],
+        "meshes": meshes,
+        "nodes": nodes,
+        "scenes": [{"nodes": [0, 1]}],
+        "scene": 0
+    });
+    let path = dir.join("markers.gltf");
+    std::fs::write(&path, gltf.to_string()).unwrap();
+    (path, centres)
+}
+
+/// The conventions of transforms.json end to end: each marker's centre, taken through
+/// the inverse of `transform_matrix` (camera-to-world, OpenGL axes) and the pinhole
+/// intrinsics (`fl_x`, `fl_y`, `cx`, `cy`, image y down), lands on the centroid of the
+/// marker's pixels in every orbit view. A transposed matrix, a flipped axis or a wrong
+/// focal length moves it by many pixels.
+#[test]
+fn transforms_json_projects_scene_points_onto_their_pixels() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (scene, centres) = two_markers(d);
+    run(ashray()
+        .arg("render")
+        .arg(&scene)
+        .args(["--orbit", "5", "--elevation", "-25,40", "--fov", "50"])
+        .args(["--width", "160", "--height", "120", "--spp", "1", "--cpu"])
+        .arg("-o")
+        .arg(d.join("out/m_###.png"))
+        .arg("--transforms")
+        .arg(d.join("out/transforms.json")));
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("out/transforms.json")).unwrap())
+            .unwrap();
+    let f = |k: &str| t[k].as_f64().unwrap();
+    let (fl_x, fl_y, cx, cy) = (f("fl_x"), f("fl_y"), f("cx"), f("cy"));
+    assert_eq!((t["w"].as_u64(), t["h"].as_u64()), (Some(160), Some(120)));
+    // camera_angle_x is the horizontal field of view of the same pinhole.
+    assert!((2.0 * (0.5 * 160.0 / fl_x).atan() - f("camera_angle_x")).abs() < 1e-9);
+    let frames = t["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 10);
+    for fr in frames {
+        let rows: Vec<Vec<f64>> = serde_json::from_value(fr["transform_matrix"].clone()).unwrap();
+        let m = glam::DMat4::from_cols_array_2d(&std::array::from_fn(|i| {
+            std::array::from_fn(|j| rows[i][j])
+        }))
+        .transpose();
+        let w2c = m.inverse();
+        let img = pixels(&d.join("out").join(fr["file_path"].as_str().unwrap()));
+        for (k, c) in centres.iter().enumerate() {
+            let p = w2c.transform_point3(glam::DVec3::from(*c));
+            assert!(p.z < 0.0, "the marker is behind the camera: {p}");
+            let want = (cx + fl_x * p.x / -p.z, cy - fl_y * p.y / -p.z);
+            // The marker's pixels: its colour channel bright, the others dark.
+            let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+            for (x, y, px) in img.enumerate_pixels() {
+                let (on, off) = if k == 0 {
+                    (px[0], px[1])
+                } else {
+                    (px[1], px[0])
+                };
+                if on > 128 && off < 64 {
+                    sx += x as f64 + 0.5;
+                    sy += y as f64 + 0.5;
+                    n += 1.0;
+                }
+            }
+            assert!(n >= 4.0, "{}: marker {k} not seen", fr["file_path"]);
+            let got = (sx / n, sy / n);
+            let err = ((got.0 - want.0).powi(2) + (got.1 - want.1).powi(2)).sqrt();
+            assert!(
+                err < 1.0,
+                "{}: marker {k} at {got:?}, projected to {want:?} ({err:.2} px)",
+                fr["file_path"]
+            );
+        }
+    }
+}
+
+/// N shards run as separate processes render every view exactly once, and their
+/// images are those of the unsharded run.
+#[test]
+fn shards_render_every_view_exactly_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let common = |c: &mut Command| {
+        c.args([
+            "render",
+            "builtin:icosphere",
+            "--orbit",
+            "7",
+            "--width",
+            "24",
+            "--height",
+            "18",
+        ])
+        .args(["--spp", "1", "--cpu"]);
+    };
+    let mut all = ashray();
+    common(&mut all);
+    run(all.arg("-o").arg(d.join("all/#.png")));
+    let mut seen = Vec::new();
+    for i in 0..3 {
+        let mut c = ashray();
+        common(&mut c);
+        let log = d.join(format!("shard{i}.jsonl"));
+        run(c
+            .arg("--shard")
+            .arg(format!("{i}/3"))
+            .arg("--log")
+            .arg(&log)
+            .arg("-o")
+            .arg(d.join("sharded/#.png")));
+        seen.extend(logged_views(&log));
+    }
+    seen.sort();
+    assert_eq!(seen, (0..7).collect::<Vec<u64>>());
+    assert_eq!(
+        files(&d.join("sharded"), ".png"),
+        files(&d.join("all"), ".png")
+    );
+    for name in files(&d.join("all"), ".png") {
+        assert_eq!(
+            pixels(&d.join("all").join(&name)),
+            pixels(&d.join("sharded").join(&name)),
+            "{name}"
+        );
+    }
+    // The Slurm variables pick the same shard as --shard (ids from 1 here).
+    let mut c = ashray();
+    common(&mut c);
+    let log = d.join("slurm.jsonl");
+    run(c
+        .env("SLURM_ARRAY_TASK_ID", "2")
+        .env("SLURM_ARRAY_TASK_MIN", "1")
+        .env("SLURM_ARRAY_TASK_COUNT", "3")
+        .arg("--log")
+        .arg(&log)
+        .arg("-o")
+        .arg(d.join("slurm/#.png")));
+    assert_eq!(logged_views(&log), [1, 4]);
+}
+
+/// A run killed with SIGKILL midway and started again with --skip-existing renders
+/// only the views whose images are missing, and the set is then complete; no
+/// half-written image is left by the kill (outputs are renamed into place whole).
+#[test]
+fn a_killed_run_resumes_with_only_the_missing_views() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let n = 12;
+    let args = |c: &mut Command, log: &Path| {
+        c.args(["render", "builtin:spheres", "--orbit", &n.to_string()])
+            .args([
+                "--width",
+                "96",
+                "--height",
+                "72",
+                "--spp",
+                "4",
+                "--cpu",
+                "--skip-existing",
+            ])
+            .arg("--log")
+            .arg(log)
+            .arg("-o")
+            .arg(d.join("out/#.png"));
+    };
+    let first_log = d.join("first.jsonl");
+    let mut c = ashray();
+    args(&mut c, &first_log);
+    let mut child = c
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Kill it once three views are done (their log lines come after their renames).
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut lines = 0;
+    let mut line = String::new();
+    while lines < 3 {
+        line.clear();
+        assert!(err.read_line(&mut line).unwrap() > 0, "the run ended early");
+        if line.contains("\"done\"") {
+            lines += 1;
+        }
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let before = files(&d.join("out"), ".png");
+    assert!(before.len() >= 3 && before.len() < n, "{before:?}");
+    // Whatever exists is a whole image, and nothing else is left in the folder.
+    for f in &before {
+        pixels(&d.join("out").join(f));
+    }
+    assert_eq!(
+        files(&d.join("out"), ""),
+        before,
+        "a temporary file was left"
+    );
+    let second_log = d.join("second.jsonl");
+    let mut c = ashray();
+    args(&mut c, &second_log);
+    let stderr = run(&mut c);
+    assert!(stderr.contains("skipped"), "{stderr}");
+    let rendered = logged_views(&second_log);
+    assert_eq!(
+        rendered.len(),
+        n - before.len(),
+        "{rendered:?} after {before:?}"
+    );
+    let after = files(&d.join("out"), ".png");
+    assert_eq!(after.len(), n);
+    for v in rendered {
+        assert!(
+            !before.contains(&format!("{v}.png")),
+            "view {v} was rendered twice"
+        );
+    }
+}
+
+/// Bad many-view requests fail up front, naming the problem.
+#[test]
+fn bad_view_requests_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let cases: [(&[&str], &str); 5] = [
+        (&["--orbit", "4", "-o", "same.png"], "put # or {view}"),
+        (
+            &["--orbit", "4", "-o", "{camera}_#.png"],
+            "unknown placeholder",
+        ),
+        (
+            &["--orbit", "2", "--elevation", "90", "-o", "#.png"],
+            "--elevation 90",
+        ),
+        (
+            &["--orbit", "2", "--shard", "2/2", "-o", "#.png"],
+            "--shard 2/2",
+        ),
+        (&["--views", "missing.json", "-o", "#.png"], "missing.json"),
+    ];
+    for (args, want) in cases {
+        let out = ashray()
+            .current_dir(d)
+            .args([
+                "render",
+                "builtin:icosphere",
+                "--cpu",
+                "--width",
+                "8",
+                "--height",
+                "8",
+            ])
+            .args(args)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?}: exit 0");
+        assert!(stderr.contains(want), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+    assert!(files(d, ".png").is_empty());
+}
