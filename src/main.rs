@@ -15,6 +15,7 @@ use ashray::scene::gltf::GltfOptions;
 use ashray::scene::{builtin, flatten::FlatScene, Scene};
 use ashray::vk::{ContextOptions, VulkanContext};
 
+mod batch_cmd;
 mod bench;
 mod converge;
 mod stability_cmd;
@@ -54,6 +55,9 @@ enum Command {
     /// Check a Vulkan device against the CPU reference: render scenes on both and
     /// compare with the tests' image metric.
     Verify(verify::VerifyArgs),
+    /// Run a job file: many scenes, each with its views, settings and outputs, on one
+    /// device; a failed task is reported and the rest still run.
+    Batch(batch_cmd::BatchArgs),
 }
 
 #[derive(Args, Clone)]
@@ -744,6 +748,7 @@ fn main() -> ExitCode {
         Command::Converge(c) => converge::run(c),
         Command::Stability(c) => stability_cmd::run(c),
         Command::Verify(v) => verify::run(v),
+        Command::Batch(b) => batch_cmd::batch_cmd(b),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

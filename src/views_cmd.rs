@@ -14,6 +14,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use serde_json::json;
 
+use ashray::batch::manifest::{self, Manifest};
 use ashray::batch::naming::{self, Names};
 use ashray::batch::shard::Shard;
 use ashray::batch::transforms;
@@ -100,7 +101,87 @@ struct Job {
     output: PathBuf,
 }
 
+/// What a process keeps from one scene to the next: the Vulkan device and the renderer
+/// with its compiled pipelines, and how many validation messages were already counted.
+#[derive(Default)]
+pub struct Shared {
+    renderer: Option<GpuRenderer>,
+    messages_seen: usize,
+    /// `Some`: each scene's summary is kept here (for `ashray batch --json`) instead of
+    /// printed.
+    pub summaries: Option<Vec<serde_json::Value>>,
+}
+
+impl Shared {
+    /// The renderer, created on first use on the device `a.dev` names (later scenes
+    /// keep it).
+    fn renderer(&mut self, a: &RenderArgs) -> Result<&mut GpuRenderer> {
+        if self.renderer.is_none() {
+            let ctx = crate::context_for(&a.dev)?;
+            let r = if a.no_cache {
+                GpuRenderer::new(ctx)?
+            } else {
+                GpuRenderer::with_disk_cache(ctx)?
+            };
+            self.renderer = Some(r);
+        }
+        Ok(self.renderer.as_mut().expect("created above"))
+    }
+
+    /// Validation messages after the first `seen`, with their count.
+    fn new_messages(messages: &ashray::vk::Messages, seen: usize) -> Vec<String> {
+        messages
+            .lock()
+            .map(|m| m.iter().skip(seen).cloned().collect())
+            .unwrap_or_default()
+    }
+
+    /// Fails if the validation layer reported anything since the last check.
+    fn check_validation(&mut self, validate: bool) -> Result<()> {
+        let Some(r) = &self.renderer else {
+            return Ok(());
+        };
+        let new = Self::new_messages(&r.context().messages(), self.messages_seen);
+        self.messages_seen += new.len();
+        if validate && !new.is_empty() {
+            bail!("{} validation message(s):\n{}", new.len(), new.join("\n"));
+        }
+        Ok(())
+    }
+
+    /// Tears the device down, then fails if the validation layer reported anything
+    /// not yet counted (messages from destruction count too).
+    pub fn finish(self, validate: bool) -> Result<()> {
+        let Some(r) = self.renderer else {
+            return Ok(());
+        };
+        let messages = r.context().messages();
+        drop(r);
+        let new = Self::new_messages(&messages, self.messages_seen);
+        if validate && !new.is_empty() {
+            bail!("{} validation message(s):\n{}", new.len(), new.join("\n"));
+        }
+        Ok(())
+    }
+}
+
+/// `ashray render` with many views: one scene, its device torn down at the end.
 pub fn render_views(a: &RenderArgs, input: Input, pick: &CameraPick) -> Result<()> {
+    let mut shared = Shared::default();
+    let cancel = crate::interrupt_handler();
+    let result = render_views_with(a, input, pick, &mut shared, &cancel);
+    let torn_down = shared.finish(a.dev.validate);
+    result.and(torn_down)
+}
+
+/// Renders the views of one scene on the device kept in `shared`, stopped by `cancel`.
+pub fn render_views_with(
+    a: &RenderArgs,
+    input: Input,
+    pick: &CameraPick,
+    shared: &mut Shared,
+    cancel: &ashray::render::control::Cancel,
+) -> Result<()> {
     let scene_arg = a.scene.as_deref();
     let is_builtin = scene_arg.is_none_or(|s| s.starts_with("builtin:"));
     if is_builtin
@@ -186,13 +267,10 @@ pub fn render_views(a: &RenderArgs, input: Input, pick: &CameraPick) -> Result<(
             Some(list)
         }
     };
-    let mut gpu_ctx = if a.cpu {
-        None
-    } else {
-        let ctx = crate::context_for(&a.dev)?;
-        ashray::render::gpu::check_scene_fits(&ctx.info, &scene)?;
-        Some(ctx)
-    };
+    if !a.cpu {
+        let r = shared.renderer(a)?;
+        ashray::render::gpu::check_scene_fits(&r.context().info, &scene)?;
+    }
     let mut flat = FlatScene::from_scene(&scene)?;
     let mut list = match (from_file, from_cameras, a.orbit) {
         (Some(v), _, _) | (None, Some(v), _) => v,
@@ -272,6 +350,18 @@ pub fn render_views(a: &RenderArgs, input: Input, pick: &CameraPick) -> Result<(
             output,
         });
     }
+    if a.transforms.is_some() {
+        if let Some(j) = jobs
+            .iter()
+            .find(|j| j.view.camera.ortho_half_height.is_some())
+        {
+            bail!(
+                "--transforms describes pinhole cameras, and {} is orthographic: leave out \
+                 --transforms or that view",
+                j.view.label
+            );
+        }
+    }
     let mine: Vec<&Job> = jobs.iter().filter(|j| shard.takes(j.view.index)).collect();
     // Check every output before rendering: its format, and that its folder (created
     // if missing) takes a new file.
@@ -282,6 +372,23 @@ pub fn render_views(a: &RenderArgs, input: Input, pick: &CameraPick) -> Result<(
                 .with_context(|| format!("{}: cannot create the folder", dir.display()))?;
         }
         ashray::output::check_writable(&j.output)?;
+    }
+    // The manifest in each folder that receives images: a resumed run must not mix
+    // images made with other settings into it.
+    let manifest = manifest_for(a, shared)?;
+    let mut dirs: Vec<&Path> = mine
+        .iter()
+        .map(|j| j.output.parent().unwrap_or(Path::new("")))
+        .collect();
+    dirs.sort();
+    dirs.dedup();
+    for dir in dirs {
+        let dir = if dir.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            dir
+        };
+        manifest::check_and_write(dir, &manifest, a.skip_existing)?;
     }
     let (todo, skipped): (Vec<&Job>, Vec<&Job>) = mine
         .iter()
@@ -301,7 +408,6 @@ pub fn render_views(a: &RenderArgs, input: Input, pick: &CameraPick) -> Result<(
         render::check_host_memory(&s, frame_bytes + 24, "the image and its encoding")?;
     }
 
-    let cancel = crate::interrupt_handler();
     let mut log = match &a.log {
         Some(p) => Some(
             std::fs::OpenOptions::new()
@@ -332,24 +438,14 @@ pub fn render_views(a: &RenderArgs, input: Input, pick: &CameraPick) -> Result<(
     }
 
     let wall = Instant::now();
-    let mut renderer = match gpu_ctx.take() {
-        Some(ctx) => {
-            let messages = ctx.messages();
-            let mut r = if a.no_cache {
-                GpuRenderer::new(ctx)?
-            } else {
-                GpuRenderer::with_disk_cache(ctx)?
-            };
-            r.progress = todo.len() == 1;
-            r.cancel = cancel.clone();
-            r.specialize = !a.full_pipeline;
-            Renderer::Gpu {
-                r: Box::new(r),
-                uploaded: None,
-                messages,
-            }
-        }
-        None => Renderer::Cpu { f64: a.f64 },
+    let mut renderer = if a.cpu {
+        Renderer::Cpu { f64: a.f64 }
+    } else {
+        let r = shared.renderer(a)?;
+        r.progress = todo.len() == 1;
+        r.cancel = cancel.clone();
+        r.specialize = !a.full_pipeline;
+        Renderer::Gpu { r, uploaded: None }
     };
     let mut done = 0usize;
     let mut failed: Vec<(usize, String)> = Vec::new();
@@ -367,7 +463,7 @@ pub fn render_views(a: &RenderArgs, input: Input, pick: &CameraPick) -> Result<(
             &mut flat,
             &j.view.camera,
             &s,
-            &cancel,
+            cancel,
             todo.len() == 1,
         )
         .and_then(|(img, dev)| {
@@ -418,16 +514,11 @@ pub fn render_views(a: &RenderArgs, input: Input, pick: &CameraPick) -> Result<(
         b.finish_and_clear();
     }
     let wall_s = wall.elapsed().as_secs_f64();
-    let (upload_ms, messages) = match &renderer {
-        Renderer::Gpu {
-            uploaded, messages, ..
-        } => (
-            uploaded.as_ref().map(|u| u.upload_ms()),
-            a.dev.validate.then(|| messages.clone()),
-        ),
-        Renderer::Cpu { .. } => (None, None),
+    let upload_ms = match &renderer {
+        Renderer::Gpu { uploaded, .. } => uploaded.as_ref().map(|u| u.upload_ms()),
+        Renderer::Cpu { .. } => None,
     };
-    // Tear the context down before counting validation messages.
+    // The scene's buffers go now; the device stays for the next scene.
     drop(renderer);
 
     // The poses of every view of this shard whose image exists, rendered now or
@@ -455,10 +546,7 @@ pub fn render_views(a: &RenderArgs, input: Input, pick: &CameraPick) -> Result<(
     }
 
     let views_per_s = done as f64 / wall_s.max(1e-9);
-    if a.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&json!({
+    let summary = json!({
                 "scene": scene.name,
                 "views": total,
                 "shard": format!("{}/{}", shard.index, shard.count),
@@ -472,12 +560,15 @@ pub fn render_views(a: &RenderArgs, input: Input, pick: &CameraPick) -> Result<(
                 "views_per_s": views_per_s,
                 "upload_ms": upload_ms,
                 "device": device,
-                "width": a.width,
-                "height": a.height,
+                "width": jobs.first().map(|j| j.width),
+                "height": jobs.first().map(|j| j.height),
                 "spp": a.spp,
                 "max_depth": a.max_depth,
-            }))?
-        );
+    });
+    if let Some(list) = &mut shared.summaries {
+        list.push(summary);
+    } else if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         println!(
             "{}: {done} of {} views rendered in {wall_s:.2} s ({views_per_s:.2} views/s), {} skipped, {} failed{}",
@@ -488,9 +579,7 @@ pub fn render_views(a: &RenderArgs, input: Input, pick: &CameraPick) -> Result<(
             if shard == Shard::ALL { String::new() } else { format!(" (shard {}/{} of {total} views)", shard.index, shard.count) }
         );
     }
-    if let Some(m) = &messages {
-        crate::check_validation(m, true)?;
-    }
+    shared.check_validation(a.dev.validate)?;
     if interrupted {
         return Err(ashray::render::control::Interrupted).with_context(|| {
             format!(
@@ -511,18 +600,64 @@ pub fn render_views(a: &RenderArgs, input: Input, pick: &CameraPick) -> Result<(
     Ok(())
 }
 
+/// The manifest of this render: what must agree for images to be mixed in a folder.
+fn manifest_for(a: &RenderArgs, shared: &mut Shared) -> Result<Manifest> {
+    let scene = a
+        .scene
+        .clone()
+        .unwrap_or_else(|| format!("builtin:{}", ashray::scene::builtin::DEFAULT));
+    let scene_sha256 = if scene.starts_with("builtin:") {
+        None
+    } else {
+        Some(manifest::sha256_file(Path::new(&scene))?)
+    };
+    let views = json!({
+        "camera": a.camera,
+        "orbit": a.orbit,
+        "elevation": a.elevation,
+        "distance": a.distance,
+        "views_file": a.views.as_ref().map(|p| manifest::sha256_file(p)).transpose()?,
+        "fov": a.fov,
+    });
+    let settings = json!({
+        "width": a.width,
+        "height": a.height,
+        "spp": a.spp,
+        "max_depth": a.max_depth,
+        "min_throughput": a.min_throughput,
+        "seed": a.seed,
+        "light_samples": a.light_samples,
+        "exposure": a.exposure,
+        "headlight": a.headlight,
+        "scene_index": a.scene_index,
+        "backend": if a.f64 { "cpu-f64" } else if a.cpu { "cpu" } else { "vulkan" },
+    });
+    let device = if a.cpu {
+        "CPU reference".to_string()
+    } else {
+        shared.renderer(a)?.context().info.name.clone()
+    };
+    Ok(Manifest {
+        ashray: env!("CARGO_PKG_VERSION").to_string(),
+        scene,
+        scene_sha256,
+        settings,
+        views,
+        device,
+    })
+}
+
 /// A finished output: a non-empty regular file (outputs are renamed into place whole,
 /// so one that exists is complete).
 fn output_exists(p: &Path) -> bool {
     std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.len() > 0)
 }
 
-enum Renderer {
+enum Renderer<'a> {
     Gpu {
-        r: Box<GpuRenderer>,
+        r: &'a mut GpuRenderer,
         /// Uploaded on the first view, reused by the others.
-        uploaded: Option<UploadedScene>,
-        messages: ashray::vk::Messages,
+        uploaded: Option<Box<UploadedScene>>,
     },
     Cpu {
         f64: bool,
@@ -542,7 +677,7 @@ fn render_one(
     match renderer {
         Renderer::Gpu { r, uploaded, .. } => {
             if uploaded.is_none() {
-                *uploaded = Some(r.upload(flat, s)?);
+                *uploaded = Some(Box::new(r.upload(flat, s)?));
             }
             let u = uploaded.as_ref().expect("uploaded above");
             let (img, st, _) = r.render_uploaded(flat, s, u)?;

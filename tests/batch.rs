@@ -369,11 +369,9 @@ fn a_killed_run_resumes_with_only_the_missing_views() {
     for f in &before {
         pixels(&d.join("out").join(f));
     }
-    assert_eq!(
-        files(&d.join("out"), ""),
-        before,
-        "a temporary file was left"
-    );
+    let mut left = files(&d.join("out"), "");
+    left.retain(|f| f != "ashray-manifest.json");
+    assert_eq!(left, before, "a temporary file was left");
     let second_log = d.join("second.jsonl");
     let mut c = ashray();
     args(&mut c, &second_log);
@@ -393,6 +391,30 @@ fn a_killed_run_resumes_with_only_the_missing_views() {
             "view {v} was rendered twice"
         );
     }
+    // Resuming into the folder with other settings would mix images: refused, naming
+    // what differs, and nothing is rendered.
+    let out = ashray()
+        .args(["render", "builtin:spheres", "--orbit", &n.to_string()])
+        .args([
+            "--width",
+            "96",
+            "--height",
+            "72",
+            "--spp",
+            "8",
+            "--cpu",
+            "--skip-existing",
+        ])
+        .arg("-o")
+        .arg(d.join("out/#.png"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("spp: 4 → 8") && stderr.contains("ashray-manifest.json"),
+        "{stderr}"
+    );
 }
 
 /// Bad many-view requests fail up front, naming the problem.
@@ -437,4 +459,107 @@ fn bad_view_requests_are_clear_errors() {
         assert!(!stderr.contains("panicked"), "{stderr}");
     }
     assert!(files(d, ".png").is_empty());
+}
+
+/// A job file of three tasks, one of them a missing file: the other two are rendered
+/// (paths taken from the job file's folder, defaults merged into each task), the
+/// failure is named, and the exit status says that a task failed. With --fail-fast
+/// the task after the failure is not run. A typo in any task is found before the
+/// first task renders.
+#[test]
+fn a_batch_job_renders_its_tasks_and_survives_a_bad_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (markers, _) = two_markers(d);
+    let job = serde_json::json!({
+        "defaults": {"width": 20, "height": 16, "spp": 1, "cpu": true},
+        "tasks": [
+            {"scene": "builtin:icosphere", "orbit": 3, "output": "out/{scene}_#.png"},
+            {"scene": "missing.glb", "output": "out/missing.png"},
+            {"scene": markers.file_name().unwrap().to_str().unwrap(), "orbit": 2,
+             "elevation": [10, 50], "output": "out/{scene}_##.png", "spp": 2}
+        ]
+    });
+    std::fs::write(d.join("job.json"), job.to_string()).unwrap();
+    // Started from another folder: the job's paths are its own folder's.
+    let elsewhere = tempfile::tempdir().unwrap();
+    let out = ashray()
+        .current_dir(elsewhere.path())
+        .arg("batch")
+        .arg(d.join("job.json"))
+        .arg("--json")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("missing.glb"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(
+        files(&d.join("out"), ".png"),
+        [
+            "icosphere_0.png",
+            "icosphere_1.png",
+            "icosphere_2.png",
+            "markers_00.png",
+            "markers_01.png",
+            "markers_02.png",
+            "markers_03.png"
+        ]
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let tasks = summary["tasks"].as_array().unwrap();
+    let ok: Vec<bool> = tasks.iter().map(|t| t["ok"].as_bool().unwrap()).collect();
+    assert_eq!(ok, [true, false, true]);
+    assert_eq!(tasks[2]["summary"]["rendered"], 4);
+    assert_eq!(summary["failed"], 1);
+    assert!(files(elsewhere.path(), "").is_empty());
+
+    // The same job in TOML.
+    std::fs::remove_dir_all(d.join("out")).unwrap();
+    let toml = r#"
+[defaults]
+width = 20
+height = 16
+spp = 1
+cpu = true
+
+[[tasks]]
+scene = "builtin:icosphere"
+orbit = 3
+output = "out/{scene}_#.png"
+"#;
+    std::fs::write(d.join("job.toml"), toml).unwrap();
+    run(ashray().arg("batch").arg(d.join("job.toml")));
+    assert_eq!(files(&d.join("out"), ".png").len(), 3);
+
+    // --fail-fast: the third task is not run.
+    std::fs::remove_dir_all(d.join("out")).unwrap();
+    let out = ashray()
+        .arg("batch")
+        .arg(d.join("job.json"))
+        .arg("--fail-fast")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(files(&d.join("out"), ".png").len(), 3);
+
+    // A typo in the last task stops the job before anything renders.
+    std::fs::remove_dir_all(d.join("out")).unwrap();
+    let bad = serde_json::json!({"tasks": [
+        {"scene": "builtin:icosphere", "output": "out/a.png", "cpu": true},
+        {"scene": "builtin:icosphere", "output": "out/b.png", "spp-per-pixel": 4}
+    ]});
+    std::fs::write(d.join("bad.json"), bad.to_string()).unwrap();
+    let out = ashray()
+        .arg("batch")
+        .arg(d.join("bad.json"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains("task 1") && stderr.contains("spp-per-pixel"),
+        "{stderr}"
+    );
+    assert!(!d.join("out").exists());
 }

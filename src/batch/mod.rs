@@ -6,6 +6,7 @@
 //! camera, which both renderers read from push constants
 //! ([`FlatScene::set_camera`](crate::scene::flatten::FlatScene::set_camera),
 //! [`GpuRenderer::render_uploaded`](crate::render::gpu::GpuRenderer::render_uploaded)).
+pub mod manifest;
 pub mod naming;
 pub mod shard;
 pub mod transforms;

@@ -1,0 +1,250 @@
+//! `ashray batch JOB.json`: many scenes, each with its views, settings and outputs, in
+//! one process on one device. A task is written with the options of `ashray render`
+//! (docs/batch.md, "Job files"); a task that fails is reported and the others go on.
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser};
+use serde_json::{json, Map, Value};
+
+use crate::views_cmd::{self, CameraPick, Shared};
+use crate::{DeviceArgs, RenderArgs};
+
+#[derive(Args)]
+pub struct BatchArgs {
+    /// The job file, JSON (`{"defaults": {...}, "tasks": [{"scene": ..., ...}, ...]}`)
+    /// or TOML (`.toml`: a `[defaults]` table and `[[tasks]]`), each task's keys the
+    /// long options of `ashray render` (docs/batch.md).
+    #[arg(value_name = "JOB")]
+    job: PathBuf,
+    /// Stop at the first task that fails (by default the rest still run, and the exit
+    /// status says that some failed).
+    #[arg(long)]
+    fail_fast: bool,
+    /// Print one JSON object (every task's summary) instead of a line per task.
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    dev: DeviceArgs,
+    /// Do not read or write the on-disk pipeline cache.
+    #[arg(long)]
+    no_cache: bool,
+}
+
+/// One task's options parsed as `ashray render` parses its command line.
+#[derive(Parser)]
+#[command(name = "task", no_binary_name = true)]
+struct TaskCli {
+    #[command(flatten)]
+    render: RenderArgs,
+}
+
+/// Options of `ashray render` whose values are paths: relative ones are taken from the
+/// job file's folder, not from wherever ashray happens to be started.
+const PATH_KEYS: &[&str] = &[
+    "scene",
+    "output",
+    "views",
+    "transforms",
+    "log",
+    "asset_root",
+];
+
+/// Options that belong to the whole batch (one device for every task).
+const BATCH_KEYS: &[&str] = &["device", "validate", "no_cache"];
+
+/// The most tasks a job file may hold (each is at least one scene load).
+const MAX_TASKS: usize = 1 << 20;
+
+/// A task's command line: `key: value` → `--key value` (underscores become hyphens),
+/// `true` → `--key`, `false`/`null` → nothing, a list → the option once per element.
+fn task_args(task: &Map<String, Value>, base: &Path) -> Result<Vec<String>> {
+    let mut args = Vec::new();
+    let mut scene = None;
+    for (key, value) in task {
+        let key = key.replace('-', "_");
+        if BATCH_KEYS.contains(&key.as_str()) {
+            bail!(
+                "`{key}` applies to the whole batch: give it to `ashray batch` (--{})",
+                key.replace('_', "-")
+            );
+        }
+        let values: Vec<&Value> = match value {
+            Value::Array(list) => list.iter().collect(),
+            v => vec![v],
+        };
+        for v in values {
+            let text = match v {
+                Value::Null | Value::Bool(false) => continue,
+                Value::Bool(true) => None,
+                Value::Number(n) => Some(n.to_string()),
+                Value::String(s) => Some(s.clone()),
+                other => {
+                    bail!("`{key}`: {other} is not a number, string, boolean or list of those")
+                }
+            };
+            let text = match text {
+                Some(t) if PATH_KEYS.contains(&key.as_str()) && !t.starts_with("builtin:") => {
+                    Some(base.join(&t).to_string_lossy().into_owned())
+                }
+                t => t,
+            };
+            if key == "scene" {
+                scene = Some(text.with_context(|| "`scene` needs a value")?);
+                continue;
+            }
+            args.push(format!("--{}", key.replace('_', "-")));
+            args.extend(text);
+        }
+    }
+    // The scene last, after `--`, so that a name starting with '-' stays a name.
+    if let Some(s) = scene {
+        args.push("--".into());
+        args.push(s);
+    }
+    Ok(args)
+}
+
+/// The tasks of a job file, each the merged defaults and task, as `ashray render`
+/// options.
+fn read_job(path: &Path) -> Result<Vec<(String, RenderArgs)>> {
+    let name = path.display();
+    let meta =
+        std::fs::metadata(path).with_context(|| format!("{name}: cannot read the job file"))?;
+    if !meta.is_file() || meta.len() > 256 << 20 {
+        bail!("{name}: the job file must be a regular file of at most 256 MiB");
+    }
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{name}: cannot read the job file"))?;
+    let toml = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+    let job: Value = if toml {
+        toml::from_str(&text).with_context(|| format!("{name}: not a TOML job file"))?
+    } else {
+        serde_json::from_str(&text).with_context(|| format!("{name}: not JSON"))?
+    };
+    let Value::Object(job) = job else {
+        bail!("{name}: a job file is an object {{\"defaults\": {{...}}, \"tasks\": [...]}}");
+    };
+    for key in job.keys() {
+        if key != "defaults" && key != "tasks" {
+            bail!("{name}: unknown key `{key}` (a job file has `defaults` and `tasks`)");
+        }
+    }
+    let defaults = match job.get("defaults") {
+        None => Map::new(),
+        Some(Value::Object(d)) => d.clone(),
+        Some(_) => bail!("{name}: `defaults` must be an object of render options"),
+    };
+    let Some(Value::Array(tasks)) = job.get("tasks") else {
+        bail!("{name}: `tasks` must be a list of tasks");
+    };
+    if tasks.is_empty() {
+        bail!("{name}: the job has no tasks");
+    }
+    if tasks.len() > MAX_TASKS {
+        bail!(
+            "{name}: {} tasks are more than the {MAX_TASKS} a job may hold",
+            tasks.len()
+        );
+    }
+    let base = path.parent().unwrap_or(Path::new(""));
+    let mut out = Vec::with_capacity(tasks.len());
+    for (i, t) in tasks.iter().enumerate() {
+        let Value::Object(t) = t else {
+            bail!("{name}: task {i} is not an object of render options");
+        };
+        let mut merged = defaults.clone();
+        for (k, v) in t {
+            merged.insert(k.replace('-', "_"), v.clone());
+        }
+        let label = match merged.get("scene") {
+            Some(Value::String(s)) => format!("task {i} ({s})"),
+            _ => format!("task {i}"),
+        };
+        let args = task_args(&merged, base).with_context(|| format!("{name}: {label}"))?;
+        let cli = TaskCli::try_parse_from(&args)
+            .map_err(|e| anyhow::anyhow!("{name}: {label}: {}", e.render().to_string().trim()))?;
+        out.push((label, cli.render));
+    }
+    Ok(out)
+}
+
+pub fn batch_cmd(b: &BatchArgs) -> Result<()> {
+    // Every task is parsed before the first renders: a typo in task 900 is found now.
+    let tasks = read_job(&b.job)?;
+    let cancel = crate::interrupt_handler();
+    let mut shared = Shared::default();
+    shared.summaries = b.json.then(Vec::new);
+    let mut results = Vec::with_capacity(tasks.len());
+    let mut failed = 0;
+    let mut interrupted = false;
+    for (label, mut a) in tasks {
+        a.dev = b.dev.clone();
+        a.no_cache = b.no_cache;
+        let result = run_task(&a, &mut shared, &cancel);
+        // The summary the task's render left (with --json), whether or not it failed.
+        let summary = shared.summaries.as_mut().and_then(|s| s.pop());
+        match &result {
+            Ok(()) => results.push(json!({"task": label, "ok": true, "summary": summary})),
+            Err(e) if crate::interrupted(e) => {
+                eprintln!("error: {label}: {e:#}");
+                results.push(json!({"task": label, "ok": false, "error": format!("{e:#}")}));
+                interrupted = true;
+                break;
+            }
+            Err(e) => {
+                failed += 1;
+                eprintln!("error: {label}: {e:#}");
+                results.push(json!({"task": label, "ok": false, "error": format!("{e:#}"), "summary": summary}));
+                if b.fail_fast {
+                    break;
+                }
+            }
+        }
+    }
+    let torn_down = shared.finish(b.dev.validate);
+    if b.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({
+                "job": b.job,
+                "tasks": results,
+                "failed": failed,
+                "interrupted": interrupted,
+            }))?
+        );
+    } else {
+        println!(
+            "{}: {} tasks, {failed} failed",
+            b.job.display(),
+            results.len()
+        );
+    }
+    torn_down?;
+    if interrupted {
+        return Err(ashray::render::control::Interrupted).context("the batch was stopped");
+    }
+    if failed > 0 {
+        bail!("{failed} of {} tasks failed", results.len());
+    }
+    Ok(())
+}
+
+/// One task: load its scene and render its views on the batch's device.
+fn run_task(
+    a: &RenderArgs,
+    shared: &mut Shared,
+    cancel: &ashray::render::control::Cancel,
+) -> Result<()> {
+    let pick = CameraPick::parse(a.camera.as_deref())?;
+    let opts = ashray::scene::gltf::GltfOptions {
+        scene_index: a.scene_index,
+        camera: pick.first(),
+        headlight: a.headlight,
+        asset_roots: a.asset_root.clone(),
+    };
+    let input = crate::load_input(a.scene.as_deref(), &opts)?;
+    views_cmd::render_views_with(a, input, &pick, shared, cancel)
+}
