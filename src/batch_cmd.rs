@@ -239,12 +239,6 @@ fn run_task(
     cancel: &ashray::render::control::Cancel,
 ) -> Result<()> {
     let pick = CameraPick::parse(a.camera.as_deref())?;
-    let opts = ashray::scene::gltf::GltfOptions {
-        scene_index: a.scene_index,
-        camera: pick.first(),
-        headlight: a.headlight,
-        asset_roots: a.asset_root.clone(),
-    };
-    let input = crate::load_input(a.scene.as_deref(), &opts)?;
+    let input = crate::load_input(a.scene.as_deref(), &crate::gltf_options(a, &pick))?;
     views_cmd::render_views_with(a, input, &pick, shared, cancel)
 }

@@ -35,8 +35,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Render a scene to an image.
-    Render(RenderArgs),
+    /// Render a scene to an image, or many views and frames of it.
+    Render(Box<RenderArgs>),
     /// List the built-in scenes.
     Scenes,
     /// List the Vulkan devices and the properties that matter for compute.
@@ -139,6 +139,25 @@ struct RenderArgs {
     /// nerfstudio's camera_path.json or a transforms.json (docs/batch.md).
     #[arg(long, value_name = "FILE", conflicts_with = "camera")]
     views: Option<PathBuf>,
+    /// glTF animation: sample the clip at F frames per second, from its first keyframe
+    /// to its last (one image per frame; # in the output name is the frame number).
+    #[arg(long, value_name = "F")]
+    fps: Option<f32>,
+    /// glTF animation: the frames START..END (both included) at --fps (default 24),
+    /// frame 0 at the clip's first keyframe.
+    #[arg(long, value_name = "START..END", conflicts_with = "times")]
+    frames: Option<String>,
+    /// glTF animation: sample at these times, in seconds.
+    #[arg(
+        long,
+        value_name = "T[,T...]",
+        value_delimiter = ',',
+        conflicts_with = "fps"
+    )]
+    times: Vec<f32>,
+    /// glTF animation: which animation to play (default: all of them together).
+    #[arg(long, value_name = "N")]
+    animation: Option<usize>,
     /// Also write the views' camera poses and intrinsics as a transforms.json
     /// (instant-ngp / nerfstudio convention) to this path.
     #[arg(long, value_name = "PATH")]
@@ -206,6 +225,8 @@ pub struct Input {
     pub warnings: Vec<String>,
     pub cameras: Vec<ashray::scene::gltf::FileCamera>,
     pub frame: ashray::scene::WorldFrame,
+    /// The animations' time span (seconds), when the file has any.
+    pub clip: Option<(f32, f32)>,
 }
 
 impl Input {
@@ -215,6 +236,7 @@ impl Input {
             warnings: Vec::new(),
             cameras: Vec::new(),
             frame: Default::default(),
+            clip: None,
         }
     }
 }
@@ -248,6 +270,7 @@ pub fn load_input(arg: Option<&str>, opts: &GltfOptions) -> Result<Input> {
                             warnings: loaded.warnings,
                             cameras: loaded.cameras,
                             frame: loaded.frame,
+                            clip: loaded.clip,
                         })
                     }
                     _ => bail!("{s}: unknown scene format; ashray reads glTF 2.0 (.gltf, .glb)"),
@@ -270,6 +293,21 @@ fn image_size(width: Option<u32>, height: Option<u32>, aspect: Option<f32>) -> (
         (Some(w), None) => (w, from(w, 1.0 / r)),
         (None, Some(h)) => (from(h, r), h),
         (None, None) => (640, from(640, 1.0 / r)),
+    }
+}
+
+/// The glTF loader's options from the render options (the rest pose: frames of an
+/// animation set `time` themselves).
+fn gltf_options(a: &RenderArgs, pick: &views_cmd::CameraPick) -> GltfOptions {
+    GltfOptions {
+        scene_index: a.scene_index,
+        camera: pick.first(),
+        headlight: a.headlight,
+        asset_roots: a.asset_root.clone(),
+        time: None,
+        animation: a.animation,
+        frames_follow: a.fps.is_some() || a.frames.is_some() || !a.times.is_empty(),
+        world: None,
     }
 }
 
@@ -304,13 +342,7 @@ fn warn_gpu_only_flags(a: &RenderArgs) {
 fn render_cmd(a: &RenderArgs) -> Result<()> {
     check_exposure(a.exposure)?;
     let camera_pick = views_cmd::CameraPick::parse(a.camera.as_deref())?;
-    let gltf_opts = GltfOptions {
-        scene_index: a.scene_index,
-        camera: camera_pick.first(),
-        headlight: a.headlight,
-        asset_roots: a.asset_root.clone(),
-    };
-    let input = load_input(a.scene.as_deref(), &gltf_opts)?;
+    let input = load_input(a.scene.as_deref(), &gltf_options(a, &camera_pick))?;
     if views_cmd::many_views(a, &camera_pick) {
         return views_cmd::render_views(a, input, &camera_pick);
     }

@@ -96,9 +96,73 @@ fn scene_name(arg: Option<&str>) -> String {
 /// One view to render: the view, its image size and output.
 struct Job {
     view: View,
+    /// Where the camera comes from: a glTF camera or the scene's own camera move with
+    /// an animation, so they are taken again from each frame's scene.
+    source: Source,
+    /// The animation frame and its time; `None`: the rest pose.
+    frame: Option<(usize, f32)>,
+    /// The job's position in the whole list (frames × views): what shards split.
+    index: usize,
     width: u32,
     height: u32,
     output: PathBuf,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Source {
+    Fixed,
+    FileCamera(usize),
+    SceneCamera,
+}
+
+/// The frames of `--fps`, `--frames` or `--times`: (frame number, time in seconds).
+/// Empty: no animation is sampled (the rest pose).
+fn frames(a: &RenderArgs, clip: Option<(f32, f32)>, scene: &str) -> Result<Vec<(usize, f32)>> {
+    if a.fps.is_none() && a.frames.is_none() && a.times.is_empty() {
+        return Ok(Vec::new());
+    }
+    let Some((start, end)) = clip else {
+        bail!("--fps, --frames and --times sample an animation, and {scene} has none");
+    };
+    const MAX_FRAMES: usize = 1 << 20;
+    if !a.times.is_empty() {
+        if let Some(t) = a.times.iter().find(|t| !t.is_finite()) {
+            bail!("--times: {t} is not a time in seconds");
+        }
+        return Ok(a.times.iter().copied().enumerate().collect());
+    }
+    let fps = a.fps.unwrap_or(24.0);
+    if !(fps.is_finite() && fps > 0.0) {
+        bail!("--fps {fps}: give a positive number of frames per second");
+    }
+    let (first, last) = match &a.frames {
+        Some(r) => {
+            let (x, y) = r
+                .split_once("..")
+                .with_context(|| format!("--frames {r}: write it as START..END, e.g. 0..120"))?;
+            let parse = |v: &str| {
+                v.trim_start_matches('=')
+                    .trim()
+                    .parse::<usize>()
+                    .with_context(|| format!("--frames {r}: {v} is not a frame number"))
+            };
+            let (x, y) = (parse(x)?, parse(y)?);
+            if y < x {
+                bail!("--frames {r}: the end comes before the start");
+            }
+            (x, y)
+        }
+        None => (0, (((end - start) * fps) as f64 + 1e-4).floor() as usize),
+    };
+    if last - first >= MAX_FRAMES {
+        bail!(
+            "{} frames are more than the {MAX_FRAMES} one run renders",
+            last - first + 1
+        );
+    }
+    Ok((first..=last)
+        .map(|f| (f, start + f as f32 / fps))
+        .collect())
 }
 
 /// What a process keeps from one scene to the next: the Vulkan device and the renderer
@@ -198,6 +262,7 @@ pub fn render_views_with(
         warnings,
         cameras,
         frame,
+        clip,
     } = input;
     for w in &warnings {
         eprintln!("warning: {w}");
@@ -321,34 +386,69 @@ pub fn render_views_with(
         },
     };
     let name = scene_name(scene_arg);
-    let names: Vec<Names> = list
-        .iter()
-        .map(|v| Names {
-            scene: &name,
-            view: v.index,
-            frame: 0,
-        })
-        .collect();
-    if total > 1 && !naming::has_view_placeholder(&a.output) {
+    let frame_list = frames(a, clip, scene_arg.unwrap_or("the scene"))?;
+    // The views of each frame; without animation one pass at the rest pose.
+    let passes: Vec<Option<(usize, f32)>> = if frame_list.is_empty() {
+        vec![None]
+    } else {
+        frame_list.iter().copied().map(Some).collect()
+    };
+    let many_frames = passes.len() > 1;
+    let sources: Vec<Source> = match (&a.views, pick, a.orbit) {
+        (Some(_), _, _) | (None, CameraPick::Default, Some(_)) => vec![Source::Fixed; total],
+        (None, CameraPick::All, _) => (0..total).map(Source::FileCamera).collect(),
+        (None, CameraPick::List(l), _) => l.iter().copied().map(Source::FileCamera).collect(),
+        (None, CameraPick::Default, None) => vec![Source::SceneCamera],
+    };
+    let mut names = Vec::with_capacity(passes.len() * total);
+    for (p, pass) in passes.iter().enumerate() {
+        for v in &list {
+            let frame = pass.map_or(0, |f| f.0);
+            names.push(Names {
+                scene: &name,
+                // `#` is the view index, or the frame number for the frames of one view,
+                // or the running index for many views of many frames.
+                number: match (many_frames, total > 1) {
+                    (false, _) => v.index,
+                    (true, false) => frame,
+                    (true, true) => p * total + v.index,
+                },
+                view: v.index,
+                frame,
+            });
+        }
+    }
+    let jobs_total = names.len();
+    if jobs_total > 1
+        && !naming::has_view_placeholder(&a.output)
+        && !(many_frames && a.output.to_string_lossy().contains("{frame}") && total == 1)
+    {
         bail!(
-            "{total} views would all be written to {}: put # or {{view}} in the output name (-o), e.g. rgb_####.png",
+            "{jobs_total} images would all be written to {}: put # (or {{view}}, {{frame}}) in the output name (-o), e.g. rgb_####.png",
             a.output.display()
         );
     }
     let outputs = naming::outputs(&a.output, &names)?;
     drop(names);
-    let mut jobs = Vec::new();
-    for (view, output) in list.into_iter().zip(outputs) {
-        let (width, height) = crate::image_size(a.width, a.height, view.aspect_ratio);
-        view.camera
-            .basis(width, height)
-            .with_context(|| format!("{}: invalid camera", view.label))?;
-        jobs.push(Job {
-            view,
-            width,
-            height,
-            output,
-        });
+    let mut jobs = Vec::with_capacity(jobs_total);
+    let mut outputs = outputs.into_iter();
+    for pass in &passes {
+        for (view, source) in list.iter().zip(&sources) {
+            let output = outputs.next().expect("one output per job");
+            let (width, height) = crate::image_size(a.width, a.height, view.aspect_ratio);
+            view.camera
+                .basis(width, height)
+                .with_context(|| format!("{}: invalid camera", view.label))?;
+            jobs.push(Job {
+                view: view.clone(),
+                source: *source,
+                frame: *pass,
+                index: jobs.len(),
+                width,
+                height,
+                output,
+            });
+        }
     }
     if a.transforms.is_some() {
         if let Some(j) = jobs
@@ -362,7 +462,7 @@ pub fn render_views_with(
             );
         }
     }
-    let mine: Vec<&Job> = jobs.iter().filter(|j| shard.takes(j.view.index)).collect();
+    let mine: Vec<&Job> = jobs.iter().filter(|j| shard.takes(j.index)).collect();
     // Check every output before rendering: its format, and that its folder (created
     // if missing) takes a new file.
     for j in &mine {
@@ -451,6 +551,12 @@ pub fn render_views_with(
     let mut failed: Vec<(usize, String)> = Vec::new();
     let mut device = String::new();
     let mut interrupted = false;
+    // The frame whose scene `flat` holds (`None`: the rest pose loaded before), and
+    // that frame's cameras.
+    let mut loaded: Option<(usize, f32)> = None;
+    // The camera each job was rendered with (a moving camera differs from its rest pose).
+    let mut rendered_cameras: std::collections::HashMap<usize, Camera> = Default::default();
+    let mut frame_scene = (scene.camera, cameras.clone());
     for j in &todo {
         let start = Instant::now();
         let s = RenderSettings {
@@ -458,10 +564,46 @@ pub fn render_views_with(
             height: j.height,
             ..base
         };
+        // A new frame: the scene is loaded at its time, flattened and uploaded again.
+        if let Some((number, time)) = j.frame.filter(|_| j.frame != loaded) {
+            let mut opts = crate::gltf_options(a, pick);
+            opts.time = Some(time);
+            opts.world = Some(frame);
+            let next = crate::load_input(scene_arg, &opts)
+                .and_then(|i| Ok((FlatScene::from_scene(&i.scene)?, i)))
+                .with_context(|| format!("frame {number} (t = {time} s)"));
+            match next {
+                Ok((f, i)) => {
+                    flat = f;
+                    frame_scene = (i.scene.camera, i.cameras);
+                    renderer.forget_upload();
+                    loaded = j.frame;
+                }
+                Err(e) => {
+                    let msg = format!("{e:#}");
+                    eprintln!("error: {msg}");
+                    failed.push((j.index, msg));
+                    if a.fail_fast {
+                        break;
+                    }
+                    continue;
+                }
+            }
+        }
+        let mut camera = match j.source {
+            Source::Fixed => j.view.camera,
+            Source::SceneCamera => frame_scene.0,
+            Source::FileCamera(i) => frame_scene.1.get(i).map_or(j.view.camera, |c| c.camera),
+        };
+        if let (Some(fov), None) = (a.fov, &a.views) {
+            if camera.ortho_half_height.is_none() {
+                camera.fovy_deg = fov;
+            }
+        }
         let result = render_one(
             &mut renderer,
             &mut flat,
-            &j.view.camera,
+            &camera,
             &s,
             cancel,
             todo.len() == 1,
@@ -481,21 +623,28 @@ pub fn render_views_with(
             Ok(dev)
         });
         let ms = start.elapsed().as_secs_f64() * 1e3;
+        let frame_number = j.frame.map(|f| f.0);
         let line = match &result {
             Ok(dev) => {
                 done += 1;
                 device.clone_from(dev);
-                json!({"view": j.view.index, "output": j.output, "ms": ms, "done": done, "of": todo.len()})
+                rendered_cameras.insert(j.index, camera);
+                json!({"view": j.view.index, "frame": frame_number, "output": j.output, "ms": ms,
+                       "done": done, "of": todo.len()})
             }
             Err(e) => {
                 if crate::interrupted(e) {
                     interrupted = true;
                     break;
                 }
-                let msg = format!("{}: {e:#}", j.view.label);
+                let msg = match j.frame {
+                    Some((f, _)) => format!("{}, frame {f}: {e:#}", j.view.label),
+                    None => format!("{}: {e:#}", j.view.label),
+                };
                 eprintln!("error: view {}: {msg}", j.view.index);
-                failed.push((j.view.index, msg.clone()));
-                json!({"view": j.view.index, "output": j.output, "ms": ms, "error": msg})
+                failed.push((j.index, msg.clone()));
+                json!({"view": j.view.index, "frame": frame_number, "output": j.output, "ms": ms,
+                       "error": msg})
             }
         };
         if let Some(f) = &mut log {
@@ -529,15 +678,36 @@ pub fn render_views_with(
             .copied()
             .filter(|j| output_exists(&j.output))
             .collect();
+        // A camera that moves with the animation is known only for the jobs rendered
+        // now; skipped ones of those are left out, and said.
+        let mut unknown = 0;
         let frames: Vec<transforms::Frame> = written
             .iter()
-            .map(|j| transforms::Frame {
-                camera: &j.view.camera,
-                width: j.width,
-                height: j.height,
-                image: &j.output,
+            .filter_map(|j| {
+                let camera = match (j.source, rendered_cameras.get(&j.index)) {
+                    (_, Some(c)) => c,
+                    (Source::Fixed, None) => &j.view.camera,
+                    (_, None) if j.frame.is_none() => &j.view.camera,
+                    _ => {
+                        unknown += 1;
+                        return None;
+                    }
+                };
+                Some(transforms::Frame {
+                    camera,
+                    width: j.width,
+                    height: j.height,
+                    image: &j.output,
+                    time: j.frame.map(|f| f.1),
+                })
             })
             .collect();
+        if unknown > 0 {
+            eprintln!(
+                "warning: --transforms: {unknown} skipped image(s) of animated cameras are not \
+                 listed (their pose is known only when rendered)"
+            );
+        }
         if !frames.is_empty() {
             let dir = path.parent().unwrap_or(Path::new(""));
             let doc = transforms::document(&frames, &frame, dir)?;
@@ -618,6 +788,10 @@ fn manifest_for(a: &RenderArgs, shared: &mut Shared) -> Result<Manifest> {
         "distance": a.distance,
         "views_file": a.views.as_ref().map(|p| manifest::sha256_file(p)).transpose()?,
         "fov": a.fov,
+        "fps": a.fps,
+        "frames": a.frames,
+        "times": a.times,
+        "animation": a.animation,
     });
     let settings = json!({
         "width": a.width,
@@ -651,6 +825,15 @@ fn manifest_for(a: &RenderArgs, shared: &mut Shared) -> Result<Manifest> {
 /// so one that exists is complete).
 fn output_exists(p: &Path) -> bool {
     std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.len() > 0)
+}
+
+impl Renderer<'_> {
+    /// Drops the uploaded scene: the next view uploads the scene it is given.
+    fn forget_upload(&mut self) {
+        if let Renderer::Gpu { uploaded, .. } = self {
+            *uploaded = None;
+        }
+    }
 }
 
 enum Renderer<'a> {

@@ -423,7 +423,7 @@ fn bad_view_requests_are_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let cases: [(&[&str], &str); 5] = [
-        (&["--orbit", "4", "-o", "same.png"], "put # or {view}"),
+        (&["--orbit", "4", "-o", "same.png"], "put # (or {view}"),
         (
             &["--orbit", "4", "-o", "{camera}_#.png"],
             "unknown placeholder",
@@ -562,4 +562,140 @@ output = "out/{scene}_#.png"
         "{stderr}"
     );
     assert!(!d.join("out").exists());
+}
+
+/// The two markers, with marker 0 animated: a LINEAR translation channel from 0 at
+/// t = 1 s to −0.8 along X at t = 3 s.
+fn animated_markers(dir: &Path) -> (PathBuf, [[f64; 3]; 2]) {
+    let (path, centres) = two_markers(dir);
+    let mut bytes = Vec::new();
+    for t in [1.0f32, 3.0] {
+        bytes.extend_from_slice(&t.to_le_bytes());
+    }
+    for v in [0.0f32, 0.0, 0.0, -0.8, 0.0, 0.0] {
+        bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    std::fs::write(dir.join("anim.bin"), &bytes).unwrap();
+    let mut g: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    g["buffers"]
+        .as_array_mut()
+        .unwrap()
+        .push(serde_json::json!({"uri": "anim.bin", "byteLength": 32}));
+    let views = g["bufferViews"].as_array_mut().unwrap();
+    views.push(serde_json::json!({"buffer": 1, "byteOffset": 0, "byteLength": 8}));
+    views.push(serde_json::json!({"buffer": 1, "byteOffset": 8, "byteLength": 24}));
+    let acc = g["accessors"].as_array_mut().unwrap();
+    acc.push(serde_json::json!({"bufferView": 2, "componentType": 5126, "count": 2, "type": "SCALAR", "min": [1.0], "max": [3.0]}));
+    acc.push(
+        serde_json::json!({"bufferView": 3, "componentType": 5126, "count": 2, "type": "VEC3"}),
+    );
+    g["animations"] = serde_json::json!([{
+        "samplers": [{"input": 3, "output": 4, "interpolation": "LINEAR"}],
+        "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}]
+    }]);
+    let path = dir.join("animated.gltf");
+    std::fs::write(&path, g.to_string()).unwrap();
+    (path, centres)
+}
+
+/// glTF animation end to end: `--fps 2` over a clip from 1 s to 3 s gives frames 0..4
+/// (# = the frame number) at 1, 1.5, … 3 s, and in each the animated marker is where
+/// LINEAR interpolation puts it (its pixels' centroid against the projection through
+/// transforms.json, whose frames carry the time); the still marker stays.
+#[test]
+fn animation_frames_show_the_interpolated_pose() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (scene, centres) = animated_markers(d);
+    // One fixed view, from +Z.
+    std::fs::write(
+        d.join("view.json"),
+        r#"{"views": [{"eye": [0.1, 0.0, 3.0], "center": [0.1, 0.0, 0.0], "fov": 50}]}"#,
+    )
+    .unwrap();
+    let stderr = run(ashray()
+        .arg("render")
+        .arg(&scene)
+        .args([
+            "--fps", "2", "--width", "160", "--height", "120", "--spp", "1", "--cpu",
+        ])
+        .arg("--views")
+        .arg(d.join("view.json"))
+        .arg("-o")
+        .arg(d.join("anim/f_##.png"))
+        .arg("--transforms")
+        .arg(d.join("anim/transforms.json")));
+    assert!(!stderr.contains("rest pose"), "{stderr}");
+    assert_eq!(
+        files(&d.join("anim"), ".png"),
+        ["f_00.png", "f_01.png", "f_02.png", "f_03.png", "f_04.png"]
+    );
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("anim/transforms.json")).unwrap())
+            .unwrap();
+    let f = |k: &str| t[k].as_f64().unwrap();
+    let (fl_x, fl_y, cx, cy) = (f("fl_x"), f("fl_y"), f("cx"), f("cy"));
+    for (k, fr) in t["frames"].as_array().unwrap().iter().enumerate() {
+        let time = fr["time"].as_f64().unwrap();
+        assert!((time - (1.0 + 0.5 * k as f64)).abs() < 1e-6, "{time}");
+        let rows: Vec<Vec<f64>> = serde_json::from_value(fr["transform_matrix"].clone()).unwrap();
+        let m = glam::DMat4::from_cols_array_2d(&std::array::from_fn(|i| {
+            std::array::from_fn(|j| rows[i][j])
+        }))
+        .transpose();
+        let img = pixels(&d.join("anim").join(fr["file_path"].as_str().unwrap()));
+        let shift = -0.8 * (time - 1.0) / 2.0;
+        for (marker, c) in centres.iter().enumerate() {
+            let c = if marker == 0 {
+                [c[0] + shift, c[1], c[2]]
+            } else {
+                *c
+            };
+            let p = m.inverse().transform_point3(glam::DVec3::from(c));
+            let want = (cx + fl_x * p.x / -p.z, cy - fl_y * p.y / -p.z);
+            let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+            for (x, y, px) in img.enumerate_pixels() {
+                let (on, off) = if marker == 0 {
+                    (px[0], px[1])
+                } else {
+                    (px[1], px[0])
+                };
+                if on > 128 && off < 64 {
+                    sx += x as f64 + 0.5;
+                    sy += y as f64 + 0.5;
+                    n += 1.0;
+                }
+            }
+            assert!(n >= 4.0, "frame {k}: marker {marker} not seen");
+            let err = ((sx / n - want.0).powi(2) + (sy / n - want.1).powi(2)).sqrt();
+            assert!(
+                err < 1.0,
+                "frame {k}: marker {marker} {err:.2} px from {want:?}"
+            );
+        }
+    }
+    // Without a frame option the file renders in its rest pose, and says so.
+    let stderr = run(ashray()
+        .arg("render")
+        .arg(&scene)
+        .args([
+            "--width", "16", "--height", "12", "--spp", "1", "--cpu", "-o",
+        ])
+        .arg(d.join("rest.png")));
+    assert!(stderr.contains("rest pose"), "{stderr}");
+    // A file without animations refuses the frame options.
+    let (still, _) = two_markers(d);
+    let out = ashray()
+        .arg("render")
+        .arg(&still)
+        .args(["--fps", "24", "--cpu", "-o"])
+        .arg(d.join("x_#.png"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("has none"),
+        "{stderr}"
+    );
 }

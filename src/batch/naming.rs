@@ -9,6 +9,9 @@ use anyhow::{bail, Result};
 pub struct Names<'a> {
     /// The scene file's stem (`Box` for `models/Box.gltf`), or a built-in's name.
     pub scene: &'a str,
+    /// What a run of `#` stands for: the view index, the frame number, or (with many
+    /// views of many frames) the running index over both.
+    pub number: usize,
     /// The view's index in the whole view list (before sharding or skipping).
     pub view: usize,
     /// The animation frame (0 for a scene without animation).
@@ -22,9 +25,9 @@ pub fn has_view_placeholder(pattern: &Path) -> bool {
     s.contains('#') || s.contains("{view}")
 }
 
-/// `pattern` with its placeholders replaced: each run of `#` by the view index padded
-/// with zeros to the run's length (Blender's convention: `####` → `0007`), `{view}` by
-/// the view index, `{frame}` by the frame and `{scene}` by the scene's name.
+/// `pattern` with its placeholders replaced: each run of `#` by [`Names::number`]
+/// padded with zeros to the run's length (Blender's convention: `####` → `0007`),
+/// `{view}` by the view index, `{frame}` by the frame and `{scene}` by the scene's name.
 pub fn expand(pattern: &Path, n: &Names) -> Result<PathBuf> {
     let s = pattern.to_string_lossy();
     let mut out = String::with_capacity(s.len() + 8);
@@ -37,7 +40,7 @@ pub fn expand(pattern: &Path, n: &Names) -> Result<PathBuf> {
                     chars.next();
                     width += 1;
                 }
-                out.push_str(&format!("{:0width$}", n.view));
+                out.push_str(&format!("{:0width$}", n.number));
             }
             '{' => {
                 let mut name = String::new();
@@ -70,15 +73,18 @@ pub fn expand(pattern: &Path, n: &Names) -> Result<PathBuf> {
 /// The output of every view, checked to be distinct: two views writing one file would
 /// leave only the last.
 pub fn outputs(pattern: &Path, names: &[Names]) -> Result<Vec<PathBuf>> {
-    let mut seen: HashMap<PathBuf, usize> = HashMap::new();
+    let mut seen: HashMap<PathBuf, (usize, usize)> = HashMap::new();
     let mut out = Vec::with_capacity(names.len());
     for n in names {
         let p = expand(pattern, n)?;
-        if let Some(other) = seen.insert(p.clone(), n.view) {
+        if let Some(other) = seen.insert(p.clone(), (n.view, n.frame)) {
             bail!(
-                "views {other} and {} would both be written to {}: put # or {{view}} in the \
-                 output name (-o), e.g. rgb_####.png",
+                "view {} of frame {} and view {} of frame {} would both be written to {}: put \
+                 # or {{view}} (and {{frame}}) in the output name (-o), e.g. rgb_####.png",
+                other.0,
+                other.1,
                 n.view,
+                n.frame,
                 p.display()
             );
         }
@@ -94,6 +100,7 @@ mod tests {
     fn names(view: usize) -> Names<'static> {
         Names {
             scene: "Box",
+            number: view,
             view,
             frame: 0,
         }
@@ -123,7 +130,10 @@ mod tests {
             "{e}"
         );
         let e = outputs(Path::new("{scene}.png"), &[names(0), names(1)]).unwrap_err();
-        assert!(e.to_string().contains("views 0 and 1"), "{e}");
+        assert!(
+            e.to_string().contains("view 0 of frame 0 and view 1"),
+            "{e}"
+        );
         assert!(has_view_placeholder(Path::new("a_##.png")));
         assert!(!has_view_placeholder(Path::new("a_{frame}.png")));
     }

@@ -22,6 +22,8 @@ pub struct Frame<'a> {
     pub width: u32,
     pub height: u32,
     pub image: &'a Path,
+    /// The animation time the image shows (written as nerfstudio's per-frame `time`).
+    pub time: Option<f32>,
 }
 
 /// The pinhole intrinsics of `camera` for a `width`×`height` image.
@@ -67,6 +69,9 @@ pub fn document(frames: &[Frame], frame: &WorldFrame, dir: &Path) -> Result<Valu
             "file_path": path.to_string_lossy(),
             "transform_matrix": m,
         });
+        if let Some(t) = f.time {
+            entry["time"] = json!(t);
+        }
         if (fx, fy, f.width, f.height) != (fl_x, fl_y, first.width, first.height) {
             entry["fl_x"] = json!(fx);
             entry["fl_y"] = json!(fy);

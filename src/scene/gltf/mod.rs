@@ -9,6 +9,7 @@
 //! cannot honour (occlusion, skins, morph targets, ...) is listed in warnings, never
 //! silently dropped.
 mod accessor;
+pub mod animation;
 mod buffers;
 pub mod files;
 pub mod material;
@@ -56,6 +57,17 @@ pub struct GltfOptions {
     pub headlight: bool,
     /// Folders besides the scene's own that its URIs may name files in (see [`files`]).
     pub asset_roots: Vec<std::path::PathBuf>,
+    /// Sample the animations at this time (seconds); `None`: the rest pose.
+    pub time: Option<f32>,
+    /// Which animation to sample (default: all of them, played together).
+    pub animation: Option<usize>,
+    /// The caller loads the file again for each frame of the animation: a load without
+    /// `time` (for the cameras and bounds) does not warn about the rest pose.
+    pub frames_follow: bool,
+    /// Place the world in these coordinates instead of choosing them from this load's
+    /// camera or bounds: the frames of an animation share the rest pose's, so that one
+    /// set of views (and of written poses) means the same in every frame.
+    pub world: Option<crate::scene::WorldFrame>,
 }
 
 pub struct Loaded {
@@ -69,6 +81,8 @@ pub struct Loaded {
     /// How the file's coordinates map to the scene's (the loader rebases and may
     /// rescale the world for f32 precision).
     pub frame: crate::scene::WorldFrame,
+    /// The time span of the animations' keyframes (seconds), when the file has any.
+    pub clip: Option<(f32, f32)>,
 }
 
 /// A camera of the glTF file, placed in the scene.
@@ -121,6 +135,8 @@ struct Loader<'a> {
     /// The power of two the world was scaled by to bring its size near 1 (see
     /// [`Loader::rescale`]); the file's camera is scaled by it too.
     world_scale: f32,
+    /// Animated nodes' properties at the time asked for (empty without one).
+    pose: HashMap<usize, animation::Pose>,
     warnings: Warnings,
 }
 
@@ -228,8 +244,35 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
         decoded: Default::default(),
         decode_budget: decode_budget(&buffers),
         world_scale: 1.0,
+        pose: HashMap::new(),
         warnings,
     };
+    // Animation: the nodes' local transforms at the time asked for; without a time the
+    // file is rendered in its rest pose (the nodes' own transforms), which is said.
+    let anims = animation::read(&doc, opts.animation, |acc| l.floats(acc))?;
+    if let Some(a) = &anims {
+        match opts.time {
+            Some(t) => {
+                if !t.is_finite() {
+                    bail!("animation time {t} is not finite");
+                }
+                l.pose = a.pose(t);
+            }
+            None if opts.frames_follow => {}
+            None => l.warnings.add(format!(
+                "the file has {} animation(s), rendered in its rest pose; --fps, --frames or \
+                 --times sample them",
+                doc.animations().count()
+            )),
+        }
+        if a.weights_channels > 0 {
+            l.warnings
+                .add("morph target weights are not animated (morph targets are ignored)");
+        }
+    } else if opts.time.is_some() {
+        bail!("the file has no animations to sample (--fps, --frames, --times)");
+    }
+    let clip = anims.as_ref().map(|a| (a.start, a.end));
     for node in gscene.nodes() {
         l.visit(&node, DMat4::IDENTITY, 0)?;
     }
@@ -246,7 +289,10 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
         }
     }
     // Everything becomes f32 relative to this point (see `placement`).
-    let origin = l.origin(opts.camera.unwrap_or(0));
+    let origin = match opts.world {
+        Some(w) => w.origin,
+        None => l.origin(opts.camera.unwrap_or(0)),
+    };
     let lights = std::mem::take(&mut l.light_uses);
     for (light, world) in lights {
         l.add_light(&light, placement::rebased(&world, origin));
@@ -276,7 +322,10 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
     if l.scene.triangle_count() == 0 {
         l.warnings.add("the scene has no triangles to render");
     }
-    l.rescale();
+    match opts.world {
+        Some(w) => l.rescale_by(w.scale as f32),
+        None => l.rescale(),
+    }
     l.choose_camera(opts, origin)?;
     // The headlight stands in for lights only where the scene has none that shading
     // samples: no punctual light and no emissive surface that is an area light. A scene
@@ -332,6 +381,7 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
         warnings: warnings.finish(),
         cameras,
         frame,
+        clip,
     })
 }
 
@@ -423,9 +473,21 @@ impl<'a> Loader<'a> {
                 node.index()
             );
         }
-        let local = self
-            .transforms
-            .local(node.index(), node.transform().matrix());
+        let local = match self.pose.get(&node.index()) {
+            // An animated node has translation, rotation and scale (glTF forbids a
+            // matrix on an animation target): the channels replace what they drive.
+            Some(p) => {
+                let (t, r, s) = node.transform().decomposed();
+                DMat4::from_scale_rotation_translation(
+                    p.scale.unwrap_or(Vec3::from(s)).as_dvec3(),
+                    p.rotation.unwrap_or(glam::Quat::from_array(r)).as_dquat(),
+                    p.translation.unwrap_or(Vec3::from(t)).as_dvec3(),
+                )
+            }
+            None => self
+                .transforms
+                .local(node.index(), node.transform().matrix()),
+        };
         let world = parent * local;
         if !world.is_finite() || !world.as_mat4().is_finite() {
             bail!("node {} has a non-finite transform", node.index());
@@ -981,6 +1043,14 @@ impl<'a> Loader<'a> {
         let k = (-extent.log2().round()).exp2();
         self.scene = self.scene.transformed(k, Vec3::ZERO);
         self.world_scale = k;
+    }
+
+    /// Scales the world by `k` (a power of two from an earlier load's [`rescale`]).
+    fn rescale_by(&mut self, k: f32) {
+        if k != 1.0 {
+            self.scene = self.scene.transformed(k, Vec3::ZERO);
+            self.world_scale = k;
+        }
     }
 
     /// Bounds of all vertices (the unit cube when there are none or they are not finite).
