@@ -9,7 +9,8 @@
 #   scripts/bench-batch.sh [MODEL] [--cpu]
 #
 # Environment: VIEWS (64), SIZE (128x96), SPP (4), REPEAT (3), SMALL (100), LARGE (10000),
-# RSS_SIZE (32x24, the image size of the memory runs), OUT (target/bench-batch).
+# RSS_SIZE (32x24, the image size of the memory runs), OUT (target/bench-batch), BIN (the
+# ashray binary; default target/release/ashray, built if missing).
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 model="${1:-$repo/../shared/assets/gltf/DamagedHelmet/glTF-Binary/DamagedHelmet.glb}"
@@ -18,7 +19,7 @@ extra=("$@")
 views="${VIEWS:-64}"; size="${SIZE:-128x96}"; spp="${SPP:-4}"; repeat="${REPEAT:-3}"
 small="${SMALL:-100}"; large="${LARGE:-10000}"; rss_size="${RSS_SIZE:-32x24}"
 out="$(realpath -m "${OUT:-$repo/target/bench-batch}")"
-bin="$repo/target/release/ashray"
+bin="${BIN:-$repo/target/release/ashray}"
 [ -x "$bin" ] || (cd "$repo" && cargo build --release)
 w="${size%x*}"; h="${size#*x}"; rw="${rss_size%x*}"; rh="${rss_size#*x}"
 rm -rf "$out"; mkdir -p "$out"

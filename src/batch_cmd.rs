@@ -180,30 +180,56 @@ pub fn batch_cmd(b: &BatchArgs) -> Result<()> {
     let mut results = Vec::with_capacity(tasks.len());
     let mut failed = 0;
     let mut interrupted = false;
-    for (label, mut a) in tasks {
-        a.dev = b.dev.clone();
-        a.no_cache = b.no_cache;
-        let result = run_task(&a, &mut shared, &cancel);
-        // The summary the task's render left (with --json), whether or not it failed.
-        let summary = shared.summaries.as_mut().and_then(|s| s.pop());
-        match &result {
-            Ok(()) => results.push(json!({"task": label, "ok": true, "summary": summary})),
-            Err(e) if crate::interrupted(e) => {
-                eprintln!("error: {label}: {e:#}");
-                results.push(json!({"task": label, "ok": false, "error": format!("{e:#}")}));
-                interrupted = true;
-                break;
-            }
-            Err(e) => {
-                failed += 1;
-                eprintln!("error: {label}: {e:#}");
-                results.push(json!({"task": label, "ok": false, "error": format!("{e:#}"), "summary": summary}));
-                if b.fail_fast {
+    let tasks: Vec<(String, RenderArgs)> = tasks
+        .into_iter()
+        .map(|(label, mut a)| {
+            a.dev = b.dev.clone();
+            a.no_cache = b.no_cache;
+            (label, a)
+        })
+        .collect();
+    // While task k renders, a thread loads task k+1's scene (parsing, decoding buffers
+    // and textures): on a GPU the two overlap, and the device waits less between
+    // scenes. At most two scenes are in memory at once.
+    std::thread::scope(|scope| {
+        let mut next = tasks.first().map(|(_, a)| scope.spawn(|| load_task(a)));
+        for (k, (label, a)) in tasks.iter().enumerate() {
+            let loaded = next
+                .take()
+                .expect("the next task's load was started")
+                .join()
+                .unwrap_or_else(|_| {
+                    Err(anyhow::anyhow!("internal error: the scene loader panicked"))
+                });
+            next = tasks.get(k + 1).map(|(_, a)| scope.spawn(|| load_task(a)));
+            let result = loaded.and_then(|(input, pick)| {
+                views_cmd::render_views_with(a, input, &pick, &mut shared, &cancel)
+            });
+            // The summary the task's render left (with --json), whether or not it failed.
+            let summary = shared.summaries.as_mut().and_then(|s| s.pop());
+            match &result {
+                Ok(()) => results.push(json!({"task": label, "ok": true, "summary": summary})),
+                Err(e) if crate::interrupted(e) => {
+                    eprintln!("error: {label}: {e:#}");
+                    results.push(json!({"task": label, "ok": false, "error": format!("{e:#}")}));
+                    interrupted = true;
                     break;
+                }
+                Err(e) => {
+                    failed += 1;
+                    eprintln!("error: {label}: {e:#}");
+                    results.push(json!({"task": label, "ok": false, "error": format!("{e:#}"), "summary": summary}));
+                    if b.fail_fast {
+                        break;
+                    }
                 }
             }
         }
-    }
+        // A load started for a task that will not run is waited for and dropped.
+        if let Some(h) = next {
+            let _ = h.join();
+        }
+    });
     let torn_down = shared.finish(b.dev.validate);
     if b.json {
         println!(
@@ -233,12 +259,9 @@ pub fn batch_cmd(b: &BatchArgs) -> Result<()> {
 }
 
 /// One task: load its scene and render its views on the batch's device.
-fn run_task(
-    a: &RenderArgs,
-    shared: &mut Shared,
-    cancel: &ashray::render::control::Cancel,
-) -> Result<()> {
+/// One task's scene, loaded (on its own thread while the previous task renders).
+fn load_task(a: &RenderArgs) -> Result<(crate::Input, CameraPick)> {
     let pick = CameraPick::parse(a.camera.as_deref())?;
     let input = crate::load_input(a.scene.as_deref(), &crate::gltf_options(a, &pick))?;
-    views_cmd::render_views_with(a, input, &pick, shared, cancel)
+    Ok((input, pick))
 }
