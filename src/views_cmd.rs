@@ -1,5 +1,6 @@
 //! `ashray render` with many views: every camera of a glTF file, an orbit or a views
-//! file, from one loaded scene, one BVH and one upload, one image per view.
+//! file, from one loaded scene, one BVH and one upload, one image per view; and the
+//! frames of a glTF animation, each loaded, built and uploaded once for all its views.
 //!
 //! The loop, per view: point the flattened scene at the view's camera
 //! (`FlatScene::set_camera`), render it from the buffers uploaded once
@@ -75,6 +76,9 @@ pub fn many_views(a: &RenderArgs, pick: &CameraPick) -> bool {
         || a.skip_existing
         || a.shard.is_some()
         || a.log.is_some()
+        || a.fps.is_some()
+        || a.frames.is_some()
+        || !a.times.is_empty()
         || naming::has_view_placeholder(&a.output)
         || a.output.to_string_lossy().contains('{')
 }
