@@ -98,6 +98,45 @@ fn render_json_reports_everything_the_issue_lists() {
     assert_eq!(img.dimensions(), (48, 32));
 }
 
+/// A textured glTF scene with several samplers renders on the GPU with validation on,
+/// and nothing on stderr mentions a missing device feature: texture lookups index the
+/// image and sampler arrays by constants only, which every device supports.
+#[test]
+fn a_textured_scene_renders_without_any_device_feature() {
+    let scene = format!(
+        "{}/../shared/assets/gltf/TextureSettingsTest/glTF-Binary/TextureSettingsTest.glb",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let png = out_path("cli-textured.png");
+    let out = ashray(&[
+        "render",
+        &scene,
+        "-o",
+        &png,
+        "--width",
+        "48",
+        "--spp",
+        "1",
+        "--validate",
+        "--json",
+    ]);
+    assert_ok(&out);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !stderr.contains("lacks") && !stderr.contains("DynamicIndexing"),
+        "{stderr}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
+    assert_eq!(v["validation_messages"], 0);
+    let spec = &v["specialization"];
+    let samplers = spec["texture_samplers"]
+        .as_array()
+        .expect("texture_samplers");
+    assert_eq!(samplers.len() as u64, spec["textures"].as_u64().unwrap());
+    assert!(spec["samplers"].as_u64().unwrap() > 1, "{spec}");
+}
+
 #[test]
 fn cpu_render_writes_exr() {
     let exr = out_path("cli-render.exr");

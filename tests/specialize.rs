@@ -324,3 +324,173 @@ fn feature_detection_is_exact_on_gltf_files() {
     let lamp = detect("LightsPunctualLamp/glTF/LightsPunctualLamp.gltf");
     assert_eq!((lamp.point_lights, lamp.directional_lights), (5, 0));
 }
+
+/// The host's specialization constants are the shader's: every `SpecId` in trace.comp
+/// gets a value from `Specialization::constants` and every value lands on one, and the
+/// texture sites' sampler constants are `SAMPLER_OF_TEXTURE_k` at
+/// `SAMPLER_OF_TEXTURE_ID + k`, for exactly as many sites as `TRACE_MODULES` says of
+/// each build of trace.comp (`TEXTURE_SITES` in trace.spv). The smaller builds declare
+/// fewer; the host sets every site anyway (Vulkan ignores a map entry for an id the
+/// module does not declare). texels.comp, whose one texture_lookup has a sampling
+/// instruction per site, says the same.
+#[test]
+fn the_hosts_constant_ids_are_the_shaders() {
+    use ashray::render::gpu::{GROUP, RAYS_SPV, TEXELS_SPV, TRACE_MODULES, TRACE_SPV};
+    use ashray::render::specialize::{SAMPLER_OF_TEXTURE_ID, TEXTURE_SITES};
+    use std::collections::BTreeMap;
+    const OP_NAME: u32 = 5;
+    const OP_DECORATE: u32 = 71;
+    const DECORATION_SPEC_ID: u32 = 1;
+    const OP_IMAGE_SAMPLE_EXPLICIT_LOD: u32 = 88;
+    // SpecId → name, and the number of explicit-LOD samplings.
+    let reflect = |spv: &[u8]| {
+        let words: Vec<u32> = spv
+            .chunks_exact(4)
+            .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
+            .collect();
+        assert_eq!(words[0], 0x0723_0203, "SPIR-V magic");
+        let mut names = std::collections::HashMap::new();
+        let mut ids = Vec::new();
+        let mut samples = 0;
+        let mut i = 5;
+        while i < words.len() {
+            let (count, op) = ((words[i] >> 16) as usize, words[i] & 0xffff);
+            let ins = &words[i..i + count];
+            match op {
+                OP_NAME => {
+                    let bytes: Vec<u8> = ins[2..].iter().flat_map(|w| w.to_le_bytes()).collect();
+                    let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
+                    names.insert(ins[1], String::from_utf8_lossy(&bytes[..end]).into_owned());
+                }
+                OP_DECORATE if ins[2] == DECORATION_SPEC_ID => ids.push((ins[3], ins[1])),
+                OP_IMAGE_SAMPLE_EXPLICIT_LOD => samples += 1,
+                _ => {}
+            }
+            i += count;
+        }
+        let by_id: BTreeMap<u32, String> = ids
+            .into_iter()
+            .map(|(id, target)| (id, names.get(&target).cloned().unwrap_or_default()))
+            .collect();
+        (by_id, samples)
+    };
+    // The sites of a module: SAMPLER_OF_TEXTURE_0, 1, … at consecutive ids, no others.
+    let sites = |ids: &BTreeMap<u32, String>| {
+        let mut k = 0;
+        while ids.get(&(SAMPLER_OF_TEXTURE_ID + k)) == Some(&format!("SAMPLER_OF_TEXTURE_{k}")) {
+            k += 1;
+        }
+        let named = ids
+            .values()
+            .filter(|n| n.starts_with("SAMPLER_OF_TEXTURE_"));
+        assert_eq!(
+            named.count(),
+            k as usize,
+            "sites numbered 0, 1, … in order: {ids:?}"
+        );
+        k as usize
+    };
+    let host: Vec<u32> = Specialization::full(&RenderSettings::default())
+        .constants(GROUP)
+        .iter()
+        .map(|&(id, _)| id)
+        .collect();
+    let mut unique = host.clone();
+    unique.sort();
+    unique.dedup();
+    assert_eq!(
+        unique.len(),
+        host.len(),
+        "a constant id set twice: {host:?}"
+    );
+    let (trace, _) = reflect(TRACE_SPV);
+    assert_eq!(
+        trace.keys().copied().collect::<Vec<_>>(),
+        unique,
+        "trace.comp's SpecIds against the host's constants"
+    );
+    assert_eq!(trace[&30], "TEXTURE_COUNT");
+    assert_eq!(trace[&31], "SAMPLER_COUNT");
+    assert_eq!(sites(&trace), TEXTURE_SITES, "texture sites of trace.spv");
+    // The builds, fewest sites first, the last one trace.spv.
+    assert!(TRACE_MODULES.windows(2).all(|w| w[0].0 < w[1].0));
+    assert_eq!(TRACE_MODULES.last().unwrap(), &(TEXTURE_SITES, TRACE_SPV));
+    for (n, spv) in TRACE_MODULES {
+        let (ids, _) = reflect(spv);
+        assert_eq!(sites(&ids), n, "texture sites of the {n}-site trace.comp");
+        // Every other constant is trace.spv's.
+        for (id, name) in &ids {
+            assert_eq!(
+                trace.get(id),
+                Some(name),
+                "{n}-site trace.comp: SpecId {id}"
+            );
+        }
+        // And it has all of them, but for SAMPLER_COUNT in the 0-site build (which reads
+        // no sampler, so the compiler drops the constant).
+        let missing: Vec<&str> = trace
+            .iter()
+            .filter(|&(&id, _)| id < SAMPLER_OF_TEXTURE_ID && !ids.contains_key(&id))
+            .map(|(_, name)| name.as_str())
+            .collect();
+        let expected: &[&str] = if n == 0 { &["SAMPLER_COUNT"] } else { &[] };
+        assert_eq!(missing, expected, "{n}-site trace.comp: constants it lacks");
+    }
+    // The query kernels declare a subset (whatever their code reaches).
+    for (kernel, spv) in [("rays.spv", RAYS_SPV), ("texels.spv", TEXELS_SPV)] {
+        let (ids, _) = reflect(spv);
+        for (id, name) in &ids {
+            assert_eq!(trace.get(id), Some(name), "{kernel}: SpecId {id}");
+        }
+    }
+    let (_, samples) = reflect(TEXELS_SPV);
+    assert_eq!(samples, TEXTURE_SITES, "texels.comp: one sampling per site");
+}
+
+/// The renderer's builds of trace.comp (0, 16 and 128 texture sites) give the same
+/// images: specialization leaves the same live code in each. An untextured scene, and
+/// textured ones with one and with several samplers.
+#[test]
+fn every_build_of_trace_comp_gives_the_same_images() {
+    let (ctx, messages) = validated_context();
+    let mut gpu = GpuRenderer::new(ctx).unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/gltf");
+    let s = RenderSettings {
+        width: 40,
+        height: 30,
+        spp: 1,
+        max_depth: 2,
+        ..Default::default()
+    };
+    let gltf = |rel: &str| {
+        ashray::scene::gltf::load(&root.join(rel), &Default::default())
+            .unwrap()
+            .scene
+    };
+    for (name, scene) in [
+        ("cornell", builtin::cornell()),
+        (
+            "BoxTextured",
+            gltf("BoxTextured/glTF-Binary/BoxTextured.glb"),
+        ),
+        (
+            "TextureSettingsTest",
+            gltf("TextureSettingsTest/glTF-Binary/TextureSettingsTest.glb"),
+        ),
+    ] {
+        let flat = FlatScene::from_scene(&scene).unwrap();
+        gpu.fewest_texture_sites = true;
+        let (a, _, _) = gpu.render(&flat, &s).unwrap();
+        gpu.fewest_texture_sites = false;
+        let (b, _, _) = gpu.render(&flat, &s).unwrap();
+        if a.pixels != b.pixels {
+            let dir = write_failure_images(&format!("texture-sites-{name}"), &a, &b);
+            panic!(
+                "{name}: the smallest build's image differs from trace.spv's ({})",
+                dir.display()
+            );
+        }
+    }
+    drop(gpu);
+    assert_clean(&messages);
+}

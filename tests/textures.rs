@@ -26,7 +26,9 @@ impl Rng {
 }
 
 /// Textures with smooth gradients plus noise (odd sizes: non-power-of-two mip chains),
-/// under every address mode and filter combination.
+/// under every address mode and filter combination: texture k < 15 with sampler k, then
+/// 15 more that share those samplers in a shuffled order (each texture's sampler is a
+/// specialization constant of its own texture site in texture_lookup).
 fn textures() -> (Vec<Texture>, Vec<SamplerDesc>) {
     let mut samplers = Vec::new();
     for wrap in [Wrap::Repeat, Wrap::ClampToEdge, Wrap::MirroredRepeat] {
@@ -52,7 +54,10 @@ fn textures() -> (Vec<Texture>, Vec<SamplerDesc>) {
     }
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     let mut textures = Vec::new();
-    for (k, s) in samplers.iter().enumerate() {
+    let n = samplers.len();
+    let sampler_of = |k: usize| if k < n { k } else { (7 * k + 3) % n };
+    for k in 0..2 * n {
+        let s = &samplers[sampler_of(k)];
         // One large texture (a long mip chain, as glTF models have), the rest small.
         let (w, h) = if k == 3 {
             (2048, 1024)
@@ -74,7 +79,7 @@ fn textures() -> (Vec<Texture>, Vec<SamplerDesc>) {
             h,
             texels,
             k % 2 == 0,
-            k as u32,
+            sampler_of(k) as u32,
             s.mipmap.is_some(),
         ));
     }
@@ -138,4 +143,34 @@ fn gpu_samplers_read_what_the_cpu_reference_reads() {
         "sRGB: worst difference {}",
         worst[1].0
     );
+}
+
+/// A scene with more textures than texture_lookup has sites is refused with an error
+/// that names both numbers, before any pipeline is built.
+#[test]
+fn more_textures_than_texture_sites_is_a_clear_error() {
+    use ashray::render::specialize::TEXTURE_SITES;
+    let n = TEXTURE_SITES + 1;
+    let textures: Vec<Texture> = (0..n)
+        .map(|k| Texture::new(format!("t{k}"), 1, 1, vec![[255; 4]], false, 0, false))
+        .collect();
+    let mut flat = FlatScene::from_scene(&ashray::scene::builtin::icosphere_scene()).unwrap();
+    flat.features.textures = n as u32;
+    flat.features.samplers = 1;
+    flat.textures = Arc::new(textures);
+    flat.samplers = vec![SamplerDesc::default()];
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    let query = TextureQuery {
+        uv: [0.5, 0.5],
+        lod: 0.0,
+        texture: 0,
+    };
+    let e = format!("{:#}", gpu.sample_textures(&flat, &[query]).unwrap_err());
+    assert!(
+        e.contains(&format!("{n} textures")) && e.contains(&format!("at most {TEXTURE_SITES}")),
+        "{e}"
+    );
+    drop(gpu);
+    assert_clean(&messages);
 }

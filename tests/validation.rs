@@ -150,12 +150,123 @@ fn renders_pass_gpu_assisted_validation() {
     common::assert_clean(&messages);
 }
 
-/// The device features the context enables are exactly those the shader sources need,
-/// found by a scan of the GLSL: an array of sampled images or samplers indexed by
-/// anything but a literal needs shaderSampledImageArrayDynamicIndexing; 64-bit and
-/// 16-bit types and arrays of storage buffers need their own features.
+/// SPIR-V opcodes the descriptor-indexing scan reads.
+const OP_NAME: u32 = 5;
+const OP_TYPE_IMAGE: u32 = 25;
+const OP_TYPE_SAMPLER: u32 = 26;
+const OP_TYPE_SAMPLED_IMAGE: u32 = 27;
+const OP_TYPE_ARRAY: u32 = 28;
+const OP_TYPE_POINTER: u32 = 32;
+const OP_VARIABLE: u32 = 59;
+const OP_ACCESS_CHAIN: u32 = 65;
+const OP_IN_BOUNDS_ACCESS_CHAIN: u32 = 66;
+/// OpConstantTrue .. OpSpecConstantOp (41..=52): SPIR-V's constant instructions, what
+/// Vulkan calls a constant integral expression when the type is an integer.
+const CONSTANT_OPS: std::ops::RangeInclusive<u32> = 41..=52;
+
+/// Per array of images or samplers in `spv` (by OpName): how many accesses index it,
+/// and the indices that are not constant instructions (as SPIR-V ids).
+fn descriptor_array_indexing(spv: &[u8]) -> std::collections::BTreeMap<String, (usize, Vec<u32>)> {
+    use std::collections::{BTreeMap, HashMap, HashSet};
+    let words: Vec<u32> = spv
+        .chunks_exact(4)
+        .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    assert_eq!(words[0], 0x0723_0203, "SPIR-V magic");
+    let mut names = HashMap::new();
+    let mut opaque = HashSet::new(); // image, sampler and sampled-image types
+    let mut arrays = HashSet::new(); // arrays of those
+    let mut pointers = HashSet::new(); // pointers to such arrays
+    let mut variables = HashSet::new(); // variables of such a pointer type
+    let mut constants = HashSet::new();
+    let mut chains = Vec::new(); // (base, indices)
+    let mut i = 5;
+    while i < words.len() {
+        let (count, op) = ((words[i] >> 16) as usize, words[i] & 0xffff);
+        let ins = &words[i..i + count];
+        match op {
+            OP_NAME => {
+                let bytes: Vec<u8> = ins[2..].iter().flat_map(|w| w.to_le_bytes()).collect();
+                let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
+                names.insert(ins[1], String::from_utf8_lossy(&bytes[..end]).into_owned());
+            }
+            OP_TYPE_IMAGE | OP_TYPE_SAMPLER | OP_TYPE_SAMPLED_IMAGE => {
+                opaque.insert(ins[1]);
+            }
+            OP_TYPE_ARRAY if opaque.contains(&ins[2]) => {
+                arrays.insert(ins[1]);
+            }
+            OP_TYPE_POINTER if arrays.contains(&ins[3]) => {
+                pointers.insert(ins[1]);
+            }
+            OP_VARIABLE if pointers.contains(&ins[1]) => {
+                variables.insert(ins[2]);
+            }
+            op if CONSTANT_OPS.contains(&op) => {
+                constants.insert(ins[2]);
+            }
+            OP_ACCESS_CHAIN | OP_IN_BOUNDS_ACCESS_CHAIN => {
+                chains.push((ins[3], ins[4..].to_vec()));
+            }
+            _ => {}
+        }
+        i += count;
+    }
+    let mut out = BTreeMap::new();
+    for v in &variables {
+        out.insert(names.get(v).cloned().unwrap_or_default(), (0, Vec::new()));
+    }
+    for (base, indices) in chains {
+        if variables.contains(&base) {
+            let e = out
+                .get_mut(&names.get(&base).cloned().unwrap_or_default())
+                .unwrap();
+            e.0 += 1;
+            e.1.extend(indices.into_iter().filter(|x| !constants.contains(x)));
+        }
+    }
+    out
+}
+
+/// The device features the context enables are exactly those the shaders need. Arrays
+/// of sampled images or samplers indexed by anything but a constant need
+/// shaderSampledImageArrayDynamicIndexing: found in the compiled SPIR-V (every access
+/// chain into such an array must have constant instructions as indices; specialization
+/// constants count). 64-bit and 16-bit types need their own features: found by a scan
+/// of the GLSL.
 #[test]
 fn the_device_enables_the_features_the_shaders_use() {
+    use ashray::render::gpu::{RAYS_SPV, TEXELS_SPV, TRACE_MODULES};
+    use ashray::render::specialize::TEXTURE_SITES;
+    let mut needed = std::collections::BTreeSet::new();
+    let mut kernels: Vec<(String, &[u8], usize)> = TRACE_MODULES
+        .iter()
+        .map(|&(sites, spv)| (format!("trace.comp, {sites} sites"), spv, sites))
+        .collect();
+    kernels.push(("rays.comp".into(), RAYS_SPV, TEXTURE_SITES));
+    kernels.push(("texels.comp".into(), TEXELS_SPV, TEXTURE_SITES));
+    for (kernel, spv, sites) in kernels {
+        let arrays = descriptor_array_indexing(spv);
+        // The scan sees texture_lookup's arrays: it is not passing by finding nothing.
+        // (The 0-site build never samples; the compiler drops its unused arrays.)
+        for name in ["images", "samplers"] {
+            let accesses = arrays.get(name).map_or(0, |a| a.0);
+            assert_eq!(
+                accesses > 0,
+                sites > 0,
+                "{kernel}: {accesses} accesses to `{name}`"
+            );
+        }
+        for (name, (accesses, dynamic)) in &arrays {
+            eprintln!(
+                "{kernel}: {name}: {accesses} accesses, {} with a non-constant index",
+                dynamic.len()
+            );
+            if !dynamic.is_empty() {
+                needed.insert("shaderSampledImageArrayDynamicIndexing");
+            }
+        }
+    }
     let mut sources = String::new();
     for dir in ["shaders", "shaders/lib"] {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
@@ -169,35 +280,6 @@ fn the_device_enables_the_features_the_shaders_use() {
                 for line in std::fs::read_to_string(&p).unwrap().lines() {
                     sources.push_str(line.split("//").next().unwrap());
                     sources.push('\n');
-                }
-            }
-        }
-    }
-    let mut needed = std::collections::BTreeSet::new();
-    // Arrays of opaque descriptors: `uniform texture2D NAME[...]`, `uniform sampler NAME[...]`.
-    for decl in [
-        "uniform texture2D ",
-        "uniform sampler ",
-        "uniform sampler2D ",
-    ] {
-        for (at, _) in sources.match_indices(decl) {
-            let rest = &sources[at + decl.len()..];
-            let name: String = rest
-                .chars()
-                .take_while(|c| c.is_alphanumeric() || *c == '_')
-                .collect();
-            if !rest[name.len()..].starts_with('[') {
-                continue;
-            }
-            // Every use `NAME[index]` after the declaration.
-            let pattern = format!("{name}[");
-            for (u, _) in sources.match_indices(&pattern).skip(1) {
-                let index: String = sources[u + name.len() + 1..]
-                    .chars()
-                    .take_while(|&c| c != ']')
-                    .collect();
-                if !index.trim().chars().all(|c| c.is_ascii_digit()) {
-                    needed.insert("shaderSampledImageArrayDynamicIndexing");
                 }
             }
         }
@@ -218,24 +300,21 @@ fn the_device_enables_the_features_the_shaders_use() {
         .map(|f| f.name)
         .collect();
     assert_eq!(listed, needed, "REQUIRED_FEATURES against the shader scan");
-    // Each is enabled exactly where the device has it; a device without one is
-    // created only if it is a textures-only feature, and then the context says so.
+    // The context accepted the device, so it has every required feature, and each is
+    // enabled; textures need none, so the device is created without dynamic indexing
+    // even where it has it.
     let (ctx, messages) = common::validated_context();
     // SAFETY: plain query on the context's live physical device.
     let available = unsafe { ctx.instance.get_physical_device_features(ctx.physical) };
     for f in ashray::vk::REQUIRED_FEATURES {
-        let has = (f.get)(&available) == vk::TRUE;
-        let enabled = (f.get)(&ctx.enabled_features) == vk::TRUE;
-        eprintln!("{}: available {has}, enabled {enabled}", f.name);
-        assert_eq!(enabled, has, "{}", f.name);
-        assert_eq!(
-            ctx.missing_texture_features.contains(&f.name),
-            !has,
-            "{}",
-            f.name
-        );
-        assert!(has || f.textures_only, "{}", f.name);
+        assert_eq!((f.get)(&available), vk::TRUE, "{}", f.name);
+        assert_eq!((f.get)(&ctx.enabled_features), vk::TRUE, "{}", f.name);
     }
+    assert_eq!(
+        ctx.enabled_features
+            .shader_sampled_image_array_dynamic_indexing,
+        vk::FALSE
+    );
     drop(ctx);
     common::assert_clean(&messages);
 }

@@ -8,8 +8,8 @@ layout(std430, set = 1, binding = 0) readonly buffer TexCoords { vec4 texcoord_d
 layout(std430, set = 1, binding = 1) readonly buffer VertexColors { vec4 color_data[]; };  // 3 per prim
 layout(std430, set = 1, binding = 2) readonly buffer Tangents { vec4 tangent_data[]; };    // 3 per prim
 layout(std430, set = 1, binding = 3) readonly buffer Maps { vec4 maps_data[]; };           // 16 per record
-// Per texture: x = its sampler's index (bits), y = 0.5 * log2(width * height).
-layout(std430, set = 1, binding = 4) readonly buffer TextureInfo { vec4 texture_info[]; };
+// Per texture: 0.5 * log2(width * height), its size's part of the level of detail.
+layout(std430, set = 1, binding = 4) readonly buffer TextureInfo { float texture_size_lod[]; };
 // Images and samplers apart (not combined image samplers): a device allows far fewer
 // samplers per stage than sampled images (lavapipe: 32 and 128), and glTF files share
 // a handful of samplers between many images.
@@ -37,21 +37,94 @@ MaterialMaps load_maps(uint rec) {
                         load_slot(rec, 11u), load_slot(rec, 13u), k.x, uint[3](0u, 0u, 0u));
 }
 
-// textureLod on texture t (0-based). Without the descriptor-indexing features (lavapipe
-// has none of them), Vulkan requires an index into an array of images to be the same
-// for all invocations (dynamically uniform), and `t` differs from pixel to pixel. So the
-// loop runs over every texture with a counter that is the same for all, and each
-// invocation samples only at its own: a SIMD batch pays once for each distinct texture
-// its lanes need, and the sampler index read at a uniform address is uniform too.
+// Texture sites. Without the device feature shaderSampledImageArrayDynamicIndexing
+// (lavapipe lacks it), Vulkan lets a shader index an array of sampled images or of
+// samplers only with a constant integral expression: in SPIR-V, any constant
+// instruction of integer type, OpConstant as well as OpSpecConstant and OpSpecConstantOp.
+// Not with the texture index `t` of a hit, which differs from pixel to pixel, nor with a
+// loop counter. So texture_lookup is a switch with one case per texture index (a
+// "site"), each case naming its image and its sampler by constants, and a device needs
+// no feature at all for textures.
+//
+// The sites are written with the preprocessor: FOR_EACH_TEXTURE_SITE(X) expands X(k)
+// for each literal k below TEXTURE_SITES (listed, since glslang cannot glue numbers
+// from digits with ##). TEXTURE_SITES is 128 by default, as many as lavapipe allows
+// sampled images per stage (maxPerStageDescriptorSampledImages). Every case is in the
+// module whatever the scene, and the driver parses each before specialization lets it
+// drop the dead ones: texture_lookup is inlined at 14 places in trace.comp, and 128
+// sites add about a second to every pipeline on lavapipe. So build.rs also compiles
+// trace.comp with TEXTURE_SITES 0 and 16, and the host takes the smallest module with
+// a site for each of the scene's textures: untextured scenes pay nothing, most glTF
+// files little. The host's twins are TEXTURE_SITES and TRACE_MODULES in
+// src/render/specialize.rs and src/render/gpu.rs; tests/specialize.rs checks them
+// against the compiled SPIR-V.
+#ifndef TEXTURE_SITES
+#define TEXTURE_SITES 128
+#endif
+#define TEXTURE_SITES_0_TO_15(X)                      \
+    X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7) X(8) X(9) \
+    X(10) X(11) X(12) X(13) X(14) X(15)
+#define TEXTURE_SITES_16_TO_127(X)                                        \
+    X(16) X(17) X(18) X(19)                                               \
+    X(20) X(21) X(22) X(23) X(24) X(25) X(26) X(27) X(28) X(29)           \
+    X(30) X(31) X(32) X(33) X(34) X(35) X(36) X(37) X(38) X(39)           \
+    X(40) X(41) X(42) X(43) X(44) X(45) X(46) X(47) X(48) X(49)           \
+    X(50) X(51) X(52) X(53) X(54) X(55) X(56) X(57) X(58) X(59)           \
+    X(60) X(61) X(62) X(63) X(64) X(65) X(66) X(67) X(68) X(69)           \
+    X(70) X(71) X(72) X(73) X(74) X(75) X(76) X(77) X(78) X(79)           \
+    X(80) X(81) X(82) X(83) X(84) X(85) X(86) X(87) X(88) X(89)           \
+    X(90) X(91) X(92) X(93) X(94) X(95) X(96) X(97) X(98) X(99)           \
+    X(100) X(101) X(102) X(103) X(104) X(105) X(106) X(107) X(108) X(109) \
+    X(110) X(111) X(112) X(113) X(114) X(115) X(116) X(117) X(118) X(119) \
+    X(120) X(121) X(122) X(123) X(124) X(125) X(126) X(127)
+#if TEXTURE_SITES == 0
+#define FOR_EACH_TEXTURE_SITE(X)
+#elif TEXTURE_SITES == 16
+#define FOR_EACH_TEXTURE_SITE(X) TEXTURE_SITES_0_TO_15(X)
+#elif TEXTURE_SITES == 128
+#define FOR_EACH_TEXTURE_SITE(X) TEXTURE_SITES_0_TO_15(X) TEXTURE_SITES_16_TO_127(X)
+#else
+#error "TEXTURE_SITES must be 0, 16 or 128"
+#endif
+
+// Which sampler texture k is read with: a specialization constant per site (ids
+// SAMPLER_OF_TEXTURE_ID + k), set by the host from the scene. A runtime value (the
+// sampler index read from a buffer) could not index `samplers`; a constant can. Sites
+// beyond the scene's textures keep 0.
+#define SAMPLER_OF_TEXTURE_ID 64
+#define DECLARE_SAMPLER_OF_TEXTURE(k) \
+    layout(constant_id = SAMPLER_OF_TEXTURE_ID + k) const uint SAMPLER_OF_TEXTURE_##k = 0u;
+FOR_EACH_TEXTURE_SITE(DECLARE_SAMPLER_OF_TEXTURE)
+
+// The case of site k. Specialization turns `k < TEXTURE_COUNT` into a literal true or
+// false, so the driver keeps the cases of the scene's textures and drops the others as
+// dead code before it compiles them. Even a dropped case indexes inside the arrays, so
+// that no specialization hands the driver (or a validator of the specialised module)
+// an out-of-bounds constant index: `images` has only TEXTURE_SLOTS elements, so each
+// index is clamped to its array by a ternary of specialization constants, an
+// OpSpecConstantOp and so itself a constant integral expression. In a live case the
+// clamps change nothing.
+#define TEXTURE_CASE(k)                                                                \
+    case uint(k):                                                                      \
+        if (uint(k) < TEXTURE_COUNT) {                                                 \
+            const uint image = uint(k) < TEXTURE_SLOTS ? uint(k) : 0u;                 \
+            const uint sampler_index =                                                 \
+                SAMPLER_OF_TEXTURE_##k < SAMPLER_SLOTS ? SAMPLER_OF_TEXTURE_##k : 0u;  \
+            r = textureLod(sampler2D(images[image], samplers[sampler_index]), uv, lod); \
+        }                                                                              \
+        break;
+
+// textureLod on texture t (0-based, below TEXTURE_COUNT). One case per site, the live
+// ones being the scene's textures. On SIMD hardware (and on lavapipe, which runs 8 lanes
+// at a time) the invocations of a batch that need different textures take different
+// cases: the batch pays once for each distinct texture its lanes need, as any divergent
+// branch costs, and inside a case every lane uses the same, constant, descriptors.
 vec4 texture_lookup(uint t, vec2 uv, float lod) {
     vec4 r = vec4(0.0);
-    for (uint i = 0u; i < TEXTURE_COUNT; i++) {
-        if (i == t) {
-            uint s = floatBitsToUint(texture_info[i].x);
-            for (uint j = 0u; j < SAMPLER_COUNT; j++) {
-                if (j == s) r = textureLod(sampler2D(images[i], samplers[j]), uv, lod);
-            }
-        }
+    switch (t) {
+        FOR_EACH_TEXTURE_SITE(TEXTURE_CASE)
+        default:
+            break;
     }
     return r;
 }
@@ -78,7 +151,7 @@ vec4 slot_lookup(TextureSlot s, vec2 uv, float lod) {
     float det = abs(s.u_row.x * s.v_row.y - s.u_row.y * s.v_row.x);
     // (An overflowing or NaN det reads the coarsest level rather than NaN.)
     det = isnan(det) ? 1.0 : min(det, 3.0e38);
-    float level = lod + 0.5 * log2(max(det, TINY)) + texture_info[s.texture - 1u].y;
+    float level = lod + 0.5 * log2(max(det, TINY)) + texture_size_lod[s.texture - 1u];
     return texture_lookup(s.texture - 1u, st, level);
 }
 

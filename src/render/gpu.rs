@@ -31,7 +31,7 @@ use ash::vk;
 use gpu_allocator::MemoryLocation;
 
 use super::control::{Cancel, Progress};
-use super::specialize::Specialization;
+use super::specialize::{Specialization, TextureSamplers, TEXTURE_SITES};
 use super::{frame_constants, Image, RayCounts, RenderSettings, RenderStats, TimingSource};
 use crate::gpu_types::{PrimNormals, PushConstants, QueryHit, QueryRay, RayCounters, TextureQuery};
 use crate::scene::flatten::FlatScene;
@@ -41,19 +41,38 @@ use crate::vk::{
     VulkanContext,
 };
 
-/// SPIR-V of the kernel, compiled by build.rs.
+/// SPIR-V of the kernel, compiled by build.rs: the build with [`TEXTURE_SITES`] texture
+/// sites, which can render every scene.
 pub const TRACE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/trace.spv"));
+/// trace.comp's builds by their number of texture sites, fewest first (build.rs). They
+/// differ only in how many textures they can sample, and give the same images; the
+/// driver parses every site of a module before specialization drops the ones a scene
+/// does not use, so the renderer takes the first with a site for each of the scene's
+/// textures (see `texture_lookup` in shaders/lib/textures.glsl).
+pub const TRACE_MODULES: [(usize, &[u8]); 3] = [
+    (
+        0,
+        include_bytes!(concat!(env!("OUT_DIR"), "/trace_0_sites.spv")),
+    ),
+    (
+        16,
+        include_bytes!(concat!(env!("OUT_DIR"), "/trace_16_sites.spv")),
+    ),
+    (TEXTURE_SITES, TRACE_SPV),
+];
 /// The compute kernels: the renderer and the ray-set kernel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 enum Kernel {
-    Trace,
+    /// The renderer, from its module at this index of [`TRACE_MODULES`].
+    Trace(usize),
     Rays,
     /// Texture lookups (shaders/texels.comp), for the sampler tests.
     Texels,
 }
 
-/// A compiled pipeline's identity: its kernel and specialization constants.
-type PipelineKey = (Kernel, Vec<u32>);
+/// A compiled pipeline's identity: its kernel and specialization constants (every one,
+/// the texture sites' samplers included: `Specialization::constants`).
+type PipelineKey = (Kernel, Vec<(u32, u32)>);
 
 /// The ray-set kernel (shaders/rays.comp), for the stability report.
 pub const RAYS_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/rays.spv"));
@@ -101,6 +120,10 @@ pub struct GpuRenderer {
     pub specialize: bool,
     /// Read small node/primitive buffers through uniform views; see [`uniform_fetch`].
     pub uniform_fetch: bool,
+    /// Render each scene with the smallest module of [`TRACE_MODULES`] that can sample
+    /// its textures (default); `false` uses [`TRACE_SPV`] for every scene. The images
+    /// are the same.
+    pub fewest_texture_sites: bool,
     /// At most this many queries (rays, texture lookups) per dispatch of a query kernel,
     /// below the device's own limits (group count, storage-buffer range), which are
     /// always respected. Lowered in tests so that chunking runs on small sets.
@@ -342,6 +365,7 @@ impl GpuRenderer {
             specialize: true,
             max_queries_per_dispatch: usize::MAX,
             uniform_fetch: uniform,
+            fewest_texture_sites: true,
             pipelines: Mutex::default(),
             cache,
         }
@@ -357,7 +381,15 @@ impl GpuRenderer {
 
     /// The render pipeline for this specialization, compiled on first use.
     pub fn pipeline(&self, spec: &Specialization) -> Result<Arc<ComputePipeline>> {
-        self.kernel_pipeline(Kernel::Trace, spec)
+        let textures = spec.textures as usize;
+        let last = TRACE_MODULES.len() - 1;
+        let module = match self.fewest_texture_sites {
+            true => TRACE_MODULES
+                .iter()
+                .position(|&(sites, _)| sites >= textures),
+            false => None,
+        };
+        self.kernel_pipeline(Kernel::Trace(module.unwrap_or(last)), spec)
     }
 
     /// `kernel`'s pipeline for this specialization, compiled on first use. The ray-set
@@ -375,7 +407,7 @@ impl GpuRenderer {
         }
         let mut types = BINDING_TYPES.to_vec();
         let spirv = match kernel {
-            Kernel::Trace => TRACE_SPV,
+            Kernel::Trace(module) => TRACE_MODULES[module].1,
             Kernel::Rays => {
                 types.extend([vk::DescriptorType::STORAGE_BUFFER; 2]);
                 RAYS_SPV
@@ -423,6 +455,8 @@ impl GpuRenderer {
         // Array sizes of set 1 are the scene's, whatever else is compiled in.
         spec.textures = scene.features.textures;
         spec.samplers = scene.features.samplers;
+        // So is which sampler each texture is read with: texture_lookup's constants.
+        spec.texture_samplers = TextureSamplers::new(scene.textures.iter().map(|t| t.sampler));
         let fits = |bytes: usize| self.uniform_fetch && bytes as u64 <= UBO_BYTES;
         spec.uniform_nodes = fits(std::mem::size_of_val(scene.nodes.as_slice()));
         spec.uniform_prims = fits(std::mem::size_of_val(scene.prims.as_slice()));
@@ -709,12 +743,9 @@ impl GpuRenderer {
         } else {
             bytemuck::cast_slice(&scene.normals)
         };
-        // Set 1's texture info: per texture its sampler and ½·log₂(width·height).
-        let texture_info: Vec<[f32; 4]> = scene
-            .textures
-            .iter()
-            .map(|t| [f32::from_bits(t.sampler), t.half_log2_area(), 0.0, 0.0])
-            .collect();
+        // Set 1's texture info: per texture ½·log₂(width·height). (Its sampler is a
+        // specialization constant; see `Specialization::texture_samplers`.)
+        let texture_info: Vec<f32> = scene.textures.iter().map(|t| t.half_log2_area()).collect();
         let textured = spec.textures > 0;
         let parts: [(&'static str, &[u8], bool); 13] = [
             (
@@ -789,6 +820,15 @@ impl GpuRenderer {
                 limit / 1_000_000
             );
         }
+        // texture_lookup has a fixed number of texture sites (a `case` with constant
+        // descriptor indices each): a scene with more textures cannot be sampled.
+        if spec.textures as usize > TEXTURE_SITES {
+            bail!(
+                "the scene has {} textures; the shader samples at most {TEXTURE_SITES} \
+                 (one texture site each in shaders/lib/textures.glsl)",
+                spec.textures
+            );
+        }
         // Set 1's arrays count against the device's per-stage limits.
         let info = &ctx.info;
         // The buffers of the largest layout: 14 in set 0 (the query kernels'), 5 in set 1.
@@ -806,18 +846,6 @@ impl GpuRenderer {
                 info.max_samplers,
                 info.max_stage_resources
             );
-        }
-        if textured && !ctx.missing_texture_features.is_empty() {
-            static WARNED: std::sync::Once = std::sync::Once::new();
-            WARNED.call_once(|| {
-                eprintln!(
-                    "warning: {} lacks {}, which texture lookups rely on (an image array \
-                     indexed by a loop counter); rendering anyway, outside the Vulkan \
-                     specification (lavapipe samples correctly without it)",
-                    info.name,
-                    ctx.missing_texture_features.join(", ")
-                )
-            });
         }
         let mut buffers_left_out: Vec<&'static str> =
             parts.iter().filter(|p| !p.2).map(|p| p.0).collect();

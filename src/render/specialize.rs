@@ -1,6 +1,6 @@
 //! From a scene's feature set to the shader's specialization constants
 //! (`shaders/lib/features.glsl`): what the driver compiles in, and what it leaves out.
-use serde::Serialize;
+use serde::{Serialize, Serializer};
 
 use super::{RenderSettings, MAX_STACK};
 use crate::scene::features::SceneFeatures;
@@ -53,6 +53,9 @@ pub struct Specialization {
     /// pipeline too.
     pub textures: u32,
     pub samplers: u32,
+    /// Which sampler each texture is read with (constants [`SAMPLER_OF_TEXTURE_ID`] + k):
+    /// scene data like the array sizes, set by `GpuRenderer` for every pipeline.
+    pub texture_samplers: TextureSamplers,
     /// Per-hit material evaluation (32), normal maps (33), alpha cut-outs in traversal
     /// (34), vertex colours (35).
     pub material_maps: bool,
@@ -61,6 +64,69 @@ pub struct Specialization {
     pub vertex_colors: bool,
     /// Back-face culling of single-sided materials in traversal (36).
     pub back_face_culling: bool,
+}
+
+/// Texture sites of `texture_lookup` (shaders/lib/textures.glsl, which has the same
+/// number): one `case` per texture index, each with constant descriptor indices, because
+/// without shaderSampledImageArrayDynamicIndexing (lavapipe lacks it) Vulkan allows
+/// nothing else. A scene with more textures is refused. 128 is lavapipe's
+/// maxPerStageDescriptorSampledImages; more sites would only make the shader larger.
+/// (The renderer also has builds of trace.comp with fewer sites, faster to create a
+/// pipeline from: `render::gpu::TRACE_MODULES`.)
+pub const TEXTURE_SITES: usize = 128;
+
+/// The `constant_id` of `SAMPLER_OF_TEXTURE_0`, the sampler of texture 0; texture k's
+/// is this + k, up to [`TEXTURE_SITES`]. A range of its own, clear of the feature
+/// constants (0..=36) so that those can grow.
+pub const SAMPLER_OF_TEXTURE_ID: u32 = 64;
+
+/// Per texture site, the index of the sampler its texture is read with (0 beyond the
+/// scene's textures). A fixed array so that [`Specialization`] stays `Copy` and can key
+/// the pipeline map; serialised as the list of the scene's textures only.
+#[derive(Clone, Copy, PartialEq, Eq, Hash)]
+pub struct TextureSamplers {
+    len: usize,
+    of: [u32; TEXTURE_SITES],
+}
+
+impl Default for TextureSamplers {
+    fn default() -> Self {
+        TextureSamplers {
+            len: 0,
+            of: [0; TEXTURE_SITES],
+        }
+    }
+}
+
+impl TextureSamplers {
+    /// From each texture's sampler index, in texture order. Textures beyond
+    /// [`TEXTURE_SITES`] have no site and are left out here (the renderer refuses such a
+    /// scene before it builds a pipeline).
+    pub fn new(samplers: impl IntoIterator<Item = u32>) -> TextureSamplers {
+        let mut t = TextureSamplers::default();
+        for (slot, s) in t.of.iter_mut().zip(samplers) {
+            *slot = s;
+            t.len += 1;
+        }
+        t
+    }
+
+    /// The sampler of each of the scene's textures, in order.
+    pub fn as_slice(&self) -> &[u32] {
+        &self.of[..self.len]
+    }
+}
+
+impl std::fmt::Debug for TextureSamplers {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.as_slice().fmt(f)
+    }
+}
+
+impl Serialize for TextureSamplers {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        self.as_slice().serialize(s)
+    }
 }
 
 /// Path-stack entries for glass at `max_depth`: a depth-first walk keeps at most one
@@ -110,6 +176,9 @@ impl Specialization {
             area_lights: f.area_lights,
             textures: f.textures,
             samplers: f.samplers,
+            // Which sampler each texture uses is not a feature: `GpuRenderer` sets it
+            // from the scene's textures.
+            texture_samplers: TextureSamplers::default(),
             material_maps: f.material_maps,
             // (Normal maps also need textures: the shader tests TEXTURE_COUNT itself.)
             normal_maps: f.normal_maps,
@@ -127,10 +196,12 @@ impl Specialization {
         f
     }
 
-    /// Constant values by `constant_id`, with the workgroup size as ids 1 and 2.
-    pub fn constants(&self, group: [u32; 2]) -> Vec<u32> {
+    /// The constants as (`constant_id`, value) pairs, with the workgroup size as ids 1
+    /// and 2 and each texture site's sampler from [`SAMPLER_OF_TEXTURE_ID`] on. Every
+    /// site gets a value, used or not, so the list has one length for all scenes.
+    pub fn constants(&self, group: [u32; 2]) -> Vec<(u32, u32)> {
         let b = |x: bool| x as u32;
-        vec![
+        let features = [
             self.stack_size,
             group[0],
             group[1],
@@ -168,7 +239,12 @@ impl Specialization {
             b(self.alpha_mask),
             b(self.vertex_colors),
             b(self.back_face_culling),
-        ]
+        ];
+        let samplers = self.texture_samplers.of.iter().enumerate();
+        (0u32..)
+            .zip(features)
+            .chain(samplers.map(|(k, &s)| (SAMPLER_OF_TEXTURE_ID + k as u32, s)))
+            .collect()
     }
 
     /// Code paths compiled out, in words.

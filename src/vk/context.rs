@@ -31,33 +31,26 @@ pub struct ContextOptions {
 }
 
 /// A core device feature the shaders need: it is checked for and enabled at device
-/// creation. `why` names the shader code that relies on it.
+/// creation, and a device without it is refused. `why` names the shader code that
+/// relies on it.
 pub struct RequiredFeature {
     /// The member of `VkPhysicalDeviceFeatures`, as the specification spells it.
     pub name: &'static str,
     pub why: &'static str,
-    /// Only textured scenes run the code that needs it. A device without such a
-    /// feature is still created (without it); rendering a textured scene on it then
-    /// warns (see `VulkanContext::missing_texture_features`), because Mesa's lavapipe
-    /// up to 22.x lacks shaderSampledImageArrayDynamicIndexing yet samples correctly
-    /// (the texture tests compare it with the CPU reference).
-    pub textures_only: bool,
     pub get: fn(&vk::PhysicalDeviceFeatures) -> vk::Bool32,
     pub set: fn(&mut vk::PhysicalDeviceFeatures),
 }
 
 /// Every device feature the shaders use; the one list both the check and the
-/// `pEnabledFeatures` of vkCreateDevice are built from. Storage buffers are single
-/// blocks with runtime arrays inside (no arrays of buffers), and no shader uses 64- or
-/// 16-bit types or subgroup operations, so nothing else is needed.
-pub const REQUIRED_FEATURES: &[RequiredFeature] = &[RequiredFeature {
-    name: "shaderSampledImageArrayDynamicIndexing",
-    why: "shaders/lib/textures.glsl: texture_lookup indexes the arrays `images` and \
-          `samplers` with loop counters (dynamically uniform, not constant)",
-    textures_only: true,
-    get: |f| f.shader_sampled_image_array_dynamic_indexing,
-    set: |f| f.shader_sampled_image_array_dynamic_indexing = vk::TRUE,
-}];
+/// `pEnabledFeatures` of vkCreateDevice are built from. Empty: the shaders stay within
+/// what every Vulkan 1.0 device offers, so any device with a compute queue will do.
+/// Storage buffers are single blocks with runtime arrays inside (no arrays of buffers);
+/// the arrays of images and samplers are indexed by constants only (texture_lookup in
+/// shaders/lib/textures.glsl), which needs no shaderSampledImageArrayDynamicIndexing;
+/// and no shader uses 64- or 16-bit types or subgroup operations. A shader change that
+/// needs a feature adds it here; tests/validation.rs scans the shaders and the SPIR-V
+/// and fails until the list and the code agree.
+pub const REQUIRED_FEATURES: &[RequiredFeature] = &[];
 
 /// The features of [`REQUIRED_FEATURES`] that `available` lacks, by name.
 pub fn missing_features(available: &vk::PhysicalDeviceFeatures) -> Vec<&'static str> {
@@ -69,7 +62,7 @@ pub fn missing_features(available: &vk::PhysicalDeviceFeatures) -> Vec<&'static 
 }
 
 /// The `VkPhysicalDeviceFeatures` that enables exactly the [`REQUIRED_FEATURES`] that
-/// `available` has.
+/// `available` has (all of them on any device the context accepts).
 pub fn required_features(available: &vk::PhysicalDeviceFeatures) -> vk::PhysicalDeviceFeatures {
     let mut f = vk::PhysicalDeviceFeatures::default();
     for r in REQUIRED_FEATURES {
@@ -100,10 +93,8 @@ pub struct VulkanContext {
     /// vkQueueSubmit needs the queue externally synchronised: every submission holds
     /// this lock (see `Commands::run`), so renderers on several threads are sound.
     pub queue_lock: Mutex<()>,
-    /// The features the device was created with: the [`REQUIRED_FEATURES`] it has.
+    /// The features the device was created with: the [`REQUIRED_FEATURES`].
     pub enabled_features: vk::PhysicalDeviceFeatures,
-    /// The `textures_only` features of [`REQUIRED_FEATURES`] the device lacks.
-    pub missing_texture_features: Vec<&'static str>,
     allocator: ManuallyDrop<Mutex<Allocator>>,
     messages: Messages,
 }
@@ -334,13 +325,10 @@ impl VulkanContext {
         // SAFETY: plain query on a physical device of this instance.
         let available = unsafe { instance.get_physical_device_features(physical) };
         let missing = missing_features(&available);
-        let fatal: Vec<&RequiredFeature> = REQUIRED_FEATURES
-            .iter()
-            .filter(|f| missing.contains(&f.name) && !f.textures_only)
-            .collect();
-        if !fatal.is_empty() {
-            let why: Vec<String> = fatal
+        if !missing.is_empty() {
+            let why: Vec<String> = REQUIRED_FEATURES
                 .iter()
+                .filter(|f| missing.contains(&f.name))
                 .map(|f| format!("{} (for {})", f.name, f.why))
                 .collect();
             bail!(
@@ -350,7 +338,6 @@ impl VulkanContext {
             );
         }
         let enabled_features = required_features(&available);
-        let missing_texture_features = missing;
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(queue_family)
@@ -393,7 +380,6 @@ impl VulkanContext {
             queue_family,
             queue_lock: Mutex::new(()),
             enabled_features,
-            missing_texture_features,
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
             messages,
         }))

@@ -52,13 +52,13 @@ pub struct DescriptorSet {
 
 impl ComputePipeline {
     /// `spirv`: the compiled kernel; `sets[k]`: the bindings of descriptor set k;
-    /// `spec`: values for `constant_id = 0, 1, …`.
+    /// `spec`: (`constant_id`, value) pairs, 32-bit each.
     pub fn new(
         ctx: &Arc<VulkanContext>,
         spirv: &[u8],
         sets: &[Vec<Binding>],
         push_constant_size: u32,
-        spec: &[u32],
+        spec: &[(u32, u32)],
         cache: vk::PipelineCache,
     ) -> Result<ComputePipeline> {
         let d = &ctx.device;
@@ -107,14 +107,16 @@ impl ComputePipeline {
             // Specialization constants are baked in when the driver compiles the
             // pipeline: arrays sized by them get exactly the size asked for, and
             // branches on them fold away.
-            let entries: Vec<_> = (0..spec.len() as u32)
-                .map(|i| vk::SpecializationMapEntry {
-                    constant_id: i,
+            let entries: Vec<_> = (0u32..)
+                .zip(spec)
+                .map(|(i, &(id, _))| vk::SpecializationMapEntry {
+                    constant_id: id,
                     offset: 4 * i,
                     size: 4,
                 })
                 .collect();
-            let spec_data: &[u8] = bytemuck::cast_slice(spec);
+            let values: Vec<u32> = spec.iter().map(|&(_, v)| v).collect();
+            let spec_data: &[u8] = bytemuck::cast_slice(&values);
             let spec_info = vk::SpecializationInfo::default()
                 .map_entries(&entries)
                 .data(spec_data);
