@@ -22,6 +22,7 @@ layout(std430, set = 1, binding = 9) buffer ProbeQueryHits { QueryHit probe_quer
 layout(std430, set = 1, binding = 10) buffer ProbeMaps { MaterialMaps probe_maps[]; };
 layout(std430, set = 1, binding = 11) buffer ProbeVec4s { PrimVec4s probe_vec4s[]; };
 layout(std430, set = 1, binding = 12) buffer ProbeTexQ { TextureQuery probe_texq[]; };
+layout(std430, set = 1, binding = 13) buffer ProbeAovs { AovTexel probe_aovs[]; };
 
 void main() {
     uint i = gl_GlobalInvocationID.x;
@@ -38,5 +39,6 @@ void main() {
     probe_maps[i + 1u] = probe_maps[i];
     probe_vec4s[i + 1u] = probe_vec4s[i];
     probe_texq[i + 1u] = probe_texq[i];
+    probe_aovs[i + 1u] = probe_aovs[i];
     counters[i].primary = pc.width + uint(out_pixels.length());
 }

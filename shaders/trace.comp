@@ -20,6 +20,7 @@ layout(local_size_x_id = 1, local_size_y_id = 2, local_size_z = 1) in;
 #include "lib/brdf.glsl"
 #include "lib/area_lights.glsl"
 #include "lib/shade.glsl"
+#include "lib/aov.glsl"
 
 void main() {
     uvec2 local = gl_GlobalInvocationID.xy;
@@ -56,6 +57,9 @@ void main() {
         sum += trace_path(origin, dir, pixel_index, s, counts);
     }
     out_pixels[out_index] = vec4(end == pc.spp ? sum / float(pc.spp) : sum, 1.0);
+    // The auxiliary outputs, once per pixel: in the tile's first pass (a tile rendered
+    // again after a cut-short loop writes them again).
+    if (AOVS && pc.sample_offset == 0u) write_aovs(pixel, out_index);
 
     // Loop-limit probe. llvmpipe (lavapipe) caps the loop iterations of one 8-lane
     // batch at 65535, shared by all loops, and silently ends every loop once the cap is

@@ -46,7 +46,10 @@ pub struct Instance {
     /// entry of |M⁻¹M − I|, computed in f64. A hit point placed by M and a ray moved back
     /// by M⁻¹ disagree by about this relative amount, so hit-point error bounds add it.
     pub inverse_error: f32,
-    pub _pad: [u32; 2],
+    /// The placement's object id (see [`Prim::object`]): what the `instance` AOV
+    /// reports for a hit on this instance.
+    pub object: u32,
+    pub _pad: u32,
     /// Rows of the 3×4 object → world matrix `M`.
     pub object_to_world: [[f32; 4]; 3],
 }
@@ -62,7 +65,11 @@ pub struct Prim {
     pub p1: [f32; 3],
     pub kind: u32,
     pub p2: [f32; 3],
-    pub _pad: u32,
+    /// Object id, 1-based, of the placement this primitive belongs to: what the
+    /// `instance` AOV reports (`render::aov`). Read only by the AOV code, in the row's
+    /// otherwise unused last word; 0 in the bottom-level primitives of instanced
+    /// meshes, which are shared by their placements (the [`Instance`] holds theirs).
+    pub object: u32,
 }
 
 /// Per-vertex shading normals of a triangle, parallel to the `Prim` array (fetched only
@@ -86,7 +93,9 @@ pub struct Plane {
     pub normal: [f32; 3],
     pub offset: f32,
     pub material: u32,
-    pub _pad: [u32; 3],
+    /// Object id, 1-based (see [`Prim::object`]).
+    pub object: u32,
+    pub _pad: [u32; 2],
 }
 
 /// Material kinds stored in [`Material::kind`].
@@ -450,6 +459,31 @@ pub struct PushConstants {
     pub num_point_lights: u32,
 }
 
+/// The auxiliary outputs of one pixel as `trace.comp` writes them (`shaders/lib/aov.glsl`,
+/// its CPU twin `render::cpu::aov`), 64 bytes: what the pixel-centre camera ray's first
+/// hit is. Positions and distances are in the flattened scene's coordinates;
+/// `render::aov` maps them to the scene file's.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct AovTexel {
+    /// The hit point (zero on a miss).
+    pub position: [f32; 3],
+    /// Distance of the hit along the camera's viewing axis, −w (+∞ on a miss).
+    pub depth: f32,
+    /// The unit shading normal (interpolated, normal-mapped), facing the ray (zero on
+    /// a miss).
+    pub normal: [f32; 3],
+    /// Distance of the hit along the ray (+∞ on a miss).
+    pub distance: f32,
+    /// The material's base colour at the hit (textures, vertex colours; zero on a miss).
+    pub albedo: [f32; 3],
+    /// The hit's object id (see [`Prim::object`]); 0 on a miss.
+    pub instance: u32,
+    /// Material index + 1; 0 on a miss.
+    pub material: u32,
+    pub _pad: [u32; 3],
+}
+
 /// Ray counters the shader accumulates (one atomic add per invocation), 32 bytes.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
@@ -486,5 +520,6 @@ mod tests {
         assert_eq!(std::mem::size_of::<Instance>(), 112);
         assert_eq!(std::mem::size_of::<PushConstants>(), 128);
         assert_eq!(std::mem::size_of::<RayCounters>(), 32);
+        assert_eq!(std::mem::size_of::<AovTexel>(), 64);
     }
 }

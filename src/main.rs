@@ -8,6 +8,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use serde_json::json;
 
+use ashray::render::aov::{AovRequest, AovSet};
 use ashray::render::control::{Cancel, Interrupted};
 use ashray::render::gpu::GpuRenderer;
 use ashray::render::{self, RenderSettings, RenderStats};
@@ -173,6 +174,12 @@ struct RenderArgs {
     f64: bool,
     #[command(flatten)]
     dev: DeviceArgs,
+    /// Also write auxiliary outputs of each pixel's centre ray (its first hit): a comma
+    /// list of depth, distance, normal, albedo, position, instance, material, mask, or
+    /// `all`. They go to NAME.aov.exr beside a PNG, or into the image when -o is .exr
+    /// (docs/aov.md).
+    #[arg(long, value_name = "LIST")]
+    aov: Option<String>,
     /// Print one JSON object on stdout instead of the human summary.
     #[arg(long)]
     json: bool,
@@ -306,15 +313,26 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         headlight: a.headlight,
         asset_roots: a.asset_root.clone(),
     };
+    let aov_set = a
+        .aov
+        .as_deref()
+        .map(AovSet::parse)
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
     let input = load_input(a.scene.as_deref(), &gltf_opts)?;
     if views_cmd::many_views(a, &camera_pick) {
+        if a.aov.is_some() {
+            bail!("--aov renders the AOVs of one image; it does not apply to many views (--camera with several, --orbit, --views) yet");
+        }
         return views_cmd::render_views(a, input, &camera_pick);
     }
     let Input {
         mut scene,
         warnings,
+        frame: world_frame,
         ..
     } = input;
+    let aov_request = aov_set.map(|set| AovRequest::new(set, world_frame));
     if a.scene.as_deref().is_none_or(|s| s.starts_with("builtin:"))
         && (a.scene_index.is_some()
             || a.camera.is_some()
@@ -364,6 +382,13 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     // can be written (kind of file, folder accepting a new file).
     let format = ashray::output::Format::of(&a.output)?;
     ashray::output::check_writable(&a.output)?;
+    // The AOVs' own file, beside the image (or `None`: inside the EXR image).
+    let aov_path = aov_request
+        .as_ref()
+        .and_then(|_| ashray::output::aov_path(&a.output));
+    if let Some(p) = &aov_path {
+        ashray::output::check_writable(p)?;
+    }
     // The largest images hold gigabytes on the host: say so before allocating. Per
     // pixel: the renderer's image, the f64 reference's conversion to f32, and what the
     // encoder holds (the 8-bit copy for PNG; the float copy and the encoder's own
@@ -377,7 +402,16 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         ashray::output::Format::Png => 3,
         ashray::output::Format::Exr => 24,
     };
-    render::check_host_memory(&settings, frame + encode, "the image and its encoding")?;
+    let aov_bytes = if aov_request.is_some() {
+        render::aov::AOV_BYTES_PER_PIXEL
+    } else {
+        0
+    };
+    render::check_host_memory(
+        &settings,
+        frame + encode + aov_bytes,
+        "the image and its encoding",
+    )?;
     // The device first, so that a scene too large for it is refused before the BVH
     // build rather than after.
     let mut gpu_ctx = if a.cpu {
@@ -398,7 +432,7 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     // wall_ms covers upload, pipeline creation, dispatches and readback; not device
     // creation (about a second on some drivers, and not part of rendering a frame).
     let mut cpu_driver_only = false;
-    let (image, stats, timings, messages, wall_ms) = if a.cpu {
+    let (image, aovs, stats, timings, messages, wall_ms) = if a.cpu {
         let wall = Instant::now();
         let (img, st) = if a.f64 {
             let (pixels, st) = render::render_cpu_f64_with(&flat, &settings, &cancel, true)?;
@@ -412,7 +446,19 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         } else {
             render::render_cpu_with(&flat, &settings, &cancel, true)?
         };
-        (img, st, None, None, wall.elapsed().as_secs_f64() * 1e3)
+        // The AOVs are the f32 reference's (also under --f64): what the GPU computes.
+        let aovs = aov_request
+            .as_ref()
+            .map(|req| render::aov::render_cpu(&flat, &settings, req, &cancel))
+            .transpose()?;
+        (
+            img,
+            aovs,
+            st,
+            None,
+            None,
+            wall.elapsed().as_secs_f64() * 1e3,
+        )
     } else {
         let ctx = gpu_ctx.take().expect("created above for the GPU path");
         cpu_driver_only = ctx.only_cpu_devices;
@@ -426,13 +472,14 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         r.cancel = cancel.clone();
         r.specialize = !a.full_pipeline;
         let wall = Instant::now();
-        let (img, st, t) = r.render(&flat, &settings)?;
+        let (img, aovs, st, t) = r.render_with_aovs(&flat, &settings, aov_request.as_ref())?;
         let wall_ms = wall.elapsed().as_secs_f64() * 1e3;
         // Tear the context down before counting validation messages, so that messages
         // from destruction count too.
         drop(r);
         (
             img,
+            aovs,
             st,
             Some(t),
             a.dev.validate.then_some(messages),
@@ -451,7 +498,16 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     }
     // An interrupt that came after the last tile still means: no output.
     cancel.check()?;
-    ashray::output::write_image_exposed(&image, &a.output, a.exposure)?;
+    match (&aovs, &aov_path) {
+        // AOVs first, then the image: a failed AOV write leaves no new image, so an
+        // image on disk always has its AOVs beside it.
+        (Some(aovs), Some(path)) => {
+            ashray::output::write_aovs(path, None, aovs)?;
+            ashray::output::write_image_exposed(&image, &a.output, a.exposure)?;
+        }
+        (Some(aovs), None) => ashray::output::write_aovs(&a.output, Some(&image), aovs)?,
+        (None, _) => ashray::output::write_image_exposed(&image, &a.output, a.exposure)?,
+    }
     let validation = messages
         .as_ref()
         .map(|m| m.lock().map(|m| m.len()).unwrap_or(0));
@@ -461,6 +517,10 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         validation,
         warnings: &warnings,
         cpu_driver_only,
+        aovs: aov_request.map(|r| {
+            let path = aov_path.clone().unwrap_or_else(|| a.output.clone());
+            (r.channels, path)
+        }),
     };
     print_summary(a, &scene, &flat, &settings, &stats, summary);
     match &messages {
@@ -489,6 +549,8 @@ struct Summary<'a> {
     warnings: &'a [String],
     /// Rendered through Vulkan, and every Vulkan device here is a CPU driver.
     cpu_driver_only: bool,
+    /// The AOVs written, and where.
+    aovs: Option<(AovSet, PathBuf)>,
 }
 
 fn print_summary(
@@ -505,6 +567,7 @@ fn print_summary(
         validation,
         warnings,
         cpu_driver_only,
+        aovs,
     } = sum;
     let b = &flat.bvh_stats;
     let (features, absent) = flat.features.describe();
@@ -559,6 +622,11 @@ fn print_summary(
             "validation_messages": validation,
             "warnings": warnings,
             "cpu_driver_only": cpu_driver_only,
+            "aov": aovs.as_ref().map(|(set, path)| json!({
+                "outputs": set.iter().map(|a| a.name()).collect::<Vec<_>>(),
+                "channels": set.channels().map(|c| c.0).collect::<Vec<_>>(),
+                "file": path,
+            })),
         });
         println!("{v}");
         return;
@@ -583,6 +651,9 @@ fn print_summary(
         s.max_depth,
         a.output.display()
     );
+    if let Some((set, path)) = &aovs {
+        println!("aov     {set} -> {}", path.display());
+    }
     println!(
         "bvh     {} nodes, {} leaves, depth {}, SAH cost {:.2}, built in {:.2} ms",
         b.nodes, b.leaves, b.depth, b.sah_cost, b.build_ms

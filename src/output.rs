@@ -23,6 +23,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use image::ImageEncoder;
 
 use crate::color::to_srgb8;
+use crate::render::aov::Aovs;
 use crate::render::Image;
 
 pub fn write_image(img: &Image, path: &Path) -> Result<()> {
@@ -83,6 +84,99 @@ fn encode<W: Write + Seek>(img: &Image, format: Format, exposure: f32, w: &mut W
             )?;
         }
     }
+    Ok(())
+}
+
+/// Where `--aov` writes the AOVs of an image written to `image`: beside it, as
+/// `NAME.aov.exr` for `NAME.EXT` (`out/rgb_0001.png` → `out/rgb_0001.aov.exr`), or
+/// `None` when `image` is an OpenEXR file itself, which then holds them (R, G, B and the
+/// AOV channels in one file).
+pub fn aov_path(image: &Path) -> Option<PathBuf> {
+    if Format::of(image).ok() == Some(Format::Exr) {
+        return None;
+    }
+    let stem = image.file_stem().unwrap_or_default().to_string_lossy();
+    Some(image.with_file_name(format!("{stem}.aov.exr")))
+}
+
+/// Writes `aovs` (the channels it was asked for; `crate::render::aov` has the names and
+/// conventions) to the OpenEXR file `path`, atomically, with the linear R, G, B of
+/// `rgb` first when given: one part, float channels as f32 and the ids (`instance`,
+/// `material`) as u32, ZIP-compressed scan lines.
+pub fn write_aovs(path: &Path, rgb: Option<&Image>, aovs: &Aovs) -> Result<()> {
+    if let Some(img) = rgb {
+        if (img.width, img.height) != (aovs.width, aovs.height) {
+            bail!(
+                "{}: internal error: a {}x{} image with {}x{} AOVs",
+                path.display(),
+                img.width,
+                img.height,
+                aovs.width,
+                aovs.height
+            );
+        }
+    }
+    write_atomically(path, |w| encode_aovs(rgb, aovs, w))
+}
+
+fn encode_aovs<W: Write + Seek>(rgb: Option<&Image>, aovs: &Aovs, w: &mut W) -> Result<()> {
+    use crate::render::aov::{Aov, AovPixel};
+    use exr::prelude::{
+        AnyChannel, AnyChannels, Encoding, FlatSamples, Layer, LayerAttributes, Text, Vec2,
+        WritableImage,
+    };
+    let floats =
+        |f: &dyn Fn(&AovPixel) -> f32| FlatSamples::F32(aovs.pixels.iter().map(f).collect());
+    let ids = |f: &dyn Fn(&AovPixel) -> u32| FlatSamples::U32(aovs.pixels.iter().map(f).collect());
+    let mut channels: Vec<AnyChannel<FlatSamples>> = Vec::new();
+    let mut add = |name: &str, samples: FlatSamples| channels.push(AnyChannel::new(name, samples));
+    if let Some(img) = rgb {
+        for (c, name) in ["R", "G", "B"].into_iter().enumerate() {
+            add(
+                name,
+                FlatSamples::F32(img.pixels.iter().map(|p| p[c]).collect()),
+            );
+        }
+    }
+    for aov in aovs.channels.iter() {
+        let names = aov.channels();
+        match aov {
+            Aov::Depth => add(names[0], floats(&|p| p.depth)),
+            Aov::Distance => add(names[0], floats(&|p| p.distance)),
+            Aov::Instance => add(names[0], ids(&|p| p.instance)),
+            Aov::Material => add(names[0], ids(&|p| p.material)),
+            Aov::Mask => add(names[0], floats(&|p| p.mask())),
+            Aov::Normal | Aov::Albedo | Aov::Position => {
+                for (c, name) in names.iter().enumerate() {
+                    let samples = match aov {
+                        Aov::Normal => floats(&|p| p.normal[c]),
+                        Aov::Albedo => floats(&|p| p.albedo[c]),
+                        _ => floats(&|p| p.position[c]),
+                    };
+                    add(name, samples);
+                }
+            }
+        }
+    }
+    if channels.is_empty() {
+        bail!("no channels to write");
+    }
+    let attributes = LayerAttributes {
+        comments: Some(Text::from(
+            "ashray auxiliary outputs of the pixel-centre ray's first hit (docs/aov.md)",
+        )),
+        ..Default::default()
+    };
+    let layer = Layer::new(
+        Vec2(aovs.width as usize, aovs.height as usize),
+        attributes,
+        Encoding::SMALL_LOSSLESS,
+        AnyChannels::sort(channels.into()),
+    );
+    exr::image::Image::from_layer(layer)
+        .write()
+        .to_buffered(w)
+        .map_err(|e| anyhow!("OpenEXR: {e}"))?;
     Ok(())
 }
 

@@ -112,9 +112,9 @@ macro_rules! check_struct {
 fn rust_structs_match_the_glsl_layout() {
     let r = reflect(PROBE_SPV);
     check_struct!(r, "BvhNode", BvhNode, [bmin, right_or_first, bmax, count], runtime_array: true);
-    check_struct!(r, "Prim", Prim, [p0, material, p1, kind, p2, _pad], runtime_array: true);
+    check_struct!(r, "Prim", Prim, [p0, material, p1, kind, p2, object], runtime_array: true);
     check_struct!(r, "PrimNormals", PrimNormals, [n0, _pad0, n1, _pad1, n2, _pad2], runtime_array: true);
-    check_struct!(r, "Plane", Plane, [normal, offset, material, _pad], runtime_array: true);
+    check_struct!(r, "Plane", Plane, [normal, offset, material, object, _pad], runtime_array: true);
     check_struct!(r, "Material", Material, [base_color, kind, specular, shininess, emission, ior, attenuation, reflectance, conductor_n, model, conductor_k, fresnel, roughness, unlit, maps, single_sided, f90, _pad], runtime_array: true);
     check_struct!(r, "TextureSlot", TextureSlot, [u_row, texture, v_row, texcoord], runtime_array: false);
     check_struct!(r, "MaterialMaps", MaterialMaps, [base_color, metallic_roughness, normal, emissive, base_color_factor, specular_f0, metallic_factor, roughness_factor, normal_scale, alpha_cutoff, mapping, specular, specular_color, specular_factor, _pad], runtime_array: true);
@@ -124,7 +124,8 @@ fn rust_structs_match_the_glsl_layout() {
     check_struct!(r, "AreaLight", AreaLight, [p0, kind, e1, radius, e2, cdf, radiance, pmf], runtime_array: true);
     check_struct!(r, "QueryRay", QueryRay, [origin, tmax, dir, flags], runtime_array: true);
     check_struct!(r, "QueryHit", QueryHit, [point, t, normal, index], runtime_array: true);
-    check_struct!(r, "Instance", Instance, [world_to_object, blas_root, inverse_error, _pad, object_to_world], runtime_array: true);
+    check_struct!(r, "Instance", Instance, [world_to_object, blas_root, inverse_error, object, _pad, object_to_world], runtime_array: true);
+    check_struct!(r, "AovTexel", AovTexel, [position, depth, normal, distance, albedo, instance, material, _pad], runtime_array: true);
     check_struct!(r, "RayCounters", RayCounters, [primary, shadow, secondary, dropped, truncated, high], runtime_array: true);
     check_struct!(
         r,

@@ -57,7 +57,7 @@ PrimNormals load_normals(uint i) {
 Plane load_plane(uint i) {
     vec4 a = plane_data[2u * i];
     vec4 b = plane_data[2u * i + 1u];
-    return Plane(a.xyz, a.w, floatBitsToUint(b.x), uint[3](0u, 0u, 0u));
+    return Plane(a.xyz, a.w, floatBitsToUint(b.x), 0u, uint[2](0u, 0u));
 }
 
 Material load_material(uint i) {
@@ -108,7 +108,7 @@ float area_light_cdf(uint i) { return area_light_data[4u * i + 2u].w; }
 Instance load_instance(uint i) {
     vec4 d = instance_data[7u * i + 3u];
     return Instance(vec4[3](instance_data[7u * i], instance_data[7u * i + 1u], instance_data[7u * i + 2u]),
-                    floatBitsToUint(d.x), d.y, uint[2](0u, 0u), vec4[3](vec4(0.0), vec4(0.0), vec4(0.0)));
+                    floatBitsToUint(d.x), d.y, 0u, 0u, vec4[3](vec4(0.0), vec4(0.0), vec4(0.0)));
 }
 
 // An object-space point of instance i in world space: M p. `err` (the point's error

@@ -48,3 +48,7 @@ layout(constant_id = 34) const bool HAS_ALPHA_MASK = true;
 layout(constant_id = 35) const bool HAS_VERTEX_COLORS = true;
 // Single-sided materials: back faces are culled in traversal (glTF doubleSided false).
 layout(constant_id = 36) const bool HAS_BACK_FACE_CULLING = true;
+// Auxiliary outputs (lib/aov.glsl): the pixel-centre camera ray's first hit written to
+// binding 12 (depth, normal, albedo, position, ids). A choice of the render, not of the
+// scene: off unless a render asks for AOVs.
+layout(constant_id = 37) const bool AOVS = false;

@@ -66,9 +66,11 @@ vec4 map_lookup(TextureSlot slot, HitUvs h) {
 }
 
 // The material at this hit: textures, vertex colours and the normal map applied to `m`
-// and `s.ns`. `cone` is the ray cone's width at the hit.
-void apply_maps(inout SurfacePoint s, inout Material m, Hit hit, vec3 d, float cone) {
-    if (!HAS_MATERIAL_MAPS || m.maps == 0u || hit.kind != PRIM_TRIANGLE) return;
+// and `s.ns`. `cone` is the ray cone's width at the hit. Returns the base colour at the
+// hit (factor, texture and vertex colour, before a metallic split; the albedo AOV of
+// lib/aov.glsl); shading ignores it.
+vec3 apply_maps(inout SurfacePoint s, inout Material m, Hit hit, vec3 d, float cone) {
+    if (!HAS_MATERIAL_MAPS || m.maps == 0u || hit.kind != PRIM_TRIANGLE) return m.base_color;
     MaterialMaps mm = load_maps(m.maps - 1u);
     bool textured = TEXTURE_COUNT > 0u;
     HitUvs h = textured ? hit_uvs(mm, hit, s.ng, d, cone) : HitUvs(vec2[2](vec2(0.0), vec2(0.0)), float[2](0.0, 0.0));
@@ -127,4 +129,5 @@ void apply_maps(inout SurfacePoint s, inout Material m, Hit hit, vec3 d, float c
             }
         }
     }
+    return base;
 }

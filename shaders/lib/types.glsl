@@ -20,7 +20,7 @@ struct Prim {
     vec3 p1;        // triangle vertex 1, or (radius, 0, 0)
     uint kind;
     vec3 p2;        // triangle vertex 2
-    uint _pad;
+    uint object;    // object id (1-based) of the placement, read by lib/aov.glsl only
 };
 
 struct PrimNormals {
@@ -36,14 +36,16 @@ struct Plane {
     vec3 normal;
     float offset;   // plane: dot(normal, x) == offset
     uint material;
-    uint _pad[3];
+    uint object;    // object id (1-based), read by lib/aov.glsl only
+    uint _pad[2];
 };
 
 struct Instance {
     vec4 world_to_object[3];  // rows of M^-1 (xyz linear part, w translation)
     uint blas_root;           // root node of the mesh's bottom-level BVH
     float inverse_error;      // max |M^-1 M - I| of the two stored matrices
-    uint _pad[2];
+    uint object;              // object id (1-based) of this placement, read by lib/aov.glsl
+    uint _pad;
     vec4 object_to_world[3];  // rows of M
 };
 
@@ -180,6 +182,18 @@ struct RayCounters {
     uint dropped;    // children lost to a full path stack
     uint truncated;  // invocations whose loop-limit probe failed
     uint high[3];    // high words of primary, shadow, secondary (carries)
+};
+
+// The auxiliary outputs of one pixel (src/gpu_types.rs AovTexel; lib/aov.glsl).
+struct AovTexel {
+    vec3 position;   // hit point, flattened scene's coordinates
+    float depth;     // along the camera's viewing axis
+    vec3 normal;     // shading normal, facing the ray
+    float distance;  // along the ray
+    vec3 albedo;     // base colour at the hit
+    uint instance;   // object id, 0 = nothing
+    uint material;   // material index + 1, 0 = nothing
+    uint _pad[3];
 };
 
 // Descriptor set 0. Bindings 0-5 (the scene) are declared in lib/buffers.glsl.

@@ -4,8 +4,9 @@
 //! Per frame:
 //! 1. upload: every scene buffer goes through a host-visible staging buffer into
 //!    device-local memory (one command buffer of copies, then a barrier);
-//! 2. per tile: timestamp → dispatch → timestamp → barrier → copy the tile's output to
-//!    a host-visible readback buffer → barrier → submit, wait on the fence, read;
+//! 2. per tile: timestamp → dispatch → timestamp → barrier → copy the tile's output
+//!    (and its AOVs, when a frame asks for them: [`super::aov`]) to a host-visible
+//!    readback buffer → barrier → submit, wait on the fence, read;
 //! 3. the ray counters (one slot, zeroed before each tile) are read after each tile
 //!    and summed on the host, so their buffer does not grow with the image.
 //!
@@ -30,10 +31,13 @@ use anyhow::{bail, Context, Result};
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
+use super::aov::{AovRequest, Aovs, FileFrame};
 use super::control::{Cancel, Progress};
 use super::specialize::Specialization;
 use super::{frame_constants, Image, RayCounts, RenderSettings, RenderStats, TimingSource};
-use crate::gpu_types::{PrimNormals, PushConstants, QueryHit, QueryRay, RayCounters, TextureQuery};
+use crate::gpu_types::{
+    AovTexel, PrimNormals, PushConstants, QueryHit, QueryRay, RayCounters, TextureQuery,
+};
 use crate::scene::flatten::FlatScene;
 use crate::vk::texture::{self, GpuSampler, GpuTexture};
 use crate::vk::{
@@ -413,7 +417,11 @@ impl GpuRenderer {
         }
         let mut types = BINDING_TYPES.to_vec();
         let spirv = match kernel {
-            Kernel::Trace => TRACE_SPV,
+            Kernel::Trace => {
+                // Binding 12: the tile's AOVs (lib/aov.glsl).
+                types.push(vk::DescriptorType::STORAGE_BUFFER);
+                TRACE_SPV
+            }
             Kernel::Rays => {
                 types.extend([vk::DescriptorType::STORAGE_BUFFER; 2]);
                 RAYS_SPV
@@ -920,7 +928,7 @@ impl GpuRenderer {
         let t0 = Instant::now();
         let (buffers, left_out) = self.upload_scene(&cmds, scene, &spec)?;
         Ok(UploadedScene {
-            buffers,
+            buffers: Box::new(buffers),
             left_out,
             spec,
             spp: s.spp,
@@ -938,6 +946,36 @@ impl GpuRenderer {
         s: &RenderSettings,
         uploaded: &UploadedScene,
     ) -> Result<(Image, RenderStats, GpuReport)> {
+        let (image, _, stats, report) = self.render_uploaded_with_aovs(scene, s, uploaded, None)?;
+        Ok((image, stats, report))
+    }
+
+    /// Uploads and renders `scene` as [`render`](Self::render) does, with the
+    /// auxiliary outputs `aovs` asks for (see [`super::aov`]; `None`: none, and the
+    /// pipeline without the AOV code).
+    pub fn render_with_aovs(
+        &self,
+        scene: &FlatScene,
+        s: &RenderSettings,
+        aovs: Option<&AovRequest>,
+    ) -> Result<(Image, Option<Aovs>, RenderStats, GpuReport)> {
+        frame_constants(scene, s)?;
+        super::check_host_memory(s, super::GPU_BYTES_PER_PIXEL, "the rendered image")?;
+        let uploaded = self.upload(scene, s)?;
+        self.render_uploaded_with_aovs(scene, s, &uploaded, aovs)
+    }
+
+    /// As [`render_uploaded`](Self::render_uploaded), with the auxiliary outputs `aovs`
+    /// asks for: the pipeline is the uploaded one with the `AOVS` constant on, and each
+    /// tile's AOVs come back beside its pixels (they need no upload of their own: the
+    /// object ids live in the scene's records). The AOV rays are not in the ray counts.
+    pub fn render_uploaded_with_aovs(
+        &self,
+        scene: &FlatScene,
+        s: &RenderSettings,
+        uploaded: &UploadedScene,
+        aovs: Option<&AovRequest>,
+    ) -> Result<(Image, Option<Aovs>, RenderStats, GpuReport)> {
         let base = frame_constants(scene, s)?;
         super::check_host_memory(s, super::GPU_BYTES_PER_PIXEL, "the rendered image")?;
         self.cancel.check()?;
@@ -951,6 +989,7 @@ impl GpuRenderer {
         // of the camera). Jitter and the path stack were specialised to the upload's
         // spp and depth, which must therefore be these.
         spec.orthographic = scene.features.orthographic;
+        spec.aovs = aovs.is_some();
         if (s.spp > 1, s.max_depth) != (uploaded.spp > 1, uploaded.max_depth) {
             bail!(
                 "internal error: views of an uploaded scene must keep its spp and depth \
@@ -990,6 +1029,30 @@ impl GpuRenderer {
         // it without a barrier). One slot serves every tile: it is read and zeroed
         // after each tile's fence.
         let counter_bytes = std::mem::size_of::<RayCounters>() as u64;
+        // The AOVs take the same path as the pixels, for the same reasons: the shader
+        // writes a device-local buffer, a copy moves each tile to host-visible memory.
+        let aov_buffers = match aovs {
+            None => None,
+            Some(_) => {
+                super::check_host_memory(s, super::aov::AOV_BYTES_PER_PIXEL, "the AOVs")?;
+                let bytes = max_pixels * std::mem::size_of::<AovTexel>() as u64;
+                let device = Buffer::new(
+                    ctx,
+                    "tile AOVs",
+                    bytes,
+                    vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_SRC,
+                    MemoryLocation::GpuOnly,
+                )?;
+                let readback = Buffer::new(
+                    ctx,
+                    "tile AOV readback",
+                    bytes,
+                    vk::BufferUsageFlags::TRANSFER_DST,
+                    MemoryLocation::GpuToCpu,
+                )?;
+                Some((device, readback))
+            }
+        };
         let mut counters = Buffer::new(
             ctx,
             "ray counters",
@@ -1008,6 +1071,13 @@ impl GpuRenderer {
         bindings.extend(scene_buffers.uniform_bindings());
         bindings.push(scene_buffers.part(6));
         bindings.push(scene_buffers.part(7));
+        // Without AOVs the shader never writes binding 12 (the AOVS branch is compiled
+        // out), but Vulkan wants every binding of the layout bound: the placeholder.
+        bindings.push(
+            aov_buffers
+                .as_ref()
+                .map_or(&scene_buffers.placeholder, |b| &b.0),
+        );
         let set = DescriptorSet::new(&pipeline, &bindings)?;
         let detail_set =
             DescriptorSet::with_resources(&pipeline, 1, &scene_buffers.detail_resources())?;
@@ -1024,7 +1094,13 @@ impl GpuRenderer {
             timestamps: timestamps.as_ref(),
             output: &output,
             readback: &readback,
+            aovs: aov_buffers.as_ref().map(|(d, r)| (d, r)),
         };
+        let mut aov_out = match aovs {
+            Some(req) => Some(Aovs::empty(s, req.channels)?),
+            None => None,
+        };
+        let to_file = aovs.map(|req| FileFrame::new(scene, req.frame));
 
         let n_pixels = s.width as usize * s.height as usize;
         let mut pixels = Vec::new();
@@ -1093,6 +1169,20 @@ impl GpuRenderer {
                     pixels[((tile[1] + ty) * s.width + tile[0] + tx) as usize] = [t[0], t[1], t[2]];
                 }
             }
+            if let (Some(out), Some((_, rb)), Some(to_file)) =
+                (aov_out.as_mut(), &aov_buffers, &to_file)
+            {
+                let n = (tile[2] * tile[3]) as usize;
+                let texels: &[AovTexel] =
+                    bytemuck::cast_slice(&rb.read()[..n * std::mem::size_of::<AovTexel>()]);
+                for ty in 0..tile[3] {
+                    for tx in 0..tile[2] {
+                        let t = &texels[(ty * tile[2] + tx) as usize];
+                        out.pixels[((tile[1] + ty) * s.width + tile[0] + tx) as usize] =
+                            to_file.pixel(t);
+                    }
+                }
+            }
             progress.advance(tile[2] as u64 * tile[3] as u64 * s.spp as u64);
         }
         progress.finish();
@@ -1115,6 +1205,7 @@ impl GpuRenderer {
                 height: s.height,
                 pixels,
             },
+            aov_out,
             stats,
             GpuReport {
                 upload_ms,
@@ -1129,7 +1220,9 @@ impl GpuRenderer {
 /// A scene's buffers and textures on the device, uploaded once and rendered from for
 /// every view of it (see [`GpuRenderer::upload`]).
 pub struct UploadedScene {
-    buffers: SceneBuffers,
+    /// Boxed: an uploaded scene is moved around by value (held in an enum by the
+    /// many-view loop), and its buffers are many handles and allocations.
+    buffers: Box<SceneBuffers>,
     left_out: Vec<&'static str>,
     spec: Specialization,
     spp: u32,
@@ -1153,6 +1246,8 @@ struct Frame<'a> {
     timestamps: Option<&'a Timestamps>,
     output: &'a Buffer,
     readback: &'a Buffer,
+    /// The tile's AOVs (binding 12) and their readback buffer, when asked for.
+    aovs: Option<(&'a Buffer, &'a Buffer)>,
 }
 
 impl Frame<'_> {
@@ -1173,6 +1268,7 @@ impl Frame<'_> {
             timestamps: ts,
             output,
             readback,
+            aovs,
         } = *self;
         let bytes = pc.tile[2] as u64 * pc.tile[3] as u64 * 16;
         // SAFETY: recording into a command buffer in the recording state; every handle is
@@ -1258,8 +1354,25 @@ impl Frame<'_> {
                     size: bytes,
                 }],
             );
-            // Copy writes and the counters' atomics → host reads after the fence. The fence
-            // wait alone does not make device writes visible to the host; this barrier does.
+            if let Some((aov, aov_readback)) = aovs {
+                // The first pass wrote the AOVs; the barrier above (a global memory
+                // barrier: every buffer's shader writes → transfer reads) covers them too.
+                d.cmd_copy_buffer(
+                    cmd,
+                    aov.raw,
+                    aov_readback.raw,
+                    &[vk::BufferCopy {
+                        src_offset: 0,
+                        dst_offset: 0,
+                        size: pc.tile[2] as u64
+                            * pc.tile[3] as u64
+                            * std::mem::size_of::<AovTexel>() as u64,
+                    }],
+                );
+            }
+            // Copy writes (pixels, AOVs) and the counters' atomics → host reads after the
+            // fence. The fence wait alone does not make device writes visible to the host;
+            // this barrier does.
             let to_host = [vk::MemoryBarrier::default()
                 .src_access_mask(vk::AccessFlags::TRANSFER_WRITE | vk::AccessFlags::SHADER_WRITE)
                 .dst_access_mask(vk::AccessFlags::HOST_READ)];

@@ -1,6 +1,7 @@
 //! Rendering: the settings and results shared by the GPU path ([`gpu`]) and the CPU
 //! reference ([`cpu`]). Both consume a [`FlatScene`] plus one [`PushConstants`] block
 //! built here, so they see exactly the same inputs.
+pub mod aov;
 pub mod control;
 pub mod cpu;
 pub mod gpu;

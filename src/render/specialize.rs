@@ -61,6 +61,10 @@ pub struct Specialization {
     pub vertex_colors: bool,
     /// Back-face culling of single-sided materials in traversal (36).
     pub back_face_culling: bool,
+    /// Auxiliary outputs (37; `render::aov`): a choice of the render, not of the scene,
+    /// so off in [`for_scene`](Self::for_scene) and [`full`](Self::full) alike; the
+    /// renderer turns it on for a frame that asks for AOVs.
+    pub aovs: bool,
 }
 
 /// Path-stack entries for glass at `max_depth`: a depth-first walk keeps at most one
@@ -116,6 +120,7 @@ impl Specialization {
             alpha_mask: f.alpha_mask,
             vertex_colors: f.vertex_colors && f.material_maps,
             back_face_culling: f.back_face_culling && f.triangles,
+            aovs: false,
         }
     }
 
@@ -168,6 +173,7 @@ impl Specialization {
             b(self.alpha_mask),
             b(self.vertex_colors),
             b(self.back_face_culling),
+            b(self.aovs),
         ]
     }
 
@@ -215,6 +221,7 @@ impl Specialization {
         skip(self.alpha_mask, "alpha cut-out tests");
         skip(self.vertex_colors, "vertex colours");
         skip(self.back_face_culling, "back-face culling");
+        skip(self.aovs, "auxiliary outputs (AOVs)");
         out
     }
 }

@@ -131,9 +131,11 @@ impl Attrs {
     }
 }
 
-/// Appends a mesh's triangles (with their shading normals and bounds).
+/// Appends a mesh's triangles (with their shading normals and bounds), each marked
+/// with `object` (see [`gt::Prim::object`]).
 fn push_mesh(
     mesh: &super::Mesh,
+    object: u32,
     prims: &mut Vec<gt::Prim>,
     normals: &mut Vec<gt::PrimNormals>,
     bounds: &mut Vec<Aabb>,
@@ -148,7 +150,7 @@ fn push_mesh(
             p2: c.to_array(),
             material: mesh.material,
             kind: gt::PRIM_TRIANGLE,
-            _pad: 0,
+            object,
         });
         let n = match &mesh.normals {
             Some(n) => tri.map(|i| n[i as usize].normalize_or_zero().to_array()),
@@ -161,6 +163,49 @@ fn push_mesh(
             ..Default::default()
         });
         bounds.push(Aabb::from_points(&[a, b, c]));
+    }
+}
+
+/// The first object id of each kind of placement, in the order of [`Scene::object`]:
+/// world-space meshes, the placements of instanced meshes (mesh by mesh, transform by
+/// transform), spheres, planes; ids start at 1 (0 is "nothing").
+struct ObjectIds {
+    /// First id of each instanced mesh's placements.
+    instanced: Vec<u32>,
+    spheres: u32,
+    planes: u32,
+}
+
+impl ObjectIds {
+    fn of(scene: &Scene) -> ObjectIds {
+        let mut next = 1 + scene.meshes.len() as u32;
+        let instanced = scene
+            .instanced
+            .iter()
+            .map(|i| {
+                let first = next;
+                next += i.transforms.len() as u32;
+                first
+            })
+            .collect();
+        let spheres = next;
+        ObjectIds {
+            instanced,
+            spheres,
+            planes: spheres + scene.spheres.len() as u32,
+        }
+    }
+    fn mesh(&self, k: usize) -> u32 {
+        1 + k as u32
+    }
+    fn instance(&self, mesh: usize, transform: usize) -> u32 {
+        self.instanced[mesh] + transform as u32
+    }
+    fn sphere(&self, k: usize) -> u32 {
+        self.spheres + k as u32
+    }
+    fn plane(&self, k: usize) -> u32 {
+        self.planes + k as u32
     }
 }
 
@@ -249,15 +294,19 @@ impl FlatScene {
         let mut normals = Vec::with_capacity(prims.capacity());
         let mut bounds = Vec::with_capacity(prims.capacity());
         let mut attrs = Attrs::like(&features);
-        for mesh in &scene.meshes {
-            push_mesh(mesh, &mut prims, &mut normals, &mut bounds, &mut attrs);
+        // Object ids (the `instance` AOV) in the order of [`Scene::object`].
+        let ids = ObjectIds::of(scene);
+        for (k, mesh) in scene.meshes.iter().enumerate() {
+            let id = ids.mesh(k);
+            push_mesh(mesh, id, &mut prims, &mut normals, &mut bounds, &mut attrs);
         }
-        for s in &scene.spheres {
+        for (k, s) in scene.spheres.iter().enumerate() {
             prims.push(gt::Prim {
                 p0: s.center.to_array(),
                 p1: [s.radius, 0.0, 0.0],
                 material: s.material,
                 kind: gt::PRIM_SPHERE,
+                object: ids.sphere(k),
                 ..Default::default()
             });
             normals.push(gt::PrimNormals::default());
@@ -272,20 +321,22 @@ impl FlatScene {
         // world-space box.
         let mut blases = Vec::new();
         let mut instances = Vec::new();
-        for inst in scene
+        for (k, inst) in scene
             .instanced
             .iter()
-            .filter(|i| !i.mesh.indices.is_empty() && !i.transforms.is_empty())
+            .enumerate()
+            .filter(|(_, i)| !i.mesh.indices.is_empty() && !i.transforms.is_empty())
         {
             let (mut p, mut n, mut b) = (Vec::new(), Vec::new(), Vec::new());
             let mut a = Attrs::like(&features);
-            push_mesh(&inst.mesh, &mut p, &mut n, &mut b, &mut a);
+            // Shared by every placement: the instance records hold the object ids.
+            push_mesh(&inst.mesh, 0, &mut p, &mut n, &mut b, &mut a);
             let blas = bvh::build(&b, BuildOptions::default());
             let root = Aabb {
                 min: blas.nodes[0].bmin.into(),
                 max: blas.nodes[0].bmax.into(),
             };
-            for m in &inst.transforms {
+            for (j, m) in inst.transforms.iter().enumerate() {
                 let corners: Vec<Vec3> = (0..8)
                     .map(|k| {
                         let c = Vec3::new(
@@ -307,7 +358,7 @@ impl FlatScene {
                 let inv = m.inverse();
                 let rows = [inv.row(0), inv.row(1), inv.row(2)].map(|r| r.to_array());
                 let fwd = [m.row(0), m.row(1), m.row(2)].map(|r| r.to_array());
-                instances.push((blases.len(), rows, fwd));
+                instances.push((blases.len(), rows, fwd, ids.instance(k, j)));
             }
             blases.push((blas, p, n, a));
         }
@@ -350,11 +401,12 @@ impl FlatScene {
         stats.build_ms += blas_stats.map_or(0.0, |b| b.build_ms);
         let instances = instances
             .into_iter()
-            .map(|(k, rows, fwd)| gt::Instance {
+            .map(|(k, rows, fwd, object)| gt::Instance {
                 world_to_object: rows,
                 blas_root: blas_roots[k],
                 inverse_error: inverse_error(&rows, &fwd),
-                _pad: [0; 2],
+                object,
+                _pad: 0,
                 object_to_world: fwd,
             })
             .collect();
@@ -366,13 +418,15 @@ impl FlatScene {
         let planes = scene
             .planes
             .iter()
-            .map(|p| {
+            .enumerate()
+            .map(|(k, p)| {
                 let n = p.normal.normalize();
                 gt::Plane {
                     normal: n.to_array(),
                     offset: n.dot(p.point),
                     material: p.material,
-                    _pad: [0; 3],
+                    object: ids.plane(k),
+                    _pad: [0; 2],
                 }
             })
             .collect();

@@ -173,6 +173,19 @@ pub struct InstancedMesh {
     pub transforms: Vec<glam::Mat4>,
 }
 
+/// One placed object of a [`Scene`], by index (see [`Scene::object`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ObjectRef {
+    /// `Scene::meshes[i]`.
+    Mesh(usize),
+    /// `Scene::instanced[mesh]` placed by its `transforms[transform]`.
+    Instance { mesh: usize, transform: usize },
+    /// `Scene::spheres[i]`.
+    Sphere(usize),
+    /// `Scene::planes[i]`.
+    Plane(usize),
+}
+
 #[derive(Clone, Copy, Debug)]
 pub struct Sphere {
     pub center: Vec3,
@@ -265,6 +278,30 @@ impl Scene {
                 .iter()
                 .map(|i| i.mesh.indices.len())
                 .sum::<usize>()
+    }
+
+    /// The placement an object id names (the `instance` AOV, `render::aov`): ids count
+    /// from 1 over the world-space meshes, then the placements of the instanced meshes
+    /// (mesh by mesh, transform by transform), then the spheres, then the planes. 0
+    /// and ids past the last object name nothing. [`Scene::without_instancing`] keeps
+    /// every id.
+    pub fn object(&self, id: u32) -> Option<ObjectRef> {
+        let mut k = (id as usize).checked_sub(1)?;
+        if k < self.meshes.len() {
+            return Some(ObjectRef::Mesh(k));
+        }
+        k -= self.meshes.len();
+        for (mesh, inst) in self.instanced.iter().enumerate() {
+            if k < inst.transforms.len() {
+                return Some(ObjectRef::Instance { mesh, transform: k });
+            }
+            k -= inst.transforms.len();
+        }
+        if k < self.spheres.len() {
+            return Some(ObjectRef::Sphere(k));
+        }
+        k -= self.spheres.len();
+        (k < self.planes.len()).then_some(ObjectRef::Plane(k))
     }
 
     /// The same scene with every instance transformed into a world-space mesh (what a

@@ -123,7 +123,9 @@ pub fn alpha_passes(scene: &FlatScene, prim: u32, material: u32, u: R, v: R) -> 
 }
 
 /// The material at this hit: textures, vertex colours and the normal map applied to
-/// `m` and `s.ns`. `cone` is the ray cone's width at the hit.
+/// `m` and `s.ns`. `cone` is the ray cone's width at the hit. Returns the base colour
+/// at the hit (factor × texture × vertex colour, before a metallic split: the albedo
+/// AOV); shading ignores it.
 pub fn apply_maps(
     scene: &FlatScene,
     s: &mut SurfacePoint,
@@ -131,9 +133,9 @@ pub fn apply_maps(
     hit: &Hit,
     d: V3,
     cone: R,
-) {
+) -> [f32; 3] {
     if m.maps == 0 || hit.kind != gt::PRIM_TRIANGLE {
-        return;
+        return m.base_color;
     }
     let mm = scene.material_maps[m.maps as usize - 1];
     let textured = !scene.texcoords.is_empty();
@@ -225,4 +227,5 @@ pub fn apply_maps(
             }
         }
     }
+    base
 }

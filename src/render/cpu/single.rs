@@ -3,6 +3,8 @@
 #[path = "float_f32.rs"]
 pub mod float;
 
+#[path = "aov.rs"]
+pub mod aov;
 #[path = "area.rs"]
 pub mod area;
 #[path = "brdf.rs"]
