@@ -318,6 +318,21 @@ fn gltf_options(a: &RenderArgs, pick: &views_cmd::CameraPick) -> GltfOptions {
     }
 }
 
+/// The options that only a glTF file has a use for are refused on a built-in scene.
+fn check_gltf_only_flags(a: &RenderArgs) -> Result<()> {
+    if a.scene.as_deref().is_none_or(|s| s.starts_with("builtin:"))
+        && (a.scene_index.is_some()
+            || a.camera.is_some()
+            || a.headlight
+            || !a.asset_root.is_empty())
+    {
+        bail!(
+            "--scene-index, --camera, --headlight and --asset-root apply to glTF files, not to built-in scenes"
+        );
+    }
+    Ok(())
+}
+
 /// `--exposure` is a finite number of stops in [-64, 64].
 fn check_exposure(exposure: f32) -> Result<()> {
     if !exposure.is_finite() || exposure.abs() > 64.0 {
@@ -369,16 +384,7 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         ..
     } = input;
     let aov_request = aov_set.map(|set| AovRequest::new(set, world_frame));
-    if a.scene.as_deref().is_none_or(|s| s.starts_with("builtin:"))
-        && (a.scene_index.is_some()
-            || a.camera.is_some()
-            || a.headlight
-            || !a.asset_root.is_empty())
-    {
-        bail!(
-            "--scene-index, --camera, --headlight and --asset-root apply to glTF files, not to built-in scenes"
-        );
-    }
+    check_gltf_only_flags(a)?;
     for w in &warnings {
         eprintln!("warning: {w}");
     }
@@ -911,11 +917,22 @@ fn interrupted(e: &anyhow::Error) -> bool {
 
 /// Fails when validation was on and the layer reported anything (after teardown).
 pub fn check_validation(messages: &ashray::vk::Messages, validate: bool) -> Result<()> {
-    let n = messages.lock().map(|m| m.len()).unwrap_or(0);
+    check_validation_since(messages, 0, validate).map(|_| ())
+}
+
+/// As [`check_validation`], counting only the messages after the first `seen`; returns
+/// how many messages there are in all (the `seen` of the next check).
+pub fn check_validation_since(
+    messages: &ashray::vk::Messages,
+    seen: usize,
+    validate: bool,
+) -> Result<usize> {
+    let total = messages.lock().map(|m| m.len()).unwrap_or(0);
+    let n = total.saturating_sub(seen);
     if validate && n > 0 {
         bail!("the validation layer reported {n} message(s) (printed above)");
     }
-    Ok(())
+    Ok(total)
 }
 
 pub fn context_for(dev: &DeviceArgs) -> Result<std::sync::Arc<VulkanContext>> {

@@ -196,23 +196,14 @@ impl Shared {
         Ok(self.renderer.as_mut().expect("created above"))
     }
 
-    /// Validation messages after the first `seen`, with their count.
-    fn new_messages(messages: &ashray::vk::Messages, seen: usize) -> Vec<String> {
-        messages
-            .lock()
-            .map(|m| m.iter().skip(seen).cloned().collect())
-            .unwrap_or_default()
-    }
-
     /// Fails if the validation layer reported anything since the last check.
     fn check_validation(&mut self, validate: bool) -> Result<()> {
-        let Some(r) = &self.renderer else {
-            return Ok(());
-        };
-        let new = Self::new_messages(&r.context().messages(), self.messages_seen);
-        self.messages_seen += new.len();
-        if validate && !new.is_empty() {
-            bail!("{} validation message(s):\n{}", new.len(), new.join("\n"));
+        if let Some(r) = &self.renderer {
+            self.messages_seen = crate::check_validation_since(
+                &r.context().messages(),
+                self.messages_seen,
+                validate,
+            )?;
         }
         Ok(())
     }
@@ -225,11 +216,7 @@ impl Shared {
         };
         let messages = r.context().messages();
         drop(r);
-        let new = Self::new_messages(&messages, self.messages_seen);
-        if validate && !new.is_empty() {
-            bail!("{} validation message(s):\n{}", new.len(), new.join("\n"));
-        }
-        Ok(())
+        crate::check_validation_since(&messages, self.messages_seen, validate).map(|_| ())
     }
 }
 
@@ -251,15 +238,7 @@ pub fn render_views_with(
     cancel: &ashray::render::control::Cancel,
 ) -> Result<()> {
     let scene_arg = a.scene.as_deref();
-    let is_builtin = scene_arg.is_none_or(|s| s.starts_with("builtin:"));
-    if is_builtin
-        && (a.scene_index.is_some()
-            || a.camera.is_some()
-            || a.headlight
-            || !a.asset_root.is_empty())
-    {
-        bail!("--scene-index, --camera, --headlight and --asset-root apply to glTF files, not to built-in scenes");
-    }
+    crate::check_gltf_only_flags(a)?;
     crate::check_exposure(a.exposure)?;
     let Input {
         scene,

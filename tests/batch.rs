@@ -186,6 +186,44 @@ fn two_markers(dir: &Path) -> (PathBuf, [[f64; 3]; 2]) {
     (path, centres)
 }
 
+/// The pixel a scene point `c` projects to in frame `fr` of transforms.json `t`:
+/// through the inverse of `transform_matrix` (camera-to-world, 4 rows, OpenGL axes) and
+/// the pinhole intrinsics (`fl_x`, `fl_y`, `cx`, `cy`, image y down).
+fn project(t: &serde_json::Value, fr: &serde_json::Value, c: [f64; 3]) -> (f64, f64) {
+    let f = |k: &str| t[k].as_f64().unwrap();
+    let rows: Vec<Vec<f64>> = serde_json::from_value(fr["transform_matrix"].clone()).unwrap();
+    let m = glam::DMat4::from_cols_array_2d(&std::array::from_fn(|i| {
+        std::array::from_fn(|j| rows[i][j])
+    }))
+    .transpose();
+    let p = m.inverse().transform_point3(glam::DVec3::from(c));
+    assert!(p.z < 0.0, "the point is behind the camera: {p}");
+    (
+        f("cx") + f("fl_x") * p.x / -p.z,
+        f("cy") - f("fl_y") * p.y / -p.z,
+    )
+}
+
+/// The centroid of marker `k`'s pixels (marker 0 red, marker 1 green: its channel
+/// bright, the other dark), pixel centres at half-integers; `None` when fewer than 4
+/// pixels show it.
+fn marker_centroid(img: &image::RgbImage, k: usize) -> Option<(f64, f64)> {
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+    for (x, y, px) in img.enumerate_pixels() {
+        let (on, off) = if k == 0 {
+            (px[0], px[1])
+        } else {
+            (px[1], px[0])
+        };
+        if on > 128 && off < 64 {
+            sx += x as f64 + 0.5;
+            sy += y as f64 + 0.5;
+            n += 1.0;
+        }
+    }
+    (n >= 4.0).then(|| (sx / n, sy / n))
+}
+
 /// The conventions of transforms.json end to end: each marker's centre, taken through
 /// the inverse of `transform_matrix` (camera-to-world, OpenGL axes) and the pinhole
 /// intrinsics (`fl_x`, `fl_y`, `cx`, `cy`, image y down), lands on the centroid of the
@@ -209,40 +247,18 @@ fn transforms_json_projects_scene_points_onto_their_pixels() {
         serde_json::from_str(&std::fs::read_to_string(d.join("out/transforms.json")).unwrap())
             .unwrap();
     let f = |k: &str| t[k].as_f64().unwrap();
-    let (fl_x, fl_y, cx, cy) = (f("fl_x"), f("fl_y"), f("cx"), f("cy"));
+    let fl_x = f("fl_x");
     assert_eq!((t["w"].as_u64(), t["h"].as_u64()), (Some(160), Some(120)));
     // camera_angle_x is the horizontal field of view of the same pinhole.
     assert!((2.0 * (0.5 * 160.0 / fl_x).atan() - f("camera_angle_x")).abs() < 1e-9);
     let frames = t["frames"].as_array().unwrap();
     assert_eq!(frames.len(), 10);
     for fr in frames {
-        let rows: Vec<Vec<f64>> = serde_json::from_value(fr["transform_matrix"].clone()).unwrap();
-        let m = glam::DMat4::from_cols_array_2d(&std::array::from_fn(|i| {
-            std::array::from_fn(|j| rows[i][j])
-        }))
-        .transpose();
-        let w2c = m.inverse();
         let img = pixels(&d.join("out").join(fr["file_path"].as_str().unwrap()));
         for (k, c) in centres.iter().enumerate() {
-            let p = w2c.transform_point3(glam::DVec3::from(*c));
-            assert!(p.z < 0.0, "the marker is behind the camera: {p}");
-            let want = (cx + fl_x * p.x / -p.z, cy - fl_y * p.y / -p.z);
-            // The marker's pixels: its colour channel bright, the others dark.
-            let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
-            for (x, y, px) in img.enumerate_pixels() {
-                let (on, off) = if k == 0 {
-                    (px[0], px[1])
-                } else {
-                    (px[1], px[0])
-                };
-                if on > 128 && off < 64 {
-                    sx += x as f64 + 0.5;
-                    sy += y as f64 + 0.5;
-                    n += 1.0;
-                }
-            }
-            assert!(n >= 4.0, "{}: marker {k} not seen", fr["file_path"]);
-            let got = (sx / n, sy / n);
+            let want = project(&t, fr, *c);
+            let got = marker_centroid(&img, k)
+                .unwrap_or_else(|| panic!("{}: marker {k} not seen", fr["file_path"]));
             let err = ((got.0 - want.0).powi(2) + (got.1 - want.1).powi(2)).sqrt();
             assert!(
                 err < 1.0,
@@ -634,16 +650,9 @@ fn animation_frames_show_the_interpolated_pose() {
     let t: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("anim/transforms.json")).unwrap())
             .unwrap();
-    let f = |k: &str| t[k].as_f64().unwrap();
-    let (fl_x, fl_y, cx, cy) = (f("fl_x"), f("fl_y"), f("cx"), f("cy"));
     for (k, fr) in t["frames"].as_array().unwrap().iter().enumerate() {
         let time = fr["time"].as_f64().unwrap();
         assert!((time - (1.0 + 0.5 * k as f64)).abs() < 1e-6, "{time}");
-        let rows: Vec<Vec<f64>> = serde_json::from_value(fr["transform_matrix"].clone()).unwrap();
-        let m = glam::DMat4::from_cols_array_2d(&std::array::from_fn(|i| {
-            std::array::from_fn(|j| rows[i][j])
-        }))
-        .transpose();
         let img = pixels(&d.join("anim").join(fr["file_path"].as_str().unwrap()));
         let shift = -0.8 * (time - 1.0) / 2.0;
         for (marker, c) in centres.iter().enumerate() {
@@ -652,23 +661,10 @@ fn animation_frames_show_the_interpolated_pose() {
             } else {
                 *c
             };
-            let p = m.inverse().transform_point3(glam::DVec3::from(c));
-            let want = (cx + fl_x * p.x / -p.z, cy - fl_y * p.y / -p.z);
-            let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
-            for (x, y, px) in img.enumerate_pixels() {
-                let (on, off) = if marker == 0 {
-                    (px[0], px[1])
-                } else {
-                    (px[1], px[0])
-                };
-                if on > 128 && off < 64 {
-                    sx += x as f64 + 0.5;
-                    sy += y as f64 + 0.5;
-                    n += 1.0;
-                }
-            }
-            assert!(n >= 4.0, "frame {k}: marker {marker} not seen");
-            let err = ((sx / n - want.0).powi(2) + (sy / n - want.1).powi(2)).sqrt();
+            let want = project(&t, fr, c);
+            let got = marker_centroid(&img, marker)
+                .unwrap_or_else(|| panic!("frame {k}: marker {marker} not seen"));
+            let err = ((got.0 - want.0).powi(2) + (got.1 - want.1).powi(2)).sqrt();
             assert!(
                 err < 1.0,
                 "frame {k}: marker {marker} {err:.2} px from {want:?}"
