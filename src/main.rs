@@ -315,6 +315,7 @@ fn gltf_options(a: &RenderArgs, pick: &views_cmd::CameraPick) -> GltfOptions {
         animation: a.animation,
         frames_follow: a.fps.is_some() || a.frames.is_some() || !a.times.is_empty(),
         world: None,
+        reuse_textures: None,
     }
 }
 

@@ -23,7 +23,7 @@ use ashray::batch::views::{self, Orbit};
 use ashray::batch::View;
 use ashray::render::gpu::{GpuRenderer, UploadedScene};
 use ashray::render::{self, RenderSettings};
-use ashray::scene::flatten::FlatScene;
+use ashray::scene::flatten::{FlatScene, Reposed};
 use ashray::scene::Camera;
 
 use crate::{Input, RenderArgs};
@@ -540,6 +540,12 @@ pub fn render_views_with(
     // The camera each job was rendered with (a moving camera differs from its rest pose).
     let mut rendered_cameras: std::collections::HashMap<usize, Camera> = Default::default();
     let mut frame_scene = (scene.camera, cameras.clone());
+    // Frames whose top-level BVH was refitted, and those flattened anew (the first,
+    // and any that `repose` refused, with its reasons).
+    let (mut frames_refitted, mut frames_built) = (0usize, 0usize);
+    // Their time: BVH builds; reposing, refits and in-place updates.
+    let (mut build_ms, mut refit_ms) = (0.0f64, 0.0f64);
+    let mut rebuild_reasons = std::collections::BTreeSet::new();
     for j in &todo {
         let start = Instant::now();
         let s = RenderSettings {
@@ -547,22 +553,51 @@ pub fn render_views_with(
             height: j.height,
             ..base
         };
-        // A new frame: the scene is loaded at its time, flattened and uploaded again.
+        // A new frame: the scene is loaded at its time. After the first frame only
+        // placements, lights and cameras move (an animated mesh is instanced), so the
+        // flat scene is reposed, its top-level BVH refitted and the device's copy
+        // updated in place; anything else is flattened and uploaded anew.
         if let Some((number, time)) = j.frame.filter(|_| j.frame != loaded) {
             let mut opts = crate::gltf_options(a, pick);
             opts.time = Some(time);
             opts.world = Some(frame);
+            // The textures do not move: the previous frame's are taken, not decoded.
+            opts.reuse_textures = Some(flat.textures.clone());
+            let first_frame = loaded.is_none();
             let next = crate::load_input(scene_arg, &opts)
-                .and_then(|i| Ok((FlatScene::from_scene(&i.scene)?, i)))
+                .and_then(|i| {
+                    let t0 = Instant::now();
+                    let refitted = !first_frame
+                        && match flat.repose(&i.scene)? {
+                            Reposed::Refitted => renderer.update_upload(&flat),
+                            Reposed::Rebuild(why) => {
+                                rebuild_reasons.insert(why);
+                                false
+                            }
+                        };
+                    if refitted {
+                        refit_ms += t0.elapsed().as_secs_f64() * 1e3;
+                    } else {
+                        flat = FlatScene::from_scene(&i.scene)?;
+                        build_ms += flat.bvh_stats.build_ms;
+                        renderer.forget_upload();
+                    }
+                    Ok((refitted, i))
+                })
                 .with_context(|| format!("frame {number} (t = {time} s)"));
             match next {
-                Ok((f, i)) => {
-                    flat = f;
+                Ok((refitted, i)) => {
+                    if refitted {
+                        frames_refitted += 1;
+                    } else {
+                        frames_built += 1;
+                    }
                     frame_scene = (i.scene.camera, i.cameras);
-                    renderer.forget_upload();
                     loaded = j.frame;
                 }
                 Err(e) => {
+                    // `flat` may be half reposed: the next frame is flattened anew.
+                    loaded = None;
                     let msg = format!("{e:#}");
                     eprintln!("error: {msg}");
                     failed.push((j.index, msg));
@@ -712,6 +747,11 @@ pub fn render_views_with(
                 "wall_s": wall_s,
                 "views_per_s": views_per_s,
                 "upload_ms": upload_ms,
+                "frames_refitted": frames_refitted,
+                "frames_built": frames_built,
+                "frames_build_ms": build_ms,
+                "frames_refit_ms": refit_ms,
+                "rebuild_reasons": rebuild_reasons,
                 "device": device,
                 "width": jobs.first().map(|j| j.width),
                 "height": jobs.first().map(|j| j.height),
@@ -724,12 +764,17 @@ pub fn render_views_with(
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         println!(
-            "{}: {done} of {} views rendered in {wall_s:.2} s ({views_per_s:.2} views/s), {} skipped, {} failed{}",
+            "{}: {done} of {} views rendered in {wall_s:.2} s ({views_per_s:.2} views/s), {} skipped, {} failed{}{}",
             scene.name,
             mine.len(),
             skipped.len(),
             failed.len(),
-            if shard == Shard::ALL { String::new() } else { format!(" (shard {}/{} of {total} views)", shard.index, shard.count) }
+            if shard == Shard::ALL { String::new() } else { format!(" (shard {}/{} of {total} views)", shard.index, shard.count) },
+            if frames_refitted + frames_built > 1 {
+                format!("; {frames_built} frame(s) built, {frames_refitted} refitted")
+            } else {
+                String::new()
+            }
         );
     }
     shared.check_validation(a.dev.validate)?;
@@ -815,6 +860,18 @@ impl Renderer<'_> {
     fn forget_upload(&mut self) {
         if let Renderer::Gpu { uploaded, .. } = self {
             *uploaded = None;
+        }
+    }
+
+    /// Brings the uploaded scene (if any) up to date with a reposed `flat` in place;
+    /// `false` when that failed and the scene must be uploaded anew.
+    fn update_upload(&mut self, flat: &FlatScene) -> bool {
+        match self {
+            Renderer::Gpu {
+                r,
+                uploaded: Some(u),
+            } => r.update_uploaded(u, flat).is_ok(),
+            _ => true,
         }
     }
 }

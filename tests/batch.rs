@@ -695,3 +695,112 @@ fn animation_frames_show_the_interpolated_pose() {
         "{stderr}"
     );
 }
+
+/// After the first frame only the animated marker's placement moves: each later frame
+/// refits the top-level BVH and updates the device's buffers in place (the summary
+/// counts them), and every refitted frame is the very image of that time rendered
+/// alone, flattened and uploaded anew (metric: identical PNG pixels). GPU path.
+#[test]
+fn refitted_animation_frames_equal_frames_built_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (scene, _) = animated_markers(d);
+    std::fs::write(
+        d.join("view.json"),
+        r#"{"views": [{"eye": [0.1, 0.0, 3.0], "center": [0.1, 0.0, 0.0], "fov": 50}]}"#,
+    )
+    .unwrap();
+    let common = |cmd: &mut Command| {
+        cmd.arg("render")
+            .arg(&scene)
+            .args(["--width", "96", "--height", "72", "--spp", "2", "--json"])
+            .arg("--views")
+            .arg(d.join("view.json"));
+    };
+    let mut cmd = ashray();
+    common(&mut cmd);
+    let out = cmd
+        .args(["--fps", "2", "-o"])
+        .arg(d.join("run/f_#.png"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["rendered"], 5, "{summary}");
+    assert_eq!(summary["frames_built"], 1, "{summary}");
+    assert_eq!(summary["frames_refitted"], 4, "{summary}");
+    for (k, t) in ["1.5", "2.5", "3"].iter().enumerate() {
+        let frame = [1, 3, 4][k];
+        let mut cmd = ashray();
+        common(&mut cmd);
+        let out = cmd
+            .args(["--times", t, "-o"])
+            .arg(d.join(format!("alone_{frame}.png")))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let alone: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(alone["frames_built"], 1, "{alone}");
+        let a = pixels(&d.join(format!("run/f_{frame}.png")));
+        let b = pixels(&d.join(format!("alone_{frame}.png")));
+        let differing = a.pixels().zip(b.pixels()).filter(|(x, y)| x != y).count();
+        assert_eq!(
+            differing, 0,
+            "frame {frame} (t = {t} s): {differing} pixels differ"
+        );
+    }
+    // The frames do show motion.
+    assert_ne!(
+        pixels(&d.join("run/f_0.png")),
+        pixels(&d.join("run/f_4.png"))
+    );
+
+    // A real model with textures: CesiumMilkTruck's wheels turn (rotation channels
+    // under a parent node). Later frames reuse the first frame's decoded textures and
+    // refit; frame 6 of each of two orbit views (t = 0.25 s at 24 fps) equals that
+    // time rendered alone, byte for byte. (At this size the turned wheels look alike:
+    // the motion itself is shown by the markers above.)
+    let truck = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/assets/gltf/CesiumMilkTruck/glTF-Binary/CesiumMilkTruck.glb");
+    let truck_run = |frames: &[&str], out: &str| -> serde_json::Value {
+        let out = ashray()
+            .arg("render")
+            .arg(&truck)
+            .args([
+                "--orbit", "2", "--width", "64", "--height", "48", "--spp", "1",
+            ])
+            .args(frames)
+            .args(["--json", "-o"])
+            .arg(d.join(out))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let run = truck_run(&["--frames", "0..6"], "truck/f_###.png");
+    assert_eq!(
+        (&run["frames_built"], &run["frames_refitted"]),
+        (&serde_json::json!(1), &serde_json::json!(6)),
+        "{run}"
+    );
+    truck_run(&["--times", "0.25"], "truck/alone_#.png");
+    for (frame, alone) in [("f_012.png", "alone_0.png"), ("f_013.png", "alone_1.png")] {
+        let (a, b) = (d.join("truck").join(frame), d.join("truck").join(alone));
+        assert_eq!(
+            std::fs::read(&a).unwrap(),
+            std::fs::read(&b).unwrap(),
+            "{} differs from {}",
+            a.display(),
+            b.display()
+        );
+    }
+}

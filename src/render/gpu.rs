@@ -955,7 +955,18 @@ impl GpuRenderer {
         let cmds = Commands::new(&self.ctx)?;
         let t0 = Instant::now();
         let (buffers, left_out) = self.upload_scene(&cmds, scene, &spec)?;
+        let sizes = [
+            std::mem::size_of_val(scene.nodes.as_slice()),
+            0,
+            0,
+            0,
+            0,
+            std::mem::size_of_val(scene.lights.as_slice()),
+            std::mem::size_of_val(scene.instances.as_slice()),
+            std::mem::size_of_val(scene.area_lights.as_slice()),
+        ];
         Ok(UploadedScene {
+            sizes,
             buffers: Box::new(buffers),
             left_out,
             spec,
@@ -976,6 +987,80 @@ impl GpuRenderer {
     ) -> Result<(Image, RenderStats, GpuReport)> {
         let (image, _, stats, report) = self.render_uploaded_with_aovs(scene, s, uploaded, None)?;
         Ok((image, stats, report))
+    }
+
+    /// Writes what [`FlatScene::repose`] changed (the BVH nodes, lights, instance
+    /// records and area lights) into the buffers of `uploaded`, in place: the other
+    /// buffers and the textures stay on the device, so a new animation frame costs a
+    /// few small copies rather than a whole upload. The reposed scene has the same
+    /// number of each as the uploaded one (`repose` asks for a rebuild otherwise);
+    /// a size that differs is an error, and the caller uploads anew. Returns the
+    /// milliseconds the update took.
+    pub fn update_uploaded(&self, uploaded: &UploadedScene, scene: &FlatScene) -> Result<f64> {
+        self.cancel.check()?;
+        let t0 = Instant::now();
+        // Part indices of `upload_scene`'s list.
+        let changed: [(usize, &[u8]); 4] = [
+            (0, bytemuck::cast_slice(&scene.nodes)),
+            (5, bytemuck::cast_slice(&scene.lights)),
+            (6, bytemuck::cast_slice(&scene.instances)),
+            (7, bytemuck::cast_slice(&scene.area_lights)),
+        ];
+        let b = &uploaded.buffers;
+        let mut copies = Vec::new();
+        for (part, bytes) in changed {
+            let Some(i) = b.slots[part] else {
+                // Not uploaded: the specialised shader does not read it.
+                continue;
+            };
+            let dst = &b.buffers[i];
+            if bytes.len() as u64 > dst.size || uploaded.sizes[part] != bytes.len() {
+                bail!("the reposed scene's buffer {part} changed size: upload it anew");
+            }
+            if bytes.is_empty() {
+                continue;
+            }
+            let mut src = Buffer::new(
+                &self.ctx,
+                "repose staging",
+                bytes.len() as u64,
+                vk::BufferUsageFlags::TRANSFER_SRC,
+                MemoryLocation::CpuToGpu,
+            )?;
+            src.write(bytes);
+            copies.push((src, dst.raw, bytes.len() as u64));
+        }
+        let cmds = Commands::new(&self.ctx)?;
+        cmds.run(|d, cmd| {
+            // The renders that read these buffers before have finished (each waits for
+            // its fence), so the copies may overwrite them; the barrier then makes the
+            // new contents visible to the next dispatch, as after an upload.
+            for (src, dst, size) in &copies {
+                let region = [vk::BufferCopy {
+                    src_offset: 0,
+                    dst_offset: 0,
+                    size: *size,
+                }];
+                // SAFETY: both buffers are live and at least `size` bytes long.
+                unsafe { d.cmd_copy_buffer(cmd, src.raw, *dst, &region) };
+            }
+            let barrier = [vk::MemoryBarrier::default()
+                .src_access_mask(vk::AccessFlags::TRANSFER_WRITE)
+                .dst_access_mask(vk::AccessFlags::SHADER_READ | vk::AccessFlags::UNIFORM_READ)];
+            // SAFETY: recording into a command buffer in the recording state.
+            unsafe {
+                d.cmd_pipeline_barrier(
+                    cmd,
+                    vk::PipelineStageFlags::TRANSFER,
+                    vk::PipelineStageFlags::COMPUTE_SHADER,
+                    vk::DependencyFlags::empty(),
+                    &barrier,
+                    &[],
+                    &[],
+                )
+            };
+        })?;
+        Ok(t0.elapsed().as_secs_f64() * 1e3)
     }
 
     /// Uploads and renders `scene` as [`render`](Self::render) does, with the
@@ -1251,6 +1336,9 @@ pub struct UploadedScene {
     /// Boxed: an uploaded scene is moved around by value (held in an enum by the
     /// many-view loop), and its buffers are many handles and allocations.
     buffers: Box<SceneBuffers>,
+    /// The byte sizes of the parts [`GpuRenderer::update_uploaded`] rewrites (indexed
+    /// like `upload_scene`'s list; 0 for the others).
+    sizes: [usize; 8],
     left_out: Vec<&'static str>,
     spec: Specialization,
     spp: u32,

@@ -49,6 +49,60 @@ pub struct FlatScene {
     /// Shared, not copied: textures can be large.
     pub textures: std::sync::Arc<Vec<super::texture::Texture>>,
     pub samplers: Vec<super::texture::SamplerDesc>,
+    /// A fingerprint of what [`FlatScene::repose`] keeps: the geometry, the
+    /// materials and how many placements each instanced mesh has.
+    geometry: u64,
+}
+
+/// What [`FlatScene::repose`] did with a new pose of the scene.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reposed {
+    /// Only placements, lights and the camera moved: the instance records, lights and
+    /// camera were replaced and the top-level BVH refitted. The meshes' own BVHs (and
+    /// everything else on the device) are as they were.
+    Refitted,
+    /// The new pose changes more than placements (the reason); flatten it anew. The
+    /// flat scene may be partly updated and must not be rendered.
+    Rebuild(&'static str),
+}
+
+/// How much costlier (by the SAH, relative to the root's area) a refitted top level
+/// may grow than the tree built for the first pose before [`FlatScene::repose`] asks
+/// for a rebuild: a refit keeps the tree's topology, and objects that moved far apart
+/// leave boxes that overlap more and more.
+pub const REFIT_COST_LIMIT: f64 = 2.0;
+
+/// The fingerprint [`FlatScene::repose`] compares: positions, indices and materials of
+/// every mesh, the spheres and planes, the materials, and the number of placements of
+/// each instanced mesh (not where they are).
+fn geometry_key(scene: &Scene) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    let mesh = |m: &super::Mesh, h: &mut std::collections::hash_map::DefaultHasher| {
+        bytemuck::cast_slice::<Vec3, u8>(&m.positions).hash(h);
+        bytemuck::cast_slice::<[u32; 3], u8>(&m.indices).hash(h);
+        m.material.hash(h);
+    };
+    for m in &scene.meshes {
+        mesh(m, &mut h);
+    }
+    for i in &scene.instanced {
+        mesh(&i.mesh, &mut h);
+        i.transforms.len().hash(&mut h);
+    }
+    for s in &scene.spheres {
+        bytemuck::bytes_of(&s.center).hash(&mut h);
+        s.radius.to_bits().hash(&mut h);
+        s.material.hash(&mut h);
+    }
+    for p in &scene.planes {
+        bytemuck::bytes_of(&p.normal).hash(&mut h);
+        bytemuck::bytes_of(&p.point).hash(&mut h);
+        p.material.hash(&mut h);
+    }
+    bytemuck::cast_slice::<gt::Material, u8>(&scene.materials).hash(&mut h);
+    scene.textures.len().hash(&mut h);
+    h.finish()
 }
 
 /// The per-prim attribute arrays being built, `None` where the scene lacks them.
@@ -337,16 +391,6 @@ impl FlatScene {
                 max: blas.nodes[0].bmax.into(),
             };
             for (j, m) in inst.transforms.iter().enumerate() {
-                let corners: Vec<Vec3> = (0..8)
-                    .map(|k| {
-                        let c = Vec3::new(
-                            if k & 1 == 0 { root.min.x } else { root.max.x },
-                            if k & 2 == 0 { root.min.y } else { root.max.y },
-                            if k & 4 == 0 { root.min.z } else { root.max.z },
-                        );
-                        m.transform_point3(c)
-                    })
-                    .collect();
                 prims.push(gt::Prim {
                     material: instances.len() as u32,
                     kind: gt::PRIM_INSTANCE,
@@ -354,11 +398,8 @@ impl FlatScene {
                 });
                 normals.push(gt::PrimNormals::default());
                 attrs.push_default();
-                bounds.push(Aabb::from_points(&corners));
-                let inv = m.inverse();
-                let rows = [inv.row(0), inv.row(1), inv.row(2)].map(|r| r.to_array());
-                let fwd = [m.row(0), m.row(1), m.row(2)].map(|r| r.to_array());
-                instances.push((blases.len(), rows, fwd, ids.instance(k, j)));
+                bounds.push(placed_box(root, m));
+                instances.push((blases.len(), *m, ids.instance(k, j)));
             }
             blases.push((blas, p, n, a));
         }
@@ -401,14 +442,7 @@ impl FlatScene {
         stats.build_ms += blas_stats.map_or(0.0, |b| b.build_ms);
         let instances = instances
             .into_iter()
-            .map(|(k, rows, fwd, object)| gt::Instance {
-                world_to_object: rows,
-                blas_root: blas_roots[k],
-                inverse_error: inverse_error(&rows, &fwd),
-                object,
-                _pad: 0,
-                object_to_world: fwd,
-            })
+            .map(|(k, m, object)| instance_record(&m, blas_roots[k], object))
             .collect();
         // Without vertex normals anywhere the buffer would be all zeros: leave it out.
         if !features.vertex_normals {
@@ -430,64 +464,7 @@ impl FlatScene {
                 }
             })
             .collect();
-        let mut lights: Vec<gt::Light> = scene
-            .lights
-            .iter()
-            .map(|l| match *l {
-                Light::Point {
-                    position,
-                    color,
-                    intensity,
-                    range,
-                } => gt::Light {
-                    position: position.to_array(),
-                    kind: gt::LIGHT_POINT,
-                    intensity: (color * intensity).to_array(),
-                    range: range.unwrap_or(0.0),
-                    ..Default::default()
-                },
-                Light::Spot {
-                    position,
-                    direction,
-                    color,
-                    intensity,
-                    range,
-                    inner_cone,
-                    outer_cone,
-                } => {
-                    // KHR_lights_punctual's recommended falloff, precomputed per light.
-                    let scale = 1.0 / (inner_cone.cos() - outer_cone.cos()).max(0.001);
-                    gt::Light {
-                        position: position.to_array(),
-                        kind: gt::LIGHT_SPOT,
-                        intensity: (color * intensity).to_array(),
-                        range: range.unwrap_or(0.0),
-                        direction: direction.normalize().to_array(),
-                        angle_scale: scale,
-                        angle_offset: -outer_cone.cos() * scale,
-                        _pad: [0.0; 3],
-                    }
-                }
-                Light::Directional {
-                    direction,
-                    color,
-                    intensity,
-                } => gt::Light {
-                    // Stored as the direction *towards* the light: what shading needs.
-                    position: (-direction.normalize()).to_array(),
-                    kind: gt::LIGHT_DIRECTIONAL,
-                    intensity: (color * intensity).to_array(),
-                    ..Default::default()
-                },
-            })
-            .collect();
-        // Stable: positional lights (point and spot) keep their order, then directional
-        // lights keep theirs; the shader loops over the two groups separately.
-        lights.sort_by_key(|l| l.kind == gt::LIGHT_DIRECTIONAL);
-        let num_point_lights = lights
-            .iter()
-            .filter(|l| l.kind != gt::LIGHT_DIRECTIONAL)
-            .count() as u32;
+        let (lights, num_point_lights) = flat_lights(scene);
         Ok(FlatScene {
             name: scene.name.clone(),
             camera: scene.camera,
@@ -531,6 +508,220 @@ impl FlatScene {
             } else {
                 Vec::new()
             },
+            geometry: geometry_key(scene),
         })
     }
+
+    /// Moves this flat scene to another pose of the [`Scene`] it was flattened from (an
+    /// animation frame of the same file): the instances' placements, the lights, the
+    /// background and the camera are taken from `scene`, and the top-level BVH is
+    /// refitted (its topology kept, its boxes recomputed bottom-up) instead of rebuilt.
+    /// The meshes' own BVHs do not change: an animated mesh is instanced, so its motion
+    /// is its placement's. Anything else that differs (the geometry, the number of
+    /// placements or lights, the features used) asks for a rebuild, as does a refit
+    /// whose SAH cost grew more than [`REFIT_COST_LIMIT`] times the built tree's.
+    pub fn repose(&mut self, scene: &Scene) -> Result<Reposed, SceneError> {
+        scene.validate()?;
+        // The same placement as the first pose's (see `from_scene`), so the meshes'
+        // coordinates agree with what is stored.
+        let shifted;
+        let scene = if self.offset != Vec3::ZERO {
+            shifted = scene.transformed(1.0, self.offset);
+            &shifted
+        } else {
+            scene
+        };
+        if geometry_key(scene) != self.geometry {
+            return Ok(Reposed::Rebuild("the geometry or materials differ"));
+        }
+        let area_lights = super::area_lights::collect(scene);
+        let mut features = SceneFeatures::detect_with(scene, &area_lights);
+        features.orthographic = self.features.orthographic;
+        if features != self.features {
+            return Ok(Reposed::Rebuild("the scene uses other features"));
+        }
+        let (lights, num_point_lights) = flat_lights(scene);
+        // Same-sized buffers: an uploaded scene can be updated in place.
+        if lights.len() != self.lights.len() || area_lights.len() != self.area_lights.len() {
+            return Ok(Reposed::Rebuild("the number of lights differs"));
+        }
+        let placements: Vec<&glam::Mat4> = scene
+            .instanced
+            .iter()
+            .filter(|i| !i.mesh.indices.is_empty() && !i.transforms.is_empty())
+            .flat_map(|i| i.transforms.iter())
+            .collect();
+        if placements.len() != self.instances.len() {
+            return Ok(Reposed::Rebuild("the number of placements differs"));
+        }
+        for (rec, m) in self.instances.iter_mut().zip(placements) {
+            *rec = instance_record(m, rec.blas_root, rec.object);
+        }
+        self.lights = lights;
+        self.num_point_lights = num_point_lights;
+        self.area_lights = area_lights;
+        self.background = scene.background.to_array();
+        // `scene` is already in this flat scene's coordinates.
+        self.camera = scene.camera;
+        self.features.orthographic = scene.camera.ortho_half_height.is_some();
+        if !self.nodes.is_empty() {
+            refit(&mut self.nodes, &self.prims, &self.instances, 0);
+            let (_, _, cost) = crate::bvh::Bvh::compute_stats(&self.nodes);
+            if cost > REFIT_COST_LIMIT * self.bvh_stats.sah_cost.max(f64::MIN_POSITIVE) {
+                return Ok(Reposed::Rebuild(
+                    "the refitted BVH grew too costly (objects moved far)",
+                ));
+            }
+        }
+        Ok(Reposed::Refitted)
+    }
+}
+
+/// Recomputes the boxes of the top-level subtree at `i` from its primitives, bottom up,
+/// and returns its box. Instance entries are bounded by their mesh's BVH root placed by
+/// the instance's (new) matrix; triangles and spheres by their own extent, as built.
+/// The bottom-level trees are not entered: an instance entry is a leaf primitive here.
+fn refit(
+    nodes: &mut [gt::BvhNode],
+    prims: &[gt::Prim],
+    instances: &[gt::Instance],
+    i: usize,
+) -> Aabb {
+    let n = nodes[i];
+    let b = if n.count > 0 {
+        let first = n.right_or_first as usize;
+        prims[first..first + n.count as usize]
+            .iter()
+            .map(|p| prim_box(nodes, p, instances))
+            .fold(Aabb::EMPTY, Aabb::union)
+    } else {
+        let left = refit(nodes, prims, instances, i + 1);
+        let right = refit(nodes, prims, instances, n.right_or_first as usize);
+        left.union(right)
+    };
+    nodes[i].bmin = b.min.to_array();
+    nodes[i].bmax = b.max.to_array();
+    b
+}
+
+/// A top-level primitive's box (as `from_scene` bounds it for the build).
+fn prim_box(nodes: &[gt::BvhNode], p: &gt::Prim, instances: &[gt::Instance]) -> Aabb {
+    match p.kind {
+        gt::PRIM_SPHERE => {
+            let c = Vec3::from(p.p0);
+            Aabb {
+                min: c - Vec3::splat(p.p1[0]),
+                max: c + Vec3::splat(p.p1[0]),
+            }
+        }
+        gt::PRIM_INSTANCE => {
+            let inst = &instances[p.material as usize];
+            let root = &nodes[inst.blas_root as usize];
+            let r = inst.object_to_world;
+            let m = glam::Mat4::from_cols_array_2d(&[r[0], r[1], r[2], [0.0, 0.0, 0.0, 1.0]])
+                .transpose();
+            placed_box(
+                Aabb {
+                    min: root.bmin.into(),
+                    max: root.bmax.into(),
+                },
+                &m,
+            )
+        }
+        _ => Aabb::from_points(&[p.p0.into(), p.p1.into(), p.p2.into()]),
+    }
+}
+
+/// The world box of an object-space box placed by `m`: the box around its 8 corners.
+fn placed_box(b: Aabb, m: &glam::Mat4) -> Aabb {
+    let corners: Vec<Vec3> = (0..8)
+        .map(|k| {
+            let c = Vec3::new(
+                if k & 1 == 0 { b.min.x } else { b.max.x },
+                if k & 2 == 0 { b.min.y } else { b.max.y },
+                if k & 4 == 0 { b.min.z } else { b.max.z },
+            );
+            m.transform_point3(c)
+        })
+        .collect();
+    Aabb::from_points(&corners)
+}
+
+/// The shader's record of one placement `m` of the mesh whose BVH starts at `blas_root`.
+fn instance_record(m: &glam::Mat4, blas_root: u32, object: u32) -> gt::Instance {
+    let inv = m.inverse();
+    let rows = [inv.row(0), inv.row(1), inv.row(2)].map(|r| r.to_array());
+    let fwd = [m.row(0), m.row(1), m.row(2)].map(|r| r.to_array());
+    gt::Instance {
+        world_to_object: rows,
+        blas_root,
+        inverse_error: inverse_error(&rows, &fwd),
+        object,
+        _pad: 0,
+        object_to_world: fwd,
+    }
+}
+
+/// The scene's punctual lights as the shader reads them, point and spot lights first,
+/// and how many of those there are.
+fn flat_lights(scene: &Scene) -> (Vec<gt::Light>, u32) {
+    let mut lights: Vec<gt::Light> = scene
+        .lights
+        .iter()
+        .map(|l| match *l {
+            Light::Point {
+                position,
+                color,
+                intensity,
+                range,
+            } => gt::Light {
+                position: position.to_array(),
+                kind: gt::LIGHT_POINT,
+                intensity: (color * intensity).to_array(),
+                range: range.unwrap_or(0.0),
+                ..Default::default()
+            },
+            Light::Spot {
+                position,
+                direction,
+                color,
+                intensity,
+                range,
+                inner_cone,
+                outer_cone,
+            } => {
+                // KHR_lights_punctual's recommended falloff, precomputed per light.
+                let scale = 1.0 / (inner_cone.cos() - outer_cone.cos()).max(0.001);
+                gt::Light {
+                    position: position.to_array(),
+                    kind: gt::LIGHT_SPOT,
+                    intensity: (color * intensity).to_array(),
+                    range: range.unwrap_or(0.0),
+                    direction: direction.normalize().to_array(),
+                    angle_scale: scale,
+                    angle_offset: -outer_cone.cos() * scale,
+                    _pad: [0.0; 3],
+                }
+            }
+            Light::Directional {
+                direction,
+                color,
+                intensity,
+            } => gt::Light {
+                // Stored as the direction *towards* the light: what shading needs.
+                position: (-direction.normalize()).to_array(),
+                kind: gt::LIGHT_DIRECTIONAL,
+                intensity: (color * intensity).to_array(),
+                ..Default::default()
+            },
+        })
+        .collect();
+    // Stable: positional lights (point and spot) keep their order, then directional
+    // lights keep theirs; the shader loops over the two groups separately.
+    lights.sort_by_key(|l| l.kind == gt::LIGHT_DIRECTIONAL);
+    let num_point_lights = lights
+        .iter()
+        .filter(|l| l.kind != gt::LIGHT_DIRECTIONAL)
+        .count() as u32;
+    (lights, num_point_lights)
 }

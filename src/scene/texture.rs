@@ -88,19 +88,22 @@ pub struct Texture {
 
 /// The sRGB transfer function's inverse (IEC 61966-2-1), for an 8-bit code.
 pub fn srgb_to_linear(c: u8) -> f32 {
-    SRGB_TABLE.with(|t| t[c as usize])
+    SRGB_TABLE[c as usize]
 }
 
-thread_local! {
-    static SRGB_TABLE: [f32; 256] = {
-        let mut t = [0.0f32; 256];
-        for (i, v) in t.iter_mut().enumerate() {
-            let c = i as f64 / 255.0;
-            *v = if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) } as f32;
-        }
-        t
-    };
-}
+/// [`srgb_to_linear`] of every code, computed once (in f64, then rounded).
+static SRGB_TABLE: std::sync::LazyLock<[f32; 256]> = std::sync::LazyLock::new(|| {
+    let mut t = [0.0f32; 256];
+    for (i, v) in t.iter_mut().enumerate() {
+        let c = i as f64 / 255.0;
+        *v = if c <= 0.04045 {
+            c / 12.92
+        } else {
+            ((c + 0.055) / 1.055).powf(2.4)
+        } as f32;
+    }
+    t
+});
 
 /// Channel `ch` of a texel in [0, 1]: RGB decoded to linear when `srgb`, alpha always
 /// linear (Vulkan converts before filtering).
@@ -112,8 +115,8 @@ fn decode(c: u8, ch: usize, srgb: bool) -> f32 {
     }
 }
 
-/// Linear → 8-bit sRGB code, rounded to nearest.
-fn linear_to_srgb(l: f32) -> u8 {
+/// Linear → 8-bit sRGB code, rounded to nearest: the transfer function itself, in f64.
+fn linear_to_srgb_exact(l: f32) -> u8 {
     let l = l.clamp(0.0, 1.0) as f64;
     let c = if l <= 0.0031308 {
         12.92 * l
@@ -121,6 +124,33 @@ fn linear_to_srgb(l: f32) -> u8 {
         1.055 * l.powf(1.0 / 2.4) - 0.055
     };
     (c * 255.0).round().clamp(0.0, 255.0) as u8
+}
+
+/// Where [`linear_to_srgb_exact`] steps up: entry `k − 1` is the smallest f32 it maps to
+/// code `k` or more. Found once by bisection on the bits of f32 in [0, 1] (their order
+/// is the numbers' order), since the function is monotonic.
+static SRGB_STEPS: std::sync::LazyLock<[f32; 255]> = std::sync::LazyLock::new(|| {
+    std::array::from_fn(|i| {
+        let k = i as u8 + 1;
+        let (mut lo, mut hi) = (0u32, 1.0f32.to_bits());
+        // Invariant: code(lo) < k <= code(hi).
+        while hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            if linear_to_srgb_exact(f32::from_bits(mid)) >= k {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        f32::from_bits(hi)
+    })
+});
+
+/// Linear → 8-bit sRGB code, rounded to nearest: exactly [`linear_to_srgb_exact`]
+/// (the same byte for every f32, NaN included), by a search in its 255 steps rather than
+/// a `pow` per channel, which made mipmap generation the bulk of a textured file's load.
+fn linear_to_srgb(l: f32) -> u8 {
+    SRGB_STEPS.partition_point(|&step| step <= l) as u8
 }
 
 impl Level {
@@ -329,6 +359,21 @@ pub fn wrap(i: f32, size: u32, mode: Wrap) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_stepped_srgb_encoding_is_the_exact_one() {
+        // Around every step (a few ulps either side), at the ends, out of range, NaN,
+        // and on a dense grid of [0, 1].
+        let mut probes = vec![f32::NAN, -1.0, -0.0, 0.0, 1.0, 2.0, f32::INFINITY];
+        for &s in SRGB_STEPS.iter() {
+            let b = s.to_bits();
+            probes.extend((b.saturating_sub(3)..=b + 3).map(f32::from_bits));
+        }
+        probes.extend((0..=1_000_000).map(|i| i as f32 / 1e6));
+        for l in probes {
+            assert_eq!(linear_to_srgb(l), linear_to_srgb_exact(l), "at {l:e}");
+        }
+    }
 
     #[test]
     fn address_modes_follow_the_vulkan_formulas() {

@@ -68,6 +68,9 @@ pub struct GltfOptions {
     /// camera or bounds: the frames of an animation share the rest pose's, so that one
     /// set of views (and of written poses) means the same in every frame.
     pub world: Option<crate::scene::WorldFrame>,
+    /// The textures an earlier load of this file made (the previous frame's): those
+    /// that come out the same are taken from there, not decoded again.
+    pub reuse_textures: Option<std::sync::Arc<Vec<crate::scene::texture::Texture>>>,
 }
 
 pub struct Loaded {
@@ -122,6 +125,11 @@ struct Loader<'a> {
     cameras: Vec<(DMat4, gltf::Camera<'a>)>,
     /// (mesh index, world matrix) of every mesh node, in traversal order.
     mesh_uses: Vec<(usize, DMat4)>,
+    /// Meshes placed by a node that an animation moves (the node or one of its
+    /// ancestors is a channel's target), when frames are sampled: these are instanced
+    /// even when used once, so that a new frame moves their placement (the top-level
+    /// BVH) and leaves their own BVH as it is.
+    moving: std::collections::HashSet<usize>,
     /// The punctual lights and their nodes' world matrices.
     light_uses: Vec<(gltf::khr_lights_punctual::Light<'a>, DMat4)>,
     visited: std::collections::HashSet<usize>,
@@ -236,10 +244,11 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
         transforms: placement::NodeTransforms::new(raw.as_ref()),
         cameras: Vec::new(),
         mesh_uses: Vec::new(),
+        moving: Default::default(),
         light_uses: Vec::new(),
         visited: Default::default(),
         doc: &doc,
-        textures: textures::TextureSet::new(&buffers, &policy),
+        textures: textures::TextureSet::new(&buffers, &policy, opts.reuse_textures.clone()),
         late_warnings: Default::default(),
         decoded: Default::default(),
         decode_budget: decode_budget(&buffers),
@@ -274,7 +283,7 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
     }
     let clip = anims.as_ref().map(|a| (a.start, a.end));
     for node in gscene.nodes() {
-        l.visit(&node, DMat4::IDENTITY, 0)?;
+        l.visit(&node, DMat4::IDENTITY, 0, false)?;
     }
     if l.light_uses.len() > MAX_PUNCTUAL_LIGHTS {
         bail!(
@@ -304,7 +313,7 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
     for w in std::mem::take(&mut l.textures.warnings) {
         l.warnings.add(w);
     }
-    l.scene.textures = std::sync::Arc::new(std::mem::take(&mut l.textures.textures));
+    l.scene.textures = l.textures.finish();
     l.scene.samplers = std::mem::take(&mut l.textures.samplers);
     // Texture records are kept only where something needs the per-hit evaluation: a
     // texture, an alpha cutoff or vertex colours. Otherwise every material's own
@@ -461,7 +470,14 @@ fn validate(doc: &gltf::Document) -> Result<()> {
 }
 
 impl<'a> Loader<'a> {
-    fn visit(&mut self, node: &gltf::Node<'a>, parent: DMat4, depth: u32) -> Result<()> {
+    /// `moves`: an ancestor is animated (at the time sampled).
+    fn visit(
+        &mut self,
+        node: &gltf::Node<'a>,
+        parent: DMat4,
+        depth: u32,
+        moves: bool,
+    ) -> Result<()> {
         // glTF nodes form a forest: a node reached twice (a cycle, or two parents, which
         // could make the walk exponential) is invalid.
         if !self.visited.insert(node.index()) {
@@ -473,6 +489,7 @@ impl<'a> Loader<'a> {
                 node.index()
             );
         }
+        let moves = moves || self.pose.contains_key(&node.index());
         let local = match self.pose.get(&node.index()) {
             // An animated node has translation, rotation and scale (glTF forbids a
             // matrix on an animation target): the channels replace what they drive.
@@ -493,6 +510,9 @@ impl<'a> Loader<'a> {
             bail!("node {} has a non-finite transform", node.index());
         }
         if let Some(mesh) = node.mesh() {
+            if moves {
+                self.moving.insert(mesh.index());
+            }
             // A singular matrix flattens the mesh and has no normal matrix: skip it.
             if singular(&world) {
                 self.warnings.add(format!(
@@ -523,7 +543,7 @@ impl<'a> Loader<'a> {
             self.light_uses.push((light, world));
         }
         for child in node.children() {
-            self.visit(&child, world, depth + 1)?;
+            self.visit(&child, world, depth + 1, moves)?;
         }
         Ok(())
     }
@@ -670,7 +690,8 @@ impl<'a> Loader<'a> {
 
     /// A mesh used by one node is transformed into world space; a mesh used by several
     /// is instanced: stored once in object space, placed by each node's world matrix
-    /// (a two-level BVH), so memory scales with the unique geometry.
+    /// (a two-level BVH), so memory scales with the unique geometry. A mesh an
+    /// animation moves is instanced too (see `moving`).
     fn place_meshes(&mut self, doc: &'a gltf::Document, origin: DVec3) -> Result<()> {
         let mut by_mesh: BTreeMap<usize, Vec<Mat4>> = BTreeMap::new();
         for (m, world) in std::mem::take(&mut self.mesh_uses) {
@@ -682,7 +703,7 @@ impl<'a> Loader<'a> {
         for (index, worlds) in by_mesh {
             let mesh = doc.meshes().nth(index).expect("validated mesh index");
             let parts = self.read_mesh(&mesh)?;
-            if worlds.len() == 1 {
+            if worlds.len() == 1 && !self.moving.contains(&index) {
                 self.scene
                     .meshes
                     .extend(parts.iter().map(|p| p.transformed_by(worlds[0])));

@@ -41,6 +41,13 @@ pub struct TextureSet<'a> {
     /// Texels decoded so far, against [`MAX_TEXELS`].
     texels: u64,
     pub warnings: Vec<String>,
+    /// The textures an earlier load of the same file made (the previous animation
+    /// frame's): a texture that comes out at the same index with the same name, colour
+    /// space and sampler is taken from there instead of being decoded and mipmapped
+    /// again. Its slot in `textures` holds a stand-in without levels until [`finish`].
+    ///
+    /// [`finish`]: TextureSet::finish
+    pub reuse: Option<std::sync::Arc<Vec<Texture>>>,
 }
 
 fn wrap_mode(w: gltf::texture::WrappingMode) -> Wrap {
@@ -90,8 +97,13 @@ pub fn transform_rows(offset: [f32; 2], rotation: f32, scale: [f32; 2]) -> ([f32
 }
 
 impl<'a> TextureSet<'a> {
-    pub fn new(buffers: &'a [gltf::buffer::Data], policy: &'a AssetPolicy) -> Self {
+    pub fn new(
+        buffers: &'a [gltf::buffer::Data],
+        policy: &'a AssetPolicy,
+        reuse: Option<std::sync::Arc<Vec<Texture>>>,
+    ) -> Self {
         TextureSet {
+            reuse,
             buffers,
             policy,
             texels: 0,
@@ -192,6 +204,35 @@ impl<'a> TextureSet<'a> {
         self.decoded[key].clone()
     }
 
+    /// Whether texture `i` of [`reuse`](Self::reuse) is the one this load makes next.
+    fn reusable(&self, i: usize, name: &str, srgb: bool, sampler: u32) -> bool {
+        self.reuse
+            .as_ref()
+            .and_then(|r| r.get(i))
+            .is_some_and(|t| t.name == name && t.srgb == srgb && t.sampler == sampler)
+    }
+
+    /// The textures made, stand-ins replaced by what they stand for: the earlier
+    /// load's list itself (shared, not copied) when every texture came from it.
+    pub fn finish(&mut self) -> std::sync::Arc<Vec<Texture>> {
+        let textures = std::mem::take(&mut self.textures);
+        match &self.reuse {
+            Some(r)
+                if r.len() == textures.len() && textures.iter().all(|t| t.levels.is_empty()) =>
+            {
+                r.clone()
+            }
+            Some(r) => std::sync::Arc::new(
+                textures
+                    .into_iter()
+                    .enumerate()
+                    .map(|(i, t)| if t.levels.is_empty() { r[i].clone() } else { t })
+                    .collect(),
+            ),
+            None => std::sync::Arc::new(textures),
+        }
+    }
+
     /// The slot for a material's texture reference, or `None` (with a warning) when its
     /// image cannot be read; the material then renders with its factor alone.
     pub fn slot(
@@ -229,6 +270,17 @@ impl<'a> TextureSet<'a> {
         let key = (source.clone(), srgb, s as usize);
         let index = match self.by_key.get(&key) {
             Some(&i) => i,
+            None if self.reusable(self.textures.len(), &texture_name(&image), srgb, s) => {
+                let i = self.textures.len() as u32;
+                self.textures.push(Texture {
+                    name: texture_name(&image),
+                    srgb,
+                    sampler: s,
+                    levels: Vec::new(),
+                });
+                self.by_key.insert(key, i);
+                i
+            }
             None => {
                 let data = match self.image(&image, &source) {
                     Ok(d) => d,
@@ -240,18 +292,8 @@ impl<'a> TextureSet<'a> {
                         return None;
                     }
                 };
-                let name = image
-                    .name()
-                    .map(str::to_string)
-                    .or_else(|| match image.source() {
-                        gltf::image::Source::Uri { uri, .. } if !uri.starts_with("data:") => {
-                            Some(uri.to_string())
-                        }
-                        _ => None,
-                    })
-                    .unwrap_or_else(|| format!("image {}", image.index()));
                 let t = Texture::new(
-                    name,
+                    texture_name(&image),
                     data.0,
                     data.1,
                     data.2.clone(),
@@ -286,6 +328,20 @@ impl<'a> TextureSet<'a> {
             texcoord,
         })
     }
+}
+
+/// A texture's name: the image's, else its file's URI, else its index.
+fn texture_name(image: &gltf::Image) -> String {
+    image
+        .name()
+        .map(str::to_string)
+        .or_else(|| match image.source() {
+            gltf::image::Source::Uri { uri, .. } if !uri.starts_with("data:") => {
+                Some(uri.to_string())
+            }
+            _ => None,
+        })
+        .unwrap_or_else(|| format!("image {}", image.index()))
 }
 
 #[cfg(test)]
