@@ -372,9 +372,6 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         .map_err(anyhow::Error::msg)?;
     let input = load_input(a.scene.as_deref(), &gltf_options(a, &camera_pick))?;
     if views_cmd::many_views(a, &camera_pick) {
-        if a.aov.is_some() {
-            bail!("--aov renders the AOVs of one image; it does not apply to many views (--camera with several, --orbit, --views) yet");
-        }
         return views_cmd::render_views(a, input, &camera_pick);
     }
     let Input {
@@ -540,16 +537,7 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     }
     // An interrupt that came after the last tile still means: no output.
     cancel.check()?;
-    match (&aovs, &aov_path) {
-        // AOVs first, then the image: a failed AOV write leaves no new image, so an
-        // image on disk always has its AOVs beside it.
-        (Some(aovs), Some(path)) => {
-            ashray::output::write_aovs(path, None, aovs)?;
-            ashray::output::write_image_exposed(&image, &a.output, a.exposure)?;
-        }
-        (Some(aovs), None) => ashray::output::write_aovs(&a.output, Some(&image), aovs)?,
-        (None, _) => ashray::output::write_image_exposed(&image, &a.output, a.exposure)?,
-    }
+    ashray::output::write_image_and_aovs(&image, aovs.as_ref(), &a.output, a.exposure)?;
     let validation = messages
         .as_ref()
         .map(|m| m.lock().map(|m| m.len()).unwrap_or(0));

@@ -99,6 +99,25 @@ pub fn aov_path(image: &Path) -> Option<PathBuf> {
     Some(image.with_file_name(format!("{stem}.aov.exr")))
 }
 
+/// Writes a render's outputs to `image`: the image alone, or with `aovs` the AOVs too,
+/// to [`aov_path`]'s file beside it (written first, so that an image on disk always has
+/// its AOVs beside it) or, for an OpenEXR `image`, into the image's own file.
+pub fn write_image_and_aovs(
+    img: &Image,
+    aovs: Option<&Aovs>,
+    image: &Path,
+    exposure: f32,
+) -> Result<()> {
+    match (aovs, aovs.and_then(|_| aov_path(image))) {
+        (Some(aovs), Some(beside)) => {
+            write_aovs(&beside, None, aovs)?;
+            write_image_exposed(img, image, exposure)
+        }
+        (Some(aovs), None) => write_aovs(image, Some(img), aovs),
+        (None, _) => write_image_exposed(img, image, exposure),
+    }
+}
+
 /// Writes `aovs` (the channels it was asked for; `crate::render::aov` has the names and
 /// conventions) to the OpenEXR file `path`, atomically, with the linear R, G, B of
 /// `rgb` first when given: one part, float channels as f32 and the ids (`instance`,
