@@ -4,8 +4,8 @@
 //!
 //! The loop, per view: point the flattened scene at the view's camera
 //! (`FlatScene::set_camera`), render it from the buffers uploaded once
-//! (`GpuRenderer::render_uploaded`, or the CPU reference), check the pixels, write the
-//! image atomically, report one line. A view that fails is reported and the others go
+//! (`GpuRenderer::render_uploaded_with_aovs`, or the CPU reference), check the pixels,
+//! write the image (and with `--aov` its AOVs, first) atomically, report one line. A view that fails is reported and the others go
 //! on; an interrupt stops between views (and between a view's tiles) and keeps the
 //! images already written, which are whole.
 use std::io::{IsTerminal, Write};
@@ -21,6 +21,7 @@ use ashray::batch::shard::Shard;
 use ashray::batch::transforms;
 use ashray::batch::views::{self, Orbit};
 use ashray::batch::View;
+use ashray::render::aov::{AovRequest, AovSet, Aovs};
 use ashray::render::gpu::{GpuRenderer, UploadedScene};
 use ashray::render::{self, RenderSettings};
 use ashray::scene::flatten::FlatScene;
@@ -110,6 +111,26 @@ struct Job {
     width: u32,
     height: u32,
     output: PathBuf,
+    /// With `--aov`, the file its AOVs go to beside the image (`None`: no AOVs, or
+    /// into the image's own OpenEXR file).
+    aov_beside: Option<PathBuf>,
+}
+
+impl Job {
+    /// Every file the view writes.
+    fn files(&self) -> impl Iterator<Item = &Path> {
+        std::iter::once(self.output.as_path()).chain(self.aov_beside.as_deref())
+    }
+
+    /// Whether the view is done: every file it writes exists.
+    fn done(&self) -> bool {
+        self.files().all(output_exists)
+    }
+
+    /// The file holding its AOVs, given that AOVs are written.
+    fn aov_file(&self) -> &Path {
+        self.aov_beside.as_deref().unwrap_or(&self.output)
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -240,6 +261,12 @@ pub fn render_views_with(
     let scene_arg = a.scene.as_deref();
     crate::check_gltf_only_flags(a)?;
     crate::check_exposure(a.exposure)?;
+    let aov_set = a
+        .aov
+        .as_deref()
+        .map(AovSet::parse)
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
     let Input {
         scene,
         warnings,
@@ -253,6 +280,9 @@ pub fn render_views_with(
     if a.cpu {
         crate::warn_gpu_only_flags(a);
     }
+    // Every frame of an animation is loaded in the rest pose's world frame, so one
+    // request maps every view's AOVs back to the file's coordinates.
+    let aov_request = aov_set.map(|set| AovRequest::new(set, frame));
     let base = RenderSettings {
         width: 1,
         height: 1,
@@ -429,6 +459,7 @@ pub fn render_views_with(
                 index: jobs.len(),
                 width,
                 height,
+                aov_beside: aov_set.and_then(|_| ashray::output::aov_path(&output)),
                 output,
             });
         }
@@ -447,14 +478,16 @@ pub fn render_views_with(
     }
     let mine: Vec<&Job> = jobs.iter().filter(|j| shard.takes(j.index)).collect();
     // Check every output before rendering: its format, and that its folder (created
-    // if missing) takes a new file.
+    // if missing) takes a new file; the AOV file beside it too.
     for j in &mine {
         ashray::output::Format::of(&j.output)?;
         if let Some(dir) = j.output.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir)
                 .with_context(|| format!("{}: cannot create the folder", dir.display()))?;
         }
-        ashray::output::check_writable(&j.output)?;
+        for f in j.files() {
+            ashray::output::check_writable(f)?;
+        }
     }
     // The manifest in each folder that receives images: a resumed run must not mix
     // images made with other settings into it.
@@ -473,13 +506,17 @@ pub fn render_views_with(
         };
         manifest::check_and_write(dir, &manifest, a.skip_existing)?;
     }
-    let (todo, skipped): (Vec<&Job>, Vec<&Job>) = mine
-        .iter()
-        .partition(|j| !(a.skip_existing && output_exists(&j.output)));
+    let (todo, skipped): (Vec<&Job>, Vec<&Job>) =
+        mine.iter().partition(|j| !(a.skip_existing && j.done()));
     let frame_bytes = if a.cpu {
         render::cpu_bytes_per_pixel(a.f64) + if a.f64 { 12 } else { 0 }
     } else {
         render::GPU_BYTES_PER_PIXEL
+    };
+    let aov_bytes = if aov_request.is_some() {
+        render::aov::AOV_BYTES_PER_PIXEL
+    } else {
+        0
     };
     for j in &todo {
         let s = RenderSettings {
@@ -488,7 +525,11 @@ pub fn render_views_with(
             ..base
         };
         s.validate()?;
-        render::check_host_memory(&s, frame_bytes + 24, "the image and its encoding")?;
+        render::check_host_memory(
+            &s,
+            frame_bytes + 24 + aov_bytes,
+            "the image and its encoding",
+        )?;
     }
 
     let mut log = match &a.log {
@@ -588,10 +629,11 @@ pub fn render_views_with(
             &mut flat,
             &camera,
             &s,
+            aov_request.as_ref(),
             cancel,
             todo.len() == 1,
         )
-        .and_then(|(img, dev)| {
+        .and_then(|(img, aovs, dev)| {
             if let Some(bad) = img
                 .pixels
                 .iter()
@@ -602,12 +644,12 @@ pub fn render_views_with(
                 );
             }
             cancel.check()?;
-            ashray::output::write_image_exposed(&img, &j.output, a.exposure)?;
+            ashray::output::write_image_and_aovs(&img, aovs.as_ref(), &j.output, a.exposure)?;
             Ok(dev)
         });
         let ms = start.elapsed().as_secs_f64() * 1e3;
         let frame_number = j.frame.map(|f| f.0);
-        let line = match &result {
+        let mut line = match &result {
             Ok(dev) => {
                 done += 1;
                 device.clone_from(dev);
@@ -630,6 +672,9 @@ pub fn render_views_with(
                        "error": msg})
             }
         };
+        if aov_request.is_some() {
+            line["aov"] = json!(j.aov_file());
+        }
         if let Some(f) = &mut log {
             writeln!(f, "{line}").with_context(|| "writing the --log file")?;
         }
@@ -653,14 +698,11 @@ pub fn render_views_with(
     // The scene's buffers go now; the device stays for the next scene.
     drop(renderer);
 
-    // The poses of every view of this shard whose image exists, rendered now or
+    // The poses of every view of this shard whose outputs exist, rendered now or
     // skipped as done before.
     if let Some(path) = &a.transforms {
-        let written: Vec<&Job> = mine
-            .iter()
-            .copied()
-            .filter(|j| output_exists(&j.output))
-            .collect();
+        let written: Vec<&Job> = mine.iter().copied().filter(|j| j.done()).collect();
+        let depth = aov_set.is_some_and(|s| s.contains(ashray::render::aov::Aov::Depth));
         // A camera that moves with the animation is known only for the jobs rendered
         // now; skipped ones of those are left out, and said.
         let mut unknown = 0;
@@ -682,6 +724,7 @@ pub fn render_views_with(
                     height: j.height,
                     image: &j.output,
                     time: j.frame.map(|f| f.1),
+                    depth: depth.then(|| j.aov_file()),
                 })
             })
             .collect();
@@ -717,6 +760,7 @@ pub fn render_views_with(
                 "height": jobs.first().map(|j| j.height),
                 "spp": a.spp,
                 "max_depth": a.max_depth,
+                "aov": aov_set.map(|s| s.to_string()),
     });
     if let Some(list) = &mut shared.summaries {
         list.push(summary);
@@ -776,7 +820,7 @@ fn manifest_for(a: &RenderArgs, shared: &mut Shared) -> Result<Manifest> {
         "times": a.times,
         "animation": a.animation,
     });
-    let settings = json!({
+    let mut settings = json!({
         "width": a.width,
         "height": a.height,
         "spp": a.spp,
@@ -789,6 +833,12 @@ fn manifest_for(a: &RenderArgs, shared: &mut Shared) -> Result<Manifest> {
         "scene_index": a.scene_index,
         "backend": if a.f64 { "cpu-f64" } else if a.cpu { "cpu" } else { "vulkan" },
     });
+    // Images with and without AOVs (or with others) must not mix either; left out when
+    // there are none, so that folders made before AOVs existed still match.
+    if let Some(set) = &a.aov {
+        let set = AovSet::parse(set).map_err(anyhow::Error::msg)?;
+        settings["aov"] = json!(set.to_string());
+    }
     let device = if a.cpu {
         "CPU reference".to_string()
     } else {
@@ -830,40 +880,44 @@ enum Renderer<'a> {
     },
 }
 
-/// Renders one view; returns the image and the device's name.
+/// Renders one view, with the AOVs `aov` asks for; returns the image, the AOVs and
+/// the device's name.
 fn render_one(
     renderer: &mut Renderer,
     flat: &mut FlatScene,
     camera: &Camera,
     s: &RenderSettings,
+    aov: Option<&AovRequest>,
     cancel: &ashray::render::control::Cancel,
     progress: bool,
-) -> Result<(render::Image, String)> {
+) -> Result<(render::Image, Option<Aovs>, String)> {
     flat.set_camera(*camera);
-    match renderer {
+    let f64 = match renderer {
         Renderer::Gpu { r, uploaded, .. } => {
             if uploaded.is_none() {
                 *uploaded = Some(Box::new(r.upload(flat, s)?));
             }
             let u = uploaded.as_ref().expect("uploaded above");
-            let (img, st, _) = r.render_uploaded(flat, s, u)?;
-            Ok((img, st.device))
+            let (img, aovs, st, _) = r.render_uploaded_with_aovs(flat, s, u, aov)?;
+            return Ok((img, aovs, st.device));
         }
-        Renderer::Cpu { f64: true } => {
-            let (pixels, st) = render::render_cpu_f64_with(flat, s, cancel, progress)?;
-            let pixels = pixels.iter().map(|p| p.map(|c| c as f32)).collect();
-            Ok((
-                render::Image {
-                    width: s.width,
-                    height: s.height,
-                    pixels,
-                },
-                st.device,
-            ))
-        }
-        Renderer::Cpu { f64: false } => {
-            let (img, st) = render::render_cpu_with(flat, s, cancel, progress)?;
-            Ok((img, st.device))
-        }
-    }
+        Renderer::Cpu { f64 } => *f64,
+    };
+    let (img, st) = if f64 {
+        let (pixels, st) = render::render_cpu_f64_with(flat, s, cancel, progress)?;
+        let pixels = pixels.iter().map(|p| p.map(|c| c as f32)).collect();
+        let img = render::Image {
+            width: s.width,
+            height: s.height,
+            pixels,
+        };
+        (img, st)
+    } else {
+        render::render_cpu_with(flat, s, cancel, progress)?
+    };
+    // The AOVs are the f32 reference's (also under --f64): what the GPU computes.
+    let aovs = aov
+        .map(|req| render::aov::render_cpu(flat, s, req, cancel))
+        .transpose()?;
+    Ok((img, aovs, st.device))
 }

@@ -9,6 +9,11 @@
 //! tan(fovy/2)`, principal point `cx = w/2`, `cy = h/2`; `camera_angle_x` is the
 //! horizontal field of view in radians. ashray's camera basis is exactly this frame: u
 //! (right), v (up) and w (backwards, from the centre to the eye).
+//!
+//! With the depth AOV, `depth_file_path` names the OpenEXR file whose `Z` channel holds
+//! each pixel's depth along the camera's viewing axis (−Z of that frame), in the file's
+//! units, +∞ where the pixel-centre ray hits nothing: so pixel (x, y) lies at
+//! `transform_matrix · (Z·(x + ½ − cx)/fl_x, −Z·(y + ½ − cy)/fl_y, −Z, 1)`.
 use std::path::Path;
 
 use anyhow::{bail, Result};
@@ -24,6 +29,9 @@ pub struct Frame<'a> {
     pub image: &'a Path,
     /// The animation time the image shows (written as nerfstudio's per-frame `time`).
     pub time: Option<f32>,
+    /// The OpenEXR file holding the view's depth AOV (channel `Z`), written as
+    /// `depth_file_path`.
+    pub depth: Option<&'a Path>,
 }
 
 /// The pinhole intrinsics of `camera` for a `width`×`height` image.
@@ -37,8 +45,18 @@ fn intrinsics(camera: &Camera, width: u32, height: u32) -> Result<(f64, f64, f64
     Ok((fl_x, fl_y, 2.0 * (b.tan_half_fovx as f64).atan()))
 }
 
+/// `file` relative to the document's folder `dir`, as readers resolve it; a file
+/// outside that folder gets its absolute path.
+fn relative(file: &Path, dir: &Path) -> Result<String> {
+    let file = std::path::absolute(file)?;
+    let path = file
+        .strip_prefix(std::path::absolute(dir)?)
+        .unwrap_or(&file);
+    Ok(path.to_string_lossy().into_owned())
+}
+
 /// The transforms.json document for `frames`, with file paths relative to `dir` (the
-/// folder the document is written to) where the images lie under it. Intrinsics are
+/// folder the document is written to) where the images (and depth files) lie under it. Intrinsics are
 /// given once at the top; a frame whose image size or field of view differs from the
 /// first's carries its own (nerfstudio reads per-frame intrinsics).
 pub fn document(frames: &[Frame], frame: &WorldFrame, dir: &Path) -> Result<Value> {
@@ -59,16 +77,13 @@ pub fn document(frames: &[Frame], frame: &WorldFrame, dir: &Path) -> Result<Valu
             [u.z, v.z, w.z, eye.z],
             [0.0, 0.0, 0.0, 1.0],
         ];
-        // Relative to the document's folder, as readers resolve it; an image outside
-        // that folder gets its absolute path.
-        let image = std::path::absolute(f.image)?;
-        let path = image
-            .strip_prefix(std::path::absolute(dir)?)
-            .unwrap_or(&image);
         let mut entry = json!({
-            "file_path": path.to_string_lossy(),
+            "file_path": relative(f.image, dir)?,
             "transform_matrix": m,
         });
+        if let Some(depth) = f.depth {
+            entry["depth_file_path"] = json!(relative(depth, dir)?);
+        }
         if let Some(t) = f.time {
             entry["time"] = json!(t);
         }
