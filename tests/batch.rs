@@ -695,3 +695,216 @@ fn animation_frames_show_the_interpolated_pose() {
         "{stderr}"
     );
 }
+
+// ---- AOVs in the many-view loop ----
+
+/// The box's half extents (2 × 1 × 0.5: no two sides alike, so a swapped or flipped
+/// axis moves its surface) and its node's matrix (a rotation about a skew axis and a
+/// translation, so a transposed matrix moves it too).
+const BOX_HALF: [f64; 3] = [1.0, 0.5, 0.25];
+
+fn box_node() -> glam::DMat4 {
+    glam::DMat4::from_rotation_translation(
+        glam::DQuat::from_axis_angle(glam::DVec3::new(1.0, 2.0, 0.5).normalize(), 0.7),
+        glam::DVec3::new(0.4, -0.3, 0.6),
+    )
+}
+
+/// Writes a glTF file of the box placed by [`box_node`]'s `matrix`, with no light (the
+/// loader adds its headlight) and, with `cameras`, two camera nodes: 0 on +Z looking
+/// down −Z, 1 on +X looking down −X.
+fn box_gltf(dir: &Path, cameras: bool) -> PathBuf {
+    let h = BOX_HALF.map(|x| x as f32);
+    let mut bytes: Vec<u8> = Vec::new();
+    for k in 0..8 {
+        let sign = |bit: usize| if k >> bit & 1 == 1 { 1.0 } else { -1.0 };
+        for (axis, half) in h.iter().enumerate() {
+            bytes.extend_from_slice(&(sign(axis) * half).to_le_bytes());
+        }
+    }
+    // Two triangles per face; vertex k has bit `axis` set on the + side.
+    let faces: [[u16; 4]; 6] = [
+        [0, 2, 6, 4],
+        [1, 5, 7, 3],
+        [0, 4, 5, 1],
+        [2, 3, 7, 6],
+        [0, 1, 3, 2],
+        [4, 6, 7, 5],
+    ];
+    for f in faces {
+        for i in [f[0], f[1], f[2], f[0], f[2], f[3]] {
+            bytes.extend_from_slice(&i.to_le_bytes());
+        }
+    }
+    std::fs::write(dir.join("box.bin"), &bytes).unwrap();
+    let mut nodes = vec![serde_json::json!({"mesh": 0, "matrix": box_node().to_cols_array()})];
+    let mut scene_nodes = vec![0];
+    if cameras {
+        let s = std::f64::consts::FRAC_1_SQRT_2;
+        nodes.push(serde_json::json!({"camera": 0, "translation": [0.2, 0.4, 5.0]}));
+        nodes.push(
+            serde_json::json!({"camera": 0, "translation": [5.0, 0.1, 0.3],
+                                       "rotation": [0.0, s, 0.0, s]}),
+        );
+        scene_nodes.extend([1, 2]);
+    }
+    let gltf = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "buffers": [{"uri": "box.bin", "byteLength": bytes.len()}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": 96},
+            {"buffer": 0, "byteOffset": 96, "byteLength": 72}
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 8, "type": "VEC3",
+             "min": h.map(|x| -x), "max": h},
+            {"bufferView": 1, "componentType": 5123, "count": 36, "type": "SCALAR"}
+        ],
+        "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.5, 0.2, 1]},
+                       "doubleSided": true}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1, "material": 0}]}],
+        "cameras": [{"type": "perspective",
+                     "perspective": {"yfov": 0.8, "aspectRatio": 1.3333333, "znear": 0.01}}],
+        "nodes": nodes,
+        "scenes": [{"nodes": scene_nodes}],
+        "scene": 0
+    });
+    let path = dir.join("box.gltf");
+    std::fs::write(&path, gltf.to_string()).unwrap();
+    path
+}
+
+/// The channels of an OpenEXR file by name, every sample as f64 (u32 ids convert
+/// exactly).
+fn exr_channels(path: &Path) -> std::collections::BTreeMap<String, Vec<f64>> {
+    use exr::prelude::*;
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .all_layers()
+        .all_attributes()
+        .from_file(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(image.layer_data.len(), 1, "{}: one part", path.display());
+    image.layer_data[0]
+        .channel_data
+        .list
+        .iter()
+        .map(|c| {
+            let v: Vec<f64> = match &c.sample_data {
+                FlatSamples::F16(s) => s.iter().map(|x| x.to_f64()).collect(),
+                FlatSamples::F32(s) => s.iter().map(|&x| x as f64).collect(),
+                FlatSamples::U32(s) => s.iter().map(|&x| x as f64).collect(),
+            };
+            (c.name.to_string(), v)
+        })
+        .collect()
+}
+
+/// The distance from `p` (the file's coordinates) to the surface of the box: the
+/// closed-form signed distance of an axis-aligned box, in the box's own frame.
+fn distance_to_box(p: glam::DVec3) -> f64 {
+    let q = box_node().inverse().transform_point3(p).abs() - glam::DVec3::from(BOX_HALF);
+    let outside = q.max(glam::DVec3::ZERO).length();
+    let inside = q.max_element().min(0.0);
+    (outside + inside).abs()
+}
+
+/// Renders 8 orbit views of the box (4 elevations) at 64×48 with `--aov LIST` and
+/// `--transforms`, on `backend`; returns the transforms.json read back.
+fn box_orbit(d: &Path, backend: &[&str], aov: &str, out: &str) -> serde_json::Value {
+    let scene = box_gltf(d, false);
+    run(ashray()
+        .arg("render")
+        .arg(&scene)
+        .args([
+            "--orbit",
+            "2",
+            "--elevation",
+            "-50,-10,25,65",
+            "--fov",
+            "40",
+        ])
+        .args(["--width", "64", "--height", "48", "--spp", "1"])
+        .args(["--aov", aov])
+        .args(backend)
+        .arg("-o")
+        .arg(d.join(out).join("rgb_###.png"))
+        .arg("--transforms")
+        .arg(d.join(out).join("transforms.json")));
+    serde_json::from_str(&std::fs::read_to_string(d.join(out).join("transforms.json")).unwrap())
+        .unwrap()
+}
+
+/// The depth AOV and transforms.json agree with the scene file end to end: every hit
+/// pixel's centre, taken as a ray with `fl_x`, `fl_y`, `cx`, `cy` (OpenGL camera axes,
+/// image y down) to its depth `Z` along −Z and through `transform_matrix` into the
+/// world, lies on the surface of the box that the file's node matrix placed, within
+/// 0.5 % of the box's smallest side (metric: the closed-form distance to the oriented
+/// box, maximum over all hit pixels of 8 views at 4 elevations). A transposed matrix, a
+/// flipped camera axis, a depth measured along the ray instead of the axis, or a
+/// depth file of another view puts points far off the surface. On the GPU (with the
+/// validation layer) and on the CPU.
+#[test]
+fn depth_aovs_and_transforms_json_put_every_hit_pixel_on_the_box() {
+    for backend in [&["--validate"][..], &["--cpu"][..]] {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let t = box_orbit(d, backend, "depth,mask", "out");
+        let f = |k: &str| t[k].as_f64().unwrap();
+        let (fl_x, fl_y, cx, cy) = (f("fl_x"), f("fl_y"), f("cx"), f("cy"));
+        let frames = t["frames"].as_array().unwrap();
+        assert_eq!(frames.len(), 8);
+        let mut tested = 0;
+        for fr in frames {
+            let name = fr["file_path"].as_str().unwrap();
+            let depth_file = fr["depth_file_path"]
+                .as_str()
+                .unwrap_or_else(|| panic!("{name}: no depth_file_path"));
+            assert_eq!(depth_file, name.replace(".png", ".aov.exr"));
+            let c = exr_channels(&d.join("out").join(depth_file));
+            let (z, mask) = (&c["Z"], &c["mask"]);
+            let rows: Vec<Vec<f64>> =
+                serde_json::from_value(fr["transform_matrix"].clone()).unwrap();
+            let m = glam::DMat4::from_cols_array_2d(&std::array::from_fn(|i| {
+                std::array::from_fn(|j| rows[i][j])
+            }))
+            .transpose();
+            let mut hits = 0;
+            let mut worst = (0.0f64, 0, 0);
+            for y in 0..48 {
+                for x in 0..64 {
+                    let i = y * 64 + x;
+                    if mask[i] == 0.0 {
+                        assert_eq!(z[i], f64::INFINITY, "{name} ({x}, {y}): a miss's depth");
+                        continue;
+                    }
+                    let depth = z[i];
+                    assert!(depth.is_finite() && depth > 0.0, "{name}: Z = {depth}");
+                    let camera = glam::DVec3::new(
+                        (x as f64 + 0.5 - cx) / fl_x * depth,
+                        -(y as f64 + 0.5 - cy) / fl_y * depth,
+                        -depth,
+                    );
+                    let err = distance_to_box(m.transform_point3(camera));
+                    if err > worst.0 {
+                        worst = (err, x, y);
+                    }
+                    hits += 1;
+                }
+            }
+            assert!(
+                worst.0 < 0.005 * 2.0 * BOX_HALF[2],
+                "{backend:?} {name}: pixel ({}, {}) lands {:.4} off the box",
+                worst.1,
+                worst.2,
+                worst.0
+            );
+            // The box fills a good part of each view: many pixels were tested.
+            assert!(hits >= 150, "{name}: only {hits} hit pixels");
+            tested += hits;
+        }
+        assert!(tested >= 2000, "{tested} pixels tested");
+    }
+}
