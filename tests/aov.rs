@@ -777,18 +777,36 @@ fn the_command_line_writes_the_aov_files() {
     assert_eq!(v["specialization"]["aovs"], false);
     assert!(v["aov"].is_null());
     assert!(!dir.join("plain.aov.exr").exists());
-    // Errors: an unknown name; many views.
+    // An unknown name is an error, in one image and in many.
     let out = run(&["-o", plain.to_str().unwrap(), "--aov", "depth,colour"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown output 'colour'"));
+    let orbit = dir.join("orbit_#.png");
     let out = run(&[
         "-o",
-        dir.join("orbit_#.png").to_str().unwrap(),
+        orbit.to_str().unwrap(),
         "--aov",
-        "depth",
+        "colour",
         "--orbit",
         "2",
     ]);
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--aov"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown output 'colour'"));
+    assert!(!dir.join("orbit_0.png").exists());
+    // Many views: each view's AOVs beside its image (tests/batch.rs checks them).
+    ok(&run(&[
+        "-o",
+        orbit.to_str().unwrap(),
+        "--aov",
+        "depth",
+        "--orbit",
+        "2",
+    ]));
+    for v in 0..2 {
+        let names: Vec<String> = read_exr(&dir.join(format!("orbit_{v}.aov.exr")))
+            .into_iter()
+            .map(|c| c.0)
+            .collect();
+        assert_eq!(names, ["Z"], "view {v}");
+    }
 }

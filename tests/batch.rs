@@ -908,3 +908,200 @@ fn depth_aovs_and_transforms_json_put_every_hit_pixel_on_the_box() {
         assert!(tested >= 2000, "{tested} pixels tested");
     }
 }
+
+/// A view rendered by the many-view loop (`--camera all`: the upload shared between
+/// views, camera 0 first) has the very AOV file that the single-image path writes for
+/// that camera alone: every channel of `--aov all`, sample for sample (metric: exact
+/// equality; both run the same pipeline on the same flattened scene). On the GPU with
+/// the validation layer.
+#[test]
+fn a_loop_view_has_the_aovs_of_the_same_view_rendered_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scene = box_gltf(d, true);
+    let common = |c: &mut Command| {
+        c.arg("render")
+            .arg(&scene)
+            .args(["--width", "64", "--height", "48", "--spp", "1"])
+            .args(["--aov", "all", "--validate"]);
+    };
+    let mut alone = ashray();
+    common(&mut alone);
+    run(alone.arg("-o").arg(d.join("alone.png")));
+    let mut many = ashray();
+    common(&mut many);
+    run(many
+        .args(["--camera", "all"])
+        .arg("-o")
+        .arg(d.join("many_#.png")));
+    let one = exr_channels(&d.join("alone.aov.exr"));
+    let looped = exr_channels(&d.join("many_0.aov.exr"));
+    assert_eq!(one.len(), 14, "{:?}", one.keys());
+    assert_eq!(
+        one.keys().collect::<Vec<_>>(),
+        looped.keys().collect::<Vec<_>>()
+    );
+    for (name, samples) in &one {
+        let differ = samples
+            .iter()
+            .zip(&looped[name])
+            .filter(|(a, b)| a.to_bits() != b.to_bits())
+            .count();
+        assert_eq!(differ, 0, "{name}: {differ} samples differ");
+    }
+    assert!(one["mask"].iter().any(|&m| m == 1.0), "the box is in view");
+    // The second camera sees something else.
+    assert_ne!(one["Z"], exr_channels(&d.join("many_1.aov.exr"))["Z"]);
+}
+
+/// The loop's AOVs on the GPU (validation layer on) and on the CPU reference agree for
+/// every view and channel of `--aov all`. Bounds, as for single images (docs/aov.md):
+/// the same hit (instance, material, mask) at ≥ 99.5 % of pixels; where the hit is the
+/// same, Z, distance and P to 1e-5 relative (1e-5 absolute near 0), N to 1e-4, albedo
+/// to 1/255.
+#[test]
+fn gpu_and_cpu_aovs_agree_in_the_loop() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let tg = box_orbit(d, &["--validate"], "all", "gpu");
+    let tc = box_orbit(d, &["--cpu"], "all", "cpu");
+    // The same poses and files, whichever backend.
+    assert_eq!(tg["frames"], tc["frames"]);
+    let mut hits = 0;
+    for fr in tg["frames"].as_array().unwrap() {
+        let name = fr["depth_file_path"].as_str().unwrap();
+        let g = exr_channels(&d.join("gpu").join(name));
+        let c = exr_channels(&d.join("cpu").join(name));
+        assert_eq!(g.len(), 14);
+        let n = g["mask"].len();
+        let same_hit: Vec<bool> = (0..n)
+            .map(|i| {
+                ["instance", "material", "mask"]
+                    .iter()
+                    .all(|k| g[*k][i] == c[*k][i])
+            })
+            .collect();
+        let differ = same_hit.iter().filter(|s| !**s).count();
+        assert!(
+            differ * 200 <= n,
+            "{name}: {differ} of {n} pixels hit something else"
+        );
+        for (channel, samples) in &g {
+            let tol = match channel.split('.').next().unwrap() {
+                "Z" | "distance" | "P" => 1e-5,
+                "N" => 1e-4,
+                "Albedo" => 1.0 / 255.0,
+                _ => 0.0,
+            };
+            for i in (0..n).filter(|&i| same_hit[i]) {
+                let (a, b) = (samples[i], c[channel][i]);
+                let ok = a == b || (a - b).abs() <= tol * a.abs().max(1.0);
+                assert!(ok, "{name} {channel} pixel {i}: GPU {a}, CPU {b}");
+            }
+        }
+        hits += g["mask"].iter().filter(|&&m| m == 1.0).count();
+    }
+    assert!(hits >= 2000, "{hits} hit pixels compared");
+}
+
+/// --skip-existing with AOVs: a view is done only when its image and its AOV file both
+/// exist, so deleting either renders that view again (and only it); the manifest
+/// records the AOV set, so resuming with another set, or with none, is refused.
+#[test]
+fn skip_existing_counts_the_aov_file_as_part_of_a_view() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let args = |c: &mut Command, aov: Option<&str>, log: &Path| {
+        c.args(["render", "builtin:spheres", "--orbit", "4"])
+            .args(["--width", "24", "--height", "18", "--spp", "1", "--cpu"])
+            .arg("--skip-existing")
+            .args(aov.map(|a| ["--aov", a]).into_iter().flatten())
+            .arg("--log")
+            .arg(log)
+            .arg("-o")
+            .arg(d.join("out/#.png"));
+    };
+    let first = d.join("first.jsonl");
+    run({
+        let mut c = ashray();
+        args(&mut c, Some("depth"), &first);
+        c
+    }
+    .stdout(Stdio::null()));
+    assert_eq!(logged_views(&first), [0, 1, 2, 3]);
+    // Each log line names the view's AOV file.
+    let line: serde_json::Value = serde_json::from_str(
+        std::fs::read_to_string(&first)
+            .unwrap()
+            .lines()
+            .next()
+            .unwrap(),
+    )
+    .unwrap();
+    assert_eq!(line["aov"], d.join("out/0.aov.exr").to_str().unwrap());
+    assert_eq!(files(&d.join("out"), ".aov.exr").len(), 4);
+    std::fs::remove_file(d.join("out/1.aov.exr")).unwrap();
+    std::fs::remove_file(d.join("out/2.png")).unwrap();
+    let second = d.join("second.jsonl");
+    let stderr = run({
+        let mut c = ashray();
+        args(&mut c, Some("depth"), &second);
+        c
+    }
+    .stdout(Stdio::null()));
+    assert!(stderr.contains("2 of 4 views skipped"), "{stderr}");
+    assert_eq!(logged_views(&second), [1, 2]);
+    assert_eq!(files(&d.join("out"), ".aov.exr").len(), 4);
+    assert_eq!(files(&d.join("out"), ".png").len(), 4);
+    // Another AOV set, or none, would mix: refused, naming the difference.
+    for (aov, want) in [
+        (Some("depth,normal"), "aov: \"depth\" → \"depth,normal\""),
+        (None, "aov: \"depth\" → null"),
+    ] {
+        let mut c = ashray();
+        args(&mut c, aov, &d.join("third.jsonl"));
+        let out = c.output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{aov:?}: {stderr}");
+        assert!(stderr.contains(want), "{aov:?}: {stderr}");
+    }
+}
+
+/// An `.exr` output pattern holds each view's AOVs in the view's own file (R, G, B and
+/// the AOV channels; no `.aov.exr` beside it), and transforms.json's `depth_file_path`
+/// is then the image itself. Run as an `ashray batch` job whose task gives `aov`.
+#[test]
+fn an_exr_pattern_holds_the_aov_layers_and_batch_tasks_take_aov() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let job = serde_json::json!({
+        "defaults": {"width": 24, "height": 18, "spp": 1},
+        "tasks": [{"scene": "builtin:spheres", "orbit": 3, "aov": "depth,instance",
+                   "output": "out/v_#.exr", "transforms": "out/transforms.json"}]
+    });
+    std::fs::write(d.join("job.json"), job.to_string()).unwrap();
+    run(ashray()
+        .arg("batch")
+        .arg(d.join("job.json"))
+        .arg("--validate")
+        .stdout(Stdio::null()));
+    assert_eq!(
+        files(&d.join("out"), ".exr"),
+        ["v_0.exr", "v_1.exr", "v_2.exr"]
+    );
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("out/transforms.json")).unwrap())
+            .unwrap();
+    for fr in t["frames"].as_array().unwrap() {
+        assert_eq!(fr["depth_file_path"], fr["file_path"]);
+        let c = exr_channels(&d.join("out").join(fr["file_path"].as_str().unwrap()));
+        assert_eq!(
+            c.keys().collect::<Vec<_>>(),
+            ["B", "G", "R", "Z", "instance"],
+            "{}",
+            fr["file_path"]
+        );
+        assert!(c["instance"].iter().any(|&i| i > 0.0));
+        assert!(c["R"].iter().any(|&r| r > 0.0));
+    }
+}
