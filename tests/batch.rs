@@ -949,7 +949,7 @@ fn a_loop_view_has_the_aovs_of_the_same_view_rendered_alone() {
             .count();
         assert_eq!(differ, 0, "{name}: {differ} samples differ");
     }
-    assert!(one["mask"].iter().any(|&m| m == 1.0), "the box is in view");
+    assert!(one["mask"].contains(&1.0), "the box is in view");
     // The second camera sees something else.
     assert_ne!(one["Z"], exr_channels(&d.join("many_1.aov.exr"))["Z"]);
 }
