@@ -5,9 +5,9 @@
 //! The loop, per view: point the flattened scene at the view's camera
 //! (`FlatScene::set_camera`), render it from the buffers uploaded once
 //! (`GpuRenderer::render_uploaded_with_aovs`, or the CPU reference), check the pixels,
-//! write the image (and with `--aov` its AOVs, first) atomically, report one line. A view that fails is reported and the others go
-//! on; an interrupt stops between views (and between a view's tiles) and keeps the
-//! images already written, which are whole.
+//! write the image (and with `--aov` its AOVs, first) atomically, report one line. A
+//! view that fails is reported and the others go on; an interrupt stops between views
+//! (and between a view's tiles) and keeps the images already written, which are whole.
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;

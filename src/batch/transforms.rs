@@ -56,9 +56,9 @@ fn relative(file: &Path, dir: &Path) -> Result<String> {
 }
 
 /// The transforms.json document for `frames`, with file paths relative to `dir` (the
-/// folder the document is written to) where the images (and depth files) lie under it. Intrinsics are
-/// given once at the top; a frame whose image size or field of view differs from the
-/// first's carries its own (nerfstudio reads per-frame intrinsics).
+/// folder the document is written to) where the images (and depth files) lie under
+/// it. Intrinsics are given once at the top; a frame whose image size or field of view
+/// differs from the first's carries its own (nerfstudio reads per-frame intrinsics).
 pub fn document(frames: &[Frame], frame: &WorldFrame, dir: &Path) -> Result<Value> {
     let Some(first) = frames.first() else {
         bail!("--transforms: no view was rendered");
