@@ -802,5 +802,413 @@ fn refitted_animation_frames_equal_frames_built_alone() {
             a.display(),
             b.display()
         );
+
+// ---- AOVs in the many-view loop ----
+
+/// The box's half extents (2 × 1 × 0.5: no two sides alike, so a swapped or flipped
+/// axis moves its surface) and its node's matrix (a rotation about a skew axis and a
+/// translation, so a transposed matrix moves it too).
+const BOX_HALF: [f64; 3] = [1.0, 0.5, 0.25];
+
+fn box_node() -> glam::DMat4 {
+    glam::DMat4::from_rotation_translation(
+        glam::DQuat::from_axis_angle(glam::DVec3::new(1.0, 2.0, 0.5).normalize(), 0.7),
+        glam::DVec3::new(0.4, -0.3, 0.6),
+    )
+}
+
+/// Writes a glTF file of the box placed by [`box_node`]'s `matrix`, with no light (the
+/// loader adds its headlight) and, with `cameras`, two camera nodes: 0 on +Z looking
+/// down −Z, 1 on +X looking down −X.
+fn box_gltf(dir: &Path, cameras: bool) -> PathBuf {
+    let h = BOX_HALF.map(|x| x as f32);
+    let mut bytes: Vec<u8> = Vec::new();
+    for k in 0..8 {
+        let sign = |bit: usize| if k >> bit & 1 == 1 { 1.0 } else { -1.0 };
+        for (axis, half) in h.iter().enumerate() {
+            bytes.extend_from_slice(&(sign(axis) * half).to_le_bytes());
+        }
+    }
+    // Two triangles per face; vertex k has bit `axis` set on the + side.
+    let faces: [[u16; 4]; 6] = [
+        [0, 2, 6, 4],
+        [1, 5, 7, 3],
+        [0, 4, 5, 1],
+        [2, 3, 7, 6],
+        [0, 1, 3, 2],
+        [4, 6, 7, 5],
+    ];
+    for f in faces {
+        for i in [f[0], f[1], f[2], f[0], f[2], f[3]] {
+            bytes.extend_from_slice(&i.to_le_bytes());
+        }
+    }
+    std::fs::write(dir.join("box.bin"), &bytes).unwrap();
+    let mut nodes = vec![serde_json::json!({"mesh": 0, "matrix": box_node().to_cols_array()})];
+    let mut scene_nodes = vec![0];
+    if cameras {
+        let s = std::f64::consts::FRAC_1_SQRT_2;
+        nodes.push(serde_json::json!({"camera": 0, "translation": [0.2, 0.4, 5.0]}));
+        nodes.push(
+            serde_json::json!({"camera": 0, "translation": [5.0, 0.1, 0.3],
+                                       "rotation": [0.0, s, 0.0, s]}),
+        );
+        scene_nodes.extend([1, 2]);
+    }
+    let gltf = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "buffers": [{"uri": "box.bin", "byteLength": bytes.len()}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": 96},
+            {"buffer": 0, "byteOffset": 96, "byteLength": 72}
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 8, "type": "VEC3",
+             "min": h.map(|x| -x), "max": h},
+            {"bufferView": 1, "componentType": 5123, "count": 36, "type": "SCALAR"}
+        ],
+        "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.5, 0.2, 1]},
+                       "doubleSided": true}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1, "material": 0}]}],
+        "cameras": [{"type": "perspective",
+                     "perspective": {"yfov": 0.8, "aspectRatio": 1.3333333, "znear": 0.01}}],
+        "nodes": nodes,
+        "scenes": [{"nodes": scene_nodes}],
+        "scene": 0
+    });
+    let path = dir.join("box.gltf");
+    std::fs::write(&path, gltf.to_string()).unwrap();
+    path
+}
+
+/// The channels of an OpenEXR file by name, every sample as f64 (u32 ids convert
+/// exactly).
+fn exr_channels(path: &Path) -> std::collections::BTreeMap<String, Vec<f64>> {
+    use exr::prelude::*;
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .all_layers()
+        .all_attributes()
+        .from_file(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(image.layer_data.len(), 1, "{}: one part", path.display());
+    image.layer_data[0]
+        .channel_data
+        .list
+        .iter()
+        .map(|c| {
+            let v: Vec<f64> = match &c.sample_data {
+                FlatSamples::F16(s) => s.iter().map(|x| x.to_f64()).collect(),
+                FlatSamples::F32(s) => s.iter().map(|&x| x as f64).collect(),
+                FlatSamples::U32(s) => s.iter().map(|&x| x as f64).collect(),
+            };
+            (c.name.to_string(), v)
+        })
+        .collect()
+}
+
+/// The distance from `p` (the file's coordinates) to the surface of the box: the
+/// closed-form signed distance of an axis-aligned box, in the box's own frame.
+fn distance_to_box(p: glam::DVec3) -> f64 {
+    let q = box_node().inverse().transform_point3(p).abs() - glam::DVec3::from(BOX_HALF);
+    let outside = q.max(glam::DVec3::ZERO).length();
+    let inside = q.max_element().min(0.0);
+    (outside + inside).abs()
+}
+
+/// Renders 8 orbit views of the box (4 elevations) at 64×48 with `--aov LIST` and
+/// `--transforms`, on `backend`; returns the transforms.json read back.
+fn box_orbit(d: &Path, backend: &[&str], aov: &str, out: &str) -> serde_json::Value {
+    let scene = box_gltf(d, false);
+    run(ashray()
+        .arg("render")
+        .arg(&scene)
+        .args([
+            "--orbit",
+            "2",
+            "--elevation",
+            "-50,-10,25,65",
+            "--fov",
+            "40",
+        ])
+        .args(["--width", "64", "--height", "48", "--spp", "1"])
+        .args(["--aov", aov])
+        .args(backend)
+        .arg("-o")
+        .arg(d.join(out).join("rgb_###.png"))
+        .arg("--transforms")
+        .arg(d.join(out).join("transforms.json")));
+    serde_json::from_str(&std::fs::read_to_string(d.join(out).join("transforms.json")).unwrap())
+        .unwrap()
+}
+
+/// The depth AOV and transforms.json agree with the scene file end to end: every hit
+/// pixel's centre, taken as a ray with `fl_x`, `fl_y`, `cx`, `cy` (OpenGL camera axes,
+/// image y down) to its depth `Z` along −Z and through `transform_matrix` into the
+/// world, lies on the surface of the box that the file's node matrix placed, within
+/// 0.5 % of the box's smallest side (metric: the closed-form distance to the oriented
+/// box, maximum over all hit pixels of 8 views at 4 elevations). A transposed matrix, a
+/// flipped camera axis, a depth measured along the ray instead of the axis, or a
+/// depth file of another view puts points far off the surface. On the GPU (with the
+/// validation layer) and on the CPU.
+#[test]
+fn depth_aovs_and_transforms_json_put_every_hit_pixel_on_the_box() {
+    for backend in [&["--validate"][..], &["--cpu"][..]] {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let t = box_orbit(d, backend, "depth,mask", "out");
+        let f = |k: &str| t[k].as_f64().unwrap();
+        let (fl_x, fl_y, cx, cy) = (f("fl_x"), f("fl_y"), f("cx"), f("cy"));
+        let frames = t["frames"].as_array().unwrap();
+        assert_eq!(frames.len(), 8);
+        let mut tested = 0;
+        for fr in frames {
+            let name = fr["file_path"].as_str().unwrap();
+            let depth_file = fr["depth_file_path"]
+                .as_str()
+                .unwrap_or_else(|| panic!("{name}: no depth_file_path"));
+            assert_eq!(depth_file, name.replace(".png", ".aov.exr"));
+            let c = exr_channels(&d.join("out").join(depth_file));
+            let (z, mask) = (&c["Z"], &c["mask"]);
+            let rows: Vec<Vec<f64>> =
+                serde_json::from_value(fr["transform_matrix"].clone()).unwrap();
+            let m = glam::DMat4::from_cols_array_2d(&std::array::from_fn(|i| {
+                std::array::from_fn(|j| rows[i][j])
+            }))
+            .transpose();
+            let mut hits = 0;
+            let mut worst = (0.0f64, 0, 0);
+            for y in 0..48 {
+                for x in 0..64 {
+                    let i = y * 64 + x;
+                    if mask[i] == 0.0 {
+                        assert_eq!(z[i], f64::INFINITY, "{name} ({x}, {y}): a miss's depth");
+                        continue;
+                    }
+                    let depth = z[i];
+                    assert!(depth.is_finite() && depth > 0.0, "{name}: Z = {depth}");
+                    let camera = glam::DVec3::new(
+                        (x as f64 + 0.5 - cx) / fl_x * depth,
+                        -(y as f64 + 0.5 - cy) / fl_y * depth,
+                        -depth,
+                    );
+                    let err = distance_to_box(m.transform_point3(camera));
+                    if err > worst.0 {
+                        worst = (err, x, y);
+                    }
+                    hits += 1;
+                }
+            }
+            assert!(
+                worst.0 < 0.005 * 2.0 * BOX_HALF[2],
+                "{backend:?} {name}: pixel ({}, {}) lands {:.4} off the box",
+                worst.1,
+                worst.2,
+                worst.0
+            );
+            // The box fills a good part of each view: many pixels were tested.
+            assert!(hits >= 150, "{name}: only {hits} hit pixels");
+            tested += hits;
+        }
+        assert!(tested >= 2000, "{tested} pixels tested");
+    }
+}
+
+/// A view rendered by the many-view loop (`--camera all`: the upload shared between
+/// views, camera 0 first) has the very AOV file that the single-image path writes for
+/// that camera alone: every channel of `--aov all`, sample for sample (metric: exact
+/// equality; both run the same pipeline on the same flattened scene). On the GPU with
+/// the validation layer.
+#[test]
+fn a_loop_view_has_the_aovs_of_the_same_view_rendered_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scene = box_gltf(d, true);
+    let common = |c: &mut Command| {
+        c.arg("render")
+            .arg(&scene)
+            .args(["--width", "64", "--height", "48", "--spp", "1"])
+            .args(["--aov", "all", "--validate"]);
+    };
+    let mut alone = ashray();
+    common(&mut alone);
+    run(alone.arg("-o").arg(d.join("alone.png")));
+    let mut many = ashray();
+    common(&mut many);
+    run(many
+        .args(["--camera", "all"])
+        .arg("-o")
+        .arg(d.join("many_#.png")));
+    let one = exr_channels(&d.join("alone.aov.exr"));
+    let looped = exr_channels(&d.join("many_0.aov.exr"));
+    assert_eq!(one.len(), 14, "{:?}", one.keys());
+    assert_eq!(
+        one.keys().collect::<Vec<_>>(),
+        looped.keys().collect::<Vec<_>>()
+    );
+    for (name, samples) in &one {
+        let differ = samples
+            .iter()
+            .zip(&looped[name])
+            .filter(|(a, b)| a.to_bits() != b.to_bits())
+            .count();
+        assert_eq!(differ, 0, "{name}: {differ} samples differ");
+    }
+    assert!(one["mask"].contains(&1.0), "the box is in view");
+    // The second camera sees something else.
+    assert_ne!(one["Z"], exr_channels(&d.join("many_1.aov.exr"))["Z"]);
+}
+
+/// The loop's AOVs on the GPU (validation layer on) and on the CPU reference agree for
+/// every view and channel of `--aov all`. Bounds, as for single images (docs/aov.md):
+/// the same hit (instance, material, mask) at ≥ 99.5 % of pixels; where the hit is the
+/// same, Z, distance and P to 1e-5 relative (1e-5 absolute near 0), N to 1e-4, albedo
+/// to 1/255.
+#[test]
+fn gpu_and_cpu_aovs_agree_in_the_loop() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let tg = box_orbit(d, &["--validate"], "all", "gpu");
+    let tc = box_orbit(d, &["--cpu"], "all", "cpu");
+    // The same poses and files, whichever backend.
+    assert_eq!(tg["frames"], tc["frames"]);
+    let mut hits = 0;
+    for fr in tg["frames"].as_array().unwrap() {
+        let name = fr["depth_file_path"].as_str().unwrap();
+        let g = exr_channels(&d.join("gpu").join(name));
+        let c = exr_channels(&d.join("cpu").join(name));
+        assert_eq!(g.len(), 14);
+        let n = g["mask"].len();
+        let same_hit: Vec<bool> = (0..n)
+            .map(|i| {
+                ["instance", "material", "mask"]
+                    .iter()
+                    .all(|k| g[*k][i] == c[*k][i])
+            })
+            .collect();
+        let differ = same_hit.iter().filter(|s| !**s).count();
+        assert!(
+            differ * 200 <= n,
+            "{name}: {differ} of {n} pixels hit something else"
+        );
+        for (channel, samples) in &g {
+            let tol = match channel.split('.').next().unwrap() {
+                "Z" | "distance" | "P" => 1e-5,
+                "N" => 1e-4,
+                "Albedo" => 1.0 / 255.0,
+                _ => 0.0,
+            };
+            for i in (0..n).filter(|&i| same_hit[i]) {
+                let (a, b) = (samples[i], c[channel][i]);
+                let ok = a == b || (a - b).abs() <= tol * a.abs().max(1.0);
+                assert!(ok, "{name} {channel} pixel {i}: GPU {a}, CPU {b}");
+            }
+        }
+        hits += g["mask"].iter().filter(|&&m| m == 1.0).count();
+    }
+    assert!(hits >= 2000, "{hits} hit pixels compared");
+}
+
+/// --skip-existing with AOVs: a view is done only when its image and its AOV file both
+/// exist, so deleting either renders that view again (and only it); the manifest
+/// records the AOV set, so resuming with another set, or with none, is refused.
+#[test]
+fn skip_existing_counts_the_aov_file_as_part_of_a_view() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let args = |c: &mut Command, aov: Option<&str>, log: &Path| {
+        c.args(["render", "builtin:spheres", "--orbit", "4"])
+            .args(["--width", "24", "--height", "18", "--spp", "1", "--cpu"])
+            .arg("--skip-existing")
+            .args(aov.map(|a| ["--aov", a]).into_iter().flatten())
+            .arg("--log")
+            .arg(log)
+            .arg("-o")
+            .arg(d.join("out/#.png"));
+    };
+    let first = d.join("first.jsonl");
+    run({
+        let mut c = ashray();
+        args(&mut c, Some("depth"), &first);
+        c
+    }
+    .stdout(Stdio::null()));
+    assert_eq!(logged_views(&first), [0, 1, 2, 3]);
+    // Each log line names the view's AOV file.
+    let line: serde_json::Value = serde_json::from_str(
+        std::fs::read_to_string(&first)
+            .unwrap()
+            .lines()
+            .next()
+            .unwrap(),
+    )
+    .unwrap();
+    assert_eq!(line["aov"], d.join("out/0.aov.exr").to_str().unwrap());
+    assert_eq!(files(&d.join("out"), ".aov.exr").len(), 4);
+    std::fs::remove_file(d.join("out/1.aov.exr")).unwrap();
+    std::fs::remove_file(d.join("out/2.png")).unwrap();
+    let second = d.join("second.jsonl");
+    let stderr = run({
+        let mut c = ashray();
+        args(&mut c, Some("depth"), &second);
+        c
+    }
+    .stdout(Stdio::null()));
+    assert!(stderr.contains("2 of 4 views skipped"), "{stderr}");
+    assert_eq!(logged_views(&second), [1, 2]);
+    assert_eq!(files(&d.join("out"), ".aov.exr").len(), 4);
+    assert_eq!(files(&d.join("out"), ".png").len(), 4);
+    // Another AOV set, or none, would mix: refused, naming the difference.
+    for (aov, want) in [
+        (Some("depth,normal"), "aov: \"depth\" → \"depth,normal\""),
+        (None, "aov: \"depth\" → null"),
+    ] {
+        let mut c = ashray();
+        args(&mut c, aov, &d.join("third.jsonl"));
+        let out = c.output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{aov:?}: {stderr}");
+        assert!(stderr.contains(want), "{aov:?}: {stderr}");
+    }
+}
+
+/// An `.exr` output pattern holds each view's AOVs in the view's own file (R, G, B and
+/// the AOV channels; no `.aov.exr` beside it), and transforms.json's `depth_file_path`
+/// is then the image itself. Run as an `ashray batch` job whose task gives `aov`.
+#[test]
+fn an_exr_pattern_holds_the_aov_layers_and_batch_tasks_take_aov() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let job = serde_json::json!({
+        "defaults": {"width": 24, "height": 18, "spp": 1},
+        "tasks": [{"scene": "builtin:spheres", "orbit": 3, "aov": "depth,instance",
+                   "output": "out/v_#.exr", "transforms": "out/transforms.json"}]
+    });
+    std::fs::write(d.join("job.json"), job.to_string()).unwrap();
+    run(ashray()
+        .arg("batch")
+        .arg(d.join("job.json"))
+        .arg("--validate")
+        .stdout(Stdio::null()));
+    assert_eq!(
+        files(&d.join("out"), ".exr"),
+        ["v_0.exr", "v_1.exr", "v_2.exr"]
+    );
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("out/transforms.json")).unwrap())
+            .unwrap();
+    for fr in t["frames"].as_array().unwrap() {
+        assert_eq!(fr["depth_file_path"], fr["file_path"]);
+        let c = exr_channels(&d.join("out").join(fr["file_path"].as_str().unwrap()));
+        assert_eq!(
+            c.keys().collect::<Vec<_>>(),
+            ["B", "G", "R", "Z", "instance"],
+            "{}",
+            fr["file_path"]
+        );
+        assert!(c["instance"].iter().any(|&i| i > 0.0));
+        assert!(c["R"].iter().any(|&r| r > 0.0));
     }
 }
