@@ -802,6 +802,8 @@ fn refitted_animation_frames_equal_frames_built_alone() {
             a.display(),
             b.display()
         );
+    }
+}
 
 // ---- AOVs in the many-view loop ----
 
