@@ -2,6 +2,8 @@
 //! one process on one device. A task is written with the options of `ashray render`
 //! (docs/batch.md, "Job files"); a task that fails is reported and the others go on.
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser};
@@ -174,12 +176,8 @@ fn read_job(path: &Path) -> Result<Vec<(String, RenderArgs)>> {
 pub fn batch_cmd(b: &BatchArgs) -> Result<()> {
     // Every task is parsed before the first renders: a typo in task 900 is found now.
     let tasks = read_job(&b.job)?;
+    let devices = batch_devices(&b.dev)?;
     let cancel = crate::interrupt_handler();
-    let mut shared = Shared::default();
-    shared.summaries = b.json.then(Vec::new);
-    let mut results = Vec::with_capacity(tasks.len());
-    let mut failed = 0;
-    let mut interrupted = false;
     let tasks: Vec<(String, RenderArgs)> = tasks
         .into_iter()
         .map(|(label, mut a)| {
@@ -188,74 +186,202 @@ pub fn batch_cmd(b: &BatchArgs) -> Result<()> {
             (label, a)
         })
         .collect();
-    // While task k renders, a thread loads task k+1's scene (parsing, decoding buffers
-    // and textures): on a GPU the two overlap, and the device waits less between
-    // scenes. At most two scenes are in memory at once.
-    std::thread::scope(|scope| {
-        let mut next = tasks.first().map(|(_, a)| scope.spawn(|| load_task(a)));
-        for (k, (label, a)) in tasks.iter().enumerate() {
-            let loaded = next
-                .take()
-                .expect("the next task's load was started")
-                .join()
-                .unwrap_or_else(|_| {
-                    Err(anyhow::anyhow!("internal error: the scene loader panicked"))
-                });
-            next = tasks.get(k + 1).map(|(_, a)| scope.spawn(|| load_task(a)));
-            let result = loaded.and_then(|(input, pick)| {
-                views_cmd::render_views_with(a, input, &pick, &mut shared, &cancel)
-            });
-            // The summary the task's render left (with --json), whether or not it failed.
-            let summary = shared.summaries.as_mut().and_then(|s| s.pop());
-            match &result {
-                Ok(()) => results.push(json!({"task": label, "ok": true, "summary": summary})),
-                Err(e) if crate::interrupted(e) => {
-                    eprintln!("error: {label}: {e:#}");
-                    results.push(json!({"task": label, "ok": false, "error": format!("{e:#}")}));
-                    interrupted = true;
-                    break;
-                }
-                Err(e) => {
-                    failed += 1;
-                    eprintln!("error: {label}: {e:#}");
-                    results.push(json!({"task": label, "ok": false, "error": format!("{e:#}"), "summary": summary}));
-                    if b.fail_fast {
-                        break;
-                    }
-                }
-            }
-        }
-        // A load started for a task that will not run is waited for and dropped.
-        if let Some(h) = next {
-            let _ = h.join();
-        }
+    // One worker per device, each with its own Vulkan device and pipelines, taking the
+    // next task from one shared counter: a fast device simply takes more tasks.
+    let queue = TaskQueue {
+        tasks: &tasks,
+        next: AtomicUsize::new(0),
+        stop: AtomicBool::new(false),
+        results: Mutex::new(vec![None; tasks.len()]),
+        fail_fast: b.fail_fast,
+        json: b.json,
+        workers: devices.len(),
+    };
+    let torn_down: Vec<Result<()>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = devices
+            .iter()
+            .enumerate()
+            .map(|(w, device)| {
+                let (queue, cancel) = (&queue, &cancel);
+                scope.spawn(move || queue.work(scope, w, device.clone(), b.dev.validate, cancel))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join().unwrap_or_else(|_| {
+                    Err(anyhow::anyhow!("internal error: a batch worker panicked"))
+                })
+            })
+            .collect()
     });
-    let torn_down = shared.finish(b.dev.validate);
+    let results = queue
+        .results
+        .into_inner()
+        .expect("no worker holds the lock now");
+    let interrupted = results.iter().flatten().any(|r| r.1);
+    // Tasks no worker reached (after --fail-fast, Ctrl-C, or with no device left).
+    let not_run = results.iter().filter(|r| r.is_none()).count();
+    let results: Vec<Value> = results.into_iter().flatten().map(|r| r.0).collect();
+    let failed = results.iter().filter(|r| r["ok"] == false).count();
     if b.json {
         println!(
             "{}",
             serde_json::to_string_pretty(&json!({
                 "job": b.job,
+                "devices": devices,
                 "tasks": results,
                 "failed": failed,
+                "not_run": not_run,
                 "interrupted": interrupted,
             }))?
         );
     } else {
         println!(
-            "{}: {} tasks, {failed} failed",
+            "{}: {} tasks, {failed} failed{}",
             b.job.display(),
-            results.len()
+            results.len(),
+            if not_run > 0 {
+                format!(", {not_run} not run")
+            } else {
+                String::new()
+            }
         );
     }
-    torn_down?;
+    torn_down.into_iter().collect::<Result<Vec<()>>>()?;
     if interrupted {
         return Err(ashray::render::control::Interrupted).context("the batch was stopped");
     }
     if failed > 0 {
         bail!("{failed} of {} tasks failed", results.len());
     }
+    if not_run > 0 {
+        bail!("{not_run} of {} tasks were not run", tasks.len());
+    }
     Ok(())
+}
+
+/// The devices of `--device` for a batch: one worker each. `all` is every usable
+/// Vulkan device; `0,1` (indices or name substrings, as `ashray devices` lists them) a
+/// list, where a device may be named twice to run two workers on it (one loads and
+/// uploads while the other renders); anything else, or nothing, one device.
+fn batch_devices(dev: &DeviceArgs) -> Result<Vec<Option<String>>> {
+    let Some(sel) = dev.device.as_deref().map(str::trim) else {
+        return Ok(vec![None]);
+    };
+    if sel.eq_ignore_ascii_case("all") {
+        let usable: Vec<Option<String>> = ashray::vk::VulkanContext::list_devices()?
+            .iter()
+            .filter(|d| ashray::vk::devices::usable(d).is_ok())
+            .map(|d| Some(d.index.to_string()))
+            .collect();
+        if usable.is_empty() {
+            bail!(
+                "--device all: no usable Vulkan device. {}",
+                ashray::vk::devices::INSTALL_HINT
+            );
+        }
+        return Ok(usable);
+    }
+    let list: Vec<Option<String>> = sel.split(',').map(|d| Some(d.trim().to_string())).collect();
+    if list.iter().any(|d| d.as_deref() == Some("")) {
+        bail!("--device {sel}: an empty name in the list (write e.g. 0,1)");
+    }
+    Ok(list)
+}
+
+/// The job's tasks and what the workers share: the next task to take, whether to stop
+/// taking, and each task's result (its JSON record; `true` when it was interrupted).
+struct TaskQueue<'a> {
+    tasks: &'a [(String, RenderArgs)],
+    next: AtomicUsize,
+    stop: AtomicBool,
+    results: Mutex<Vec<Option<(Value, bool)>>>,
+    fail_fast: bool,
+    json: bool,
+    workers: usize,
+}
+
+impl<'a> TaskQueue<'a> {
+    /// The next task no worker has taken, or `None` when all are taken or the batch
+    /// stops.
+    fn take(&self) -> Option<usize> {
+        if self.stop.load(Ordering::SeqCst) {
+            return None;
+        }
+        let k = self.next.fetch_add(1, Ordering::SeqCst);
+        (k < self.tasks.len()).then_some(k)
+    }
+
+    /// Worker `w`: renders tasks on `device` until none is left, then tears its device
+    /// down (failing if the validation layer spoke). While task k renders, a thread
+    /// loads the worker's next task's scene (parsing, decoding buffers and textures):
+    /// on a GPU the two overlap, and the device waits less between scenes. A worker
+    /// holds at most two scenes at once.
+    fn work<'s>(
+        &'s self,
+        scope: &'s std::thread::Scope<'s, '_>,
+        w: usize,
+        device: Option<String>,
+        validate: bool,
+        cancel: &ashray::render::control::Cancel,
+    ) -> Result<()>
+    where
+        'a: 's,
+    {
+        let mut shared = Shared::default();
+        shared.summaries = self.json.then(Vec::new);
+        // Several workers on one terminal: their progress bars would overwrite each
+        // other, so they print a line per view instead.
+        shared.no_bar = self.workers > 1;
+        let args = |k: usize| {
+            let mut a = self.tasks[k].1.clone();
+            a.dev.device.clone_from(&device);
+            a
+        };
+        let load = |k: usize| {
+            let a = args(k);
+            scope.spawn(move || load_task(&a))
+        };
+        let mut next = self.take().map(|k| (k, load(k)));
+        while let Some((k, handle)) = next.take() {
+            if self.stop.load(Ordering::SeqCst) {
+                // Taken before the batch stopped: its load is waited for and dropped.
+                let _ = handle.join();
+                break;
+            }
+            let loaded = handle.join().unwrap_or_else(|_| {
+                Err(anyhow::anyhow!("internal error: the scene loader panicked"))
+            });
+            next = self.take().map(|k| (k, load(k)));
+            let label = &self.tasks[k].0;
+            let a = args(k);
+            let result = loaded.and_then(|(input, pick)| {
+                views_cmd::render_views_with(&a, input, &pick, &mut shared, cancel)
+            });
+            // The summary the task's render left (with --json), whether or not it failed.
+            let summary = shared.summaries.as_mut().and_then(|s| s.pop());
+            let record = match &result {
+                Ok(()) => (
+                    json!({"task": label, "worker": w, "ok": true, "summary": summary}),
+                    false,
+                ),
+                Err(e) => {
+                    eprintln!("error: {label}: {e:#}");
+                    let interrupted = crate::interrupted(e);
+                    if interrupted || self.fail_fast {
+                        self.stop.store(true, Ordering::SeqCst);
+                    }
+                    (
+                        json!({"task": label, "worker": w, "ok": false, "error": format!("{e:#}"), "summary": summary}),
+                        interrupted,
+                    )
+                }
+            };
+            self.results.lock().expect("results lock")[k] = Some(record);
+        }
+        shared.finish(validate)
+    }
 }
 
 /// One task: load its scene and render its views on the batch's device.

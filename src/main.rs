@@ -63,7 +63,9 @@ enum Command {
 
 #[derive(Args, Clone)]
 pub struct DeviceArgs {
-    /// Vulkan device: index from `ashray devices` or a name substring.
+    /// Vulkan device: index from `ashray devices` or a name substring. `ashray batch`
+    /// and `ashray bench` also take `all`; `ashray batch` a list (`0,1`), one worker
+    /// per entry.
     #[arg(long, env = "ASHRAY_DEVICE")]
     pub device: Option<String>,
     /// Enable the Khronos validation layer and report its messages.
@@ -71,7 +73,7 @@ pub struct DeviceArgs {
     pub validate: bool,
 }
 
-#[derive(Args)]
+#[derive(Args, Clone)]
 struct RenderArgs {
     /// Scene: a glTF 2.0 file (`.gltf` or `.glb`), or `builtin:NAME` for a built-in scene
     /// (`ashray scenes` lists them) [default: builtin:cornell]
@@ -925,6 +927,15 @@ pub fn check_validation_since(
 }
 
 pub fn context_for(dev: &DeviceArgs) -> Result<std::sync::Arc<VulkanContext>> {
+    if let Some(sel) = dev.device.as_deref() {
+        if sel.trim().eq_ignore_ascii_case("all") || sel.contains(',') {
+            bail!(
+                "--device {sel}: several devices take the tasks of `ashray batch`; this command \
+                 runs on one (give its index or name, or split the views with --shard, one \
+                 process per device)"
+            );
+        }
+    }
     VulkanContext::new(&ContextOptions {
         validate: dev.validate,
         device: dev.device.clone(),

@@ -199,6 +199,8 @@ pub struct Shared {
     /// `Some`: each scene's summary is kept here (for `ashray batch --json`) instead of
     /// printed.
     pub summaries: Option<Vec<serde_json::Value>>,
+    /// No progress bar, a JSON line per view instead (workers sharing a terminal).
+    pub no_bar: bool,
 }
 
 impl Shared {
@@ -543,7 +545,7 @@ pub fn render_views_with(
         None => None,
     };
     let terminal = std::io::stderr().is_terminal();
-    let bar = (terminal && !a.json && todo.len() > 1).then(|| {
+    let bar = (terminal && !a.json && todo.len() > 1 && !shared.no_bar).then(|| {
         let b = indicatif::ProgressBar::new(todo.len() as u64).with_style(
             indicatif::ProgressStyle::with_template(
                 "views {pos}/{len} {bar:40} {per_sec} [{elapsed} < {eta}]",

@@ -1214,3 +1214,83 @@ fn an_exr_pattern_holds_the_aov_layers_and_batch_tasks_take_aov() {
         assert!(c["R"].iter().any(|&r| r > 0.0));
     }
 }
+
+/// `ashray batch --device 0,0`: two workers (here two Vulkan devices on the one GPU
+/// lavapipe offers) take the tasks from one queue. Every task renders once, both
+/// workers take some, a bad task fails alone, the images are byte for byte those of
+/// the same job on one device, and the validation layer stays silent on both.
+#[test]
+fn several_devices_take_tasks_from_one_queue() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let tasks: Vec<serde_json::Value> = ["icosphere", "cornell", "spheres", "icosphere"]
+        .iter()
+        .enumerate()
+        .map(|(k, s)| {
+            serde_json::json!({"scene": format!("builtin:{s}"), "orbit": 2,
+                               "output": format!("OUT/t{k}_{{scene}}_#.png")})
+        })
+        .chain([serde_json::json!({"scene": "missing.glb", "output": "OUT/missing.png"})])
+        .collect();
+    let job = |out: &str| {
+        serde_json::json!({
+            "defaults": {"width": 24, "height": 18, "spp": 1},
+            "tasks": tasks,
+        })
+        .to_string()
+        .replace("OUT", out)
+    };
+    std::fs::write(d.join("two.json"), job("two")).unwrap();
+    std::fs::write(d.join("one.json"), job("one")).unwrap();
+    let batch = |file: &str, device: &str| {
+        let out = ashray()
+            .arg("batch")
+            .arg(d.join(file))
+            .args(["--json", "--validate", "--device", device])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert_eq!(out.status.code(), Some(1), "{stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        assert!(!stderr.contains("VUID"), "{stderr}");
+        let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        summary
+    };
+    let two = batch("two.json", "0,0");
+    let results = two["tasks"].as_array().unwrap();
+    assert_eq!(results.len(), 5, "{two}");
+    assert_eq!(two["failed"], 1, "{two}");
+    assert_eq!(two["devices"].as_array().unwrap().len(), 2, "{two}");
+    let mut workers: Vec<u64> = results
+        .iter()
+        .map(|t| t["worker"].as_u64().unwrap())
+        .collect();
+    workers.sort();
+    workers.dedup();
+    assert_eq!(workers, [0, 1], "one worker took every task: {two}");
+    for t in results.iter().filter(|t| t["ok"] == true) {
+        assert_eq!(t["summary"]["rendered"], 2, "{t}");
+    }
+    batch("one.json", "0");
+    let (a, b) = (files(&d.join("two"), ".png"), files(&d.join("one"), ".png"));
+    assert_eq!(a.len(), 8);
+    assert_eq!(a, b);
+    for f in &a {
+        assert_eq!(
+            std::fs::read(d.join("two").join(f)).unwrap(),
+            std::fs::read(d.join("one").join(f)).unwrap(),
+            "{f} differs between one device and two"
+        );
+    }
+    // One render runs on one device: a list is refused with what to do instead.
+    let out = ashray()
+        .args(["render", "--device", "all", "-o"])
+        .arg(d.join("x.png"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("ashray batch") && stderr.contains("--shard"),
+        "{stderr}"
+    );
+}
