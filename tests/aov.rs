@@ -497,6 +497,98 @@ fn closed_form_depth_distance_normal_position_and_ids() {
     paths.finish();
 }
 
+/// Three quads side by side along X (centres −2.5, 0, 2.5) in a glTF file with three
+/// materials: the left quad uses material 2, the middle one none (glTF's default
+/// material), the right one material 0, so the loader meets them in another order
+/// than the file's.
+fn three_quads(dir: &Path) -> PathBuf {
+    let mut bin = Vec::new();
+    for cx in [-2.5f32, 0.0, 2.5] {
+        for (x, y) in [(-1.0f32, -1.0f32), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+            for v in [cx + x, y, 0.0] {
+                bin.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+    }
+    for i in [0u16, 1, 2, 0, 2, 3] {
+        bin.extend_from_slice(&i.to_le_bytes());
+    }
+    std::fs::write(dir.join("quads.bin"), &bin).unwrap();
+    let quad = |k: usize| {
+        serde_json::json!({"bufferView": 0, "byteOffset": 48 * k, "componentType": 5126,
+            "count": 4, "type": "VEC3",
+            "min": [-3.5 + 2.5 * k as f64, -1.0, 0.0], "max": [-1.5 + 2.5 * k as f64, 1.0, 0.0]})
+    };
+    let prim = |k: usize, m: Option<usize>| {
+        let mut p = serde_json::json!({"attributes": {"POSITION": k}, "indices": 3});
+        if let Some(m) = m {
+            p["material"] = m.into();
+        }
+        serde_json::json!({"primitives": [p]})
+    };
+    let mat = |c: [f64; 3]| {
+        serde_json::json!({"pbrMetallicRoughness": {"baseColorFactor": [c[0], c[1], c[2], 1.0],
+            "metallicFactor": 0.0}})
+    };
+    let doc = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0, 1, 2]}],
+        "nodes": [{"mesh": 0}, {"mesh": 1}, {"mesh": 2}],
+        "meshes": [prim(0, Some(2)), prim(1, None), prim(2, Some(0))],
+        "materials": [mat([0.8, 0.1, 0.1]), mat([0.1, 0.8, 0.1]), mat([0.1, 0.1, 0.8])],
+        "buffers": [{"uri": "quads.bin", "byteLength": bin.len()}],
+        "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 144},
+                        {"buffer": 0, "byteOffset": 144, "byteLength": 12}],
+        "accessors": [quad(0), quad(1), quad(2),
+            {"bufferView": 1, "componentType": 5123, "count": 6, "type": "SCALAR"}],
+        "cameras": [{"type": "perspective", "perspective": {"yfov": 0.6, "znear": 0.1}}],
+    });
+    let mut doc = doc;
+    // A camera on +Z looking down −Z at the row (X to the right in the image).
+    doc["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(serde_json::json!({"camera": 0, "translation": [0.0, 0.0, 12.0]}));
+    doc["scenes"][0]["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(3.into());
+    let path = dir.join("quads.gltf");
+    std::fs::write(&path, doc.to_string()).unwrap();
+    path
+}
+
+#[test]
+fn material_ids_are_the_files_indices() {
+    // The `material` AOV names the glTF file's material (index + 1), not the order the
+    // loader stored them in, and glTF's default material one past the file's three:
+    // left quad 3, middle 4, right 1. The centre pixel of each quad, GPU and CPU.
+    let dir = tempfile::tempdir().unwrap();
+    let loaded = ashray::scene::gltf::load(&three_quads(dir.path()), &Default::default()).unwrap();
+    // Stored in the order first used: file material 2, the default, file material 0.
+    assert_eq!(loaded.scene.material_ids, [3, 4, 1]);
+    let flat = FlatScene::from_scene(&loaded.scene).unwrap();
+    let s = settings(96, 24, 1);
+    let req = all(loaded.frame);
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    let (_, gpu_aovs, _, _) = gpu.render_with_aovs(&flat, &s, Some(&req)).unwrap();
+    let gpu_aovs = gpu_aovs.unwrap();
+    for (what, a) in [("gpu", &gpu_aovs), ("cpu", &cpu_aovs(&flat, &s, &req))] {
+        // Columns of the quads' centres: x = −2.5, 0, 2.5 projected by the camera.
+        let tan = (0.3f64).tan() * 96.0 / 24.0;
+        let column = |x: f64| (48.0 + 48.0 * x / 12.0 / tan) as u32;
+        let ids: Vec<u32> = [-2.5, 0.0, 2.5]
+            .iter()
+            .map(|&x| a.pixel(column(x), 12).material)
+            .collect();
+        assert_eq!(ids, [3, 4, 1], "{what}");
+    }
+    drop(gpu);
+    assert_clean(&messages);
+}
+
 #[test]
 fn object_ids_name_the_placements_and_survive_unrolling_the_instances() {
     // CPU reference (the GPU agrees by the test above). Every hit's object id names a
@@ -531,7 +623,12 @@ fn object_ids_name_the_placements_and_survive_unrolling_the_instances() {
                 Some(ObjectRef::Plane(i)) => scene.planes[i].material,
                 None => panic!("{name}: id {} names nothing", p.instance),
             };
-            assert_eq!(p.material, material + 1, "{name}: {p:?}");
+            let id = scene
+                .material_ids
+                .get(material as usize)
+                .copied()
+                .unwrap_or(material + 1);
+            assert_eq!(p.material, id, "{name}: {p:?}");
             // Unrolled, an instance is a world-space mesh of the same id.
             if q.hit() {
                 assert_eq!(q.instance, p.instance, "{name}: {p:?} vs {q:?}");

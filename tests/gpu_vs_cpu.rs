@@ -318,6 +318,7 @@ fn absorbing_glass_follows_beer_lambert() {
                 },
                 wall,
             ],
+            material_ids: Vec::new(),
             instanced: vec![],
             spheres: vec![],
             planes: vec![],

@@ -232,10 +232,12 @@ impl AovPixel {
 /// The map from the flattened scene's coordinates (where the renderers work) to the
 /// scene file's: `file = (flat − offset) / scale + origin` for points, `/ scale` for
 /// lengths, in f64. Directions stay: the frame only translates and scales uniformly.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct FileFrame {
     offset: glam::DVec3,
     frame: WorldFrame,
+    /// The scene's material ids ([`FlatScene::material_ids`]).
+    material_ids: Vec<u32>,
 }
 
 impl FileFrame {
@@ -244,6 +246,7 @@ impl FileFrame {
         FileFrame {
             offset: scene.offset.as_dvec3(),
             frame,
+            material_ids: scene.material_ids.clone(),
         }
     }
 
@@ -272,7 +275,11 @@ impl FileFrame {
                 [0.0; 3]
             },
             instance: t.instance,
-            material: t.material,
+            // The renderers report the stored index + 1; the scene's own id replaces it.
+            material: match t.material {
+                0 => 0,
+                m => self.material_ids.get(m as usize - 1).copied().unwrap_or(m),
+            },
         }
     }
 }
@@ -374,6 +381,7 @@ mod tests {
         let f = FileFrame {
             offset: glam::DVec3::new(-8.0, 0.0, 2.0),
             frame,
+            material_ids: Vec::new(),
         };
         let file = glam::DVec3::new(1004.0, -16.0, 11.0);
         let flat = frame.to_scene(file) + glam::Vec3::new(-8.0, 0.0, 2.0);

@@ -314,6 +314,7 @@ pub fn cornell() -> Scene {
         },
         materials,
         meshes,
+        material_ids: Vec::new(),
         instanced: Vec::new(),
         spheres: vec![
             Sphere {
@@ -359,6 +360,7 @@ pub fn spheres() -> Scene {
         },
         materials,
         meshes: vec![],
+        material_ids: Vec::new(),
         instanced: Vec::new(),
         spheres: vec![
             Sphere {
@@ -428,6 +430,7 @@ pub fn icosphere_scene() -> Scene {
         materials: vec![diffuse([0.8, 0.55, 0.3])],
         meshes: vec![icosphere(3, true, 0)],
         spheres: vec![],
+        material_ids: Vec::new(),
         instanced: Vec::new(),
         planes: vec![],
         lights: vec![Light::Point {
@@ -478,6 +481,7 @@ pub fn triangle_soup(n: u32) -> Scene {
             material: 0,
         }],
         spheres: vec![],
+        material_ids: Vec::new(),
         instanced: Vec::new(),
         planes: vec![],
         lights: vec![Light::Point {
@@ -549,6 +553,7 @@ pub fn instances_scene() -> Scene {
             coat([0.9, 0.8, 0.3], 1.5),
         ],
         meshes: vec![],
+        material_ids: Vec::new(),
         instanced: groups,
         spheres: vec![],
         planes: vec![Plane {
@@ -657,6 +662,7 @@ pub fn ladder() -> Scene {
         },
         materials,
         meshes: vec![],
+        material_ids: Vec::new(),
         instanced: Vec::new(),
         spheres,
         planes: vec![Plane {
@@ -728,6 +734,7 @@ pub fn glass_scene() -> Scene {
         },
         materials,
         meshes,
+        material_ids: Vec::new(),
         instanced: Vec::new(),
         spheres: vec![sphere(-1.5, 3), sphere(0.0, 4), sphere(1.5, 5)],
         planes: vec![],
@@ -767,6 +774,7 @@ pub fn glass_slab(ior: f32) -> Scene {
             emissive([1.0; 3]),
         ],
         meshes: vec![],
+        material_ids: Vec::new(),
         instanced: Vec::new(),
         spheres: vec![],
         planes: vec![
@@ -810,6 +818,7 @@ pub fn mirror_corridor(rho: f32) -> Scene {
             ..Default::default()
         }],
         meshes: vec![],
+        material_ids: Vec::new(),
         instanced: Vec::new(),
         spheres: vec![],
         planes: vec![plane(-1.0, Vec3::Z), plane(1.0, -Vec3::Z)],

@@ -49,6 +49,10 @@ pub struct FlatScene {
     /// Shared, not copied: textures can be large.
     pub textures: std::sync::Arc<Vec<super::texture::Texture>>,
     pub samplers: Vec<super::texture::SamplerDesc>,
+    /// The `material` AOV's id of each material ([`Scene::material_ids`]; empty:
+    /// index + 1). Host-side only: the renderers report index + 1, and the AOV readback
+    /// maps it.
+    pub material_ids: Vec<u32>,
     /// A fingerprint of what [`FlatScene::repose`] keeps: the geometry, the
     /// materials and how many placements each instanced mesh has.
     geometry: u64,
@@ -509,6 +513,7 @@ impl FlatScene {
                 Vec::new()
             },
             geometry: geometry_key(scene),
+            material_ids: scene.material_ids.clone(),
         })
     }
 

@@ -242,6 +242,11 @@ pub struct Scene {
     pub meshes: Vec<Mesh>,
     /// Object-space meshes with their instance transforms.
     pub instanced: Vec<InstancedMesh>,
+    /// The id the `material` AOV reports for each of `materials` (empty: index + 1).
+    /// A glTF file's materials are stored in the order its primitives first use them;
+    /// the ids are the file's own indices + 1 (and one past them for glTF's default
+    /// material), which is what a dataset's material table is keyed by.
+    pub material_ids: Vec<u32>,
     pub spheres: Vec<Sphere>,
     pub planes: Vec<Plane>,
     pub lights: Vec<Light>,
@@ -324,6 +329,7 @@ impl Scene {
             camera,
             materials: vec![],
             meshes: vec![],
+            material_ids: Vec::new(),
             instanced: vec![],
             spheres: vec![],
             planes: vec![],

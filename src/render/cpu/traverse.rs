@@ -322,6 +322,7 @@ mod tests {
             materials: vec![diffuse([0.5; 3])],
             meshes,
             spheres,
+            material_ids: Vec::new(),
             instanced: Vec::new(),
             planes: vec![Plane {
                 point: Vec3::new(0.0, -3.0, 0.0),
@@ -437,6 +438,7 @@ mod instance_tests {
             },
             materials: vec![diffuse([0.5; 3])],
             meshes: vec![],
+            material_ids: Vec::new(),
             instanced: vec![InstancedMesh {
                 mesh: mesh.clone(),
                 transforms: vec![m],

@@ -235,6 +235,7 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
             materials: Vec::new(),
             meshes: Vec::new(),
             spheres: Vec::new(),
+            material_ids: Vec::new(),
             instanced: Vec::new(),
             planes: Vec::new(),
             lights: Vec::new(),
@@ -570,6 +571,12 @@ impl<'a> Loader<'a> {
         mat.maps = self.scene.material_maps.len() as u32;
         let i = self.scene.materials.len() as u32;
         self.scene.materials.push(mat);
+        // The `material` AOV's id: the file's index + 1, the default material one past
+        // the file's list.
+        self.scene.material_ids.push(match key {
+            Some(k) => k as u32 + 1,
+            None => self.doc.materials().count() as u32 + 1,
+        });
         self.materials.insert(key, i);
         i
     }
