@@ -315,9 +315,9 @@ impl<'a> TaskQueue<'a> {
 
     /// Worker `w`: renders tasks on `device` until none is left, then tears its device
     /// down (failing if the validation layer spoke). While task k renders, a thread
-    /// loads the worker's next task's scene (parsing, decoding buffers and textures):
-    /// on a GPU the two overlap, and the device waits less between scenes. A worker
-    /// holds at most two scenes at once.
+    /// loads the worker's next task's scene (parsing, decoding buffers and textures,
+    /// building the BVH): on a GPU the two overlap, and the device waits less between
+    /// scenes. A worker holds at most two scenes at once.
     fn work<'s>(
         &'s self,
         scope: &'s std::thread::Scope<'s, '_>,
@@ -384,10 +384,13 @@ impl<'a> TaskQueue<'a> {
     }
 }
 
-/// One task: load its scene and render its views on the batch's device.
-/// One task's scene, loaded (on its own thread while the previous task renders).
+/// One task's scene, loaded and flattened with its BVH built (on its own thread, while
+/// the worker's previous task renders).
 fn load_task(a: &RenderArgs) -> Result<(crate::Input, CameraPick)> {
     let pick = CameraPick::parse(a.camera.as_deref())?;
-    let input = crate::load_input(a.scene.as_deref(), &crate::gltf_options(a, &pick))?;
+    let mut input = crate::load_input(a.scene.as_deref(), &crate::gltf_options(a, &pick))?;
+    // The BVH is built here too, off the render thread. (A scene too large for the
+    // device is still refused before its upload.)
+    input.flat = Some(ashray::scene::flatten::FlatScene::from_scene(&input.scene)?);
     Ok((input, pick))
 }

@@ -236,6 +236,9 @@ pub struct Input {
     pub frame: ashray::scene::WorldFrame,
     /// The animations' time span (seconds), when the file has any.
     pub clip: Option<(f32, f32)>,
+    /// The scene already flattened, its BVH built (by `ashray batch`'s loader thread,
+    /// while the device renders the task before); `None`: not yet.
+    pub flat: Option<ashray::scene::flatten::FlatScene>,
 }
 
 impl Input {
@@ -246,6 +249,7 @@ impl Input {
             cameras: Vec::new(),
             frame: Default::default(),
             clip: None,
+            flat: None,
         }
     }
 }
@@ -280,6 +284,7 @@ pub fn load_input(arg: Option<&str>, opts: &GltfOptions) -> Result<Input> {
                             cameras: loaded.cameras,
                             frame: loaded.frame,
                             clip: loaded.clip,
+                            flat: None,
                         })
                     }
                     _ => bail!("{s}: unknown scene format; ashray reads glTF 2.0 (.gltf, .glb)"),

@@ -275,6 +275,7 @@ pub fn render_views_with(
         cameras,
         frame,
         clip,
+        flat: prebuilt,
     } = input;
     for w in &warnings {
         eprintln!("warning: {w}");
@@ -351,7 +352,10 @@ pub fn render_views_with(
         let r = shared.renderer(a)?;
         ashray::render::gpu::check_scene_fits(&r.context().info, &scene)?;
     }
-    let mut flat = FlatScene::from_scene(&scene)?;
+    let mut flat = match prebuilt {
+        Some(f) => f,
+        None => FlatScene::from_scene(&scene)?,
+    };
     let mut list = match (from_file, from_cameras, a.orbit) {
         (Some(v), _, _) | (None, Some(v), _) => v,
         (None, None, Some(count)) => {
