@@ -293,10 +293,6 @@ fn absorbing_glass_follows_beer_lambert() {
             1,
         );
         Scene {
-            textures: Default::default(),
-            samplers: vec![],
-            material_maps: vec![],
-            aspect_ratio: None,
             name: "slab".into(),
             camera: Camera {
                 eye: Vec3::new(0.0, 0.0, 5.0),
@@ -318,12 +314,7 @@ fn absorbing_glass_follows_beer_lambert() {
                 },
                 wall,
             ],
-            material_ids: Vec::new(),
-            instanced: vec![],
-            spheres: vec![],
-            planes: vec![],
-            lights: vec![],
-            background: Vec3::ZERO,
+            ..Default::default()
         }
     };
     let (ctx, messages) = validated_context();

@@ -228,19 +228,18 @@ fn find_split(
             0.0
         },
     );
-    let bin_of =
-        |c: f32, axis: usize| (((c - cbounds.min[axis]) * scale[axis]) as usize).min(BINS - 1);
+    // A centroid's bin on each of the three axes at once (subtract, scale, saturating
+    // cast, clamp, lane by lane): used to fill the bins and, below, to partition.
+    let (cmin, scale3) = (Vec3A::from(cbounds.min), Vec3A::from(scale));
+    let last = glam::UVec3::splat(BINS as u32 - 1);
+    let bins_of = |c: Vec3A| ((c - cmin) * scale3).as_uvec3().min(last);
     // One pass fills the bins of all three axes.
     let mut bins = [[Bin {
         bounds: Box3A::EMPTY,
         count: 0,
     }; BINS]; 3];
-    // The three axes' bins at once: the same arithmetic as `bin_of` (subtract, scale,
-    // saturating cast, clamp), lane by lane.
-    let (cmin, scale3) = (Vec3A::from(cbounds.min), Vec3A::from(scale));
-    let last = glam::UVec3::splat(BINS as u32 - 1);
     for r in refs.iter() {
-        let k = ((r.centroid - cmin) * scale3).as_uvec3().min(last);
+        let k = bins_of(r.centroid);
         for (axis, axis_bins) in bins.iter_mut().enumerate() {
             let b = &mut axis_bins[k[axis] as usize];
             b.bounds = b.bounds.union(r.bounds);
@@ -288,7 +287,7 @@ fn find_split(
     }
     let mut lo = 0;
     for k in 0..count {
-        if bin_of(refs[k].centroid[axis], axis) < split {
+        if (bins_of(refs[k].centroid)[axis] as usize) < split {
             refs.swap(lo, k);
             lo += 1;
         }

@@ -128,8 +128,6 @@ pub enum RenderError {
     Settings(#[from] SettingsError),
     #[error(transparent)]
     Scene(#[from] SceneError),
-    #[error("Vulkan: {0}")]
-    Vulkan(String),
     #[error(transparent)]
     Interrupted(#[from] control::Interrupted),
     #[error(

@@ -300,10 +300,6 @@ pub fn cornell() -> Scene {
     let rot = Mat3::from_rotation_y(0.6) * Mat3::from_rotation_x(0.4);
     meshes.push(icosphere(1, false, 6).transformed(rot * 0.28, v(0.2, -0.72, -0.6)));
     Scene {
-        textures: Default::default(),
-        samplers: vec![],
-        material_maps: vec![],
-        aspect_ratio: None,
         name: "cornell".into(),
         camera: Camera {
             eye: v(0.0, 0.0, 3.9),
@@ -314,8 +310,6 @@ pub fn cornell() -> Scene {
         },
         materials,
         meshes,
-        material_ids: Vec::new(),
-        instanced: Vec::new(),
         spheres: vec![
             Sphere {
                 center: v(-0.45, -0.62, -0.2),
@@ -328,9 +322,7 @@ pub fn cornell() -> Scene {
                 material: 5,
             },
         ],
-        planes: vec![],
-        lights: vec![],
-        background: Vec3::ZERO,
+        ..Default::default()
     }
 }
 
@@ -346,10 +338,6 @@ pub fn spheres() -> Scene {
     ];
     let v = Vec3::new;
     Scene {
-        textures: Default::default(),
-        samplers: vec![],
-        material_maps: vec![],
-        aspect_ratio: None,
         name: "spheres".into(),
         camera: Camera {
             eye: v(0.0, 1.6, 6.0),
@@ -359,9 +347,6 @@ pub fn spheres() -> Scene {
             ortho_half_height: None,
         },
         materials,
-        meshes: vec![],
-        material_ids: Vec::new(),
-        instanced: Vec::new(),
         spheres: vec![
             Sphere {
                 center: v(-2.2, 0.7, 0.0),
@@ -408,6 +393,7 @@ pub fn spheres() -> Scene {
             },
         ],
         background: v(0.45, 0.6, 0.85),
+        ..Default::default()
     }
 }
 
@@ -415,10 +401,6 @@ pub fn spheres() -> Scene {
 pub fn icosphere_scene() -> Scene {
     let v = Vec3::new;
     Scene {
-        textures: Default::default(),
-        samplers: vec![],
-        material_maps: vec![],
-        aspect_ratio: None,
         name: "icosphere".into(),
         camera: Camera {
             eye: v(0.0, 0.5, 3.2),
@@ -429,10 +411,6 @@ pub fn icosphere_scene() -> Scene {
         },
         materials: vec![diffuse([0.8, 0.55, 0.3])],
         meshes: vec![icosphere(3, true, 0)],
-        spheres: vec![],
-        material_ids: Vec::new(),
-        instanced: Vec::new(),
-        planes: vec![],
         lights: vec![Light::Point {
             position: v(2.0, 3.0, 3.0),
             color: Vec3::ONE,
@@ -440,6 +418,7 @@ pub fn icosphere_scene() -> Scene {
             range: None,
         }],
         background: v(0.05, 0.05, 0.08),
+        ..Default::default()
     }
 }
 
@@ -534,10 +513,6 @@ pub fn instances_scene() -> Scene {
     }
     let v = Vec3::new;
     Scene {
-        textures: Default::default(),
-        samplers: vec![],
-        material_maps: vec![],
-        aspect_ratio: None,
         name: "instances".into(),
         camera: Camera {
             eye: v(0.0, 14.0, 60.0),
@@ -552,10 +527,7 @@ pub fn instances_scene() -> Scene {
             shiny([0.2, 0.5, 0.8], 0.4, 40.0),
             coat([0.9, 0.8, 0.3], 1.5),
         ],
-        meshes: vec![],
-        material_ids: Vec::new(),
         instanced: groups,
-        spheres: vec![],
         planes: vec![Plane {
             point: Vec3::ZERO,
             normal: Vec3::Y,
@@ -575,6 +547,7 @@ pub fn instances_scene() -> Scene {
             },
         ],
         background: v(0.5, 0.65, 0.9),
+        ..Default::default()
     }
 }
 
@@ -648,10 +621,6 @@ pub fn ladder() -> Scene {
     });
     let v = Vec3::new;
     Scene {
-        textures: Default::default(),
-        samplers: vec![],
-        material_maps: vec![],
-        aspect_ratio: None,
         name: "ladder".into(),
         camera: Camera {
             eye: v(0.0, 0.0, 9.0),
@@ -661,9 +630,6 @@ pub fn ladder() -> Scene {
             ortho_half_height: None,
         },
         materials,
-        meshes: vec![],
-        material_ids: Vec::new(),
-        instanced: Vec::new(),
         spheres,
         planes: vec![Plane {
             point: v(0.0, 0.0, -0.6),
@@ -676,7 +642,7 @@ pub fn ladder() -> Scene {
             intensity: 30.0,
             range: None,
         }],
-        background: Vec3::ZERO,
+        ..Default::default()
     }
 }
 
@@ -720,10 +686,6 @@ pub fn glass_scene() -> Scene {
         material,
     };
     Scene {
-        textures: Default::default(),
-        samplers: vec![],
-        material_maps: vec![],
-        aspect_ratio: None,
         name: "glass".into(),
         camera: Camera {
             eye: v(0.0, 2.2, 5.5),
@@ -734,12 +696,9 @@ pub fn glass_scene() -> Scene {
         },
         materials,
         meshes,
-        material_ids: Vec::new(),
-        instanced: Vec::new(),
         spheres: vec![sphere(-1.5, 3), sphere(0.0, 4), sphere(1.5, 5)],
-        planes: vec![],
-        lights: vec![],
         background: v(0.05, 0.05, 0.07),
+        ..Default::default()
     }
 }
 

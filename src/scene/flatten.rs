@@ -332,150 +332,61 @@ impl FlatScene {
 
     pub fn from_scene(scene: &Scene) -> Result<FlatScene, SceneError> {
         scene.validate()?;
-        // Camera-relative placement: a scene seen from far from the origin is moved so
-        // that the camera sits at it. Both the stored coordinates and the eye are f32,
-        // and near each other the subtraction p − eye is exact (Sterbenz), so nothing
-        // of the scene is lost; but every coordinate the renderer then computes with
-        // is small, with ulps to match (case 4 of `ashray stability`: at 10⁶ the error
-        // against f64 falls from 13 % of pixels to none). Beyond 2¹⁰ an f32 ulp exceeds
-        // 10⁻⁴; nearer, the scene is left where it is.
-        let recentred;
-        let (scene, offset) = if scene.camera.eye.abs().max_element() > 1024.0 {
-            recentred = scene.transformed(1.0, -scene.camera.eye);
-            (&recentred, -scene.camera.eye)
-        } else {
-            (scene, Vec3::ZERO)
-        };
+        let (recentred, offset) = recentre(scene);
+        let scene = recentred.as_ref().unwrap_or(scene);
         let area_lights = super::area_lights::collect(scene);
         let features = SceneFeatures::detect_with(scene, &area_lights);
-        let mut prims = Vec::with_capacity(scene.unique_triangle_count() + scene.spheres.len());
-        let mut normals = Vec::with_capacity(prims.capacity());
-        let mut bounds = Vec::with_capacity(prims.capacity());
-        let mut attrs = Attrs::like(&features);
         // Object ids (the `instance` AOV) in the order of [`Scene::object`].
         let ids = ObjectIds::of(scene);
+
+        // 1. The top level's primitives: world-space triangles and spheres, then one
+        //    entry per placement of an instanced mesh, whose own BVH is built here.
+        let mut top = Prims::with_capacity(
+            &features,
+            scene.unique_triangle_count() + scene.spheres.len(),
+        );
         for (k, mesh) in scene.meshes.iter().enumerate() {
-            let id = ids.mesh(k);
-            push_mesh(mesh, id, &mut prims, &mut normals, &mut bounds, &mut attrs);
+            top.push_mesh(mesh, ids.mesh(k));
         }
         for (k, s) in scene.spheres.iter().enumerate() {
-            prims.push(gt::Prim {
-                p0: s.center.to_array(),
-                p1: [s.radius, 0.0, 0.0],
-                material: s.material,
-                kind: gt::PRIM_SPHERE,
-                object: ids.sphere(k),
-                ..Default::default()
-            });
-            normals.push(gt::PrimNormals::default());
-            attrs.push_default();
-            bounds.push(Aabb {
-                min: s.center - Vec3::splat(s.radius),
-                max: s.center + Vec3::splat(s.radius),
-            });
+            top.push_sphere(s, ids.sphere(k));
         }
-        // Instanced meshes: one bottom-level BVH per mesh, in object space; each
-        // placement becomes a top-level entry (kind PRIM_INSTANCE) bounded by its
-        // world-space box.
-        let mut blases = Vec::new();
-        let mut instances = Vec::new();
-        for (k, inst) in scene
-            .instanced
-            .iter()
-            .enumerate()
-            .filter(|(_, i)| !i.mesh.indices.is_empty() && !i.transforms.is_empty())
-        {
-            let (mut p, mut n, mut b) = (Vec::new(), Vec::new(), Vec::new());
-            let mut a = Attrs::like(&features);
-            // Shared by every placement: the instance records hold the object ids.
-            push_mesh(&inst.mesh, 0, &mut p, &mut n, &mut b, &mut a);
-            let blas = bvh::build(&b, BuildOptions::default());
-            let root = Aabb {
-                min: blas.nodes[0].bmin.into(),
-                max: blas.nodes[0].bmax.into(),
-            };
-            for (j, m) in inst.transforms.iter().enumerate() {
-                prims.push(gt::Prim {
-                    material: instances.len() as u32,
-                    kind: gt::PRIM_INSTANCE,
-                    ..Default::default()
-                });
-                normals.push(gt::PrimNormals::default());
-                attrs.push_default();
-                bounds.push(placed_box(root, m));
-                instances.push((blases.len(), *m, ids.instance(k, j)));
-            }
-            blases.push((blas, p, n, a));
-        }
-        if prims.len() + blases.iter().map(|b| b.1.len()).sum::<usize>() > (u32::MAX / 2) as usize {
+        let (blases, placements) = bottom_levels(scene, &ids, &features, &mut top);
+        // Top-level entries and every bottom-level primitive share one index space.
+        let total = top.prims.len() + blases.iter().map(|b| b.prims.prims.len()).sum::<usize>();
+        if total > (u32::MAX / 2) as usize {
             return Err(SceneError::InvalidGeometry(format!(
-                "{} primitives is more than this renderer indexes",
-                prims.len()
+                "{total} primitives is more than this renderer indexes"
             )));
         }
-        let bvh = bvh::build(&bounds, BuildOptions::default());
+
+        // 2. The top-level BVH, its primitives permuted into leaf order, then each
+        //    bottom-level BVH appended after it.
+        let bvh = bvh::build(&top.bounds, BuildOptions::default());
         let mut stats = bvh.stats;
         let mut nodes = bvh.nodes;
-        let mut prims: Vec<gt::Prim> = bvh.order.iter().map(|&i| prims[i as usize]).collect();
-        let mut normals: Vec<gt::PrimNormals> =
-            bvh.order.iter().map(|&i| normals[i as usize]).collect();
-        let mut attrs = attrs.permuted(&bvh.order);
-        // Append each bottom-level BVH after the top level, shifting its node and
-        // primitive indices to their place in the shared buffers.
-        let mut blas_roots = Vec::new();
-        let mut blas_stats = None::<BvhStats>;
-        for (blas, p, n, a) in blases {
-            let (node_base, prim_base) = (nodes.len() as u32, prims.len() as u32);
-            blas_roots.push(node_base);
-            nodes.extend(blas.nodes.iter().map(|nd| {
-                let mut nd = *nd;
-                nd.right_or_first += if nd.count == 0 { node_base } else { prim_base };
-                nd
-            }));
-            prims.extend(blas.order.iter().map(|&i| p[i as usize]));
-            normals.extend(blas.order.iter().map(|&i| n[i as usize]));
-            attrs.extend(a.permuted(&blas.order));
-            let agg = blas_stats.get_or_insert_with(BvhStats::default);
-            agg.nodes += blas.stats.nodes;
-            agg.leaves += blas.stats.leaves;
-            agg.depth = agg.depth.max(blas.stats.depth);
-            agg.primitives += blas.stats.primitives;
-            agg.build_ms += blas.stats.build_ms;
-            // SAH costs of different trees do not add up meaningfully: leave it 0.
-        }
+        let mut flat = top.permuted(&bvh.order);
+        let (blas_roots, blas_stats) = append_bottom_levels(&mut nodes, &mut flat, blases);
         stats.build_ms += blas_stats.map_or(0.0, |b| b.build_ms);
-        let instances = instances
+        let instances = placements
             .into_iter()
             .map(|(k, m, object)| instance_record(&m, blas_roots[k], object))
             .collect();
         // Without vertex normals anywhere the buffer would be all zeros: leave it out.
         if !features.vertex_normals {
-            normals = Vec::new();
+            flat.normals = Vec::new();
         }
 
-        let planes = scene
-            .planes
-            .iter()
-            .enumerate()
-            .map(|(k, p)| {
-                let n = p.normal.normalize();
-                gt::Plane {
-                    normal: n.to_array(),
-                    offset: n.dot(p.point),
-                    material: p.material,
-                    object: ids.plane(k),
-                    _pad: [0; 2],
-                }
-            })
-            .collect();
+        // 3. What lies outside the BVH: planes and lights; and the materials.
+        let planes = flat_planes(scene, &ids);
         let (lights, num_point_lights) = flat_lights(scene);
         Ok(FlatScene {
             name: scene.name.clone(),
             camera: scene.camera,
             offset,
             nodes,
-            prims,
-            normals,
+            prims: flat.prims,
+            normals: flat.normals,
             planes,
             // Without records in use, no material refers to one.
             materials: scene
@@ -494,9 +405,9 @@ impl FlatScene {
             blas_stats,
             instances,
             features,
-            texcoords: attrs.texcoords.unwrap_or_default(),
-            colors: attrs.colors.unwrap_or_default(),
-            tangents: attrs.tangents.unwrap_or_default(),
+            texcoords: flat.attrs.texcoords.unwrap_or_default(),
+            colors: flat.attrs.colors.unwrap_or_default(),
+            tangents: flat.attrs.tangents.unwrap_or_default(),
             material_maps: if features.material_maps {
                 scene.material_maps.clone()
             } else {
@@ -580,6 +491,186 @@ impl FlatScene {
         }
         Ok(Reposed::Refitted)
     }
+}
+
+/// Camera-relative placement: a scene seen from far from the origin is moved so that
+/// the camera sits at it (`Some(moved)`, and what was added). Both the stored
+/// coordinates and the eye are f32, and near each other the subtraction p − eye is
+/// exact (Sterbenz), so nothing of the scene is lost; but every coordinate the renderer
+/// then computes with is small, with ulps to match (case 4 of `ashray stability`: at
+/// 10⁶ the error against f64 falls from 13 % of pixels to none). Beyond 2¹⁰ an f32 ulp
+/// exceeds 10⁻⁴; nearer, the scene is left where it is.
+fn recentre(scene: &Scene) -> (Option<Scene>, Vec3) {
+    if scene.camera.eye.abs().max_element() > 1024.0 {
+        let offset = -scene.camera.eye;
+        (Some(scene.transformed(1.0, offset)), offset)
+    } else {
+        (None, Vec3::ZERO)
+    }
+}
+
+/// Primitives being gathered for one BVH: the records, their shading normals and
+/// vertex attributes (parallel arrays), and the boxes the build sorts.
+struct Prims {
+    prims: Vec<gt::Prim>,
+    normals: Vec<gt::PrimNormals>,
+    bounds: Vec<Aabb>,
+    attrs: Attrs,
+}
+
+impl Prims {
+    fn with_capacity(features: &SceneFeatures, n: usize) -> Prims {
+        Prims {
+            prims: Vec::with_capacity(n),
+            normals: Vec::with_capacity(n),
+            bounds: Vec::with_capacity(n),
+            attrs: Attrs::like(features),
+        }
+    }
+
+    fn push_mesh(&mut self, mesh: &super::Mesh, object: u32) {
+        push_mesh(
+            mesh,
+            object,
+            &mut self.prims,
+            &mut self.normals,
+            &mut self.bounds,
+            &mut self.attrs,
+        );
+    }
+
+    fn push_sphere(&mut self, s: &super::Sphere, object: u32) {
+        self.prims.push(gt::Prim {
+            p0: s.center.to_array(),
+            p1: [s.radius, 0.0, 0.0],
+            material: s.material,
+            kind: gt::PRIM_SPHERE,
+            object,
+            ..Default::default()
+        });
+        self.normals.push(gt::PrimNormals::default());
+        self.attrs.push_default();
+        self.bounds.push(Aabb {
+            min: s.center - Vec3::splat(s.radius),
+            max: s.center + Vec3::splat(s.radius),
+        });
+    }
+
+    /// A top-level entry for placement `instance` of a mesh whose BVH root box is
+    /// `root`, placed by `m`.
+    fn push_instance(&mut self, instance: u32, root: Aabb, m: &glam::Mat4) {
+        self.prims.push(gt::Prim {
+            material: instance,
+            kind: gt::PRIM_INSTANCE,
+            ..Default::default()
+        });
+        self.normals.push(gt::PrimNormals::default());
+        self.attrs.push_default();
+        self.bounds.push(placed_box(root, m));
+    }
+
+    /// The records in BVH leaf order (`order[i]` is the primitive in slot `i`); the
+    /// boxes are not needed after the build.
+    fn permuted(&self, order: &[u32]) -> Prims {
+        Prims {
+            prims: order.iter().map(|&i| self.prims[i as usize]).collect(),
+            normals: order.iter().map(|&i| self.normals[i as usize]).collect(),
+            bounds: Vec::new(),
+            attrs: self.attrs.permuted(order),
+        }
+    }
+}
+
+/// One instanced mesh's bottom-level BVH, over its object-space primitives.
+struct Blas {
+    bvh: bvh::Bvh,
+    prims: Prims,
+}
+
+/// Builds the bottom-level BVH of every instanced mesh (in object space, shared by its
+/// placements) and adds a top-level entry per placement to `top`, bounded by its
+/// world-space box. Returns the BVHs and the placements: (BVH index, matrix, object id).
+fn bottom_levels(
+    scene: &Scene,
+    ids: &ObjectIds,
+    features: &SceneFeatures,
+    top: &mut Prims,
+) -> (Vec<Blas>, Vec<(usize, glam::Mat4, u32)>) {
+    let mut blases = Vec::new();
+    let mut placements = Vec::new();
+    for (k, inst) in scene
+        .instanced
+        .iter()
+        .enumerate()
+        .filter(|(_, i)| !i.mesh.indices.is_empty() && !i.transforms.is_empty())
+    {
+        let mut prims = Prims::with_capacity(features, inst.mesh.indices.len());
+        // Shared by every placement: the instance records hold the object ids.
+        prims.push_mesh(&inst.mesh, 0);
+        let bvh = bvh::build(&prims.bounds, BuildOptions::default());
+        let root = Aabb {
+            min: bvh.nodes[0].bmin.into(),
+            max: bvh.nodes[0].bmax.into(),
+        };
+        for (j, m) in inst.transforms.iter().enumerate() {
+            top.push_instance(placements.len() as u32, root, m);
+            placements.push((blases.len(), *m, ids.instance(k, j)));
+        }
+        blases.push(Blas { bvh, prims });
+    }
+    (blases, placements)
+}
+
+/// Appends each bottom-level BVH after the top level, shifting its node and primitive
+/// indices to their place in the shared buffers. Returns each one's root node and the
+/// bottom levels' statistics, summed (`None` without instancing).
+fn append_bottom_levels(
+    nodes: &mut Vec<gt::BvhNode>,
+    flat: &mut Prims,
+    blases: Vec<Blas>,
+) -> (Vec<u32>, Option<BvhStats>) {
+    let mut roots = Vec::with_capacity(blases.len());
+    let mut stats = None::<BvhStats>;
+    for Blas { bvh, prims } in blases {
+        let (node_base, prim_base) = (nodes.len() as u32, flat.prims.len() as u32);
+        roots.push(node_base);
+        nodes.extend(bvh.nodes.iter().map(|nd| {
+            let mut nd = *nd;
+            nd.right_or_first += if nd.count == 0 { node_base } else { prim_base };
+            nd
+        }));
+        let ordered = prims.permuted(&bvh.order);
+        flat.prims.extend(ordered.prims);
+        flat.normals.extend(ordered.normals);
+        flat.attrs.extend(ordered.attrs);
+        let agg = stats.get_or_insert_with(BvhStats::default);
+        agg.nodes += bvh.stats.nodes;
+        agg.leaves += bvh.stats.leaves;
+        agg.depth = agg.depth.max(bvh.stats.depth);
+        agg.primitives += bvh.stats.primitives;
+        agg.build_ms += bvh.stats.build_ms;
+        // SAH costs of different trees do not add up meaningfully: leave it 0.
+    }
+    (roots, stats)
+}
+
+/// The scene's planes as the shader reads them (unit normal and offset).
+fn flat_planes(scene: &Scene, ids: &ObjectIds) -> Vec<gt::Plane> {
+    scene
+        .planes
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let n = p.normal.normalize();
+            gt::Plane {
+                normal: n.to_array(),
+                offset: n.dot(p.point),
+                material: p.material,
+                object: ids.plane(k),
+                _pad: [0; 2],
+            }
+        })
+        .collect()
 }
 
 /// Recomputes the boxes of the top-level subtree at `i` from its primitives, bottom up,

@@ -264,6 +264,35 @@ pub struct Scene {
     pub aspect_ratio: Option<f32>,
 }
 
+/// An empty scene seen from (0, 0, 1) towards the origin: what scenes are built from,
+/// naming only the fields they fill (`Scene { meshes, lights, ..Default::default() }`).
+impl Default for Scene {
+    fn default() -> Scene {
+        Scene {
+            name: "scene".into(),
+            camera: Camera {
+                eye: Vec3::Z,
+                center: Vec3::ZERO,
+                up: Vec3::Y,
+                fovy_deg: 45.0,
+                ortho_half_height: None,
+            },
+            materials: Vec::new(),
+            meshes: Vec::new(),
+            instanced: Vec::new(),
+            material_ids: Vec::new(),
+            spheres: Vec::new(),
+            planes: Vec::new(),
+            lights: Vec::new(),
+            background: Vec3::ZERO,
+            textures: Default::default(),
+            samplers: Vec::new(),
+            material_maps: Vec::new(),
+            aspect_ratio: None,
+        }
+    }
+}
+
 impl Scene {
     /// Triangles rendered (each instance counted).
     pub fn triangle_count(&self) -> usize {
@@ -327,18 +356,7 @@ impl Scene {
         Scene {
             name: name.into(),
             camera,
-            materials: vec![],
-            meshes: vec![],
-            material_ids: Vec::new(),
-            instanced: vec![],
-            spheres: vec![],
-            planes: vec![],
-            lights: vec![],
-            background: glam::Vec3::ZERO,
-            textures: Default::default(),
-            samplers: vec![],
-            material_maps: vec![],
-            aspect_ratio: None,
+            ..Default::default()
         }
     }
 

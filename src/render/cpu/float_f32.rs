@@ -32,9 +32,3 @@ pub fn from_f64(v: glam::DVec3) -> V3 {
 pub fn to_f64(v: V3) -> glam::DVec3 {
     v.as_dvec3()
 }
-
-/// Back to f32 (exact here).
-#[inline]
-pub fn to_f32(v: V3) -> [f32; 3] {
-    v.to_array()
-}

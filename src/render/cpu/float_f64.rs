@@ -27,8 +27,3 @@ pub fn from_f64(v: glam::DVec3) -> V3 {
 pub fn to_f64(v: V3) -> glam::DVec3 {
     v
 }
-
-#[inline]
-pub fn to_f32(v: V3) -> [f32; 3] {
-    v.as_vec3().to_array()
-}

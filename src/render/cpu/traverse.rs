@@ -307,10 +307,6 @@ mod tests {
             Vec3::splat(5.0),
         ));
         let scene = Scene {
-            textures: Default::default(),
-            samplers: vec![],
-            material_maps: vec![],
-            aspect_ratio: None,
             name: "soup".into(),
             camera: Camera {
                 eye: Vec3::splat(-5.0),
@@ -322,15 +318,12 @@ mod tests {
             materials: vec![diffuse([0.5; 3])],
             meshes,
             spheres,
-            material_ids: Vec::new(),
-            instanced: Vec::new(),
             planes: vec![Plane {
                 point: Vec3::new(0.0, -3.0, 0.0),
                 normal: Vec3::Y,
                 material: 0,
             }],
-            lights: vec![],
-            background: Vec3::ZERO,
+            ..Default::default()
         };
         FlatScene::from_scene(&scene).unwrap()
     }
@@ -424,10 +417,6 @@ mod instance_tests {
         );
         let mesh = icosphere(2, true, 0);
         let base = Scene {
-            textures: Default::default(),
-            samplers: vec![],
-            material_maps: vec![],
-            aspect_ratio: None,
             name: "i".into(),
             camera: Camera {
                 eye: Vec3::Z * 10.0,
@@ -437,16 +426,11 @@ mod instance_tests {
                 ortho_half_height: None,
             },
             materials: vec![diffuse([0.5; 3])],
-            meshes: vec![],
-            material_ids: Vec::new(),
             instanced: vec![InstancedMesh {
                 mesh: mesh.clone(),
                 transforms: vec![m],
             }],
-            spheres: vec![],
-            planes: vec![],
-            lights: vec![],
-            background: Vec3::ZERO,
+            ..Default::default()
         };
         let inst = FlatScene::from_scene(&base).unwrap();
         let flat = FlatScene::from_scene(&base.without_instancing()).unwrap();

@@ -219,27 +219,10 @@ fn load_inner(path: &Path, opts: &GltfOptions) -> Result<Loaded> {
         .to_string();
     let mut l = Loader {
         buffers: &buffers,
+        // Until a camera is chosen (`choose_camera`), the default one.
         scene: Scene {
-            textures: Default::default(),
-            samplers: vec![],
-            material_maps: vec![],
-            aspect_ratio: None,
             name,
-            camera: Camera {
-                eye: Vec3::Z,
-                center: Vec3::ZERO,
-                up: Vec3::Y,
-                fovy_deg: 45.0,
-                ortho_half_height: None,
-            },
-            materials: Vec::new(),
-            meshes: Vec::new(),
-            spheres: Vec::new(),
-            material_ids: Vec::new(),
-            instanced: Vec::new(),
-            planes: Vec::new(),
-            lights: Vec::new(),
-            background: Vec3::ZERO,
+            ..Default::default()
         },
         materials: HashMap::new(),
         transforms: placement::NodeTransforms::new(raw.as_ref()),
