@@ -413,87 +413,29 @@ impl Scene {
         s
     }
 
-    /// Checks everything the renderers rely on, naming the offending element.
+    /// Checks everything a renderer relies on: materials, texture records and
+    /// textures, geometry (with each primitive's material index), lights and the
+    /// background. The error names the element and the rule.
     pub fn validate(&self) -> Result<(), SceneError> {
-        let nmat = self.materials.len() as u32;
-        let check_mat = |what: &str, m: u32| {
-            if m >= nmat {
-                Err(SceneError::InvalidMaterial(format!(
-                    "{what} uses material {m}, but the scene has {nmat}"
-                )))
-            } else {
-                Ok(())
-            }
-        };
         for (i, m) in self.materials.iter().enumerate() {
-            let finite = m
-                .base_color
-                .iter()
-                .chain(&m.specular)
-                .chain(&m.emission)
-                .chain(&m.attenuation)
-                .chain(&m.conductor_n)
-                .chain(&m.conductor_k)
-                .chain([&m.shininess, &m.ior, &m.reflectance, &m.roughness])
-                .all(|x| x.is_finite());
-            if !finite {
-                return Err(SceneError::InvalidMaterial(format!(
-                    "material {i} has a non-finite parameter"
-                )));
-            }
-            if m.base_color
-                .iter()
-                .chain(&m.specular)
-                .chain(&m.emission)
-                .any(|&x| x < 0.0)
-                || m.shininess < 0.0
-                || m.reflectance < 0.0
-                || m.attenuation.iter().any(|&x| x < 0.0)
-                || m.conductor_n.iter().chain(&m.conductor_k).any(|&x| x < 0.0)
-            {
-                return Err(SceneError::InvalidMaterial(format!(
-                    "material {i} has a negative colour or parameter"
-                )));
-            }
-            if m.kind > crate::gpu_types::MAT_GLASS {
-                return Err(SceneError::InvalidMaterial(format!(
-                    "material {i} has unknown kind {}",
-                    m.kind
-                )));
-            }
-            if m.model > crate::gpu_types::MODEL_GGX
-                || m.fresnel > crate::gpu_types::FRESNEL_CONDUCTOR
-            {
-                return Err(SceneError::InvalidMaterial(format!(
-                    "material {i} has unknown model {} or Fresnel mode {}",
-                    m.model, m.fresnel
-                )));
-            }
-            let microfacet = matches!(
-                m.model,
-                crate::gpu_types::MODEL_COOK_TORRANCE | crate::gpu_types::MODEL_GGX
-            );
-            if microfacet && !(crate::gpu_types::MIN_ROUGHNESS..=16.0).contains(&m.roughness) {
-                return Err(SceneError::InvalidMaterial(format!(
-                    "material {i} has roughness {} (microfacet models need {} ..= 16)",
-                    m.roughness,
-                    crate::gpu_types::MIN_ROUGHNESS
-                )));
-            }
-            if m.fresnel == crate::gpu_types::FRESNEL_CONDUCTOR
-                && (0..3).any(|c| m.conductor_n[c] == 0.0 && m.conductor_k[c] == 0.0)
-            {
-                return Err(SceneError::InvalidMaterial(format!(
-                    "material {i} is a conductor with complex IOR 0 in some channel"
-                )));
-            }
-            if m.ior <= 0.0 {
-                return Err(SceneError::InvalidMaterial(format!(
-                    "material {i} has index of refraction {} (must be > 0)",
-                    m.ior
-                )));
-            }
+            check_material(i, m)?;
         }
+        self.check_texturing()?;
+        self.check_geometry()?;
+        for (i, l) in self.lights.iter().enumerate() {
+            check_light(i, l)?;
+        }
+        if !self.background.is_finite() || self.background.min_element() < 0.0 {
+            return Err(SceneError::InvalidMaterial(
+                "background colour must be finite and non-negative".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Material → texture record → texture → sampler references, and the records'
+    /// factors and transforms.
+    fn check_texturing(&self) -> Result<(), SceneError> {
         for (i, m) in self.materials.iter().enumerate() {
             if m.maps as usize > self.material_maps.len() {
                 return Err(SceneError::InvalidMaterial(format!(
@@ -545,6 +487,22 @@ impl Scene {
                 )));
             }
         }
+        Ok(())
+    }
+
+    /// Instance transforms, then every mesh, sphere and plane: its own values and its
+    /// material index.
+    fn check_geometry(&self) -> Result<(), SceneError> {
+        let nmat = self.materials.len() as u32;
+        let check_mat = |what: &str, m: u32| {
+            if m >= nmat {
+                Err(SceneError::InvalidMaterial(format!(
+                    "{what} uses material {m}, but the scene has {nmat}"
+                )))
+            } else {
+                Ok(())
+            }
+        };
         for (ii, inst) in self.instanced.iter().enumerate() {
             for (k, m) in inst.transforms.iter().enumerate() {
                 let det = m.determinant();
@@ -582,75 +540,140 @@ impl Scene {
                 )));
             }
         }
-        for (i, l) in self.lights.iter().enumerate() {
-            let range_ok = |r: Option<f32>| r.is_none_or(|r| r.is_finite() && r > 0.0);
-            let (v, c, k) = match *l {
-                Light::Point {
-                    position,
-                    color,
-                    intensity,
-                    range,
-                } => {
-                    if !range_ok(range) {
-                        return Err(SceneError::InvalidLight(format!(
-                            "light {i}: range must be finite and > 0"
-                        )));
-                    }
-                    (position, color, intensity)
-                }
-                Light::Spot {
-                    position,
-                    direction,
-                    color,
-                    intensity,
-                    range,
-                    inner_cone,
-                    outer_cone,
-                } => {
-                    if !range_ok(range) || !direction.is_finite() || direction.length() == 0.0 {
-                        return Err(SceneError::InvalidLight(format!(
-                            "spot light {i} needs a non-zero direction and a finite range > 0"
-                        )));
-                    }
-                    if !(0.0 <= inner_cone
-                        && inner_cone < outer_cone
-                        && outer_cone <= std::f32::consts::FRAC_PI_2)
-                    {
-                        return Err(SceneError::InvalidLight(format!(
-                            "spot light {i}: cones must satisfy 0 ≤ inner ({inner_cone}) < outer ({outer_cone}) ≤ π/2"
-                        )));
-                    }
-                    (position, color, intensity)
-                }
-                Light::Directional {
-                    direction,
-                    color,
-                    intensity,
-                } => {
-                    if direction.length() == 0.0 {
-                        return Err(SceneError::InvalidLight(format!(
-                            "directional light {i} has a zero direction"
-                        )));
-                    }
-                    (direction, color, intensity)
-                }
-            };
-            if !v.is_finite()
-                || !c.is_finite()
-                || !k.is_finite()
-                || k < 0.0
-                || c.min_element() < 0.0
-            {
-                return Err(SceneError::InvalidLight(format!(
-                    "light {i} needs finite values and non-negative colour and intensity"
-                )));
-            }
-        }
-        if !self.background.is_finite() || self.background.min_element() < 0.0 {
-            return Err(SceneError::InvalidMaterial(
-                "background colour must be finite and non-negative".into(),
-            ));
-        }
         Ok(())
     }
+}
+
+/// One material's parameters: finite, non-negative where physical, known kinds and
+/// models, a microfacet roughness in range, a conductor's complex IOR non-zero.
+fn check_material(i: usize, m: &Material) -> Result<(), SceneError> {
+    let finite = m
+        .base_color
+        .iter()
+        .chain(&m.specular)
+        .chain(&m.emission)
+        .chain(&m.attenuation)
+        .chain(&m.conductor_n)
+        .chain(&m.conductor_k)
+        .chain([&m.shininess, &m.ior, &m.reflectance, &m.roughness])
+        .all(|x| x.is_finite());
+    if !finite {
+        return Err(SceneError::InvalidMaterial(format!(
+            "material {i} has a non-finite parameter"
+        )));
+    }
+    if m.base_color
+        .iter()
+        .chain(&m.specular)
+        .chain(&m.emission)
+        .any(|&x| x < 0.0)
+        || m.shininess < 0.0
+        || m.reflectance < 0.0
+        || m.attenuation.iter().any(|&x| x < 0.0)
+        || m.conductor_n.iter().chain(&m.conductor_k).any(|&x| x < 0.0)
+    {
+        return Err(SceneError::InvalidMaterial(format!(
+            "material {i} has a negative colour or parameter"
+        )));
+    }
+    if m.kind > crate::gpu_types::MAT_GLASS {
+        return Err(SceneError::InvalidMaterial(format!(
+            "material {i} has unknown kind {}",
+            m.kind
+        )));
+    }
+    if m.model > crate::gpu_types::MODEL_GGX || m.fresnel > crate::gpu_types::FRESNEL_CONDUCTOR {
+        return Err(SceneError::InvalidMaterial(format!(
+            "material {i} has unknown model {} or Fresnel mode {}",
+            m.model, m.fresnel
+        )));
+    }
+    let microfacet = matches!(
+        m.model,
+        crate::gpu_types::MODEL_COOK_TORRANCE | crate::gpu_types::MODEL_GGX
+    );
+    if microfacet && !(crate::gpu_types::MIN_ROUGHNESS..=16.0).contains(&m.roughness) {
+        return Err(SceneError::InvalidMaterial(format!(
+            "material {i} has roughness {} (microfacet models need {} ..= 16)",
+            m.roughness,
+            crate::gpu_types::MIN_ROUGHNESS
+        )));
+    }
+    if m.fresnel == crate::gpu_types::FRESNEL_CONDUCTOR
+        && (0..3).any(|c| m.conductor_n[c] == 0.0 && m.conductor_k[c] == 0.0)
+    {
+        return Err(SceneError::InvalidMaterial(format!(
+            "material {i} is a conductor with complex IOR 0 in some channel"
+        )));
+    }
+    if m.ior <= 0.0 {
+        return Err(SceneError::InvalidMaterial(format!(
+            "material {i} has index of refraction {} (must be > 0)",
+            m.ior
+        )));
+    }
+    Ok(())
+}
+
+/// One light: finite values, non-negative colour and intensity, a direction where it
+/// has one, a positive range, ordered spot cones.
+fn check_light(i: usize, l: &Light) -> Result<(), SceneError> {
+    let range_ok = |r: Option<f32>| r.is_none_or(|r| r.is_finite() && r > 0.0);
+    let (v, c, k) = match *l {
+        Light::Point {
+            position,
+            color,
+            intensity,
+            range,
+        } => {
+            if !range_ok(range) {
+                return Err(SceneError::InvalidLight(format!(
+                    "light {i}: range must be finite and > 0"
+                )));
+            }
+            (position, color, intensity)
+        }
+        Light::Spot {
+            position,
+            direction,
+            color,
+            intensity,
+            range,
+            inner_cone,
+            outer_cone,
+        } => {
+            if !range_ok(range) || !direction.is_finite() || direction.length() == 0.0 {
+                return Err(SceneError::InvalidLight(format!(
+                    "spot light {i} needs a non-zero direction and a finite range > 0"
+                )));
+            }
+            if !(0.0 <= inner_cone
+                && inner_cone < outer_cone
+                && outer_cone <= std::f32::consts::FRAC_PI_2)
+            {
+                return Err(SceneError::InvalidLight(format!(
+                        "spot light {i}: cones must satisfy 0 ≤ inner ({inner_cone}) < outer ({outer_cone}) ≤ π/2"
+                    )));
+            }
+            (position, color, intensity)
+        }
+        Light::Directional {
+            direction,
+            color,
+            intensity,
+        } => {
+            if direction.length() == 0.0 {
+                return Err(SceneError::InvalidLight(format!(
+                    "directional light {i} has a zero direction"
+                )));
+            }
+            (direction, color, intensity)
+        }
+    };
+    if !v.is_finite() || !c.is_finite() || !k.is_finite() || k < 0.0 || c.min_element() < 0.0 {
+        return Err(SceneError::InvalidLight(format!(
+            "light {i} needs finite values and non-negative colour and intensity"
+        )));
+    }
+    Ok(())
 }
