@@ -481,23 +481,8 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
     let mut cpu_driver_only = false;
     let (image, aovs, stats, timings, messages, wall_ms) = if a.cpu {
         let wall = Instant::now();
-        let (img, st) = if a.f64 {
-            let (pixels, st) = render::render_cpu_f64_with(&flat, &settings, &cancel, true)?;
-            let pixels = pixels.iter().map(|p| p.map(|c| c as f32)).collect();
-            let img = render::Image {
-                width: settings.width,
-                height: settings.height,
-                pixels,
-            };
-            (img, st)
-        } else {
-            render::render_cpu_with(&flat, &settings, &cancel, true)?
-        };
-        // The AOVs are the f32 reference's (also under --f64): what the GPU computes.
-        let aovs = aov_request
-            .as_ref()
-            .map(|req| render::aov::render_cpu(&flat, &settings, req, &cancel))
-            .transpose()?;
+        let (img, aovs, st) =
+            render::render_cpu_image(&flat, &settings, a.f64, aov_request.as_ref(), &cancel, true)?;
         (
             img,
             aovs,

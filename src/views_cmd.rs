@@ -381,15 +381,8 @@ pub fn render_views_with(
             aspect_ratio: scene.aspect_ratio,
         }],
     };
-    // --fov applies to every pinhole view that did not set its own.
-    if let Some(fov) = a.fov {
-        if a.views.is_none() {
-            for v in &mut list {
-                if v.camera.ortho_half_height.is_none() {
-                    v.camera.fovy_deg = fov;
-                }
-            }
-        }
+    for v in &mut list {
+        v.camera = with_fov(v.camera, a);
     }
     let total = list.len();
 
@@ -660,10 +653,9 @@ pub fn render_views_with(
             Source::SceneCamera => frame_scene.0,
             Source::FileCamera(i) => frame_scene.1.get(i).map_or(j.view.camera, |c| c.camera),
         };
-        if let (Some(fov), None) = (a.fov, &a.views) {
-            if camera.ortho_half_height.is_none() {
-                camera.fovy_deg = fov;
-            }
+        // A camera taken from the frame's scene has the file's field of view.
+        if j.source != Source::Fixed {
+            camera = with_fov(camera, a);
         }
         let result = render_one(
             &mut renderer,
@@ -848,6 +840,19 @@ pub fn render_views_with(
     Ok(())
 }
 
+/// `camera` with `--fov`, which applies to every pinhole view whose field of view no
+/// views file set: once to the list (whose poses are checked up front and written for
+/// skipped views), and again to a camera a frame's scene gives anew (an animated one).
+fn with_fov(camera: Camera, a: &RenderArgs) -> Camera {
+    match a.fov {
+        Some(fov) if a.views.is_none() && camera.ortho_half_height.is_none() => Camera {
+            fovy_deg: fov,
+            ..camera
+        },
+        _ => camera,
+    }
+}
+
 /// The manifest of this render: what must agree for images to be mixed in a folder.
 fn manifest_for(a: &RenderArgs, shared: &mut Shared) -> Result<Manifest> {
     let scene = a
@@ -966,21 +971,6 @@ fn render_one(
         }
         Renderer::Cpu { f64 } => *f64,
     };
-    let (img, st) = if f64 {
-        let (pixels, st) = render::render_cpu_f64_with(flat, s, cancel, progress)?;
-        let pixels = pixels.iter().map(|p| p.map(|c| c as f32)).collect();
-        let img = render::Image {
-            width: s.width,
-            height: s.height,
-            pixels,
-        };
-        (img, st)
-    } else {
-        render::render_cpu_with(flat, s, cancel, progress)?
-    };
-    // The AOVs are the f32 reference's (also under --f64): what the GPU computes.
-    let aovs = aov
-        .map(|req| render::aov::render_cpu(flat, s, req, cancel))
-        .transpose()?;
+    let (img, aovs, st) = render::render_cpu_image(flat, s, f64, aov, cancel, progress)?;
     Ok((img, aovs, st.device))
 }

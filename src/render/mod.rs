@@ -275,6 +275,35 @@ pub fn render_cpu_f64(
     render_cpu_f64_with(scene, s, &control::Cancel::new(), false)
 }
 
+/// The CPU reference's image of `scene`, in f32 or (`f64`) in f64 rounded to f32 at the
+/// end, with the AOVs `aovs` asks for. The AOVs are always the f32 reference's: what
+/// the GPU computes, so a `--f64` image and its AOVs describe the same hits as the
+/// GPU's would.
+pub fn render_cpu_image(
+    scene: &FlatScene,
+    s: &RenderSettings,
+    f64: bool,
+    aovs: Option<&aov::AovRequest>,
+    cancel: &control::Cancel,
+    progress: bool,
+) -> Result<(Image, Option<aov::Aovs>, RenderStats), RenderError> {
+    let (img, st) = if f64 {
+        let (pixels, st) = render_cpu_f64_with(scene, s, cancel, progress)?;
+        let img = Image {
+            width: s.width,
+            height: s.height,
+            pixels: pixels.iter().map(|p| p.map(|c| c as f32)).collect(),
+        };
+        (img, st)
+    } else {
+        render_cpu_with(scene, s, cancel, progress)?
+    };
+    let aovs = aovs
+        .map(|req| aov::render_cpu(scene, s, req, cancel))
+        .transpose()?;
+    Ok((img, aovs, st))
+}
+
 /// As [`render_cpu_f64`], stopped by `cancel`, with progress as [`render_cpu_with`].
 pub fn render_cpu_f64_with(
     scene: &FlatScene,
