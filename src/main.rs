@@ -584,6 +584,22 @@ fn print_summary(
     st: &RenderStats,
     sum: Summary,
 ) {
+    if a.json {
+        println!("{}", summary_json(a, scene, flat, s, st, &sum));
+    } else {
+        print_summary_text(a, scene, flat, s, st, &sum);
+    }
+}
+
+/// The summary as one JSON object (`--json`).
+fn summary_json(
+    a: &RenderArgs,
+    scene: &Scene,
+    flat: &FlatScene,
+    s: &RenderSettings,
+    st: &RenderStats,
+    sum: &Summary,
+) -> serde_json::Value {
     let Summary {
         timings,
         wall_ms,
@@ -593,67 +609,84 @@ fn print_summary(
         aovs,
     } = sum;
     let b = &flat.bvh_stats;
-    let (features, absent) = flat.features.describe();
+    let (_, absent) = flat.features.describe();
     let left_out = timings.as_ref().map(|t| t.specialization.left_out());
-    if a.json {
-        let v = json!({
-            "scene": scene.name,
-            "output": a.output,
-            "device": st.device,
-            "backend": if a.f64 { "cpu-f64" } else if a.cpu { "cpu" } else { "vulkan" },
-            "width": s.width,
-            "height": s.height,
-            "spp": s.spp,
-            "max_depth": s.max_depth,
-            "min_throughput": s.min_throughput,
-            "seed": s.seed,
-            "light_samples": s.light_samples,
-            "gpu_ms": st.gpu_ms,
-            "gpu_timing": st.timing,
-            "wall_ms": wall_ms,
-            "upload_ms": timings.as_ref().map(|t| t.upload_ms),
-            "pipeline_ms": timings.as_ref().map(|t| t.pipeline_ms),
-            "features": flat.features,
-            "features_absent": absent,
-            "specialization": timings.as_ref().map(|t| t.specialization),
-            "left_out": {
-                "code": left_out,
-                "buffers": timings.as_ref().map(|t| &t.buffers_left_out),
-            },
-            "tiles": st.tiles,
-            "samples_per_pass": st.samples_per_pass,
-            "tile_retries": st.retries,
-            "rays": {
-                "primary": st.rays.primary,
-                "shadow": st.rays.shadow,
-                "secondary": st.rays.secondary,
-                "total": st.rays.total(),
-                "dropped_children": st.rays.dropped,
-            },
-            "mrays_per_s": mrays(st),
-            "scene_bytes": flat.gpu_bytes(),
-            "instances": flat.instances.len(),
-            "blas": flat.blas_stats,
-            "bvh": {
-                "nodes": b.nodes,
-                "leaves": b.leaves,
-                "depth": b.depth,
-                "sah_cost": b.sah_cost,
-                "build_ms": b.build_ms,
-                "primitives": b.primitives,
-            },
-            "validation_messages": validation,
-            "warnings": warnings,
-            "cpu_driver_only": cpu_driver_only,
-            "aov": aovs.as_ref().map(|(set, path)| json!({
-                "outputs": set.iter().map(|a| a.name()).collect::<Vec<_>>(),
-                "channels": set.channels().map(|c| c.0).collect::<Vec<_>>(),
-                "file": path,
-            })),
-        });
-        println!("{v}");
-        return;
-    }
+    json!({
+        "scene": scene.name,
+        "output": a.output,
+        "device": st.device,
+        "backend": if a.f64 { "cpu-f64" } else if a.cpu { "cpu" } else { "vulkan" },
+        "width": s.width,
+        "height": s.height,
+        "spp": s.spp,
+        "max_depth": s.max_depth,
+        "min_throughput": s.min_throughput,
+        "seed": s.seed,
+        "light_samples": s.light_samples,
+        "gpu_ms": st.gpu_ms,
+        "gpu_timing": st.timing,
+        "wall_ms": wall_ms,
+        "upload_ms": timings.as_ref().map(|t| t.upload_ms),
+        "pipeline_ms": timings.as_ref().map(|t| t.pipeline_ms),
+        "features": flat.features,
+        "features_absent": absent,
+        "specialization": timings.as_ref().map(|t| t.specialization),
+        "left_out": {
+            "code": left_out,
+            "buffers": timings.as_ref().map(|t| &t.buffers_left_out),
+        },
+        "tiles": st.tiles,
+        "samples_per_pass": st.samples_per_pass,
+        "tile_retries": st.retries,
+        "rays": {
+            "primary": st.rays.primary,
+            "shadow": st.rays.shadow,
+            "secondary": st.rays.secondary,
+            "total": st.rays.total(),
+            "dropped_children": st.rays.dropped,
+        },
+        "mrays_per_s": mrays(st),
+        "scene_bytes": flat.gpu_bytes(),
+        "instances": flat.instances.len(),
+        "blas": flat.blas_stats,
+        "bvh": {
+            "nodes": b.nodes,
+            "leaves": b.leaves,
+            "depth": b.depth,
+            "sah_cost": b.sah_cost,
+            "build_ms": b.build_ms,
+            "primitives": b.primitives,
+        },
+        "validation_messages": validation,
+        "warnings": warnings,
+        "cpu_driver_only": cpu_driver_only,
+        "aov": aovs.as_ref().map(|(set, path)| json!({
+            "outputs": set.iter().map(|a| a.name()).collect::<Vec<_>>(),
+            "channels": set.channels().map(|c| c.0).collect::<Vec<_>>(),
+            "file": path,
+        })),
+    })
+}
+
+/// The summary for a person: a line per topic, `--explain` adding what the scene uses
+/// and what the specialised pipeline leaves out.
+fn print_summary_text(
+    a: &RenderArgs,
+    scene: &Scene,
+    flat: &FlatScene,
+    s: &RenderSettings,
+    st: &RenderStats,
+    sum: &Summary,
+) {
+    let Summary {
+        timings,
+        wall_ms,
+        validation,
+        cpu_driver_only,
+        aovs,
+        ..
+    } = sum;
+    let b = &flat.bvh_stats;
     println!(
         "scene   {} ({} triangles, {} spheres, {} planes, {} light(s))",
         scene.name,
@@ -663,7 +696,7 @@ fn print_summary(
         scene.lights.len()
     );
     println!("device  {}", st.device);
-    if cpu_driver_only {
+    if *cpu_driver_only {
         println!("note    {CPU_DRIVER_NOTE}");
     }
     println!(
@@ -709,43 +742,7 @@ fn print_summary(
         );
     }
     if a.explain {
-        println!("uses    {}", features.join(", "));
-        println!(
-            "absent  {}",
-            if absent.is_empty() {
-                "-".into()
-            } else {
-                absent.join(", ")
-            }
-        );
-        if let Some(t) = &timings {
-            let code = t.specialization.left_out();
-            println!(
-                "left out (code)    {}",
-                if code.is_empty() {
-                    "-".into()
-                } else {
-                    code.join(", ")
-                }
-            );
-            let bufs = &t.buffers_left_out;
-            println!(
-                "left out (buffers) {}",
-                if bufs.is_empty() {
-                    "-".into()
-                } else {
-                    bufs.join(", ")
-                }
-            );
-            if t.specialization.stack_size > 0 {
-                println!(
-                    "path stack         {} entries (glass at max depth {})",
-                    t.specialization.stack_size, s.max_depth
-                );
-            }
-        } else {
-            println!("(the CPU reference runs every code path; --explain lists what the GPU path leaves out)");
-        }
+        print_explain(flat, s, timings.as_ref());
     }
     println!(
         "rays    {} total: {} primary, {} shadow, {} secondary",
@@ -763,6 +760,49 @@ fn print_summary(
     println!("speed   {:.2} Mrays/s", mrays(st));
     if let Some(n) = validation {
         println!("valid.  {n} validation message(s)");
+    }
+}
+
+/// `--explain`: the features the scene uses and lacks, and what the GPU pipeline left
+/// out (code paths and buffers) for it.
+fn print_explain(flat: &FlatScene, s: &RenderSettings, timings: Option<&render::gpu::GpuReport>) {
+    let (features, absent) = flat.features.describe();
+    println!("uses    {}", features.join(", "));
+    println!(
+        "absent  {}",
+        if absent.is_empty() {
+            "-".into()
+        } else {
+            absent.join(", ")
+        }
+    );
+    if let Some(t) = timings {
+        let code = t.specialization.left_out();
+        println!(
+            "left out (code)    {}",
+            if code.is_empty() {
+                "-".into()
+            } else {
+                code.join(", ")
+            }
+        );
+        let bufs = &t.buffers_left_out;
+        println!(
+            "left out (buffers) {}",
+            if bufs.is_empty() {
+                "-".into()
+            } else {
+                bufs.join(", ")
+            }
+        );
+        if t.specialization.stack_size > 0 {
+            println!(
+                "path stack         {} entries (glass at max depth {})",
+                t.specialization.stack_size, s.max_depth
+            );
+        }
+    } else {
+        println!("(the CPU reference runs every code path; --explain lists what the GPU path leaves out)");
     }
 }
 
