@@ -103,8 +103,26 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
     let gpu = GpuRenderer::new(ctx)?;
     let device = gpu.context().info.name.clone();
 
-    // The reference.
-    let reference = match &a.reference {
+    let reference = reference(a, &gpu, &flat, base, &device)?;
+    let points = measure(a, &gpu, &flat, base, &reference)?;
+    let csv_path = write_csv(a, &points)?;
+    report(a, &scene.name, &device, deepest, &points, &csv_path)?;
+    drop(gpu);
+    crate::check_validation(&messages, a.dev.validate)
+}
+
+/// The reference image: `--ref FILE.exr`, or rendered at `--ref-spp` with the deepest
+/// depth (cached in the output folder under a name holding every setting that changes
+/// it).
+fn reference(
+    a: &ConvergeArgs,
+    gpu: &GpuRenderer,
+    flat: &FlatScene,
+    base: RenderSettings,
+    device: &str,
+) -> Result<Image> {
+    let deepest = base.max_depth;
+    Ok(match &a.reference {
         Some(p) => {
             if !p.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")) {
                 bail!("{}: the reference must be a linear .exr image (a PNG holds sRGB, not radiance)", p.display());
@@ -143,13 +161,24 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
                     seed: REFERENCE_SEED,
                     ..base
                 };
-                let (img, _, _) = gpu.render(&flat, &s)?;
+                let (img, _, _) = gpu.render(flat, &s)?;
                 ashray::output::write_image(&img, &cached)?;
                 img
             }
         }
-    };
+    })
+}
 
+/// Each point of the two sweeps (spp at the deepest depth; depth at `--depth-spp`):
+/// the median time of `--runs` renders and the last one's error against `reference`,
+/// on the GPU and (unless `--no-cpu`) the CPU reference.
+fn measure(
+    a: &ConvergeArgs,
+    gpu: &GpuRenderer,
+    flat: &FlatScene,
+    base: RenderSettings,
+    reference: &Image,
+) -> Result<Vec<Point>> {
     let mut points = Vec::new();
     let sweeps: Vec<(&'static str, RenderSettings)> = a
         .spp_list
@@ -177,19 +206,19 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
         }))
         .collect();
     // One untimed render first, so that no point pays for compiling the pipeline.
-    gpu.render(&flat, &RenderSettings { spp: 1, ..base })?;
+    gpu.render(flat, &RenderSettings { spp: 1, ..base })?;
     let bar = indicatif::ProgressBar::new((sweeps.len() * if a.no_cpu { 1 } else { 2 }) as u64);
     for (sweep, s) in &sweeps {
         let (mut ms, mut wall) = (Vec::new(), Vec::new());
         let mut img = None;
         for _ in 0..a.runs {
             let t = std::time::Instant::now();
-            let (i, st, _) = gpu.render(&flat, s)?;
+            let (i, st, _) = gpu.render(flat, s)?;
             wall.push(t.elapsed().as_secs_f64() * 1e3);
             ms.push(st.gpu_ms);
             img = Some(i);
         }
-        let err = error_metrics(&img.unwrap(), &reference);
+        let err = error_metrics(&img.unwrap(), reference);
         points.push(Point {
             path: "gpu",
             sweep,
@@ -204,11 +233,11 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
             let mut ms = Vec::new();
             let mut img = None;
             for _ in 0..a.runs {
-                let (i, st) = render::render_cpu(&flat, s)?;
+                let (i, st) = render::render_cpu(flat, s)?;
                 ms.push(st.gpu_ms);
                 img = Some(i);
             }
-            let err = error_metrics(&img.unwrap(), &reference);
+            let err = error_metrics(&img.unwrap(), reference);
             let t = median(ms);
             points.push(Point {
                 path: "cpu",
@@ -224,10 +253,14 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
     }
     bar.finish_and_clear();
 
-    // CSV.
+    Ok(points)
+}
+
+/// The points as `converge.csv` in the output folder; returns its path.
+fn write_csv(a: &ConvergeArgs, points: &[Point]) -> Result<PathBuf> {
     let mut csv =
         String::from("path,sweep,spp,max_depth,gpu_ms,wall_ms,rmse,rel_mse,psnr,max_err\n");
-    for p in &points {
+    for p in points {
         writeln!(
             csv,
             "{},{},{},{},{:.4},{:.4},{:.6e},{:.6e},{:.3},{:.6e}",
@@ -247,10 +280,21 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
     let csv_path = a.out.join("converge.csv");
     ashray::output::write_file(&csv_path, csv.as_bytes())?;
 
-    // Table, slopes, plot.
+    Ok(csv_path)
+}
+
+/// The table, the log-log slopes and the plot (`converge.png`, `converge.svg`).
+fn report(
+    a: &ConvergeArgs,
+    scene: &str,
+    device: &str,
+    deepest: u32,
+    points: &[Point],
+    csv_path: &Path,
+) -> Result<()> {
     println!(
         "scene {} on {device}, {}x{}, reference {}",
-        scene.name,
+        scene,
         a.width,
         a.height,
         a.reference
@@ -263,7 +307,7 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
         "{:<4} {:<6} {:>5} {:>6} {:>10} {:>11} {:>11} {:>8} {:>10}",
         "path", "sweep", "spp", "depth", "ms", "RMSE", "relMSE", "PSNR", "max err"
     );
-    for p in &points {
+    for p in points {
         println!(
             "{:<4} {:<6} {:>5} {:>6} {:>10.2} {:>11.4e} {:>11.4e} {:>8.2} {:>10.4}",
             p.path,
@@ -299,10 +343,7 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
             });
         }
     }
-    let title = format!(
-        "{}: RMSE vs render time ({}x{})",
-        scene.name, a.width, a.height
-    );
+    let title = format!("{}: RMSE vs render time ({}x{})", scene, a.width, a.height);
     for ext in ["png", "svg"] {
         let p = a.out.join(format!("converge.{ext}"));
         loglog(
@@ -318,8 +359,7 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
         csv_path.display(),
         a.out.display()
     );
-    drop(gpu);
-    crate::check_validation(&messages, a.dev.validate)
+    Ok(())
 }
 
 fn read_exr(p: &Path, w: u32, h: u32) -> Result<Image> {
