@@ -317,37 +317,7 @@ pub fn render_views_with(
         }
         None => None,
     };
-    let from_cameras = match pick {
-        CameraPick::Default => None,
-        CameraPick::All | CameraPick::List(_) => {
-            let idx: Vec<usize> = match pick {
-                CameraPick::List(l) => l.clone(),
-                _ => (0..cameras.len()).collect(),
-            };
-            if idx.is_empty() {
-                bail!(
-                    "--camera all: {} has no cameras (try --orbit N)",
-                    scene_arg.unwrap_or("the scene")
-                );
-            }
-            let mut list = Vec::with_capacity(idx.len());
-            for (k, &i) in idx.iter().enumerate() {
-                let c = cameras.get(i).with_context(|| {
-                    format!("--camera {i}: the scene has {} camera(s)", cameras.len())
-                })?;
-                list.push(View {
-                    index: k,
-                    label: match &c.name {
-                        Some(n) => format!("camera {i} ({n})"),
-                        None => format!("camera {i}"),
-                    },
-                    camera: c.camera,
-                    aspect_ratio: c.aspect_ratio,
-                });
-            }
-            Some(list)
-        }
-    };
+    let from_cameras = camera_views(pick, &cameras, scene_arg)?;
     if !a.cpu {
         let r = shared.renderer(a)?;
         ashray::render::gpu::check_scene_fits(&r.context().info, &scene)?;
@@ -386,17 +356,7 @@ pub fn render_views_with(
     }
     let total = list.len();
 
-    // The shard: this process's share of the whole list.
-    let shard = match &a.shard {
-        Some(s) => Shard::parse(s)?,
-        None => match Shard::from_env(|k| std::env::var(k).ok())? {
-            Some((s, why)) => {
-                eprintln!("{why}");
-                s
-            }
-            None => Shard::ALL,
-        },
-    };
+    let shard = shard_of(a)?;
     let name = scene_name(scene_arg);
     let frame_list = frames(a, clip, scene_arg.unwrap_or("the scene"))?;
     // The views of each frame; without animation one pass at the rest pose.
@@ -476,35 +436,8 @@ pub fn render_views_with(
         }
     }
     let mine: Vec<&Job> = jobs.iter().filter(|j| shard.takes(j.index)).collect();
-    // Check every output before rendering: its format, and that its folder (created
-    // if missing) takes a new file; the AOV file beside it too.
-    for j in &mine {
-        ashray::output::Format::of(&j.output)?;
-        if let Some(dir) = j.output.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)
-                .with_context(|| format!("{}: cannot create the folder", dir.display()))?;
-        }
-        for f in j.files() {
-            ashray::output::check_writable(f)?;
-        }
-    }
-    // The manifest in each folder that receives images: a resumed run must not mix
-    // images made with other settings into it.
-    let manifest = manifest_for(a, shared)?;
-    let mut dirs: Vec<&Path> = mine
-        .iter()
-        .map(|j| j.output.parent().unwrap_or(Path::new("")))
-        .collect();
-    dirs.sort();
-    dirs.dedup();
-    for dir in dirs {
-        let dir = if dir.as_os_str().is_empty() {
-            Path::new(".")
-        } else {
-            dir
-        };
-        manifest::check_and_write(dir, &manifest, a.skip_existing)?;
-    }
+    check_outputs(&mine)?;
+    write_manifests(a, shared, &mine)?;
     let (todo, skipped): (Vec<&Job>, Vec<&Job>) =
         mine.iter().partition(|j| !(a.skip_existing && j.done()));
     let frame_bytes = if a.cpu {
@@ -734,44 +667,8 @@ pub fn render_views_with(
     // The poses of every view of this shard whose outputs exist, rendered now or
     // skipped as done before.
     if let Some(path) = &a.transforms {
-        let written: Vec<&Job> = mine.iter().copied().filter(|j| j.done()).collect();
         let depth = aov_set.is_some_and(|s| s.contains(ashray::render::aov::Aov::Depth));
-        // A camera that moves with the animation is known only for the jobs rendered
-        // now; skipped ones of those are left out, and said.
-        let mut unknown = 0;
-        let frames: Vec<transforms::Frame> = written
-            .iter()
-            .filter_map(|j| {
-                let camera = match (j.source, rendered_cameras.get(&j.index)) {
-                    (_, Some(c)) => c,
-                    (Source::Fixed, None) => &j.view.camera,
-                    (_, None) if j.frame.is_none() => &j.view.camera,
-                    _ => {
-                        unknown += 1;
-                        return None;
-                    }
-                };
-                Some(transforms::Frame {
-                    camera,
-                    width: j.width,
-                    height: j.height,
-                    image: &j.output,
-                    time: j.frame.map(|f| f.1),
-                    depth: depth.then(|| j.aov_file()),
-                })
-            })
-            .collect();
-        if unknown > 0 {
-            eprintln!(
-                "warning: --transforms: {unknown} skipped image(s) of animated cameras are not \
-                 listed (their pose is known only when rendered)"
-            );
-        }
-        if !frames.is_empty() {
-            let dir = path.parent().unwrap_or(Path::new(""));
-            let doc = transforms::document(&frames, &frame, dir)?;
-            ashray::output::write_file(path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
-        }
+        write_transforms(path, &mine, &rendered_cameras, depth, &frame)?;
     }
 
     let views_per_s = done as f64 / wall_s.max(1e-9);
@@ -836,6 +733,149 @@ pub fn render_views_with(
             failed[0].0,
             failed[0].1
         );
+    }
+    Ok(())
+}
+
+/// The views of `--camera all` or a list (`None` without one): the glTF file's camera
+/// nodes, in traversal order, numbered in the order asked for.
+fn camera_views(
+    pick: &CameraPick,
+    cameras: &[ashray::scene::gltf::FileCamera],
+    scene_arg: Option<&str>,
+) -> Result<Option<Vec<View>>> {
+    Ok(match pick {
+        CameraPick::Default => None,
+        CameraPick::All | CameraPick::List(_) => {
+            let idx: Vec<usize> = match pick {
+                CameraPick::List(l) => l.clone(),
+                _ => (0..cameras.len()).collect(),
+            };
+            if idx.is_empty() {
+                bail!(
+                    "--camera all: {} has no cameras (try --orbit N)",
+                    scene_arg.unwrap_or("the scene")
+                );
+            }
+            let mut list = Vec::with_capacity(idx.len());
+            for (k, &i) in idx.iter().enumerate() {
+                let c = cameras.get(i).with_context(|| {
+                    format!("--camera {i}: the scene has {} camera(s)", cameras.len())
+                })?;
+                list.push(View {
+                    index: k,
+                    label: match &c.name {
+                        Some(n) => format!("camera {i} ({n})"),
+                        None => format!("camera {i}"),
+                    },
+                    camera: c.camera,
+                    aspect_ratio: c.aspect_ratio,
+                });
+            }
+            Some(list)
+        }
+    })
+}
+
+/// This process's share of the whole list: `--shard I/N`, else the cluster's
+/// variables (Slurm's array, a Kubernetes Indexed Job; said when used), else all.
+fn shard_of(a: &RenderArgs) -> Result<Shard> {
+    Ok(match &a.shard {
+        Some(s) => Shard::parse(s)?,
+        None => match Shard::from_env(|k| std::env::var(k).ok())? {
+            Some((s, why)) => {
+                eprintln!("{why}");
+                s
+            }
+            None => Shard::ALL,
+        },
+    })
+}
+
+/// Checks every output before rendering: its format, and that its folder (created if
+/// missing) takes a new file; the AOV file beside it too.
+fn check_outputs(jobs: &[&Job]) -> Result<()> {
+    for j in jobs {
+        ashray::output::Format::of(&j.output)?;
+        if let Some(dir) = j.output.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("{}: cannot create the folder", dir.display()))?;
+        }
+        for f in j.files() {
+            ashray::output::check_writable(f)?;
+        }
+    }
+    Ok(())
+}
+
+/// The manifest in each folder that receives images: a resumed run must not mix
+/// images made with other settings into it (refused when they differ).
+fn write_manifests(a: &RenderArgs, shared: &mut Shared, jobs: &[&Job]) -> Result<()> {
+    let manifest = manifest_for(a, shared)?;
+    let mut dirs: Vec<&Path> = jobs
+        .iter()
+        .map(|j| j.output.parent().unwrap_or(Path::new("")))
+        .collect();
+    dirs.sort();
+    dirs.dedup();
+    for dir in dirs {
+        let dir = if dir.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            dir
+        };
+        manifest::check_and_write(dir, &manifest, a.skip_existing)?;
+    }
+    Ok(())
+}
+
+/// `--transforms`: the poses of every view of this shard whose image exists, rendered
+/// now or skipped as done before (`rendered`: the camera each job now rendered was
+/// given; a moving camera differs from its rest pose), with `depth_file_path` when the
+/// depth AOV is written.
+fn write_transforms(
+    path: &Path,
+    jobs: &[&Job],
+    rendered: &std::collections::HashMap<usize, Camera>,
+    depth: bool,
+    frame: &ashray::scene::WorldFrame,
+) -> Result<()> {
+    let written: Vec<&Job> = jobs.iter().copied().filter(|j| j.done()).collect();
+    // A camera that moves with the animation is known only for the jobs rendered
+    // now; skipped ones of those are left out, and said.
+    let mut unknown = 0;
+    let frames: Vec<transforms::Frame> = written
+        .iter()
+        .filter_map(|j| {
+            let camera = match (j.source, rendered.get(&j.index)) {
+                (_, Some(c)) => c,
+                (Source::Fixed, None) => &j.view.camera,
+                (_, None) if j.frame.is_none() => &j.view.camera,
+                _ => {
+                    unknown += 1;
+                    return None;
+                }
+            };
+            Some(transforms::Frame {
+                camera,
+                width: j.width,
+                height: j.height,
+                image: &j.output,
+                time: j.frame.map(|f| f.1),
+                depth: depth.then(|| j.aov_file()),
+            })
+        })
+        .collect();
+    if unknown > 0 {
+        eprintln!(
+            "warning: --transforms: {unknown} skipped image(s) of animated cameras are not \
+             listed (their pose is known only when rendered)"
+        );
+    }
+    if !frames.is_empty() {
+        let dir = path.parent().unwrap_or(Path::new(""));
+        let doc = transforms::document(&frames, frame, dir)?;
+        ashray::output::write_file(path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
     }
     Ok(())
 }
