@@ -43,6 +43,16 @@ fn main() {
     for lib in std::fs::read_dir(shader_dir.join("lib")).unwrap() {
         println!("cargo:rerun-if-changed={}", lib.unwrap().path().display());
     }
+    // The teaching example's own shader (examples/minimal_compute.rs embeds it).
+    let example = shader_dir.join("../examples/minimal_compute.comp");
+    println!("cargo:rerun-if-changed={}", example.display());
+    let source = std::fs::read_to_string(&example).unwrap();
+    match compile(&compiler, &shader_dir, &source, "minimal_compute.comp", &[]) {
+        Ok(spv) => write(&out_dir.join("minimal_compute.spv"), &spv),
+        Err(e) => failed.push(format!(
+            "minimal_compute (examples/minimal_compute.comp):\n{e}"
+        )),
+    }
     if !failed.is_empty() {
         panic!("shader compilation failed:\n{}", failed.join("\n"));
     }
