@@ -112,7 +112,7 @@ struct SceneRow {
     cpu_mrays_per_s: Option<f64>,
     /// CPU time / GPU time: > 1 means the GPU path is faster.
     gpu_speedup_over_cpu: Option<f64>,
-    /// GPU vs CPU image, in 8-bit sRGB (the foundation's metric).
+    /// GPU vs CPU image, in 8-bit sRGB (the image-agreement metric of `stability::meets_image_bound`).
     diff_mean: Option<f64>,
     diff_max: Option<u8>,
     diff_outlier_fraction: Option<f64>,

@@ -1,8 +1,8 @@
-//! The course's reflectance models and Fresnel terms as plain functions, with the
-//! numerical checks of issue #4 (non-negativity, reciprocity, energy conservation,
+//! The reflectance models of the shading ladder and their Fresnel terms as plain
+//! functions, with numerical checks (non-negativity, reciprocity, energy conservation,
 //! normalised microfacet distributions, Fresnel identities).
 //!
-//! Conventions (seed-notes, "BRDFs"): `n` the unit normal, `l` towards the light, `v`
+//! Conventions (docs/theory.md, "BRDFs"): `n` the unit normal, `l` towards the light, `v`
 //! towards the viewer, `h = (l + v)/‖l + v‖`; every function returns `f_r` (per
 //! steradian, the cosine of the rendering equation not included). The renderer itself
 //! still shades with Lambert + Blinn-Phong (shaders/lib/shade.glsl); these are the
@@ -17,7 +17,7 @@ pub fn lambert(albedo: f64) -> f64 {
     albedo / PI
 }
 
-/// Phong in the course's form: `f_r = k_s ⟨v, r_l⟩ⁿ / ⟨n, l⟩` with `r_l` the mirror of
+/// Phong in its original (unnormalised) form: `f_r = k_s ⟨v, r_l⟩ⁿ / ⟨n, l⟩` with `r_l` the mirror of
 /// `l`. Not symmetric in `l` and `v` (the division by ⟨n,l⟩ only), which is why the
 /// course moves on to Blinn-Phong. Zero below the horizon and where ⟨v, r_l⟩ < 0.
 pub fn phong(ks: f64, exponent: f64, n: DVec3, l: DVec3, v: DVec3) -> f64 {
@@ -47,7 +47,7 @@ pub fn beckmann_d(n_dot_h: f64, m: f64) -> f64 {
     ((c2 - 1.0) / (m * m * c2)).exp() / (PI * m * m * c2 * c2)
 }
 
-/// The course's V-cavity attenuation:
+/// The V-cavity attenuation of Cook and Torrance:
 /// `G = min(1, 2⟨n,h⟩⟨n,v⟩/⟨v,h⟩, 2⟨n,h⟩⟨n,l⟩/⟨v,h⟩)`.
 pub fn v_cavity_g(n: DVec3, l: DVec3, v: DVec3) -> f64 {
     let h = (l + v).normalize();
@@ -194,7 +194,7 @@ mod tests {
     fn models() -> Vec<Model> {
         let mut out: Vec<Model> = vec![("lambert".into(), Box::new(|_, _| lambert(0.9)))];
         // Blinn-Phong with the (m + 8)/(8π) normalisation bound is energy-conserving;
-        // the course's raw k_s is the peak value, so k_s here is chosen ≤ that bound.
+        // the unnormalised form's raw k_s is the peak value, so k_s here is chosen ≤ that bound.
         for m in [1.0, 10.0, 100.0] {
             let ks = (m + 8.0) / (8.0 * PI) * 0.9;
             out.push((
@@ -261,7 +261,7 @@ mod tests {
         let (x, y) = (phong(0.5, 20.0, N, a, b), phong(0.5, 20.0, N, b, a));
         assert!(
             (x - y).abs() > 1e-6,
-            "the course's Phong is not symmetric: {x} vs {y}"
+            "the unnormalised Phong is not symmetric: {x} vs {y}"
         );
     }
 

@@ -1,4 +1,4 @@
-//! Colour conversions: the sRGB transfer curve exactly as in the course notes
+//! Colour conversions: the sRGB transfer curve exactly as IEC 61966-2-1 defines it
 //! (piecewise, not a plain gamma 2.2).
 
 /// Linear → sRGB-encoded, both in `[0, 1]` (input clamped).

@@ -115,9 +115,9 @@ pub const MAT_GLASS: u32 = 3;
 /// `f_r = k_d/π · (1 − F) + lobe`, the lobe weighted by `F` (see [`Material::fresnel`];
 /// without a Fresnel mode `F = k_s` and the diffuse term is not reduced). The formulas
 /// are in `shaders/lib/brdf.glsl` and, in f64 with their checks, in `src/brdf.rs`.
-/// Blinn-Phong `k_s⟨n,h⟩ᵐ` (the course's unnormalised form; the foundation's default).
+/// Blinn-Phong `k_s⟨n,h⟩ᵐ` (the unnormalised textbook form; the default model).
 pub const MODEL_BLINN_PHONG: u32 = 0;
-/// Phong `k_s⟨v,r_l⟩ⁿ/⟨n,l⟩` (the course's asymmetric form).
+/// Phong `k_s⟨v,r_l⟩ⁿ/⟨n,l⟩` (the asymmetric textbook form).
 pub const MODEL_PHONG: u32 = 1;
 /// Cook–Torrance: Beckmann `D` (RMS slope `m = roughness`), V-cavity `G`, `/(4⟨n,l⟩⟨n,v⟩)`.
 pub const MODEL_COOK_TORRANCE: u32 = 2;
@@ -424,7 +424,7 @@ pub struct QueryHit {
 /// Push constants of `trace.comp`: 128 bytes, exactly the minimum Vulkan guarantees.
 ///
 /// The camera basis is pre-scaled on the host: `u_scaled = tan(fovx/2)·u`,
-/// `v_scaled = tan(fovy/2)·v`, so the seed formula `α u + β v − w` becomes
+/// `v_scaled = tan(fovy/2)·v`, so the pinhole formula `α u + β v − w` becomes
 /// `sx·u_scaled + sy·v_scaled − w` with `sx, sy ∈ [-1, 1]` (same product, done once).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]

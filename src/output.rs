@@ -1,4 +1,4 @@
-//! Writing images: `.png` as 8-bit sRGB (the course's sRGB curve), `.exr` as linear
+//! Writing images: `.png` as 8-bit sRGB (the exact piecewise sRGB curve), `.exr` as linear
 //! float32 RGB for HDR comparisons; and [`write_atomically`], through which every file
 //! a user asked for (images, reports, plots) is written.
 //!

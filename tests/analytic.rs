@@ -1,4 +1,4 @@
-//! Scene tests against closed-form radiance (issue #4), on the GPU (lavapipe, validation
+//! Scene tests against closed-form radiance, on the GPU (lavapipe, validation
 //! layer on) and the CPU reference alike: the answer comes from mathematics, not from
 //! the renderer. Each test states its bound and where the bound comes from.
 mod common;
@@ -545,7 +545,7 @@ fn index_matched_glass_is_invisible() {
     let paths = Paths::new();
     // A glass sphere of IOR 1 reflects nothing (F = 0) and bends nothing: the image of
     // an emissive checkerboard behind it equals the image without it. Metric: the
-    // foundation's (≥ 99.5 % of pixels within 2/255, mean < 0.5/255; the refracted
+    // image-agreement one (≥ 99.5 % of pixels within 2/255, mean < 0.5/255; the refracted
     // rays restart from offset points, so a checker edge may flip a pixel). Hard
     // shadows count glass as opaque, so the scene is lit by its emitters only.
     let mut scene = empty_scene(Camera {

@@ -1,6 +1,6 @@
 //! Every glTF sample model under ../shared/assets either renders — on the GPU (lavapipe,
 //! validation layer on) and the CPU reference, without NaN, and in agreement by the
-//! foundation's metric — or is refused with the clear error its unsupported required
+//! image-agreement metric — or is refused with the clear error its unsupported required
 //! extension deserves. The resulting status table must equal docs/gltf-models.md.
 mod common;
 

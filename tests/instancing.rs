@@ -21,7 +21,7 @@ fn first_instances(n: usize) -> ashray::scene::Scene {
 
 #[test]
 fn instanced_and_flattened_scenes_render_the_same() {
-    // Metric: the foundation's (≥ 99.5 % of pixels within 2/255, mean < 0.5/255): the
+    // Metric: the image-agreement one (≥ 99.5 % of pixels within 2/255, mean < 0.5/255): the
     // object-space transform rounds differently from pre-transformed vertices, so
     // silhouette pixels may flip, but nothing else may change. Mirrored instances (every
     // third) check that normals stay outward under a negative determinant.

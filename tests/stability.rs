@@ -1,4 +1,4 @@
-//! The stability report's bounds, asserted (issue #6). The same cases and bounds as
+//! The stability report's bounds, asserted. The same cases and bounds as
 //! `ashray stability` (which runs them at larger sizes); see src/stability/.
 mod common;
 

@@ -1,4 +1,4 @@
-// The course's reflectance models (seed-notes, "BRDFs") and Fresnel terms, for direct
+// The reflectance models of the shading ladder (docs/shading.md) and Fresnel terms, for direct
 // light. Mirrored in src/render/cpu/brdf.rs; the f64 formulas and their checks against
 // quadrature (energy, reciprocity, normalisation) are in src/brdf.rs.
 //
@@ -11,14 +11,14 @@
 
 const float PI = 3.14159265358979;
 
-// Exact unpolarised Fresnel reflectance of a dielectric interface (seed-notes):
+// Exact unpolarised Fresnel reflectance of a dielectric interface:
 // r_s = (n1 cosi - n2 cost)/(n1 cosi + n2 cost), r_p = (n2 cosi - n1 cost)/(n2 cosi + n1 cost),
 // F = (r_s² + r_p²)/2; F = 1 past the critical angle (total internal reflection).
 float fresnel_dielectric(float cos_i, float n1, float n2) {
     float eta = n1 / n2;
     float sin2_t = eta * eta * max(0.0, 1.0 - cos_i * cos_i);
     if (sin2_t >= 1.0) return 1.0;
-    float cos_t = sqrt(max(0.0, 1.0 - sin2_t));  // clamp before the root (lessons-from-peers)
+    float cos_t = sqrt(max(0.0, 1.0 - sin2_t));  // clamp before the root: rounding can push 1 - sin² below 0
     float rs = (n1 * cos_i - n2 * cos_t) / (n1 * cos_i + n2 * cos_t);
     float rp = (n2 * cos_i - n1 * cos_t) / (n2 * cos_i + n1 * cos_t);
     return 0.5 * (rs * rs + rp * rp);
@@ -78,8 +78,8 @@ float power(float x, float e) {
     return e == 0.0 ? 1.0 : pow(max(x, 0.0), e);
 }
 
-// Blinn-Phong lobe <n,h>^m in the seed's form f_r = k_s <n,h>^m (no energy
-// normalisation: k_s is the peak value, as the course defines it).
+// Blinn-Phong lobe <n,h>^m in the unnormalised form f_r = k_s <n,h>^m (no energy
+// normalisation: k_s is the peak value).
 float blinn_phong(float n_dot_h, float m) {
     return power(n_dot_h, m);
 }

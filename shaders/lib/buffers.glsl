@@ -66,7 +66,7 @@ Material load_material(uint i) {
     vec4 c = material_data[8u * i + 2u];
     vec4 d = material_data[8u * i + 3u];
     // The last three rows (model, Fresnel mode, conductor IOR, roughness) are read only
-    // where a scene has materials beyond the foundation's Blinn-Phong without Fresnel;
+    // where a scene has materials beyond the default Blinn-Phong without Fresnel;
     // rows of zeros mean MODEL_BLINN_PHONG and FRESNEL_NONE.
     bool wide = HAS_PHONG || HAS_COOK_TORRANCE || HAS_GGX || HAS_FRESNEL_SCHLICK
              || HAS_FRESNEL_DIELECTRIC || HAS_FRESNEL_CONDUCTOR;

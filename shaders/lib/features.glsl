@@ -22,7 +22,7 @@ layout(constant_id = 15) const bool JITTER = true;          // spp > 1
 // of storage buffers; see lib/buffers.glsl. A property of the device, not the scene.
 layout(constant_id = 16) const bool UBO_NODES = false;
 layout(constant_id = 17) const bool UBO_PRIMS = false;
-// The camera model: pinhole (the course's formula) or orthographic (parallel rays).
+// The camera model: pinhole (docs/theory.md) or orthographic (parallel rays).
 layout(constant_id = 18) const bool ORTHOGRAPHIC = false;
 layout(constant_id = 19) const bool HAS_SPOT_LIGHTS = true;
 layout(constant_id = 20) const bool HAS_LIGHT_RANGE = true;

@@ -1,12 +1,12 @@
 // Ray-primitive intersections, mirrored line by line in src/render/cpu/intersect.rs.
-// A ray is o + t*d; every test accepts only 0 < t < tmax (seed-notes: "smallest t > 0").
+// A ray is o + t*d; every test accepts only 0 < t < tmax (the nearest hit in front of the origin).
 
 // The largest finite float stands for "no limit" (tmax of camera rays, distance of a
 // directional light): GLSL has no constant infinity, and FLT_MAX compares the same way.
 const float INF = 3.402823466e38;
 
 // Watertight ray/triangle intersection (Woop, Benthin & Wald, "Watertight Ray/Triangle
-// Intersection", JCGT 2(1), 2013). Departs from the seed's Möller–Trumbore, whose edge
+// Intersection", JCGT 2(1), 2013). Departs from the textbook Möller–Trumbore, whose edge
 // tests each triangle computes from its own vertices, so that a ray aimed at the edge
 // two triangles share can pass between them (a leak: `ashray stability` counts them).
 // Here a per-ray permutation and shear make the ray the +z axis; each edge test is then
@@ -116,7 +116,7 @@ bool intersect_triangle(vec3 o, RayShear r, vec3 a, vec3 b, vec3 c, float tmax,
     return tp > (err_num + abs(tp) * err_nd) / abs(nd);
 }
 
-// Sphere: <d,d>t² + 2<d,f>t + <f,f> - r² = 0 with f = o - c. Departs from the seed's
+// Sphere: <d,d>t² + 2<d,f>t + <f,f> - r² = 0 with f = o - c. Departs from the
 // textbook discriminant b² - ac, which cancels catastrophically for large or distant
 // spheres: b² - ac = a·(r² - |f - (b/a)d|²) (Haines et al., Ray Tracing Gems ch. 7),
 // and the roots come from q = -b - sign(b)√disc as t0 = c/q, t1 = q/a (no cancellation).
@@ -158,7 +158,7 @@ bool intersect_plane(vec3 o, vec3 d, vec3 n, float offset, float tmax, out float
 }
 
 // 1/d with zero (and denormal-small) components replaced by ±2^-80, keeping the sign bit.
-// The seed's slab test divides by d_x; for d_x = ±0 that is ±inf, and (a_x - o_x)·inf is
+// The textbook slab test divides by d_x; for d_x = ±0 that is ±inf, and (a_x - o_x)·inf is
 // NaN when the origin lies on the slab plane. With |1/d| ≤ 2^80 every product stays
 // finite for scene coordinates < 2^48, and the sign still picks the right slab side.
 vec3 safe_inverse(vec3 d) {
@@ -175,8 +175,8 @@ bvec3 parallel_axes(vec3 d) {
 // 1 + 2γ₃ rounded up: 1 + 6ε/(1 − 3ε) = 1.00000036 (the next float above it).
 const float ROBUST_EXIT = 1.0000004;
 
-// Slab test (seed-notes), branch-free. Returns the entry distance in `tnear`.
-// On a parallel axis the seed's rule applies exactly: the slab is the whole line when
+// Slab test (Kay & Kajiya 1986), branch-free. Returns the entry distance in `tnear`.
+// On a parallel axis the textbook rule applies exactly: the slab is the whole line when
 // a_x <= o_x <= b_x (inclusive, so a ray running along a face is not lost), else the
 // ±2^80-scaled bounds already have equal signs and reject it.
 bool intersect_box(vec3 bmin, vec3 bmax, vec3 o, vec3 inv_d, bvec3 parallel, float tmax,

@@ -30,7 +30,7 @@ pub const BUILTINS: &[Entry] = &[
     ),
     (
         "ladder",
-        "the course's reflectance models side by side: a row per model, roughness across",
+        "the classic reflectance models side by side: a row per model, roughness across",
         ladder,
     ),
     (
@@ -109,7 +109,7 @@ pub fn emissive(radiance: [f32; 3]) -> Material {
     }
 }
 
-/// A material of one of the course's models for direct light, with no mirror ray:
+/// A material of one of the reflectance ladder's models for direct light, with no mirror ray:
 /// diffuse `kd` under the lobe `model` of colour/F₀ `ks`, width `roughness` (Beckmann
 /// `m`, GGX `α`) or exponent `shininess`, weighted by the Fresnel mode `fresnel`.
 pub fn model(kd: [f32; 3], ks: [f32; 3], model: u32, fresnel: u32, width: f32) -> Material {
@@ -578,7 +578,7 @@ pub fn instances_scene() -> Scene {
     }
 }
 
-/// The reflectance ladder of issue #4: one sphere per cell, a row per model (top to
+/// The reflectance ladder (docs/shading.md): one sphere per cell, a row per model (top to
 /// bottom: Lambert, Phong, Blinn-Phong, Cook–Torrance with exact dielectric Fresnel,
 /// GGX with Schlick F₀ = 0.04, GGX gold with conductor Fresnel), the lobe narrowing
 /// from left to right. Lit by a sphere light (its reflection shows in the lobes) and

@@ -1,4 +1,5 @@
-//! The pinhole camera of the course notes (`seed-notes.md`, "Camera and primary rays").
+//! The look-at pinhole camera (and its orthographic variant); the formulas are in
+//! docs/theory.md, "Camera and primary rays".
 use glam::Vec3;
 
 use super::SceneError;
@@ -15,7 +16,7 @@ pub struct Camera {
     pub fovy_deg: f32,
     /// `Some(h)`: an orthographic camera whose view is `2h` high (and `2h·aspect`
     /// wide); rays start on the image plane and all run along `−w`. `None`: the
-    /// pinhole of the course notes with `fovy_deg`.
+    /// pinhole camera with `fovy_deg`.
     pub ortho_half_height: Option<f32>,
 }
 
@@ -92,7 +93,7 @@ impl Camera {
 }
 
 impl CameraBasis {
-    /// The seed formula, literally: for pixel coordinates `(i, j)` (continuous; pixel
+    /// The textbook pinhole formula, literally: for pixel coordinates `(i, j)` (continuous; pixel
     /// centres at `+0.5`, `j` downwards), `α = tan(fovx/2)·(i − W/2)/(W/2)`,
     /// `β = tan(fovy/2)·(H/2 − j)/(H/2)`, `d = normalize(α u + β v − w)`.
     ///

@@ -20,7 +20,7 @@ pub struct SceneFeatures {
     pub lambert: bool,
     /// A non-zero Blinn-Phong lobe on some material.
     pub blinn_phong: bool,
-    /// Lobes of the other models (issue #4's ladder).
+    /// Lobes of the other models of the reflectance ladder (docs/shading.md).
     pub phong: bool,
     pub cook_torrance: bool,
     pub ggx: bool,

@@ -1,6 +1,6 @@
 //! Scene cases (4–11; case 12 is in `far_gltf`): each scene is rendered on the GPU (f32), by the CPU reference in
 //! f32, and by the CPU reference in f64 — the ground truth both are measured against,
-//! with the foundation's metric (8-bit sRGB, at most 0.5 % of pixels beyond 2/255 and a
+//! with the image-agreement metric (8-bit sRGB, at most 0.5 % of pixels beyond 2/255 and a
 //! mean under 0.5/255) unless a case says otherwise.
 use std::time::Instant;
 
@@ -77,7 +77,7 @@ impl Runner<'_> {
         }
     }
 
-    /// An outcome held to the foundation's image bound (and no NaN/Inf).
+    /// An outcome held to the image-agreement bound (and no NaN/Inf).
     fn image_case(
         &self,
         case: u32,

@@ -1,4 +1,4 @@
-//! The numerical-stability report of issue #6 (`ashray stability`, `tests/stability.rs`).
+//! The numerical-stability report (`ashray stability`, `tests/stability.rs`).
 //!
 //! Each case of the issue is a scene or a ray set with a stated bound. Ray sets
 //! ([`rays`]) are traced by the CPU reference in f32 — the shader's arithmetic, rounding
@@ -15,7 +15,7 @@ use crate::compare::srgb_diff;
 use crate::render::Image;
 
 /// Error of an image against its f64 reference, in 8-bit sRGB (largest channel
-/// difference per pixel), the foundation's metric; or of a ray set's distances.
+/// difference per pixel), the image-agreement metric; or of a ray set's distances.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
 pub struct ErrorStat {
     /// Largest error (sRGB: of 255; rays: |t − t_exact|/t_exact).
@@ -56,7 +56,7 @@ pub fn non_finite(img: &Image) -> u64 {
         .count() as u64
 }
 
-/// The foundation's image metric of `img` against `reference`, after scaling both by
+/// The image-agreement metric of `img` against `reference`, after scaling both by
 /// `exposure` (cases with extreme intensities are compared at a readable exposure).
 pub fn image_error(img: &Image, reference: &[[f64; 3]], exposure: f64) -> ErrorStat {
     let scale = |p: [f64; 3]| p.map(|c| (c * exposure) as f32);
@@ -82,7 +82,7 @@ pub fn image_error(img: &Image, reference: &[[f64; 3]], exposure: f64) -> ErrorS
     }
 }
 
-/// The foundation's agreement bound: at most 0.5 % of pixels beyond 2/255 and a mean
+/// The image-agreement bound: at most 0.5 % of pixels beyond 2/255 and a mean
 /// under 0.5/255.
 pub fn meets_image_bound(e: &ErrorStat) -> bool {
     e.beyond <= 0.005 && e.mean < 0.5

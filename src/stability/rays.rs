@@ -316,7 +316,7 @@ pub fn axis_parallel(tr: &dyn Tracer) -> Outcome {
     }
 }
 
-/// The seed's Möller–Trumbore test, kept only as the baseline of the leak count.
+/// The textbook Möller–Trumbore test, kept only as the baseline of the leak count.
 fn moller_trumbore(o: Vec3, d: Vec3, a: Vec3, b: Vec3, c: Vec3) -> bool {
     let (ab, ac, ap) = (b - a, c - a, o - a);
     let f = d.cross(ac);
@@ -376,7 +376,7 @@ fn targets(m: &Mesh, per_edge: u32) -> Vec<(Vec3, Vec<usize>)> {
 /// Case 2: rays from outside aimed at points on the shared edges and at the vertices of
 /// closed meshes, through faces that all face the origin: each must hit the mesh no
 /// further than the target (else it leaked through). Also counted, as the baseline:
-/// rays that pass between the target's own triangles under the seed's Möller–Trumbore.
+/// rays that pass between the target's own triangles under the textbook Möller–Trumbore test.
 pub fn watertight(tr: &dyn Tracer, name: &str, mesh: &Mesh, rays_per_target: u32) -> Outcome {
     let (flat, pc) = flat_of(vec![mesh.clone()], vec![]);
     let centre = mesh.positions.iter().copied().sum::<Vec3>() / mesh.positions.len() as f32;
@@ -446,7 +446,7 @@ pub fn watertight(tr: &dyn Tracer, name: &str, mesh: &Mesh, rays_per_target: u32
         .filter(|(f, &k)| !matches!(f, Some(h) if h.t <= set[k].1 * (1.0 + 1e-4)))
         .count() as u64;
     let leaks = escaped.len() as u64 - cracks;
-    // The baseline: the seed's Möller–Trumbore on the target's own triangles.
+    // The baseline: the textbook Möller–Trumbore test on the target's own triangles.
     let mt = set
         .par_iter()
         .filter(|(ray, _, i)| {
@@ -477,7 +477,7 @@ pub fn watertight(tr: &dyn Tracer, name: &str, mesh: &Mesh, rays_per_target: u32
         bound: "0 leaks".into(),
         pass: leaks == 0,
         note: format!(
-            "seed's Möller–Trumbore on the same rays: {mt} leaks; through cracks of the mesh (f64 escapes too): {cracks}"
+            "textbook Möller–Trumbore on the same rays: {mt} leaks; through cracks of the mesh (f64 escapes too): {cracks}"
         ),
     }
 }

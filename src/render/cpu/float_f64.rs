@@ -1,5 +1,5 @@
 //! The CPU reference in double precision (`--cpu --f64`): the same algorithms, scene and
-//! BVH as the f32 paths, as ground truth for them (issue #6). The scene's f32 values are
+//! BVH as the f32 paths, as ground truth for them (`ashray stability`). The scene's f32 values are
 //! widened exactly; everything computed from them is f64.
 pub use glam::DVec2 as V2;
 pub use glam::DVec3 as V3;

@@ -68,7 +68,7 @@ pub fn ray_shear(d: V3) -> RayShear {
 }
 
 /// Watertight ray/triangle test (Woop, Benthin & Wald 2013; see `intersect.glsl` for why
-/// it replaces the seed's Möller–Trumbore). Returns `(t, u, v)` for `0 < t < tmax`, `u`
+/// it replaces the textbook Möller–Trumbore test). Returns `(t, u, v)` for `0 < t < tmax`, `u`
 /// and `v` the barycentric weights of `b` and `c`.
 #[inline]
 pub fn triangle_sheared(o: V3, r: &RayShear, a: V3, b: V3, c: V3, tmax: R) -> Option<(R, R, R)> {
@@ -207,7 +207,7 @@ pub fn parallel_axes(d: V3) -> BVec3 {
 }
 
 /// Slab test; returns the entry distance (clamped at 0) on a hit. Parallel axes follow
-/// the seed's inclusive rule (see `intersect.glsl`).
+/// the inclusive rule (see `intersect.glsl`).
 #[inline]
 pub fn aabb(bmin: V3, bmax: V3, o: V3, inv_d: V3, parallel: BVec3, tmax: R) -> Option<R> {
     let t1 = (bmin - o) * inv_d;
@@ -320,7 +320,7 @@ mod tests {
             let (inv, par) = (safe_inverse(d), parallel_axes(d));
             assert!(inv.is_finite());
             for x in [1.0, -1.0] {
-                // On the max and the min face: inside the slab (inclusive, as the seed says).
+                // On the max and the min face: inside the slab (inclusive: a ray along a face is not lost).
                 assert_eq!(aabb(lo, hi, V3::new(x, 0.0, 5.0), inv, par, INF), Some(4.0));
                 assert_eq!(aabb(lo, hi, V3::new(x, x, 5.0), inv, par, INF), Some(4.0));
             }

@@ -5,7 +5,7 @@
 //! The files of this folder are written once, over a scalar `R` and a vector `V3`, and
 //! compiled twice: [`single`] with `R = f32` — the shader's own arithmetic, rounding for
 //! rounding — and [`double`] with `R = f64`, the ground truth of the stability report
-//! (`--cpu --f64`, issue #6). Each module's `float` (`float_f32.rs`, `float_f64.rs`)
+//! (`--cpu --f64`, docs/stability.md). Each module's `float` (`float_f32.rs`, `float_f64.rs`)
 //! holds what differs: the types, the constants, and the bit-level ray offset.
 //!
 //! [`FlatScene`]: crate::scene::flatten::FlatScene

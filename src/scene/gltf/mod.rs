@@ -1,7 +1,7 @@
 //! glTF 2.0 scenes (`.gltf` with external or embedded buffers, `.glb`) → [`Scene`].
 //!
 //! A mesh used by one node is transformed into world space (positions by the node's
-//! world matrix `M`, normals by `M⁻ᵀ`, as the course's "transformed objects" prescribe);
+//! world matrix `M`, normals by `M⁻ᵀ`, so that they stay perpendicular to the surface);
 //! a mesh used by several nodes (or by EXT_mesh_gpu_instancing) is instanced: stored
 //! once in object space under a two-level BVH. Cameras and KHR_lights_punctual lights
 //! take their node's world transform. Textures are decoded once per use
