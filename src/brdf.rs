@@ -18,8 +18,8 @@ pub fn lambert(albedo: f64) -> f64 {
 }
 
 /// Phong in its original (unnormalised) form: `f_r = k_s ⟨v, r_l⟩ⁿ / ⟨n, l⟩` with `r_l` the mirror of
-/// `l`. Not symmetric in `l` and `v` (the division by ⟨n,l⟩ only), which is why the
-/// course moves on to Blinn-Phong. Zero below the horizon and where ⟨v, r_l⟩ < 0.
+/// `l`. Not symmetric in `l` and `v` (the division by ⟨n,l⟩ only), which is one reason
+/// Blinn-Phong replaced it. Zero below the horizon and where ⟨v, r_l⟩ < 0.
 pub fn phong(ks: f64, exponent: f64, n: DVec3, l: DVec3, v: DVec3) -> f64 {
     let nl = n.dot(l);
     if nl <= 0.0 || n.dot(v) <= 0.0 {

@@ -116,7 +116,7 @@ fn every_sample_model_renders_or_is_refused_clearly() {
     }
 }
 
-/// The named models, and the texture test models, at a size where textures are
+/// The named sample models (Duck, DamagedHelmet, …) and the texture test models, at a size where textures are
 /// resolved (128×96, 2 jittered samples, depth 5): GPU and CPU agree by the metric.
 #[test]
 fn named_models_agree_with_the_cpu_reference_at_a_readable_size() {

@@ -1,6 +1,6 @@
 //! The numerical-stability report (`ashray stability`, `tests/stability.rs`).
 //!
-//! Each case of the issue is a scene or a ray set with a stated bound. Ray sets
+//! Each case is a scene or a ray set with a stated bound. Ray sets
 //! ([`rays`]) are traced by the CPU reference in f32 — the shader's arithmetic, rounding
 //! for rounding (the GPU-vs-CPU tests hold it to that) — and in f64; scenes
 //! ([`images`]) are rendered on the GPU (f32), by the CPU reference in f32, and by the

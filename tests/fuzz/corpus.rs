@@ -1,4 +1,4 @@
-//! The seed corpus: valid glTF/GLB files from the repository and from `../shared`, each
+//! The fuzzing seed corpus: valid glTF/GLB files from the repository and from `../shared`, each
 //! with the files its URIs name (copied next to every mutated case so relative URIs
 //! resolve), and GLB chunk framing.
 use std::path::{Path, PathBuf};
@@ -12,12 +12,12 @@ pub struct Seed {
     pub file_name: String,
     pub bytes: Vec<u8>,
     pub glb: bool,
-    /// Files named by the seed's URIs, relative to its folder, with their content.
+    /// Files named by a seed file's URIs, relative to its folder, with their content.
     pub siblings: Vec<(String, Vec<u8>)>,
     /// The bytes of each buffer (file, data: URI or GLB BIN chunk): what a canary
     /// outside the scene folder holds, so that reading it silently makes the render work.
     pub buffers: Vec<Vec<u8>>,
-    /// An image the seed uses (or the checker PNG), for image canaries.
+    /// An image a seed file uses (or the checker PNG), for image canaries.
     pub image: Vec<u8>,
 }
 
