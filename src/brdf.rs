@@ -4,9 +4,10 @@
 //!
 //! Conventions (docs/theory.md, "BRDFs"): `n` the unit normal, `l` towards the light, `v`
 //! towards the viewer, `h = (l + v)/‖l + v‖`; every function returns `f_r` (per
-//! steradian, the cosine of the rendering equation not included). The renderer itself
-//! still shades with Lambert + Blinn-Phong (shaders/lib/shade.glsl); these are the
-//! formulas the per-material models will use, verified here first.
+//! steradian, the cosine of the rendering equation not included). These are the f64
+//! references: the renderers' own twins (`shaders/lib/brdf.glsl` on the GPU,
+//! `render/cpu/brdf.rs` on the CPU, in f32) are checked against them, and the spectral
+//! data of the conductors (`conductors`) is read from here by both.
 use std::f64::consts::PI;
 
 use glam::DVec3;
