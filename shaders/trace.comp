@@ -14,6 +14,7 @@ layout(local_size_x_id = 1, local_size_y_id = 2, local_size_z = 1) in;
 #include "lib/types.glsl"
 #include "lib/buffers.glsl"
 #include "lib/rng.glsl"
+#include "lib/camera.glsl"
 #include "lib/intersect.glsl"
 #include "lib/textures.glsl"
 #include "lib/bvh.glsl"
@@ -29,8 +30,6 @@ void main() {
     uvec2 pixel = pc.tile.xy + local;
     uint pixel_index = pixel.y * pc.width + pixel.x;
 
-    float half_w = float(pc.width) * 0.5;
-    float half_h = float(pc.height) * 0.5;
     uvec4 counts = uvec4(0u);  // primary, shadow, secondary, dropped
     uint out_index = local.y * pc.tile.z + local.x;
     // Continue the running sum of earlier passes, so the additions happen in the same
@@ -41,19 +40,9 @@ void main() {
         // One sample: the pixel centre; several: jittered inside the pixel.
         vec2 jitter = (!JITTER || pc.spp == 1u) ? vec2(0.5)
             : vec2(random01(pc.seed, pixel_index, s, 0u), random01(pc.seed, pixel_index, s, 1u));
-        vec2 ij = vec2(pixel) + jitter;
-        float sx = (ij.x - half_w) / half_w;
-        float sy = (half_h - ij.y) / half_h;
-        vec3 origin = pc.eye;
+        vec3 origin;
         vec3 dir;
-        if (ORTHOGRAPHIC) {
-            // Parallel rays from the image plane through the eye (u_scaled, v_scaled hold
-            // the view's half width and half height).
-            origin = pc.eye + sx * pc.u_scaled + sy * pc.v_scaled;
-            dir = -pc.w;
-        } else {
-            dir = normalize(sx * pc.u_scaled + sy * pc.v_scaled - pc.w);
-        }
+        camera_ray(vec2(pixel) + jitter, origin, dir);
         sum += trace_path(origin, dir, pixel_index, s, counts);
     }
     out_pixels[out_index] = vec4(end == pc.spp ? sum / float(pc.spp) : sum, 1.0);

@@ -3,8 +3,8 @@
 // AOVS specialization constant is on. The values are the hit's own, never filtered or
 // averaged over samples: depth, distance, shading normal, base colour, position, and
 // the object and material ids. src/render/aov.rs documents each (and maps positions and
-// distances to the scene file's coordinates on the host). Needs shade.glsl (and
-// through it maps.glsl, bvh.glsl, buffers.glsl).
+// distances to the scene file's coordinates on the host). Needs camera.glsl and shade.glsl
+// (and through it maps.glsl, bvh.glsl, buffers.glsl).
 
 // One AovTexel (lib/types.glsl) per pixel of the tile, as four rows of words: the
 // floats go in by their bits, so the ids are stored as the integers they are (no float
@@ -15,18 +15,7 @@ const uint AOV_INF_BITS = 0x7f800000u;  // +inf: the depth and distance of a mis
 
 // The camera ray through the centre of `pixel`: main()'s ray at jitter (0.5, 0.5).
 void pixel_centre_ray(uvec2 pixel, out vec3 origin, out vec3 dir) {
-    float half_w = float(pc.width) * 0.5;
-    float half_h = float(pc.height) * 0.5;
-    vec2 ij = vec2(pixel) + vec2(0.5);
-    float sx = (ij.x - half_w) / half_w;
-    float sy = (half_h - ij.y) / half_h;
-    origin = pc.eye;
-    if (ORTHOGRAPHIC) {
-        origin = pc.eye + sx * pc.u_scaled + sy * pc.v_scaled;
-        dir = -pc.w;
-    } else {
-        dir = normalize(sx * pc.u_scaled + sy * pc.v_scaled - pc.w);
-    }
+    camera_ray(vec2(pixel) + vec2(0.5), origin, dir);
 }
 
 // The object id of a hit (src/gpu_types.rs Prim::object): planes and instances keep it

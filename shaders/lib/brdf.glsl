@@ -15,6 +15,11 @@ const float PI = 3.14159265358979;
 // r_s = (n1 cosi - n2 cost)/(n1 cosi + n2 cost), r_p = (n2 cosi - n1 cost)/(n2 cosi + n1 cost),
 // F = (r_s² + r_p²)/2; F = 1 past the critical angle (total internal reflection).
 float fresnel_dielectric(float cos_i, float n1, float n2) {
+    // Callers pass <n,v> or <v,h>, never negative in exact arithmetic; rounding can make
+    // them so (h from a nearly cancelling l + v), and then n1 cos_i + n2 cos_t passes
+    // through 0 and F explodes. Clamped as Schlick and the conductor are (found by the
+    // parity probes, tests/parity.rs).
+    cos_i = clamp(cos_i, 0.0, 1.0);
     float eta = n1 / n2;
     float sin2_t = eta * eta * max(0.0, 1.0 - cos_i * cos_i);
     if (sin2_t >= 1.0) return 1.0;

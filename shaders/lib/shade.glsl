@@ -1,6 +1,8 @@
 // Surface shading and the explicit-stack path tree, mirrored in src/render/cpu/shade.rs.
 // Needs features, buffers, rng, intersect, bvh, brdf and area_lights.
 
+#include "lib/lights.glsl"
+
 struct SurfacePoint {
     vec3 p;   // hit position
     vec3 err; // bound on the absolute rounding error of p, per component (offset_ray)
@@ -140,26 +142,12 @@ vec3 direct_light(SurfacePoint s, vec3 v, Material m, uint pixel, uint smp, uint
     vec3 sum = vec3(0.0);
     if (HAS_POINT_LIGHTS) {
         for (uint i = 0u; i < pc.num_point_lights; i++) {
-            Light light = load_light(i);
-            vec3 to_light = light.position - s.p;
-            float d2 = dot(to_light, to_light);
-            if (d2 == 0.0) continue;  // light exactly on the surface: no defined direction
-            float dist = sqrt(d2);
-            vec3 l = to_light / dist;
-            vec3 irradiance = light.intensity / d2;
-            if (HAS_LIGHT_RANGE && light.range > 0.0) {
-                // KHR_lights_punctual's window: clamp(1 - (d/range)^4, 0, 1).
-                float q = dist / light.range;
-                q *= q;
-                irradiance *= clamp(1.0 - q * q, 0.0, 1.0);
-            }
-            if (HAS_SPOT_LIGHTS && light.kind == LIGHT_SPOT) {
-                // KHR_lights_punctual's smooth cone falloff, squared.
-                float a = clamp(dot(light.direction, -l) * light.angle_scale + light.angle_offset, 0.0, 1.0);
-                irradiance *= a * a;
-            }
-            // Outside the cone or the range: no light, and no shadow ray spent on it.
-            if (irradiance == vec3(0.0)) continue;
+            vec3 l;
+            float dist;
+            vec3 irradiance;
+            // E, range window and cone falloff: lib/lights.glsl. Outside the cone or the
+            // range: no light, and no shadow ray spent on it.
+            if (!positional_irradiance(load_light(i), s.p, l, dist, irradiance)) continue;
             sum += light_contribution(s, v, origin, m, kd, l, dist, irradiance, 1.0, shadow_rays);
         }
     }

@@ -5,6 +5,7 @@ pub mod aov;
 pub mod control;
 pub mod cpu;
 pub mod gpu;
+pub mod probe;
 pub mod specialize;
 
 use serde::Serialize;

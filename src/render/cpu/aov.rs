@@ -5,6 +5,7 @@
 use super::float::{v3, R, V2, V3};
 use super::intersect::INF;
 use super::maps::{apply_maps, camera_cone};
+use super::render::camera_ray;
 use super::shade::surface_point;
 use super::traverse::{trace_ray, Hit, HIT_PLANE, NO_HIT, NO_INSTANCE};
 use crate::gpu_types::{AovTexel, PushConstants};
@@ -13,17 +14,8 @@ use crate::scene::flatten::FlatScene;
 /// The camera ray through the centre of pixel (x, y): `render_pixel`'s ray at jitter
 /// (0.5, 0.5).
 pub fn pixel_centre_ray(scene: &FlatScene, pc: &PushConstants, x: u32, y: u32) -> (V3, V3) {
-    let half_w = pc.width as R * 0.5;
-    let half_h = pc.height as R * 0.5;
-    let (eye, us, vs, w) = (v3(pc.eye), v3(pc.u_scaled), v3(pc.v_scaled), v3(pc.w));
-    let ij = V2::new(x as R, y as R) + V2::splat(0.5);
-    let sx = (ij.x - half_w) / half_w;
-    let sy = (half_h - ij.y) / half_h;
-    if scene.camera.ortho_half_height.is_some() {
-        (eye + sx * us + sy * vs, -w)
-    } else {
-        (eye, (sx * us + sy * vs - w).normalize())
-    }
+    let ortho = scene.camera.ortho_half_height.is_some();
+    camera_ray(pc, ortho, V2::new(x as R, y as R) + V2::splat(0.5))
 }
 
 /// The object id of a hit (`hit_object` in aov.glsl).

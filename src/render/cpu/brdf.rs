@@ -7,6 +7,8 @@ use super::float::{v3, PI, R, V3};
 use crate::gpu_types::{self as gt, Material};
 
 pub fn fresnel_dielectric(cos_i: R, n1: R, n2: R) -> R {
+    // Clamped: a cosine rounded below 0 would put F near a pole (see brdf.glsl).
+    let cos_i = cos_i.clamp(0.0, 1.0);
     let eta = n1 / n2;
     let sin2_t = eta * eta * (1.0 - cos_i * cos_i).max(0.0);
     if sin2_t >= 1.0 {
@@ -62,7 +64,7 @@ pub fn fresnel_term(m: &Material, c: R) -> V3 {
     }
 }
 
-fn power(x: R, e: R) -> R {
+pub fn power(x: R, e: R) -> R {
     if e == 0.0 {
         1.0
     } else {
@@ -70,7 +72,7 @@ fn power(x: R, e: R) -> R {
     }
 }
 
-fn beckmann_d(nh: R, s2: R, m: R) -> R {
+pub fn beckmann_d(nh: R, s2: R, m: R) -> R {
     if nh <= 0.0 {
         return 0.0;
     }
@@ -79,7 +81,7 @@ fn beckmann_d(nh: R, s2: R, m: R) -> R {
     (-s2 / (m2 * c2)).exp() / (PI * m2 * c2 * c2)
 }
 
-fn ggx_d(nh: R, s2: R, alpha: R) -> R {
+pub fn ggx_d(nh: R, s2: R, alpha: R) -> R {
     if nh <= 0.0 {
         return 0.0;
     }
@@ -88,7 +90,7 @@ fn ggx_d(nh: R, s2: R, alpha: R) -> R {
     a2 / (PI * d * d)
 }
 
-fn ggx_visibility(nl: R, nv: R, alpha: R) -> R {
+pub fn ggx_visibility(nl: R, nv: R, alpha: R) -> R {
     let a2 = alpha * alpha;
     let gv = nl * (nv * nv * (1.0 - a2) + a2).sqrt();
     let gl = nv * (nl * nl * (1.0 - a2) + a2).sqrt();

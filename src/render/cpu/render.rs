@@ -61,6 +61,21 @@ pub fn render_controlled(
     Ok((pixels, counts))
 }
 
+/// The camera ray `(origin, dir)` through image position `ij`, in pixels from the
+/// top-left corner (`camera_ray` in `shaders/lib/camera.glsl`, the same arithmetic).
+pub fn camera_ray(pc: &PushConstants, orthographic: bool, ij: V2) -> (V3, V3) {
+    let half_w = pc.width as R * 0.5;
+    let half_h = pc.height as R * 0.5;
+    let (eye, us, vs, w) = (v3(pc.eye), v3(pc.u_scaled), v3(pc.v_scaled), v3(pc.w));
+    let sx = (ij.x - half_w) / half_w;
+    let sy = (half_h - ij.y) / half_h;
+    if orthographic {
+        (eye + sx * us + sy * vs, -w)
+    } else {
+        (eye, (sx * us + sy * vs - w).normalize())
+    }
+}
+
 /// One pixel, exactly as `main()` in `shaders/trace.comp`.
 pub fn render_pixel(
     scene: &FlatScene,
@@ -70,9 +85,7 @@ pub fn render_pixel(
     counts: &mut UVec4,
 ) -> V3 {
     let pixel_index = y * pc.width + x;
-    let half_w = pc.width as R * 0.5;
-    let half_h = pc.height as R * 0.5;
-    let (eye, us, vs, w) = (v3(pc.eye), v3(pc.u_scaled), v3(pc.v_scaled), v3(pc.w));
+    let ortho = scene.camera.ortho_half_height.is_some();
     let mut sum = V3::ZERO;
     for s in 0..pc.spp {
         let jitter = if pc.spp == 1 {
@@ -83,14 +96,7 @@ pub fn render_pixel(
                 random(pc.seed, pixel_index, s, 1) as R,
             )
         };
-        let ij = V2::new(x as R, y as R) + jitter;
-        let sx = (ij.x - half_w) / half_w;
-        let sy = (half_h - ij.y) / half_h;
-        let (origin, dir) = if scene.camera.ortho_half_height.is_some() {
-            (eye + sx * us + sy * vs, -w)
-        } else {
-            (eye, (sx * us + sy * vs - w).normalize())
-        };
+        let (origin, dir) = camera_ray(pc, ortho, V2::new(x as R, y as R) + jitter);
         sum += shade::trace_path(scene, pc, origin, dir, pixel_index, s, counts);
     }
     sum / pc.spp as R
