@@ -365,14 +365,18 @@ fn fresnel_cases(probe: &Probe, rep: &mut Report, g: &mut Gen) {
     }
     for _ in 0..3000 {
         let c = g.unit();
-        let (n1, n2) = if g.u32() % 2 == 0 {
+        let (n1, n2) = if g.u32().is_multiple_of(2) {
             (1.0, g.range(1.0, 3.0))
         } else {
             (g.range(1.0, 3.0), 1.0)
         };
         cases.push(ProbeCase::new(Func::FresnelDielectric).row(0, &[c, n1, n2]));
         let f0 = [g.unit(), g.unit(), g.unit()];
-        let f90 = if g.u32() % 2 == 0 { 1.0 } else { g.unit() };
+        let f90 = if g.u32().is_multiple_of(2) {
+            1.0
+        } else {
+            g.unit()
+        };
         let cs = pick!(g, [g.range(-0.5, 1.5), g.pick(&COSINES)]);
         cases.push(
             ProbeCase::new(Func::FresnelSchlick)
@@ -733,7 +737,15 @@ fn area_light_cases(probe: &Probe, rep: &mut Report, g: &mut Gen) {
         cases.push(ProbeCase::new(Func::Basis).row(0, &[r, 0.0, z]));
     }
     // The cdf: uneven pmfs with a repeated value (a light of zero power) and a last 1.
-    let cdf = [0.1f32, 0.3, 0.3, 0.300_000_02, 0.7, 0.9, 1.0];
+    let cdf = [
+        0.1f32,
+        0.3,
+        0.3,
+        f32::from_bits(0.3f32.to_bits() + 1),
+        0.7,
+        0.9,
+        1.0,
+    ];
     for count in 1..=cdf.len() as u32 {
         for &u in cdf.iter().chain(&[0.0, 0.999_999_94, 0.5]) {
             for u in [
