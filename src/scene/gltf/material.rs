@@ -173,70 +173,12 @@ pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped
         normal_scale: m.normal_texture().map_or(1.0, |n| n.scale()),
         ..Default::default()
     };
-    // The crate models KHR_texture_transform on texture infos but not on the normal
-    // texture: read it from the raw JSON there (same fields, same meaning).
-    let normal_transform = m.normal_texture().and_then(|n| {
-        n.extensions()
-            .and_then(|e| e.get("KHR_texture_transform").cloned())
-    });
-    if let (Some(t), true) = (normal_transform, maps.normal.texture != 0) {
-        let pair = |k: &str, d: [f32; 2]| {
-            t.get(k)
-                .and_then(|v| v.as_array())
-                .filter(|a| a.len() == 2)
-                .map_or(d, |a| {
-                    [0, 1].map(|i| a[i].as_f64().unwrap_or(d[i] as f64) as f32)
-                })
-        };
-        let rotation = t.get("rotation").and_then(|v| v.as_f64()).unwrap_or(0.0) as f32;
-        let (u, v) = super::textures::transform_rows(
-            pair("offset", [0.0, 0.0]),
-            rotation,
-            pair("scale", [1.0, 1.0]),
-        );
-        maps.normal.u_row = u;
-        maps.normal.v_row = v;
-        match t.get("texCoord").and_then(|v| v.as_u64()) {
-            Some(c @ 0..=1) => maps.normal.texcoord = c as u32,
-            Some(c) => ignored.push(format!(
-                "normalTexture's KHR_texture_transform texCoord {c} (only 0 and 1; the texture's own set is used)"
-            )),
-            None => {}
-        }
-    }
+    normal_texture_transform(m, &mut maps, &mut ignored);
     if m.occlusion_texture().is_some() {
         ignored.push("occlusionTexture (ambient occlusion has no place in a ray tracer)".into());
     }
-    // MASK: cut out where alpha < alphaCutoff, for camera and shadow rays alike. BLEND
-    // has no order-independent meaning in a ray tracer without transparency: read as
-    // MASK at 0.5 (said in a warning).
-    match m.alpha_mode() {
-        gltf::material::AlphaMode::Opaque => {}
-        gltf::material::AlphaMode::Mask => maps.alpha_cutoff = m.alpha_cutoff().unwrap_or(0.5),
-        gltf::material::AlphaMode::Blend => {
-            maps.alpha_cutoff = 0.5;
-            ignored.push(
-                "alphaMode BLEND's partial transparency (cut out at alpha 0.5 as MASK)".into(),
-            );
-        }
-    }
-    // A cutoff ≤ 0 passes every alpha (≥ 0): the same as opaque, which is what a cutoff
-    // of 0 means in the record.
-    // KHR_materials_volume: after a distance `attenuationDistance` inside, the light
-    // is tinted by `attenuationColor`: σ = −ln(colour)/distance (Beer–Lambert). The
-    // thickness factor stands in for geometry a rasteriser lacks: a ray tracer has it.
-    let mut attenuation = [0.0f32; 3];
-    if let Some(v) = m.volume() {
-        let d = v.attenuation_distance();
-        if d.is_finite() && d > 0.0 {
-            attenuation = v
-                .attenuation_color()
-                .map(|c| -(c.clamp(1e-6, 1.0)).ln() / d);
-        }
-        if v.thickness_texture().is_some() {
-            ignored.push("thicknessTexture (the real geometry is used)".into());
-        }
-    }
+    alpha_mode(m, &mut maps, &mut ignored);
+    let attenuation = volume_attenuation(m, &mut ignored);
     // Dielectric F0 from the IOR, ((n − 1)/(n + 1))², and KHR_materials_specular:
     // F0 = min(F0(ior)·specularColor, 1)·specular, F90 = specular (see the module
     // header). Without textures the material below is final; with them the per-hit
@@ -331,6 +273,81 @@ pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped
         maps,
         ignored,
     }
+}
+
+/// The normal texture's KHR_texture_transform. The crate models the extension on
+/// texture infos but not on the normal texture: it is read from the raw JSON there
+/// (same fields, same meaning).
+fn normal_texture_transform(
+    m: &gltf::Material,
+    maps: &mut MaterialMaps,
+    ignored: &mut Vec<String>,
+) {
+    let normal_transform = m.normal_texture().and_then(|n| {
+        n.extensions()
+            .and_then(|e| e.get("KHR_texture_transform").cloned())
+    });
+    if let (Some(t), true) = (normal_transform, maps.normal.texture != 0) {
+        let pair = |k: &str, d: [f32; 2]| {
+            t.get(k)
+                .and_then(|v| v.as_array())
+                .filter(|a| a.len() == 2)
+                .map_or(d, |a| {
+                    [0, 1].map(|i| a[i].as_f64().unwrap_or(d[i] as f64) as f32)
+                })
+        };
+        let rotation = t.get("rotation").and_then(|v| v.as_f64()).unwrap_or(0.0) as f32;
+        let (u, v) = super::textures::transform_rows(
+            pair("offset", [0.0, 0.0]),
+            rotation,
+            pair("scale", [1.0, 1.0]),
+        );
+        maps.normal.u_row = u;
+        maps.normal.v_row = v;
+        match t.get("texCoord").and_then(|v| v.as_u64()) {
+        Some(c @ 0..=1) => maps.normal.texcoord = c as u32,
+        Some(c) => ignored.push(format!(
+            "normalTexture's KHR_texture_transform texCoord {c} (only 0 and 1; the texture's own set is used)"
+        )),
+        None => {}
+    }
+    }
+}
+
+/// MASK: cut out where alpha < alphaCutoff, for camera and shadow rays alike. BLEND
+/// has no order-independent meaning in a ray tracer without transparency: read as MASK
+/// at 0.5 (said in a warning). A cutoff ≤ 0 passes every alpha (≥ 0): the same as
+/// opaque, which is what a cutoff of 0 means in the record.
+fn alpha_mode(m: &gltf::Material, maps: &mut MaterialMaps, ignored: &mut Vec<String>) {
+    match m.alpha_mode() {
+        gltf::material::AlphaMode::Opaque => {}
+        gltf::material::AlphaMode::Mask => maps.alpha_cutoff = m.alpha_cutoff().unwrap_or(0.5),
+        gltf::material::AlphaMode::Blend => {
+            maps.alpha_cutoff = 0.5;
+            ignored.push(
+                "alphaMode BLEND's partial transparency (cut out at alpha 0.5 as MASK)".into(),
+            );
+        }
+    }
+}
+
+/// KHR_materials_volume: after a distance `attenuationDistance` inside, the light is
+/// tinted by `attenuationColor`: σ = −ln(colour)/distance (Beer–Lambert), per channel.
+/// The thickness factor stands in for geometry a rasteriser lacks: a ray tracer has it.
+fn volume_attenuation(m: &gltf::Material, ignored: &mut Vec<String>) -> [f32; 3] {
+    let mut attenuation = [0.0f32; 3];
+    if let Some(v) = m.volume() {
+        let d = v.attenuation_distance();
+        if d.is_finite() && d > 0.0 {
+            attenuation = v
+                .attenuation_color()
+                .map(|c| -(c.clamp(1e-6, 1.0)).ln() / d);
+        }
+        if v.thickness_texture().is_some() {
+            ignored.push("thicknessTexture (the real geometry is used)".into());
+        }
+    }
+    attenuation
 }
 
 /// Whether a record changes anything beyond the material's own fields: a texture in
