@@ -6,8 +6,8 @@
 #extension GL_GOOGLE_include_directive : require
 layout(local_size_x = 1) in;
 
-#include "lib/features.glsl"
-#include "lib/types.glsl"
+// No KERNEL_* macro: the structs and constants, none of the renderer's bindings.
+#include "lib/interface.glsl"
 
 layout(std430, set = 1, binding = 0) buffer ProbeNodes { BvhNode probe_nodes[]; };
 layout(std430, set = 1, binding = 1) buffer ProbePrims { Prim probe_prims[]; };
@@ -23,6 +23,7 @@ layout(std430, set = 1, binding = 10) buffer ProbeMaps { MaterialMaps probe_maps
 layout(std430, set = 1, binding = 11) buffer ProbeVec4s { PrimVec4s probe_vec4s[]; };
 layout(std430, set = 1, binding = 12) buffer ProbeTexQ { TextureQuery probe_texq[]; };
 layout(std430, set = 1, binding = 13) buffer ProbeAovs { AovTexel probe_aovs[]; };
+layout(std430, set = 1, binding = 14) buffer ProbeCounters { RayCounters probe_counters[]; };
 
 void main() {
     uint i = gl_GlobalInvocationID.x;
@@ -40,5 +41,6 @@ void main() {
     probe_vec4s[i + 1u] = probe_vec4s[i];
     probe_texq[i + 1u] = probe_texq[i];
     probe_aovs[i + 1u] = probe_aovs[i];
-    counters[i].primary = pc.width + uint(out_pixels.length());
+    probe_counters[i + 1u] = probe_counters[i];
+    probe_counters[i].primary = pc.width;
 }

@@ -5,11 +5,10 @@
 // secondary ray from there would start. The scene bindings are trace.comp's.
 #extension GL_GOOGLE_include_directive : require
 
-// The renderer's workgroup-size constants (ids 1, 2); the rays are numbered linearly.
-layout(local_size_x_id = 1, local_size_y_id = 2, local_size_z = 1) in;
-
-#include "lib/features.glsl"
-#include "lib/types.glsl"
+// The bindings of rays.comp (the rays at 12, the hits at 13) and the renderer's
+// workgroup size (the rays are numbered linearly).
+#define KERNEL_RAYS
+#include "lib/interface.glsl"
 #include "lib/buffers.glsl"
 #include "lib/rng.glsl"
 #include "lib/intersect.glsl"
@@ -18,9 +17,6 @@ layout(local_size_x_id = 1, local_size_y_id = 2, local_size_z = 1) in;
 #include "lib/brdf.glsl"
 #include "lib/area_lights.glsl"
 #include "lib/shade.glsl"
-
-layout(std430, set = 0, binding = 12) readonly buffer Rays { QueryRay query_rays[]; };
-layout(std430, set = 0, binding = 13) writeonly buffer Hits { QueryHit query_hits[]; };
 
 void main() {
     uint group = gl_WorkGroupSize.x * gl_WorkGroupSize.y;

@@ -4,15 +4,11 @@
 // images and samplers. The scene bindings are trace.comp's.
 #extension GL_GOOGLE_include_directive : require
 
-layout(local_size_x_id = 1, local_size_y_id = 2, local_size_z = 1) in;
-
-#include "lib/features.glsl"
-#include "lib/types.glsl"
+// The bindings of texels.comp (the queries at 12, the results at 13).
+#define KERNEL_TEXELS
+#include "lib/interface.glsl"
 #include "lib/buffers.glsl"
 #include "lib/textures.glsl"
-
-layout(std430, set = 0, binding = 12) readonly buffer Queries { TextureQuery queries[]; };
-layout(std430, set = 0, binding = 13) writeonly buffer Results { vec4 results[]; };
 
 void main() {
     uint group = gl_WorkGroupSize.x * gl_WorkGroupSize.y;

@@ -5,13 +5,11 @@
 // brdf_cos (lib/brdf.glsl), sample_area_light (lib/area_lights.glsl).
 #extension GL_GOOGLE_include_directive : require
 
-// Workgroup size, specialised on the host (constant_id 1 and 2; default 8x8 = 64
-// invocations: a multiple of every common subgroup size, and a square footprint keeps
-// neighbouring, coherent rays together).
-layout(local_size_x_id = 1, local_size_y_id = 2, local_size_z = 1) in;
-
-#include "lib/features.glsl"
-#include "lib/types.glsl"
+// The interface (lib/interface.glsl, generated) declares trace.comp's bindings and its
+// workgroup size: 8x8 by default, and a square footprint keeps neighbouring, coherent
+// rays together.
+#define KERNEL_TRACE
+#include "lib/interface.glsl"
 #include "lib/buffers.glsl"
 #include "lib/rng.glsl"
 #include "lib/intersect.glsl"

@@ -7,7 +7,18 @@
 //! one `vec3` + one scalar and no implicit padding exists on either side.
 //! `tests/layout.rs` reads the compiled SPIR-V's `Offset`/`ArrayStride` decorations and
 //! checks them against `std::mem::offset_of!` here.
+//!
+//! The constants stored in their fields (material kinds, light kinds, …) are defined
+//! once in [`crate::interface`], with the GLSL's, and re-exported here.
 use bytemuck::{Pod, Zeroable};
+
+pub use crate::interface::{
+    AREA_ONE_SIDED, AREA_QUAD, AREA_SHAPE, AREA_SPHERE, AREA_TRIANGLE, FRESNEL_CONDUCTOR,
+    FRESNEL_DIELECTRIC, FRESNEL_NONE, FRESNEL_SCHLICK, LIGHT_DIRECTIONAL, LIGHT_POINT, LIGHT_SPOT,
+    MAPS_GLASS, MAPS_METALLIC_ROUGHNESS, MAPS_UNLIT, MAT_COAT, MAT_DIFFUSE, MAT_GLASS, MAT_METAL,
+    MODEL_BLINN_PHONG, MODEL_COOK_TORRANCE, MODEL_GGX, MODEL_PHONG, PRIM_INSTANCE, PRIM_SPHERE,
+    PRIM_TRIANGLE, QUERY_ANY_HIT, QUERY_SPAWN,
+};
 
 /// One node of the flattened BVH, 32 bytes.
 ///
@@ -23,13 +34,6 @@ pub struct BvhNode {
     /// Number of primitives in a leaf; 0 marks an interior node.
     pub count: u32,
 }
-
-/// Primitive kinds stored in [`Prim::kind`].
-pub const PRIM_TRIANGLE: u32 = 0;
-pub const PRIM_SPHERE: u32 = 1;
-/// A top-level BVH leaf entry standing for an instance: `material` holds the instance
-/// index into the instance buffer.
-pub const PRIM_INSTANCE: u32 = 2;
 
 /// One instance of an instanced mesh, 112 bytes. Rays are moved into object space by
 /// `M⁻¹` (direction not renormalised, so `t` is the same in both spaces) and normals
@@ -97,43 +101,6 @@ pub struct Plane {
     pub object: u32,
     pub _pad: [u32; 2],
 }
-
-/// Material kinds stored in [`Material::kind`].
-/// Diffuse + the material's specular lobe for direct light; no reflection ray.
-pub const MAT_DIFFUSE: u32 = 0;
-/// Mirror: reflection weighted by `reflectance · base_color`; its lobe adds the
-/// highlights of point and directional lights. With a Fresnel mode the reflection is
-/// weighted by `reflectance · F(cos θ)` instead and `base_color` is a diffuse part
-/// under it (glTF's smooth metallic-roughness: `baseColor·(1 − metallic)`).
-pub const MAT_METAL: u32 = 1;
-/// Diffuse base under a clear dielectric coat: reflection weighted by Fresnel(ior).
-pub const MAT_COAT: u32 = 2;
-/// Glass: Fresnel splits reflection and refraction (tinted by `base_color`).
-pub const MAT_GLASS: u32 = 3;
-
-/// Reflectance models for direct light, stored in [`Material::model`]. Every model is
-/// `f_r = k_d/π · (1 − F) + lobe`, the lobe weighted by `F` (see [`Material::fresnel`];
-/// without a Fresnel mode `F = k_s` and the diffuse term is not reduced). The formulas
-/// are in `shaders/lib/brdf.glsl` and, in f64 with their checks, in `src/brdf.rs`.
-/// Blinn-Phong `k_s⟨n,h⟩ᵐ` (the course's unnormalised form; the foundation's default).
-pub const MODEL_BLINN_PHONG: u32 = 0;
-/// Phong `k_s⟨v,r_l⟩ⁿ/⟨n,l⟩` (the course's asymmetric form).
-pub const MODEL_PHONG: u32 = 1;
-/// Cook–Torrance: Beckmann `D` (RMS slope `m = roughness`), V-cavity `G`, `/(4⟨n,l⟩⟨n,v⟩)`.
-pub const MODEL_COOK_TORRANCE: u32 = 2;
-/// GGX / Trowbridge–Reitz `D` (`α = roughness`) with height-correlated Smith visibility.
-pub const MODEL_GGX: u32 = 3;
-
-/// Fresnel modes stored in [`Material::fresnel`].
-/// No Fresnel: the lobe is weighted by `specular` as given.
-pub const FRESNEL_NONE: u32 = 0;
-/// Schlick's approximation with `F₀ = specular`.
-pub const FRESNEL_SCHLICK: u32 = 1;
-/// Exact unpolarised dielectric Fresnel of `ior` (times `specular` as a tint).
-pub const FRESNEL_DIELECTRIC: u32 = 2;
-/// Exact conductor Fresnel of the complex IOR `conductor_n + i·conductor_k` per RGB
-/// channel (times `specular` as a tint).
-pub const FRESNEL_CONDUCTOR: u32 = 3;
 
 /// The smallest microfacet width: below it `D` is a spike no point light can sample
 /// (at α = 10⁻³ its peak is already 1/(πα²) ≈ 3·10⁵ sr⁻¹, and α² = 10⁻⁶ still keeps 2
@@ -225,15 +192,6 @@ impl Default for TextureSlot {
         }
     }
 }
-
-/// How a [`MaterialMaps`] record turns its inputs into the [`Material`] fields.
-/// glTF metallic-roughness: base, metallic and roughness build the Appendix-B
-/// material (`scene::gltf::material::metallic_roughness`, mirrored in the shader).
-pub const MAPS_METALLIC_ROUGHNESS: u32 = 0;
-/// KHR_materials_unlit: the base colour is the emission.
-pub const MAPS_UNLIT: u32 = 1;
-/// Glass (KHR_materials_transmission): the base colour tints the refraction.
-pub const MAPS_GLASS: u32 = 2;
 
 /// The texture-modulated inputs of a glTF material, 256 bytes, evaluated per hit on
 /// both paths (`apply_maps` in shaders/lib/maps.glsl and src/render/cpu/maps.rs).
@@ -328,11 +286,6 @@ pub struct PrimVec4s {
     pub v: [[f32; 4]; 3],
 }
 
-/// Light kinds stored in [`Light::kind`].
-pub const LIGHT_POINT: u32 = 0;
-pub const LIGHT_DIRECTIONAL: u32 = 1;
-pub const LIGHT_SPOT: u32 = 2;
-
 /// A light, 64 bytes.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
@@ -354,17 +307,6 @@ pub struct Light {
     pub angle_offset: f32,
     pub _pad: [f32; 3],
 }
-
-/// Area-light shapes stored in [`AreaLight::kind`] (`kind & AREA_SHAPE`).
-pub const AREA_SPHERE: u32 = 0;
-pub const AREA_QUAD: u32 = 1;
-pub const AREA_TRIANGLE: u32 = 2;
-pub const AREA_SHAPE: u32 = 3;
-/// Flag in [`AreaLight::kind`] of a quad or triangle whose material is single-sided:
-/// only its front face (the side `e1 × e2` points to, glTF's counter-clockwise side)
-/// emits, as only its front is there for rays. Without it both faces emit. Spheres
-/// emit outwards: a point inside one is not lit by it.
-pub const AREA_ONE_SIDED: u32 = 4;
 
 /// A light with area (soft shadows), 64 bytes: an emissive sphere, a quad light, or one
 /// emissive triangle of a mesh (instanced ones in world space). Each is also geometry
@@ -390,12 +332,6 @@ pub struct AreaLight {
     /// Probability of choosing this light for a sample.
     pub pmf: f32,
 }
-
-/// [`QueryRay::flags`]: stop at the first hit (a shadow ray).
-pub const QUERY_ANY_HIT: u32 = 1;
-/// [`QueryRay::flags`]: also report the renderer's spawn point at the hit (the surface
-/// point moved past its error bound along the geometric normal facing the ray).
-pub const QUERY_SPAWN: u32 = 2;
 
 /// One ray of a ray set traced by `shaders/rays.comp` (the stability report), 32 bytes.
 #[repr(C)]

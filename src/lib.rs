@@ -13,6 +13,7 @@ pub mod bvh;
 pub mod color;
 pub mod compare;
 pub mod gpu_types;
+pub mod interface;
 pub mod output;
 pub mod plot;
 pub mod render;

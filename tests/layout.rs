@@ -6,21 +6,15 @@
 //! each member of each block-reachable struct and `OpDecorate … ArrayStride` for the
 //! runtime arrays. This reads those decorations (matching structs and members by the
 //! names kept in `OpName`/`OpMemberName`) and compares them with `offset_of!`/`size_of`.
+mod common;
+
 use std::collections::HashMap;
 use std::mem::{offset_of, size_of};
 
 use ashray::gpu_types::*;
+use common::spirv::{self, *};
 /// The layout probe kernel (shaders/layout_probe.comp), compiled by build.rs.
 const PROBE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/layout_probe.spv"));
-
-const OP_NAME: u32 = 5;
-const OP_MEMBER_NAME: u32 = 6;
-const OP_TYPE_RUNTIME_ARRAY: u32 = 29;
-const OP_TYPE_STRUCT: u32 = 30;
-const OP_DECORATE: u32 = 71;
-const OP_MEMBER_DECORATE: u32 = 72;
-const DECORATION_ARRAY_STRIDE: u32 = 6;
-const DECORATION_OFFSET: u32 = 35;
 
 struct Reflection {
     /// struct name → (member name → byte offset)
@@ -29,48 +23,29 @@ struct Reflection {
     strides: HashMap<String, u32>,
 }
 
-fn string(words: &[u32]) -> String {
-    let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
-    let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
-    String::from_utf8_lossy(&bytes[..end]).into_owned()
-}
-
 fn reflect(spv: &[u8]) -> Reflection {
-    let words: Vec<u32> = spv
-        .chunks_exact(4)
-        .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
-        .collect();
-    assert_eq!(words[0], 0x0723_0203, "SPIR-V magic");
-    let mut names: HashMap<u32, String> = HashMap::new();
+    let module = spirv::Module::new(spv);
+    let names = module.names();
+    let array_stride = module.decorations(DECORATION_ARRAY_STRIDE);
     let mut member_names: HashMap<(u32, u32), String> = HashMap::new();
     let mut member_offsets: HashMap<(u32, u32), u32> = HashMap::new();
-    let mut array_stride: HashMap<u32, u32> = HashMap::new();
     let mut runtime_elem: HashMap<u32, u32> = HashMap::new();
     let mut structs: Vec<(u32, usize)> = Vec::new();
-    let mut i = 5;
-    while i < words.len() {
-        let (count, op) = ((words[i] >> 16) as usize, words[i] & 0xffff);
-        let ins = &words[i..i + count];
-        match op {
-            OP_NAME => {
-                names.insert(ins[1], string(&ins[2..]));
-            }
+    for ins in module.instructions() {
+        let w = ins.words;
+        match ins.op {
             OP_MEMBER_NAME => {
-                member_names.insert((ins[1], ins[2]), string(&ins[3..]));
+                member_names.insert((w[1], w[2]), spirv::string(&w[3..]));
             }
-            OP_MEMBER_DECORATE if ins[3] == DECORATION_OFFSET => {
-                member_offsets.insert((ins[1], ins[2]), ins[4]);
-            }
-            OP_DECORATE if ins[2] == DECORATION_ARRAY_STRIDE => {
-                array_stride.insert(ins[1], ins[3]);
+            OP_MEMBER_DECORATE if w[3] == DECORATION_OFFSET => {
+                member_offsets.insert((w[1], w[2]), w[4]);
             }
             OP_TYPE_RUNTIME_ARRAY => {
-                runtime_elem.insert(ins[1], ins[2]);
+                runtime_elem.insert(w[1], w[2]);
             }
-            OP_TYPE_STRUCT => structs.push((ins[1], count - 2)),
+            OP_TYPE_STRUCT => structs.push((w[1], w.len() - 2)),
             _ => {}
         }
-        i += count;
     }
     let mut offsets = HashMap::new();
     for (id, members) in structs {

@@ -338,40 +338,19 @@ fn the_hosts_constant_ids_are_the_shaders() {
     use ashray::render::gpu::{GROUP, RAYS_SPV, TEXELS_SPV, TRACE_MODULES, TRACE_SPV};
     use ashray::render::specialize::{SAMPLER_OF_TEXTURE_ID, TEXTURE_SITES};
     use std::collections::BTreeMap;
-    const OP_NAME: u32 = 5;
-    const OP_DECORATE: u32 = 71;
-    const DECORATION_SPEC_ID: u32 = 1;
-    const OP_IMAGE_SAMPLE_EXPLICIT_LOD: u32 = 88;
     // SpecId → name, and the number of explicit-LOD samplings.
     let reflect = |spv: &[u8]| {
-        let words: Vec<u32> = spv
-            .chunks_exact(4)
-            .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
-            .collect();
-        assert_eq!(words[0], 0x0723_0203, "SPIR-V magic");
-        let mut names = std::collections::HashMap::new();
-        let mut ids = Vec::new();
-        let mut samples = 0;
-        let mut i = 5;
-        while i < words.len() {
-            let (count, op) = ((words[i] >> 16) as usize, words[i] & 0xffff);
-            let ins = &words[i..i + count];
-            match op {
-                OP_NAME => {
-                    let bytes: Vec<u8> = ins[2..].iter().flat_map(|w| w.to_le_bytes()).collect();
-                    let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
-                    names.insert(ins[1], String::from_utf8_lossy(&bytes[..end]).into_owned());
-                }
-                OP_DECORATE if ins[2] == DECORATION_SPEC_ID => ids.push((ins[3], ins[1])),
-                OP_IMAGE_SAMPLE_EXPLICIT_LOD => samples += 1,
-                _ => {}
-            }
-            i += count;
-        }
-        let by_id: BTreeMap<u32, String> = ids
+        let module = spirv::Module::new(spv);
+        let names = module.names();
+        let by_id: BTreeMap<u32, String> = module
+            .decorations(spirv::DECORATION_SPEC_ID)
             .into_iter()
-            .map(|(id, target)| (id, names.get(&target).cloned().unwrap_or_default()))
+            .map(|(target, id)| (id, names.get(&target).cloned().unwrap_or_default()))
             .collect();
+        let samples = module
+            .instructions()
+            .filter(|ins| ins.op == spirv::OP_IMAGE_SAMPLE_EXPLICIT_LOD)
+            .count();
         (by_id, samples)
     };
     // The sites of a module: SAMPLER_OF_TEXTURE_0, 1, … at consecutive ids, no others.

@@ -7,6 +7,7 @@ use ash::vk;
 use ashray::render::gpu::GpuRenderer;
 use ashray::render::RenderSettings;
 use ashray::scene::flatten::FlatScene;
+use common::spirv::{self, *};
 
 #[test]
 fn an_invalid_call_is_reported() {
@@ -149,67 +150,41 @@ fn renders_pass_gpu_assisted_validation() {
     common::assert_clean(&messages);
 }
 
-/// SPIR-V opcodes the descriptor-indexing scan reads.
-const OP_NAME: u32 = 5;
-const OP_TYPE_IMAGE: u32 = 25;
-const OP_TYPE_SAMPLER: u32 = 26;
-const OP_TYPE_SAMPLED_IMAGE: u32 = 27;
-const OP_TYPE_ARRAY: u32 = 28;
-const OP_TYPE_POINTER: u32 = 32;
-const OP_VARIABLE: u32 = 59;
-const OP_ACCESS_CHAIN: u32 = 65;
-const OP_IN_BOUNDS_ACCESS_CHAIN: u32 = 66;
-/// OpConstantTrue .. OpSpecConstantOp (41..=52): SPIR-V's constant instructions, what
-/// Vulkan calls a constant integral expression when the type is an integer.
-const CONSTANT_OPS: std::ops::RangeInclusive<u32> = 41..=52;
-
 /// Per array of images or samplers in `spv` (by OpName): how many accesses index it,
 /// and the indices that are not constant instructions (as SPIR-V ids).
 fn descriptor_array_indexing(spv: &[u8]) -> std::collections::BTreeMap<String, (usize, Vec<u32>)> {
     use std::collections::{BTreeMap, HashMap, HashSet};
-    let words: Vec<u32> = spv
-        .chunks_exact(4)
-        .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
-        .collect();
-    assert_eq!(words[0], 0x0723_0203, "SPIR-V magic");
-    let mut names = HashMap::new();
+    let module = spirv::Module::new(spv);
+    let names: HashMap<u32, String> = module.names();
     let mut opaque = HashSet::new(); // image, sampler and sampled-image types
     let mut arrays = HashSet::new(); // arrays of those
     let mut pointers = HashSet::new(); // pointers to such arrays
     let mut variables = HashSet::new(); // variables of such a pointer type
     let mut constants = HashSet::new();
     let mut chains = Vec::new(); // (base, indices)
-    let mut i = 5;
-    while i < words.len() {
-        let (count, op) = ((words[i] >> 16) as usize, words[i] & 0xffff);
-        let ins = &words[i..i + count];
-        match op {
-            OP_NAME => {
-                let bytes: Vec<u8> = ins[2..].iter().flat_map(|w| w.to_le_bytes()).collect();
-                let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
-                names.insert(ins[1], String::from_utf8_lossy(&bytes[..end]).into_owned());
-            }
+    for ins in module.instructions() {
+        let w = ins.words;
+        match ins.op {
             OP_TYPE_IMAGE | OP_TYPE_SAMPLER | OP_TYPE_SAMPLED_IMAGE => {
-                opaque.insert(ins[1]);
+                opaque.insert(w[1]);
             }
-            OP_TYPE_ARRAY if opaque.contains(&ins[2]) => {
-                arrays.insert(ins[1]);
+            OP_TYPE_ARRAY if opaque.contains(&w[2]) => {
+                arrays.insert(w[1]);
             }
-            OP_TYPE_POINTER if arrays.contains(&ins[3]) => {
-                pointers.insert(ins[1]);
+            OP_TYPE_POINTER if arrays.contains(&w[3]) => {
+                pointers.insert(w[1]);
             }
-            OP_VARIABLE if pointers.contains(&ins[1]) => {
-                variables.insert(ins[2]);
+            OP_VARIABLE if pointers.contains(&w[1]) => {
+                variables.insert(w[2]);
             }
             op if CONSTANT_OPS.contains(&op) => {
-                constants.insert(ins[2]);
+                constants.insert(w[2]);
             }
             OP_ACCESS_CHAIN | OP_IN_BOUNDS_ACCESS_CHAIN => {
-                chains.push((ins[3], ins[4..].to_vec()));
+                chains.push((w[3], w[4..].to_vec()));
             }
             _ => {}
         }
-        i += count;
     }
     let mut out = BTreeMap::new();
     for v in &variables {

@@ -6,10 +6,9 @@
 // distances to the scene file's coordinates on the host). Needs shade.glsl (and
 // through it maps.glsl, bvh.glsl, buffers.glsl).
 
-// One AovTexel (lib/types.glsl) per pixel of the tile, as four rows of words: the
-// floats go in by their bits, so the ids are stored as the integers they are (no float
-// path can flush them as denormals).
-layout(std430, set = 0, binding = 12) writeonly buffer Aovs { uvec4 aov_data[]; };
+// Binding 12 (lib/interface.glsl) holds one AovTexel (lib/types.glsl) per pixel of the
+// tile, as four rows of words: the floats go in by their bits, so the ids are stored as
+// the integers they are (no float path can flush them as denormals).
 
 const uint AOV_INF_BITS = 0x7f800000u;  // +inf: the depth and distance of a miss
 

@@ -1,5 +1,6 @@
-// The scene's storage buffers (bindings 0-5), declared as arrays of vec4 and unpacked
-// into the structs of lib/types.glsl by the load_* functions below.
+// The scene's storage buffers (bindings 0-5, 10, 11 of lib/interface.glsl), declared as
+// arrays of vec4 and unpacked into the structs of lib/types.glsl by the load_* functions
+// below.
 //
 // Why not `BvhNode nodes[]` directly? The bytes are the same (each struct is a whole
 // number of 16-byte rows, see types.glsl), but drivers differ in how they fetch a struct
@@ -8,30 +9,18 @@
 // such loops instead of four. GPUs coalesce either form the same way.
 // The layout of each struct in its rows is checked by tests/layout.rs; the unpacking
 // below is checked by every GPU-vs-CPU test.
-layout(std430, set = 0, binding = 0) readonly buffer Nodes { vec4 node_data[]; };          // 2 per node
-layout(std430, set = 0, binding = 1) readonly buffer Prims { vec4 prim_data[]; };          // 3 per prim
-layout(std430, set = 0, binding = 2) readonly buffer Normals { vec4 normal_data[]; };      // 3 per prim
-layout(std430, set = 0, binding = 3) readonly buffer Planes { vec4 plane_data[]; };        // 2 per plane
-layout(std430, set = 0, binding = 4) readonly buffer Materials { vec4 material_data[]; };  // 8 per material
-layout(std430, set = 0, binding = 5) readonly buffer Lights { vec4 light_data[]; };        // 4 per light
-layout(std430, set = 0, binding = 10) readonly buffer Instances { vec4 instance_data[]; }; // 7 per instance
-layout(std430, set = 0, binding = 11) readonly buffer AreaLights { vec4 area_light_data[]; }; // 4 per light
-
 // Light counts are the buffers' lengths (a scene without lights of a kind binds a
 // 16-byte placeholder: length 1 vec4, i.e. 0 lights).
 uint num_lights() { return uint(light_data.length()) / 4u; }
 uint num_area_lights() { return uint(area_light_data.length()) / 4u; }
 
-// Uniform-buffer views of the nodes and primitives, for devices where a uniform fetch
+// Uniform-buffer views of the nodes and primitives (bindings 8, 9), for devices where a uniform fetch
 // is much cheaper than a storage fetch and the data fits in 64 KiB. On llvmpipe a
 // storage load with per-lane addresses is a loop over the 8 lanes with a bounds check
 // per component; a uniform load is one branch-free gather (measured on lavapipe:
 // about 10 % on the Cornell box and the icosphere; ASHRAY_UNIFORM_FETCH=0|1 compares). GPUs prefer storage buffers for divergent reads (uniform caches
 // serialise them), so the host enables this only on CPU devices. Same bytes, std140
 // (a vec4 array has the same 16-byte stride in std140 and std430).
-const uint UBO_VEC4S = 4096u;  // 64 KiB
-layout(std140, set = 0, binding = 8) uniform NodesU { vec4 node_u[UBO_VEC4S]; };
-layout(std140, set = 0, binding = 9) uniform PrimsU { vec4 prim_u[UBO_VEC4S]; };
 
 BvhNode load_node(uint i) {
     vec4 a = UBO_NODES ? node_u[2u * i] : node_data[2u * i];
@@ -113,7 +102,7 @@ Instance load_instance(uint i) {
 
 // An object-space point of instance i in world space: M p. `err` (the point's error
 // bound) goes along: |M| err plus the transform's own rounding, γ₃(|M| |p| + |t|)
-// (pbrt-v4 §6.8.4; GAMMA_3 is defined in lib/intersect.glsl).
+// (pbrt-v4 §6.8.4).
 vec3 instance_to_world(uint i, vec3 p, inout vec3 err) {
     vec4 r0 = instance_data[7u * i + 4u];
     vec4 r1 = instance_data[7u * i + 5u];
@@ -129,7 +118,7 @@ vec3 instance_to_world(uint i, vec3 p, inout vec3 err) {
     // inverse_error relative to |M||p| + |t| and to the size of M (the 1 of p's w).
     float kappa = instance_data[7u * i + 3u].y;
     vec3 size = vec3(dot(abs(r0.xyz), vec3(1.0)), dot(abs(r1.xyz), vec3(1.0)), dot(abs(r2.xyz), vec3(1.0)));
-    err = e + 1.7881399e-7 * mp + 3.0 * kappa * (mp + size);
+    err = e + GAMMA_3 * mp + 3.0 * kappa * (mp + size);
     return vec3(x, y, z);
 }
 

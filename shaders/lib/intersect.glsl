@@ -21,12 +21,8 @@ const float INF = 3.402823466e38;
 // (x·d_z - d_x·z), which scales every edge function by d_z² > 0 and keeps its sign, so
 // the edge tests need no division: devices whose 1/x is not correctly rounded (llvmpipe
 // uses a reciprocal estimate) then take exactly the CPU reference's edge decisions.
-// γₙ = nε/(1 − nε) for ε = 2⁻²⁴, times (1 + 2ε) to round up: the classic bound on n
-// roundings (the same f32 values as src/render/cpu/intersect.rs).
-const float GAMMA_2 = 1.1920932e-7;
-const float GAMMA_3 = 1.7881399e-7;
-const float GAMMA_5 = 2.9802334e-7;
-const float GAMMA_7 = 4.1723274e-7;
+// GAMMA_n = γₙ = nε/(1 − nε) for ε = 2⁻²⁴, rounded up: the classic bound on n roundings
+// (lib/interface.glsl; the same f32 values as src/render/cpu/intersect.rs).
 
 struct RayShear {
     uvec3 k;  // (kx, ky, kz): kz the axis of d's largest component
@@ -172,8 +168,8 @@ bvec3 parallel_axes(vec3 d) {
     return lessThan(abs(d), vec3(uintBitsToFloat(0x17800000u)));
 }
 
-// 1 + 2γ₃ rounded up: 1 + 6ε/(1 − 3ε) = 1.00000036 (the next float above it).
-const float ROBUST_EXIT = 1.0000004;
+// ROBUST_EXIT (lib/interface.glsl): 1 + 2γ₃ rounded up, 1 + 6ε/(1 − 3ε) = 1.00000036
+// (the next float above it).
 
 // Slab test (seed-notes), branch-free. Returns the entry distance in `tnear`.
 // On a parallel axis the seed's rule applies exactly: the slab is the whole line when

@@ -1,20 +1,9 @@
-// Descriptor set 1: what textured materials read (src/render/gpu.rs binds it; a scene
+// Descriptor set 1 (lib/interface.glsl): what textured materials read (src/render/gpu.rs binds it; a scene
 // without material maps gets 16-byte placeholder buffers and one 1x1 placeholder image,
 // because Vulkan needs every declared binding bound, used or not). The CPU twin of
 // everything here is src/render/cpu/maps.rs.
 const uint TEXTURE_SLOTS = TEXTURE_COUNT > 0u ? TEXTURE_COUNT : 1u;
 const uint SAMPLER_SLOTS = SAMPLER_COUNT > 0u ? SAMPLER_COUNT : 1u;
-layout(std430, set = 1, binding = 0) readonly buffer TexCoords { vec4 texcoord_data[]; };  // 3 per prim: uv0.xy, uv1.xy
-layout(std430, set = 1, binding = 1) readonly buffer VertexColors { vec4 color_data[]; };  // 3 per prim
-layout(std430, set = 1, binding = 2) readonly buffer Tangents { vec4 tangent_data[]; };    // 3 per prim
-layout(std430, set = 1, binding = 3) readonly buffer Maps { vec4 maps_data[]; };           // 16 per record
-// Per texture: 0.5 * log2(width * height), its size's part of the level of detail.
-layout(std430, set = 1, binding = 4) readonly buffer TextureInfo { float texture_size_lod[]; };
-// Images and samplers apart (not combined image samplers): a device allows far fewer
-// samplers per stage than sampled images (lavapipe: 32 and 128), and glTF files share
-// a handful of samplers between many images.
-layout(set = 1, binding = 5) uniform texture2D images[TEXTURE_SLOTS];
-layout(set = 1, binding = 6) uniform sampler samplers[SAMPLER_SLOTS];
 
 // Stands in for 0 inside log2 (the CPU uses the same).
 const float TINY = 1e-30;
@@ -91,7 +80,6 @@ MaterialMaps load_maps(uint rec) {
 // SAMPLER_OF_TEXTURE_ID + k), set by the host from the scene. A runtime value (the
 // sampler index read from a buffer) could not index `samplers`; a constant can. Sites
 // beyond the scene's textures keep 0.
-#define SAMPLER_OF_TEXTURE_ID 64
 #define DECLARE_SAMPLER_OF_TEXTURE(k) \
     layout(constant_id = SAMPLER_OF_TEXTURE_ID + k) const uint SAMPLER_OF_TEXTURE_##k = 0u;
 FOR_EACH_TEXTURE_SITE(DECLARE_SAMPLER_OF_TEXTURE)

@@ -1,5 +1,6 @@
-// Buffer layouts shared with the host. The Rust side (src/gpu_types.rs) is the source of
-// truth; tests/layout.rs compiles these structs into blocks (shaders/layout_probe.comp)
+// Buffer layouts shared with the host (the constants that go in their fields are in
+// lib/interface.glsl, which includes this file). The Rust side (src/gpu_types.rs) is the
+// source of truth; tests/layout.rs compiles these structs into blocks (shaders/layout_probe.comp)
 // and checks every member offset and array stride against it. Every vec3 is followed by
 // a 4-byte scalar, so std430 adds no padding.
 
@@ -9,10 +10,6 @@ struct BvhNode {
     vec3 bmax;
     uint count;           // leaf: number of prims; 0 = interior node
 };
-
-const uint PRIM_TRIANGLE = 0u;
-const uint PRIM_SPHERE = 1u;
-const uint PRIM_INSTANCE = 2u;  // top-level entry: `material` is the instance index
 
 struct Prim {
     vec3 p0;        // triangle vertex 0, or sphere centre
@@ -49,21 +46,6 @@ struct Instance {
     vec4 object_to_world[3];  // rows of M
 };
 
-const uint MAT_DIFFUSE = 0u;
-const uint MAT_METAL = 1u;
-const uint MAT_COAT = 2u;
-const uint MAT_GLASS = 3u;
-
-// Direct-light models and Fresnel modes (src/gpu_types.rs documents each).
-const uint MODEL_BLINN_PHONG = 0u;
-const uint MODEL_PHONG = 1u;
-const uint MODEL_COOK_TORRANCE = 2u;
-const uint MODEL_GGX = 3u;
-const uint FRESNEL_NONE = 0u;
-const uint FRESNEL_SCHLICK = 1u;
-const uint FRESNEL_DIELECTRIC = 2u;
-const uint FRESNEL_CONDUCTOR = 3u;
-
 struct Material {
     vec3 base_color;
     uint kind;
@@ -93,10 +75,6 @@ struct TextureSlot {
     uint texcoord;  // UV set 0 or 1
 };
 
-const uint MAPS_METALLIC_ROUGHNESS = 0u;
-const uint MAPS_UNLIT = 1u;
-const uint MAPS_GLASS = 2u;
-
 struct MaterialMaps {
     TextureSlot base_color;
     TextureSlot metallic_roughness;  // metallic in B, roughness in G
@@ -125,12 +103,6 @@ struct PrimVec4s {
     vec4 v[3];
 };
 
-const uint AREA_SPHERE = 0u;
-const uint AREA_QUAD = 1u;
-const uint AREA_TRIANGLE = 2u;
-const uint AREA_SHAPE = 3u;
-const uint AREA_ONE_SIDED = 4u;
-
 struct AreaLight {
     vec3 p0;        // sphere: centre; quad/triangle: corner
     uint kind;
@@ -141,10 +113,6 @@ struct AreaLight {
     vec3 radiance;
     float pmf;      // probability of choosing this light
 };
-
-const uint LIGHT_POINT = 0u;
-const uint LIGHT_DIRECTIONAL = 1u;
-const uint LIGHT_SPOT = 2u;
 
 struct Light {
     vec3 position;      // point/spot: position; directional: unit direction towards the light
@@ -158,9 +126,6 @@ struct Light {
 };
 
 // A ray of a ray set and what rays.comp found for it (src/gpu_types.rs: QueryRay, QueryHit).
-const uint QUERY_ANY_HIT = 1u;
-const uint QUERY_SPAWN = 2u;
-
 struct QueryRay {
     vec3 origin;
     float tmax;
@@ -195,12 +160,6 @@ struct AovTexel {
     uint material;   // material index + 1, 0 = nothing
     uint _pad[3];
 };
-
-// Descriptor set 0. Bindings 0-5 (the scene) are declared in lib/buffers.glsl.
-// One linear-RGB texel per pixel of the current tile (alpha unused): the running sum of
-// the samples traced so far, the mean after the last pass.
-layout(std430, set = 0, binding = 6) buffer Output { vec4 out_pixels[]; };
-layout(std430, set = 0, binding = 7) buffer Counters { RayCounters counters[]; };
 
 layout(push_constant, std430) uniform PushConstants {
     vec3 eye;

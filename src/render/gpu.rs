@@ -38,6 +38,7 @@ use super::{frame_constants, Image, RayCounts, RenderSettings, RenderStats, Timi
 use crate::gpu_types::{
     AovTexel, PrimNormals, PushConstants, QueryHit, QueryRay, RayCounters, TextureQuery,
 };
+use crate::interface::{self, Fill, ScenePart, Shader};
 use crate::scene::flatten::FlatScene;
 use crate::vk::texture::{self, GpuSampler, GpuTexture};
 use crate::vk::{
@@ -72,6 +73,17 @@ enum Kernel {
     Rays,
     /// Texture lookups (shaders/texels.comp), for the sampler tests.
     Texels,
+}
+
+impl Kernel {
+    /// Its entry in the interface table (src/interface_table.rs).
+    fn shader(self) -> Shader {
+        match self {
+            Kernel::Trace(_) => Shader::Trace,
+            Kernel::Rays => Shader::Rays,
+            Kernel::Texels => Shader::Texels,
+        }
+    }
 }
 
 /// A compiled pipeline's identity: its kernel and specialization constants (every one,
@@ -139,41 +151,30 @@ pub struct GpuRenderer {
     cache: PipelineCache,
 }
 
-/// Bindings of trace.comp: six scene buffers, the tile output, the ray counters, the
-/// uniform views of the nodes and primitives (lib/buffers.glsl), and the instances.
-const BINDING_TYPES: [vk::DescriptorType; 12] = {
-    const S: vk::DescriptorType = vk::DescriptorType::STORAGE_BUFFER;
-    const U: vk::DescriptorType = vk::DescriptorType::UNIFORM_BUFFER;
-    [S, S, S, S, S, S, S, S, U, U, S, S]
-};
-
-/// Bindings of set 1 (lib/textures.glsl): texture coordinates, vertex colours,
-/// tangents, material maps, texture info (storage buffers), then the arrays of sampled
-/// images and samplers, at least one element each.
-fn detail_bindings(spec: &Specialization) -> Vec<Binding> {
-    let s = Binding::one(vk::DescriptorType::STORAGE_BUFFER);
-    vec![
-        s,
-        s,
-        s,
-        s,
-        s,
-        Binding {
-            ty: vk::DescriptorType::SAMPLED_IMAGE,
-            count: spec.textures.max(1),
-        },
-        Binding {
-            ty: vk::DescriptorType::SAMPLER,
-            count: spec.samplers.max(1),
-        },
-    ]
+/// The layouts of `kernel`'s descriptor sets 0 and 1, from the interface table: each
+/// binding's descriptor type and array size (the arrays of images and samplers have one
+/// element per texture or sampler of the scene, at least one).
+fn set_layouts(kernel: Kernel, spec: &Specialization) -> Vec<Vec<Binding>> {
+    interface::SETS
+        .iter()
+        .map(|&set| {
+            interface::bindings(kernel.shader(), set)
+                .iter()
+                .map(|b| Binding {
+                    ty: b.descriptor.vk_type(),
+                    count: b.descriptor.count_constant().map_or(1, |name| {
+                        spec.value(name)
+                            .expect("an array sized by a specialization constant")
+                            .max(1)
+                    }),
+                })
+                .collect()
+        })
+        .collect()
 }
 
-/// Index in the scene parts of the first set-1 buffer (texture coordinates).
-const DETAIL_PART: usize = 8;
-
-/// Size of the shader's uniform views (`UBO_VEC4S` vec4s in lib/buffers.glsl).
-const UBO_BYTES: u64 = 65536;
+/// Size of the shader's uniform views (`UBO_VEC4S` vec4 rows).
+const UBO_BYTES: u64 = interface::UBO_VEC4S as u64 * 16;
 
 /// Whether small node/primitive buffers are read through uniform views: on CPU
 /// devices (lavapipe, SwiftShader), where a divergent uniform fetch is a cheap gather
@@ -195,47 +196,47 @@ struct SceneBuffers {
     buffers: Vec<Buffer>,
     placeholder: Buffer,
     ubo_placeholder: Buffer,
-    /// Per part (bindings 0..=5, then the instances at binding 10 and the area lights
-    /// at 11): index into
-    /// `buffers`, or `None` for the placeholder.
-    slots: Vec<Option<usize>>,
-    /// Bindings 8, 9 (uniform views of bindings 0, 1): index into `buffers`, or `None`.
-    uniform_slots: [Option<usize>; 2],
+    /// Each uploaded part's index into `buffers`; a part left out is bound to the
+    /// placeholder.
+    slots: HashMap<ScenePart, usize>,
+    /// The parts also read through a uniform view (bindings 8, 9 where UBO_NODES,
+    /// UBO_PRIMS); the other views are bound to `ubo_placeholder`.
+    uniform_views: Vec<ScenePart>,
     /// The scene's textures (or one 1×1 placeholder) and samplers (or one).
     images: Vec<GpuTexture>,
     samplers: Vec<GpuSampler>,
 }
 
 impl SceneBuffers {
-    /// Part `k`'s buffer, or the placeholder.
-    fn part(&self, k: usize) -> &Buffer {
-        self.slots[k].map_or(&self.placeholder, |i| &self.buffers[i])
+    /// Part `p`'s buffer, or the placeholder.
+    fn part(&self, p: ScenePart) -> &Buffer {
+        self.slots
+            .get(&p)
+            .map_or(&self.placeholder, |&i| &self.buffers[i])
     }
 
-    /// Bindings 0..=5.
-    fn bindings(&self) -> impl Iterator<Item = &Buffer> {
-        (0..6).map(|k| self.part(k))
-    }
-
-    /// Set 1: the five buffers, the images and the samplers.
-    fn detail_resources(&self) -> Vec<Resource<'_>> {
-        let mut r: Vec<Resource> = (DETAIL_PART..DETAIL_PART + 5)
-            .map(|k| Resource::Buffer(self.part(k)))
-            .collect();
-        r.push(Resource::Images(
-            self.images.iter().map(|i| i.view).collect(),
-        ));
-        r.push(Resource::Samplers(
-            self.samplers.iter().map(|s| s.raw).collect(),
-        ));
-        r
-    }
-
-    /// Bindings 8 and 9.
-    fn uniform_bindings(&self) -> impl Iterator<Item = &Buffer> {
-        self.uniform_slots
+    /// What `kernel`'s descriptor set `set` binds, binding by binding, as the interface
+    /// table says: the scene's buffers, images and samplers from here, the frame's own
+    /// buffers (output, counters, AOVs, queries) from `frame`.
+    fn resources<'a>(
+        &'a self,
+        kernel: Kernel,
+        set: u32,
+        frame: &dyn Fn(Fill) -> &'a Buffer,
+    ) -> Vec<Resource<'a>> {
+        interface::bindings(kernel.shader(), set)
             .iter()
-            .map(|s| s.map_or(&self.ubo_placeholder, |i| &self.buffers[i]))
+            .map(|b| match b.fill {
+                Fill::Scene(p) => Resource::Buffer(self.part(p)),
+                Fill::UniformView(p) if self.uniform_views.contains(&p) => {
+                    Resource::Buffer(self.part(p))
+                }
+                Fill::UniformView(_) => Resource::Buffer(&self.ubo_placeholder),
+                Fill::Textures => Resource::Images(self.images.iter().map(|i| i.view).collect()),
+                Fill::Samplers => Resource::Samplers(self.samplers.iter().map(|s| s.raw).collect()),
+                frame_buffer => Resource::Buffer(frame(frame_buffer)),
+            })
+            .collect()
     }
 }
 
@@ -434,8 +435,7 @@ impl GpuRenderer {
         self.kernel_pipeline(Kernel::Trace(module.unwrap_or(last)), spec)
     }
 
-    /// `kernel`'s pipeline for this specialization, compiled on first use. The ray-set
-    /// kernel has trace.comp's bindings plus the rays and hits (12, 13).
+    /// `kernel`'s pipeline for this specialization, compiled on first use.
     fn kernel_pipeline(
         &self,
         kernel: Kernel,
@@ -447,26 +447,12 @@ impl GpuRenderer {
         if let Some(p) = pipelines.get(&key) {
             return Ok(p.clone());
         }
-        let mut types = BINDING_TYPES.to_vec();
         let spirv = match kernel {
-            Kernel::Trace(module) => {
-                // Binding 12: the tile's AOVs (lib/aov.glsl).
-                types.push(vk::DescriptorType::STORAGE_BUFFER);
-                TRACE_MODULES[module].1
-            }
-            Kernel::Rays => {
-                types.extend([vk::DescriptorType::STORAGE_BUFFER; 2]);
-                RAYS_SPV
-            }
-            Kernel::Texels => {
-                types.extend([vk::DescriptorType::STORAGE_BUFFER; 2]);
-                TEXELS_SPV
-            }
+            Kernel::Trace(module) => TRACE_MODULES[module].1,
+            Kernel::Rays => RAYS_SPV,
+            Kernel::Texels => TEXELS_SPV,
         };
-        let sets = vec![
-            types.into_iter().map(Binding::one).collect(),
-            detail_bindings(spec),
-        ];
+        let sets = set_layouts(kernel, spec);
         let p = Arc::new(ComputePipeline::new(
             &self.ctx,
             spirv,
@@ -511,12 +497,12 @@ impl GpuRenderer {
 
     /// Copies each needed byte slice into its own device-local storage buffer; the
     /// others share one placeholder.
-    /// `uniform[i]`: part i is also read through a 64 KiB uniform view (bindings 8, 9).
+    /// The parts in `uniform` are also read through a 64 KiB uniform view.
     fn upload_parts(
         &self,
         cmds: &Commands,
-        parts: &[(&'static str, &[u8], bool)],
-        uniform: [bool; 2],
+        parts: &[(ScenePart, &'static str, &[u8], bool)],
+        uniform: Vec<ScenePart>,
     ) -> Result<SceneBuffers> {
         let mut staging = Vec::new();
         let mut buffers = Vec::new();
@@ -535,15 +521,14 @@ impl GpuRenderer {
             vk::BufferUsageFlags::UNIFORM_BUFFER,
             MemoryLocation::GpuOnly,
         )?;
-        let mut slots = Vec::new();
-        for (i, (name, bytes, needed)) in parts.iter().enumerate() {
+        let mut slots = HashMap::new();
+        for &(part, name, bytes, needed) in parts {
             if !needed {
-                slots.push(None);
                 continue;
             }
-            slots.push(Some(buffers.len()));
+            slots.insert(part, buffers.len());
             let size = bytes.len() as u64;
-            let as_uniform = uniform.get(i).copied().unwrap_or(false);
+            let as_uniform = uniform.contains(&part);
             let mut s = Buffer::new(
                 &self.ctx,
                 name,
@@ -601,13 +586,16 @@ impl GpuRenderer {
             };
         })?;
         // Staging buffers are dropped here, after the fence wait inside run().
-        let uniform_slots = [0, 1].map(|i| if uniform[i] { slots[i] } else { None });
+        let uniform_views = uniform
+            .into_iter()
+            .filter(|p| slots.contains_key(p))
+            .collect();
         Ok(SceneBuffers {
             buffers,
             placeholder,
             ubo_placeholder,
             slots,
-            uniform_slots,
+            uniform_views,
             images: Vec::new(),
             samplers: Vec::new(),
         })
@@ -673,7 +661,7 @@ impl GpuRenderer {
         let spec = self.full_specialization(scene, &s);
         let cmds = Commands::new(ctx)?;
         let (scene_buffers, _) = self.upload_scene(&cmds, scene, &spec)?;
-        // trace.comp's output and counters (bindings 6, 7) are declared but unused here.
+        // trace.comp's output and counters are declared but unused here.
         let unused = Buffer::new(
             ctx,
             "unused output",
@@ -682,8 +670,12 @@ impl GpuRenderer {
             MemoryLocation::GpuOnly,
         )?;
         let pipeline = self.kernel_pipeline(kernel, &spec)?;
-        let detail_set =
-            DescriptorSet::with_resources(&pipeline, 1, &scene_buffers.detail_resources())?;
+        let no_frame = |fill| panic!("set 1 has no frame buffer ({fill:?})");
+        let detail_set = DescriptorSet::with_resources(
+            &pipeline,
+            1,
+            &scene_buffers.resources(kernel, 1, &no_frame),
+        )?;
         // One dispatch covers at most maxComputeWorkGroupCount[0] groups, and one
         // storage-buffer binding at most maxStorageBufferRange bytes: a larger set goes
         // in chunks, each with buffers of its own (the kernels take the query count from
@@ -715,15 +707,16 @@ impl GpuRenderer {
                 vk::BufferUsageFlags::STORAGE_BUFFER,
                 MemoryLocation::GpuToCpu,
             )?;
-            let mut bindings: Vec<&Buffer> = scene_buffers.bindings().collect();
-            bindings.push(&unused);
-            bindings.push(&unused);
-            bindings.extend(scene_buffers.uniform_bindings());
-            bindings.push(scene_buffers.part(6));
-            bindings.push(scene_buffers.part(7));
-            bindings.push(&ray_buf);
-            bindings.push(&hit_buf);
-            let set = DescriptorSet::new(&pipeline, &bindings)?;
+            let frame = |fill| match fill {
+                Fill::Queries => &ray_buf,
+                Fill::QueryResults => &hit_buf,
+                _ => &unused,
+            };
+            let set = DescriptorSet::with_resources(
+                &pipeline,
+                0,
+                &scene_buffers.resources(kernel, 0, &frame),
+            )?;
             let groups = ((chunk.len() / stride) as u32).div_ceil(group);
             cmds.run(|d, cmd| {
                 // SAFETY: recording into a command buffer in the recording state; every
@@ -793,64 +786,81 @@ impl GpuRenderer {
         // specialization constant; see `Specialization::texture_samplers`.)
         let texture_info: Vec<f32> = scene.textures.iter().map(|t| t.half_log2_area()).collect();
         let textured = spec.textures > 0;
-        let parts: [(&'static str, &[u8], bool); 13] = [
+        let parts: [(ScenePart, &'static str, &[u8], bool); 13] = [
             (
+                ScenePart::Nodes,
                 "bvh nodes",
                 bytemuck::cast_slice(&scene.nodes),
                 any_prims || spec.uniform_nodes,
             ),
             (
+                ScenePart::Prims,
                 "prims",
                 bytemuck::cast_slice(&scene.prims),
                 any_prims || spec.uniform_prims,
             ),
-            ("prim normals", normals, spec.vertex_normals && any_prims),
             (
+                ScenePart::Normals,
+                "prim normals",
+                normals,
+                spec.vertex_normals && any_prims,
+            ),
+            (
+                ScenePart::Planes,
                 "planes",
                 bytemuck::cast_slice(&scene.planes),
                 !scene.planes.is_empty(),
             ),
             (
+                ScenePart::Materials,
                 "materials",
                 bytemuck::cast_slice(&scene.materials),
                 !scene.materials.is_empty(),
             ),
             (
+                ScenePart::Lights,
                 "lights",
                 bytemuck::cast_slice(&scene.lights),
                 !scene.lights.is_empty(),
             ),
             (
+                ScenePart::Instances,
                 "instances",
                 bytemuck::cast_slice(&scene.instances),
                 !scene.instances.is_empty(),
             ),
             (
+                ScenePart::AreaLights,
                 "area lights",
                 bytemuck::cast_slice(&scene.area_lights),
                 !scene.area_lights.is_empty(),
             ),
             (
+                ScenePart::TexCoords,
                 "texture coordinates",
                 bytemuck::cast_slice(&scene.texcoords),
                 textured && !scene.texcoords.is_empty(),
             ),
             (
+                ScenePart::VertexColors,
                 "vertex colours",
                 bytemuck::cast_slice(&scene.colors),
                 spec.vertex_colors && !scene.colors.is_empty(),
             ),
             (
+                ScenePart::Tangents,
                 "tangents",
                 bytemuck::cast_slice(&scene.tangents),
                 spec.normal_maps && !scene.tangents.is_empty(),
             ),
             (
+                ScenePart::MaterialMaps,
                 "material maps",
                 bytemuck::cast_slice(&scene.material_maps),
                 spec.material_maps && !scene.material_maps.is_empty(),
             ),
             (
+                ScenePart::TextureInfo,
                 "texture info",
                 bytemuck::cast_slice(&texture_info),
                 textured,
@@ -858,7 +868,7 @@ impl GpuRenderer {
         ];
         // A storage binding cannot exceed the device's maxStorageBufferRange.
         let limit = ctx.info.max_storage_buffer_range as usize;
-        if let Some((name, bytes, _)) = parts.iter().find(|p| p.2 && p.1.len() > limit) {
+        if let Some((_, name, bytes, _)) = parts.iter().find(|p| p.3 && p.2.len() > limit) {
             bail!(
                 "the scene's {name} take {} MB, more than {} allows in one storage buffer ({} MB)",
                 bytes.len() / 1_000_000,
@@ -877,8 +887,9 @@ impl GpuRenderer {
         }
         // Set 1's arrays count against the device's per-stage limits.
         let info = &ctx.info;
-        // The buffers of the largest layout: 14 in set 0 (the query kernels'), 5 in set 1.
-        let resources = spec.textures.max(1) + spec.samplers.max(1) + 19;
+        // Plus the buffers of the largest layout (the query kernels').
+        let resources =
+            spec.textures.max(1) + spec.samplers.max(1) + interface::max_buffer_bindings();
         if spec.textures > info.max_sampled_images
             || spec.samplers > info.max_samplers
             || resources > info.max_stage_resources
@@ -894,9 +905,13 @@ impl GpuRenderer {
             );
         }
         let mut buffers_left_out: Vec<&'static str> =
-            parts.iter().filter(|p| !p.2).map(|p| p.0).collect();
-        let mut scene_buffers =
-            self.upload_parts(cmds, &parts, [spec.uniform_nodes, spec.uniform_prims])?;
+            parts.iter().filter(|p| !p.3).map(|p| p.1).collect();
+        let uniform = [
+            (ScenePart::Nodes, spec.uniform_nodes),
+            (ScenePart::Prims, spec.uniform_prims),
+        ];
+        let uniform = uniform.into_iter().filter(|u| u.1).map(|u| u.0).collect();
+        let mut scene_buffers = self.upload_parts(cmds, &parts, uniform)?;
         if textured {
             scene_buffers.images = texture::upload_textures(ctx, cmds, &scene.textures)?;
             for (k, desc) in scene.samplers.iter().enumerate() {
@@ -955,16 +970,10 @@ impl GpuRenderer {
         let cmds = Commands::new(&self.ctx)?;
         let t0 = Instant::now();
         let (buffers, left_out) = self.upload_scene(&cmds, scene, &spec)?;
-        let sizes = [
-            std::mem::size_of_val(scene.nodes.as_slice()),
-            0,
-            0,
-            0,
-            0,
-            std::mem::size_of_val(scene.lights.as_slice()),
-            std::mem::size_of_val(scene.instances.as_slice()),
-            std::mem::size_of_val(scene.area_lights.as_slice()),
-        ];
+        let sizes = reposed_parts(scene)
+            .into_iter()
+            .map(|(part, bytes)| (part, bytes.len()))
+            .collect();
         Ok(UploadedScene {
             sizes,
             buffers: Box::new(buffers),
@@ -999,23 +1008,16 @@ impl GpuRenderer {
     pub fn update_uploaded(&self, uploaded: &UploadedScene, scene: &FlatScene) -> Result<f64> {
         self.cancel.check()?;
         let t0 = Instant::now();
-        // Part indices of `upload_scene`'s list.
-        let changed: [(usize, &[u8]); 4] = [
-            (0, bytemuck::cast_slice(&scene.nodes)),
-            (5, bytemuck::cast_slice(&scene.lights)),
-            (6, bytemuck::cast_slice(&scene.instances)),
-            (7, bytemuck::cast_slice(&scene.area_lights)),
-        ];
         let b = &uploaded.buffers;
         let mut copies = Vec::new();
-        for (part, bytes) in changed {
-            let Some(i) = b.slots[part] else {
+        for (part, bytes) in reposed_parts(scene) {
+            let Some(&i) = b.slots.get(&part) else {
                 // Not uploaded: the specialised shader does not read it.
                 continue;
             };
             let dst = &b.buffers[i];
-            if bytes.len() as u64 > dst.size || uploaded.sizes[part] != bytes.len() {
-                bail!("the reposed scene's buffer {part} changed size: upload it anew");
+            if bytes.len() as u64 > dst.size || uploaded.sizes.get(&part) != Some(&bytes.len()) {
+                bail!("the reposed scene's buffer {part:?} changed size: upload it anew");
             }
             if bytes.is_empty() {
                 continue;
@@ -1089,83 +1091,227 @@ impl GpuRenderer {
         uploaded: &UploadedScene,
         aovs: Option<&AovRequest>,
     ) -> Result<(Image, Option<Aovs>, RenderStats, GpuReport)> {
+        // Check the view against the upload, and specialise the pipeline to it.
         let base = frame_constants(scene, s)?;
         super::check_host_memory(s, super::GPU_BYTES_PER_PIXEL, "the rendered image")?;
         self.cancel.check()?;
-        let ctx = &self.ctx;
-        let cmds = Commands::new(ctx)?;
-        let scene_buffers = &uploaded.buffers;
-        let buffers_left_out = uploaded.left_out.clone();
-        let upload_ms = uploaded.upload_ms;
-        let mut spec = uploaded.spec;
-        // The projection is the one choice a view makes (push constants carry the rest
-        // of the camera). Jitter and the path stack were specialised to the upload's
-        // spp and depth, which must therefore be these.
-        spec.orthographic = scene.features.orthographic;
-        spec.aovs = aovs.is_some();
-        if (s.spp > 1, s.max_depth) != (uploaded.spp > 1, uploaded.max_depth) {
-            bail!(
-                "internal error: views of an uploaded scene must keep its spp and depth \
-                 (uploaded for {} spp, depth {}; asked for {} spp, depth {})",
-                uploaded.spp,
-                uploaded.max_depth,
-                s.spp,
-                s.max_depth
-            );
-        }
+        let spec = view_specialization(scene, s, uploaded, aovs.is_some())?;
 
+        // Allocate the frame's buffers: one tile's output and AOVs, their readbacks, the counters.
         let tiles = tiles(s, self.samples_per_tile);
+        let mut buffers = FrameBuffers::new(&self.ctx, s, &tiles, aovs.is_some())?;
+
+        // Find (or compile) the pipeline, and point its descriptor sets at the buffers.
+        let t1 = Instant::now();
+        let pipeline = self.pipeline(&spec)?;
+        let pipeline_ms = t1.elapsed().as_secs_f64() * 1e3;
+        let (set, detail_set) = buffers.descriptor_sets(&pipeline, &uploaded.buffers)?;
+        let timestamps = match self.ctx.info.timestamps {
+            true => Some(Timestamps::new(&self.ctx)?),
+            false => None,
+        };
+        let frame = Frame {
+            pipeline: &pipeline,
+            set: &set,
+            detail_set: &detail_set,
+            group: self.group,
+            timestamps: timestamps.as_ref(),
+            output: &buffers.output,
+            readback: &buffers.readback,
+            aovs: buffers.aovs.as_ref().map(|(d, r)| (d, r)),
+        };
+
+        // Render the tiles in spread order, each into its place in the image.
+        let mut image = FrameImage::new(scene, s, aovs)?;
+        let progress = Progress::new(self.progress, "rendering", super::samples(s));
+        let mut tally = TileTally {
+            per_pass: self.samples_per_pass.clamp(1, s.spp),
+            ..Default::default()
+        };
+        let cmds = Commands::new(&self.ctx)?;
+        for index in spread_order(tiles.len()) {
+            let tile = &tiles[index];
+            let pc = PushConstants {
+                tile: *tile,
+                tile_index: 0,
+                ..base
+            };
+            self.render_tile(&cmds, &frame, &mut buffers.counters, &pc, index, &mut tally)?;
+            image.copy_tile(s, tile, &buffers);
+            progress.advance(tile[2] as u64 * tile[3] as u64 * s.spp as u64);
+        }
+        progress.finish();
+
+        // Report what the frame took.
+        let stats = RenderStats {
+            device: self.ctx.info.name.clone(),
+            gpu_ms: tally.gpu_ns / 1e6,
+            timing: if timestamps.is_some() {
+                TimingSource::Timestamps
+            } else {
+                TimingSource::HostFallback
+            },
+            tiles: tiles.len() as u32,
+            samples_per_pass: tally.per_pass,
+            retries: tally.retries,
+            rays: tally.rays,
+        };
+        let report = GpuReport {
+            upload_ms: uploaded.upload_ms,
+            pipeline_ms,
+            specialization: spec,
+            buffers_left_out: uploaded.left_out.clone(),
+        };
+        Ok((image.pixels, image.aovs, stats, report))
+    }
+
+    /// Renders one tile, again with a quarter of the samples per pass (for this tile and
+    /// the following ones) while the driver cuts the shader's loops short; adds its ray
+    /// counts and GPU time to `tally`.
+    fn render_tile(
+        &self,
+        cmds: &Commands,
+        frame: &Frame,
+        counters: &mut Buffer,
+        pc: &PushConstants,
+        index: usize,
+        tally: &mut TileTally,
+    ) -> Result<()> {
+        loop {
+            // Stop between submissions: the last one has reached its fence, so
+            // everything is torn down with the queue idle.
+            self.cancel.check()?;
+            let host_start = Instant::now();
+            cmds.run(|d, cmd| frame.record_tile(d, cmd, pc, tally.per_pass))
+                .with_context(|| format!("rendering tile {index} ({:?})", pc.tile))?;
+            let slot: RayCounters = bytemuck::pod_read_unaligned(counters.read());
+            if slot.truncated == 0 {
+                let wide = |lo: u32, hi: u32| (hi as u64) << 32 | lo as u64;
+                tally.rays.primary += wide(slot.primary, slot.high[0]);
+                tally.rays.shadow += wide(slot.shadow, slot.high[1]);
+                tally.rays.secondary += wide(slot.secondary, slot.high[2]);
+                tally.rays.dropped += slot.dropped as u64;
+                counters.write(bytemuck::bytes_of(&RayCounters::default()));
+                tally.gpu_ns += match frame.timestamps {
+                    Some(ts) => ts.elapsed_ns()?,
+                    None => host_start.elapsed().as_secs_f64() * 1e9,
+                };
+                return Ok(());
+            }
+            // The driver cut loops short: this tile's image and counts are wrong.
+            // Clear its counters (the GPU is idle after the fence; host writes
+            // before the next submit are visible to it) and retry with fewer
+            // samples per dispatch.
+            if tally.per_pass == 1 {
+                bail!(
+                    "{}: the driver cut the shader's loops short even at one sample per \
+                     dispatch (lavapipe allows 65535 loop iterations per 8 invocations); \
+                     lower --max-depth or --light-samples, or use another device",
+                    self.ctx.info.name
+                );
+            }
+            tally.per_pass = (tally.per_pass / 4).max(1);
+            tally.retries += 1;
+            counters.write(bytemuck::bytes_of(&RayCounters::default()));
+        }
+    }
+}
+
+/// The specialization of one view of an uploaded scene. The projection is the one
+/// choice a view makes (push constants carry the rest of the camera), and the AOVs one
+/// of the frame. Jitter and the path stack were specialised to the upload's spp and
+/// depth, which must therefore be these.
+fn view_specialization(
+    scene: &FlatScene,
+    s: &RenderSettings,
+    uploaded: &UploadedScene,
+    aovs: bool,
+) -> Result<Specialization> {
+    let mut spec = uploaded.spec;
+    spec.orthographic = scene.features.orthographic;
+    spec.aovs = aovs;
+    if (s.spp > 1, s.max_depth) != (uploaded.spp > 1, uploaded.max_depth) {
+        bail!(
+            "internal error: views of an uploaded scene must keep its spp and depth \
+             (uploaded for {} spp, depth {}; asked for {} spp, depth {})",
+            uploaded.spp,
+            uploaded.max_depth,
+            s.spp,
+            s.max_depth
+        );
+    }
+    Ok(spec)
+}
+
+/// What the tiles of a frame add up: ray counts, GPU time, and the samples per pass the
+/// retries left.
+#[derive(Default)]
+struct TileTally {
+    rays: RayCounts,
+    gpu_ns: f64,
+    per_pass: u32,
+    retries: u32,
+}
+
+/// The buffers of one frame, each the size of its largest tile.
+struct FrameBuffers {
+    /// The shader writes device-local memory; a copy moves each tile to a host-visible
+    /// buffer (on discrete GPUs, shader writes straight to host memory cross PCIe).
+    output: Buffer,
+    readback: Buffer,
+    /// Counters are few and touched once per invocation: host-visible memory is fine,
+    /// and the host zeroes them directly (host writes before a submit are visible to
+    /// it without a barrier). One slot serves every tile: it is read and zeroed after
+    /// each tile's fence.
+    counters: Buffer,
+    /// The AOVs (device-local, and their readback), when the frame asks for them: the
+    /// same path as the pixels, for the same reasons.
+    aovs: Option<(Buffer, Buffer)>,
+}
+
+impl FrameBuffers {
+    fn new(
+        ctx: &Arc<VulkanContext>,
+        s: &RenderSettings,
+        tiles: &[[u32; 4]],
+        aovs: bool,
+    ) -> Result<FrameBuffers> {
         let max_pixels = tiles
             .iter()
             .map(|t| t[2] as u64 * t[3] as u64)
             .max()
             .unwrap_or(1);
-        let out_bytes = max_pixels * 16;
-        // The shader writes device-local memory; a copy moves each tile to a host-visible
-        // buffer (on discrete GPUs, shader writes straight to host memory cross PCIe).
-        let output = Buffer::new(
-            ctx,
-            "tile output",
-            out_bytes,
-            vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_SRC,
-            MemoryLocation::GpuOnly,
-        )?;
-        let readback = Buffer::new(
-            ctx,
-            "tile readback",
-            out_bytes,
-            vk::BufferUsageFlags::TRANSFER_DST,
-            MemoryLocation::GpuToCpu,
-        )?;
-        // Counters are few and touched once per invocation: host-visible memory is fine,
-        // and the host zeroes them directly (host writes before a submit are visible to
-        // it without a barrier). One slot serves every tile: it is read and zeroed
-        // after each tile's fence.
-        let counter_bytes = std::mem::size_of::<RayCounters>() as u64;
-        // The AOVs take the same path as the pixels, for the same reasons: the shader
-        // writes a device-local buffer, a copy moves each tile to host-visible memory.
-        let aov_buffers = match aovs {
-            None => None,
-            Some(_) => {
+        let device_and_readback = |names: [&str; 2], bytes: u64| -> Result<(Buffer, Buffer)> {
+            let device = Buffer::new(
+                ctx,
+                names[0],
+                bytes,
+                vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_SRC,
+                MemoryLocation::GpuOnly,
+            )?;
+            let readback = Buffer::new(
+                ctx,
+                names[1],
+                bytes,
+                vk::BufferUsageFlags::TRANSFER_DST,
+                MemoryLocation::GpuToCpu,
+            )?;
+            Ok((device, readback))
+        };
+        let (output, readback) =
+            device_and_readback(["tile output", "tile readback"], max_pixels * 16)?;
+        let aovs = match aovs {
+            false => None,
+            true => {
                 super::check_host_memory(s, super::aov::AOV_BYTES_PER_PIXEL, "the AOVs")?;
                 let bytes = max_pixels * std::mem::size_of::<AovTexel>() as u64;
-                let device = Buffer::new(
-                    ctx,
-                    "tile AOVs",
+                Some(device_and_readback(
+                    ["tile AOVs", "tile AOV readback"],
                     bytes,
-                    vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_SRC,
-                    MemoryLocation::GpuOnly,
-                )?;
-                let readback = Buffer::new(
-                    ctx,
-                    "tile AOV readback",
-                    bytes,
-                    vk::BufferUsageFlags::TRANSFER_DST,
-                    MemoryLocation::GpuToCpu,
-                )?;
-                Some((device, readback))
+                )?)
             }
         };
+        let counter_bytes = std::mem::size_of::<RayCounters>() as u64;
         let mut counters = Buffer::new(
             ctx,
             "ray counters",
@@ -1174,47 +1320,46 @@ impl GpuRenderer {
             MemoryLocation::GpuToCpu,
         )?;
         counters.write(&vec![0u8; counter_bytes as usize]);
+        Ok(FrameBuffers {
+            output,
+            readback,
+            counters,
+            aovs,
+        })
+    }
 
-        let t1 = Instant::now();
-        let pipeline = self.pipeline(&spec)?;
-        let pipeline_ms = t1.elapsed().as_secs_f64() * 1e3;
-        let mut bindings: Vec<&Buffer> = scene_buffers.bindings().collect();
-        bindings.push(&output);
-        bindings.push(&counters);
-        bindings.extend(scene_buffers.uniform_bindings());
-        bindings.push(scene_buffers.part(6));
-        bindings.push(scene_buffers.part(7));
-        // Without AOVs the shader never writes binding 12 (the AOVS branch is compiled
-        // out), but Vulkan wants every binding of the layout bound: the placeholder.
-        bindings.push(
-            aov_buffers
-                .as_ref()
-                .map_or(&scene_buffers.placeholder, |b| &b.0),
-        );
-        let set = DescriptorSet::new(&pipeline, &bindings)?;
-        let detail_set =
-            DescriptorSet::with_resources(&pipeline, 1, &scene_buffers.detail_resources())?;
-        let timestamps = if ctx.info.timestamps {
-            Some(Timestamps::new(ctx)?)
-        } else {
-            None
+    /// trace.comp's descriptor sets 0 and 1 for this frame on `scene`'s buffers.
+    fn descriptor_sets(
+        &self,
+        pipeline: &ComputePipeline,
+        scene: &SceneBuffers,
+    ) -> Result<(DescriptorSet, DescriptorSet)> {
+        let kernel = Kernel::Trace(0);
+        let frame = |fill| match fill {
+            Fill::TileOutput => &self.output,
+            Fill::RayCounters => &self.counters,
+            // Without AOVs the shader never writes their binding (the AOVS branch is
+            // compiled out), but Vulkan wants every binding of the layout bound.
+            Fill::TileAovs => self.aovs.as_ref().map_or(&scene.placeholder, |a| &a.0),
+            other => panic!("trace.comp binds no {other:?}"),
         };
-        let frame = Frame {
-            pipeline: &pipeline,
-            set: &set,
-            detail_set: &detail_set,
-            group: self.group,
-            timestamps: timestamps.as_ref(),
-            output: &output,
-            readback: &readback,
-            aovs: aov_buffers.as_ref().map(|(d, r)| (d, r)),
-        };
-        let mut aov_out = match aovs {
-            Some(req) => Some(Aovs::empty(s, req.channels)?),
-            None => None,
-        };
-        let to_file = aovs.map(|req| FileFrame::new(scene, req.frame));
+        let set = DescriptorSet::with_resources(pipeline, 0, &scene.resources(kernel, 0, &frame))?;
+        let detail =
+            DescriptorSet::with_resources(pipeline, 1, &scene.resources(kernel, 1, &frame))?;
+        Ok((set, detail))
+    }
+}
 
+/// The image (and AOVs) a frame fills in, tile by tile.
+struct FrameImage {
+    pixels: Image,
+    aovs: Option<Aovs>,
+    /// How the AOV texels map to the files' values.
+    to_file: Option<FileFrame>,
+}
+
+impl FrameImage {
+    fn new(scene: &FlatScene, s: &RenderSettings, aovs: Option<&AovRequest>) -> Result<FrameImage> {
         let n_pixels = s.width as usize * s.height as usize;
         let mut pixels = Vec::new();
         pixels.try_reserve_exact(n_pixels).map_err(|_| {
@@ -1225,109 +1370,59 @@ impl GpuRenderer {
             )
         })?;
         pixels.resize(n_pixels, [0.0f32; 3]);
-        let mut gpu_ns = 0.0;
-        let progress = Progress::new(self.progress, "rendering", super::samples(s));
-        let mut rays = RayCounts::default();
-        let mut per_pass = self.samples_per_pass.clamp(1, s.spp);
-        let mut retries = 0u32;
-        for index in spread_order(tiles.len()) {
-            let tile = &tiles[index];
-            let pc = PushConstants {
-                tile: *tile,
-                tile_index: 0,
-                ..base
-            };
-            loop {
-                // Stop between submissions: the last one has reached its fence, so
-                // everything is torn down with the queue idle.
-                self.cancel.check()?;
-                let host_start = Instant::now();
-                cmds.run(|d, cmd| frame.record_tile(d, cmd, &pc, per_pass))
-                    .with_context(|| format!("rendering tile {index} ({tile:?})"))?;
-                let slot: RayCounters = bytemuck::pod_read_unaligned(counters.read());
-                if slot.truncated == 0 {
-                    let wide = |lo: u32, hi: u32| (hi as u64) << 32 | lo as u64;
-                    rays.primary += wide(slot.primary, slot.high[0]);
-                    rays.shadow += wide(slot.shadow, slot.high[1]);
-                    rays.secondary += wide(slot.secondary, slot.high[2]);
-                    rays.dropped += slot.dropped as u64;
-                    counters.write(bytemuck::bytes_of(&RayCounters::default()));
-                    gpu_ns += match &timestamps {
-                        Some(ts) => ts.elapsed_ns()?,
-                        None => host_start.elapsed().as_secs_f64() * 1e9,
-                    };
-                    break;
-                }
-                // The driver cut loops short: this tile's image and counts are wrong.
-                // Clear its counters (the GPU is idle after the fence; host writes
-                // before the next submit are visible to it) and retry with fewer
-                // samples per dispatch.
-                if per_pass == 1 {
-                    bail!(
-                        "{}: the driver cut the shader's loops short even at one sample per \
-                         dispatch (lavapipe allows 65535 loop iterations per 8 invocations); \
-                         lower --max-depth or --light-samples, or use another device",
-                        ctx.info.name
-                    );
-                }
-                per_pass = (per_pass / 4).max(1);
-                retries += 1;
-                counters.write(bytemuck::bytes_of(&RayCounters::default()));
-            }
-            let texels: &[[f32; 4]] =
-                bytemuck::cast_slice(&readback.read()[..(tile[2] * tile[3] * 16) as usize]);
-            for ty in 0..tile[3] {
-                for tx in 0..tile[2] {
-                    let t = texels[(ty * tile[2] + tx) as usize];
-                    pixels[((tile[1] + ty) * s.width + tile[0] + tx) as usize] = [t[0], t[1], t[2]];
-                }
-            }
-            if let (Some(out), Some((_, rb)), Some(to_file)) =
-                (aov_out.as_mut(), &aov_buffers, &to_file)
-            {
-                let n = (tile[2] * tile[3]) as usize;
-                let texels: &[AovTexel] =
-                    bytemuck::cast_slice(&rb.read()[..n * std::mem::size_of::<AovTexel>()]);
-                for ty in 0..tile[3] {
-                    for tx in 0..tile[2] {
-                        let t = &texels[(ty * tile[2] + tx) as usize];
-                        out.pixels[((tile[1] + ty) * s.width + tile[0] + tx) as usize] =
-                            to_file.pixel(t);
-                    }
-                }
-            }
-            progress.advance(tile[2] as u64 * tile[3] as u64 * s.spp as u64);
-        }
-        progress.finish();
-        let stats = RenderStats {
-            device: ctx.info.name.clone(),
-            gpu_ms: gpu_ns / 1e6,
-            timing: if timestamps.is_some() {
-                TimingSource::Timestamps
-            } else {
-                TimingSource::HostFallback
-            },
-            tiles: tiles.len() as u32,
-            samples_per_pass: per_pass,
-            retries,
-            rays,
-        };
-        Ok((
-            Image {
+        Ok(FrameImage {
+            pixels: Image {
                 width: s.width,
                 height: s.height,
                 pixels,
             },
-            aov_out,
-            stats,
-            GpuReport {
-                upload_ms,
-                pipeline_ms,
-                specialization: spec,
-                buffers_left_out,
+            aovs: match aovs {
+                Some(req) => Some(Aovs::empty(s, req.channels)?),
+                None => None,
             },
-        ))
+            to_file: aovs.map(|req| FileFrame::new(scene, req.frame)),
+        })
     }
+
+    /// Copies a rendered tile from the readback buffers into its place.
+    fn copy_tile(&mut self, s: &RenderSettings, tile: &[u32; 4], buffers: &FrameBuffers) {
+        let n = (tile[2] * tile[3]) as usize;
+        let texels: &[[f32; 4]] = bytemuck::cast_slice(&buffers.readback.read()[..n * 16]);
+        for ty in 0..tile[3] {
+            for tx in 0..tile[2] {
+                let t = texels[(ty * tile[2] + tx) as usize];
+                self.pixels.pixels[((tile[1] + ty) * s.width + tile[0] + tx) as usize] =
+                    [t[0], t[1], t[2]];
+            }
+        }
+        if let (Some(out), Some((_, rb)), Some(to_file)) =
+            (self.aovs.as_mut(), &buffers.aovs, &self.to_file)
+        {
+            let texels: &[AovTexel] =
+                bytemuck::cast_slice(&rb.read()[..n * std::mem::size_of::<AovTexel>()]);
+            for ty in 0..tile[3] {
+                for tx in 0..tile[2] {
+                    let t = &texels[(ty * tile[2] + tx) as usize];
+                    out.pixels[((tile[1] + ty) * s.width + tile[0] + tx) as usize] =
+                        to_file.pixel(t);
+                }
+            }
+        }
+    }
+}
+
+/// The parts [`FlatScene::repose`] changes (the BVH nodes, lights, instance records and
+/// area lights), with their new bytes.
+fn reposed_parts(scene: &FlatScene) -> [(ScenePart, &[u8]); 4] {
+    [
+        (ScenePart::Nodes, bytemuck::cast_slice(&scene.nodes)),
+        (ScenePart::Lights, bytemuck::cast_slice(&scene.lights)),
+        (ScenePart::Instances, bytemuck::cast_slice(&scene.instances)),
+        (
+            ScenePart::AreaLights,
+            bytemuck::cast_slice(&scene.area_lights),
+        ),
+    ]
 }
 
 /// A scene's buffers and textures on the device, uploaded once and rendered from for
@@ -1336,9 +1431,8 @@ pub struct UploadedScene {
     /// Boxed: an uploaded scene is moved around by value (held in an enum by the
     /// many-view loop), and its buffers are many handles and allocations.
     buffers: Box<SceneBuffers>,
-    /// The byte sizes of the parts [`GpuRenderer::update_uploaded`] rewrites (indexed
-    /// like `upload_scene`'s list; 0 for the others).
-    sizes: [usize; 8],
+    /// The byte sizes of the parts [`GpuRenderer::update_uploaded`] rewrites.
+    sizes: HashMap<ScenePart, usize>,
     left_out: Vec<&'static str>,
     spec: Specialization,
     spp: u32,

@@ -1,74 +1,40 @@
-//! From a scene's feature set to the shader's specialization constants
-//! (`shaders/lib/features.glsl`): what the driver compiles in, and what it leaves out.
+//! From a scene's feature set to the shader's specialization constants (the table in
+//! `src/interface_table.rs`, declared in GLSL by the generated
+//! `shaders/lib/interface.glsl`): what the driver compiles in, and what it leaves out.
 use serde::{Serialize, Serializer};
 
 use super::{RenderSettings, MAX_STACK};
+use crate::interface::WORKGROUP_SIZE_IDS;
 use crate::scene::features::SceneFeatures;
 
-/// The values of trace.comp's specialization constants, except the workgroup size.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
-pub struct Specialization {
-    /// Path-stack entries (constant 0): pending glass refractions. Only glass splits a
-    /// path, so without glass no entry is ever pushed and the stack is compiled out.
-    pub stack_size: u32,
-    pub triangles: bool,
-    pub spheres: bool,
-    pub planes: bool,
-    pub vertex_normals: bool,
-    pub lambert: bool,
-    pub blinn_phong: bool,
-    pub emission: bool,
-    pub metal: bool,
-    pub coat: bool,
-    pub glass: bool,
-    pub point_lights: bool,
-    pub directional_lights: bool,
-    /// Jittered sample positions (spp > 1); one sample goes through the pixel centre.
-    pub jitter: bool,
-    /// Fetch BVH nodes / primitives through uniform-buffer views (constants 16, 17):
-    /// a device property (see `render::gpu::uniform_fetch`), not a scene feature.
-    pub uniform_nodes: bool,
-    pub uniform_prims: bool,
-    /// Orthographic camera (constant 18): the camera model is chosen at compile time;
-    /// `GpuRenderer` sets it from the scene for the full pipeline too.
-    pub orthographic: bool,
-    /// Spot-cone falloff (19) and range windows (20) of positional lights.
-    pub spot_lights: bool,
-    pub light_range: bool,
-    /// Instanced meshes: the bottom-level traversal (constant 21).
-    pub instances: bool,
-    /// Beer–Lambert absorption inside glass (constant 22).
-    pub volume: bool,
-    /// The lobes of the other direct-light models (23–25), the Fresnel modes (26–28)
-    /// and lights with area (29).
-    pub phong: bool,
-    pub cook_torrance: bool,
-    pub ggx: bool,
-    pub fresnel_schlick: bool,
-    pub fresnel_dielectric: bool,
-    pub fresnel_conductor: bool,
-    pub area_lights: bool,
-    /// Array sizes of set 1 (constants 30, 31): the scene's textures and samplers.
-    /// Sizes, not switches, so `GpuRenderer` sets them from the scene for the full
-    /// pipeline too.
-    pub textures: u32,
-    pub samplers: u32,
-    /// Which sampler each texture is read with (constants [`SAMPLER_OF_TEXTURE_ID`] + k):
-    /// scene data like the array sizes, set by `GpuRenderer` for every pipeline.
-    pub texture_samplers: TextureSamplers,
-    /// Per-hit material evaluation (32), normal maps (33), alpha cut-outs in traversal
-    /// (34), vertex colours (35).
-    pub material_maps: bool,
-    pub normal_maps: bool,
-    pub alpha_mask: bool,
-    pub vertex_colors: bool,
-    /// Back-face culling of single-sided materials in traversal (36).
-    pub back_face_culling: bool,
-    /// Auxiliary outputs (37; `render::aov`): a choice of the render, not of the scene,
-    /// so off in [`for_scene`](Self::for_scene) and [`full`](Self::full) alike; the
-    /// renderer turns it on for a frame that asks for AOVs.
-    pub aovs: bool,
+/// Defines [`Specialization`] from the rows of `spec_constants!` (src/interface_table.rs):
+/// one field per constant, with the table's docs, and the table's values in id order.
+macro_rules! define_specialization {
+    ($($(#[doc = $doc:literal])* $id:literal $field:ident : $ty:ident = $default:literal,
+       $glsl:ident, $left_out:literal;)*) => {
+        /// The values of the kernels' specialization constants, except the workgroup
+        /// size: one field per row of the table in `src/interface_table.rs`.
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+        pub struct Specialization {
+            $($(#[doc = $doc])* #[doc = concat!("\n\nConstant ", $id, ", `", stringify!($glsl), "`.")] pub $field: $ty,)*
+            /// Which sampler each texture is read with (constants [`SAMPLER_OF_TEXTURE_ID`] + k):
+            /// scene data like the array sizes, set by `GpuRenderer` for every pipeline.
+            pub texture_samplers: TextureSamplers,
+        }
+
+        /// Each constant of the table: (`constant_id`, GLSL name, what a 0 or false leaves
+        /// out; "" for nothing).
+        pub const SPEC_CONSTANTS: &[(u32, &str, &str)] = &[$(($id, stringify!($glsl), $left_out)),*];
+
+        impl Specialization {
+            /// The table's constants as (`constant_id`, value), in the table's order.
+            fn table_values(&self) -> Vec<(u32, u32)> {
+                vec![$(($id, u32::from(self.$field))),*]
+            }
+        }
+    };
 }
+crate::interface::spec_constants!(define_specialization);
 
 /// Texture sites of `texture_lookup` (shaders/lib/textures.glsl, which has the same
 /// number): one `case` per texture index, each with constant descriptor indices, because
@@ -79,10 +45,7 @@ pub struct Specialization {
 /// pipeline from: `render::gpu::TRACE_MODULES`.)
 pub const TEXTURE_SITES: usize = 128;
 
-/// The `constant_id` of `SAMPLER_OF_TEXTURE_0`, the sampler of texture 0; texture k's
-/// is this + k, up to [`TEXTURE_SITES`]. A range of its own, clear of the feature
-/// constants (0..=36) so that those can grow.
-pub const SAMPLER_OF_TEXTURE_ID: u32 = 64;
+pub use crate::interface::SAMPLER_OF_TEXTURE_ID;
 
 /// Per texture site, the index of the sampler its texture is read with (0 beyond the
 /// scene's textures). A fixed array so that [`Specialization`] stays `Copy` and can key
@@ -201,103 +164,36 @@ impl Specialization {
         f
     }
 
-    /// The constants as (`constant_id`, value) pairs, with the workgroup size as ids 1
-    /// and 2 and each texture site's sampler from [`SAMPLER_OF_TEXTURE_ID`] on. Every
-    /// site gets a value, used or not, so the list has one length for all scenes.
+    /// The constants as (`constant_id`, value) pairs: the table's, the workgroup size
+    /// (ids [`WORKGROUP_SIZE_IDS`]) and each texture site's sampler from
+    /// [`SAMPLER_OF_TEXTURE_ID`] on. Every site gets a value, used or not, so the list
+    /// has one length for all scenes.
     pub fn constants(&self, group: [u32; 2]) -> Vec<(u32, u32)> {
-        let b = |x: bool| x as u32;
-        let features = [
-            self.stack_size,
-            group[0],
-            group[1],
-            b(self.triangles),
-            b(self.spheres),
-            b(self.planes),
-            b(self.vertex_normals),
-            b(self.lambert),
-            b(self.blinn_phong),
-            b(self.emission),
-            b(self.metal),
-            b(self.coat),
-            b(self.glass),
-            b(self.point_lights),
-            b(self.directional_lights),
-            b(self.jitter),
-            b(self.uniform_nodes),
-            b(self.uniform_prims),
-            b(self.orthographic),
-            b(self.spot_lights),
-            b(self.light_range),
-            b(self.instances),
-            b(self.volume),
-            b(self.phong),
-            b(self.cook_torrance),
-            b(self.ggx),
-            b(self.fresnel_schlick),
-            b(self.fresnel_dielectric),
-            b(self.fresnel_conductor),
-            b(self.area_lights),
-            self.textures,
-            self.samplers,
-            b(self.material_maps),
-            b(self.normal_maps),
-            b(self.alpha_mask),
-            b(self.vertex_colors),
-            b(self.back_face_culling),
-            b(self.aovs),
-        ];
+        let mut c = self.table_values();
+        c.extend(WORKGROUP_SIZE_IDS.into_iter().zip(group));
+        c.sort_by_key(|&(id, _)| id);
         let samplers = self.texture_samplers.of.iter().enumerate();
-        (0u32..)
-            .zip(features)
-            .chain(samplers.map(|(k, &s)| (SAMPLER_OF_TEXTURE_ID + k as u32, s)))
-            .collect()
+        c.extend(samplers.map(|(k, &s)| (SAMPLER_OF_TEXTURE_ID + k as u32, s)));
+        c
     }
 
-    /// Code paths compiled out, in words.
+    /// The value of the table's constant named `glsl_name` (`TEXTURE_COUNT`, …).
+    pub fn value(&self, glsl_name: &str) -> Option<u32> {
+        SPEC_CONSTANTS
+            .iter()
+            .zip(self.table_values())
+            .find(|(c, _)| c.1 == glsl_name)
+            .map(|(_, (_, value))| value)
+    }
+
+    /// Code paths compiled out, in words: the table's entries whose constant is 0 or
+    /// false.
     pub fn left_out(&self) -> Vec<String> {
-        let mut out = Vec::new();
-        let mut skip = |on: bool, what: &str| {
-            if !on {
-                out.push(what.to_string())
-            }
-        };
-        skip(self.triangles, "triangle intersection");
-        skip(self.instances, "instance (bottom-level BVH) traversal");
-        skip(self.spheres, "sphere intersection");
-        skip(self.planes, "plane tests");
-        skip(
-            self.vertex_normals,
-            "vertex-normal interpolation (and its buffer)",
-        );
-        skip(self.lambert, "Lambert term");
-        skip(self.blinn_phong, "Blinn-Phong lobe");
-        skip(self.phong, "Phong lobe");
-        skip(self.cook_torrance, "Cook-Torrance lobe");
-        skip(self.ggx, "GGX lobe");
-        skip(self.fresnel_schlick, "Schlick Fresnel");
-        skip(self.fresnel_dielectric, "dielectric Fresnel of lobes");
-        skip(self.fresnel_conductor, "conductor Fresnel");
-        skip(self.area_lights, "area-light sampling");
-        skip(self.emission, "emission");
-        skip(self.metal, "metal reflection rays");
-        skip(self.coat, "coat Fresnel reflection");
-        skip(self.glass, "glass refraction");
-        skip(self.volume, "glass absorption");
-        skip(self.stack_size > 0, "path stack");
-        skip(self.point_lights, "point/spot-light loop");
-        skip(self.spot_lights, "spot cones");
-        skip(self.light_range, "light range windows");
-        skip(self.directional_lights, "directional-light loop");
-        skip(self.jitter, "sample jitter (1 spp: pixel centres)");
-        skip(
-            self.material_maps,
-            "material maps (textures, vertex colours)",
-        );
-        skip(self.normal_maps, "normal mapping");
-        skip(self.alpha_mask, "alpha cut-out tests");
-        skip(self.vertex_colors, "vertex colours");
-        skip(self.back_face_culling, "back-face culling");
-        skip(self.aovs, "auxiliary outputs (AOVs)");
-        out
+        SPEC_CONSTANTS
+            .iter()
+            .zip(self.table_values())
+            .filter(|&(&(_, _, what), (_, value))| value == 0 && !what.is_empty())
+            .map(|(&(_, _, what), _)| what.to_string())
+            .collect()
     }
 }

@@ -1,5 +1,7 @@
 //! Shared test helpers: a validated Vulkan context, and image-failure artefacts.
 #![allow(dead_code)]
+pub mod spirv;
+
 use std::path::PathBuf;
 use std::sync::Arc;
 

@@ -10,7 +10,7 @@ use super::float::{R, ROBUST_EXIT, V3};
 const fn gamma(n: R) -> R {
     n * (R::EPSILON / 2.0) / (1.0 - n * (R::EPSILON / 2.0))
 }
-const GAMMA_2: R = gamma(2.0) * (1.0 + R::EPSILON);
+pub const GAMMA_2: R = gamma(2.0) * (1.0 + R::EPSILON);
 pub const GAMMA_3: R = gamma(3.0) * (1.0 + R::EPSILON);
 pub const GAMMA_5: R = gamma(5.0) * (1.0 + R::EPSILON);
 pub const GAMMA_7: R = gamma(7.0) * (1.0 + R::EPSILON);

@@ -1,0 +1,478 @@
+// The shader interface, written once: the integer and float constants the host and the
+// shaders share, the specialization constants, and the descriptor bindings of every
+// kernel. Nothing but data (and the macros that carry it) lives here, because build.rs
+// `include!`s this file too: it generates `shaders/lib/interface.glsl` from these tables
+// (see `src/interface.rs` for the host's side and `tests/interface.rs` for the check of
+// every compiled kernel against them). Adding a feature constant or a buffer touches one
+// list below.
+//
+// (No inner `//!` docs here: an `include!`d file cannot carry them.)
+
+/// Defines each constant as a Rust `pub const` and lists them all, by name, for the
+/// GLSL generator. `u32` ones become `const uint`, `f32` ones `const float` (written so
+/// that they read back to the same bits).
+macro_rules! shared_constants {
+    (
+        u32 { $($(#[doc = $udoc:literal])* $uname:ident = $uvalue:expr;)* }
+        f32 { $($(#[doc = $fdoc:literal])* $fname:ident = $fvalue:expr;)* }
+    ) => {
+        $($(#[doc = $udoc])* pub const $uname: u32 = $uvalue;)*
+        $($(#[doc = $fdoc])* pub const $fname: f32 = $fvalue;)*
+        /// Every shared `u32` constant, by its name in both languages.
+        pub const UINT_CONSTANTS: &[(&str, u32)] = &[$((stringify!($uname), $uname)),*];
+        /// Every shared `f32` constant, by its name in both languages.
+        pub const FLOAT_CONSTANTS: &[(&str, f32)] = &[$((stringify!($fname), $fname)),*];
+    };
+}
+
+shared_constants! {
+    u32 {
+        /// Primitive kinds stored in `Prim::kind`.
+        PRIM_TRIANGLE = 0;
+        PRIM_SPHERE = 1;
+        /// A top-level BVH leaf entry standing for an instance: `material` holds the
+        /// instance index into the instance buffer.
+        PRIM_INSTANCE = 2;
+
+        /// Material kinds stored in `Material::kind`.
+        /// Diffuse + the material's specular lobe for direct light; no reflection ray.
+        MAT_DIFFUSE = 0;
+        /// Mirror: reflection weighted by `reflectance · base_color`; its lobe adds the
+        /// highlights of point and directional lights. With a Fresnel mode the reflection is
+        /// weighted by `reflectance · F(cos θ)` instead and `base_color` is a diffuse part
+        /// under it (glTF's smooth metallic-roughness: `baseColor·(1 − metallic)`).
+        MAT_METAL = 1;
+        /// Diffuse base under a clear dielectric coat: reflection weighted by Fresnel(ior).
+        MAT_COAT = 2;
+        /// Glass: Fresnel splits reflection and refraction (tinted by `base_color`).
+        MAT_GLASS = 3;
+
+        /// Reflectance models for direct light, stored in `Material::model`. Every model is
+        /// `f_r = k_d/π · (1 − F) + lobe`, the lobe weighted by `F` (see `Material::fresnel`;
+        /// without a Fresnel mode `F = k_s` and the diffuse term is not reduced). The formulas
+        /// are in `shaders/lib/brdf.glsl` and, in f64 with their checks, in `src/brdf.rs`.
+        /// Blinn-Phong `k_s⟨n,h⟩ᵐ` (the course's unnormalised form; the foundation's default).
+        MODEL_BLINN_PHONG = 0;
+        /// Phong `k_s⟨v,r_l⟩ⁿ/⟨n,l⟩` (the course's asymmetric form).
+        MODEL_PHONG = 1;
+        /// Cook–Torrance: Beckmann `D` (RMS slope `m = roughness`), V-cavity `G`, `/(4⟨n,l⟩⟨n,v⟩)`.
+        MODEL_COOK_TORRANCE = 2;
+        /// GGX / Trowbridge–Reitz `D` (`α = roughness`) with height-correlated Smith visibility.
+        MODEL_GGX = 3;
+
+        /// Fresnel modes stored in `Material::fresnel`.
+        /// No Fresnel: the lobe is weighted by `specular` as given.
+        FRESNEL_NONE = 0;
+        /// Schlick's approximation with `F₀ = specular`.
+        FRESNEL_SCHLICK = 1;
+        /// Exact unpolarised dielectric Fresnel of `ior` (times `specular` as a tint).
+        FRESNEL_DIELECTRIC = 2;
+        /// Exact conductor Fresnel of the complex IOR `conductor_n + i·conductor_k` per RGB
+        /// channel (times `specular` as a tint).
+        FRESNEL_CONDUCTOR = 3;
+
+        /// How a `MaterialMaps` record turns its inputs into the `Material` fields.
+        /// glTF metallic-roughness: base, metallic and roughness build the Appendix-B
+        /// material (`scene::gltf::material::metallic_roughness`, mirrored in the shader).
+        MAPS_METALLIC_ROUGHNESS = 0;
+        /// KHR_materials_unlit: the base colour is the emission.
+        MAPS_UNLIT = 1;
+        /// Glass (KHR_materials_transmission): the base colour tints the refraction.
+        MAPS_GLASS = 2;
+
+        /// Light kinds stored in `Light::kind`.
+        LIGHT_POINT = 0;
+        LIGHT_DIRECTIONAL = 1;
+        LIGHT_SPOT = 2;
+
+        /// Area-light shapes stored in `AreaLight::kind` (`kind & AREA_SHAPE`).
+        AREA_SPHERE = 0;
+        AREA_QUAD = 1;
+        AREA_TRIANGLE = 2;
+        AREA_SHAPE = 3;
+        /// Flag in `AreaLight::kind` of a quad or triangle whose material is single-sided:
+        /// only its front face (the side `e1 × e2` points to, glTF's counter-clockwise side)
+        /// emits, as only its front is there for rays. Without it both faces emit. Spheres
+        /// emit outwards: a point inside one is not lit by it.
+        AREA_ONE_SIDED = 4;
+
+        /// `QueryRay::flags`: stop at the first hit (a shadow ray).
+        QUERY_ANY_HIT = 1;
+        /// `QueryRay::flags`: also report the renderer's spawn point at the hit (the surface
+        /// point moved past its error bound along the geometric normal facing the ray).
+        QUERY_SPAWN = 2;
+
+        /// vec4 rows of the uniform views of the nodes and primitives (bindings 8, 9):
+        /// 64 KiB, the smallest maxUniformBufferRange Vulkan allows.
+        UBO_VEC4S = 4096;
+    }
+    f32 {
+        /// γₙ = nε/(1 − nε) for ε = 2⁻²⁴, times (1 + 2ε) to round up: the classic bound
+        /// on n roundings, used by the intersection tests' error bounds
+        /// (shaders/lib/intersect.glsl). The CPU reference derives its own from its float
+        /// type (src/render/cpu/intersect.rs); in f32 they are these.
+        GAMMA_2 = 1.1920932e-7;
+        GAMMA_3 = 1.7881399e-7;
+        GAMMA_5 = 2.9802334e-7;
+        GAMMA_7 = 4.1723274e-7;
+        /// 1 + 2γ₃ rounded up: 1 + 6ε/(1 − 3ε) = 1.00000036 (the next float above it),
+        /// the slab test's margin on its exit distance (Ize 2013).
+        ROBUST_EXIT = 1.0000004;
+    }
+}
+
+/// The `constant_id` of `SAMPLER_OF_TEXTURE_0`, the sampler of texture 0; texture k's
+/// is this + k, up to `TEXTURE_SITES`. A range of its own, clear of the feature
+/// constants below so that those can grow.
+pub const SAMPLER_OF_TEXTURE_ID: u32 = 64;
+
+/// The `constant_id`s of the workgroup size (x, y) every kernel declares with
+/// `local_size_x_id` / `local_size_y_id`.
+pub const WORKGROUP_SIZE_IDS: [u32; 2] = [1, 2];
+
+/// The specialization constants, one row each:
+/// `id field: type = default, GLSL_NAME, "what 0 or false leaves out"` ("" when a 0 leaves
+/// nothing out). `field` is the field of `render::specialize::Specialization`; the
+/// default is the GLSL one (the "full" pipeline, correct for any scene). Calls
+/// `$then!` with the rows, so each user turns them into what it needs: build.rs into
+/// GLSL declarations, `render::specialize` into the `Specialization` struct, its
+/// `constants` and its `left_out`.
+macro_rules! spec_constants {
+    ($then:ident) => {
+        $then! {
+            /// Path-stack entries: pending glass refractions. Only glass splits a path, so
+            /// without glass no entry is ever pushed and the stack is compiled out.
+            0 stack_size: u32 = 5, STACK_SIZE, "path stack";
+            3 triangles: bool = true, HAS_TRIANGLES, "triangle intersection";
+            4 spheres: bool = true, HAS_SPHERES, "sphere intersection";
+            5 planes: bool = true, HAS_PLANES, "plane tests";
+            6 vertex_normals: bool = true, HAS_VERTEX_NORMALS, "vertex-normal interpolation (and its buffer)";
+            7 lambert: bool = true, HAS_LAMBERT, "Lambert term";
+            8 blinn_phong: bool = true, HAS_BLINN_PHONG, "Blinn-Phong lobe";
+            9 emission: bool = true, HAS_EMISSION, "emission";
+            10 metal: bool = true, HAS_METAL, "metal reflection rays";
+            11 coat: bool = true, HAS_COAT, "coat Fresnel reflection";
+            12 glass: bool = true, HAS_GLASS, "glass refraction";
+            /// Point or spot lights.
+            13 point_lights: bool = true, HAS_POINT_LIGHTS, "point/spot-light loop";
+            14 directional_lights: bool = true, HAS_DIRECTIONAL_LIGHTS, "directional-light loop";
+            /// Jittered sample positions (spp > 1); one sample goes through the pixel centre.
+            15 jitter: bool = true, JITTER, "sample jitter (1 spp: pixel centres)";
+            /// Fetch BVH nodes / primitives through uniform-buffer views (bindings 8, 9)
+            /// instead of storage buffers: a device property (see
+            /// `render::gpu::uniform_fetch`), not a scene feature.
+            16 uniform_nodes: bool = false, UBO_NODES, "";
+            17 uniform_prims: bool = false, UBO_PRIMS, "";
+            /// Orthographic camera (parallel rays) rather than a pinhole: the camera model
+            /// is chosen at compile time; `GpuRenderer` sets it from the scene for the full
+            /// pipeline too.
+            18 orthographic: bool = false, ORTHOGRAPHIC, "";
+            /// Spot-cone falloff of positional lights.
+            19 spot_lights: bool = true, HAS_SPOT_LIGHTS, "spot cones";
+            /// Range windows of positional lights.
+            20 light_range: bool = true, HAS_LIGHT_RANGE, "light range windows";
+            /// Instanced meshes: the bottom-level traversal of a two-level BVH.
+            21 instances: bool = true, HAS_INSTANCES, "instance (bottom-level BVH) traversal";
+            /// Beer–Lambert absorption inside (coloured) glass.
+            22 volume: bool = true, HAS_VOLUME, "glass absorption";
+            /// The lobes of the direct-light models beyond Blinn-Phong (lib/brdf.glsl).
+            23 phong: bool = true, HAS_PHONG, "Phong lobe";
+            24 cook_torrance: bool = true, HAS_COOK_TORRANCE, "Cook-Torrance lobe";
+            25 ggx: bool = true, HAS_GGX, "GGX lobe";
+            /// The Fresnel modes of the lobe.
+            26 fresnel_schlick: bool = true, HAS_FRESNEL_SCHLICK, "Schlick Fresnel";
+            27 fresnel_dielectric: bool = true, HAS_FRESNEL_DIELECTRIC, "dielectric Fresnel of lobes";
+            28 fresnel_conductor: bool = true, HAS_FRESNEL_CONDUCTOR, "conductor Fresnel";
+            /// Lights with area (lib/area_lights.glsl).
+            29 area_lights: bool = true, HAS_AREA_LIGHTS, "area-light sampling";
+            /// Array sizes of set 1: the scene's textures and samplers. Sizes, not
+            /// switches, so `GpuRenderer` sets them from the scene for the full pipeline
+            /// too.
+            30 textures: u32 = 0, TEXTURE_COUNT, "";
+            31 samplers: u32 = 0, SAMPLER_COUNT, "";
+            /// Per-hit material evaluation (lib/maps.glsl).
+            32 material_maps: bool = true, HAS_MATERIAL_MAPS, "material maps (textures, vertex colours)";
+            33 normal_maps: bool = true, HAS_NORMAL_MAPS, "normal mapping";
+            /// Alpha cut-outs tested in traversal.
+            34 alpha_mask: bool = true, HAS_ALPHA_MASK, "alpha cut-out tests";
+            35 vertex_colors: bool = true, HAS_VERTEX_COLORS, "vertex colours";
+            /// Back-face culling of single-sided materials in traversal (glTF doubleSided
+            /// false).
+            36 back_face_culling: bool = true, HAS_BACK_FACE_CULLING, "back-face culling";
+            /// Auxiliary outputs (lib/aov.glsl; `render::aov`): the pixel-centre camera
+            /// ray's first hit written to binding 12. A choice of the render, not of the
+            /// scene, so off unless a render asks for AOVs.
+            37 aovs: bool = false, AOVS, "auxiliary outputs (AOVs)";
+        }
+    };
+}
+pub(crate) use spec_constants;
+
+/// The compute kernels that share this interface (`shaders/<name>.comp`). Each defines
+/// `KERNEL_<NAME>` before it includes `lib/interface.glsl`, which declares the bindings
+/// of that kernel; other modules (the test probes) get the constants and none of the
+/// bindings.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Shader {
+    /// The renderer (`trace.comp`, in several builds: see build.rs).
+    Trace,
+    /// The ray-set kernel of the stability report.
+    Rays,
+    /// Texture lookups, for the sampler tests.
+    Texels,
+}
+
+impl Shader {
+    pub const ALL: [Shader; 3] = [Shader::Trace, Shader::Rays, Shader::Texels];
+
+    /// The name of its `.comp` file, without the extension.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Shader::Trace => "trace",
+            Shader::Rays => "rays",
+            Shader::Texels => "texels",
+        }
+    }
+
+    /// The macro it defines to select its bindings.
+    pub const fn macro_name(self) -> &'static str {
+        match self {
+            Shader::Trace => "KERNEL_TRACE",
+            Shader::Rays => "KERNEL_RAYS",
+            Shader::Texels => "KERNEL_TEXELS",
+        }
+    }
+}
+
+/// Read or written by the shader (a GLSL memory qualifier of a storage buffer).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Access {
+    ReadOnly,
+    WriteOnly,
+    ReadWrite,
+}
+
+/// What a binding is, as GLSL declares it and Vulkan types it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Descriptor {
+    /// A std430 storage buffer with these members (GLSL).
+    Storage {
+        access: Access,
+        members: &'static str,
+    },
+    /// A std140 uniform buffer with these members (GLSL).
+    Uniform { members: &'static str },
+    /// An array of sampled images (`texture2D`), one per the named specialization
+    /// constant, at least one (Vulkan has no empty descriptor arrays).
+    SampledImages { count: &'static str },
+    /// An array of samplers, sized like [`Descriptor::SampledImages`].
+    Samplers { count: &'static str },
+}
+
+/// The scene's buffers, uploaded once per scene by `render::gpu`. A buffer the
+/// specialised shader never reads is left out and its binding gets a placeholder.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum ScenePart {
+    Nodes,
+    Prims,
+    Normals,
+    Planes,
+    Materials,
+    Lights,
+    Instances,
+    AreaLights,
+    TexCoords,
+    VertexColors,
+    Tangents,
+    MaterialMaps,
+    TextureInfo,
+}
+
+/// What the host binds to a binding.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fill {
+    /// A scene buffer, read as a storage buffer.
+    Scene(ScenePart),
+    /// A scene buffer read through a 64 KiB uniform view (or a placeholder of that size).
+    UniformView(ScenePart),
+    /// The running sums of the current tile's pixels (a query kernel gets an unused
+    /// buffer: it declares the binding but never touches it).
+    TileOutput,
+    /// The ray counters, one slot for every tile.
+    RayCounters,
+    /// The current tile's auxiliary outputs, or a placeholder in a frame without them.
+    TileAovs,
+    /// A query kernel's input: one chunk of rays or texture lookups.
+    Queries,
+    /// A query kernel's output: one result per query.
+    QueryResults,
+    /// The scene's textures (or one 1×1 placeholder).
+    Textures,
+    /// The scene's samplers (or one default sampler).
+    Samplers,
+}
+
+/// One descriptor binding.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BindingDef {
+    pub set: u32,
+    pub binding: u32,
+    /// The GLSL name: a block's name (`Nodes`), or an array's (`images`). SPIR-V keeps
+    /// it as the `OpName` of the block type or of the variable.
+    pub name: &'static str,
+    pub descriptor: Descriptor,
+    pub fill: Fill,
+    /// The kernels that declare it.
+    pub kernels: &'static [Shader],
+    /// A note for the GLSL declaration (the layout of its rows).
+    pub note: &'static str,
+}
+
+const ALL: &[Shader] = &Shader::ALL;
+
+/// A read-only storage buffer of vec4 rows of the scene, read by every kernel.
+const fn scene(
+    binding: u32,
+    name: &'static str,
+    members: &'static str,
+    part: ScenePart,
+    note: &'static str,
+) -> BindingDef {
+    BindingDef {
+        set: 0,
+        binding,
+        name,
+        descriptor: Descriptor::Storage {
+            access: Access::ReadOnly,
+            members,
+        },
+        fill: Fill::Scene(part),
+        kernels: ALL,
+        note,
+    }
+}
+
+/// [`scene`] in set 1: what textured materials read.
+const fn detail(
+    binding: u32,
+    name: &'static str,
+    members: &'static str,
+    part: ScenePart,
+    note: &'static str,
+) -> BindingDef {
+    BindingDef {
+        set: 1,
+        ..scene(binding, name, members, part, note)
+    }
+}
+
+const fn storage(
+    binding: u32,
+    name: &'static str,
+    access: Access,
+    members: &'static str,
+    fill: Fill,
+    kernels: &'static [Shader],
+    note: &'static str,
+) -> BindingDef {
+    BindingDef {
+        set: 0,
+        binding,
+        name,
+        descriptor: Descriptor::Storage { access, members },
+        fill,
+        kernels,
+        note,
+    }
+}
+
+/// Every binding of every kernel. Set 0 holds the scene, the frame's buffers and each
+/// kernel's own (12 and 13); set 1 what textured materials read. Within a kernel, each
+/// set's bindings are numbered 0, 1, 2, … without gaps (tests/interface.rs checks it).
+///
+/// The scene buffers are arrays of vec4, unpacked into the structs of
+/// `shaders/lib/types.glsl` by the `load_*` functions of `shaders/lib/buffers.glsl`
+/// (which says why).
+pub const BINDINGS: &[BindingDef] = &[
+    scene(0, "Nodes", "vec4 node_data[]", ScenePart::Nodes, "2 per node"),
+    scene(1, "Prims", "vec4 prim_data[]", ScenePart::Prims, "3 per prim"),
+    scene(2, "Normals", "vec4 normal_data[]", ScenePart::Normals, "3 per prim"),
+    scene(3, "Planes", "vec4 plane_data[]", ScenePart::Planes, "2 per plane"),
+    scene(4, "Materials", "vec4 material_data[]", ScenePart::Materials, "8 per material"),
+    scene(5, "Lights", "vec4 light_data[]", ScenePart::Lights, "4 per light"),
+    storage(
+        6,
+        "Output",
+        Access::ReadWrite,
+        "vec4 out_pixels[]",
+        Fill::TileOutput,
+        ALL,
+        "one linear-RGB texel per pixel of the tile (alpha unused): the running sum of the samples so far",
+    ),
+    storage(7, "Counters", Access::ReadWrite, "RayCounters counters[]", Fill::RayCounters, ALL, "one slot"),
+    BindingDef {
+        set: 0,
+        binding: 8,
+        name: "NodesU",
+        descriptor: Descriptor::Uniform { members: "vec4 node_u[UBO_VEC4S]" },
+        fill: Fill::UniformView(ScenePart::Nodes),
+        kernels: ALL,
+        note: "binding 0 through a uniform view, where UBO_NODES",
+    },
+    BindingDef {
+        set: 0,
+        binding: 9,
+        name: "PrimsU",
+        descriptor: Descriptor::Uniform { members: "vec4 prim_u[UBO_VEC4S]" },
+        fill: Fill::UniformView(ScenePart::Prims),
+        kernels: ALL,
+        note: "binding 1 through a uniform view, where UBO_PRIMS",
+    },
+    scene(10, "Instances", "vec4 instance_data[]", ScenePart::Instances, "7 per instance"),
+    scene(11, "AreaLights", "vec4 area_light_data[]", ScenePart::AreaLights, "4 per light"),
+    storage(
+        12,
+        "Aovs",
+        Access::WriteOnly,
+        "uvec4 aov_data[]",
+        Fill::TileAovs,
+        &[Shader::Trace],
+        "one AovTexel per pixel of the tile, as 4 rows of words (lib/aov.glsl)",
+    ),
+    storage(12, "Rays", Access::ReadOnly, "QueryRay query_rays[]", Fill::Queries, &[Shader::Rays], ""),
+    storage(13, "Hits", Access::WriteOnly, "QueryHit query_hits[]", Fill::QueryResults, &[Shader::Rays], ""),
+    storage(12, "Queries", Access::ReadOnly, "TextureQuery queries[]", Fill::Queries, &[Shader::Texels], ""),
+    storage(13, "Results", Access::WriteOnly, "vec4 results[]", Fill::QueryResults, &[Shader::Texels], ""),
+    detail(0, "TexCoords", "vec4 texcoord_data[]", ScenePart::TexCoords, "3 per prim: uv0.xy, uv1.xy"),
+    detail(1, "VertexColors", "vec4 color_data[]", ScenePart::VertexColors, "3 per prim"),
+    detail(2, "Tangents", "vec4 tangent_data[]", ScenePart::Tangents, "3 per prim"),
+    detail(3, "Maps", "vec4 maps_data[]", ScenePart::MaterialMaps, "16 per record"),
+    detail(
+        4,
+        "TextureInfo",
+        "float texture_size_lod[]",
+        ScenePart::TextureInfo,
+        "per texture: 0.5 * log2(width * height), its size's part of the level of detail",
+    ),
+    // Images and samplers apart (not combined image samplers): a device allows far
+    // fewer samplers per stage than sampled images (lavapipe: 32 and 128), and glTF
+    // files share a handful of samplers between many images.
+    BindingDef {
+        set: 1,
+        binding: 5,
+        name: "images",
+        descriptor: Descriptor::SampledImages { count: "TEXTURE_COUNT" },
+        fill: Fill::Textures,
+        kernels: ALL,
+        note: "",
+    },
+    BindingDef {
+        set: 1,
+        binding: 6,
+        name: "samplers",
+        descriptor: Descriptor::Samplers { count: "SAMPLER_COUNT" },
+        fill: Fill::Samplers,
+        kernels: ALL,
+        note: "",
+    },
+];
