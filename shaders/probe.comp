@@ -14,8 +14,9 @@
 
 layout(local_size_x_id = 1, local_size_y_id = 2, local_size_z = 1) in;
 
-#include "lib/features.glsl"
-#include "lib/types.glsl"
+// No KERNEL_* macro: the constants, structs and push constants, none of the
+// renderer's bindings (this kernel brings its own three).
+#include "lib/interface.glsl"
 
 // One case: the function (head.x), up to three integer arguments (head.yzw), seven rows
 // of float arguments (integers among them go by their bits) and a material. 256 bytes;
