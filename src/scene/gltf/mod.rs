@@ -713,173 +713,192 @@ impl<'a> Loader<'a> {
     fn read_mesh(&mut self, mesh: &gltf::Mesh<'a>) -> Result<Vec<Mesh>> {
         let mut out = Vec::new();
         for prim in mesh.primitives() {
-            use gltf::mesh::Mode;
-            let mode = prim.mode();
-            if !matches!(
-                mode,
-                Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
-            ) {
-                self.warnings.add(format!(
-                    "{mode:?} primitives are skipped (only triangles render)"
-                ));
-                continue;
-            }
-            let what = || format!("mesh {} primitive {}", mesh.index(), prim.index());
-            let pos_acc = prim
-                .get(&gltf::Semantic::Positions)
-                .ok_or_else(|| anyhow!("{} has no POSITION attribute", what()))?;
-            let pos = self.floats(&pos_acc).with_context(what)?;
-            if pos.len() != pos_acc.count() * 3 {
-                bail!("{}: POSITION is not a VEC3 accessor", what());
-            }
-            let positions: Vec<Vec3> = pos.chunks_exact(3).map(Vec3::from_slice).collect();
-            if let Some((largest, extent)) = placement::far_from_its_extent(&positions) {
-                self.warnings.add(format!(
-                    "{}: its vertex coordinates reach {largest:.3e} for an extent of {extent:.3e}; \
-                     stored as f32 in the file they resolve the mesh only to {:.1e} (place a mesh \
-                     far away with its node's transform instead: that is read in f64)",
-                    what(),
-                    largest * f32::EPSILON
-                ));
-            }
-            let normals = match prim.get(&gltf::Semantic::Normals) {
-                Some(acc) => {
-                    let n = self.floats(&acc).with_context(what)?;
-                    if n.len() != positions.len() * 3 {
-                        bail!(
-                            "{}: NORMAL has {} values for {} vertices",
-                            what(),
-                            n.len() / 3,
-                            positions.len()
-                        );
-                    }
-                    Some(
-                        n.chunks_exact(3)
-                            .map(|v| Vec3::from_slice(v).normalize_or_zero())
-                            .collect(),
-                    )
-                }
-                None => None,
-            };
-            let n = positions.len();
-            let read_vecs =
-                |sem: gltf::Semantic, dims: &[usize]| -> Result<Option<Vec<glam::Vec4>>> {
-                    let Some(acc) = prim.get(&sem) else {
-                        return Ok(None);
-                    };
-                    let v = self.floats(&acc).with_context(what)?;
-                    let d = dims
-                        .iter()
-                        .copied()
-                        .find(|&d| v.len() == n * d)
-                        .ok_or_else(|| {
-                            anyhow!(
-                                "{}: {sem:?} has {} values for {n} vertices",
-                                what(),
-                                v.len()
-                            )
-                        })?;
-                    Ok(Some(
-                        v.chunks_exact(d)
-                            .map(|c| {
-                                glam::Vec4::new(
-                                    c[0],
-                                    c[1],
-                                    *c.get(2).unwrap_or(&0.0),
-                                    *c.get(3).unwrap_or(&1.0),
-                                )
-                            })
-                            .collect(),
-                    ))
-                };
-            let uv = [0, 1].map(|k| read_vecs(gltf::Semantic::TexCoords(k), &[2]));
-            let [uv0, uv1] = uv;
-            let uv = [uv0?, uv1?].map(|o| {
-                o.map(|v| {
-                    v.iter()
-                        .map(|p| p.truncate().truncate())
-                        .collect::<Vec<_>>()
-                })
-            });
-            // COLOR_0: RGB or RGBA, linear (glTF), multiplying the base colour.
-            let colors = read_vecs(gltf::Semantic::Colors(0), &[3, 4])?;
-            let mut tangents = read_vecs(gltf::Semantic::Tangents, &[4])?;
-            for (sem, _) in prim.attributes() {
-                use gltf::Semantic::*;
-                match sem {
-                    Positions | Normals | Tangents => {}
-                    Colors(0) | TexCoords(0) | TexCoords(1) => {}
-                    Colors(k) => self.warnings.add(format!(
-                        "vertex colours COLOR_{k} are ignored (COLOR_0 is used)"
-                    )),
-                    TexCoords(_) => {}
-                    Joints(_) | Weights(_) => self.warnings.add("skinning attributes are ignored"),
-                }
-            }
-            if prim.morph_targets().next().is_some() {
-                self.warnings.add("morph targets are ignored");
-            }
-            let raw: Vec<u32> = match prim.indices() {
-                Some(acc) => self.indices(&acc).with_context(what)?,
-                None => (0..positions.len() as u32).collect(),
-            };
-            // (Mesh::transformed_by restores the counter-clockwise winding under a
-            // negative determinant, glTF's rule; instances keep outward normals by M⁻ᵀ.)
-            let tris = triangulate(mode, &raw);
-            let material = self.material(prim.material());
-            let maps = self.scene.materials[material as usize].maps;
-            let normal_map = maps.checked_sub(1).and_then(|i| {
-                let slot = self.scene.material_maps[i as usize].normal;
-                (slot.texture != 0).then_some(slot.texcoord)
-            });
-            // A texture reading a UV set the primitive lacks would sample one texel.
-            if let Some(rec) = maps.checked_sub(1) {
-                let mm = &self.scene.material_maps[rec as usize];
-                let slots = [
-                    ("baseColorTexture", mm.base_color),
-                    ("metallicRoughnessTexture", mm.metallic_roughness),
-                    ("normalTexture", mm.normal),
-                    ("emissiveTexture", mm.emissive),
-                ];
-                for (name, slot) in slots {
-                    if slot.texture != 0 && uv[slot.texcoord as usize].is_none() {
-                        self.warnings.add(format!(
-                            "{}: its {name} reads TEXCOORD_{}, which the primitive lacks: it is sampled at (0, 0)",
-                            what(),
-                            slot.texcoord
-                        ));
-                    }
-                }
-            }
-            let mut mesh = Mesh {
-                positions,
-                normals,
-                indices: tris,
-                material,
-                uv,
-                colors,
-                tangents: None,
-            };
-            // Checked here, not only with the scene: tangent generation below indexes the
-            // vertices and must not see non-finite positions.
-            mesh.check().map_err(|e| anyhow!("{}: {e}", what()))?;
-            // Normal maps need tangents: the file's, or MikkTSpace's (what glTF asks
-            // implementations to generate when TANGENT is absent).
-            if let Some(set) = normal_map {
-                if tangents.is_none() {
-                    tangents = crate::scene::tangents::generate(&mesh, set as usize);
-                    if tangents.is_none() {
-                        self.warnings.add(format!(
-                            "{}: no TEXCOORD_{set} for its normal map: the map is ignored there",
-                            what()
-                        ));
-                    }
-                }
-                mesh.tangents = tangents;
-            }
-            out.push(mesh);
+            out.extend(self.read_primitive(mesh.index(), &prim)?);
         }
         Ok(out)
+    }
+
+    /// One primitive of mesh `mesh_index` as a [`Mesh`]: positions, normals, UV sets,
+    /// colours and tangents (generated for a normal map when the file has none), the
+    /// triangles of its mode, its material. `None`: not made of triangles (warned).
+    fn read_primitive(
+        &mut self,
+        mesh_index: usize,
+        prim: &gltf::Primitive<'a>,
+    ) -> Result<Option<Mesh>> {
+        use gltf::mesh::Mode;
+        let mode = prim.mode();
+        if !matches!(
+            mode,
+            Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+        ) {
+            self.warnings.add(format!(
+                "{mode:?} primitives are skipped (only triangles render)"
+            ));
+            return Ok(None);
+        }
+        let what = || format!("mesh {} primitive {}", mesh_index, prim.index());
+        let pos_acc = prim
+            .get(&gltf::Semantic::Positions)
+            .ok_or_else(|| anyhow!("{} has no POSITION attribute", what()))?;
+        let pos = self.floats(&pos_acc).with_context(what)?;
+        if pos.len() != pos_acc.count() * 3 {
+            bail!("{}: POSITION is not a VEC3 accessor", what());
+        }
+        let positions: Vec<Vec3> = pos.chunks_exact(3).map(Vec3::from_slice).collect();
+        if let Some((largest, extent)) = placement::far_from_its_extent(&positions) {
+            self.warnings.add(format!(
+                "{}: its vertex coordinates reach {largest:.3e} for an extent of {extent:.3e}; \
+                 stored as f32 in the file they resolve the mesh only to {:.1e} (place a mesh \
+                 far away with its node's transform instead: that is read in f64)",
+                what(),
+                largest * f32::EPSILON
+            ));
+        }
+        let normals = match prim.get(&gltf::Semantic::Normals) {
+            Some(acc) => {
+                let n = self.floats(&acc).with_context(what)?;
+                if n.len() != positions.len() * 3 {
+                    bail!(
+                        "{}: NORMAL has {} values for {} vertices",
+                        what(),
+                        n.len() / 3,
+                        positions.len()
+                    );
+                }
+                Some(
+                    n.chunks_exact(3)
+                        .map(|v| Vec3::from_slice(v).normalize_or_zero())
+                        .collect(),
+                )
+            }
+            None => None,
+        };
+        let n = positions.len();
+        let read_vecs = |sem: gltf::Semantic, dims: &[usize]| -> Result<Option<Vec<glam::Vec4>>> {
+            let Some(acc) = prim.get(&sem) else {
+                return Ok(None);
+            };
+            let v = self.floats(&acc).with_context(what)?;
+            let d = dims
+                .iter()
+                .copied()
+                .find(|&d| v.len() == n * d)
+                .ok_or_else(|| {
+                    anyhow!(
+                        "{}: {sem:?} has {} values for {n} vertices",
+                        what(),
+                        v.len()
+                    )
+                })?;
+            Ok(Some(
+                v.chunks_exact(d)
+                    .map(|c| {
+                        glam::Vec4::new(
+                            c[0],
+                            c[1],
+                            *c.get(2).unwrap_or(&0.0),
+                            *c.get(3).unwrap_or(&1.0),
+                        )
+                    })
+                    .collect(),
+            ))
+        };
+        let uv = [0, 1].map(|k| read_vecs(gltf::Semantic::TexCoords(k), &[2]));
+        let [uv0, uv1] = uv;
+        let uv = [uv0?, uv1?].map(|o| {
+            o.map(|v| {
+                v.iter()
+                    .map(|p| p.truncate().truncate())
+                    .collect::<Vec<_>>()
+            })
+        });
+        // COLOR_0: RGB or RGBA, linear (glTF), multiplying the base colour.
+        let colors = read_vecs(gltf::Semantic::Colors(0), &[3, 4])?;
+        let mut tangents = read_vecs(gltf::Semantic::Tangents, &[4])?;
+        self.warn_ignored_attributes(prim);
+        let raw: Vec<u32> = match prim.indices() {
+            Some(acc) => self.indices(&acc).with_context(what)?,
+            None => (0..positions.len() as u32).collect(),
+        };
+        // (Mesh::transformed_by restores the counter-clockwise winding under a
+        // negative determinant, glTF's rule; instances keep outward normals by M⁻ᵀ.)
+        let tris = triangulate(mode, &raw);
+        let material = self.material(prim.material());
+        let maps = self.scene.materials[material as usize].maps;
+        let normal_map = maps.checked_sub(1).and_then(|i| {
+            let slot = self.scene.material_maps[i as usize].normal;
+            (slot.texture != 0).then_some(slot.texcoord)
+        });
+        self.warn_missing_uv_sets(&what(), maps, &uv);
+        let mut mesh = Mesh {
+            positions,
+            normals,
+            indices: tris,
+            material,
+            uv,
+            colors,
+            tangents: None,
+        };
+        // Checked here, not only with the scene: tangent generation below indexes the
+        // vertices and must not see non-finite positions.
+        mesh.check().map_err(|e| anyhow!("{}: {e}", what()))?;
+        // Normal maps need tangents: the file's, or MikkTSpace's (what glTF asks
+        // implementations to generate when TANGENT is absent).
+        if let Some(set) = normal_map {
+            if tangents.is_none() {
+                tangents = crate::scene::tangents::generate(&mesh, set as usize);
+                if tangents.is_none() {
+                    self.warnings.add(format!(
+                        "{}: no TEXCOORD_{set} for its normal map: the map is ignored there",
+                        what()
+                    ));
+                }
+            }
+            mesh.tangents = tangents;
+        }
+        Ok(Some(mesh))
+    }
+
+    /// Warns about the attributes a primitive has that ashray does not read.
+    fn warn_ignored_attributes(&mut self, prim: &gltf::Primitive<'a>) {
+        for (sem, _) in prim.attributes() {
+            use gltf::Semantic::*;
+            match sem {
+                Positions | Normals | Tangents => {}
+                Colors(0) | TexCoords(0) | TexCoords(1) => {}
+                Colors(k) => self.warnings.add(format!(
+                    "vertex colours COLOR_{k} are ignored (COLOR_0 is used)"
+                )),
+                TexCoords(_) => {}
+                Joints(_) | Weights(_) => self.warnings.add("skinning attributes are ignored"),
+            }
+        }
+        if prim.morph_targets().next().is_some() {
+            self.warnings.add("morph targets are ignored");
+        }
+    }
+
+    /// A texture reading a UV set the primitive lacks would sample one texel: warned.
+    fn warn_missing_uv_sets(&mut self, what: &str, maps: u32, uv: &[Option<Vec<glam::Vec2>>; 2]) {
+        if let Some(rec) = maps.checked_sub(1) {
+            let mm = &self.scene.material_maps[rec as usize];
+            let slots = [
+                ("baseColorTexture", mm.base_color),
+                ("metallicRoughnessTexture", mm.metallic_roughness),
+                ("normalTexture", mm.normal),
+                ("emissiveTexture", mm.emissive),
+            ];
+            for (name, slot) in slots {
+                if slot.texture != 0 && uv[slot.texcoord as usize].is_none() {
+                    self.warnings.add(format!(
+                        "{}: its {name} reads TEXCOORD_{}, which the primitive lacks: it is sampled at (0, 0)",
+                        what,
+                        slot.texcoord
+                    ));
+                }
+            }
+        }
     }
 
     fn add_light(&mut self, light: &gltf::khr_lights_punctual::Light, world: Mat4) {
