@@ -280,6 +280,11 @@ fn check_writable(p: &Option<PathBuf>) -> Result<()> {
     Ok(())
 }
 
+/// The scaling runs: pixel counts relative to `--width`×`--height`, and the sizes of the
+/// random-triangle clouds.
+const PIXEL_FACTORS: [f64; 3] = [0.25, 1.0, 4.0];
+const SOUP_SIZES: [u32; 3] = [10_000, 100_000, 1_000_000];
+
 pub fn run(a: &BenchArgs) -> Result<()> {
     ensure!(
         a.runs > 0,
@@ -312,15 +317,13 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         }
         other => vec![other.map(str::to_string)],
     };
-    let soup_sizes = [10_000u32, 100_000, 1_000_000];
-    let pixel_factors = [0.25f64, 1.0, 4.0];
     let per_scene = 2 + usize::from(!a.no_cpu) + 2;
     let total = chosen.len()
         * (scenes.len() * per_scene
             + if a.no_scaling {
                 0
             } else {
-                soup_sizes.len() + pixel_factors.len()
+                SOUP_SIZES.len() + PIXEL_FACTORS.len()
             });
     let bar = indicatif::ProgressBar::new(total as u64).with_style(
         indicatif::ProgressStyle::with_template(
@@ -340,120 +343,13 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         let gpu = GpuRenderer::new(ctx.clone())?;
         let mut rows = Vec::new();
         for (name, scene) in &scenes {
-            bar.set_message(name.clone());
-            let flat = FlatScene::from_scene(scene)?;
-            let spec = gpu.specialization(&flat, &settings);
-            let (gpu_ms, upload_ms, gimg, gst) = time_gpu(&gpu, &flat, &settings, spec, a)?;
-            bar.inc(1);
-            let (full_ms, _, _, _) = time_gpu(
-                &gpu,
-                &flat,
-                &settings,
-                gpu.full_specialization(&flat, &settings),
-                a,
-            )?;
-            bar.inc(1);
-            let (cold, data) =
-                first_frame_ms(&ctx, PipelineCache::in_memory(&ctx)?, &flat, &settings)?;
-            let (warm, _) = first_frame_ms(
-                &ctx,
-                PipelineCache::with_data(&ctx, &data, None)?,
-                &flat,
-                &settings,
-            )?;
-            bar.inc(2);
-            let mut cpu = None;
-            if !a.no_cpu {
-                let mut ms = Vec::new();
-                let mut cimg = None;
-                for i in 0..a.warmup + a.runs {
-                    let (img, st) = render::render_cpu(&flat, &settings)?;
-                    if i >= a.warmup {
-                        ms.push(st.gpu_ms);
-                    }
-                    cimg = Some(img);
-                }
-                cpu = Some((
-                    Spread::of(ms),
-                    srgb_diff(&gimg, &cimg.expect("runs > 0"), 2),
-                ));
-                bar.inc(1);
-            }
-            let mut feature_costs = Vec::new();
-            if a.features {
-                for (f, fspec) in with_feature(spec, &settings) {
-                    feature_costs.push((f, time_gpu(&gpu, &flat, &settings, fspec, a)?.0.median));
-                }
-            }
-            let rays = gst.rays.total();
-            let mr = |ms: f64| rays as f64 / (ms * 1e3);
-            rows.push(SceneRow {
-                scene: name.clone(),
-                triangles: scene.triangle_count(),
-                bvh: flat.bvh_stats,
-                upload_ms,
-                gpu_ms,
-                timing: gst.timing,
-                rays: gst.rays,
-                gpu_mrays_per_s: mr(gpu_ms.median),
-                full_pipeline_gpu_ms: full_ms,
-                specialization_speedup: full_ms.median / gpu_ms.median,
-                first_frame_cold_ms: cold,
-                first_frame_warm_ms: warm,
-                pipeline_cache_bytes: data.len(),
-                cpu_ms: cpu.as_ref().map(|c| c.0),
-                cpu_mrays_per_s: cpu.as_ref().map(|c| mr(c.0.median)),
-                gpu_speedup_over_cpu: cpu.as_ref().map(|c| c.0.median / gpu_ms.median),
-                diff_mean: cpu.as_ref().map(|c| c.1.mean),
-                diff_max: cpu.as_ref().map(|c| c.1.max),
-                diff_outlier_fraction: cpu.as_ref().map(|c| c.1.outlier_fraction()),
-                feature_costs,
-            });
+            rows.push(bench_scene(a, &ctx, &gpu, name, scene, &settings, &bar)?);
         }
-        let mut scaling = Vec::new();
-        if !a.no_scaling {
-            // Pixels: the first scene at 0.25×, 1× and 4× the pixel count.
-            let (_, first) = &scenes[0];
-            let flat = FlatScene::from_scene(first)?;
-            for f in pixel_factors {
-                bar.set_message(format!("pixels ×{f}"));
-                let k = f.sqrt();
-                let s = RenderSettings {
-                    width: ((a.width as f64 * k) as u32).max(1),
-                    height: ((a.height as f64 * k) as u32).max(1),
-                    ..settings
-                };
-                let (ms, _, _, st) = time_gpu(&gpu, &flat, &s, gpu.specialization(&flat, &s), a)?;
-                scaling.push(ScalingRow {
-                    what: format!("pixels ({}x{}, {})", s.width, s.height, scenes[0].0),
-                    factor: f,
-                    gpu_ms: ms.median,
-                    bvh_build_ms: flat.bvh_stats.build_ms,
-                    rays: st.rays.total(),
-                });
-                bar.inc(1);
-            }
-            // Triangles: a random-triangle cloud of 10k, 100k, 1M at the base resolution.
-            for n in soup_sizes {
-                bar.set_message(format!("{n} triangles"));
-                let flat = FlatScene::from_scene(&builtin::triangle_soup(n))?;
-                let (ms, _, _, st) = time_gpu(
-                    &gpu,
-                    &flat,
-                    &settings,
-                    gpu.specialization(&flat, &settings),
-                    a,
-                )?;
-                scaling.push(ScalingRow {
-                    what: format!("triangles ({n})"),
-                    factor: n as f64 / soup_sizes[0] as f64,
-                    gpu_ms: ms.median,
-                    bvh_build_ms: flat.bvh_stats.build_ms,
-                    rays: st.rays.total(),
-                });
-                bar.inc(1);
-            }
-        }
+        let scaling = if a.no_scaling {
+            Vec::new()
+        } else {
+            scaling_rows(a, &gpu, &scenes, &settings, &bar)?
+        };
         drop(gpu);
         drop(ctx);
         crate::check_validation(&messages, a.validate)?;
@@ -482,6 +378,144 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         ashray::output::write_file(p, serde_json::to_string_pretty(&out)?.as_bytes())?;
     }
     Ok(())
+}
+
+/// One scene on one device: the specialised and the full pipeline's frame times, the
+/// first frame cold and with a warm pipeline cache, the CPU reference's time and
+/// image difference, and (`--features`) what each feature costs.
+fn bench_scene(
+    a: &BenchArgs,
+    ctx: &std::sync::Arc<VulkanContext>,
+    gpu: &GpuRenderer,
+    name: &str,
+    scene: &Scene,
+    settings: &RenderSettings,
+    bar: &indicatif::ProgressBar,
+) -> Result<SceneRow> {
+    let settings = *settings;
+    bar.set_message(name.to_string());
+    let flat = FlatScene::from_scene(scene)?;
+    let spec = gpu.specialization(&flat, &settings);
+    let (gpu_ms, upload_ms, gimg, gst) = time_gpu(gpu, &flat, &settings, spec, a)?;
+    bar.inc(1);
+    let (full_ms, _, _, _) = time_gpu(
+        gpu,
+        &flat,
+        &settings,
+        gpu.full_specialization(&flat, &settings),
+        a,
+    )?;
+    bar.inc(1);
+    let (cold, data) = first_frame_ms(ctx, PipelineCache::in_memory(ctx)?, &flat, &settings)?;
+    let (warm, _) = first_frame_ms(
+        ctx,
+        PipelineCache::with_data(ctx, &data, None)?,
+        &flat,
+        &settings,
+    )?;
+    bar.inc(2);
+    let mut cpu = None;
+    if !a.no_cpu {
+        let mut ms = Vec::new();
+        let mut cimg = None;
+        for i in 0..a.warmup + a.runs {
+            let (img, st) = render::render_cpu(&flat, &settings)?;
+            if i >= a.warmup {
+                ms.push(st.gpu_ms);
+            }
+            cimg = Some(img);
+        }
+        cpu = Some((
+            Spread::of(ms),
+            srgb_diff(&gimg, &cimg.expect("runs > 0"), 2),
+        ));
+        bar.inc(1);
+    }
+    let mut feature_costs = Vec::new();
+    if a.features {
+        for (f, fspec) in with_feature(spec, &settings) {
+            feature_costs.push((f, time_gpu(gpu, &flat, &settings, fspec, a)?.0.median));
+        }
+    }
+    let rays = gst.rays.total();
+    let mr = |ms: f64| rays as f64 / (ms * 1e3);
+    Ok(SceneRow {
+        scene: name.to_string(),
+        triangles: scene.triangle_count(),
+        bvh: flat.bvh_stats,
+        upload_ms,
+        gpu_ms,
+        timing: gst.timing,
+        rays: gst.rays,
+        gpu_mrays_per_s: mr(gpu_ms.median),
+        full_pipeline_gpu_ms: full_ms,
+        specialization_speedup: full_ms.median / gpu_ms.median,
+        first_frame_cold_ms: cold,
+        first_frame_warm_ms: warm,
+        pipeline_cache_bytes: data.len(),
+        cpu_ms: cpu.as_ref().map(|c| c.0),
+        cpu_mrays_per_s: cpu.as_ref().map(|c| mr(c.0.median)),
+        gpu_speedup_over_cpu: cpu.as_ref().map(|c| c.0.median / gpu_ms.median),
+        diff_mean: cpu.as_ref().map(|c| c.1.mean),
+        diff_max: cpu.as_ref().map(|c| c.1.max),
+        diff_outlier_fraction: cpu.as_ref().map(|c| c.1.outlier_fraction()),
+        feature_costs,
+    })
+}
+
+/// Pixel scaling (the first scene at 0.25×, 1× and 4× the pixel count) and triangle
+/// scaling (random-triangle clouds of 10k, 100k and 1M at the base resolution).
+fn scaling_rows(
+    a: &BenchArgs,
+    gpu: &GpuRenderer,
+    scenes: &[(String, Scene)],
+    settings: &RenderSettings,
+    bar: &indicatif::ProgressBar,
+) -> Result<Vec<ScalingRow>> {
+    let settings = *settings;
+    let mut scaling = Vec::new();
+    // Pixels: the first scene at 0.25×, 1× and 4× the pixel count.
+    let (_, first) = &scenes[0];
+    let flat = FlatScene::from_scene(first)?;
+    for f in PIXEL_FACTORS {
+        bar.set_message(format!("pixels ×{f}"));
+        let k = f.sqrt();
+        let s = RenderSettings {
+            width: ((a.width as f64 * k) as u32).max(1),
+            height: ((a.height as f64 * k) as u32).max(1),
+            ..settings
+        };
+        let (ms, _, _, st) = time_gpu(gpu, &flat, &s, gpu.specialization(&flat, &s), a)?;
+        scaling.push(ScalingRow {
+            what: format!("pixels ({}x{}, {})", s.width, s.height, scenes[0].0),
+            factor: f,
+            gpu_ms: ms.median,
+            bvh_build_ms: flat.bvh_stats.build_ms,
+            rays: st.rays.total(),
+        });
+        bar.inc(1);
+    }
+    // Triangles: a random-triangle cloud of 10k, 100k, 1M at the base resolution.
+    for n in SOUP_SIZES {
+        bar.set_message(format!("{n} triangles"));
+        let flat = FlatScene::from_scene(&builtin::triangle_soup(n))?;
+        let (ms, _, _, st) = time_gpu(
+            gpu,
+            &flat,
+            &settings,
+            gpu.specialization(&flat, &settings),
+            a,
+        )?;
+        scaling.push(ScalingRow {
+            what: format!("triangles ({n})"),
+            factor: n as f64 / SOUP_SIZES[0] as f64,
+            gpu_ms: ms.median,
+            bvh_build_ms: flat.bvh_stats.build_ms,
+            rays: st.rays.total(),
+        });
+        bar.inc(1);
+    }
+    Ok(scaling)
 }
 
 fn opt(v: Option<f64>, p: usize) -> String {
