@@ -24,7 +24,7 @@ pub const SUITE_VERSION: &str = "ashray-bench/3";
 #[derive(Args)]
 pub struct BenchArgs {
     /// Comma-separated scenes: built-in names (`cornell` or `builtin:cornell`) or glTF
-    /// files, e.g. ../shared/assets/bench/bunny/bunny.glb (default: every built-in scene).
+    /// files, e.g. models/bunny.glb (default: every built-in scene).
     #[arg(long, value_delimiter = ',')]
     scenes: Vec<String>,
     #[arg(long, default_value_t = 320)]

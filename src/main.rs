@@ -341,6 +341,15 @@ fn check_gltf_only_flags(a: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
+/// `--aov LIST`, parsed (`None` without it): a bad name is refused before anything loads.
+fn aov_set(a: &RenderArgs) -> Result<Option<AovSet>> {
+    a.aov
+        .as_deref()
+        .map(AovSet::parse)
+        .transpose()
+        .map_err(anyhow::Error::msg)
+}
+
 /// `--exposure` is a finite number of stops in [-64, 64].
 fn check_exposure(exposure: f32) -> Result<()> {
     if !exposure.is_finite() || exposure.abs() > 64.0 {
@@ -372,12 +381,7 @@ fn warn_gpu_only_flags(a: &RenderArgs) {
 fn render_cmd(a: &RenderArgs) -> Result<()> {
     check_exposure(a.exposure)?;
     let camera_pick = views_cmd::CameraPick::parse(a.camera.as_deref())?;
-    let aov_set = a
-        .aov
-        .as_deref()
-        .map(AovSet::parse)
-        .transpose()
-        .map_err(anyhow::Error::msg)?;
+    let aov_set = aov_set(a)?;
     let input = load_input(a.scene.as_deref(), &gltf_options(a, &camera_pick))?;
     if views_cmd::many_views(a, &camera_pick) {
         return views_cmd::render_views(a, input, &camera_pick);

@@ -263,12 +263,7 @@ pub fn render_views_with(
     let scene_arg = a.scene.as_deref();
     crate::check_gltf_only_flags(a)?;
     crate::check_exposure(a.exposure)?;
-    let aov_set = a
-        .aov
-        .as_deref()
-        .map(AovSet::parse)
-        .transpose()
-        .map_err(anyhow::Error::msg)?;
+    let aov_set = crate::aov_set(a)?;
     let Input {
         scene,
         warnings,

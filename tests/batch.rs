@@ -615,6 +615,15 @@ fn animated_markers(dir: &Path) -> (PathBuf, [[f64; 3]; 2]) {
     (path, centres)
 }
 
+/// `d/view.json`: one fixed view of the markers, from +Z.
+fn front_view(d: &Path) {
+    std::fs::write(
+        d.join("view.json"),
+        r#"{"views": [{"eye": [0.1, 0.0, 3.0], "center": [0.1, 0.0, 0.0], "fov": 50}]}"#,
+    )
+    .unwrap();
+}
+
 /// glTF animation end to end: `--fps 2` over a clip from 1 s to 3 s gives frames 0..4
 /// (# = the frame number) at 1, 1.5, … 3 s, and in each the animated marker is where
 /// LINEAR interpolation puts it (its pixels' centroid against the projection through
@@ -624,12 +633,7 @@ fn animation_frames_show_the_interpolated_pose() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let (scene, centres) = animated_markers(d);
-    // One fixed view, from +Z.
-    std::fs::write(
-        d.join("view.json"),
-        r#"{"views": [{"eye": [0.1, 0.0, 3.0], "center": [0.1, 0.0, 0.0], "fov": 50}]}"#,
-    )
-    .unwrap();
+    front_view(d);
     let stderr = run(ashray()
         .arg("render")
         .arg(&scene)
@@ -705,11 +709,7 @@ fn refitted_animation_frames_equal_frames_built_alone() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let (scene, _) = animated_markers(d);
-    std::fs::write(
-        d.join("view.json"),
-        r#"{"views": [{"eye": [0.1, 0.0, 3.0], "center": [0.1, 0.0, 0.0], "fov": 50}]}"#,
-    )
-    .unwrap();
+    front_view(d);
     let common = |cmd: &mut Command| {
         cmd.arg("render")
             .arg(&scene)

@@ -42,8 +42,8 @@ use crate::interface::{self, Fill, ScenePart, Shader};
 use crate::scene::flatten::FlatScene;
 use crate::vk::texture::{self, GpuSampler, GpuTexture};
 use crate::vk::{
-    Binding, Buffer, Commands, ComputePipeline, DescriptorSet, PipelineCache, Resource, Timestamps,
-    VulkanContext,
+    record_copies_for_shaders, record_dispatch_for_host, Binding, Buffer, Commands,
+    ComputePipeline, DescriptorSet, PipelineCache, Resource, Timestamps, VulkanContext,
 };
 
 /// SPIR-V of the kernel, compiled by build.rs: the build with [`TEXTURE_SITES`] texture
@@ -554,36 +554,17 @@ impl GpuRenderer {
             )?);
             staging.push((s, size));
         }
+        let copies: Vec<(vk::Buffer, vk::Buffer, u64)> = staging
+            .iter()
+            .zip(&buffers)
+            .map(|((src, size), dst)| (src.raw, dst.raw, *size))
+            .collect();
         cmds.run(|d, cmd| {
-            for ((src, size), dst) in staging.iter().zip(&buffers) {
-                if *size > 0 {
-                    let region = [vk::BufferCopy {
-                        src_offset: 0,
-                        dst_offset: 0,
-                        size: *size,
-                    }];
-                    // SAFETY: both buffers are live and at least `size` bytes long.
-                    unsafe { d.cmd_copy_buffer(cmd, src.raw, dst.raw, &region) };
-                }
-            }
-            // The copies must land before any later submission's shader reads them:
-            // queue order alone does not make transfer writes visible to the compute
-            // stage, a memory barrier does (transfer write → shader read).
-            let barrier = [vk::MemoryBarrier::default()
-                .src_access_mask(vk::AccessFlags::TRANSFER_WRITE)
-                .dst_access_mask(vk::AccessFlags::SHADER_READ)];
-            // SAFETY: recording into a command buffer in the recording state.
-            unsafe {
-                d.cmd_pipeline_barrier(
-                    cmd,
-                    vk::PipelineStageFlags::TRANSFER,
-                    vk::PipelineStageFlags::COMPUTE_SHADER,
-                    vk::DependencyFlags::empty(),
-                    &barrier,
-                    &[],
-                    &[],
-                )
-            };
+            // The copies must land before any later submission's shader reads them.
+            // SAFETY: recording into a command buffer in the recording state; the
+            // staging and device buffers are live and at least `size` bytes long until
+            // `run` has waited for the fence.
+            unsafe { record_copies_for_shaders(d, cmd, &copies) };
         })?;
         // Staging buffers are dropped here, after the fence wait inside run().
         let uniform_views = uniform
@@ -719,41 +700,20 @@ impl GpuRenderer {
             )?;
             let groups = ((chunk.len() / stride) as u32).div_ceil(group);
             cmds.run(|d, cmd| {
+                // Shader writes → host reads of the results (made visible by the fence
+                // wait).
                 // SAFETY: recording into a command buffer in the recording state; every
                 // handle lives until `run` has waited for the submission's fence.
                 unsafe {
-                    d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline.pipeline);
-                    d.cmd_bind_descriptor_sets(
+                    record_dispatch_for_host(
+                        d,
                         cmd,
-                        vk::PipelineBindPoint::COMPUTE,
-                        pipeline.layout,
-                        0,
+                        &pipeline,
                         &[set.set, detail_set.set],
-                        &[],
-                    );
-                    d.cmd_push_constants(
-                        cmd,
-                        pipeline.layout,
-                        vk::ShaderStageFlags::COMPUTE,
-                        0,
                         bytemuck::bytes_of(&pc),
-                    );
-                    d.cmd_dispatch(cmd, groups, 1, 1);
-                    // Shader writes → host reads of the results (made visible by the
-                    // fence wait).
-                    let to_host = [vk::MemoryBarrier::default()
-                        .src_access_mask(vk::AccessFlags::SHADER_WRITE)
-                        .dst_access_mask(vk::AccessFlags::HOST_READ)];
-                    d.cmd_pipeline_barrier(
-                        cmd,
-                        vk::PipelineStageFlags::COMPUTE_SHADER,
-                        vk::PipelineStageFlags::HOST,
-                        vk::DependencyFlags::empty(),
-                        &to_host,
-                        &[],
-                        &[],
-                    );
-                }
+                        [groups, 1, 1],
+                    )
+                };
             })?;
             out.extend_from_slice(&hit_buf.read()[..chunk.len()]);
         }
@@ -1033,34 +993,17 @@ impl GpuRenderer {
             copies.push((src, dst.raw, bytes.len() as u64));
         }
         let cmds = Commands::new(&self.ctx)?;
+        let regions: Vec<(vk::Buffer, vk::Buffer, u64)> = copies
+            .iter()
+            .map(|(src, dst, n)| (src.raw, *dst, *n))
+            .collect();
         cmds.run(|d, cmd| {
             // The renders that read these buffers before have finished (each waits for
             // its fence), so the copies may overwrite them; the barrier then makes the
             // new contents visible to the next dispatch, as after an upload.
-            for (src, dst, size) in &copies {
-                let region = [vk::BufferCopy {
-                    src_offset: 0,
-                    dst_offset: 0,
-                    size: *size,
-                }];
-                // SAFETY: both buffers are live and at least `size` bytes long.
-                unsafe { d.cmd_copy_buffer(cmd, src.raw, *dst, &region) };
-            }
-            let barrier = [vk::MemoryBarrier::default()
-                .src_access_mask(vk::AccessFlags::TRANSFER_WRITE)
-                .dst_access_mask(vk::AccessFlags::SHADER_READ | vk::AccessFlags::UNIFORM_READ)];
-            // SAFETY: recording into a command buffer in the recording state.
-            unsafe {
-                d.cmd_pipeline_barrier(
-                    cmd,
-                    vk::PipelineStageFlags::TRANSFER,
-                    vk::PipelineStageFlags::COMPUTE_SHADER,
-                    vk::DependencyFlags::empty(),
-                    &barrier,
-                    &[],
-                    &[],
-                )
-            };
+            // SAFETY: recording into a command buffer in the recording state; both
+            // buffers of each copy are live and long enough until `run` has waited.
+            unsafe { record_copies_for_shaders(d, cmd, &regions) };
         })?;
         Ok(t0.elapsed().as_secs_f64() * 1e3)
     }

@@ -19,7 +19,10 @@ use super::gpu::GROUP;
 use super::specialize::Specialization;
 use super::RenderSettings;
 use crate::gpu_types::{AreaLight, Light, Material, PushConstants};
-use crate::vk::{Binding, Buffer, Commands, ComputePipeline, DescriptorSet, VulkanContext};
+use crate::vk::{
+    record_dispatch_for_host, Binding, Buffer, Commands, ComputePipeline, DescriptorSet,
+    VulkanContext,
+};
 
 /// SPIR-V of the probe kernel.
 pub const PROBE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/probe.spv"));
@@ -203,43 +206,21 @@ impl Probe {
         cdf_buf.write(cdf_bytes);
         let set = DescriptorSet::new(pipeline, &[&input, &output, &cdf_buf])?;
         self.cmds.run(|d, cmd| {
+            // The host writes above need no barrier: vkQueueSubmit makes host writes to
+            // coherent memory visible to the device. The results are read back after
+            // the fence wait.
             // SAFETY: recording into a command buffer in the recording state; the
             // pipeline, set and buffers outlive `run`, which waits for the fence.
-            // The host writes above need no barrier: vkQueueSubmit makes host writes
-            // to coherent memory visible to the device.
             unsafe {
-                d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline.pipeline);
-                d.cmd_bind_descriptor_sets(
+                record_dispatch_for_host(
+                    d,
                     cmd,
-                    vk::PipelineBindPoint::COMPUTE,
-                    pipeline.layout,
-                    0,
+                    pipeline,
                     &[set.set],
-                    &[],
-                );
-                d.cmd_push_constants(
-                    cmd,
-                    pipeline.layout,
-                    vk::ShaderStageFlags::COMPUTE,
-                    0,
                     bytemuck::bytes_of(pc),
-                );
-                d.cmd_dispatch(cmd, groups, 1, 1);
-                // Shader writes → host reads of the results (made visible by the fence
-                // wait).
-                let to_host = [vk::MemoryBarrier::default()
-                    .src_access_mask(vk::AccessFlags::SHADER_WRITE)
-                    .dst_access_mask(vk::AccessFlags::HOST_READ)];
-                d.cmd_pipeline_barrier(
-                    cmd,
-                    vk::PipelineStageFlags::COMPUTE_SHADER,
-                    vk::PipelineStageFlags::HOST,
-                    vk::DependencyFlags::empty(),
-                    &to_host,
-                    &[],
-                    &[],
-                );
-            }
+                    [groups, 1, 1],
+                )
+            };
         })?;
         Ok(bytemuck::cast_slice::<u8, ProbeResult>(&output.read()[..out_bytes as usize]).to_vec())
     }

@@ -609,7 +609,8 @@ pub fn all(gpu: Option<&GpuRenderer>, quick: bool) -> Vec<Outcome> {
     out
 }
 
-/// The Stanford bunny of `../shared/assets/bench` as one welded mesh, if present.
+/// The Stanford bunny as one welded mesh, if the sample models are present (the
+/// `shared/assets/` folder beside the checkout that README, "Sample models", describes).
 fn bunny() -> Option<Mesh> {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../shared/assets/bench/bunny/bunny.glb");

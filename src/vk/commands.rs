@@ -138,3 +138,87 @@ impl Drop for Timestamps {
         unsafe { self.ctx.device.destroy_query_pool(self.pool, None) };
     }
 }
+
+/// Records copies of whole ranges (`(src, dst, bytes)`, empty ones skipped), then the
+/// barrier that makes them visible to the compute shaders of any later submission: queue
+/// order alone does not make transfer writes visible to the compute stage, a memory
+/// barrier does (transfer write → shader and uniform read).
+///
+/// # Safety
+/// `cmd` is in the recording state on `d`, and every buffer is live and at least
+/// `bytes` long until the submission completes.
+pub unsafe fn record_copies_for_shaders(
+    d: &ash::Device,
+    cmd: vk::CommandBuffer,
+    copies: &[(vk::Buffer, vk::Buffer, u64)],
+) {
+    for &(src, dst, size) in copies.iter().filter(|c| c.2 > 0) {
+        let region = [vk::BufferCopy {
+            src_offset: 0,
+            dst_offset: 0,
+            size,
+        }];
+        // SAFETY: the caller's contract.
+        unsafe { d.cmd_copy_buffer(cmd, src, dst, &region) };
+    }
+    let barrier = [vk::MemoryBarrier::default()
+        .src_access_mask(vk::AccessFlags::TRANSFER_WRITE)
+        .dst_access_mask(vk::AccessFlags::SHADER_READ | vk::AccessFlags::UNIFORM_READ)];
+    // SAFETY: the caller's contract.
+    unsafe {
+        d.cmd_pipeline_barrier(
+            cmd,
+            vk::PipelineStageFlags::TRANSFER,
+            vk::PipelineStageFlags::COMPUTE_SHADER,
+            vk::DependencyFlags::empty(),
+            &barrier,
+            &[],
+            &[],
+        )
+    };
+}
+
+/// Records one compute dispatch of `pipeline` with descriptor sets `sets` (from set 0)
+/// and push constants `push`, then the barrier that makes its shader writes visible to
+/// the host once the fence is waited for (shader write → host read).
+///
+/// # Safety
+/// `cmd` is in the recording state on `d`; the pipeline, sets and the buffers they
+/// name live until the submission completes.
+pub unsafe fn record_dispatch_for_host(
+    d: &ash::Device,
+    cmd: vk::CommandBuffer,
+    pipeline: &super::ComputePipeline,
+    sets: &[vk::DescriptorSet],
+    push: &[u8],
+    groups: [u32; 3],
+) {
+    let to_host = [vk::MemoryBarrier::default()
+        .src_access_mask(vk::AccessFlags::SHADER_WRITE)
+        .dst_access_mask(vk::AccessFlags::HOST_READ)];
+    // SAFETY: the caller's contract.
+    unsafe {
+        d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline.pipeline);
+        d.cmd_bind_descriptor_sets(
+            cmd,
+            vk::PipelineBindPoint::COMPUTE,
+            pipeline.layout,
+            0,
+            sets,
+            &[],
+        );
+        if !push.is_empty() {
+            d.cmd_push_constants(cmd, pipeline.layout, vk::ShaderStageFlags::COMPUTE, 0, push);
+        }
+        d.cmd_dispatch(cmd, groups[0], groups[1], groups[2]);
+        d.cmd_pipeline_barrier(
+            cmd,
+            vk::PipelineStageFlags::COMPUTE_SHADER,
+            vk::PipelineStageFlags::HOST,
+            vk::DependencyFlags::empty(),
+            &to_host,
+            &[],
+            &[],
+        );
+    }
+}
