@@ -2,7 +2,8 @@
 // The one ray-tracing kernel: one invocation per pixel of the current tile.
 // Follow a ray: main() → trace_path (lib/shade.glsl) → trace_ray (lib/bvh.glsl)
 // → intersect_* (lib/intersect.glsl); at each hit direct_light (lib/shade.glsl) →
-// brdf_cos (lib/brdf.glsl), sample_area_light (lib/area_lights.glsl).
+// brdf_cos (lib/brdf.glsl), sample_area_light (lib/area_lights.glsl). The path tracer,
+// trace_path_pt (lib/path.glsl), replaces trace_path when PATH_TRACING is set.
 #extension GL_GOOGLE_include_directive : require
 
 // The interface (lib/interface.glsl, generated) declares trace.comp's bindings and its
@@ -19,6 +20,7 @@
 #include "lib/brdf.glsl"
 #include "lib/area_lights.glsl"
 #include "lib/shade.glsl"
+#include "lib/path.glsl"
 #include "lib/aov.glsl"
 
 void main() {
@@ -41,7 +43,8 @@ void main() {
         vec3 origin;
         vec3 dir;
         camera_ray(vec2(pixel) + jitter, origin, dir);
-        sum += trace_path(origin, dir, pixel_index, s, counts);
+        sum += PATH_TRACING ? trace_path_pt(origin, dir, pixel_index, s, counts)
+                            : trace_path(origin, dir, pixel_index, s, counts);
     }
     out_pixels[out_index] = vec4(end == pc.spp ? sum / float(pc.spp) : sum, 1.0);
     // The auxiliary outputs, once per pixel: in the tile's first pass (a tile rendered

@@ -105,6 +105,10 @@ shared_constants! {
         /// vec4 rows of the uniform views of the nodes and primitives (bindings 8, 9):
         /// 64 KiB, the smallest maxUniformBufferRange Vulkan allows.
         UBO_VEC4S = 4096;
+
+        /// The path tracer's Russian roulette applies from this bounce on (the first
+        /// bounces are always taken: most of the indirect light is there).
+        ROULETTE_DEPTH = 3;
     }
     f32 {
         /// γₙ = nε/(1 − nε) for ε = 2⁻²⁴, times (1 + 2ε) to round up: the classic bound
@@ -203,6 +207,9 @@ macro_rules! spec_constants {
             /// ray's first hit written to binding 12. A choice of the render, not of the
             /// scene, so off unless a render asks for AOVs.
             37 aovs: bool = false, AOVS, "auxiliary outputs (AOVs)";
+            /// The integrator: path tracing (lib/path.glsl) rather than Whitted's tree
+            /// (`trace_path` of lib/shade.glsl). A choice of the render, like `AOVS`.
+            38 path_tracing: bool = false, PATH_TRACING, "";
         }
     };
 }

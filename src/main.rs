@@ -11,7 +11,7 @@ use serde_json::json;
 use ashray::render::aov::{AovRequest, AovSet};
 use ashray::render::control::{Cancel, Interrupted};
 use ashray::render::gpu::GpuRenderer;
-use ashray::render::{self, RenderSettings, RenderStats};
+use ashray::render::{self, Integrator, RenderSettings, RenderStats};
 use ashray::scene::gltf::GltfOptions;
 use ashray::scene::{builtin, flatten::FlatScene, Scene};
 use ashray::vk::{ContextOptions, VulkanContext};
@@ -95,9 +95,14 @@ struct RenderArgs {
     /// Reflection/refraction bounces after the camera ray (0 = direct light only).
     #[arg(long, default_value_t = 5)]
     max_depth: u32,
-    /// Stop following a path whose throughput falls below this.
-    #[arg(long, default_value_t = 1e-3)]
+    /// Stop following a path whose throughput falls below this (Whitted only: the path
+    /// tracer ends paths by Russian roulette, without bias).
+    #[arg(long, default_value_t = DEFAULT_MIN_THROUGHPUT)]
     min_throughput: f32,
+    /// Light transport: `whitted` (direct light, mirrors and glass) or `path` (global
+    /// illumination by path tracing; docs/path-tracing.md).
+    #[arg(long, value_enum, default_value_t = Integrator::Whitted)]
+    integrator: Integrator,
     /// Seed of the sample positions.
     #[arg(long, default_value_t = 0)]
     seed: u32,
@@ -378,8 +383,21 @@ fn warn_gpu_only_flags(a: &RenderArgs) {
     }
 }
 
+/// The default of `--min-throughput`.
+const DEFAULT_MIN_THROUGHPUT: f32 = 1e-3;
+
+/// Says which flags the chosen integrator does not use.
+fn warn_integrator_flags(a: &RenderArgs) {
+    if a.integrator == Integrator::Path && a.min_throughput != DEFAULT_MIN_THROUGHPUT {
+        eprintln!(
+            "warning: --min-throughput ignored: the path tracer ends paths by Russian roulette"
+        );
+    }
+}
+
 fn render_cmd(a: &RenderArgs) -> Result<()> {
     check_exposure(a.exposure)?;
+    warn_integrator_flags(a);
     let camera_pick = views_cmd::CameraPick::parse(a.camera.as_deref())?;
     let aov_set = aov_set(a)?;
     let input = load_input(a.scene.as_deref(), &gltf_options(a, &camera_pick))?;
@@ -422,6 +440,7 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         min_throughput: a.min_throughput,
         seed: a.seed,
         light_samples: a.light_samples,
+        integrator: a.integrator,
     };
     settings.validate()?;
     // Check the camera before building anything.
@@ -625,6 +644,7 @@ fn summary_json(
         "spp": s.spp,
         "max_depth": s.max_depth,
         "min_throughput": s.min_throughput,
+        "integrator": s.integrator,
         "seed": s.seed,
         "light_samples": s.light_samples,
         "gpu_ms": st.gpu_ms,

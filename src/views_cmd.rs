@@ -289,6 +289,7 @@ pub fn render_views_with(
         min_throughput: a.min_throughput,
         seed: a.seed,
         light_samples: a.light_samples,
+        integrator: a.integrator,
     };
     base.validate()?;
     let default_fovy = a
@@ -917,6 +918,7 @@ fn manifest_for(a: &RenderArgs, shared: &mut Shared) -> Result<Manifest> {
         "spp": a.spp,
         "max_depth": a.max_depth,
         "min_throughput": a.min_throughput,
+        "integrator": a.integrator,
         "seed": a.seed,
         "light_samples": a.light_samples,
         "exposure": a.exposure,

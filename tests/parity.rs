@@ -861,7 +861,7 @@ fn area_light_cases(probe: &Probe, rep: &mut Report, g: &mut Gen) {
                 };
                 let valid = flag(r[0][3]);
                 rep.check_eq(&format!("{name} valid"), valid, cpu.is_some(), &what);
-                if let (true, Some((q, w))) = (valid, cpu) {
+                if let (true, Some((q, w, _))) = (valid, cpu) {
                     // A sphere's point goes through sin and cos (GLSL: absolute error
                     // 2⁻¹¹ in [-π, π], llvmpipe's polynomials are far better: ~1e-7),
                     // times the distance; the quad's through a handful of products.

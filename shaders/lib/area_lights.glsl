@@ -24,9 +24,20 @@ uint choose_area_light(float u, uint count) {
     return lo;
 }
 
+// Whether a point at squared distance d2 from the centre c of a sphere of radius r is
+// outside it, by more than a point computed on its surface can be off (4γ₅ of the
+// coordinates): from on or inside a sphere, cone sampling sees nothing of it (a point on
+// the surface would see only itself, at t = 0, and which side rounding puts it on is
+// noise).
+bool outside_sphere(vec3 c, float r, float d2) {
+    float reach = r + 4.0 * GAMMA_5 * (max(abs(c.x), max(abs(c.y), abs(c.z))) + r);
+    return d2 > reach * reach;
+}
+
 struct LightSample {
     vec3 q;        // the sampled point, moved off the light's surface towards p
     vec3 weight;   // radiance / pdf in solid angle at p
+    float pdf;     // that pdf (for multiple importance sampling)
     bool valid;
 };
 
@@ -42,6 +53,7 @@ LightSample sample_area_light(AreaLight a, vec3 p, vec2 u) {
     ls.valid = false;
     ls.q = vec3(0.0);
     ls.weight = vec3(0.0);
+    ls.pdf = 0.0;
     vec3 q;
     vec3 nq;
     vec3 err;
@@ -49,7 +61,7 @@ LightSample sample_area_light(AreaLight a, vec3 p, vec2 u) {
         vec3 to_c = a.p0 - p;
         float d2 = dot(to_c, to_c);
         float r2 = a.radius * a.radius;
-        if (d2 <= r2) return ls;
+        if (!outside_sphere(a.p0, a.radius, d2)) return ls;
         float d = sqrt(d2);
         vec3 w = to_c / d;
         float sin2_max = r2 / d2;
@@ -69,6 +81,7 @@ LightSample sample_area_light(AreaLight a, vec3 p, vec2 u) {
         nq = normalize(q - a.p0);
         err = GAMMA_7 * (abs(p) + abs(t * l) + abs(a.p0) + a.radius);
         ls.weight = a.radiance * (2.0 * PI * one_minus_cos_max);
+        ls.pdf = 1.0 / (2.0 * PI * one_minus_cos_max);
     } else {
         float s = u.x;
         float t = u.y;
@@ -94,6 +107,7 @@ LightSample sample_area_light(AreaLight a, vec3 p, vec2 u) {
         float cos_l = abs(facing) * inversesqrt(d2);
         if (cos_l == 0.0) return ls;  // seen edge-on
         ls.weight = a.radiance * (area_scale * len * cos_l / d2);
+        ls.pdf = d2 / (area_scale * len * cos_l);
     }
     // Move q off the surface on p's side (the front of a one-sided light), so that a
     // shadow ray ending at q cannot hit the light itself (the same offset every spawned

@@ -36,6 +36,7 @@ const uint AREA_ONE_SIDED = 4u;
 const uint QUERY_ANY_HIT = 1u;
 const uint QUERY_SPAWN = 2u;
 const uint UBO_VEC4S = 4096u;
+const uint ROULETTE_DEPTH = 3u;
 const float GAMMA_2 = 1.1920932e-7;
 const float GAMMA_3 = 1.7881399e-7;
 const float GAMMA_5 = 2.9802334e-7;
@@ -108,6 +109,9 @@ layout(constant_id = 36) const bool HAS_BACK_FACE_CULLING = true;
 // ray's first hit written to binding 12. A choice of the render, not of the
 // scene, so off unless a render asks for AOVs.
 layout(constant_id = 37) const bool AOVS = false;
+// The integrator: path tracing (lib/path.glsl) rather than Whitted's tree
+// (`trace_path` of lib/shade.glsl). A choice of the render, like `AOVS`.
+layout(constant_id = 38) const bool PATH_TRACING = false;
 // The sampler of texture k is constant SAMPLER_OF_TEXTURE_ID + k (lib/textures.glsl).
 #define SAMPLER_OF_TEXTURE_ID 64
 

@@ -2,6 +2,7 @@
 // Needs features, buffers, rng, intersect, bvh, brdf and area_lights.
 
 #include "lib/lights.glsl"
+#include "lib/sampling.glsl"
 
 struct SurfacePoint {
     vec3 p;   // hit position
@@ -114,6 +115,34 @@ vec3 light_contribution(SurfacePoint s, vec3 v, vec3 origin, Material m, vec3 kd
 // The largest float below 1: remapped uniforms stay in [0, 1).
 const float ONE_MINUS_EPS = 0.99999994;
 
+// The diffuse part k_d/π that direct light sees: zero for metals without a Fresnel
+// mode and for glass.
+vec3 diffuse_kd(SurfacePoint s, vec3 v, Material m) {
+    if (HAS_LAMBERT && m.kind == MAT_DIFFUSE) return m.base_color / PI;
+    // The coat reflects F of the light before it reaches the diffuse base.
+    if (HAS_LAMBERT && HAS_COAT && m.kind == MAT_COAT) {
+        return m.base_color / PI * (1.0 - fresnel_dielectric(dot(s.ns, v), 1.0, m.ior));
+    }
+    // A mirror with a Fresnel mode (glTF's smooth metallic-roughness) keeps its diffuse
+    // part under the reflection; brdf_cos scales it by 1 - F.
+    if (HAS_LAMBERT && m.kind == MAT_METAL && has_fresnel(m)) return m.base_color / PI;
+    return vec3(0.0);
+}
+
+// Materials that trace a mirror ray (metal, coat, glass) see area lights through that
+// ray; their lobe in direct light would count the same light twice. A glTF smooth
+// surface (a metal with a Fresnel mode) weights its mirror ray by its reflectance and
+// the lobe by the rest, so the two share a lamp's reflection and it neither fades nor
+// jumps as roughness crosses SMOOTH_ROUGHNESS; other mirrors, coats and glass leave the
+// lobe to the ray. Point lights cannot be hit by a ray: the lobe stays whole for them.
+// The path tracer gives indirect light the same share.
+float area_lobe_weight(Material m) {
+    if (!has_lobe(m)) return 0.0;
+    if (m.kind == MAT_DIFFUSE) return 1.0;
+    if (m.kind == MAT_METAL && has_fresnel(m)) return 1.0 - m.reflectance;
+    return 0.0;
+}
+
 // Direct light. Point and spot lights: E = I/d² (times the range window and the cone
 // falloff); directional: E = I. The host sorts point and spot lights before directional
 // ones, so each group has its own loop, and a loop over a group the scene lacks is
@@ -121,21 +150,12 @@ const float ONE_MINUS_EPS = 0.99999994;
 // choosing a light by power and a point on it; the uniforms are stratified over the
 // samples (a jittered √n×√n grid when n is a square, else n strata of the first
 // coordinate), and the choice reuses the first coordinate rescaled within the chosen
-// light's cdf interval, which keeps the strata. (pixel, smp, vertex) name the random
-// numbers: vertex counts the surfaces hit so far along this sample's path tree.
-vec3 direct_light(SurfacePoint s, vec3 v, Material m, uint pixel, uint smp, uint vertex,
-                  inout uint shadow_rays) {
-    vec3 kd = vec3(0.0);
-    if (HAS_LAMBERT && m.kind == MAT_DIFFUSE) {
-        kd = m.base_color / PI;
-    } else if (HAS_LAMBERT && HAS_COAT && m.kind == MAT_COAT) {
-        // The coat reflects F of the light before it reaches the diffuse base.
-        kd = m.base_color / PI * (1.0 - fresnel_dielectric(dot(s.ns, v), 1.0, m.ior));
-    } else if (HAS_LAMBERT && m.kind == MAT_METAL && has_fresnel(m)) {
-        // A mirror with a Fresnel mode (glTF's smooth metallic-roughness) keeps its
-        // diffuse part under the reflection; brdf_cos scales it by 1 - F.
-        kd = m.base_color / PI;
-    }
+// light's cdf interval, which keeps the strata. (pixel, smp) and the dimensions from
+// dim0 on name the random numbers. With `mis` (the path tracer, which also finds lights
+// by sampling the BSDF `lb`), each area-light sample is weighted by the power heuristic.
+vec3 direct_light(SurfacePoint s, vec3 v, Material m, uint pixel, uint smp, uint dim0,
+                  bool mis, Lobes lb, inout uint shadow_rays) {
+    vec3 kd = diffuse_kd(s, v, m);
     bool lobe = has_lobe(m);
     if (kd == vec3(0.0) && !lobe) return vec3(0.0);  // e.g. a pure emitter: no shadow rays
     vec3 origin = offset_ray(s.p, s.ng, s.err);
@@ -158,17 +178,7 @@ vec3 direct_light(SurfacePoint s, vec3 v, Material m, uint pixel, uint smp, uint
                                       light.intensity, 1.0, shadow_rays);
         }
     }
-    // Materials that trace a mirror ray (metal, coat, glass) see area lights through
-    // that ray; their lobe here would count the same light twice. A glTF smooth
-    // surface (a metal with a Fresnel mode) weights its mirror ray by its reflectance
-    // and the lobe by the rest, so the two share a lamp's reflection and it neither
-    // fades nor jumps as roughness crosses SMOOTH_ROUGHNESS; other mirrors, coats and
-    // glass leave the lobe to the ray. Point lights cannot be hit by a ray: the lobe
-    // stays whole for them.
-    float area_lobe = !lobe ? 0.0
-                    : m.kind == MAT_DIFFUSE ? 1.0
-                    : (m.kind == MAT_METAL && has_fresnel(m)) ? 1.0 - m.reflectance
-                    : 0.0;
+    float area_lobe = area_lobe_weight(m);
     // (The full pipeline runs this on scenes without area lights too: count is 0.)
     uint count = HAS_AREA_LIGHTS ? num_area_lights() : 0u;
     if (HAS_AREA_LIGHTS && count > 0u && (kd != vec3(0.0) || area_lobe > 0.0)) {
@@ -177,7 +187,7 @@ vec3 direct_light(SurfacePoint s, vec3 v, Material m, uint pixel, uint smp, uint
         bool grid = nx * nx == n;
         vec3 area_sum = vec3(0.0);
         for (uint j = 0u; j < n; j++) {
-            uint dim = 2u + 2u * (vertex * n + j);
+            uint dim = dim0 + 2u * j;
             vec2 r = vec2(random01(pc.seed, pixel, smp, dim), random01(pc.seed, pixel, smp, dim + 1u));
             vec2 u = grid ? (vec2(float(j % nx), float(j / nx)) + r) / float(nx)
                           : vec2((float(j) + r.x) / float(n), r.y);
@@ -196,8 +206,9 @@ vec3 direct_light(SurfacePoint s, vec3 v, Material m, uint pixel, uint smp, uint
             float size = a.kind == AREA_SPHERE ? 2.0 * a.radius : length(a.e1) + length(a.e2);
             vec3 l = to_q / dist;
             dist -= 16.0 * GAMMA_7 * (dist + size);
-            area_sum += light_contribution(s, v, origin, m, kd, l, dist,
-                                           ls.weight / a.pmf, area_lobe, shadow_rays);
+            vec3 e = ls.weight / a.pmf;
+            if (PATH_TRACING && mis) e *= power_heuristic(float(n) * a.pmf * ls.pdf, bsdf_pdf(lb, m, s.ns, l, v));
+            area_sum += light_contribution(s, v, origin, m, kd, l, dist, e, area_lobe, shadow_rays);
         }
         sum += area_sum / float(n);
     }
@@ -253,7 +264,9 @@ vec3 trace_path(vec3 o, vec3 d, uint pixel, uint smp, inout uvec4 counts) {
             // distance travelled inside, t (e.dir is a unit vector).
             if (HAS_VOLUME && !s.front && m.kind == MAT_GLASS) e.weight *= exp(-m.attenuation * hit.t);
             vec3 emitted = HAS_EMISSION ? m.emission : vec3(0.0);
-            radiance += e.weight * (emitted + direct_light(s, v, m, pixel, smp, vertex, counts.y));
+            uint dim0 = 2u + 2u * vertex * pc.light_samples;
+            Lobes none = Lobes(vec3(0.0), 0.0, vec4(0.0), vec3(0.0), vec3(0.0), 1.0);
+            radiance += e.weight * (emitted + direct_light(s, v, m, pixel, smp, dim0, false, none, counts.y));
             vertex++;
             bool mirror = HAS_METAL && m.kind == MAT_METAL;
             bool fresnel = (HAS_COAT && m.kind == MAT_COAT) || (HAS_GLASS && m.kind == MAT_GLASS);

@@ -26,6 +26,28 @@ pub const MAX_DEPTH: u32 = 1024;
 /// overflow, and the `dropped` counter reports it.
 pub const MAX_STACK: u32 = 64;
 
+/// How light transport is estimated (docs/path-tracing.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Integrator {
+    /// Whitted's recursive ray tracing: direct light at every hit, mirror and glass
+    /// rays through the path stack, no indirect diffuse light.
+    #[default]
+    Whitted,
+    /// Unidirectional path tracing: next-event estimation and BSDF sampling combined by
+    /// multiple importance sampling, Russian roulette; global illumination.
+    Path,
+}
+
+impl Integrator {
+    pub fn name(self) -> &'static str {
+        match self {
+            Integrator::Whitted => "whitted",
+            Integrator::Path => "path",
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RenderSettings {
     pub width: u32,
@@ -40,6 +62,8 @@ pub struct RenderSettings {
     /// Samples of lights with area per shading point (and per pixel sample); point and
     /// directional lights are exact and need none.
     pub light_samples: u32,
+    /// Whitted (the default) or path tracing.
+    pub integrator: Integrator,
 }
 
 impl Default for RenderSettings {
@@ -52,6 +76,7 @@ impl Default for RenderSettings {
             min_throughput: 1e-3,
             seed: 0,
             light_samples: 4,
+            integrator: Integrator::Whitted,
         }
     }
 }
@@ -257,7 +282,7 @@ pub fn render_cpu_with(
     check_host_memory(s, cpu_bytes_per_pixel(false), "the CPU reference's image")?;
     let p = control::Progress::new(progress, "rendering", samples(s));
     let start = std::time::Instant::now();
-    let (pixels, c) = cpu::render_controlled(scene, &pc, cancel, &p)?;
+    let (pixels, c) = cpu::render_controlled(scene, &pc, s.integrator, cancel, &p)?;
     let ms = start.elapsed().as_secs_f64() * 1e3;
     let image = Image {
         width: s.width,
@@ -316,7 +341,7 @@ pub fn render_cpu_f64_with(
     check_host_memory(s, cpu_bytes_per_pixel(true), "the f64 reference's image")?;
     let p = control::Progress::new(progress, "rendering", samples(s));
     let start = std::time::Instant::now();
-    let (pixels, c) = cpu::double::render_controlled(scene, &pc, cancel, &p)?;
+    let (pixels, c) = cpu::double::render_controlled(scene, &pc, s.integrator, cancel, &p)?;
     let ms = start.elapsed().as_secs_f64() * 1e3;
     Ok((pixels, cpu_stats("CPU reference, f64", s, ms, c)))
 }

@@ -3,7 +3,7 @@
 //! `shaders/lib/interface.glsl`): what the driver compiles in, and what it leaves out.
 use serde::{Serialize, Serializer};
 
-use super::{RenderSettings, MAX_STACK};
+use super::{Integrator, RenderSettings, MAX_STACK};
 use crate::interface::WORKGROUP_SIZE_IDS;
 use crate::scene::features::SceneFeatures;
 
@@ -106,9 +106,16 @@ impl Specialization {
     /// The pipeline for exactly this scene and these settings.
     pub fn for_scene(f: &SceneFeatures, s: &RenderSettings) -> Specialization {
         // Secondary rays exist only below max_depth; at depth 0 the reflection code is dead.
-        let bounces = f.chain_depth(s.max_depth) > 0;
+        // A path tracer bounces off every surface, so it keeps the mirror and glass
+        // code whenever it bounces at all, and needs no stack.
+        let path = s.integrator == Integrator::Path;
+        let bounces = if path {
+            s.max_depth > 0
+        } else {
+            f.chain_depth(s.max_depth) > 0
+        };
         Specialization {
-            stack_size: if f.glass && bounces {
+            stack_size: if f.glass && bounces && !path {
                 stack_size(s.max_depth)
             } else {
                 0
@@ -153,13 +160,16 @@ impl Specialization {
             vertex_colors: f.vertex_colors && f.material_maps,
             back_face_culling: f.back_face_culling && f.triangles,
             aovs: false,
+            path_tracing: path,
         }
     }
 
     /// Everything compiled in: correct for any scene.
     pub fn full(s: &RenderSettings) -> Specialization {
         let mut f = Self::for_scene(&SceneFeatures::all(), s);
-        f.stack_size = stack_size(s.max_depth);
+        if s.integrator == Integrator::Whitted {
+            f.stack_size = stack_size(s.max_depth);
+        }
         f.jitter = true;
         f
     }

@@ -30,16 +30,26 @@ pub fn choose(lights: &[AreaLight], u: R) -> usize {
     lo
 }
 
-/// `(q, weight)`: the point (moved off the light towards `p`) and radiance/pdf.
-pub fn sample(a: &AreaLight, p: V3, u: V2) -> Option<(V3, V3)> {
+/// Whether a point at squared distance `d2` from the centre `c` of a sphere of radius
+/// `r` is outside it, by more than a point computed on its surface can be off (4γ₅ of
+/// the coordinates): from on or inside a sphere, cone sampling sees nothing of it
+/// (`outside_sphere` in area_lights.glsl).
+pub fn outside_sphere(c: V3, r: R, d2: R) -> bool {
+    let reach = r + 4.0 * GAMMA_5 * (c.abs().max_element() + r);
+    d2 > reach * reach
+}
+
+/// `(q, weight, pdf)`: the point (moved off the light towards `p`), radiance/pdf, and
+/// the pdf itself, in solid angle at `p` (for multiple importance sampling).
+pub fn sample(a: &AreaLight, p: V3, u: V2) -> Option<(V3, V3, R)> {
     let radiance = v3(a.radiance);
     let p0 = v3(a.p0);
-    let (q, nq, weight, err);
+    let (q, nq, weight, err, pdf);
     if a.kind == gt::AREA_SPHERE {
         let to_c = p0 - p;
         let d2 = to_c.dot(to_c);
         let r2 = a.radius as R * a.radius as R;
-        if d2 <= r2 {
+        if !outside_sphere(p0, a.radius as R, d2) {
             return None;
         }
         let d = d2.sqrt();
@@ -58,6 +68,7 @@ pub fn sample(a: &AreaLight, p: V3, u: V2) -> Option<(V3, V3)> {
         nq = (q - p0).normalize();
         err = GAMMA_7 * (p.abs() + (t * l).abs() + p0.abs() + V3::splat(a.radius as R));
         weight = radiance * (2.0 * PI * one_minus_cos_max);
+        pdf = 1.0 / (2.0 * PI * one_minus_cos_max);
     } else {
         let (e1, e2) = (v3(a.e1), v3(a.e2));
         let (mut s, mut t, mut area_scale) = (u.x, u.y, 1.0);
@@ -87,7 +98,8 @@ pub fn sample(a: &AreaLight, p: V3, u: V2) -> Option<(V3, V3)> {
             return None;
         }
         weight = radiance * (area_scale * len * cos_l / d2);
+        pdf = d2 / (area_scale * len * cos_l);
     }
     let side = if nq.dot(p - q) >= 0.0 { nq } else { -nq };
-    Some((offset_ray(q, side, err), weight))
+    Some((offset_ray(q, side, err), weight, pdf))
 }

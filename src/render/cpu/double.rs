@@ -11,8 +11,12 @@ pub mod brdf;
 pub mod intersect;
 #[path = "maps.rs"]
 pub mod maps;
+#[path = "path.rs"]
+pub mod path;
 #[path = "render.rs"]
 mod render;
+#[path = "sample.rs"]
+pub mod sample;
 #[path = "shade.rs"]
 pub mod shade;
 #[path = "traverse.rs"]

@@ -4,9 +4,10 @@ use glam::UVec4;
 use rayon::prelude::*;
 
 use super::float::{v3, R, V2, V3};
-use super::shade;
+use super::{path, shade};
 use crate::gpu_types::PushConstants;
 use crate::render::control::{Cancel, Interrupted, Progress};
+use crate::render::Integrator;
 use crate::rng::random;
 use crate::scene::flatten::FlatScene;
 
@@ -15,8 +16,12 @@ type Row = (Vec<[R; 3]>, [u64; 4]);
 
 /// Renders the whole image; returns linear RGB (row-major, top row first) and the ray
 /// counts (primary, shadow, secondary, dropped).
-pub fn render(scene: &FlatScene, pc: &PushConstants) -> (Vec<[R; 3]>, [u64; 4]) {
-    render_controlled(scene, pc, &Cancel::new(), &Progress::hidden())
+pub fn render(
+    scene: &FlatScene,
+    pc: &PushConstants,
+    integrator: Integrator,
+) -> (Vec<[R; 3]>, [u64; 4]) {
+    render_controlled(scene, pc, integrator, &Cancel::new(), &Progress::hidden())
         .expect("a fresh Cancel is never set")
 }
 
@@ -25,6 +30,7 @@ pub fn render(scene: &FlatScene, pc: &PushConstants) -> (Vec<[R; 3]>, [u64; 4]) 
 pub fn render_controlled(
     scene: &FlatScene,
     pc: &PushConstants,
+    integrator: Integrator,
     cancel: &Cancel,
     progress: &Progress,
 ) -> Result<(Vec<[R; 3]>, [u64; 4]), Interrupted> {
@@ -40,7 +46,9 @@ pub fn render_controlled(
                     return None;
                 }
                 let mut counts = UVec4::ZERO;
-                row.push(render_pixel(scene, pc, x as u32, y as u32, &mut counts).to_array());
+                row.push(
+                    render_pixel(scene, pc, integrator, x as u32, y as u32, &mut counts).to_array(),
+                );
                 for (t, c) in totals.iter_mut().zip(counts.to_array()) {
                     *t += c as u64;
                 }
@@ -80,6 +88,7 @@ pub fn camera_ray(pc: &PushConstants, orthographic: bool, ij: V2) -> (V3, V3) {
 pub fn render_pixel(
     scene: &FlatScene,
     pc: &PushConstants,
+    integrator: Integrator,
     x: u32,
     y: u32,
     counts: &mut UVec4,
@@ -97,7 +106,12 @@ pub fn render_pixel(
             )
         };
         let (origin, dir) = camera_ray(pc, ortho, V2::new(x as R, y as R) + jitter);
-        sum += shade::trace_path(scene, pc, origin, dir, pixel_index, s, counts);
+        sum += match integrator {
+            Integrator::Whitted => {
+                shade::trace_path(scene, pc, origin, dir, pixel_index, s, counts)
+            }
+            Integrator::Path => path::trace(scene, pc, origin, dir, pixel_index, s, counts),
+        };
     }
     sum / pc.spp as R
 }

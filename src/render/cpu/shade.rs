@@ -16,7 +16,7 @@ use super::intersect::INF;
 use crate::rng::random;
 
 /// GLSL `reflect`: `d − 2⟨n,d⟩n`.
-fn reflect(d: V3, n: V3) -> V3 {
+pub fn reflect(d: V3, n: V3) -> V3 {
     d - 2.0 * n.dot(d) * n
 }
 
@@ -145,7 +145,7 @@ pub fn surface_point(scene: &FlatScene, o: V3, d: V3, hit: &Hit) -> SurfacePoint
 
 /// One light's contribution (`light_contribution` in shade.glsl).
 #[allow(clippy::too_many_arguments)]
-fn light_contribution(
+pub fn light_contribution(
     scene: &FlatScene,
     pc: &PushConstants,
     s: &SurfacePoint,
@@ -195,30 +195,64 @@ pub fn positional_irradiance(light: &gt::Light, p: V3) -> Option<(V3, R, V3)> {
     (e != V3::ZERO).then_some((l, dist, e))
 }
 
-/// Which random numbers a shading point draws: (pixel, sample, surfaces hit before).
+/// Which random numbers a shading point draws: (pixel, sample) and the first of its
+/// dimensions (`dim0`); light sample `j` reads dimensions `dim0 + 2j` and `dim0 + 2j + 1`.
 #[derive(Clone, Copy)]
-struct RngSite {
-    pixel: u32,
-    smp: u32,
-    vertex: u32,
+pub struct RngSite {
+    pub pixel: u32,
+    pub smp: u32,
+    pub dim0: u32,
 }
 
-fn direct_light(
+/// The diffuse part `k_d/π` that direct light sees (`diffuse_kd` in shade.glsl): zero
+/// for metals without a Fresnel mode and for glass.
+pub fn diffuse_kd(s: &SurfacePoint, v: V3, m: &Material) -> V3 {
+    let base = v3(m.base_color);
+    match m.kind {
+        gt::MAT_DIFFUSE => base / PI,
+        gt::MAT_COAT => base / PI * (1.0 - fresnel_dielectric(s.ns.dot(v), 1.0, m.ior as R)),
+        gt::MAT_METAL if has_fresnel(m) => base / PI,
+        _ => V3::ZERO,
+    }
+}
+
+/// The lobe's share of the reflection of lights with area and of indirect light
+/// (`area_lobe_weight` in shade.glsl); the mirror ray carries the rest.
+pub fn area_lobe_weight(m: &Material) -> R {
+    match m.kind {
+        _ if !has_lobe(m) => 0.0,
+        gt::MAT_DIFFUSE => 1.0,
+        gt::MAT_METAL if has_fresnel(m) => 1.0 - m.reflectance as R,
+        _ => 0.0,
+    }
+}
+
+/// The power heuristic (β = 2) of multiple importance sampling for a sample drawn with
+/// density `a` against another strategy's `b` (both already multiplied by their sample
+/// counts): `a²/(a² + b²)`, written so that neither overflows nor divides 0 by 0.
+pub fn power_heuristic(a: R, b: R) -> R {
+    if a <= 0.0 {
+        return 0.0;
+    }
+    let r = b / a;
+    1.0 / (1.0 + r * r)
+}
+
+/// Direct light at `s` (`direct_light` in shade.glsl). With `mis` (the path tracer), each
+/// area-light sample is weighted by the power heuristic against the BSDF sampling of
+/// these lobes, which also finds the light.
+#[allow(clippy::too_many_arguments)]
+pub fn direct_light(
     scene: &FlatScene,
     pc: &PushConstants,
     s: &SurfacePoint,
     v: V3,
     m: &Material,
     site: RngSite,
+    mis: Option<&super::path::Lobes>,
     shadow_rays: &mut u32,
 ) -> V3 {
-    let base = v3(m.base_color);
-    let kd = match m.kind {
-        gt::MAT_DIFFUSE => base / PI,
-        gt::MAT_COAT => base / PI * (1.0 - fresnel_dielectric(s.ns.dot(v), 1.0, m.ior as R)),
-        gt::MAT_METAL if has_fresnel(m) => base / PI,
-        _ => V3::ZERO,
-    };
+    let kd = diffuse_kd(s, v, m);
     let lobe = has_lobe(m);
     if kd == V3::ZERO && !lobe {
         return V3::ZERO;
@@ -236,19 +270,14 @@ fn direct_light(
         sum += light_contribution(scene, pc, s, v, origin, m, kd, l, INF, e, 1.0, shadow_rays);
     }
     // The lobe's share of an area light's reflection (see shade.glsl).
-    let area_lobe: R = match m.kind {
-        _ if !lobe => 0.0,
-        gt::MAT_DIFFUSE => 1.0,
-        gt::MAT_METAL if has_fresnel(m) => 1.0 - m.reflectance as R,
-        _ => 0.0,
-    };
+    let area_lobe = area_lobe_weight(m);
     if !scene.area_lights.is_empty() && (kd != V3::ZERO || area_lobe > 0.0) {
         let n = pc.light_samples;
         let nx = (n as R).sqrt() as u32;
         let grid = nx * nx == n;
         let mut area_sum = V3::ZERO;
         for j in 0..n {
-            let dim = 2 + 2 * (site.vertex * n + j);
+            let dim = site.dim0 + 2 * j;
             let r = V2::new(
                 random(pc.seed, site.pixel, site.smp, dim) as R,
                 random(pc.seed, site.pixel, site.smp, dim + 1) as R,
@@ -260,7 +289,7 @@ fn direct_light(
             };
             let a = &scene.area_lights[area::choose(&scene.area_lights, u.x)];
             u.x = ((u.x - (a.cdf - a.pmf) as R) / a.pmf as R).clamp(0.0, ONE_MINUS_EPS);
-            let Some((q, weight)) = area::sample(a, s.p, u) else {
+            let Some((q, weight, pdf)) = area::sample(a, s.p, u) else {
                 continue;
             };
             let to_q = q - origin;
@@ -276,6 +305,11 @@ fn direct_light(
             };
             let dir = to_q / dist;
             let dist = dist - 16.0 * GAMMA_7 * (dist + size);
+            let mut e = weight / a.pmf as R;
+            if let Some(lobes) = mis {
+                let p_light = n as R * a.pmf as R * pdf;
+                e *= power_heuristic(p_light, super::path::bsdf_pdf(lobes, m, s.ns, dir, v));
+            }
             area_sum += light_contribution(
                 scene,
                 pc,
@@ -286,7 +320,7 @@ fn direct_light(
                 kd,
                 dir,
                 dist,
-                weight / a.pmf as R,
+                e,
                 area_lobe,
                 shadow_rays,
             );
@@ -356,9 +390,10 @@ pub fn trace_path(
             if !s.front && m.kind == gt::MAT_GLASS {
                 e.weight *= (-v3(m.attenuation) * hit.t).exp();
             }
-            let site = RngSite { pixel, smp, vertex };
+            let dim0 = 2 + 2 * vertex * pc.light_samples;
+            let site = RngSite { pixel, smp, dim0 };
             radiance += e.weight
-                * (v3(m.emission) + direct_light(scene, pc, &s, v, m, site, &mut counts.y));
+                * (v3(m.emission) + direct_light(scene, pc, &s, v, m, site, None, &mut counts.y));
             vertex += 1;
             let mirror = m.kind == gt::MAT_METAL;
             let fresnel = m.kind == gt::MAT_COAT || m.kind == gt::MAT_GLASS;
