@@ -5,7 +5,10 @@
 // multiple importance sampling, to ask how likely a direction found by light sampling
 // would have been under the BSDF. Half-vector samplers pick a microfacet normal h and
 // reflect v about it (l = 2<v,h>h - v), changing the density by dω_h/dω_l = 1/(4<v,h>).
-// A direction below the surface is returned as it is; the caller gives it no weight.
+// A microfacet facing away from v (<v,h> <= 0) reflects nothing: the sampler returns the
+// zero vector, and the density, which counts only directions returned, integrates to
+// less than 1 by that share. A direction below the surface is returned as it is; the
+// caller gives it no weight.
 // Needs brdf (the distributions) and area_lights (basis).
 
 // What one vertex of a path can do next, and how likely the sampler picks each part
@@ -38,6 +41,11 @@ vec3 reflect_about(vec3 v, vec3 h) {
     return 2.0 * dot(v, h) * h - v;
 }
 
+// v reflected about the microfacet normal h, or zero where h faces away from v.
+vec3 reflect_facet(vec3 v, vec3 h) {
+    return dot(v, h) > 0.0 ? reflect_about(v, h) : vec3(0.0);
+}
+
 // (l + v)/|l + v|, or zero when they cancel.
 vec3 half_vector(vec3 l, vec3 v) {
     vec3 h = l + v;
@@ -56,7 +64,7 @@ float cosine_pdf(vec3 n, vec3 l) {
 
 // Blinn-Phong: h with density (m+1)/(2π)·<n,h>^m.
 vec3 sample_blinn_phong(vec3 n, vec3 v, float m, vec2 u) {
-    return reflect_about(v, around(n, pow(u.x, 1.0 / (m + 1.0)), u.y));
+    return reflect_facet(v, around(n, pow(u.x, 1.0 / (m + 1.0)), u.y));
 }
 
 float blinn_phong_pdf(vec3 n, vec3 l, vec3 v, float m) {
@@ -81,7 +89,7 @@ float phong_pdf(vec3 n, vec3 l, vec3 v, float e) {
 // Beckmann with RMS slope m: h with density D(h)<n,h> (tan²θ_h = -m² ln(1 - u)).
 vec3 sample_beckmann(vec3 n, vec3 v, float m, vec2 u) {
     float tan2 = -m * m * log(1.0 - u.x);
-    return reflect_about(v, around(n, 1.0 / sqrt(1.0 + tan2), u.y));
+    return reflect_facet(v, around(n, 1.0 / sqrt(1.0 + tan2), u.y));
 }
 
 float beckmann_pdf(vec3 n, vec3 l, vec3 v, float m) {

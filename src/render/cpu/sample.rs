@@ -7,9 +7,11 @@
 //!
 //! Half-vector samplers (Blinn-Phong, Beckmann, GGX) pick a microfacet normal `h` and
 //! reflect `v` about it, `l = 2⟨v,h⟩h − v`; the density changes by the Jacobian
-//! `dω_h/dω_l = 1/(4⟨v,h⟩)`. A direction below the surface is returned as it is (the
-//! caller gives it zero weight): the density still accounts for it, so nothing is lost
-//! or counted twice.
+//! `dω_h/dω_l = 1/(4⟨v,h⟩)`. A microfacet that faces away from `v` (⟨v,h⟩ ≤ 0, which
+//! Blinn-Phong's and Beckmann's samplers can draw) reflects nothing: the sampler
+//! returns the zero vector, and the density, which counts only the directions
+//! returned, integrates to less than 1 by that share. A direction below the surface is
+//! returned as it is (the caller gives it zero weight): the density accounts for it.
 use super::area::basis;
 use super::brdf::{beckmann_d, ggx_d};
 use super::float::PI;
@@ -33,6 +35,15 @@ fn reflect_about(v: V3, h: V3) -> V3 {
     2.0 * v.dot(h) * h - v
 }
 
+/// `v` reflected about the microfacet normal `h`, or zero where `h` faces away from `v`.
+fn reflect_facet(v: V3, h: V3) -> V3 {
+    if v.dot(h) > 0.0 {
+        reflect_about(v, h)
+    } else {
+        V3::ZERO
+    }
+}
+
 /// Cosine-weighted hemisphere (Malley's method): pdf `⟨n,l⟩/π`, the Lambert term's own
 /// shape, so a Lambert sample's weight is the albedo.
 pub fn cosine(n: V3, u: V2) -> V3 {
@@ -46,7 +57,7 @@ pub fn cosine_pdf(n: V3, l: V3) -> R {
 /// Blinn-Phong: `h` with density `(m+1)/(2π)·⟨n,h⟩ᵐ` (cos θ_h = u^(1/(m+1))).
 pub fn blinn_phong(n: V3, v: V3, m: R, u: V2) -> V3 {
     let h = around(n, u.x.powf(1.0 / (m + 1.0)), u.y);
-    reflect_about(v, h)
+    reflect_facet(v, h)
 }
 
 pub fn blinn_phong_pdf(n: V3, l: V3, v: V3, m: R) -> R {
@@ -78,7 +89,7 @@ pub fn phong_pdf(n: V3, l: V3, v: V3, e: R) -> R {
 pub fn beckmann(n: V3, v: V3, m: R, u: V2) -> V3 {
     let tan2 = -m * m * (1.0 - u.x).ln();
     let cos_t = 1.0 / (1.0 + tan2).sqrt();
-    reflect_about(v, around(n, cos_t, u.y))
+    reflect_facet(v, around(n, cos_t, u.y))
 }
 
 pub fn beckmann_pdf(n: V3, l: V3, v: V3, m: R) -> R {
