@@ -20,13 +20,15 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use ashray::render::{render_cpu, Image, RenderSettings};
+use ashray::render::{render_cpu, Image, Integrator, RenderSettings};
 use ashray::scene::flatten::FlatScene;
 use ashray::scene::gltf::{load, GltfOptions};
 use common::*;
 
 /// Samples per pixel of the test renders (the references have thousands).
 const TEST_SPP: u32 = 32;
+/// The same for the path-traced references, whose renders are noisier per sample.
+const PATH_TEST_SPP: u32 = 64;
 
 fn data() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/oracle")
@@ -52,26 +54,33 @@ fn read_exr(path: &Path) -> Image {
     }
 }
 
-#[test]
-fn gltf_scenes_agree_with_mitsuba() {
-    let refs: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(data().join("refs.json")).unwrap()).unwrap();
-    let scenes = refs["scenes"].as_object().expect("refs.json lists scenes");
-    assert!(scenes.len() >= 5, "{} reference scenes", scenes.len());
-    let paths = Paths::new();
+/// Renders every scene of `scenes` (an object of refs.json) at `spp` on both paths and
+/// compares each image with its reference; returns the report and the failures.
+fn compare_with_references(
+    paths: &Paths,
+    scenes: &serde_json::Map<String, serde_json::Value>,
+    spp: u32,
+) -> (Vec<String>, Vec<String>) {
     let mut report = Vec::new();
     let mut failures = Vec::new();
     for (name, r) in scenes {
         let reference = read_exr(&data().join(r["reference"].as_str().unwrap()));
         let a = &r["ashray"];
+        let defaults = RenderSettings::default();
         let s = RenderSettings {
             width: reference.width,
             height: reference.height,
-            spp: TEST_SPP,
+            spp,
             max_depth: a["max_depth"].as_u64().unwrap() as u32,
-            light_samples: a["light_samples"].as_u64().unwrap() as u32,
+            light_samples: a["light_samples"]
+                .as_u64()
+                .map_or(defaults.light_samples, |n| n as u32),
             min_throughput: a["min_throughput"].as_f64().unwrap() as f32,
-            ..Default::default()
+            integrator: match a["integrator"].as_str() {
+                Some("path") => Integrator::Path,
+                _ => Integrator::Whitted,
+            },
+            ..defaults
         };
         let loaded = load(
             &data().join(r["gltf"].as_str().unwrap()),
@@ -103,11 +112,46 @@ fn gltf_scenes_agree_with_mitsuba() {
             }
         }
     }
+    (report, failures)
+}
+
+fn refs() -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(data().join("refs.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn gltf_scenes_agree_with_mitsuba() {
+    let refs = refs();
+    let scenes = refs["scenes"].as_object().expect("refs.json lists scenes");
+    assert!(scenes.len() >= 5, "{} reference scenes", scenes.len());
+    let paths = Paths::new();
+    let (report, failures) = compare_with_references(&paths, scenes, TEST_SPP);
     paths.finish();
     let report = report.join("\n");
     eprintln!("{report}");
     assert!(
         failures.is_empty(),
         "disagree with Mitsuba: {failures:?}\n{report}"
+    );
+}
+
+/// The path tracer against Mitsuba's own `path` integrator (not the oracle's Whitted
+/// one): the Cornell box at ashray depth 8 (Mitsuba `max_depth` 10) and at depth 1, where
+/// a miscounted bounce would change the means by 10 % (docs/oracle.md).
+#[test]
+fn the_path_traced_cornell_box_agrees_with_mitsubas_path_integrator() {
+    let refs = refs();
+    let scenes = refs["path_scenes"]
+        .as_object()
+        .expect("refs.json lists path-traced scenes");
+    assert!(scenes.len() >= 2, "{} path-traced references", scenes.len());
+    let paths = Paths::new();
+    let (report, failures) = compare_with_references(&paths, scenes, PATH_TEST_SPP);
+    paths.finish();
+    let report = report.join("\n");
+    eprintln!("{report}");
+    assert!(
+        failures.is_empty(),
+        "disagree with Mitsuba's path tracer: {failures:?}\n{report}"
     );
 }
