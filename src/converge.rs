@@ -10,7 +10,7 @@ use clap::Args;
 use ashray::compare::{error_metrics, loglog_slope, ErrorMetrics};
 use ashray::plot::{loglog, Series};
 use ashray::render::gpu::GpuRenderer;
-use ashray::render::{self, Image, RenderSettings};
+use ashray::render::{self, Image, Integrator, RenderSettings};
 use ashray::scene::flatten::FlatScene;
 use ashray::scene::gltf::GltfOptions;
 
@@ -38,6 +38,9 @@ pub struct ConvergeArgs {
     /// Samples per pixel of the rendered reference.
     #[arg(long, default_value_t = 1024)]
     ref_spp: u32,
+    /// Light transport: `whitted` or `path` (the reference is rendered with the same).
+    #[arg(long, value_enum, default_value_t = Integrator::Whitted)]
+    integrator: Integrator,
     #[arg(long, default_value_t = 160)]
     width: u32,
     #[arg(long, default_value_t = 120)]
@@ -90,6 +93,7 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
         spp: a.ref_spp,
         max_depth: deepest,
         light_samples: a.light_samples,
+        integrator: a.integrator,
         ..Default::default()
     };
     base.validate()?;
@@ -146,8 +150,13 @@ fn reference(
                 })
                 .collect();
             let cached = a.out.join(format!(
-                "reference-{key}-{}x{}-spp{}-d{}-ls{}.exr",
-                a.width, a.height, a.ref_spp, deepest, a.light_samples
+                "reference-{key}-{}-{}x{}-spp{}-d{}-ls{}.exr",
+                a.integrator.name(),
+                a.width,
+                a.height,
+                a.ref_spp,
+                deepest,
+                a.light_samples
             ));
             if cached.exists() {
                 eprintln!("reference: {} (cached)", cached.display());
