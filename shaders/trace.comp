@@ -20,6 +20,7 @@
 #include "lib/area_lights.glsl"
 #include "lib/shade.glsl"
 #include "lib/aov.glsl"
+#include "lib/workarounds.glsl"
 
 void main() {
     uvec2 local = gl_GlobalInvocationID.xy;
@@ -48,16 +49,8 @@ void main() {
     // again after a cut-short loop writes them again).
     if (AOVS && pc.sample_offset == 0u) write_aovs(pixel, out_index);
 
-    // Loop-limit probe. llvmpipe (lavapipe) caps the loop iterations of one 8-lane
-    // batch at 65535, shared by all loops, and silently ends every loop once the cap is
-    // spent. A loop that should run twice (once for 1-pixel-wide images) but runs fewer shows that
-    // this invocation's loops were cut short: the host renders the tile again with
-    // fewer samples per pass. On other drivers the probe always passes.
-    // (The trip count comes from a push constant so that no compiler can fold the loop.)
-    uint probe_n = min(pc.width, 2u);
-    uint probe = 0u;
-    for (uint k = 0u; k < probe_n; k++) probe++;
-    if (probe != probe_n) atomicAdd(counters[pc.tile_index].truncated, 1u);
+    // A driver workaround: did llvmpipe's loop cap cut this invocation's loops short?
+    report_cut_loops();
 
     // One atomic per invocation and counter, not per ray.
     // The counters are 64-bit as (low, high) pairs: an add that wraps the low word

@@ -160,7 +160,7 @@ macro_rules! spec_constants {
             15 jitter: bool = true, JITTER, "sample jitter (1 spp: pixel centres)";
             /// Fetch BVH nodes / primitives through uniform-buffer views (bindings 8, 9)
             /// instead of storage buffers: a device property (see
-            /// `render::gpu::uniform_fetch`), not a scene feature.
+            /// `render::workarounds::uniform_fetch`), not a scene feature.
             16 uniform_nodes: bool = false, UBO_NODES, "";
             17 uniform_prims: bool = false, UBO_PRIMS, "";
             /// Orthographic camera (parallel rays) rather than a pinhole: the camera model

@@ -2,7 +2,8 @@
 // arrays of vec4 and unpacked into the structs of lib/types.glsl by the load_* functions
 // below.
 //
-// Why not `BvhNode nodes[]` directly? The bytes are the same (each struct is a whole
+// Why not `BvhNode nodes[]` directly? A driver workaround (docs/driver-workarounds.md,
+// "Buffers as arrays of vec4 rows"). The bytes are the same (each struct is a whole
 // number of 16-byte rows, see types.glsl), but drivers differ in how they fetch a struct
 // member by member. llvmpipe (lavapipe) emits one loop over its 8 SIMD lanes per load
 // instruction, with a bounds check per component: a BvhNode read as two vec4 is two
@@ -14,13 +15,15 @@
 uint num_lights() { return uint(light_data.length()) / 4u; }
 uint num_area_lights() { return uint(area_light_data.length()) / 4u; }
 
-// Uniform-buffer views of the nodes and primitives (bindings 8, 9), for devices where a uniform fetch
-// is much cheaper than a storage fetch and the data fits in 64 KiB. On llvmpipe a
-// storage load with per-lane addresses is a loop over the 8 lanes with a bounds check
-// per component; a uniform load is one branch-free gather (measured on lavapipe:
-// about 10 % on the Cornell box and the icosphere; ASHRAY_UNIFORM_FETCH=0|1 compares). GPUs prefer storage buffers for divergent reads (uniform caches
-// serialise them), so the host enables this only on CPU devices. Same bytes, std140
-// (a vec4 array has the same 16-byte stride in std140 and std430).
+// Uniform-buffer views of the nodes and primitives (bindings 8, 9): a driver workaround
+// for devices where a uniform fetch is much cheaper than a storage fetch, used where the
+// data fits in 64 KiB; the host decides (render::workarounds::uniform_fetch). On
+// llvmpipe a storage load with per-lane addresses is a loop over the 8 lanes with a
+// bounds check per component; a uniform load is one branch-free gather (measured on
+// lavapipe: about 10 % on the Cornell box and the icosphere; ASHRAY_UNIFORM_FETCH=0|1
+// compares). GPUs prefer storage buffers for divergent reads (uniform caches serialise
+// them), so the host enables this only on CPU devices. Same bytes, std140 (a vec4 array
+// has the same 16-byte stride in std140 and std430).
 
 BvhNode load_node(uint i) {
     vec4 a = UBO_NODES ? node_u[2u * i] : node_data[2u * i];

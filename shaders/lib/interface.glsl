@@ -65,7 +65,7 @@ layout(constant_id = 14) const bool HAS_DIRECTIONAL_LIGHTS = true;
 layout(constant_id = 15) const bool JITTER = true;
 // Fetch BVH nodes / primitives through uniform-buffer views (bindings 8, 9)
 // instead of storage buffers: a device property (see
-// `render::gpu::uniform_fetch`), not a scene feature.
+// `render::workarounds::uniform_fetch`), not a scene feature.
 layout(constant_id = 16) const bool UBO_NODES = false;
 layout(constant_id = 17) const bool UBO_PRIMS = false;
 // Orthographic camera (parallel rays) rather than a pinhole: the camera model

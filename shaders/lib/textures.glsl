@@ -44,9 +44,9 @@ MaterialMaps load_maps(uint rec) {
 // sites add about a second to every pipeline on lavapipe. So build.rs also compiles
 // trace.comp with TEXTURE_SITES 0 and 16, and the host takes the smallest module with
 // a site for each of the scene's textures: untextured scenes pay nothing, most glTF
-// files little. The host's twins are TEXTURE_SITES and TRACE_MODULES in
-// src/render/specialize.rs and src/render/gpu.rs; tests/specialize.rs checks them
-// against the compiled SPIR-V.
+// files little (render::workarounds::trace_module chooses). The host's twins are
+// TEXTURE_SITES and TRACE_MODULES in src/render/specialize.rs and src/render/gpu.rs;
+// tests/specialize.rs checks them against the compiled SPIR-V.
 #ifndef TEXTURE_SITES
 #define TEXTURE_SITES 128
 #endif

@@ -14,11 +14,10 @@
 //! tiles once its [`Cancel`] is set (see [`super::control`]).
 //!
 //! Within a tile, the samples of each pixel are traced in passes of at most
-//! `samples_per_pass`, one dispatch each, each pass adding to the running sum the
-//! previous one left in the output buffer. The reason is a driver limit: llvmpipe (the
-//! engine of lavapipe) ends *every* loop of an 8-lane batch, silently, once the batch
-//! has run 65535 loop iterations in all. A probe loop at the end of the shader detects
-//! that, and the tile is rendered again with a quarter of the samples per pass.
+//! `samples_per_pass`, one dispatch each, and a tile whose loops the driver cut short
+//! is rendered again with fewer samples per pass: a workaround for lavapipe, like the
+//! uniform views, the 16-bit linear textures and the builds with fewer texture sites.
+//! Their decisions live in [`super::workarounds`], which says why each exists.
 //!
 //! Tiles bound the work of one dispatch (some drivers kill dispatches that run for more
 //! than a couple of seconds), and the output buffer is one tile, so image size is not
@@ -34,6 +33,7 @@ use gpu_allocator::MemoryLocation;
 use super::aov::{AovRequest, Aovs, FileFrame};
 use super::control::{Cancel, Progress};
 use super::specialize::{Specialization, TextureSamplers, TEXTURE_SITES};
+use super::workarounds::{self, SAMPLES_PER_PASS, UBO_BYTES};
 use super::{frame_constants, Image, RayCounts, RenderSettings, RenderStats, TimingSource};
 use crate::gpu_types::{
     AovTexel, PrimNormals, PushConstants, QueryHit, QueryRay, RayCounters, TextureQuery,
@@ -51,9 +51,7 @@ use crate::vk::{
 pub const TRACE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/trace.spv"));
 /// trace.comp's builds by their number of texture sites, fewest first (build.rs). They
 /// differ only in how many textures they can sample, and give the same images; the
-/// driver parses every site of a module before specialization drops the ones a scene
-/// does not use, so the renderer takes the first with a site for each of the scene's
-/// textures (see `texture_lookup` in shaders/lib/textures.glsl).
+/// renderer takes the smallest that can sample the scene ([`workarounds::trace_module`]).
 pub const TRACE_MODULES: [(usize, &[u8]); 3] = [
     (
         0,
@@ -98,10 +96,6 @@ pub const TEXELS_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/texels.s
 /// Camera samples per tile by default, the unit of tiling (about a second of lavapipe
 /// time on the heaviest built-in scene).
 pub const SAMPLES_PER_TILE: u32 = 1 << 20;
-/// Samples per pixel per dispatch by default. Measured on lavapipe: the default scene at
-/// depth 5 runs out of loop iterations at about 240 samples per invocation; 16 leaves
-/// a wide margin for larger scenes and deeper paths, and the probe catches the rest.
-pub const SAMPLES_PER_PASS: u32 = 16;
 /// Default workgroup size of trace.comp (specialization constants 1 and 2).
 pub const GROUP: [u32; 2] = [8, 8];
 
@@ -134,7 +128,8 @@ pub struct GpuRenderer {
     /// Specialise the pipeline to each scene's features (default); `false` renders
     /// every scene with the full pipeline.
     pub specialize: bool,
-    /// Read small node/primitive buffers through uniform views; see [`uniform_fetch`].
+    /// Read small node/primitive buffers through uniform views; see
+    /// [`workarounds::uniform_fetch`].
     pub uniform_fetch: bool,
     /// Render each scene with the smallest module of [`TRACE_MODULES`] that can sample
     /// its textures (default); `false` uses [`TRACE_SPV`] for every scene. The images
@@ -171,24 +166,6 @@ fn set_layouts(kernel: Kernel, spec: &Specialization) -> Vec<Vec<Binding>> {
                 .collect()
         })
         .collect()
-}
-
-/// Size of the shader's uniform views (`UBO_VEC4S` vec4 rows).
-const UBO_BYTES: u64 = interface::UBO_VEC4S as u64 * 16;
-
-/// Whether small node/primitive buffers are read through uniform views: on CPU
-/// devices (lavapipe, SwiftShader), where a divergent uniform fetch is a cheap gather
-/// and a storage fetch a per-lane loop, and only if 64 KiB uniform ranges are allowed.
-/// `ASHRAY_UNIFORM_FETCH=0|1` overrides it (for measurements).
-pub fn uniform_fetch(info: &crate::vk::devices::DeviceInfo) -> bool {
-    match std::env::var("ASHRAY_UNIFORM_FETCH").ok().as_deref() {
-        Some("0") => false,
-        Some("1") => info.max_uniform_buffer_range as u64 >= UBO_BYTES,
-        _ => {
-            info.raw_type == vk::PhysicalDeviceType::CPU
-                && info.max_uniform_buffer_range as u64 >= UBO_BYTES
-        }
-    }
 }
 
 /// The scene's buffers on the device.
@@ -283,14 +260,13 @@ pub fn check_scene_fits(
         );
     }
     // Set 1's per-primitive rows (texture coordinates, vertex colours, tangents: three
-    // vec4 each) and the textures' mip chains (4 bytes a texel in sRGB, 8 in 16-bit
-    // linear formats), beside the buffers above.
+    // vec4 each) and the textures' mip chains, beside the buffers above.
     let per_prim_maps = 3 * 3 * 16 * prims as u64;
     let texels: u64 = scene
         .textures
         .iter()
         .map(|t| {
-            let bytes = if t.srgb { 4 } else { 8 };
+            let bytes = workarounds::texel_bytes(t.srgb) as u64;
             t.levels
                 .iter()
                 .map(|l| bytes * l.width as u64 * l.height as u64)
@@ -368,7 +344,7 @@ impl GpuRenderer {
     }
 
     pub fn with_cache(ctx: Arc<VulkanContext>, cache: PipelineCache) -> GpuRenderer {
-        let uniform = uniform_fetch(&ctx.info);
+        let uniform = workarounds::uniform_fetch(&ctx.info);
         // Tuning knob for experiments: ASHRAY_GROUP=WxH, within the device's limits
         // (anything else is ignored with a warning).
         let (max_inv, max_size) = (
@@ -424,15 +400,8 @@ impl GpuRenderer {
 
     /// The render pipeline for this specialization, compiled on first use.
     pub fn pipeline(&self, spec: &Specialization) -> Result<Arc<ComputePipeline>> {
-        let textures = spec.textures as usize;
-        let last = TRACE_MODULES.len() - 1;
-        let module = match self.fewest_texture_sites {
-            true => TRACE_MODULES
-                .iter()
-                .position(|&(sites, _)| sites >= textures),
-            false => None,
-        };
-        self.kernel_pipeline(Kernel::Trace(module.unwrap_or(last)), spec)
+        let module = workarounds::trace_module(spec.textures, self.fewest_texture_sites);
+        self.kernel_pipeline(Kernel::Trace(module), spec)
     }
 
     /// `kernel`'s pipeline for this specialization, compiled on first use.
@@ -489,7 +458,7 @@ impl GpuRenderer {
         spec.samplers = scene.features.samplers;
         // So is which sampler each texture is read with: texture_lookup's constants.
         spec.texture_samplers = TextureSamplers::new(scene.textures.iter().map(|t| t.sampler));
-        let fits = |bytes: usize| self.uniform_fetch && bytes as u64 <= UBO_BYTES;
+        let fits = |bytes| workarounds::fits_uniform_view(self.uniform_fetch, bytes);
         spec.uniform_nodes = fits(std::mem::size_of_val(scene.nodes.as_slice()));
         spec.uniform_prims = fits(std::mem::size_of_val(scene.prims.as_slice()));
         spec
@@ -539,11 +508,10 @@ impl GpuRenderer {
             s.write(bytes);
             let mut usage =
                 vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_DST;
-            // A uniform view reads a whole 64 KiB block: the buffer is at least that big.
             let mut alloc = size;
             if as_uniform {
                 usage |= vk::BufferUsageFlags::UNIFORM_BUFFER;
-                alloc = alloc.max(UBO_BYTES);
+                alloc = workarounds::uniform_view_bytes(size);
             }
             buffers.push(Buffer::new(
                 &self.ctx,
@@ -1108,9 +1076,10 @@ impl GpuRenderer {
         Ok((image.pixels, image.aovs, stats, report))
     }
 
-    /// Renders one tile, again with a quarter of the samples per pass (for this tile and
-    /// the following ones) while the driver cuts the shader's loops short; adds its ray
-    /// counts and GPU time to `tally`.
+    /// Renders one tile, again with fewer samples per pass (for this tile and the
+    /// following ones) while the driver cuts the shader's loops short
+    /// ([`workarounds::retry_with_fewer_samples`]); adds its ray counts and GPU time to
+    /// `tally`.
     fn render_tile(
         &self,
         cmds: &Commands,
@@ -1128,7 +1097,7 @@ impl GpuRenderer {
             cmds.run(|d, cmd| frame.record_tile(d, cmd, pc, tally.per_pass))
                 .with_context(|| format!("rendering tile {index} ({:?})", pc.tile))?;
             let slot: RayCounters = bytemuck::pod_read_unaligned(counters.read());
-            if slot.truncated == 0 {
+            if !workarounds::loops_were_cut(&slot) {
                 let wide = |lo: u32, hi: u32| (hi as u64) << 32 | lo as u64;
                 tally.rays.primary += wide(slot.primary, slot.high[0]);
                 tally.rays.shadow += wide(slot.shadow, slot.high[1]);
@@ -1145,15 +1114,8 @@ impl GpuRenderer {
             // Clear its counters (the GPU is idle after the fence; host writes
             // before the next submit are visible to it) and retry with fewer
             // samples per dispatch.
-            if tally.per_pass == 1 {
-                bail!(
-                    "{}: the driver cut the shader's loops short even at one sample per \
-                     dispatch (lavapipe allows 65535 loop iterations per 8 invocations); \
-                     lower --max-depth or --light-samples, or use another device",
-                    self.ctx.info.name
-                );
-            }
-            tally.per_pass = (tally.per_pass / 4).max(1);
+            tally.per_pass =
+                workarounds::retry_with_fewer_samples(&self.ctx.info.name, tally.per_pass)?;
             tally.retries += 1;
             counters.write(bytemuck::bytes_of(&RayCounters::default()));
         }
@@ -1441,8 +1403,7 @@ impl Frame<'_> {
                 &[set.set, detail_set.set],
                 &[],
             );
-            let spp = pc.spp;
-            for first in (0..spp).step_by(per_pass as usize) {
+            for (first, count) in workarounds::passes(pc.spp, per_pass) {
                 if first > 0 {
                     // Each pass reads the running sum the previous one wrote: order the
                     // passes' output accesses (compute write → compute read/write).
@@ -1463,7 +1424,7 @@ impl Frame<'_> {
                 }
                 let pass = PushConstants {
                     sample_offset: first,
-                    sample_count: per_pass.min(spp - first),
+                    sample_count: count,
                     ..*pc
                 };
                 d.cmd_push_constants(

@@ -1,9 +1,9 @@
 //! Sampled images and samplers: the GPU side of [`crate::scene::texture`].
 //!
-//! A [`GpuTexture`] owns a 2D `vk::Image` (`R8G8B8A8_SRGB` for colour, `R16G16B16A16_UNORM`
-//! for linear data: see [`GpuTexture::new`]), its memory and its
-//! view; a [`GpuSampler`] owns a `vk::Sampler`. [`upload_textures`] copies every level
-//! of every texture through one staging buffer in one submission.
+//! A [`GpuTexture`] owns a 2D `vk::Image` (`R8G8B8A8_SRGB` for colour, 16-bit UNORM for
+//! linear data: a driver workaround, see `render::workarounds::texture_format`), its
+//! memory and its view; a [`GpuSampler`] owns a `vk::Sampler`. [`upload_textures`]
+//! copies every level of every texture through one staging buffer in one submission.
 use std::sync::Arc;
 
 use anyhow::{anyhow, bail, Result};
@@ -12,6 +12,7 @@ use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
 use gpu_allocator::MemoryLocation;
 
 use super::{Buffer, Commands, VulkanContext};
+use crate::render::workarounds;
 use crate::scene::texture::{Filter, SamplerDesc, Texture, Wrap};
 
 pub struct GpuTexture {
@@ -90,17 +91,8 @@ impl GpuTexture {
     ) -> Result<GpuTexture> {
         // sRGB colour gets an _SRGB format: the sampler decodes to linear before it
         // filters, as the CPU reference does (filtering encoded values would darken).
-        // Linear data (normals, metallic-roughness) is widened to 16 bits per channel:
-        // lavapipe filters 8-bit UNORM images in 8-bit fixed point and rounds the result
-        // to 1/255, an error that a normal map turns into a visibly different highlight
-        // on a smooth GGX surface (NormalTangentMirrorTest at 40×30: 1.2 % of pixels
-        // off the CPU reference); from 16-bit storage it filters in float, as the CPU
-        // does (tests/textures.rs: 6e-6). The cost is twice the memory for those images.
-        let format = if srgb {
-            vk::Format::R8G8B8A8_SRGB
-        } else {
-            vk::Format::R16G16B16A16_UNORM
-        };
+        // Linear data is widened to 16 bits per channel, for lavapipe's filtering.
+        let format = workarounds::texture_format(srgb);
         let info = vk::ImageCreateInfo::default()
             .image_type(vk::ImageType::TYPE_2D)
             .format(format)
@@ -176,15 +168,6 @@ impl Drop for GpuTexture {
     }
 }
 
-/// Bytes per texel on the device: 4 (sRGB, 8-bit) or 8 (linear, widened to 16-bit).
-fn texel_bytes(t: &Texture) -> usize {
-    if t.srgb {
-        4
-    } else {
-        8
-    }
-}
-
 /// Creates and fills one image per texture (every level), in one submission that ends
 /// with each image in SHADER_READ_ONLY_OPTIMAL, visible to compute shaders.
 pub fn upload_textures(
@@ -221,7 +204,7 @@ pub fn upload_textures(
             // size (VUID-vkCmdCopyBufferToImage-bufferOffset-01558): 8 covers both formats.
             total = total.next_multiple_of(8);
             level_offsets.push(total as u64);
-            total += l.texels.len() * texel_bytes(t);
+            total += l.texels.len() * workarounds::texel_bytes(t.srgb);
         }
         offsets.push(level_offsets);
     }
@@ -237,13 +220,7 @@ pub fn upload_textures(
     )?;
     for (t, offs) in textures.iter().zip(&offsets) {
         for (l, &o) in t.levels.iter().zip(offs) {
-            if t.srgb {
-                staging.write_at(o as usize, bytemuck::cast_slice(&l.texels));
-            } else {
-                // c·257 = c·65535/255 exactly: the same value in 16-bit UNORM.
-                let wide: Vec<u16> = l.texels.iter().flatten().map(|&c| c as u16 * 257).collect();
-                staging.write_at(o as usize, bytemuck::cast_slice(&wide));
-            }
+            staging.write_at(o as usize, &workarounds::device_texels(t.srgb, &l.texels));
         }
     }
     cmds.run(|d, cmd| {
