@@ -4,24 +4,30 @@
 //! `shaders/lib/` is written once and included by every kernel. The SPIR-V lands in
 //! `$OUT_DIR/<name>.spv`; `src/render/gpu.rs` (TRACE_SPV) and `tests/layout.rs` embed it with `include_bytes!`.
 //!
-//! trace.comp is also compiled with `TEXTURE_SITES` 0 and 16, into
-//! `trace_0_sites.spv` and `trace_16_sites.spv`: the same kernel with fewer texture
-//! sites than the default 128, which the driver parses faster; the renderer takes the
+//! trace.comp is also compiled with fewer texture sites than the default 128, one
+//! module per entry of `TEXTURE_SITE_BUILDS` (0 and 16: `trace_0_sites.spv`,
+//! `trace_16_sites.spv`), which the driver parses faster; the renderer takes the
 //! smallest that has a site for each of the scene's textures (see the texture sites in
-//! `shaders/lib/textures.glsl`).
+//! `shaders/lib/textures.glsl`). `$OUT_DIR/trace_modules.rs` lists them for
+//! `src/render/gpu.rs` (TRACE_MODULES).
 //!
 //! Before compiling, it writes `shaders/lib/interface.glsl` from the tables of
-//! `src/interface_table.rs` (the shared constants, the specialization constants and the
-//! descriptor bindings), so that the host and the shaders read one definition. The file
-//! is kept in the repository for readers, and rewritten only when the tables change.
+//! `src/interface_table.rs` (the shared constants, the specialization constants, the
+//! texture sites and the descriptor bindings), so that the host and the shaders read
+//! one definition. The file is kept in the repository for readers, and rewritten only
+//! when the tables change.
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-#[allow(dead_code)]
+// The host's half of the table (the scene features, the helpers) is unused here.
+#[allow(dead_code, unused_imports, unused_macros)]
 mod interface {
     include!("src/interface_table.rs");
 }
-use interface::{Access, Descriptor, Shader, BINDINGS, FLOAT_CONSTANTS, UINT_CONSTANTS};
+use interface::{
+    Access, Descriptor, Shader, BINDINGS, FLOAT_CONSTANTS, TEXTURE_SITES, TEXTURE_SITE_BUILDS,
+    UINT_CONSTANTS,
+};
 
 /// One row of `spec_constants!`, as the GLSL generator needs it.
 struct SpecRow {
@@ -69,13 +75,18 @@ fn main() {
         let file_name = path.file_name().unwrap().to_str().unwrap();
         let stem = path.file_stem().unwrap().to_str().unwrap();
         // Each module compiled from this file: its output name and macro definitions.
-        let mut modules: Vec<(String, &[(&str, &str)])> = vec![(stem.to_string(), &[])];
+        let mut modules: Vec<(String, Vec<(&str, String)>)> = vec![(stem.to_string(), vec![])];
         if stem == "trace" {
-            modules.push(("trace_0_sites".to_string(), &[("TEXTURE_SITES", "0")]));
-            modules.push(("trace_16_sites".to_string(), &[("TEXTURE_SITES", "16")]));
+            for sites in TEXTURE_SITE_BUILDS
+                .into_iter()
+                .filter(|&n| n != TEXTURE_SITES)
+            {
+                let define = ("TEXTURE_SITES", sites.to_string());
+                modules.push((format!("trace_{sites}_sites"), vec![define]));
+            }
         }
         for (out_stem, defines) in modules {
-            match compile(&compiler, &shader_dir, &source, file_name, defines) {
+            match compile(&compiler, &shader_dir, &source, file_name, &defines) {
                 Ok(spv) => write(&out_dir.join(format!("{out_stem}.spv")), &spv),
                 Err(e) => failed.push(format!("{out_stem} ({file_name}):\n{e}")),
             }
@@ -97,6 +108,41 @@ fn main() {
     if !failed.is_empty() {
         panic!("shader compilation failed:\n{}", failed.join("\n"));
     }
+    write(
+        &out_dir.join("trace_modules.rs"),
+        trace_modules(&out_dir).as_bytes(),
+    );
+}
+
+/// `TRACE_MODULES`: each build of trace.comp by its number of texture sites, in the
+/// order of `TEXTURE_SITE_BUILDS` (fewest first), embedded with `include_bytes!` (the
+/// default build as `TRACE_SPV`, defined where this is included).
+fn trace_modules(out_dir: &Path) -> String {
+    let mut r = String::new();
+    writeln!(
+        r,
+        "/// trace.comp's builds by their number of texture sites, fewest first (build.rs)."
+    )
+    .unwrap();
+    writeln!(
+        r,
+        "pub const TRACE_MODULES: [(usize, &[u8]); {}] = [",
+        TEXTURE_SITE_BUILDS.len()
+    )
+    .unwrap();
+    for sites in TEXTURE_SITE_BUILDS {
+        // The default build is TRACE_SPV, which the includer embeds already.
+        let bytes = match sites == TEXTURE_SITES {
+            true => "TRACE_SPV".to_string(),
+            false => {
+                let path = out_dir.join(format!("trace_{sites}_sites.spv"));
+                format!("include_bytes!({:?})", path.display().to_string())
+            }
+        };
+        writeln!(r, "    ({sites}, {bytes}),").unwrap();
+    }
+    writeln!(r, "];").unwrap();
+    r
 }
 
 /// Compiles one GLSL compute shader to SPIR-V, with `defines` as `#define NAME VALUE`.
@@ -105,7 +151,7 @@ fn compile(
     shader_dir: &Path,
     source: &str,
     file_name: &str,
-    defines: &[(&str, &str)],
+    defines: &[(&str, String)],
 ) -> Result<Vec<u8>, String> {
     let mut options = shaderc::CompileOptions::new().unwrap();
     options.set_target_env(
@@ -144,6 +190,48 @@ fn compile(
 
 fn write(path: &Path, bytes: &[u8]) {
     std::fs::write(path, bytes).unwrap_or_else(|e| panic!("writing {}: {e}", path.display()));
+}
+
+/// The texture sites of `texture_lookup` (shaders/lib/textures.glsl):
+/// `FOR_EACH_TEXTURE_SITE(X)` expands `X(k)` for each literal k below `TEXTURE_SITES`,
+/// which a build of trace.comp defines (one of `TEXTURE_SITE_BUILDS`; the most by
+/// default). Listed one by one: glslang cannot glue numbers from digits with `##`.
+fn texture_sites_glsl(w: &mut String) {
+    let builds: Vec<String> = TEXTURE_SITE_BUILDS.iter().map(|n| n.to_string()).collect();
+    writeln!(
+        w,
+        "\n// Texture sites (lib/textures.glsl): FOR_EACH_TEXTURE_SITE(X) expands X(k) for each k"
+    )
+    .unwrap();
+    writeln!(
+        w,
+        "// below TEXTURE_SITES, which build.rs defines for each build of trace.comp."
+    )
+    .unwrap();
+    writeln!(
+        w,
+        "#ifndef TEXTURE_SITES\n#define TEXTURE_SITES {TEXTURE_SITES}\n#endif"
+    )
+    .unwrap();
+    for (i, sites) in TEXTURE_SITE_BUILDS.into_iter().enumerate() {
+        let keyword = if i == 0 { "#if" } else { "#elif" };
+        writeln!(w, "{keyword} TEXTURE_SITES == {sites}").unwrap();
+        write!(w, "#define FOR_EACH_TEXTURE_SITE(X)").unwrap();
+        for k in 0..sites {
+            // Ten sites a line.
+            if k % 10 == 0 {
+                write!(w, " \\\n   ").unwrap();
+            }
+            write!(w, " X({k})").unwrap();
+        }
+        writeln!(w).unwrap();
+    }
+    writeln!(
+        w,
+        "#else\n#error \"TEXTURE_SITES must be one of {}\"\n#endif",
+        builds.join(", ")
+    )
+    .unwrap();
 }
 
 /// `shaders/lib/interface.glsl`: the tables of `src/interface_table.rs` in GLSL.
@@ -230,6 +318,7 @@ fn interface_glsl() -> String {
         interface::SAMPLER_OF_TEXTURE_ID
     )
     .unwrap();
+    texture_sites_glsl(w);
 
     writeln!(
         w,

@@ -12,6 +12,7 @@
 //! once in [`crate::interface`], with the GLSL's, and re-exported here.
 use bytemuck::{Pod, Zeroable};
 
+pub use crate::interface::MIN_ROUGHNESS;
 pub use crate::interface::{
     AREA_ONE_SIDED, AREA_QUAD, AREA_SHAPE, AREA_SPHERE, AREA_TRIANGLE, FRESNEL_CONDUCTOR,
     FRESNEL_DIELECTRIC, FRESNEL_NONE, FRESNEL_SCHLICK, LIGHT_DIRECTIONAL, LIGHT_POINT, LIGHT_SPOT,
@@ -101,12 +102,6 @@ pub struct Plane {
     pub object: u32,
     pub _pad: [u32; 2],
 }
-
-/// The smallest microfacet width: below it `D` is a spike no point light can sample
-/// (at α = 10⁻³ its peak is already 1/(πα²) ≈ 3·10⁵ sr⁻¹, and α² = 10⁻⁶ still keeps 2
-/// digits of the `α²⟨n,h⟩² + |n×h|²` denominator in f32). Materials below are clamped on
-/// load, and smooth surfaces get their mirror image from a reflection ray instead.
-pub const MIN_ROUGHNESS: f32 = 1e-3;
 
 /// A material, 128 bytes.
 #[repr(C)]

@@ -105,6 +105,18 @@ shared_constants! {
         /// vec4 rows of the uniform views of the nodes and primitives (bindings 8, 9):
         /// 64 KiB, the smallest maxUniformBufferRange Vulkan allows.
         UBO_VEC4S = 4096;
+
+        /// Entries of the BVH traversal stack (shaders/lib/bvh.glsl,
+        /// src/render/cpu/traverse.rs). The builder caps leaves at depth
+        /// `BVH_STACK_SIZE − 1` (`bvh::build::MAX_DEPTH` is this), and near-child-first
+        /// traversal pushes at most one node per level, so the stack never overflows.
+        BVH_STACK_SIZE = 64;
+        /// `Hit::index` (and `QueryHit::index`) of a ray that hit nothing.
+        NO_HIT = 0xffff_ffff;
+        /// `Hit::kind` of a plane hit (primitives use `PRIM_TRIANGLE` / `PRIM_SPHERE`).
+        HIT_PLANE = 2;
+        /// `Hit::instance` of a hit outside any instance.
+        NO_INSTANCE = 0xffff_ffff;
     }
     f32 {
         /// γₙ = nε/(1 − nε) for ε = 2⁻²⁴, times (1 + 2ε) to round up: the classic bound
@@ -118,11 +130,39 @@ shared_constants! {
         /// 1 + 2γ₃ rounded up: 1 + 6ε/(1 − 3ε) = 1.00000036 (the next float above it),
         /// the slab test's margin on its exit distance (Ize 2013).
         ROBUST_EXIT = 1.0000004;
+
+        /// The smallest microfacet width: below it `D` is a spike no point light can
+        /// sample (at α = 10⁻³ its peak is already 1/(πα²) ≈ 3·10⁵ sr⁻¹, and α² = 10⁻⁶
+        /// still keeps 2 digits of the `α²⟨n,h⟩² + |n×h|²` denominator in f32).
+        /// Materials below are clamped on load, and smooth surfaces get their mirror
+        /// image from a reflection ray instead.
+        MIN_ROUGHNESS = 1e-3;
+        /// glTF roughness below which a metallic-roughness surface also traces a
+        /// Fresnel-weighted mirror ray; its weight fades from F at roughness 0 to 0 here,
+        /// where the GGX lobe alone carries the reflection
+        /// (`scene::gltf::material::metallic_roughness`, mirrored in shaders/lib/maps.glsl).
+        SMOOTH_ROUGHNESS = 0.25;
+        /// Texture coordinates are clamped to ±2²⁴: beyond it an f32 coordinate has no
+        /// fractional bits left, so every texel of a repeating texture falls on the same
+        /// spot, and coordinate × size stays finite.
+        MAX_UV = 16777216.0;
     }
 }
 
+/// The number of texture sites of each build of trace.comp, fewest first; the last,
+/// the most, is `trace.spv`, the others `trace_<n>_sites.spv` (build.rs compiles one
+/// per entry, with `TEXTURE_SITES` defined, and lists them as
+/// `render::gpu::TRACE_MODULES`). A texture site is one `case` of `texture_lookup`
+/// (shaders/lib/textures.glsl) with constant descriptor indices: a driver workaround
+/// (`render::workarounds::trace_module`). The most is lavapipe's
+/// maxPerStageDescriptorSampledImages, 128: more would only make the shader larger.
+pub const TEXTURE_SITE_BUILDS: [usize; 3] = [0, 16, 128];
+
+/// The most textures a scene can have: the texture sites of the largest build.
+pub const TEXTURE_SITES: usize = TEXTURE_SITE_BUILDS[TEXTURE_SITE_BUILDS.len() - 1];
+
 /// The `constant_id` of `SAMPLER_OF_TEXTURE_0`, the sampler of texture 0; texture k's
-/// is this + k, up to `TEXTURE_SITES`. A range of its own, clear of the feature
+/// is this + k, up to [`TEXTURE_SITES`]. A range of its own, clear of the feature
 /// constants below so that those can grow.
 pub const SAMPLER_OF_TEXTURE_ID: u32 = 64;
 
@@ -207,6 +247,76 @@ macro_rules! spec_constants {
     };
 }
 pub(crate) use spec_constants;
+
+/// What a scene can use, one row each: `field: type = value in SceneFeatures::all(),
+/// "name"`. `field` is the field of `scene::features::SceneFeatures` (a `bool`: the
+/// scene uses it; a `u32`: how many it has), the value is the one of the "full"
+/// pipeline's feature set, and the name is what `describe` (`ashray info`, `--explain`)
+/// calls it; a count is shown after the name. Detection (`SceneFeatures::detect_with`)
+/// and the choice of specialization constants (`Specialization::for_scene`) read the
+/// fields by name. Calls `$then!` with the rows, as `spec_constants!` does.
+macro_rules! scene_features {
+    ($then:ident) => {
+        $then! {
+            triangles: bool = true, "triangles";
+            spheres: bool = true, "spheres";
+            planes: bool = true, "planes";
+            /// Instanced meshes (a two-level BVH).
+            instances: bool = true, "instances";
+            /// Triangles with per-vertex shading normals (else flat normals only).
+            vertex_normals: bool = true, "vertex normals";
+            /// A Lambert term: diffuse or coated materials with a non-black base colour.
+            lambert: bool = true, "Lambert";
+            /// A non-zero Blinn-Phong lobe on some material.
+            blinn_phong: bool = true, "Blinn-Phong";
+            /// Lobes of the other models of the reflectance ladder (docs/shading.md).
+            phong: bool = true, "Phong";
+            cook_torrance: bool = true, "Cook-Torrance (Beckmann)";
+            ggx: bool = true, "GGX";
+            /// Fresnel modes of the lobes and mirror reflections.
+            fresnel_schlick: bool = true, "Schlick Fresnel";
+            fresnel_dielectric: bool = true, "exact dielectric Fresnel";
+            fresnel_conductor: bool = true, "conductor Fresnel";
+            /// Emissive spheres or triangles: lights with area, sampled for soft shadows.
+            area_lights: bool = true, "area lights";
+            emission: bool = true, "emission";
+            /// Mirror reflection of metals.
+            metal: bool = true, "metal reflection";
+            /// Fresnel-weighted reflection over a diffuse base.
+            coat: bool = true, "coat (Fresnel reflection)";
+            /// Reflection + refraction: the only material that splits a path in two.
+            glass: bool = true, "glass (refraction)";
+            /// Glass that absorbs (Beer–Lambert attenuation inside the volume).
+            volume: bool = true, "absorbing glass volumes";
+            point_lights: u32 = 1, "point lights";
+            spot_lights: u32 = 1, "spot lights";
+            directional_lights: u32 = 1, "directional lights";
+            /// Some point or spot light has a range (a smooth cut-off distance).
+            light_range: bool = true, "light ranges";
+            /// The camera is orthographic (parallel rays) rather than a pinhole: not a
+            /// feature the full pipeline can include, as the camera model is chosen at
+            /// compile time.
+            orthographic: bool = false, "orthographic camera";
+            /// Materials with a per-hit evaluation (textures, vertex colours, alpha
+            /// cut-outs).
+            material_maps: bool = true, "material maps";
+            /// Textures sampled (their number; each is a Vulkan sampled image). The full
+            /// pipeline's array sizes are the scene's: 0 here.
+            textures: u32 = 0, "textures";
+            /// Distinct samplers among them.
+            samplers: u32 = 0, "samplers";
+            /// Normal maps (tangent frames per vertex).
+            normal_maps: bool = true, "normal maps";
+            /// Alpha MASK (or BLEND read as MASK): cut-outs tested during traversal.
+            alpha_mask: bool = true, "alpha cut-outs";
+            /// COLOR_0 vertex colours.
+            vertex_colors: bool = true, "vertex colours";
+            /// Single-sided triangle materials: back faces culled in traversal.
+            back_face_culling: bool = true, "single-sided materials";
+        }
+    };
+}
+pub(crate) use scene_features;
 
 /// The compute kernels that share this interface (`shaders/<name>.comp`). Each defines
 /// `KERNEL_<NAME>` before it includes `lib/interface.glsl`, which declares the bindings

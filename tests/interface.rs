@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use ashray::interface::{
     BindingDef, Descriptor, Shader, BINDINGS, FLOAT_CONSTANTS, SAMPLER_OF_TEXTURE_ID,
-    UINT_CONSTANTS, WORKGROUP_SIZE_IDS,
+    TEXTURE_SITES, TEXTURE_SITE_BUILDS, UINT_CONSTANTS, WORKGROUP_SIZE_IDS,
 };
 use ashray::render::specialize::SPEC_CONSTANTS;
 use common::spirv::{self, *};
@@ -316,6 +316,7 @@ fn the_glsl_constants_are_the_rust_ones() {
         value("SAMPLER_OF_TEXTURE_ID"),
         SAMPLER_OF_TEXTURE_ID.to_string()
     );
+    assert_eq!(value("TEXTURE_SITES"), TEXTURE_SITES.to_string());
     // glslang read the float literals to the same bits: each is an OpConstant of
     // trace.comp (all of them are used there).
     let (_, spv) = modules().into_iter().find(|m| m.0 == "trace").unwrap();
@@ -341,7 +342,7 @@ fn no_shader_source_redefines_a_table_constant() {
         .map(|c| c.0)
         .chain(FLOAT_CONSTANTS.iter().map(|c| c.0))
         .chain(SPEC_CONSTANTS.iter().map(|c| c.1))
-        .chain(["SAMPLER_OF_TEXTURE_ID"])
+        .chain(["SAMPLER_OF_TEXTURE_ID", "TEXTURE_SITES"])
         .collect();
     let mut files = Vec::new();
     for dir in [shader_dir(), shader_dir().join("lib")] {
@@ -363,4 +364,60 @@ fn no_shader_source_redefines_a_table_constant() {
             );
         }
     }
+}
+
+/// The builds of trace.comp are the table's texture-site builds, in its order, the
+/// default (trace.spv) the largest; build.rs compiled one module for each.
+/// (tests/specialize.rs counts each module's sites in its SPIR-V.)
+#[test]
+fn trace_modules_are_the_tables_texture_site_builds() {
+    use ashray::render::gpu::{TRACE_MODULES, TRACE_SPV};
+    let sites: Vec<usize> = TRACE_MODULES.iter().map(|m| m.0).collect();
+    assert_eq!(sites, TEXTURE_SITE_BUILDS);
+    assert_eq!(TEXTURE_SITES, *TEXTURE_SITE_BUILDS.iter().max().unwrap());
+    assert_eq!(TRACE_MODULES.last().unwrap().1, TRACE_SPV);
+    let stems: BTreeSet<String> = modules().into_iter().map(|m| m.0).collect();
+    for n in TEXTURE_SITE_BUILDS
+        .into_iter()
+        .filter(|&n| n != TEXTURE_SITES)
+    {
+        assert!(
+            stems.contains(&format!("trace_{n}_sites")),
+            "trace_{n}_sites.spv"
+        );
+    }
+}
+
+/// Every scene feature of the table is described once, under a name of its own: a
+/// row's name is what `ashray info` and `--explain` print.
+#[test]
+fn every_scene_feature_is_described_once() {
+    use ashray::scene::features::SceneFeatures;
+    let fields = match serde_json::to_value(SceneFeatures::all()).unwrap() {
+        serde_json::Value::Object(map) => map.len(),
+        other => panic!("{other}"),
+    };
+    for f in [SceneFeatures::all(), SceneFeatures::default()] {
+        let (present, absent) = f.describe();
+        let mut names: Vec<String> = present.iter().chain(&absent).cloned().collect();
+        assert_eq!(names.len(), fields, "{names:?}");
+        // Counts are shown after the name: compare the names alone.
+        for n in &mut names {
+            if let Some((name, _)) = n.split_once(" (") {
+                if n.ends_with(')') && n[name.len() + 2..n.len() - 1].parse::<u32>().is_ok() {
+                    *n = name.to_string();
+                }
+            }
+        }
+        names.sort();
+        let n = names.len();
+        names.dedup();
+        assert_eq!(names.len(), n, "a name described twice");
+    }
+    let (present, _) = SceneFeatures::all().describe();
+    assert!(
+        present.contains(&"point lights (1)".to_string()),
+        "{present:?}"
+    );
+    assert!(present.contains(&"glass (refraction)".to_string()));
 }

@@ -1,13 +1,8 @@
 // BVH traversal: closest hit and any hit (shadow rays), mirrored in src/render/cpu/traverse.rs.
 // Needs lib/buffers.glsl and lib/intersect.glsl.
 
-// The builder caps leaves at depth 63 (src/bvh/build.rs MAX_DEPTH); near-child-first
-// traversal pushes at most one node per level, so 64 entries never overflow.
-const uint BVH_STACK_SIZE = 64u;
-const uint NO_HIT = 0xffffffffu;
-const uint HIT_PLANE = 2u;  // Hit.kind for planes (prims use PRIM_TRIANGLE / PRIM_SPHERE)
-
-const uint NO_INSTANCE = 0xffffffffu;
+// BVH_STACK_SIZE (the traversal stack's entries), NO_HIT, HIT_PLANE and NO_INSTANCE
+// come from lib/interface.glsl, shared with the CPU reference.
 
 struct Hit {
     float t;

@@ -36,11 +36,18 @@ const uint AREA_ONE_SIDED = 4u;
 const uint QUERY_ANY_HIT = 1u;
 const uint QUERY_SPAWN = 2u;
 const uint UBO_VEC4S = 4096u;
+const uint BVH_STACK_SIZE = 64u;
+const uint NO_HIT = 4294967295u;
+const uint HIT_PLANE = 2u;
+const uint NO_INSTANCE = 4294967295u;
 const float GAMMA_2 = 1.1920932e-7;
 const float GAMMA_3 = 1.7881399e-7;
 const float GAMMA_5 = 2.9802334e-7;
 const float GAMMA_7 = 4.1723274e-7;
 const float ROBUST_EXIT = 1.0000004e0;
+const float MIN_ROUGHNESS = 1e-3;
+const float SMOOTH_ROUGHNESS = 2.5e-1;
+const float MAX_UV = 1.6777216e7;
 
 // Specialization constants: the host (src/render/specialize.rs) sets them from the
 // scene, so the driver compiles out what it does not use. The defaults are the
@@ -110,6 +117,36 @@ layout(constant_id = 36) const bool HAS_BACK_FACE_CULLING = true;
 layout(constant_id = 37) const bool AOVS = false;
 // The sampler of texture k is constant SAMPLER_OF_TEXTURE_ID + k (lib/textures.glsl).
 #define SAMPLER_OF_TEXTURE_ID 64
+
+// Texture sites (lib/textures.glsl): FOR_EACH_TEXTURE_SITE(X) expands X(k) for each k
+// below TEXTURE_SITES, which build.rs defines for each build of trace.comp.
+#ifndef TEXTURE_SITES
+#define TEXTURE_SITES 128
+#endif
+#if TEXTURE_SITES == 0
+#define FOR_EACH_TEXTURE_SITE(X)
+#elif TEXTURE_SITES == 16
+#define FOR_EACH_TEXTURE_SITE(X) \
+    X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7) X(8) X(9) \
+    X(10) X(11) X(12) X(13) X(14) X(15)
+#elif TEXTURE_SITES == 128
+#define FOR_EACH_TEXTURE_SITE(X) \
+    X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7) X(8) X(9) \
+    X(10) X(11) X(12) X(13) X(14) X(15) X(16) X(17) X(18) X(19) \
+    X(20) X(21) X(22) X(23) X(24) X(25) X(26) X(27) X(28) X(29) \
+    X(30) X(31) X(32) X(33) X(34) X(35) X(36) X(37) X(38) X(39) \
+    X(40) X(41) X(42) X(43) X(44) X(45) X(46) X(47) X(48) X(49) \
+    X(50) X(51) X(52) X(53) X(54) X(55) X(56) X(57) X(58) X(59) \
+    X(60) X(61) X(62) X(63) X(64) X(65) X(66) X(67) X(68) X(69) \
+    X(70) X(71) X(72) X(73) X(74) X(75) X(76) X(77) X(78) X(79) \
+    X(80) X(81) X(82) X(83) X(84) X(85) X(86) X(87) X(88) X(89) \
+    X(90) X(91) X(92) X(93) X(94) X(95) X(96) X(97) X(98) X(99) \
+    X(100) X(101) X(102) X(103) X(104) X(105) X(106) X(107) X(108) X(109) \
+    X(110) X(111) X(112) X(113) X(114) X(115) X(116) X(117) X(118) X(119) \
+    X(120) X(121) X(122) X(123) X(124) X(125) X(126) X(127)
+#else
+#error "TEXTURE_SITES must be one of 0, 16, 128"
+#endif
 
 // The structs the bindings and the push constants are made of.
 #include "lib/types.glsl"

@@ -3,10 +3,9 @@
 // from its textured inputs, and normal maps. Needs lib/textures.glsl and shade.glsl's
 // SurfacePoint (shade.glsl includes this file after it).
 
-// glTF roughness below which a surface also traces a Fresnel-weighted mirror ray
-// (src/scene/gltf/material.rs: SMOOTH, MIN_ROUGHNESS in src/gpu_types.rs).
-const float SMOOTH_ROUGHNESS = 0.25;
-const float MIN_GGX_ALPHA = 1e-3;
+// SMOOTH_ROUGHNESS (the glTF roughness below which a surface also traces a
+// Fresnel-weighted mirror ray) and MIN_ROUGHNESS come from lib/interface.glsl, shared
+// with src/scene/gltf/material.rs.
 
 // The camera's ray cone: (width at the eye, widening per unit distance), one pixel
 // across. A pinhole's cone starts at the eye and widens by 2 tan(fovy/2) / height; an
@@ -103,7 +102,7 @@ vec3 apply_maps(inout SurfacePoint s, inout Material m, Hit hit, vec3 d, float c
         f0_d = min(f0_d, vec3(1.0)) * weight;
         m.specular = f0_d * (1.0 - metallic) + base * metallic;
         m.f90 = weight * (1.0 - metallic) + metallic;
-        m.roughness = max(roughness * roughness, MIN_GGX_ALPHA);
+        m.roughness = max(roughness * roughness, MIN_ROUGHNESS);
         m.emission *= emissive;
     }
     if (HAS_NORMAL_MAPS && textured && mm.normal.texture != 0u) {

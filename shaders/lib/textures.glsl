@@ -35,46 +35,18 @@ MaterialMaps load_maps(uint rec) {
 // "site"), each case naming its image and its sampler by constants, and a device needs
 // no feature at all for textures.
 //
-// The sites are written with the preprocessor: FOR_EACH_TEXTURE_SITE(X) expands X(k)
-// for each literal k below TEXTURE_SITES (listed, since glslang cannot glue numbers
-// from digits with ##). TEXTURE_SITES is 128 by default, as many as lavapipe allows
-// sampled images per stage (maxPerStageDescriptorSampledImages). Every case is in the
-// module whatever the scene, and the driver parses each before specialization lets it
-// drop the dead ones: texture_lookup is inlined at 14 places in trace.comp, and 128
-// sites add about a second to every pipeline on lavapipe. So build.rs also compiles
-// trace.comp with TEXTURE_SITES 0 and 16, and the host takes the smallest module with
-// a site for each of the scene's textures: untextured scenes pay nothing, most glTF
-// files little (render::workarounds::trace_module chooses). The host's twins are
-// TEXTURE_SITES and TRACE_MODULES in src/render/specialize.rs and src/render/gpu.rs;
-// tests/specialize.rs checks them against the compiled SPIR-V.
-#ifndef TEXTURE_SITES
-#define TEXTURE_SITES 128
-#endif
-#define TEXTURE_SITES_0_TO_15(X)                      \
-    X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7) X(8) X(9) \
-    X(10) X(11) X(12) X(13) X(14) X(15)
-#define TEXTURE_SITES_16_TO_127(X)                                        \
-    X(16) X(17) X(18) X(19)                                               \
-    X(20) X(21) X(22) X(23) X(24) X(25) X(26) X(27) X(28) X(29)           \
-    X(30) X(31) X(32) X(33) X(34) X(35) X(36) X(37) X(38) X(39)           \
-    X(40) X(41) X(42) X(43) X(44) X(45) X(46) X(47) X(48) X(49)           \
-    X(50) X(51) X(52) X(53) X(54) X(55) X(56) X(57) X(58) X(59)           \
-    X(60) X(61) X(62) X(63) X(64) X(65) X(66) X(67) X(68) X(69)           \
-    X(70) X(71) X(72) X(73) X(74) X(75) X(76) X(77) X(78) X(79)           \
-    X(80) X(81) X(82) X(83) X(84) X(85) X(86) X(87) X(88) X(89)           \
-    X(90) X(91) X(92) X(93) X(94) X(95) X(96) X(97) X(98) X(99)           \
-    X(100) X(101) X(102) X(103) X(104) X(105) X(106) X(107) X(108) X(109) \
-    X(110) X(111) X(112) X(113) X(114) X(115) X(116) X(117) X(118) X(119) \
-    X(120) X(121) X(122) X(123) X(124) X(125) X(126) X(127)
-#if TEXTURE_SITES == 0
-#define FOR_EACH_TEXTURE_SITE(X)
-#elif TEXTURE_SITES == 16
-#define FOR_EACH_TEXTURE_SITE(X) TEXTURE_SITES_0_TO_15(X)
-#elif TEXTURE_SITES == 128
-#define FOR_EACH_TEXTURE_SITE(X) TEXTURE_SITES_0_TO_15(X) TEXTURE_SITES_16_TO_127(X)
-#else
-#error "TEXTURE_SITES must be 0, 16 or 128"
-#endif
+// The sites are written with the preprocessor: FOR_EACH_TEXTURE_SITE(X), generated in
+// lib/interface.glsl, expands X(k) for each literal k below TEXTURE_SITES (listed,
+// since glslang cannot glue numbers from digits with ##). TEXTURE_SITES is 128 by
+// default, as many as lavapipe allows sampled images per stage
+// (maxPerStageDescriptorSampledImages). Every case is in the module whatever the scene,
+// and the driver parses each before specialization lets it drop the dead ones:
+// texture_lookup is inlined at 14 places in trace.comp, and 128 sites add about a
+// second to every pipeline on lavapipe. So build.rs also compiles trace.comp with
+// fewer sites (TEXTURE_SITE_BUILDS in src/interface_table.rs: 0 and 16), and the host
+// takes the smallest module with a site for each of the scene's textures: untextured
+// scenes pay nothing, most glTF files little (render::workarounds::trace_module
+// chooses). tests/specialize.rs checks the builds' sites against the compiled SPIR-V.
 
 // Which sampler texture k is read with: a specialization constant per site (ids
 // SAMPLER_OF_TEXTURE_ID + k), set by the host from the scene. A runtime value (the
@@ -117,10 +89,9 @@ vec4 texture_lookup(uint t, vec2 uv, float lod) {
     return r;
 }
 
-// Beyond 2^24 an f32 texture coordinate has no fractional bits left: every texel of a
-// repeating texture falls on the same spot, so nothing is lost by clamping there, and
+// Texture coordinates are clamped to ±MAX_UV = 2^24 (lib/interface.glsl): beyond it an
+// f32 coordinate has no fractional bits left, so nothing is lost by clamping there, and
 // coordinate × size stays finite.
-const float MAX_UV = 16777216.0;
 
 // A slot's texture coordinates for uv in its UV set: its KHR_texture_transform. Absurd
 // inputs (UVs or offsets near FLT_MAX) can overflow to ±inf or NaN: those read (0, 0).

@@ -9,11 +9,11 @@ use super::{Aabb, Bvh, BvhStats};
 use crate::gpu_types::BvhNode;
 
 /// Cap on the tree's levels: leaves sit at depth ≤ `MAX_DEPTH − 1` = 63. The shader's
-/// traversal stack holds `MAX_DEPTH`
-/// entries (`shaders/lib/bvh.glsl`); near-child-first traversal pushes at most one
-/// entry per level, so a tree of this depth can never overflow it. Past this depth
-/// the builder makes a leaf, however many primitives remain.
-pub const MAX_DEPTH: u32 = 64;
+/// traversal stack holds `BVH_STACK_SIZE` = `MAX_DEPTH` entries (`shaders/lib/bvh.glsl`;
+/// the one definition is the interface table's); near-child-first traversal pushes at
+/// most one entry per level, so a tree of this depth can never overflow it. Past this
+/// depth the builder makes a leaf, however many primitives remain.
+pub const MAX_DEPTH: u32 = crate::interface::BVH_STACK_SIZE;
 
 const BINS: usize = 16;
 

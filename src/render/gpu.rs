@@ -49,20 +49,12 @@ use crate::vk::{
 /// SPIR-V of the kernel, compiled by build.rs: the build with [`TEXTURE_SITES`] texture
 /// sites, which can render every scene.
 pub const TRACE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/trace.spv"));
-/// trace.comp's builds by their number of texture sites, fewest first (build.rs). They
-/// differ only in how many textures they can sample, and give the same images; the
-/// renderer takes the smallest that can sample the scene ([`workarounds::trace_module`]).
-pub const TRACE_MODULES: [(usize, &[u8]); 3] = [
-    (
-        0,
-        include_bytes!(concat!(env!("OUT_DIR"), "/trace_0_sites.spv")),
-    ),
-    (
-        16,
-        include_bytes!(concat!(env!("OUT_DIR"), "/trace_16_sites.spv")),
-    ),
-    (TEXTURE_SITES, TRACE_SPV),
-];
+// TRACE_MODULES: trace.comp's builds by their number of texture sites, one per entry
+// of `interface::TEXTURE_SITE_BUILDS`, fewest first, the last being TRACE_SPV (build.rs
+// lists them). They differ only in how many textures they can sample, and give the
+// same images; the renderer takes the smallest that can sample the scene
+// (`workarounds::trace_module`).
+include!(concat!(env!("OUT_DIR"), "/trace_modules.rs"));
 /// The compute kernels: the renderer and the ray-set kernel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 enum Kernel {

@@ -36,14 +36,13 @@ macro_rules! define_specialization {
 }
 crate::interface::spec_constants!(define_specialization);
 
-/// Texture sites of `texture_lookup` (shaders/lib/textures.glsl, which has the same
-/// number): one `case` per texture index, each with constant descriptor indices, because
-/// without shaderSampledImageArrayDynamicIndexing (lavapipe lacks it) Vulkan allows
-/// nothing else. A scene with more textures is refused. 128 is lavapipe's
-/// maxPerStageDescriptorSampledImages; more sites would only make the shader larger.
-/// (The renderer also has builds of trace.comp with fewer sites, faster to create a
-/// pipeline from: `render::gpu::TRACE_MODULES`.)
-pub const TEXTURE_SITES: usize = 128;
+/// Texture sites of `texture_lookup` (shaders/lib/textures.glsl): one `case` per texture
+/// index, each with constant descriptor indices, because without
+/// shaderSampledImageArrayDynamicIndexing (lavapipe lacks it) Vulkan allows nothing
+/// else. A scene with more textures is refused. (The renderer also has builds of
+/// trace.comp with fewer sites, faster to create a pipeline from:
+/// `render::gpu::TRACE_MODULES`.)
+pub use crate::interface::TEXTURE_SITES;
 
 pub use crate::interface::SAMPLER_OF_TEXTURE_ID;
 

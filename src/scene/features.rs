@@ -5,61 +5,56 @@ use serde::Serialize;
 use super::{Light, Scene};
 use crate::gpu_types as gt;
 
-/// Each flag is true iff the scene uses the feature (materials count only when a
-/// primitive refers to them).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
-pub struct SceneFeatures {
-    pub triangles: bool,
-    pub spheres: bool,
-    pub planes: bool,
-    /// Instanced meshes (a two-level BVH).
-    pub instances: bool,
-    /// Triangles with per-vertex shading normals (else flat normals only).
-    pub vertex_normals: bool,
-    /// A Lambert term: diffuse or coated materials with a non-black base colour.
-    pub lambert: bool,
-    /// A non-zero Blinn-Phong lobe on some material.
-    pub blinn_phong: bool,
-    /// Lobes of the other models of the reflectance ladder (docs/shading.md).
-    pub phong: bool,
-    pub cook_torrance: bool,
-    pub ggx: bool,
-    /// Fresnel modes of the lobes and mirror reflections.
-    pub fresnel_schlick: bool,
-    pub fresnel_dielectric: bool,
-    pub fresnel_conductor: bool,
-    /// Emissive spheres or triangles: lights with area, sampled for soft shadows.
-    pub area_lights: bool,
-    pub emission: bool,
-    /// Mirror reflection of metals.
-    pub metal: bool,
-    /// Fresnel-weighted reflection over a diffuse base.
-    pub coat: bool,
-    /// Reflection + refraction: the only material that splits a path in two.
-    pub glass: bool,
-    /// Glass that absorbs (Beer–Lambert attenuation inside the volume).
-    pub volume: bool,
-    pub point_lights: u32,
-    pub spot_lights: u32,
-    pub directional_lights: u32,
-    /// Some point or spot light has a range (a smooth cut-off distance).
-    pub light_range: bool,
-    /// The camera is orthographic (parallel rays) rather than a pinhole.
-    pub orthographic: bool,
-    /// Materials with a per-hit evaluation (textures, vertex colours, alpha cut-outs).
-    pub material_maps: bool,
-    /// Textures sampled (their number; each is a Vulkan sampled image).
-    pub textures: u32,
-    /// Distinct samplers among them.
-    pub samplers: u32,
-    /// Normal maps (tangent frames per vertex).
-    pub normal_maps: bool,
-    /// Alpha MASK (or BLEND read as MASK): cut-outs tested during traversal.
-    pub alpha_mask: bool,
-    /// COLOR_0 vertex colours.
-    pub vertex_colors: bool,
-    /// Single-sided triangle materials: back faces culled in traversal.
-    pub back_face_culling: bool,
+/// Defines [`SceneFeatures`] from the rows of `scene_features!`
+/// (src/interface_table.rs): its fields with the table's docs, [`SceneFeatures::all`]
+/// and [`SceneFeatures::describe`], so that a feature is added in one list.
+macro_rules! define_scene_features {
+    ($($(#[doc = $doc:literal])* $field:ident : $ty:ident = $all:literal, $name:literal;)*) => {
+        /// Each flag is true iff the scene uses the feature, each count how many it has
+        /// (materials count only when a primitive refers to them).
+        #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+        pub struct SceneFeatures {
+            $($(#[doc = $doc])* pub $field: $ty,)*
+        }
+
+        impl SceneFeatures {
+            /// Every feature on: the "full" pipeline, correct for any scene.
+            pub fn all() -> SceneFeatures {
+                SceneFeatures { $($field: $all,)* }
+            }
+
+            /// Human-readable names of the features present and of those left out, in
+            /// the table's order (a count after its name).
+            pub fn describe(&self) -> (Vec<String>, Vec<String>) {
+                let mut present = Vec::new();
+                let mut absent = Vec::new();
+                $(
+                    let (on, text) = Described::described(self.$field, $name);
+                    if on { present.push(text) } else { absent.push(text) }
+                )*
+                (present, absent)
+            }
+        }
+    };
+}
+crate::interface::scene_features!(define_scene_features);
+
+/// A feature's value in words: whether the scene has it, and its name (with the count,
+/// for a count).
+trait Described {
+    fn described(self, name: &str) -> (bool, String);
+}
+
+impl Described for bool {
+    fn described(self, name: &str) -> (bool, String) {
+        (self, name.to_string())
+    }
+}
+
+impl Described for u32 {
+    fn described(self, name: &str) -> (bool, String) {
+        (self > 0, format!("{name} ({self})"))
+    }
 }
 
 impl SceneFeatures {
@@ -159,7 +154,7 @@ impl SceneFeatures {
                                 mm.roughness_factor * scene.textures[t as usize - 1].min_channel(1)
                             }
                         };
-                        if min_roughness < crate::scene::gltf::material::SMOOTH {
+                        if min_roughness < crate::interface::SMOOTH_ROUGHNESS {
                             f.metal = true;
                             f.fresnel_schlick = true;
                         }
@@ -207,99 +202,6 @@ impl SceneFeatures {
         } else {
             0
         }
-    }
-
-    /// Every feature on: the "full" pipeline, correct for any scene.
-    pub fn all() -> SceneFeatures {
-        SceneFeatures {
-            triangles: true,
-            spheres: true,
-            planes: true,
-            instances: true,
-            vertex_normals: true,
-            lambert: true,
-            blinn_phong: true,
-            phong: true,
-            cook_torrance: true,
-            ggx: true,
-            fresnel_schlick: true,
-            fresnel_dielectric: true,
-            fresnel_conductor: true,
-            area_lights: true,
-            emission: true,
-            metal: true,
-            coat: true,
-            glass: true,
-            volume: true,
-            point_lights: 1,
-            spot_lights: 1,
-            directional_lights: 1,
-            light_range: true,
-            orthographic: false,
-            material_maps: true,
-            textures: 0,
-            samplers: 0,
-            normal_maps: true,
-            alpha_mask: true,
-            vertex_colors: true,
-            back_face_culling: true,
-        }
-    }
-
-    /// Human-readable names of the features present and of those left out.
-    pub fn describe(&self) -> (Vec<String>, Vec<String>) {
-        let mut present = Vec::new();
-        let mut absent = Vec::new();
-        let mut put = |on: bool, name: &str| {
-            if on {
-                present.push(name.to_string())
-            } else {
-                absent.push(name.to_string())
-            }
-        };
-        put(self.triangles, "triangles");
-        put(self.spheres, "spheres");
-        put(self.planes, "planes");
-        put(self.instances, "instances");
-        put(self.vertex_normals, "vertex normals");
-        put(self.lambert, "Lambert");
-        put(self.blinn_phong, "Blinn-Phong");
-        put(self.phong, "Phong");
-        put(self.cook_torrance, "Cook-Torrance (Beckmann)");
-        put(self.ggx, "GGX");
-        put(self.fresnel_schlick, "Schlick Fresnel");
-        put(self.fresnel_dielectric, "exact dielectric Fresnel");
-        put(self.fresnel_conductor, "conductor Fresnel");
-        put(self.area_lights, "area lights");
-        put(self.emission, "emission");
-        put(self.metal, "metal reflection");
-        put(self.coat, "coat (Fresnel reflection)");
-        put(self.glass, "glass (refraction)");
-        put(self.volume, "absorbing glass volumes");
-        put(
-            self.point_lights > 0,
-            &format!("point lights ({})", self.point_lights),
-        );
-        put(
-            self.directional_lights > 0,
-            &format!("directional lights ({})", self.directional_lights),
-        );
-        put(
-            self.spot_lights > 0,
-            &format!("spot lights ({})", self.spot_lights),
-        );
-        put(self.light_range, "light ranges");
-        put(self.orthographic, "orthographic camera");
-        put(self.material_maps, "material maps");
-        put(
-            self.textures > 0,
-            &format!("textures ({}, {} samplers)", self.textures, self.samplers),
-        );
-        put(self.normal_maps, "normal maps");
-        put(self.alpha_mask, "alpha cut-outs");
-        put(self.vertex_colors, "vertex colours");
-        put(self.back_face_culling, "single-sided materials");
-        (present, absent)
     }
 }
 

@@ -6,6 +6,7 @@ use super::float::{v3, R, V2, V3};
 use super::shade::SurfacePoint;
 use super::traverse::{Hit, NO_INSTANCE};
 use crate::gpu_types::{self as gt, Material, TextureSlot};
+use crate::interface::MAX_UV;
 use crate::scene::flatten::FlatScene;
 
 /// Stands in for 0 inside log2 (an f32 normal number on both paths).
@@ -29,16 +30,14 @@ fn slot_uv(slot: &TextureSlot, uv: V2) -> [f32; 2] {
     let (a, b) = (slot.u_row, slot.v_row);
     let x = a[0] as R * uv.x + a[1] as R * uv.y + a[2] as R;
     let y = b[0] as R * uv.x + b[1] as R * uv.y + b[2] as R;
-    // NaN (from ±inf − ±inf) reads (0, 0); beyond 2²⁴ nothing is left of the fraction.
+    // NaN (from ±inf − ±inf) reads (0, 0); beyond `MAX_UV` = 2²⁴ nothing is left of
+    // the fraction.
     let fix = |c: R| {
         let c = if c.is_nan() { 0.0 } else { c as f32 };
         c.clamp(-MAX_UV, MAX_UV)
     };
     [fix(x), fix(y)]
 }
-
-/// `MAX_UV` of textures.glsl: 2²⁴, where an f32 coordinate has no fractional bits left.
-const MAX_UV: f32 = 16_777_216.0;
 
 /// `textureLod` of a slot at `uv` (in the slot's UV set, before its transform) with
 /// the geometric part of the level of detail, `lod`.

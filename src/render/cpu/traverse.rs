@@ -4,9 +4,8 @@ use super::intersect;
 use crate::gpu_types::{self as gt, PushConstants};
 use crate::scene::flatten::FlatScene;
 
-pub const NO_HIT: u32 = u32::MAX;
-pub const HIT_PLANE: u32 = 2;
-const BVH_STACK_SIZE: usize = crate::bvh::MAX_DEPTH as usize;
+pub use crate::interface::{HIT_PLANE, NO_HIT, NO_INSTANCE};
+const BVH_STACK_SIZE: usize = crate::interface::BVH_STACK_SIZE as usize;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Hit {
@@ -18,8 +17,6 @@ pub struct Hit {
     /// Instance of the hit triangle, or [`NO_INSTANCE`].
     pub instance: u32,
 }
-
-pub const NO_INSTANCE: u32 = u32::MAX;
 
 #[inline]
 fn intersect_prim(

@@ -8,20 +8,17 @@
 //! scales the dielectric part: F₀_d = min(F₀(ior)·specularColor, 1)·specular and
 //! F90_d = specular (specular = specularFactor·specularTexture.a, specularColor =
 //! specularColorFactor·specularColorTexture.rgb), so F90 = mix(F90_d, 1, metallic). Smooth surfaces
-//! (roughness below [`SMOOTH`]) also get a mirror-reflection ray weighted by the same
+//! (roughness below [`SMOOTH_ROUGHNESS`]) also get a mirror-reflection ray weighted by the same
 //! Fresnel term. Everything a material sets that the mapping cannot honour is
 //! reported as a warning.
 use super::textures::TextureSet;
 use crate::gpu_types::{self as gt, Material, MaterialMaps};
+pub use crate::interface::SMOOTH_ROUGHNESS;
 
 /// GGX α for a glTF roughness: roughness², at least [`gt::MIN_ROUGHNESS`].
 pub fn ggx_alpha(roughness: f32) -> f32 {
     (roughness * roughness).max(gt::MIN_ROUGHNESS)
 }
-
-/// Roughness below which a surface gets a mirror reflection ray; its weight fades from
-/// F at roughness 0 to 0 here, where the GGX lobe alone carries the reflection.
-pub const SMOOTH: f32 = 0.25;
 
 /// The metallic-roughness material: glTF's BRDF for direct light and, when smooth, a
 /// Fresnel-weighted mirror ray. `f0_dielectric` and `f90_dielectric` are F₀ and F90
@@ -35,7 +32,7 @@ pub fn metallic_roughness(
 ) -> Material {
     let metallic = metallic.clamp(0.0, 1.0);
     let mix = |d: f32, m: f32| d * (1.0 - metallic) + m * metallic;
-    let smooth = roughness < SMOOTH;
+    let smooth = roughness < SMOOTH_ROUGHNESS;
     Material {
         base_color: base.map(|c| c * (1.0 - metallic)),
         kind: if smooth {
@@ -44,7 +41,7 @@ pub fn metallic_roughness(
             gt::MAT_DIFFUSE
         },
         reflectance: if smooth {
-            1.0 - roughness / SMOOTH
+            1.0 - roughness / SMOOTH_ROUGHNESS
         } else {
             0.0
         },
@@ -393,7 +390,7 @@ mod tests {
         // Half metallic: halfway (Schlick is linear in F0, so this is exact).
         let h = metallic_roughness(base, 0.5, 0.5, [0.04; 3], 1.0);
         assert!((h.specular[0] - 0.42).abs() < 1e-6 && (h.base_color[0] - 0.4).abs() < 1e-6);
-        // α = roughness², clamped; smooth surfaces get a mirror ray fading out at SMOOTH.
+        // α = roughness², clamped; smooth surfaces get a mirror ray fading out at SMOOTH_ROUGHNESS.
         assert_eq!(d.roughness, 0.25);
         let s = metallic_roughness(base, 0.0, 0.0, [0.04; 3], 1.0);
         assert_eq!(
