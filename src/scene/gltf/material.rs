@@ -100,6 +100,19 @@ fn info<'a>(i: Option<gltf::texture::Info<'a>>) -> Option<TexRef<'a>> {
     i.map(|i| (i.texture(), i.tex_coord(), i.texture_transform()))
 }
 
+/// The texture slot of one texture reference of the material named `label` (an empty
+/// slot when there is none, or when the texture cannot be used: `TextureSet::slot`).
+fn slot(
+    textures: &mut TextureSet,
+    label: &str,
+    t: Option<TexRef>,
+    name: &str,
+    srgb: bool,
+) -> gt::TextureSlot {
+    t.and_then(|(tex, coord, tr)| textures.slot(&format!("{label} {name}"), tex, coord, tr, srgb))
+        .unwrap_or_default()
+}
+
 pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped {
     let mut ignored = Vec::new();
     let pbr = m.pbr_metallic_roughness();
@@ -131,39 +144,39 @@ pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped
         0.0,
         1.0,
     );
-    // (The strength has no upper bound in its extension; 1e6 keeps sums finite.)
-    let strength = in_range(
-        &mut ignored,
-        "emissiveStrength",
-        m.emissive_strength().unwrap_or(1.0),
-        0.0,
-        1e6,
-    );
-    let emission = m
-        .emissive_factor()
-        .map(|c| in_range(&mut ignored, "an emissiveFactor component", c, 0.0, 1.0) * strength);
+    let emission = emission(m, &mut ignored);
     let ior = in_range(&mut ignored, "ior", m.ior().unwrap_or(1.5), 1.0, 10.0);
-    let mut slot = |t: Option<TexRef>, name: &str, srgb: bool| {
-        t.and_then(|(tex, coord, tr)| {
-            textures.slot(&format!("{label} {name}"), tex, coord, tr, srgb)
-        })
-        .unwrap_or_default()
-    };
     let mut maps = MaterialMaps {
-        base_color: slot(info(pbr.base_color_texture()), "baseColorTexture", true),
+        base_color: slot(
+            textures,
+            label,
+            info(pbr.base_color_texture()),
+            "baseColorTexture",
+            true,
+        ),
         metallic_roughness: slot(
+            textures,
+            label,
             info(pbr.metallic_roughness_texture()),
             "metallicRoughnessTexture",
             false,
         ),
         // (Its KHR_texture_transform is read below.)
         normal: slot(
+            textures,
+            label,
             m.normal_texture()
                 .map(|n| (n.texture(), n.tex_coord(), None)),
             "normalTexture",
             false,
         ),
-        emissive: slot(info(m.emissive_texture()), "emissiveTexture", true),
+        emissive: slot(
+            textures,
+            label,
+            info(m.emissive_texture()),
+            "emissiveTexture",
+            true,
+        ),
         base_color_factor: bcf,
         metallic_factor: metallic,
         roughness_factor: roughness,
@@ -176,26 +189,103 @@ pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped
     }
     alpha_mode(m, &mut maps, &mut ignored);
     let attenuation = volume_attenuation(m, &mut ignored);
-    // Dielectric F0 from the IOR, ((n − 1)/(n + 1))², and KHR_materials_specular:
-    // F0 = min(F0(ior)·specularColor, 1)·specular, F90 = specular (see the module
-    // header). Without textures the material below is final; with them the per-hit
-    // evaluation (maps.glsl, cpu/maps.rs) multiplies the texels in first.
+    let (f0_dielectric, f90_dielectric) =
+        specular(m, ior, &mut maps, textures, label, &mut ignored);
+    emissive_texture_light(m, &maps, emission, &mut ignored);
+    let material = match m.unlit() {
+        true => unlit(base, ior, &mut maps),
+        false => match m.transmission().filter(|t| t.transmission_factor() > 0.0) {
+            Some(t) => Material {
+                emission,
+                attenuation,
+                ..transmission(&t, base, roughness, ior, &mut maps, &mut ignored)
+            },
+            None => Material {
+                emission,
+                ior,
+                ..metallic_roughness(base, metallic, roughness, f0_dielectric, f90_dielectric)
+            },
+        },
+    };
+    // glTF: "When this value is false, back-face culling is enabled." Glass needs its
+    // back faces (rays leave through them).
+    let single_sided = !m.double_sided() && maps.mapping != gt::MAPS_GLASS;
+    Mapped {
+        material: Material {
+            single_sided: single_sided as u32,
+            ..material
+        },
+        maps,
+        ignored,
+    }
+}
+
+/// Emission: emissiveFactor times KHR_materials_emissive_strength, each brought into
+/// its range.
+fn emission(m: &gltf::Material, ignored: &mut Vec<String>) -> [f32; 3] {
+    // (The strength has no upper bound in its extension; 1e6 keeps sums finite.)
+    let strength = in_range(
+        ignored,
+        "emissiveStrength",
+        m.emissive_strength().unwrap_or(1.0),
+        0.0,
+        1e6,
+    );
+    m.emissive_factor()
+        .map(|c| in_range(ignored, "an emissiveFactor component", c, 0.0, 1.0) * strength)
+}
+
+/// An emissive texture makes a surface glow where seen, but only its factor makes it a
+/// light that is sampled: said in a warning.
+fn emissive_texture_light(
+    m: &gltf::Material,
+    maps: &MaterialMaps,
+    emission: [f32; 3],
+    ignored: &mut Vec<String>,
+) {
+    if maps.emissive.texture != 0 && !m.unlit() && emission.iter().any(|&c| c > 0.0) {
+        ignored.push(
+            "light from its emissiveTexture (the surface glows where seen, but is not sampled as a light)"
+                .into(),
+        );
+    }
+}
+
+/// KHR_materials_ior and KHR_materials_specular: the dielectric F0 and F90, as the
+/// record's inputs and as the untextured material's values.
+///
+/// F0 from the IOR is ((n − 1)/(n + 1))²; the specular extension makes it
+/// F0 = min(F0(ior)·specularColor, 1)·specular, F90 = specular (see the module header).
+/// Without textures the material is final; with them the per-hit evaluation
+/// (maps.glsl, cpu/maps.rs) multiplies the texels in first.
+fn specular(
+    m: &gltf::Material,
+    ior: f32,
+    maps: &mut MaterialMaps,
+    textures: &mut TextureSet,
+    label: &str,
+    ignored: &mut Vec<String>,
+) -> ([f32; 3], f32) {
     let f0_ior = ((ior - 1.0) / (ior + 1.0)).powi(2);
     maps.specular_f0 = [f0_ior; 3];
     maps.specular_factor = 1.0;
     if let Some(sp) = m.specular() {
         let color = sp
             .specular_color_factor()
-            .map(|c| in_range(&mut ignored, "a specularColorFactor component", c, 0.0, 1e3));
+            .map(|c| in_range(ignored, "a specularColorFactor component", c, 0.0, 1e3));
         maps.specular_f0 = color.map(|c| f0_ior * c);
         maps.specular_factor = sp.specular_factor().clamp(0.0, 1.0);
         maps.specular = slot(
+            textures,
+            label,
             sp.specular_texture()
                 .map(|t| (t.texture(), t.tex_coord(), t.texture_transform())),
             "specularTexture",
             false,
         );
         maps.specular_color = slot(
+            textures,
+            label,
             sp.specular_color_texture()
                 .map(|t| (t.texture(), t.tex_coord(), t.texture_transform())),
             "specularColorTexture",
@@ -213,63 +303,48 @@ pub fn map(m: &gltf::Material, textures: &mut TextureSet, label: &str) -> Mapped
                 .into(),
         );
     }
+    (f0_dielectric, f90_dielectric)
+}
 
-    if maps.emissive.texture != 0 && !m.unlit() && emission.iter().any(|&c| c > 0.0) {
-        ignored.push(
-            "light from its emissiveTexture (the surface glows where seen, but is not sampled as a light)"
-                .into(),
-        );
+/// KHR_materials_unlit: the base colour is what the camera sees, whatever the lights.
+fn unlit(base: [f32; 3], ior: f32, maps: &mut MaterialMaps) -> Material {
+    maps.mapping = gt::MAPS_UNLIT;
+    Material {
+        base_color: [0.0; 3],
+        emission: base,
+        kind: gt::MAT_DIFFUSE,
+        ior,
+        unlit: 1,
+        ..Default::default()
     }
-    let material = if m.unlit() {
-        maps.mapping = gt::MAPS_UNLIT;
-        // Unlit: the base colour is what the camera sees, whatever the lights.
-        Material {
-            base_color: [0.0; 3],
-            emission: base,
-            kind: gt::MAT_DIFFUSE,
-            ior,
-            unlit: 1,
-            ..Default::default()
-        }
-    } else if let Some(t) = m.transmission().filter(|t| t.transmission_factor() > 0.0) {
-        maps.mapping = gt::MAPS_GLASS;
-        if t.transmission_texture().is_some() {
-            ignored.push("transmissionTexture".into());
-        }
-        if t.transmission_factor() < 1.0 {
-            ignored.push(format!(
-                "transmissionFactor {} (rendered as fully transmissive glass)",
-                t.transmission_factor()
-            ));
-        }
-        if roughness > 0.0 {
-            ignored.push(format!(
-                "roughness {roughness} of a transmissive material (rendered smooth)"
-            ));
-        }
-        Material {
-            emission,
-            attenuation,
-            ..transmissive(base, roughness, ior)
-        }
-    } else {
-        Material {
-            emission,
-            ior,
-            ..metallic_roughness(base, metallic, roughness, f0_dielectric, f90_dielectric)
-        }
-    };
-    // glTF: "When this value is false, back-face culling is enabled." Glass needs its
-    // back faces (rays leave through them).
-    let single_sided = !m.double_sided() && maps.mapping != gt::MAPS_GLASS;
-    Mapped {
-        material: Material {
-            single_sided: single_sided as u32,
-            ..material
-        },
-        maps,
-        ignored,
+}
+
+/// KHR_materials_transmission (a factor above 0): smooth, fully transmissive glass,
+/// with a warning for what of it is not honoured.
+fn transmission(
+    t: &gltf::material::Transmission,
+    base: [f32; 3],
+    roughness: f32,
+    ior: f32,
+    maps: &mut MaterialMaps,
+    ignored: &mut Vec<String>,
+) -> Material {
+    maps.mapping = gt::MAPS_GLASS;
+    if t.transmission_texture().is_some() {
+        ignored.push("transmissionTexture".into());
     }
+    if t.transmission_factor() < 1.0 {
+        ignored.push(format!(
+            "transmissionFactor {} (rendered as fully transmissive glass)",
+            t.transmission_factor()
+        ));
+    }
+    if roughness > 0.0 {
+        ignored.push(format!(
+            "roughness {roughness} of a transmissive material (rendered smooth)"
+        ));
+    }
+    transmissive(base, roughness, ior)
 }
 
 /// The normal texture's KHR_texture_transform. The crate models the extension on
