@@ -41,6 +41,7 @@ float area_light_cdf(uint i) { return cdf_data[i]; }
 #include "lib/brdf.glsl"
 #include "lib/area_lights.glsl"
 #include "lib/lights.glsl"
+#include "lib/sampling.glsl"
 
 // The function ids (src/render/probe.rs, enum Func, has the same numbers).
 const uint P_PCG_HASH = 0u;
@@ -62,6 +63,8 @@ const uint P_OFFSET_RAY = 15u;
 const uint P_CAMERA_RAY = 16u;
 const uint P_INTERSECT_TRIANGLE = 17u;
 const uint P_INTERSECT_SPHERE = 18u;
+const uint P_SAMPLE_LOBE = 19u;
+const uint P_LOBE_PDF = 20u;
 
 // Four vec4 rows as the struct they hold (the same std430 bytes as the scene's).
 AreaLight area_light_of(vec4 a, vec4 b, vec4 c, vec4 d) {
@@ -176,6 +179,16 @@ void main() {
         r[0] = vec4(t, 0.0, 0.0, bits(hit));
         break;
     }
+    case P_SAMPLE_LOBE:
+        // n, v, u: the material's lobe sampler and the cosine sampler.
+        r[0].xyz = sample_lobe(c.m, a0.xyz, a1.xyz, a2.xy);
+        r[1].xyz = sample_cosine(a0.xyz, a2.xy);
+        break;
+    case P_LOBE_PDF:
+        // n, l, v: the lobe's and the cosine sampler's densities.
+        r[0].x = lobe_pdf(c.m, a0.xyz, a1.xyz, a2.xyz);
+        r[0].y = cosine_pdf(a0.xyz, a1.xyz);
+        break;
     default:
         break;
     }

@@ -54,6 +54,12 @@ pub struct ConvergeArgs {
     /// Skip the CPU reference curves.
     #[arg(long)]
     no_cpu: bool,
+    /// Another renderer's measurements of the same scene against the same reference, as
+    /// NAME=FILE.csv with the columns spp,seconds,rmse (e.g. from
+    /// scripts/make_path_refs.py --converge): drawn beside ashray's curves, with the
+    /// ratio of times to equal error. Repeatable.
+    #[arg(long, value_name = "NAME=FILE.csv")]
+    compare: Vec<String>,
     #[command(flatten)]
     dev: DeviceArgs,
 }
@@ -352,6 +358,27 @@ fn report(
             });
         }
     }
+    for (name, pts) in external_curves(&a.compare)? {
+        for path in ["gpu", "cpu"] {
+            let ours: Vec<(f64, f64)> = points
+                .iter()
+                .filter(|p| p.path == path && p.sweep == "spp")
+                .map(|p| (p.ms, p.err.rmse))
+                .collect();
+            if let Some((median, (rmse, low))) = time_ratio_at_equal_error(&ours, &pts) {
+                println!(
+                    "{path} spp sweep / {name}: {low:.2}× the time to equal RMSE at {rmse:.3e}, the lowest both reach ({median:.2}× the median over all)"
+                );
+            } else {
+                println!("{path} spp sweep / {name}: no RMSE that both curves reach");
+            }
+        }
+        series.push(Series {
+            name,
+            points: pts,
+            dashed: true,
+        });
+    }
     let title = format!("{}: RMSE vs render time ({}x{})", scene, a.width, a.height);
     for ext in ["png", "svg"] {
         let p = a.out.join(format!("converge.{ext}"));
@@ -369,6 +396,82 @@ fn report(
         a.out.display()
     );
     Ok(())
+}
+
+/// One measured curve: its name and (milliseconds, RMSE) points.
+type Curve = (String, Vec<(f64, f64)>);
+
+/// The curves of `--compare NAME=FILE.csv`.
+fn external_curves(args: &[String]) -> Result<Vec<Curve>> {
+    let mut out = Vec::new();
+    for arg in args {
+        let (name, file) = arg
+            .split_once('=')
+            .with_context(|| format!("--compare {arg}: expected NAME=FILE.csv"))?;
+        let text = std::fs::read_to_string(file)
+            .with_context(|| format!("--compare {arg}: cannot read {file}"))?;
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines
+            .next()
+            .unwrap_or("")
+            .split(',')
+            .map(str::trim)
+            .collect();
+        let col = |c: &str| {
+            header
+                .iter()
+                .position(|h| *h == c)
+                .with_context(|| format!("{file}: no `{c}` column (need spp,seconds,rmse)"))
+        };
+        let (sec, rmse) = (col("seconds")?, col("rmse")?);
+        let mut pts = Vec::new();
+        for (i, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+            let f: Vec<&str> = line.split(',').map(str::trim).collect();
+            let num = |k: usize| -> Result<f64> {
+                let v: f64 = f
+                    .get(k)
+                    .and_then(|x| x.parse().ok())
+                    .with_context(|| format!("{file}: line {}: not a number", i + 2))?;
+                if !(v.is_finite() && v > 0.0) {
+                    bail!("{file}: line {}: {v} must be positive", i + 2);
+                }
+                Ok(v)
+            };
+            pts.push((num(sec)? * 1e3, num(rmse)?));
+        }
+        if pts.is_empty() {
+            bail!("{file}: no measurements");
+        }
+        out.push((name.to_string(), pts));
+    }
+    Ok(out)
+}
+
+/// (our time at their RMSE) / (their time) for each of `theirs`' points whose RMSE lies
+/// within our range, our time interpolated linearly in log–log between the two
+/// measurements that bracket it: the median ratio, and (RMSE, ratio) at the lowest such
+/// RMSE (where fixed costs matter least). `None` when no RMSE of theirs is in range.
+fn time_ratio_at_equal_error(
+    ours: &[(f64, f64)],
+    theirs: &[(f64, f64)],
+) -> Option<(f64, (f64, f64))> {
+    let mut ratios = Vec::new();
+    let mut lowest: Option<(f64, f64)> = None;
+    for &(t, e) in theirs {
+        for w in ours.windows(2) {
+            let ((t0, e0), (t1, e1)) = (w[0], w[1]);
+            if (e0 - e) * (e1 - e) <= 0.0 && e0 != e1 {
+                let f = (e.ln() - e0.ln()) / (e1.ln() - e0.ln());
+                let ours_t = (t0.ln() + f * (t1.ln() - t0.ln())).exp();
+                ratios.push(ours_t / t);
+                if lowest.is_none_or(|(le, _)| e < le) {
+                    lowest = Some((e, ours_t / t));
+                }
+                break;
+            }
+        }
+    }
+    Some((median(ratios), lowest?))
 }
 
 fn read_exr(p: &Path, w: u32, h: u32) -> Result<Image> {

@@ -31,6 +31,17 @@ fn ensure_font() -> Result<()> {
     .map_err(|e| anyhow!(e))
 }
 
+/// A tick label: a log axis puts its ticks at values such as 0.30000000000000004, so
+/// they are printed to four decimals without trailing zeros (or in exponent form
+/// outside [10⁻³, 10⁵)).
+fn tick(v: f64) -> String {
+    if v != 0.0 && !(1e-3..1e5).contains(&v.abs()) {
+        return format!("{v:.1e}");
+    }
+    let s = format!("{v:.4}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
 /// Draws `series` on log–log axes into `path` (`.png` or `.svg`).
 pub fn loglog(
     path: &Path,
@@ -106,6 +117,8 @@ where
         .configure_mesh()
         .x_desc(x_label)
         .y_desc(y_label)
+        .x_label_formatter(&|x| tick(*x))
+        .y_label_formatter(&|y| tick(*y))
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(err)?;

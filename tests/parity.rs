@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use ashray::gpu_types::{self as gt, AreaLight, Light, Material, PushConstants};
-use ashray::render::cpu::single::{area, brdf, camera_ray, intersect, shade};
+use ashray::render::cpu::single::{area, brdf, camera_ray, intersect, path, sample, shade};
 use ashray::render::probe::{Func, Probe, ProbeCase, ProbeResult};
 use glam::{Vec2, Vec3};
 
@@ -1170,6 +1170,197 @@ fn camera_cases(probe: &Probe, rep: &mut Report, g: &mut Gen) {
     }
 }
 
+/// The path tracer's samplers (lib/sampling.glsl against src/render/cpu/sample.rs and
+/// path.rs) and their densities, on random and adversarial inputs: every model, exponents
+/// from 0 to 10⁴, roughness down to the 10⁻³ clamp, views from normal to grazing, and
+/// the uniforms' ends (0 and the largest float below 1).
+fn sampler_cases(probe: &Probe, rep: &mut Report, g: &mut Gen) {
+    let models = [
+        gt::MODEL_BLINN_PHONG,
+        gt::MODEL_PHONG,
+        gt::MODEL_COOK_TORRANCE,
+        gt::MODEL_GGX,
+    ];
+    let mut samples = Vec::new();
+    let mut densities = Vec::new();
+    for i in 0..8000 {
+        let m = Material {
+            model: models[i % 4],
+            shininess: pick!(g, [0.0, 1.0, 20.0, 1e4, g.range(0.0, 200.0)]),
+            roughness: pick!(g, [1e-3, 0.05, 0.3, 1.0, g.unit()]),
+            specular: [1.0; 3],
+            ..Default::default()
+        };
+        let n = pick!(g, [Vec3::Z, -Vec3::Y, g.dir()]);
+        let cos_v = pick!(g, [g.unit(), 1.0, 0.999_999_94, 1e-3, 1e-6]);
+        let v = g.at_cos(n, cos_v);
+        let end = 0.999_999_94;
+        let u = [
+            pick!(g, [g.unit(), 0.0, end, 1.0 - g.log_uniform(-7.0, -2.0)]),
+            pick!(g, [g.unit(), 0.0, end]),
+        ];
+        samples.push(
+            ProbeCase::new(Func::SampleLobe)
+                .row(0, &n.to_array())
+                .row(1, &v.to_array())
+                .row(2, &u)
+                .with_material(m),
+        );
+        let cos_l = pick!(g, [1e-3, 1e-6, -0.3]);
+        let l = match g.u32() % 4 {
+            0 => (2.0 * n.dot(v) * n - v).normalize(), // the mirror direction: the peak
+            1 => g.at_cos(n, cos_l),
+            _ => g.dir(),
+        };
+        densities.push(
+            ProbeCase::new(Func::LobePdf)
+                .row(0, &n.to_array())
+                .row(1, &l.to_array())
+                .row(2, &v.to_array())
+                .with_material(m),
+        );
+    }
+    let out = run(probe, &samples, &[], &no_camera(), false);
+    for (c, r) in samples.iter().zip(&out) {
+        let m = &c.material;
+        let (n, vv, u) = (
+            v(xyz(c.a[0])),
+            v(xyz(c.a[1])),
+            Vec2::new(c.a[2][0], c.a[2][1]),
+        );
+        let what = || {
+            format!(
+                "model {} shininess {} roughness {} n {n} v {vv} u {u}",
+                m.model, m.shininess, m.roughness
+            )
+        };
+        // A direction is built from cos θ through sin θ = √(1 − cos²θ), sin and cos of
+        // the azimuth and (Blinn-Phong, Phong) a pow: the GPU's transcendentals differ
+        // from Rust's by a few ulps. Where the map from (u, v) to the direction is well
+        // conditioned that is a few ulps of a unit vector (2⁻¹⁵ absolute, per component,
+        // allows for it). Where it is not — u next to 1, where cos θ = u^(1/(m+1))
+        // rounds to 1 and √(1 − cos²θ) has an infinite condition number, GGX's far tail
+        // (the visible-normal disk's edge), a view along a tiny α's normal, where the
+        // disk's frame turns with the last bits of v — the bound widens by how far the
+        // CPU's own result moves when u and v move by 4 ulps: the GPU must land where
+        // such a perturbation could take it. That still catches a wrong formula, a sign
+        // or a NaN on one side.
+        let nudge = |x: f32, k: f32| x + k * (x.abs() * 2.0 * EPS).max(1e-38);
+        let moved = |f: &dyn Fn(Vec3, Vec2) -> Vec3| -> f32 {
+            let base = f(vv, u);
+            let mut worst = 0.0f32;
+            for k in [-4.0, 4.0] {
+                for axis in 0..2 {
+                    let mut w = u;
+                    w[axis] = nudge(w[axis], k).clamp(0.0, 0.999_999_94);
+                    worst = worst.max((f(vv, w) - base).abs().max_element());
+                }
+                for axis in 0..3 {
+                    let mut w = vv;
+                    w[axis] = nudge(w[axis], k);
+                    worst = worst.max((f(w, u) - base).abs().max_element());
+                }
+            }
+            worst
+        };
+        let lobe = path::sample_lobe(m, n, vv, u);
+        let spread = moved(&|w, uu| path::sample_lobe(m, n, w, uu));
+        let mut bound = Bound {
+            ulps: 0,
+            abs: 3.0e-5 + 2.0 * spread,
+        };
+        // The power-cosine samplers (Blinn-Phong, Phong) take cos θ = u^(1/(e+1)) from
+        // a pow, whose result the two paths round differently by a few ulps; sin θ =
+        // √(1 − cos²θ) turns an error δ of cos θ into δ·cos θ/sin θ, without bound at the
+        // pole, where f32 holds only a few values of cos θ: there a one-ulp difference
+        // moves sin θ by √(2ε) ≈ 3.5·10⁻⁴ (an inherent limit of the inversion in f32,
+        // reached sooner the sharper the lobe). So these samplers' bound adds
+        // 2·16ε/max(sin θ, √(32ε)) (twice: Blinn-Phong reflects about h), sin θ that of
+        // the CPU's cos θ; and where sin θ < √(64ε) a facet that one
+        // path finds facing v and the other just not (a zero direction on one side) is
+        // accepted.
+        let model = ["blinn_phong", "phong", "cook_torrance", "ggx"][m.model as usize];
+        let gpu_l = v(xyz(r[0]));
+        // sin θ of the CPU's own cos θ (the sampler's first step, recomputed).
+        let cos_t = u.x.powf(1.0 / (m.shininess + 1.0));
+        let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+        if matches!(m.model, gt::MODEL_BLINN_PHONG | gt::MODEL_PHONG) {
+            bound.abs += 2.0 * 16.0 * EPS / sin_t.max((32.0 * EPS).sqrt());
+            if (gpu_l == Vec3::ZERO) != (lobe == Vec3::ZERO) && sin_t < (64.0 * EPS).sqrt() {
+                rep.check_eq(
+                    &format!("sample_lobe/{model} facing flips at the pole"),
+                    true,
+                    true,
+                    &what,
+                );
+                continue;
+            }
+        }
+        rep.check(
+            &format!("sample_lobe/{model}"),
+            bound,
+            &r[0][..3],
+            &lobe.to_array(),
+            &what,
+        );
+        let cos = sample::cosine(n, u);
+        let spread = moved(&|_, uu| sample::cosine(n, uu));
+        let bound = Bound {
+            ulps: 0,
+            abs: 3.0e-5 + 2.0 * spread,
+        };
+        rep.check("sample_cosine", bound, &r[1][..3], &cos.to_array(), &what);
+    }
+    let out = run(probe, &densities, &[], &no_camera(), false);
+    for (c, r) in densities.iter().zip(&out) {
+        let m = &c.material;
+        let (n, l, vv) = (v(xyz(c.a[0])), v(xyz(c.a[1])), v(xyz(c.a[2])));
+        let what = || {
+            format!(
+                "model {} shininess {} roughness {} n {n} l {l} v {vv}",
+                m.model, m.shininess, m.roughness
+            )
+        };
+        let cpu = path::lobe_pdf(m, n, l, vv);
+        // As for brdf_cos: the densities are D-like functions of <n,h> and <v,h>, whose
+        // absolute rounding of a few ε becomes a relative error of ε times the exponent
+        // (Blinn-Phong, Phong), 1/m² (Beckmann) or 1/α² (GGX), and of ε/<v,h>, ε/<n,v>
+        // for the Jacobian and G₁; plus 1024 ulp for pow and exp.
+        let amplify = match m.model {
+            gt::MODEL_BLINN_PHONG | gt::MODEL_PHONG => m.shininess,
+            _ => 1.0 / (m.roughness * m.roughness),
+        };
+        let h = (l + vv).normalize_or_zero();
+        let cond = 1.0 / vv.dot(h).abs().max(1e-30)
+            + 1.0 / n.dot(vv).abs().max(1e-30)
+            + 1.0 / (l + vv).length_squared().max(1e-30);
+        let rel = 64.0 * EPS * (amplify + cond) + 1024.0 * EPS;
+        // (And 10⁻³⁰ absolutely: the GPU flushes the subnormals that an underflowing
+        // exp or pow passes through to zero.)
+        let bound = Bound {
+            ulps: (rel / EPS).min(1e9) as u64,
+            abs: 1e-30,
+        };
+        rep.check(
+            &format!(
+                "lobe_pdf/{}",
+                ["blinn_phong", "phong", "cook_torrance", "ggx"][m.model as usize]
+            ),
+            bound,
+            &[r[0][0]],
+            &[cpu],
+            &what,
+        );
+        rep.check(
+            "cosine_pdf",
+            ulp_bound(4),
+            &[r[0][1]],
+            &[sample::cosine_pdf(n, l)],
+            &what,
+        );
+    }
+}
+
 #[test]
 fn every_probed_function_agrees_with_its_cpu_twin() {
     let (ctx, messages) = common::validated_context();
@@ -1184,6 +1375,7 @@ fn every_probed_function_agrees_with_its_cpu_twin() {
     positional_light_cases(&probe, &mut rep, &mut g);
     ray_cases(&probe, &mut rep, &mut g);
     camera_cases(&probe, &mut rep, &mut g);
+    sampler_cases(&probe, &mut rep, &mut g);
     drop(probe);
     common::assert_clean(&messages);
     rep.finish();

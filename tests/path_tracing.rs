@@ -155,6 +155,71 @@ fn the_furnace_converges_to_e_over_one_minus_rho() {
     paths.finish();
 }
 
+/// The furnace with a lossless object in it: clear glass (base colour 1, no absorption)
+/// and a perfect mirror only redirect light, so the view must stay `E/(1 − ρ)` through
+/// them, refraction's η² and total internal reflection included; an absorbing one
+/// (a grey mirror) must darken what is seen through it.
+#[test]
+fn lossless_objects_vanish_in_the_furnace() {
+    let paths = Paths::new();
+    let (rho, e) = (0.5f32, 1.0f32);
+    let expected = e as f64 * (1.0 - (rho as f64).powi(65)) / (1.0 - rho as f64);
+    let glass = Material {
+        base_color: [1.0; 3],
+        kind: gt::MAT_GLASS,
+        ior: 1.5,
+        ..Default::default()
+    };
+    let mirror = Material {
+        base_color: [1.0; 3],
+        kind: gt::MAT_METAL,
+        reflectance: 1.0,
+        ior: 1.5,
+        ..Default::default()
+    };
+    let grey = Material {
+        base_color: [0.5; 3],
+        ..mirror
+    };
+    for (what, m, lossless) in [
+        ("glass", glass, true),
+        ("mirror", mirror, true),
+        ("grey mirror", grey, false),
+    ] {
+        let mut scene = furnace(rho, e);
+        scene.materials.push(m);
+        // A ball filling the middle of the view.
+        scene.spheres.push(Sphere {
+            center: Vec3::new(-0.18, 0.05, -0.55),
+            radius: 0.3,
+            material: 1,
+        });
+        let s = path(RenderSettings {
+            width: 64,
+            height: 64,
+            spp: 4,
+            max_depth: 64,
+            ..Default::default()
+        });
+        for (who, img) in paths.both(&scene, &s) {
+            let m = mean(&img)[0];
+            eprintln!("furnace with a {what} ball, {who}: mean {m:.4} (empty furnace {expected})");
+            if lossless {
+                assert!(
+                    (m / expected - 1.0).abs() < 0.01,
+                    "{what} {who}: mean {m}, expected {expected}"
+                );
+            } else {
+                assert!(
+                    m < 0.9 * expected,
+                    "{what} {who}: mean {m} should be darker than {expected}"
+                );
+            }
+        }
+    }
+    paths.finish();
+}
+
 #[test]
 fn gpu_and_cpu_path_trace_the_builtin_scenes_alike() {
     let paths = Paths::new();

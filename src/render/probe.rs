@@ -50,6 +50,8 @@ pub enum Func {
     CameraRay = 16,
     IntersectTriangle = 17,
     IntersectSphere = 18,
+    SampleLobe = 19,
+    LobePdf = 20,
 }
 
 /// One case, 256 bytes: `ProbeCase` of probe.comp (std430: a `uvec4`, seven `vec4`

@@ -98,8 +98,8 @@ pub fn lobes(m: &Material, s: &SurfacePoint, v: V3, bounce: bool) -> Lobes {
     }
 }
 
-/// The density of the material's lobe sampler for direction `l`.
-fn lobe_pdf(m: &Material, n: V3, l: V3, v: V3) -> R {
+/// The density of the material's lobe sampler for direction `l` (`lobe_pdf` in sampling.glsl).
+pub fn lobe_pdf(m: &Material, n: V3, l: V3, v: V3) -> R {
     match m.model {
         gt::MODEL_GGX => sample::ggx_pdf(n, l, v, m.roughness as R),
         gt::MODEL_COOK_TORRANCE => sample::beckmann_pdf(n, l, v, m.roughness as R),
@@ -108,7 +108,8 @@ fn lobe_pdf(m: &Material, n: V3, l: V3, v: V3) -> R {
     }
 }
 
-fn lobe_sample(m: &Material, n: V3, v: V3, u: V2) -> V3 {
+/// A direction from the material's lobe sampler (`sample_lobe` in sampling.glsl).
+pub fn sample_lobe(m: &Material, n: V3, v: V3, u: V2) -> V3 {
     match m.model {
         gt::MODEL_GGX => sample::ggx(n, v, m.roughness as R, u),
         gt::MODEL_COOK_TORRANCE => sample::beckmann(n, v, m.roughness as R, u),
@@ -172,7 +173,7 @@ pub fn sample_bsdf(
             let l = if part == 0 {
                 sample::cosine(s.ns, u)
             } else {
-                lobe_sample(m, s.ns, v, u)
+                sample_lobe(m, s.ns, v, u)
             };
             // Light from below the shading or the geometric surface does not reflect
             // (as in `light_contribution`).
