@@ -145,7 +145,7 @@ pub fn surface_point(scene: &FlatScene, o: V3, d: V3, hit: &Hit) -> SurfacePoint
 
 /// One light's contribution (`light_contribution` in shade.glsl).
 #[allow(clippy::too_many_arguments)]
-pub fn light_contribution(
+fn light_contribution(
     scene: &FlatScene,
     pc: &PushConstants,
     s: &SurfacePoint,
