@@ -1393,3 +1393,101 @@ fn ulp_distance_counts_floats() {
     assert_eq!(ulps(f32::NAN, f32::NAN), 0);
     assert_eq!(ulps(f32::NAN, 0.0), u64::MAX);
 }
+
+/// `surface_point` (shade.glsl, src/render/cpu/shade.rs) through the ray-set kernel:
+/// `shaders/rays.comp`'s spawning rays report `offset_ray(surface_point(…))` and the
+/// geometric normal facing the ray, which the CPU twin computes from the same hit.
+/// Scenes: every built-in one (triangles with and without vertex normals, spheres,
+/// planes, instances with mirroring transforms, slivers of the ladder's meshes), each
+/// also moved 10⁴ away and scaled by 10³ and by 10⁻³, so the instance transforms, the
+/// sphere reprojection and the plane projection run at large and small coordinates.
+/// Rays: 3000 camera rays through random image points per scene. Hits must be the same
+/// primitive at the same t (traversal is bit-exact); the spawn point within 8 ulp, or
+/// 2 ulp of its largest coordinate (a coordinate near 0 of a point far from the origin
+/// carries the rounding of the others); the normal within 8 ulp or 8ε per component.
+/// Tight enough that the unprojected sphere point `o + t·d` instead of the reprojected
+/// one fails (off by up to 8192 ulp).
+#[test]
+fn surface_points_agree_with_the_cpu_twin() {
+    use ashray::render::gpu::GpuRenderer;
+    use ashray::render::{frame_constants, RenderSettings};
+    use ashray::scene::{builtin, flatten::FlatScene};
+    use ashray::stability::rays::{CpuF32, Gpu, Ray, Tracer};
+    use glam::DVec3;
+    let (ctx, messages) = common::validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    let mut rep = Report::default();
+    let mut g = Gen(0x5ca1_ab1e);
+    let mut hits = 0;
+    for (name, _, make) in builtin::BUILTINS {
+        for (label, scale, offset) in [
+            ("", 1.0f32, Vec3::ZERO),
+            (" far", 1e3, Vec3::new(1e4, -2e4, 3e4)),
+            (" small", 1e-3, Vec3::new(-1e-2, 0.0, 2e-2)),
+        ] {
+            let scene = make().transformed(scale, offset);
+            let flat = FlatScene::from_scene(&scene).unwrap();
+            let s = RenderSettings {
+                width: 64,
+                height: 48,
+                ..Default::default()
+            };
+            let pc = frame_constants(&flat, &s).unwrap();
+            let ortho = flat.camera.ortho_half_height.is_some();
+            let rays: Vec<Ray> = (0..3000)
+                .map(|_| {
+                    let ij = Vec2::new(g.range(0.0, 64.0), g.range(0.0, 48.0));
+                    let (o, d) = camera_ray(&pc, ortho, ij);
+                    Ray {
+                        o: o.as_dvec3(),
+                        d: d.as_dvec3(),
+                        tmax: f64::MAX,
+                        any_hit: false,
+                        spawn: true,
+                    }
+                })
+                .collect();
+            let on_gpu = Gpu(&gpu).trace(&flat, &pc, &rays);
+            let on_cpu = CpuF32.trace(&flat, &pc, &rays);
+            for (r, (gh, ch)) in rays.iter().zip(on_gpu.iter().zip(&on_cpu)) {
+                let what = || format!("{name}{label}: ray {:?} {:?}", r.o, r.d);
+                let key = |f: &Option<ashray::stability::rays::Found>| {
+                    f.map(|f| (f.index, (f.t as f32).to_bits()))
+                };
+                rep.check_eq("surface_point hit (index, t)", key(gh), key(ch), &what);
+                let (Some(gh), Some(ch)) = (gh, ch) else {
+                    continue;
+                };
+                hits += 1;
+                let scale = ch.spawn.abs().max_element() as f32;
+                let bound = Bound {
+                    ulps: 8,
+                    abs: 2.0 * 2.0 * EPS * scale,
+                };
+                let f = |v: DVec3| v.as_vec3().to_array();
+                rep.check(
+                    "surface_point spawn point",
+                    bound,
+                    &f(gh.spawn),
+                    &f(ch.spawn),
+                    &what,
+                );
+                let nb = Bound {
+                    ulps: 8,
+                    abs: 8.0 * EPS,
+                };
+                rep.check(
+                    "surface_point normal",
+                    nb,
+                    &f(gh.normal),
+                    &f(ch.normal),
+                    &what,
+                );
+            }
+        }
+    }
+    assert!(hits > 20_000, "only {hits} rays hit anything");
+    drop(gpu);
+    common::assert_clean(&messages);
+    rep.finish();
+}
