@@ -51,6 +51,12 @@ macro_rules! spec_rows {
     };
 }
 
+macro_rules! probe_rows {
+    ($($variant:ident = $n:literal, $glsl:ident;)*) => {
+        [$((stringify!($glsl), $n)),*]
+    };
+}
+
 fn main() {
     let shader_dir = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap()).join("shaders");
     let out_dir = PathBuf::from(std::env::var("OUT_DIR").unwrap());
@@ -395,6 +401,16 @@ fn interface_glsl() -> String {
     if open.is_some() {
         writeln!(w, "#endif").unwrap();
     }
+    writeln!(
+        w,
+        "\n// The parity probe's function numbers (shaders/probe.comp, src/render/probe.rs)."
+    )
+    .unwrap();
+    writeln!(w, "#ifdef PROBE_FUNCTIONS").unwrap();
+    for (name, n) in interface::probe_functions!(probe_rows) {
+        writeln!(w, "const uint {name} = {n}u;").unwrap();
+    }
+    writeln!(w, "#endif").unwrap();
     writeln!(w, "\n#endif  // INTERFACE_GLSL").unwrap();
     g
 }

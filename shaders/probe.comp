@@ -15,7 +15,9 @@
 layout(local_size_x_id = 1, local_size_y_id = 2, local_size_z = 1) in;
 
 // No KERNEL_* macro: the constants, structs and push constants, none of the
-// renderer's bindings (this kernel brings its own three).
+// renderer's bindings (this kernel brings its own three); PROBE_FUNCTIONS adds the
+// function numbers P_* (from the table in src/interface_table.rs, as the host's Func).
+#define PROBE_FUNCTIONS
 #include "lib/interface.glsl"
 
 // One case: the function (head.x), up to three integer arguments (head.yzw), seven rows
@@ -43,28 +45,6 @@ float area_light_cdf(uint i) { return cdf_data[i]; }
 #include "lib/lights.glsl"
 #include "lib/sampling.glsl"
 
-// The function ids (src/render/probe.rs, enum Func, has the same numbers).
-const uint P_PCG_HASH = 0u;
-const uint P_RANDOM01 = 1u;
-const uint P_FRESNEL_DIELECTRIC = 2u;
-const uint P_FRESNEL_SCHLICK = 3u;
-const uint P_FRESNEL_CONDUCTOR = 4u;
-const uint P_FRESNEL_TERM = 5u;
-const uint P_POWER = 6u;
-const uint P_BECKMANN_D = 7u;
-const uint P_GGX_D = 8u;
-const uint P_GGX_VISIBILITY = 9u;
-const uint P_BRDF_COS = 10u;
-const uint P_BASIS = 11u;
-const uint P_CHOOSE_AREA_LIGHT = 12u;
-const uint P_SAMPLE_AREA_LIGHT = 13u;
-const uint P_POSITIONAL_IRRADIANCE = 14u;
-const uint P_OFFSET_RAY = 15u;
-const uint P_CAMERA_RAY = 16u;
-const uint P_INTERSECT_TRIANGLE = 17u;
-const uint P_INTERSECT_SPHERE = 18u;
-const uint P_SAMPLE_LOBE = 19u;
-const uint P_LOBE_PDF = 20u;
 
 // Four vec4 rows as the struct they hold (the same std430 bytes as the scene's).
 AreaLight area_light_of(vec4 a, vec4 b, vec4 c, vec4 d) {

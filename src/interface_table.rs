@@ -255,6 +255,40 @@ macro_rules! spec_constants {
 }
 pub(crate) use spec_constants;
 
+/// The library functions `shaders/probe.comp` can call for the parity test
+/// (tests/parity.rs), one row each: `Variant = number, GLSL_NAME;`. The host's
+/// `render::probe::Func` and the kernel's `P_*` constants (generated into
+/// interface.glsl under `PROBE_FUNCTIONS`) both come from here. Calls `$then!` with
+/// the rows.
+macro_rules! probe_functions {
+    ($then:ident) => {
+        $then! {
+            PcgHash = 0, P_PCG_HASH;
+            Random01 = 1, P_RANDOM01;
+            FresnelDielectric = 2, P_FRESNEL_DIELECTRIC;
+            FresnelSchlick = 3, P_FRESNEL_SCHLICK;
+            FresnelConductor = 4, P_FRESNEL_CONDUCTOR;
+            FresnelTerm = 5, P_FRESNEL_TERM;
+            Power = 6, P_POWER;
+            BeckmannD = 7, P_BECKMANN_D;
+            GgxD = 8, P_GGX_D;
+            GgxVisibility = 9, P_GGX_VISIBILITY;
+            BrdfCos = 10, P_BRDF_COS;
+            Basis = 11, P_BASIS;
+            ChooseAreaLight = 12, P_CHOOSE_AREA_LIGHT;
+            SampleAreaLight = 13, P_SAMPLE_AREA_LIGHT;
+            PositionalIrradiance = 14, P_POSITIONAL_IRRADIANCE;
+            OffsetRay = 15, P_OFFSET_RAY;
+            CameraRay = 16, P_CAMERA_RAY;
+            IntersectTriangle = 17, P_INTERSECT_TRIANGLE;
+            IntersectSphere = 18, P_INTERSECT_SPHERE;
+            SampleLobe = 19, P_SAMPLE_LOBE;
+            LobePdf = 20, P_LOBE_PDF;
+        }
+    };
+}
+pub(crate) use probe_functions;
+
 /// What a scene can use, one row each: `field: type = value in SceneFeatures::all(),
 /// "name"`. `field` is the field of `scene::features::SceneFeatures` (a `bool`: the
 /// scene uses it; a `u32`: how many it has), the value is the one of the "full"

@@ -197,4 +197,29 @@ layout(set = 1, binding = 5) uniform texture2D images[TEXTURE_COUNT > 0u ? TEXTU
 layout(set = 1, binding = 6) uniform sampler samplers[SAMPLER_COUNT > 0u ? SAMPLER_COUNT : 1u];
 #endif
 
+// The parity probe's function numbers (shaders/probe.comp, src/render/probe.rs).
+#ifdef PROBE_FUNCTIONS
+const uint P_PCG_HASH = 0u;
+const uint P_RANDOM01 = 1u;
+const uint P_FRESNEL_DIELECTRIC = 2u;
+const uint P_FRESNEL_SCHLICK = 3u;
+const uint P_FRESNEL_CONDUCTOR = 4u;
+const uint P_FRESNEL_TERM = 5u;
+const uint P_POWER = 6u;
+const uint P_BECKMANN_D = 7u;
+const uint P_GGX_D = 8u;
+const uint P_GGX_VISIBILITY = 9u;
+const uint P_BRDF_COS = 10u;
+const uint P_BASIS = 11u;
+const uint P_CHOOSE_AREA_LIGHT = 12u;
+const uint P_SAMPLE_AREA_LIGHT = 13u;
+const uint P_POSITIONAL_IRRADIANCE = 14u;
+const uint P_OFFSET_RAY = 15u;
+const uint P_CAMERA_RAY = 16u;
+const uint P_INTERSECT_TRIANGLE = 17u;
+const uint P_INTERSECT_SPHERE = 18u;
+const uint P_SAMPLE_LOBE = 19u;
+const uint P_LOBE_PDF = 20u;
+#endif
+
 #endif  // INTERFACE_GLSL

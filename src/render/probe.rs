@@ -27,32 +27,23 @@ use crate::vk::{
 /// SPIR-V of the probe kernel.
 pub const PROBE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/probe.spv"));
 
-/// The functions a case can call; the numbers are `P_*` in `shaders/probe.comp`.
-#[repr(u32)]
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Func {
-    PcgHash = 0,
-    Random01 = 1,
-    FresnelDielectric = 2,
-    FresnelSchlick = 3,
-    FresnelConductor = 4,
-    FresnelTerm = 5,
-    Power = 6,
-    BeckmannD = 7,
-    GgxD = 8,
-    GgxVisibility = 9,
-    BrdfCos = 10,
-    Basis = 11,
-    ChooseAreaLight = 12,
-    SampleAreaLight = 13,
-    PositionalIrradiance = 14,
-    OffsetRay = 15,
-    CameraRay = 16,
-    IntersectTriangle = 17,
-    IntersectSphere = 18,
-    SampleLobe = 19,
-    LobePdf = 20,
+/// Defines [`Func`] and [`PROBE_FUNCTIONS`] from the rows of `probe_functions!`
+/// (src/interface_table.rs).
+macro_rules! define_func {
+    ($($variant:ident = $n:literal, $glsl:ident;)*) => {
+        /// The functions a case can call; the numbers are `P_*` in `shaders/probe.comp`
+        /// (both from the table in src/interface_table.rs).
+        #[repr(u32)]
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        pub enum Func {
+            $($variant = $n,)*
+        }
+
+        /// Every probe function: (its `P_*` name in GLSL, its number).
+        pub const PROBE_FUNCTIONS: &[(&str, u32)] = &[$((stringify!($glsl), $n)),*];
+    };
 }
+crate::interface::probe_functions!(define_func);
 
 /// One case, 256 bytes: `ProbeCase` of probe.comp (std430: a `uvec4`, seven `vec4`
 /// and a [`Material`], whose layout `tests/layout.rs` checks).
