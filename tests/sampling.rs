@@ -275,7 +275,7 @@ fn sample_weights_estimate_each_models_albedo_without_gain() {
             let v = view(deg);
             let vd = DVec3::new(v.x as f64, v.y as f64, v.z as f64);
             let exact = albedo(&|l| reference(l, vd));
-            let lb = lobes(m, &s, v, false);
+            let lb = lobes(m, &s, v);
             let (mut sum, mut sum2) = (0.0f64, 0.0f64);
             const M: u32 = 100_000;
             for i in 0..M {

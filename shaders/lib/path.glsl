@@ -8,9 +8,8 @@ float max3(vec3 v) {
     return max(v.x, max(v.y, v.z));
 }
 
-// The lobes of m at s seen from v; `bounce`: a delta part (mirror, refraction) may be
-// chosen (false at the last vertex a path may have).
-Lobes lobes(Material m, SurfacePoint s, vec3 v, bool bounce) {
+// The lobes of m at s seen from v (at a vertex the path may bounce from).
+Lobes lobes(Material m, SurfacePoint s, vec3 v) {
     Lobes lb;
     lb.kd = diffuse_kd(s, v, m);
     lb.lobe_weight = area_lobe_weight(m);
@@ -18,9 +17,9 @@ Lobes lobes(Material m, SurfacePoint s, vec3 v, bool bounce) {
     lb.refract = vec3(0.0);
     lb.eta = 1.0;
     float cos_i = dot(s.ns, v);
-    if (HAS_METAL && bounce && m.kind == MAT_METAL) {
+    if (HAS_METAL && m.kind == MAT_METAL) {
         lb.mirror = m.reflectance * (has_fresnel(m) ? fresnel_term(m, cos_i) : m.base_color);
-    } else if (bounce && ((HAS_COAT && m.kind == MAT_COAT) || (HAS_GLASS && m.kind == MAT_GLASS))) {
+    } else if ((HAS_COAT && m.kind == MAT_COAT) || (HAS_GLASS && m.kind == MAT_GLASS)) {
         float n1 = s.front ? 1.0 : m.ior;
         float n2 = s.front ? m.ior : 1.0;
         float fr = fresnel_dielectric(cos_i, n1, n2);
@@ -192,8 +191,11 @@ vec3 trace_path_pt(vec3 o, vec3 d, uint pixel, uint smp, inout uvec4 counts) {
         if (HAS_AREA_LIGHTS && prev_pdf > 0.0 && emitted != vec3(0.0)) {
             w_emit = power_heuristic(prev_pdf, light_pdf(scale, prev_p, dir, hit, s, raw));
         }
+        // The last vertex a path may have gathers direct light only: no lobes to sample,
+        // so no MIS weights either.
         bool last = depth >= pc.max_depth;
-        Lobes lb = lobes(m, s, v, !last);
+        Lobes lb = no_lobes();
+        if (!last) lb = lobes(m, s, v);
         uint dim0 = 2u + depth * vertex_dimensions();
         vec3 direct = direct_light(s, v, m, pixel, smp, dim0, !last, lb, counts.y);
         radiance += beta * (emitted * w_emit + direct);

@@ -22,6 +22,12 @@ struct Lobes {
     float eta;          // n1/n2 across the surface, along the incoming ray
 };
 
+// What a vertex without lobes to sample passes for `Lobes` (Whitted's, and the path's
+// last).
+Lobes no_lobes() {
+    return Lobes(vec3(0.0), 0.0, vec4(0.0), vec3(0.0), vec3(0.0), 1.0);
+}
+
 // x in the frame (b1, b2, n) of the unit normal n, to world space.
 vec3 frame_to_world(vec3 n, vec3 x) {
     vec3 b1;

@@ -155,7 +155,8 @@ float area_lobe_weight(Material m) {
 // by sampling the BSDF `lb`), each area-light sample is weighted by the power heuristic.
 vec3 direct_light(SurfacePoint s, vec3 v, Material m, uint pixel, uint smp, uint dim0,
                   bool mis, Lobes lb, inout uint shadow_rays) {
-    vec3 kd = diffuse_kd(s, v, m);
+    // The path tracer's lobes hold the diffuse part already.
+    vec3 kd = (PATH_TRACING && mis) ? lb.kd : diffuse_kd(s, v, m);
     bool lobe = has_lobe(m);
     if (kd == vec3(0.0) && !lobe) return vec3(0.0);  // e.g. a pure emitter: no shadow rays
     vec3 origin = offset_ray(s.p, s.ng, s.err);
@@ -265,8 +266,7 @@ vec3 trace_path(vec3 o, vec3 d, uint pixel, uint smp, inout uvec4 counts) {
             if (HAS_VOLUME && !s.front && m.kind == MAT_GLASS) e.weight *= exp(-m.attenuation * hit.t);
             vec3 emitted = HAS_EMISSION ? m.emission : vec3(0.0);
             uint dim0 = 2u + 2u * vertex * pc.light_samples;
-            Lobes none = Lobes(vec3(0.0), 0.0, vec4(0.0), vec3(0.0), vec3(0.0), 1.0);
-            radiance += e.weight * (emitted + direct_light(s, v, m, pixel, smp, dim0, false, none, counts.y));
+            radiance += e.weight * (emitted + direct_light(s, v, m, pixel, smp, dim0, false, no_lobes(), counts.y));
             vertex++;
             bool mirror = HAS_METAL && m.kind == MAT_METAL;
             bool fresnel = (HAS_COAT && m.kind == MAT_COAT) || (HAS_GLASS && m.kind == MAT_GLASS);

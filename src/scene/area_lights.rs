@@ -26,11 +26,11 @@ fn luminance(c: [f32; 3]) -> f32 {
 /// Emits light that shading samples (unlit materials only show their colour).
 /// Emission under an emissive texture varies over the surface; a light's radiance here
 /// is one colour, so such surfaces are shown (the texture is applied where a ray hits
-/// them) but not sampled as lights (the loader says so).
-fn emits(scene: &Scene, m: &gt::Material) -> bool {
+/// them) but not sampled as lights (the loader says so). `material_maps` is the
+/// scene's (or the flattened scene's) list; the path tracer asks the same of a hit.
+pub fn emits(material_maps: &[gt::MaterialMaps], m: &gt::Material) -> bool {
     let textured = m.maps.checked_sub(1).is_some_and(|i| {
-        scene
-            .material_maps
+        material_maps
             .get(i as usize)
             .is_some_and(|mm| mm.emissive.texture != 0)
     });
@@ -148,7 +148,7 @@ fn power(l: &gt::AreaLight) -> f64 {
 pub fn collect(scene: &Scene) -> Vec<gt::AreaLight> {
     let mut out = Vec::new();
     let material = |i: u32| &scene.materials[i as usize];
-    let emits = |m: &gt::Material| emits(scene, m);
+    let emits = |m: &gt::Material| emits(&scene.material_maps, m);
     for s in scene.spheres.iter().filter(|s| emits(material(s.material))) {
         out.push(gt::AreaLight {
             p0: s.center.to_array(),

@@ -40,21 +40,20 @@ fn max3(v: V3) -> R {
     v.x.max(v.y).max(v.z)
 }
 
-/// The lobes of `m` at `s` seen from `v`; `bounce`: a delta (mirror, refraction) lobe
-/// may be chosen (false at the last vertex a path may have).
-pub fn lobes(m: &Material, s: &SurfacePoint, v: V3, bounce: bool) -> Lobes {
+/// The lobes of `m` at `s` seen from `v` (at a vertex the path may bounce from).
+pub fn lobes(m: &Material, s: &SurfacePoint, v: V3) -> Lobes {
     let kd = diffuse_kd(s, v, m);
     let lobe_weight = area_lobe_weight(m);
     let cos_i = s.ns.dot(v);
     let (mut mirror, mut refract, mut eta) = (V3::ZERO, V3::ZERO, 1.0);
-    if bounce && m.kind == gt::MAT_METAL {
+    if m.kind == gt::MAT_METAL {
         let tint = if has_fresnel(m) {
             fresnel_term(m, cos_i)
         } else {
             v3(m.base_color)
         };
         mirror = m.reflectance as R * tint;
-    } else if bounce && (m.kind == gt::MAT_COAT || m.kind == gt::MAT_GLASS) {
+    } else if m.kind == gt::MAT_COAT || m.kind == gt::MAT_GLASS {
         let ior = m.ior as R;
         let (n1, n2) = if s.front { (1.0, ior) } else { (ior, 1.0) };
         let fr = fresnel_dielectric(cos_i, n1, n2);
@@ -250,18 +249,6 @@ pub fn power_scale(scene: &FlatScene) -> R {
     a.pmf as R / (luminance(v3(a.radiance)) * area)
 }
 
-/// Whether the material at a hit is one of the area lights (`scene::area_lights`): it
-/// emits, is not unlit, and its emission has no texture.
-fn sampled_emitter(scene: &FlatScene, m: &Material) -> bool {
-    let textured = m.maps.checked_sub(1).is_some_and(|i| {
-        scene
-            .material_maps
-            .get(i as usize)
-            .is_some_and(|mm| mm.emissive.texture != 0)
-    });
-    m.unlit == 0 && !textured && m.emission.iter().any(|&x| x > 0.0)
-}
-
 /// The density, times the light samples per vertex, with which next-event estimation
 /// from `from` would have found the emitter point `s` (hit along `dir`): 0 for what it
 /// cannot sample (planes, textured or unlit emission, the inside of a sphere, the back
@@ -277,7 +264,10 @@ fn light_pdf(
     s: &SurfacePoint,
     m: &Material,
 ) -> R {
-    if scale == 0.0 || hit.kind == HIT_PLANE || !sampled_emitter(scene, m) {
+    if scale == 0.0
+        || hit.kind == HIT_PLANE
+        || !crate::scene::area_lights::emits(&scene.material_maps, m)
+    {
         return 0.0;
     }
     let per_power = scale * luminance(v3(m.emission)) * pc.light_samples as R;
@@ -361,16 +351,17 @@ pub fn trace(
             }
             _ => 1.0,
         };
+        // The last vertex a path may have gathers direct light only: no lobes to sample,
+        // so no MIS weights either.
         let last = depth >= pc.max_depth;
-        let lb = lobes(m, &s, v, !last);
+        let lb = (!last).then(|| lobes(m, &s, v));
         let dim0 = 2 + depth * vertex_dimensions(pc.light_samples);
         let site = RngSite { pixel, smp, dim0 };
-        let mis = (!last).then_some(&lb);
-        let direct = direct_light(scene, pc, &s, v, m, site, mis, &mut counts.y);
+        let direct = direct_light(scene, pc, &s, v, m, site, lb.as_ref(), &mut counts.y);
         radiance += beta * (emitted * w_emit + direct);
-        if last {
+        let Some(lb) = lb else {
             break;
-        }
+        };
         let db = dim0 + 2 * pc.light_samples;
         let rnd = |k: u32| random(pc.seed, pixel, smp, db + k) as R;
         let Some(bs) = sample_bsdf(&lb, m, &s, dir, rnd(0), V2::new(rnd(1), rnd(2))) else {

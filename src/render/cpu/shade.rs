@@ -252,7 +252,8 @@ pub fn direct_light(
     mis: Option<&super::path::Lobes>,
     shadow_rays: &mut u32,
 ) -> V3 {
-    let kd = diffuse_kd(s, v, m);
+    // The path tracer's lobes hold the diffuse part already.
+    let kd = mis.map_or_else(|| diffuse_kd(s, v, m), |lb| lb.kd);
     let lobe = has_lobe(m);
     if kd == V3::ZERO && !lobe {
         return V3::ZERO;
