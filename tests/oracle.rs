@@ -119,20 +119,32 @@ fn refs() -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(data().join("refs.json")).unwrap()).unwrap()
 }
 
-#[test]
-fn gltf_scenes_agree_with_mitsuba() {
+/// Renders the scenes of `refs.json[key]` (at least `at_least` of them) at `spp` and
+/// fails with the report if any disagrees with its reference.
+fn check_references(key: &str, at_least: usize, spp: u32, against: &str) {
     let refs = refs();
-    let scenes = refs["scenes"].as_object().expect("refs.json lists scenes");
-    assert!(scenes.len() >= 5, "{} reference scenes", scenes.len());
+    let scenes = refs[key]
+        .as_object()
+        .unwrap_or_else(|| panic!("refs.json lists no `{key}`"));
+    assert!(
+        scenes.len() >= at_least,
+        "{} {key} references",
+        scenes.len()
+    );
     let paths = Paths::new();
-    let (report, failures) = compare_with_references(&paths, scenes, TEST_SPP);
+    let (report, failures) = compare_with_references(&paths, scenes, spp);
     paths.finish();
     let report = report.join("\n");
     eprintln!("{report}");
     assert!(
         failures.is_empty(),
-        "disagree with Mitsuba: {failures:?}\n{report}"
+        "disagree with {against}: {failures:?}\n{report}"
     );
+}
+
+#[test]
+fn gltf_scenes_agree_with_mitsuba() {
+    check_references("scenes", 5, TEST_SPP, "Mitsuba");
 }
 
 /// The path tracer against Mitsuba's own `path` integrator (not the oracle's Whitted
@@ -140,18 +152,5 @@ fn gltf_scenes_agree_with_mitsuba() {
 /// a miscounted bounce would change the means by 10 % (docs/oracle.md).
 #[test]
 fn the_path_traced_cornell_box_agrees_with_mitsubas_path_integrator() {
-    let refs = refs();
-    let scenes = refs["path_scenes"]
-        .as_object()
-        .expect("refs.json lists path-traced scenes");
-    assert!(scenes.len() >= 2, "{} path-traced references", scenes.len());
-    let paths = Paths::new();
-    let (report, failures) = compare_with_references(&paths, scenes, PATH_TEST_SPP);
-    paths.finish();
-    let report = report.join("\n");
-    eprintln!("{report}");
-    assert!(
-        failures.is_empty(),
-        "disagree with Mitsuba's path tracer: {failures:?}\n{report}"
-    );
+    check_references("path_scenes", 2, PATH_TEST_SPP, "Mitsuba's path tracer");
 }

@@ -89,6 +89,24 @@ fn furnace(rho: f32, e: f32) -> Scene {
     scene
 }
 
+/// The furnace's radiance with paths cut after `depth` bounces:
+/// `E Σ_{k≤D} ρᵏ = E(1 − ρ^(D+1))/(1 − ρ)`.
+fn furnace_radiance(rho: f32, e: f32, depth: u32) -> f64 {
+    let rho = rho as f64;
+    e as f64 * (1.0 - rho.powi(depth as i32 + 1)) / (1.0 - rho)
+}
+
+/// The furnace renders: 64×64 at 4 spp, depth 64, path traced.
+fn furnace_settings() -> RenderSettings {
+    path(RenderSettings {
+        width: 64,
+        height: 64,
+        spp: 4,
+        max_depth: 64,
+        ..Default::default()
+    })
+}
+
 fn mean(img: &Image) -> [f64; 3] {
     let n = img.pixels.len() as f64;
     [0, 1, 2].map(|c| img.pixels.iter().map(|p| p[c] as f64).sum::<f64>() / n)
@@ -98,16 +116,9 @@ fn mean(img: &Image) -> [f64; 3] {
 fn the_furnace_converges_to_e_over_one_minus_rho() {
     let paths = Paths::new();
     for (rho, e) in [(0.5f32, 1.0f32), (0.8, 0.2), (0.95, 0.05)] {
-        // Up to the depth cap D: E Σ_{k≤D} ρᵏ = E(1 − ρ^(D+1))/(1 − ρ) (at ρ = 0.95 and
-        // D = 64 that is 3.6 % below the infinite sum).
-        let expected = e as f64 * (1.0 - (rho as f64).powi(65)) / (1.0 - rho as f64);
-        let s = path(RenderSettings {
-            width: 64,
-            height: 64,
-            spp: 4,
-            max_depth: 64,
-            ..Default::default()
-        });
+        // Up to the depth cap (at ρ = 0.95 and depth 64, 3.6 % below the infinite sum).
+        let s = furnace_settings();
+        let expected = furnace_radiance(rho, e, s.max_depth);
         for (what, img) in paths.both(&furnace(rho, e), &s) {
             let m = mean(&img);
             for c in m {
@@ -129,7 +140,7 @@ fn the_furnace_converges_to_e_over_one_minus_rho() {
                 let mut sum = 0.0;
                 for y in 16 * by..16 * by + 16 {
                     for x in 16 * bx..16 * bx + 16 {
-                        sum += img.pixels[y * 64 + x][0] as f64;
+                        sum += img.pixels[y * img.width as usize + x][0] as f64;
                     }
                 }
                 worst = worst.max((sum / 256.0 - expected).abs() / sigma_block);
@@ -163,7 +174,8 @@ fn the_furnace_converges_to_e_over_one_minus_rho() {
 fn lossless_objects_vanish_in_the_furnace() {
     let paths = Paths::new();
     let (rho, e) = (0.5f32, 1.0f32);
-    let expected = e as f64 * (1.0 - (rho as f64).powi(65)) / (1.0 - rho as f64);
+    let s = furnace_settings();
+    let expected = furnace_radiance(rho, e, s.max_depth);
     let glass = Material {
         base_color: [1.0; 3],
         kind: gt::MAT_GLASS,
@@ -193,13 +205,6 @@ fn lossless_objects_vanish_in_the_furnace() {
             center: Vec3::new(-0.18, 0.05, -0.55),
             radius: 0.3,
             material: 1,
-        });
-        let s = path(RenderSettings {
-            width: 64,
-            height: 64,
-            spp: 4,
-            max_depth: 64,
-            ..Default::default()
         });
         for (who, img) in paths.both(&scene, &s) {
             let m = mean(&img)[0];
