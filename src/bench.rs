@@ -65,6 +65,11 @@ pub struct BenchArgs {
     /// Write the tables as Markdown.
     #[arg(long)]
     markdown: Option<PathBuf>,
+    /// Instead of the suite: time traversal alone on each scene's view rays (camera
+    /// rays plus one shadow ray per hit) on the CPU and GPU paths, and Embree 3 on the
+    /// same rays (compiles benches/embree_trace.c; needs `libembree-dev` and `cc`).
+    #[arg(long)]
+    compare_embree: bool,
 }
 
 #[derive(Clone, Copy, Debug, Default, Serialize)]
@@ -75,7 +80,7 @@ pub struct Spread {
 }
 
 impl Spread {
-    fn of(mut v: Vec<f64>) -> Spread {
+    pub(crate) fn of(mut v: Vec<f64>) -> Spread {
         v.sort_by(f64::total_cmp);
         let n = v.len();
         let median = if n % 2 == 1 {
@@ -302,6 +307,9 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     };
     settings.validate()?;
     let scenes = load(&a.scenes)?;
+    if a.compare_embree {
+        return compare_embree(a, &scenes, &settings);
+    }
     let devices = VulkanContext::list_devices()?;
     let chosen: Vec<Option<String>> = match a.device.as_deref() {
         Some("all") => {
@@ -376,6 +384,39 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             "devices": reports,
         });
         ashray::output::write_file(p, serde_json::to_string_pretty(&out)?.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// `--compare-embree`: traversal alone against Embree on each scene (one device).
+fn compare_embree(a: &BenchArgs, scenes: &[(String, Scene)], s: &RenderSettings) -> Result<()> {
+    ensure!(
+        a.device.as_deref() != Some("all"),
+        "--compare-embree runs on one device: name it with --device"
+    );
+    let ctx = VulkanContext::new(&ContextOptions {
+        validate: a.validate,
+        device: a.device.clone(),
+        ..Default::default()
+    })?;
+    let messages = ctx.messages();
+    let device = ctx.info.name.clone();
+    let gpu = GpuRenderer::new(ctx.clone())?;
+    let mut rows = Vec::new();
+    for (name, scene) in scenes {
+        eprintln!("{name}: tracing its view rays with ashray and Embree");
+        let flat = FlatScene::from_scene(scene)?;
+        rows.push(crate::compare_embree::compare_scene(
+            &gpu, name, &flat, s, a.warmup, a.runs,
+        )?);
+    }
+    drop(gpu);
+    drop(ctx);
+    crate::check_validation(&messages, a.validate)?;
+    let md = crate::compare_embree::markdown(&rows, &device, rayon::current_num_threads());
+    println!("{md}");
+    if let Some(p) = &a.markdown {
+        ashray::output::write_file(p, md.as_bytes())?;
     }
     Ok(())
 }

@@ -18,6 +18,7 @@ use ashray::vk::{ContextOptions, VulkanContext};
 
 mod batch_cmd;
 mod bench;
+mod compare_embree;
 mod converge;
 mod stability_cmd;
 mod verify;

@@ -55,6 +55,16 @@ pub const TRACE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/trace.spv
 // same images; the renderer takes the smallest that can sample the scene
 // (`workarounds::trace_module`).
 include!(concat!(env!("OUT_DIR"), "/trace_modules.rs"));
+
+/// Which pipeline a query kernel runs with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Spec {
+    /// Every scene feature compiled in: the tests probe the shared code paths.
+    Full,
+    /// The scene's own specialisation, as a render compiles it: for timing.
+    Scene,
+}
+
 /// The compute kernels: the renderer and the ray-set kernel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 enum Kernel {
@@ -560,6 +570,30 @@ impl GpuRenderer {
         Ok(bytemuck::cast_slice::<u8, QueryHit>(&out).to_vec())
     }
 
+    /// Traces a ray set `runs` times with the scene's own specialisation (what a render
+    /// of it would compile) and reports each run's device time in milliseconds (the
+    /// dispatches' timestamps; the submissions' wall time on a device without them),
+    /// scene upload and pipeline creation excluded: the GPU side of
+    /// `ashray bench --compare-embree`.
+    pub fn time_rays(
+        &self,
+        scene: &FlatScene,
+        rays: &[QueryRay],
+        runs: usize,
+    ) -> Result<(Vec<QueryHit>, Vec<f64>)> {
+        let (out, ms) = self
+            .run_queries_timed(
+                Kernel::Rays,
+                scene,
+                bytemuck::cast_slice(rays),
+                rays.len(),
+                Spec::Scene,
+                runs,
+            )
+            .context("timing a ray set")?;
+        Ok((bytemuck::cast_slice::<u8, QueryHit>(&out).to_vec(), ms))
+    }
+
     /// Samples the scene's textures on the device (`shaders/texels.comp`: the
     /// renderer's own `texture_lookup`, through the scene's Vulkan images and samplers),
     /// one RGBA result per query: the GPU side of the sampler tests.
@@ -588,8 +622,25 @@ impl GpuRenderer {
         input: &[u8],
         count: usize,
     ) -> Result<Vec<u8>> {
+        let (out, _) = self.run_queries_timed(kernel, scene, input, count, Spec::Full, 1)?;
+        Ok(out)
+    }
+
+    /// [`Self::run_queries`] with a choice of pipeline, each chunk dispatched `runs`
+    /// times (the results are the same each time): also returns each run's device time
+    /// in milliseconds, summed over the chunks.
+    fn run_queries_timed(
+        &self,
+        kernel: Kernel,
+        scene: &FlatScene,
+        input: &[u8],
+        count: usize,
+        which: Spec,
+        runs: usize,
+    ) -> Result<(Vec<u8>, Vec<f64>)> {
+        let mut run_ms = vec![0.0; runs];
         if count == 0 {
-            return Ok(Vec::new());
+            return Ok((Vec::new(), run_ms));
         }
         let ctx = &self.ctx;
         let s = RenderSettings {
@@ -599,8 +650,15 @@ impl GpuRenderer {
             ..Default::default()
         };
         let pc = frame_constants(scene, &s)?;
-        let spec = self.full_specialization(scene, &s);
+        let spec = match which {
+            Spec::Full => self.full_specialization(scene, &s),
+            Spec::Scene => self.specialization(scene, &s),
+        };
         let cmds = Commands::new(ctx)?;
+        let timestamps = match ctx.info.timestamps {
+            true => Some(Timestamps::new(ctx)?),
+            false => None,
+        };
         let (scene_buffers, _) = self.upload_scene(&cmds, scene, &spec)?;
         // trace.comp's output and counters are declared but unused here.
         let unused = Buffer::new(
@@ -659,25 +717,51 @@ impl GpuRenderer {
                 &scene_buffers.resources(kernel, 0, &frame),
             )?;
             let groups = ((chunk.len() / stride) as u32).div_ceil(group);
-            cmds.run(|d, cmd| {
-                // Shader writes → host reads of the results (made visible by the fence
-                // wait).
-                // SAFETY: recording into a command buffer in the recording state; every
-                // handle lives until `run` has waited for the submission's fence.
-                unsafe {
-                    record_dispatch_for_host(
-                        d,
-                        cmd,
-                        &pipeline,
-                        &[set.set, detail_set.set],
-                        bytemuck::bytes_of(&pc),
-                        [groups, 1, 1],
-                    )
+            for ms in run_ms.iter_mut() {
+                let wall = std::time::Instant::now();
+                cmds.run(|d, cmd| {
+                    // SAFETY: recording into a command buffer in the recording state;
+                    // every handle lives until `run` has waited for the submission's
+                    // fence.
+                    unsafe {
+                        if let Some(ts) = &timestamps {
+                            // Queries must be reset before they are written again.
+                            d.cmd_reset_query_pool(cmd, ts.pool, 0, 2);
+                            d.cmd_write_timestamp(
+                                cmd,
+                                vk::PipelineStageFlags::TOP_OF_PIPE,
+                                ts.pool,
+                                0,
+                            );
+                        }
+                        // Shader writes → host reads of the results (made visible by the
+                        // fence wait).
+                        record_dispatch_for_host(
+                            d,
+                            cmd,
+                            &pipeline,
+                            &[set.set, detail_set.set],
+                            bytemuck::bytes_of(&pc),
+                            [groups, 1, 1],
+                        );
+                        if let Some(ts) = &timestamps {
+                            d.cmd_write_timestamp(
+                                cmd,
+                                vk::PipelineStageFlags::BOTTOM_OF_PIPE,
+                                ts.pool,
+                                1,
+                            );
+                        }
+                    };
+                })?;
+                *ms += match &timestamps {
+                    Some(ts) => ts.elapsed_ns()? * 1e-6,
+                    None => wall.elapsed().as_secs_f64() * 1e3,
                 };
-            })?;
+            }
             out.extend_from_slice(&hit_buf.read()[..chunk.len()]);
         }
-        Ok(out)
+        Ok((out, run_ms))
     }
 
     /// Uploads the scene buffers `spec` reads; returns them with the names of those left

@@ -1,0 +1,389 @@
+//! `ashray bench --compare-embree`: ashray's traversal and Embree 3's, fed the same rays.
+//!
+//! A render times shading too; this times only what a ray tracer's core does, so that
+//! it can be set beside an independent one:
+//! 1. the *view ray set* of each scene: one camera ray through every pixel centre of
+//!    the bench view, in 8×8 pixel tiles (the renderer's workgroup shape, and eight
+//!    rays of one tile row make an Embree packet), then one shadow ray from every hit's
+//!    spawn point to the scene's first light;
+//! 2. ashray traces it with the CPU reference (f32, rayon on every core) and with the
+//!    GPU path (`shaders/rays.comp`, the scene's specialisation, device timestamps);
+//! 3. `benches/embree_trace.c`, compiled here against `libembree3` on first use, builds
+//!    an Embree scene of the same triangles (medium quality) and traces the same rays
+//!    with its single-ray and 8-ray packet kernels on as many threads;
+//! 4. the table gives Mrays/s, the ratios to Embree's faster kernel in this one run,
+//!    and what each found (hits, shadowed rays), which must agree.
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use anyhow::{bail, ensure, Context, Result};
+use glam::Vec2;
+use rayon::prelude::*;
+use serde::Deserialize;
+
+use ashray::gpu_types::{self as gt, PushConstants, QueryRay};
+use ashray::render::cpu::single::{camera_ray, intersect, shade, traverse};
+use ashray::render::gpu::GpuRenderer;
+use ashray::render::{frame_constants, RenderSettings};
+use ashray::scene::flatten::FlatScene;
+
+use crate::bench::Spread;
+
+/// The rays of one view: primaries first, then the shadow rays.
+pub struct RaySet {
+    pub rays: Vec<QueryRay>,
+    pub primaries: usize,
+}
+
+const TILE: u32 = 8;
+
+/// The view ray set of `flat` at the size of `pc` (see the module's comment).
+pub fn view_rays(flat: &FlatScene, pc: &PushConstants) -> RaySet {
+    let ortho = flat.camera.ortho_half_height.is_some();
+    let (w, h) = (pc.width, pc.height);
+    let mut rays = Vec::with_capacity((w * h) as usize);
+    for ty in (0..h).step_by(TILE as usize) {
+        for tx in (0..w).step_by(TILE as usize) {
+            for y in ty..(ty + TILE).min(h) {
+                for x in tx..(tx + TILE).min(w) {
+                    let (o, d) = camera_ray(pc, ortho, Vec2::new(x as f32, y as f32) + 0.5);
+                    rays.push(QueryRay {
+                        origin: o.to_array(),
+                        tmax: f32::MAX,
+                        dir: d.to_array(),
+                        flags: 0,
+                    });
+                }
+            }
+        }
+    }
+    let primaries = rays.len();
+    let light = flat.lights.first();
+    let shadows: Vec<QueryRay> = rays
+        .par_iter()
+        .filter_map(|r| {
+            let (o, d) = (r.origin.into(), r.dir.into());
+            let hit = traverse::trace_ray(flat, pc, o, d, r.tmax, false);
+            if hit.index == traverse::NO_HIT {
+                return None;
+            }
+            let s = shade::surface_point(flat, o, d, &hit);
+            let p = intersect::offset_ray(s.p, s.ng, s.err);
+            // Towards the first light; a scene without one gets rays back to the eye.
+            let (dir, tmax) = match light {
+                Some(l) if l.kind == gt::LIGHT_DIRECTIONAL => (l.position.into(), f32::MAX),
+                Some(l) => {
+                    let to = glam::Vec3::from(l.position) - p;
+                    (to.normalize(), to.length())
+                }
+                None => {
+                    let to = glam::Vec3::from(pc.eye) - p;
+                    (to.normalize(), to.length())
+                }
+            };
+            (dir.is_finite() && tmax > 0.0).then_some(QueryRay {
+                origin: p.to_array(),
+                tmax,
+                dir: dir.to_array(),
+                flags: gt::QUERY_ANY_HIT,
+            })
+        })
+        .collect();
+    rays.extend(shadows);
+    RaySet { rays, primaries }
+}
+
+/// What a tracer found: hits among the primaries, shadowed among the shadow rays.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Found {
+    pub hits: usize,
+    pub shadowed: usize,
+}
+
+/// Times `runs` traces (after `warmup`) of the set on the CPU reference.
+fn time_cpu(
+    flat: &FlatScene,
+    pc: &PushConstants,
+    set: &RaySet,
+    warmup: usize,
+    runs: usize,
+) -> (Spread, Spread, Found) {
+    let trace = |rays: &[QueryRay]| -> usize {
+        rays.par_iter()
+            .with_min_len(64)
+            .filter(|r| {
+                let any = r.flags & gt::QUERY_ANY_HIT != 0;
+                let h = traverse::trace_ray(flat, pc, r.origin.into(), r.dir.into(), r.tmax, any);
+                h.index != traverse::NO_HIT
+            })
+            .count()
+    };
+    let (prim, shadow) = set.rays.split_at(set.primaries);
+    let (mut pm, mut sm) = (Vec::new(), Vec::new());
+    let mut found = Found {
+        hits: 0,
+        shadowed: 0,
+    };
+    for i in 0..warmup + runs {
+        let t = std::time::Instant::now();
+        found.hits = trace(prim);
+        let p = t.elapsed().as_secs_f64() * 1e3;
+        let t = std::time::Instant::now();
+        found.shadowed = trace(shadow);
+        let s = t.elapsed().as_secs_f64() * 1e3;
+        if i >= warmup {
+            pm.push(p);
+            sm.push(s);
+        }
+    }
+    (Spread::of(pm), Spread::of(sm), found)
+}
+
+/// Times the set on the GPU path, primaries and shadow rays as separate dispatches.
+fn time_gpu(
+    gpu: &GpuRenderer,
+    flat: &FlatScene,
+    set: &RaySet,
+    warmup: usize,
+    runs: usize,
+) -> Result<(Spread, Spread, Found)> {
+    let (prim, shadow) = set.rays.split_at(set.primaries);
+    let (ph, pm) = gpu.time_rays(flat, prim, warmup + runs)?;
+    let (sh, sm) = gpu.time_rays(flat, shadow, warmup + runs)?;
+    let found = Found {
+        hits: ph.iter().filter(|h| h.t >= 0.0).count(),
+        shadowed: sh.iter().filter(|h| h.t >= 0.0).count(),
+    };
+    Ok((
+        Spread::of(pm[warmup..].to_vec()),
+        Spread::of(sm[warmup..].to_vec()),
+        found,
+    ))
+}
+
+/// Writes the set and the scene's triangles in the harness's format (the comment at
+/// the top of benches/embree_trace.c).
+fn write_input(path: &Path, flat: &FlatScene, set: &RaySet) -> Result<()> {
+    let tris: Vec<&gt::Prim> = flat
+        .prims
+        .iter()
+        .filter(|p| p.kind == gt::PRIM_TRIANGLE)
+        .collect();
+    let mut b = Vec::with_capacity(24 + tris.len() * 48 + set.rays.len() * 32);
+    b.extend_from_slice(b"ASHRAYS1");
+    for v in [
+        tris.len() as u32 * 3,
+        tris.len() as u32,
+        set.rays.len() as u32,
+        0,
+    ] {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    // Unindexed: three vertices per triangle, exactly the positions ashray traces.
+    for p in &tris {
+        for v in [p.p0, p.p1, p.p2] {
+            b.extend_from_slice(bytemuck::cast_slice(&v));
+        }
+    }
+    for i in 0..tris.len() as u32 * 3 {
+        b.extend_from_slice(&i.to_le_bytes());
+    }
+    b.extend_from_slice(bytemuck::cast_slice(&set.rays));
+    ashray::output::write_file(path, &b)
+}
+
+#[derive(Deserialize)]
+struct EmbreeKind {
+    rays: usize,
+    hits: usize,
+    packet_hits: usize,
+    single_ms: f64,
+    packet8_ms: f64,
+}
+
+#[derive(Deserialize)]
+struct EmbreeReport {
+    embree: String,
+    build_ms: f64,
+    primary: EmbreeKind,
+    shadow: EmbreeKind,
+}
+
+/// The harness binary, compiled into the target folder when missing or older than its
+/// source.
+fn harness() -> Result<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let src = root.join("benches/embree_trace.c");
+    let exe = root.join("target/embree_trace");
+    let stale = match (std::fs::metadata(&exe), std::fs::metadata(&src)) {
+        (Ok(e), Ok(s)) => e.modified()? < s.modified()?,
+        (Err(_), Ok(_)) => true,
+        (_, Err(e)) => bail!("{}: {e} (the Embree harness's source)", src.display()),
+    };
+    if stale {
+        eprintln!("compiling {} against Embree 3", src.display());
+        let out = Command::new(std::env::var("CC").unwrap_or_else(|_| "cc".into()))
+            .args(["-O3", "-march=native", "-o"])
+            .arg(&exe)
+            .arg(&src)
+            .args(["-lembree3", "-lpthread"])
+            .output()
+            .context("running the C compiler (`cc`) for the Embree harness")?;
+        ensure!(
+            out.status.success(),
+            "compiling the Embree harness failed (is `libembree-dev` installed? \
+             `apt-get install libembree-dev`):\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    Ok(exe)
+}
+
+fn run_embree(exe: &Path, input: &Path, threads: usize, runs: usize) -> Result<EmbreeReport> {
+    let out = Command::new(exe)
+        .arg(input)
+        .arg(threads.to_string())
+        .arg(runs.to_string())
+        .output()
+        .with_context(|| format!("running {}", exe.display()))?;
+    ensure!(
+        out.status.success(),
+        "the Embree harness failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).context("reading the Embree harness's report")
+}
+
+/// One scene's row of the comparison.
+pub struct Row {
+    pub name: String,
+    pub triangles: usize,
+    pub primaries: usize,
+    pub shadows: usize,
+    pub ashray_build_ms: f64,
+    pub embree_build_ms: f64,
+    pub embree: String,
+    /// Mrays/s: Embree's single-ray and packet kernels, ashray's CPU and GPU paths;
+    /// each (primary, shadow, all).
+    pub embree_single: [f64; 3],
+    pub embree_packet: [f64; 3],
+    pub cpu: [f64; 3],
+    pub gpu: [f64; 3],
+    pub found: [Found; 3],
+}
+
+fn rates(n: [usize; 2], ms: [f64; 2]) -> [f64; 3] {
+    let r = |n: usize, ms: f64| n as f64 / (ms * 1e3);
+    [
+        r(n[0], ms[0]),
+        r(n[1], ms[1]),
+        r(n[0] + n[1], ms[0] + ms[1]),
+    ]
+}
+
+/// Compares one scene (triangles only: Embree is given no spheres, planes or
+/// instances).
+pub fn compare_scene(
+    gpu: &GpuRenderer,
+    name: &str,
+    flat: &FlatScene,
+    s: &RenderSettings,
+    warmup: usize,
+    runs: usize,
+) -> Result<Row> {
+    let f = &flat.features;
+    ensure!(
+        f.triangles && !f.spheres && !f.planes && !f.instances && !f.alpha_mask,
+        "{name}: the Embree comparison traces plain triangle scenes (no spheres, planes, \
+         instances or alpha masks)"
+    );
+    let pc = frame_constants(flat, s)?;
+    let set = view_rays(flat, &pc);
+    let shadows = set.rays.len() - set.primaries;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/embree");
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let input = dir.join(format!("{name}.rays"));
+    write_input(&input, flat, &set)?;
+    let exe = harness()?;
+    let threads = rayon::current_num_threads();
+    let e = run_embree(&exe, &input, threads, runs)?;
+    ensure!(
+        e.primary.rays == set.primaries && e.shadow.rays == shadows,
+        "the Embree harness read {} + {} rays, not {} + {shadows}",
+        e.primary.rays,
+        e.shadow.rays,
+        set.primaries
+    );
+    let (cp, cs, cf) = time_cpu(flat, &pc, &set, warmup, runs);
+    let (gp, gs, gf) = time_gpu(gpu, flat, &set, warmup, runs)?;
+    let n = [set.primaries, shadows];
+    Ok(Row {
+        name: name.to_string(),
+        triangles: f_triangles(flat),
+        primaries: set.primaries,
+        shadows,
+        ashray_build_ms: flat.bvh_stats.build_ms,
+        embree_build_ms: e.build_ms,
+        embree: e.embree.clone(),
+        embree_single: rates(n, [e.primary.single_ms, e.shadow.single_ms]),
+        embree_packet: rates(n, [e.primary.packet8_ms, e.shadow.packet8_ms]),
+        cpu: rates(n, [cp.median, cs.median]),
+        gpu: rates(n, [gp.median, gs.median]),
+        found: [
+            Found {
+                hits: e.primary.hits.max(e.primary.packet_hits),
+                shadowed: e.shadow.hits.max(e.shadow.packet_hits),
+            },
+            cf,
+            gf,
+        ],
+    })
+}
+
+fn f_triangles(flat: &FlatScene) -> usize {
+    flat.prims
+        .iter()
+        .filter(|p| p.kind == gt::PRIM_TRIANGLE)
+        .count()
+}
+
+/// The comparison's Markdown table.
+pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
+    let mut s = format!(
+        "## Traversal against Embree ({threads} threads; GPU: {device})\n\n\
+         Mrays/s, primary / shadow / all; ratios are of all rays to Embree's faster \
+         kernel, in this run.\n\n\
+         | scene | tris | rays (primary + shadow) | build ms ashray / Embree | Embree 1-ray | \
+         Embree 8-packet | ashray CPU | ashray GPU | CPU / Embree | GPU / Embree | \
+         hits / shadowed: Embree, CPU, GPU |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
+    );
+    let f = |r: &[f64; 3]| format!("{:.2} / {:.2} / {:.2}", r[0], r[1], r[2]);
+    for r in rows {
+        let best = r.embree_single[2].max(r.embree_packet[2]);
+        let found: Vec<String> = r
+            .found
+            .iter()
+            .map(|x| format!("{} / {}", x.hits, x.shadowed))
+            .collect();
+        s += &format!(
+            "| {} | {} | {} + {} | {:.1} / {:.1} | {} | {} | {} | {} | {:.2} | {:.2} | {} |\n",
+            r.name,
+            r.triangles,
+            r.primaries,
+            r.shadows,
+            r.ashray_build_ms,
+            r.embree_build_ms,
+            f(&r.embree_single),
+            f(&r.embree_packet),
+            f(&r.cpu),
+            f(&r.gpu),
+            r.cpu[2] / best,
+            r.gpu[2] / best,
+            found.join("; ")
+        );
+    }
+    if let Some(r) = rows.first() {
+        s += &format!("\nEmbree {}.\n", r.embree);
+    }
+    s
+}
