@@ -24,6 +24,7 @@ layout(std430, set = 1, binding = 11) buffer ProbeVec4s { PrimVec4s probe_vec4s[
 layout(std430, set = 1, binding = 12) buffer ProbeTexQ { TextureQuery probe_texq[]; };
 layout(std430, set = 1, binding = 13) buffer ProbeAovs { AovTexel probe_aovs[]; };
 layout(std430, set = 1, binding = 14) buffer ProbeCounters { RayCounters probe_counters[]; };
+layout(std430, set = 1, binding = 15) buffer ProbeWideNodes { WideNode probe_wide_nodes[]; };
 
 void main() {
     uint i = gl_GlobalInvocationID.x;
@@ -42,5 +43,6 @@ void main() {
     probe_texq[i + 1u] = probe_texq[i];
     probe_aovs[i + 1u] = probe_aovs[i];
     probe_counters[i + 1u] = probe_counters[i];
+    probe_wide_nodes[i + 1u] = probe_wide_nodes[i];
     probe_counters[i].primary = pc.width;
 }

@@ -405,9 +405,9 @@ fn compare_embree(a: &BenchArgs, scenes: &[(String, Scene)], s: &RenderSettings)
     let mut rows = Vec::new();
     for (name, scene) in scenes {
         eprintln!("{name}: tracing its view rays with ashray and Embree");
-        let flat = FlatScene::from_scene(scene)?;
+        let mut flat = FlatScene::from_scene(scene)?;
         rows.push(crate::compare_embree::compare_scene(
-            &gpu, name, &flat, s, a.warmup, a.runs,
+            &gpu, name, &mut flat, s, a.warmup, a.runs,
         )?);
     }
     drop(gpu);

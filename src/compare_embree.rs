@@ -5,7 +5,8 @@
 //! 1. the *view ray set* of each scene: one camera ray through every pixel centre of
 //!    the bench view, in 8×8 pixel tiles (the renderer's workgroup shape, and eight
 //!    rays of one tile row make an Embree packet), then one shadow ray from every hit's
-//!    spawn point to the scene's first light;
+//!    spawn point to the scene's first light (where that light is on the side the
+//!    camera ray arrived from: a renderer traces no others);
 //! 2. ashray traces it with the CPU reference (f32, rayon on every core) and with the
 //!    GPU path (`shaders/rays.comp`, the scene's specialisation, device timestamps);
 //! 3. `benches/embree_trace.c`, compiled here against `libembree3` on first use, builds
@@ -21,6 +22,7 @@ use glam::Vec2;
 use rayon::prelude::*;
 use serde::Deserialize;
 
+use ashray::bvh::BvhLayout;
 use ashray::gpu_types::{self as gt, PushConstants, QueryRay};
 use ashray::render::cpu::single::{camera_ray, intersect, shade, traverse};
 use ashray::render::gpu::GpuRenderer;
@@ -81,7 +83,10 @@ pub fn view_rays(flat: &FlatScene, pc: &PushConstants) -> RaySet {
                     (to.normalize(), to.length())
                 }
             };
-            (dir.is_finite() && tmax > 0.0).then_some(QueryRay {
+            // Only towards a light on the side the ray arrived from (s.ng faces the
+            // ray), as a renderer traces them: the rest shade to zero anyway.
+            let lit = s.ng.dot(dir) > 0.0;
+            (lit && dir.is_finite() && tmax > 0.0).then_some(QueryRay {
                 origin: p.to_array(),
                 tmax,
                 dir: dir.to_array(),
@@ -267,9 +272,14 @@ pub struct Row {
     /// each (primary, shadow, all).
     pub embree_single: [f64; 3],
     pub embree_packet: [f64; 3],
-    pub cpu: [f64; 3],
-    pub gpu: [f64; 3],
-    pub found: [Found; 3],
+    /// Per layout (binary, wide).
+    pub cpu: [[f64; 3]; 2],
+    pub gpu: [[f64; 3]; 2],
+    pub binary_nodes: usize,
+    pub wide_nodes: usize,
+    pub embree_found: Found,
+    /// CPU and GPU, binary then wide.
+    pub found: Vec<Found>,
 }
 
 fn rates(n: [usize; 2], ms: [f64; 2]) -> [f64; 3] {
@@ -286,7 +296,7 @@ fn rates(n: [usize; 2], ms: [f64; 2]) -> [f64; 3] {
 pub fn compare_scene(
     gpu: &GpuRenderer,
     name: &str,
-    flat: &FlatScene,
+    flat: &mut FlatScene,
     s: &RenderSettings,
     warmup: usize,
     runs: usize,
@@ -314,9 +324,21 @@ pub fn compare_scene(
         e.shadow.rays,
         set.primaries
     );
-    let (cp, cs, cf) = time_cpu(flat, &pc, &set, warmup, runs);
-    let (gp, gs, gf) = time_gpu(gpu, flat, &set, warmup, runs)?;
     let n = [set.primaries, shadows];
+    let (mut cpu, mut gpu_rates, mut found) = ([[0.0; 3]; 2], [[0.0; 3]; 2], Vec::new());
+    for (k, layout) in [BvhLayout::Binary, BvhLayout::Wide].into_iter().enumerate() {
+        ensure!(
+            flat.set_bvh(layout) == layout,
+            "{name}: no wide BVH (its traversal stack could overflow)"
+        );
+        let (cp, cs, cf) = time_cpu(flat, &pc, &set, warmup, runs);
+        let (gp, gs, gf) = time_gpu(gpu, flat, &set, warmup, runs)?;
+        cpu[k] = rates(n, [cp.median, cs.median]);
+        gpu_rates[k] = rates(n, [gp.median, gs.median]);
+        found.extend([cf, gf]);
+    }
+    let wide_nodes = flat.wide_nodes.len();
+    flat.set_bvh(BvhLayout::Binary);
     Ok(Row {
         name: name.to_string(),
         triangles: f_triangles(flat),
@@ -327,16 +349,15 @@ pub fn compare_scene(
         embree: e.embree.clone(),
         embree_single: rates(n, [e.primary.single_ms, e.shadow.single_ms]),
         embree_packet: rates(n, [e.primary.packet8_ms, e.shadow.packet8_ms]),
-        cpu: rates(n, [cp.median, cs.median]),
-        gpu: rates(n, [gp.median, gs.median]),
-        found: [
-            Found {
-                hits: e.primary.hits.max(e.primary.packet_hits),
-                shadowed: e.shadow.hits.max(e.shadow.packet_hits),
-            },
-            cf,
-            gf,
-        ],
+        cpu,
+        gpu: gpu_rates,
+        binary_nodes: flat.nodes.len(),
+        wide_nodes,
+        embree_found: Found {
+            hits: e.primary.hits.max(e.primary.packet_hits),
+            shadowed: e.shadow.hits.max(e.shadow.packet_hits),
+        },
+        found,
     })
 }
 
@@ -351,36 +372,51 @@ fn f_triangles(flat: &FlatScene) -> usize {
 pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
     let mut s = format!(
         "## Traversal against Embree ({threads} threads; GPU: {device})\n\n\
-         Mrays/s, primary / shadow / all; ratios are of all rays to Embree's faster \
-         kernel, in this run.\n\n\
-         | scene | tris | rays (primary + shadow) | build ms ashray / Embree | Embree 1-ray | \
-         Embree 8-packet | ashray CPU | ashray GPU | CPU / Embree | GPU / Embree | \
-         hits / shadowed: Embree, CPU, GPU |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
+         Mrays/s, primary / shadow / all rays. Ratios: all rays, ashray's faster layout \
+         to Embree's faster kernel, in this run.\n\n\
+         | scene | tris | rays (primary + shadow) | build ms ashray / Embree | nodes binary / wide | \
+         Embree 1-ray | Embree 8-packet | CPU binary | CPU wide | GPU binary | GPU wide | \
+         CPU / Embree | GPU / Embree | all agree (hits / shadowed) |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     let f = |r: &[f64; 3]| format!("{:.2} / {:.2} / {:.2}", r[0], r[1], r[2]);
     for r in rows {
         let best = r.embree_single[2].max(r.embree_packet[2]);
-        let found: Vec<String> = r
-            .found
-            .iter()
-            .map(|x| format!("{} / {}", x.hits, x.shadowed))
-            .collect();
+        let agree = r.found.iter().all(|x| *x == r.embree_found);
         s += &format!(
-            "| {} | {} | {} + {} | {:.1} / {:.1} | {} | {} | {} | {} | {:.2} | {:.2} | {} |\n",
+            "| {} | {} | {} + {} | {:.1} / {:.1} | {} / {} | {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {} ({} / {}) |\n",
             r.name,
             r.triangles,
             r.primaries,
             r.shadows,
             r.ashray_build_ms,
             r.embree_build_ms,
+            r.binary_nodes,
+            r.wide_nodes,
             f(&r.embree_single),
             f(&r.embree_packet),
-            f(&r.cpu),
-            f(&r.gpu),
-            r.cpu[2] / best,
-            r.gpu[2] / best,
-            found.join("; ")
+            f(&r.cpu[0]),
+            f(&r.cpu[1]),
+            f(&r.gpu[0]),
+            f(&r.gpu[1]),
+            r.cpu[0][2].max(r.cpu[1][2]) / best,
+            r.gpu[0][2].max(r.gpu[1][2]) / best,
+            if agree { "yes" } else { "NO" },
+            r.embree_found.hits,
+            r.embree_found.shadowed,
         );
+        if !agree {
+            let found: Vec<String> = r
+                .found
+                .iter()
+                .map(|x| format!("{} / {}", x.hits, x.shadowed))
+                .collect();
+            s += &format!(
+                "\n{}: ashray found (CPU binary, GPU binary, CPU wide, GPU wide) {}\n",
+                r.name,
+                found.join("; ")
+            );
+        }
     }
     if let Some(r) = rows.first() {
         s += &format!("\nEmbree {}.\n", r.embree);

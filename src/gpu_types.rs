@@ -36,6 +36,45 @@ pub struct BvhNode {
     pub count: u32,
 }
 
+/// One node of the wide (4-child) BVH, 128 bytes: the boxes of all four children, as
+/// six rows of four (structure of arrays: one SIMD register per row on the CPU, four
+/// vec4 loads' worth on a GPU), so that one fetch decides which children a ray enters
+/// and in what order.
+///
+/// Child `k` is an interior node when `count[k] == 0` (`child[k]` is its index among the
+/// wide nodes), a leaf when `count[k] > 0` (`child[k]` is its first primitive). A slot
+/// without a child has the box `[+∞, +∞]` on every axis, which no ray enters (the
+/// slab test gives `t_near = +∞` or `t_far = −∞`), so traversal needs no test for it.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct WideNode {
+    pub min_x: [f32; 4],
+    pub max_x: [f32; 4],
+    pub min_y: [f32; 4],
+    pub max_y: [f32; 4],
+    pub min_z: [f32; 4],
+    pub max_z: [f32; 4],
+    pub child: [u32; 4],
+    pub count: [u32; 4],
+}
+
+impl Default for WideNode {
+    /// A node with no children: every slot empty.
+    fn default() -> WideNode {
+        let inf = [f32::INFINITY; 4];
+        WideNode {
+            min_x: inf,
+            max_x: inf,
+            min_y: inf,
+            max_y: inf,
+            min_z: inf,
+            max_z: inf,
+            child: [0; 4],
+            count: [0; 4],
+        }
+    }
+}
+
 /// One instance of an instanced mesh, 112 bytes. Rays are moved into object space by
 /// `M⁻¹` (direction not renormalised, so `t` is the same in both spaces) and normals
 /// back by `M⁻ᵀ`, both read from the three rows of `M⁻¹` stored here; hit points go
@@ -54,7 +93,8 @@ pub struct Instance {
     /// The placement's object id (see [`Prim::object`]): what the `instance` AOV
     /// reports for a hit on this instance.
     pub object: u32,
-    pub _pad: u32,
+    /// Root of the mesh's bottom level among the wide BVH's nodes ([`WideNode`]).
+    pub wide_root: u32,
     /// Rows of the 3×4 object → world matrix `M`.
     pub object_to_world: [[f32; 4]; 3],
 }
@@ -439,6 +479,7 @@ mod tests {
     #[test]
     fn sizes_are_the_documented_ones() {
         assert_eq!(std::mem::size_of::<BvhNode>(), 32);
+        assert_eq!(std::mem::size_of::<WideNode>(), 128);
         assert_eq!(std::mem::size_of::<Prim>(), 48);
         assert_eq!(std::mem::size_of::<PrimNormals>(), 48);
         assert_eq!(std::mem::size_of::<Plane>(), 32);

@@ -250,6 +250,11 @@ macro_rules! spec_constants {
             /// The integrator: path tracing (lib/path.glsl) rather than Whitted's tree
             /// (`trace_path` of lib/shade.glsl). A choice of the render, like `AOVS`.
             38 path_tracing: bool = false, PATH_TRACING, "";
+            /// The node buffer holds the wide BVH (4-child `WideNode`s, lib/bvh_wide.glsl)
+            /// rather than the binary one: the flattened scene's layout
+            /// (`FlatScene::bvh_layout`), which `GpuRenderer` sets for the full pipeline
+            /// too.
+            39 wide_bvh: bool = false, WIDE_BVH, "";
         }
     };
 }

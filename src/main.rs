@@ -199,6 +199,11 @@ struct RenderArgs {
     /// Render with the CPU reference instead of Vulkan.
     #[arg(long)]
     cpu: bool,
+    /// BVH layout to traverse: `binary` (2 children per node) or `wide` (4, collapsed
+    /// from the binary tree) [default: wide with --cpu; binary on the GPU path, where
+    /// the wide traversal measured slower on lavapipe (docs/throughput.md)]
+    #[arg(long, value_enum, env = "ASHRAY_BVH")]
+    bvh: Option<ashray::bvh::BvhLayout>,
     /// With --cpu: the reference in double precision (the ground truth of the
     /// stability report; the same scene, BVH and random numbers).
     #[arg(long, requires = "cpu")]
@@ -492,7 +497,8 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         ashray::render::gpu::check_scene_fits(&ctx.info, &scene)?;
         Some(ctx)
     };
-    let flat = FlatScene::from_scene(&scene)?;
+    let mut flat = FlatScene::from_scene(&scene)?;
+    use_bvh(&mut flat, a.bvh, a.cpu);
 
     // Ctrl-C (SIGINT), SIGTERM (what `kill`, `timeout` and batch schedulers send) and
     // SIGHUP stop the render between units of work (tiles on the GPU, pixels on the
@@ -962,6 +968,29 @@ fn interrupted(e: &anyhow::Error) -> bool {
 }
 
 /// Fails when validation was on and the layer reported anything (after teardown).
+/// The BVH layout a path traverses unless `--bvh` names one: the wide BVH on the CPU
+/// reference, the binary one on the GPU path (measured faster on lavapipe; see
+/// docs/throughput.md).
+pub fn default_bvh(cpu: bool) -> ashray::bvh::BvhLayout {
+    match cpu {
+        true => ashray::bvh::BvhLayout::Wide,
+        false => ashray::bvh::BvhLayout::Binary,
+    }
+}
+
+/// Gives `flat` the requested layout (or the path's default), saying so when the wide
+/// tree asked for is not possible.
+pub fn use_bvh(flat: &mut FlatScene, asked: Option<ashray::bvh::BvhLayout>, cpu: bool) {
+    let want = asked.unwrap_or(default_bvh(cpu));
+    let got = flat.set_bvh(want);
+    if got != want {
+        eprintln!(
+            "warning: --bvh wide: the wide tree of this scene could need more than {}              traversal-stack entries; the binary BVH is traversed instead",
+            ashray::interface::BVH_STACK_SIZE
+        );
+    }
+}
+
 pub fn check_validation(messages: &ashray::vk::Messages, validate: bool) -> Result<()> {
     check_validation_since(messages, 0, validate).map(|_| ())
 }

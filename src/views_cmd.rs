@@ -322,6 +322,7 @@ pub fn render_views_with(
         Some(f) => f,
         None => FlatScene::from_scene(&scene)?,
     };
+    crate::use_bvh(&mut flat, a.bvh, a.cpu);
     let mut list = match (from_file, from_cameras, a.orbit) {
         (Some(v), _, _) | (None, Some(v), _) => v,
         (None, None, Some(count)) => {
@@ -548,6 +549,7 @@ pub fn render_views_with(
                         refit_ms += t0.elapsed().as_secs_f64() * 1e3;
                     } else {
                         flat = FlatScene::from_scene(&i.scene)?;
+                        crate::use_bvh(&mut flat, a.bvh, a.cpu);
                         build_ms += flat.bvh_stats.build_ms;
                         renderer.forget_upload();
                     }

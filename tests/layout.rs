@@ -87,6 +87,7 @@ macro_rules! check_struct {
 fn rust_structs_match_the_glsl_layout() {
     let r = reflect(PROBE_SPV);
     check_struct!(r, "BvhNode", BvhNode, [bmin, right_or_first, bmax, count], runtime_array: true);
+    check_struct!(r, "WideNode", WideNode, [min_x, max_x, min_y, max_y, min_z, max_z, child, count], runtime_array: true);
     check_struct!(r, "Prim", Prim, [p0, material, p1, kind, p2, object], runtime_array: true);
     check_struct!(r, "PrimNormals", PrimNormals, [n0, _pad0, n1, _pad1, n2, _pad2], runtime_array: true);
     check_struct!(r, "Plane", Plane, [normal, offset, material, object, _pad], runtime_array: true);
@@ -99,7 +100,7 @@ fn rust_structs_match_the_glsl_layout() {
     check_struct!(r, "AreaLight", AreaLight, [p0, kind, e1, radius, e2, cdf, radiance, pmf], runtime_array: true);
     check_struct!(r, "QueryRay", QueryRay, [origin, tmax, dir, flags], runtime_array: true);
     check_struct!(r, "QueryHit", QueryHit, [point, t, normal, index], runtime_array: true);
-    check_struct!(r, "Instance", Instance, [world_to_object, blas_root, inverse_error, object, _pad, object_to_world], runtime_array: true);
+    check_struct!(r, "Instance", Instance, [world_to_object, blas_root, inverse_error, object, wide_root, object_to_world], runtime_array: true);
     check_struct!(r, "AovTexel", AovTexel, [position, depth, normal, distance, albedo, instance, material, _pad], runtime_array: true);
     check_struct!(r, "RayCounters", RayCounters, [primary, shadow, secondary, dropped, truncated, high], runtime_array: true);
     check_struct!(

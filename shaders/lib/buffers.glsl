@@ -31,6 +31,14 @@ BvhNode load_node(uint i) {
     return BvhNode(a.xyz, floatBitsToUint(a.w), b.xyz, floatBitsToUint(b.w));
 }
 
+// A wide node is eight rows of the same buffer (the host uploads one layout or the
+// other: WIDE_BVH).
+WideNode load_wide_node(uint i) {
+    vec4 r[8];
+    for (uint k = 0u; k < 8u; k++) r[k] = UBO_NODES ? node_u[8u * i + k] : node_data[8u * i + k];
+    return WideNode(r[0], r[1], r[2], r[3], r[4], r[5], floatBitsToUint(r[6]), floatBitsToUint(r[7]));
+}
+
 Prim load_prim(uint i) {
     vec4 a = UBO_PRIMS ? prim_u[3u * i] : prim_data[3u * i];
     vec4 b = UBO_PRIMS ? prim_u[3u * i + 1u] : prim_data[3u * i + 1u];
@@ -100,7 +108,8 @@ float area_light_cdf(uint i) { return area_light_data[4u * i + 2u].w; }
 Instance load_instance(uint i) {
     vec4 d = instance_data[7u * i + 3u];
     return Instance(vec4[3](instance_data[7u * i], instance_data[7u * i + 1u], instance_data[7u * i + 2u]),
-                    floatBitsToUint(d.x), d.y, 0u, 0u, vec4[3](vec4(0.0), vec4(0.0), vec4(0.0)));
+                    floatBitsToUint(d.x), d.y, 0u, floatBitsToUint(d.w),
+                    vec4[3](vec4(0.0), vec4(0.0), vec4(0.0)));
 }
 
 // An object-space point of instance i in world space: M p. `err` (the point's error

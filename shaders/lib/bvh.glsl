@@ -1,4 +1,6 @@
 // BVH traversal: closest hit and any hit (shadow rays), mirrored in src/render/cpu/traverse.rs.
+// Two layouts of one tree (the host uploads one, WIDE_BVH says which): the binary BVH
+// (trace_ray's own loop, trace_blas) and the 4-wide one (trace_wide, trace_blas_wide).
 // Needs lib/buffers.glsl and lib/intersect.glsl.
 
 // BVH_STACK_SIZE (the traversal stack's entries), NO_HIT, HIT_PLANE and NO_INSTANCE
@@ -122,12 +124,85 @@ void trace_blas(uint inst, vec3 o, vec3 d, bool any_hit, inout Hit hit) {
     }
 }
 
+// ---- The wide BVH (WIDE_BVH): four children per node, src/bvh/wide.rs ----
+
+// The slab test of intersect_box on a wide node's four child boxes at once, one vec4
+// lane per child, the same arithmetic lane by lane (intersect::aabb4 on the CPU).
+void wide_box_test(WideNode n, vec3 o, vec3 inv_d, bvec3 par, float tmax, out vec4 tnear,
+                   out bvec4 entered) {
+    vec4 x1 = (n.min_x - o.x) * inv_d.x, x2 = (n.max_x - o.x) * inv_d.x;
+    vec4 y1 = (n.min_y - o.y) * inv_d.y, y2 = (n.max_y - o.y) * inv_d.y;
+    vec4 z1 = (n.min_z - o.z) * inv_d.z, z2 = (n.max_z - o.z) * inv_d.z;
+    // A parallel axis: the slab is the whole line when the origin lies within it.
+    bvec4 in_x = bvec4(uvec4(par.x) * uvec4(greaterThanEqual(vec4(o.x), n.min_x)) * uvec4(lessThanEqual(vec4(o.x), n.max_x)));
+    bvec4 in_y = bvec4(uvec4(par.y) * uvec4(greaterThanEqual(vec4(o.y), n.min_y)) * uvec4(lessThanEqual(vec4(o.y), n.max_y)));
+    bvec4 in_z = bvec4(uvec4(par.z) * uvec4(greaterThanEqual(vec4(o.z), n.min_z)) * uvec4(lessThanEqual(vec4(o.z), n.max_z)));
+    vec4 nx = mix(min(x1, x2), vec4(-INF), in_x), fx = mix(max(x1, x2), vec4(INF), in_x);
+    vec4 ny = mix(min(y1, y2), vec4(-INF), in_y), fy = mix(max(y1, y2), vec4(INF), in_y);
+    vec4 nz = mix(min(z1, z2), vec4(-INF), in_z), fz = mix(max(z1, z2), vec4(INF), in_z);
+    tnear = max(max(nx, ny), max(nz, vec4(0.0)));
+    vec4 tfar = min(min(min(fx, fy), fz) * ROBUST_EXIT, vec4(tmax));
+    entered = lessThanEqual(tnear, tfar);
+}
+
+// The visiting order of a wide node's entered children: rank[k] is the number of
+// entered children nearer than child k (ties by slot), so the m entered children have
+// ranks 0 .. m-1. Fixed-slot comparisons rather than a sort: a private array indexed by
+// a computed index is slow on GPUs (local memory) and on llvmpipe (per-lane gathers).
+uvec4 wide_ranks(vec4 t, bvec4 entered) {
+    uvec4 rank = uvec4(0u);
+    for (int k = 0; k < 4; k++) {
+        for (int j = 0; j < 4; j++) {
+            if (entered[j] && (t[j] < t[k] || (t[j] == t[k] && j < k))) rank[k]++;
+        }
+    }
+    return rank;
+}
+
+// A bottom-level leaf: the instanced mesh's triangles, in its object space. True when
+// an any-hit query is answered.
+bool blas_leaf(uint first, uint count, uint inst, vec3 oo, vec3 od, RayShear shear, float tmin,
+               bool any_hit, inout Hit hit) {
+    for (uint i = first; i < first + count; i++) {
+        Prim p = load_prim(i);
+        float t, u, v;
+        if (intersect_triangle(oo, shear, p.p0, p.p1, p.p2, hit.t, t, u, v) && t > tmin
+            && surface_stays(i, p, od, u, v, any_hit)) {
+            hit = Hit(t, i, PRIM_TRIANGLE, u, v, inst);
+            if (any_hit) return true;
+        }
+    }
+    return false;
+}
+
+// The bottom level over the wide BVH (trace_blas's counterpart): the loop of
+// lib/bvh_wide_loop.glsl, whose leaves are the mesh's triangles.
+void trace_blas_wide(uint inst, vec3 o, vec3 d, bool any_hit, inout Hit hit) {
+    Instance ins = load_instance(inst);
+    vec3 oo, od;
+    float tmin;
+    to_object(ins, o, d, oo, od, tmin);
+    vec3 inv_d = safe_inverse(od);
+    bvec3 par = parallel_axes(od);
+    RayShear shear = ray_shear(od);
+    uint root = ins.wide_root;
+#define WIDE_RAY_ORIGIN oo
+#define WIDE_LEAF(first, count) if (blas_leaf(first, count, inst, oo, od, shear, tmin, any_hit, hit)) return
+#include "lib/bvh_wide_loop.glsl"
+#undef WIDE_LEAF
+#undef WIDE_RAY_ORIGIN
+}
+
 // Intersects prim `i`; on a hit closer than hit.t, records it.
 void intersect_prim(uint i, vec3 o, vec3 d, RayShear shear, bool any_hit, inout Hit hit) {
     Prim p = load_prim(i);
     float t, u, v;
     if (HAS_INSTANCES && p.kind == PRIM_INSTANCE) {
-        trace_blas(p.material, o, d, any_hit, hit);
+        if (WIDE_BVH) {
+            trace_blas_wide(p.material, o, d, any_hit, hit);
+        } else {
+            trace_blas(p.material, o, d, any_hit, hit);
+        }
         return;
     }
     // Specialised: a scene with one primitive kind tests only that kind.
@@ -140,6 +215,29 @@ void intersect_prim(uint i, vec3 o, vec3 d, RayShear shear, bool any_hit, inout 
     } else if (HAS_SPHERES && intersect_sphere(o, d, p.p0, p.p1.x, hit.t, t)) {
         hit = Hit(t, i, PRIM_SPHERE, 0.0, 0.0, NO_INSTANCE);
     }
+}
+
+// A top-level leaf: its primitives (triangles, spheres, instances). True when an any-hit
+// query is answered.
+bool top_leaf(uint first, uint count, vec3 o, vec3 d, RayShear shear, bool any_hit, inout Hit hit) {
+    for (uint i = first; i < first + count; i++) {
+        intersect_prim(i, o, d, shear, any_hit, hit);
+        if (any_hit && hit.index != NO_HIT) return true;
+    }
+    return false;
+}
+
+// The top level over the wide BVH (src/render/cpu/traverse.rs `traverse_wide`).
+void trace_wide(vec3 o, vec3 d, bool any_hit, inout Hit hit) {
+    vec3 inv_d = safe_inverse(d);
+    bvec3 par = parallel_axes(d);
+    RayShear shear = ray_shear(d);
+    uint root = 0u;
+#define WIDE_RAY_ORIGIN o
+#define WIDE_LEAF(first, count) if (top_leaf(first, count, o, d, shear, any_hit, hit)) return
+#include "lib/bvh_wide_loop.glsl"
+#undef WIDE_LEAF
+#undef WIDE_RAY_ORIGIN
 }
 
 // Closest hit along o + t*d for 0 < t < tmax. `any_hit` stops at the first hit found.
@@ -155,6 +253,10 @@ Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
         }
     }
     if (!(HAS_TRIANGLES || HAS_SPHERES) || pc.num_prims == 0u) return hit;
+    if (WIDE_BVH) {
+        trace_wide(o, d, any_hit, hit);
+        return hit;
+    }
 
     vec3 inv_d = safe_inverse(d);
     bvec3 par = parallel_axes(d);

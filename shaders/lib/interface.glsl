@@ -119,6 +119,11 @@ layout(constant_id = 37) const bool AOVS = false;
 // The integrator: path tracing (lib/path.glsl) rather than Whitted's tree
 // (`trace_path` of lib/shade.glsl). A choice of the render, like `AOVS`.
 layout(constant_id = 38) const bool PATH_TRACING = false;
+// The node buffer holds the wide BVH (4-child `WideNode`s, lib/bvh_wide.glsl)
+// rather than the binary one: the flattened scene's layout
+// (`FlatScene::bvh_layout`), which `GpuRenderer` sets for the full pipeline
+// too.
+layout(constant_id = 39) const bool WIDE_BVH = false;
 // The sampler of texture k is constant SAMPLER_OF_TEXTURE_ID + k (lib/textures.glsl).
 #define SAMPLER_OF_TEXTURE_ID 64
 

@@ -11,6 +11,21 @@ struct BvhNode {
     uint count;           // leaf: number of prims; 0 = interior node
 };
 
+// The wide BVH's node (src/gpu_types.rs `WideNode`): the boxes of four children as six
+// rows of four, then per child its index (interior: a wide node; leaf: the first prim)
+// and its prim count (0: interior). An empty slot has the box [+inf, +inf], which no
+// ray enters.
+struct WideNode {
+    vec4 min_x;
+    vec4 max_x;
+    vec4 min_y;
+    vec4 max_y;
+    vec4 min_z;
+    vec4 max_z;
+    uvec4 child;
+    uvec4 count;
+};
+
 struct Prim {
     vec3 p0;        // triangle vertex 0, or sphere centre
     uint material;
@@ -42,7 +57,7 @@ struct Instance {
     uint blas_root;           // root node of the mesh's bottom-level BVH
     float inverse_error;      // max |M^-1 M - I| of the two stored matrices
     uint object;              // object id (1-based) of this placement, read by lib/aov.glsl
-    uint _pad;
+    uint wide_root;           // root of the mesh's bottom level among the wide nodes
     vec4 object_to_world[3];  // rows of M
 };
 

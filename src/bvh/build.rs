@@ -109,6 +109,7 @@ pub fn build(bounds: &[Aabb], opts: BuildOptions) -> Bvh {
         sah_cost,
         build_ms: start.elapsed().as_secs_f64() * 1e3,
         primitives: bounds.len() as u32,
+        ..Default::default()
     };
     Bvh {
         nodes,

@@ -1,12 +1,16 @@
 //! Bounding volume hierarchy: a binned-SAH binary BVH, built on the host and flattened
 //! depth-first into 32-byte [`BvhNode`]s with the primitives reordered to match.
 //!
+//! [`wide`] collapses that tree into 4-wide nodes, the layout both renderers traverse
+//! by default.
+//!
 //! `build` works on bounding boxes only, so it serves triangles and spheres alike;
 //! `scene::flatten` feeds it and applies the resulting permutation.
 mod aabb;
 mod build;
 #[cfg(test)]
 pub(crate) mod tests_support;
+pub mod wide;
 
 pub use aabb::Aabb;
 pub use build::{build, BuildOptions, MAX_DEPTH};
@@ -34,6 +38,22 @@ pub struct BvhStats {
     pub sah_cost: f64,
     pub build_ms: f64,
     pub primitives: u32,
+    /// Nodes of the wide (4-child) tree collapsed from this one; 0 when the binary
+    /// layout is traversed.
+    pub wide_nodes: u32,
+    /// Time to collapse the binary tree into the wide one (not part of `build_ms`).
+    pub collapse_ms: f64,
+}
+
+/// Which BVH layout the renderers traverse (`--bvh`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+pub enum BvhLayout {
+    /// Two children per node, 32-byte nodes: the simplest to follow.
+    Binary,
+    /// Four children per node, collapsed from the binary tree ([`wide`]): fewer node
+    /// visits, and four box tests per fetch.
+    #[default]
+    Wide,
 }
 
 impl Bvh {

@@ -56,6 +56,15 @@ pub const TRACE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/trace.spv
 // (`workarounds::trace_module`).
 include!(concat!(env!("OUT_DIR"), "/trace_modules.rs"));
 
+/// The node buffer's contents: the wide BVH's nodes when the scene has them (the
+/// `WIDE_BVH` pipelines read those), else the binary ones.
+fn node_bytes(scene: &FlatScene) -> &[u8] {
+    match scene.wide_nodes.is_empty() {
+        true => bytemuck::cast_slice(&scene.nodes),
+        false => bytemuck::cast_slice(&scene.wide_nodes),
+    }
+}
+
 /// Which pipeline a query kernel runs with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Spec {
@@ -242,10 +251,10 @@ pub fn check_scene_fits(
             "vertex normals",
             prims as u64 * size_of::<PrimNormals>() as u64,
         ),
-        // A binary BVH has fewer than 2 nodes per primitive.
+        // A binary BVH has fewer than 2 nodes per primitive, a wide one fewer than 1.
         (
             "BVH nodes",
-            2 * (prims + instances) as u64 * size_of::<crate::gpu_types::BvhNode>() as u64,
+            (prims + instances) as u64 * size_of::<crate::gpu_types::WideNode>() as u64,
         ),
         (
             "instances",
@@ -461,7 +470,9 @@ impl GpuRenderer {
         // So is which sampler each texture is read with: texture_lookup's constants.
         spec.texture_samplers = TextureSamplers::new(scene.textures.iter().map(|t| t.sampler));
         let fits = |bytes| workarounds::fits_uniform_view(self.uniform_fetch, bytes);
-        spec.uniform_nodes = fits(std::mem::size_of_val(scene.nodes.as_slice()));
+        // The layout the scene was flattened with decides what the node buffer holds.
+        spec.wide_bvh = !scene.wide_nodes.is_empty();
+        spec.uniform_nodes = fits(node_bytes(scene).len());
         spec.uniform_prims = fits(std::mem::size_of_val(scene.prims.as_slice()));
         spec
     }
@@ -794,7 +805,7 @@ impl GpuRenderer {
             (
                 ScenePart::Nodes,
                 "bvh nodes",
-                bytemuck::cast_slice(&scene.nodes),
+                node_bytes(scene),
                 any_prims || spec.uniform_nodes,
             ),
             (
@@ -1396,7 +1407,7 @@ impl FrameImage {
 /// area lights), with their new bytes.
 fn reposed_parts(scene: &FlatScene) -> [(ScenePart, &[u8]); 4] {
     [
-        (ScenePart::Nodes, bytemuck::cast_slice(&scene.nodes)),
+        (ScenePart::Nodes, node_bytes(scene)),
         (ScenePart::Lights, bytemuck::cast_slice(&scene.lights)),
         (ScenePart::Instances, bytemuck::cast_slice(&scene.instances)),
         (

@@ -160,6 +160,8 @@ impl Specialization {
             back_face_culling: f.back_face_culling && f.triangles,
             aovs: false,
             path_tracing: path,
+            // The scene's layout, not a feature: `GpuRenderer` sets it.
+            wide_bvh: false,
         }
     }
 

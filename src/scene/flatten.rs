@@ -7,7 +7,7 @@ use glam::Vec3;
 
 use super::features::SceneFeatures;
 use super::{Light, Scene, SceneError};
-use crate::bvh::{self, Aabb, BuildOptions, BvhStats};
+use crate::bvh::{self, Aabb, BuildOptions, BvhLayout, BvhStats};
 use crate::gpu_types as gt;
 
 /// Everything a renderer needs, in exactly the layout the shader reads.
@@ -19,6 +19,11 @@ pub struct FlatScene {
     /// camera-relative placement in [`FlatScene::from_scene`]): zero, or minus the eye.
     pub offset: Vec3,
     pub nodes: Vec<gt::BvhNode>,
+    /// The same trees collapsed to 4-wide nodes ([`crate::bvh::wide`]), the layout both
+    /// renderers traverse when it is present. Empty: the binary nodes are traversed
+    /// ([`FlatScene::set_bvh`] chose them, or the wide traversal's stack could not hold
+    /// every path of this tree).
+    pub wide_nodes: Vec<gt::WideNode>,
     pub prims: Vec<gt::Prim>,
     pub normals: Vec<gt::PrimNormals>,
     pub planes: Vec<gt::Plane>,
@@ -380,7 +385,7 @@ impl FlatScene {
         // 3. What lies outside the BVH: planes and lights; and the materials.
         let planes = flat_planes(scene, &ids);
         let (lights, num_point_lights) = flat_lights(scene);
-        Ok(FlatScene {
+        let flat = FlatScene {
             name: scene.name.clone(),
             camera: scene.camera,
             offset,
@@ -425,7 +430,47 @@ impl FlatScene {
             },
             geometry: geometry_key(scene),
             material_ids: scene.material_ids.clone(),
-        })
+            wide_nodes: Vec::new(),
+        };
+        // The binary layout until a renderer asks for the wide one (`set_bvh`).
+        Ok(flat)
+    }
+
+    /// The BVH layout the renderers traverse: the wide one when it is present.
+    pub fn bvh_layout(&self) -> BvhLayout {
+        match self.wide_nodes.is_empty() {
+            true => BvhLayout::Binary,
+            false => BvhLayout::Wide,
+        }
+    }
+
+    /// Chooses the layout to traverse: `Wide` collapses the binary trees (the top level
+    /// and each bottom level) into 4-wide nodes, `Binary` drops those. Returns the layout
+    /// in use, which is `Binary` when the wide tree is not possible (see
+    /// [`FlatScene::wide_nodes`]).
+    pub fn set_bvh(&mut self, layout: BvhLayout) -> BvhLayout {
+        self.wide_nodes.clear();
+        if layout == BvhLayout::Wide && !self.nodes.is_empty() {
+            let t = std::time::Instant::now();
+            let mut wide = Vec::with_capacity(self.nodes.len() / 2 + 1);
+            let top = bvh::wide::collapse(&self.nodes, 0, &mut wide);
+            let mut need = bvh::wide::stack_need(&wide, top);
+            // Placements of one mesh share its bottom level.
+            let mut roots = std::collections::HashMap::new();
+            for ins in &mut self.instances {
+                ins.wide_root = *roots.entry(ins.blas_root).or_insert_with(|| {
+                    let r = bvh::wide::collapse(&self.nodes, ins.blas_root, &mut wide);
+                    need = need.max(bvh::wide::stack_need(&wide, r));
+                    r
+                });
+            }
+            if need <= crate::interface::BVH_STACK_SIZE {
+                self.wide_nodes = wide;
+            }
+            self.bvh_stats.collapse_ms = t.elapsed().as_secs_f64() * 1e3;
+        }
+        self.bvh_stats.wide_nodes = self.wide_nodes.len() as u32;
+        self.bvh_layout()
     }
 
     /// Moves this flat scene to another pose of the [`Scene`] it was flattened from (an
@@ -482,6 +527,9 @@ impl FlatScene {
         self.features.orthographic = scene.camera.ortho_half_height.is_some();
         if !self.nodes.is_empty() {
             refit(&mut self.nodes, &self.prims, &self.instances, 0);
+            // The wide nodes copy the binary boxes: collapse the refitted tree again.
+            let layout = self.bvh_layout();
+            self.set_bvh(layout);
             let (_, _, cost) = crate::bvh::Bvh::compute_stats(&self.nodes);
             if cost > REFIT_COST_LIMIT * self.bvh_stats.sah_cost.max(f64::MIN_POSITIVE) {
                 return Ok(Reposed::Rebuild(
@@ -753,7 +801,8 @@ fn instance_record(m: &glam::Mat4, blas_root: u32, object: u32) -> gt::Instance 
         blas_root,
         inverse_error: inverse_error(&rows, &fwd),
         object,
-        _pad: 0,
+        // Set by `FlatScene::collapse_wide`.
+        wide_root: 0,
         object_to_world: fwd,
     }
 }

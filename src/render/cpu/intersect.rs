@@ -5,6 +5,7 @@ use glam::BVec3;
 
 pub use super::float::INF;
 use super::float::{R, ROBUST_EXIT, V3};
+use crate::gpu_types::WideNode;
 
 /// γₙ = nε/(1 − nε), the bound on n roundings, for this precision's ε.
 const fn gamma(n: R) -> R {
@@ -221,6 +222,38 @@ pub fn aabb(bmin: V3, bmax: V3, o: V3, inv_d: V3, parallel: BVec3, tmax: R) -> O
     (tnear <= tfar).then_some(tnear)
 }
 
+/// The slab test of [`aabb`] on the four child boxes of a wide node, lane by lane with
+/// the same arithmetic (so each lane's result is [`aabb`]'s): the entry distances, and
+/// which boxes the ray enters before `tmax`. Fixed-size lanes without branches, which
+/// the compiler turns into SIMD (one instruction per slab and axis for four boxes).
+#[inline]
+pub fn aabb4(n: &WideNode, o: V3, inv_d: V3, parallel: BVec3, tmax: R) -> ([R; 4], [bool; 4]) {
+    let mut tnear = [0.0 as R; 4];
+    let mut entered = [false; 4];
+    // Plain compare-and-select minima: no operand here is NaN (the bounds are finite or
+    // +∞ and 1/d is finite and non-zero), so these equal `min`/`max`, without the NaN
+    // handling that would cost three instructions per lane.
+    let min = |a: R, b: R| if a < b { a } else { b };
+    let max = |a: R, b: R| if a > b { a } else { b };
+    let slab = |lo: R, hi: R, o: R, inv: R, par: bool| {
+        let (t1, t2) = ((lo - o) * inv, (hi - o) * inv);
+        let inside = par & (o >= lo) & (o <= hi);
+        let near = if inside { -INF } else { min(t1, t2) };
+        let far = if inside { INF } else { max(t1, t2) };
+        (near, far)
+    };
+    for k in 0..4 {
+        let (nx, fx) = slab(n.min_x[k] as R, n.max_x[k] as R, o.x, inv_d.x, parallel.x);
+        let (ny, fy) = slab(n.min_y[k] as R, n.max_y[k] as R, o.y, inv_d.y, parallel.y);
+        let (nz, fz) = slab(n.min_z[k] as R, n.max_z[k] as R, o.z, inv_d.z, parallel.z);
+        let near = max(max(nx, ny), max(nz, 0.0));
+        let far = min(min(min(fx, fy), fz) * ROBUST_EXIT, tmax);
+        tnear[k] = near;
+        entered[k] = near <= far;
+    }
+    (tnear, entered)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -354,5 +387,58 @@ mod tests {
         // An exact point is not moved (the intersection tests' bounds on t reject what
         // a ray from exactly on a surface could find at t ≈ 0).
         assert_eq!(offset_ray(V3::ONE, V3::Y, V3::ZERO), V3::ONE);
+    }
+
+    /// Each lane of the four-box test is the one-box test, and an empty slot (the box
+    /// [+∞, +∞]) is entered by no ray: every octant, axis-parallel rays, origins on the
+    /// slab planes, an unbounded tmax.
+    #[test]
+    fn four_box_lanes_are_the_one_box_test_and_empty_slots_are_never_entered() {
+        let mut n = WideNode::default();
+        let boxes = [
+            (V3::new(-1.0, -1.0, -1.0), V3::new(1.0, 1.0, 1.0)),
+            (V3::new(0.5, -2.0, 3.0), V3::new(0.5, 2.0, 4.0)), // flat in x
+            (V3::new(2.0, 2.0, 2.0), V3::new(3.0, 5.0, 2.5)),
+        ];
+        for (k, (lo, hi)) in boxes.iter().enumerate() {
+            n.min_x[k] = lo.x as f32;
+            n.min_y[k] = lo.y as f32;
+            n.min_z[k] = lo.z as f32;
+            n.max_x[k] = hi.x as f32;
+            n.max_y[k] = hi.y as f32;
+            n.max_z[k] = hi.z as f32;
+        }
+        let (mut entered_any, mut cases) = (0, 0);
+        for i in 0..4000u32 {
+            let r = |d| crate::rng::random(17, i, 0, d) as R;
+            let mut o = V3::new(r(0), r(1), r(2)) * 8.0 - 3.0;
+            let mut d = V3::new(r(3) - 0.5, r(4) - 0.5, r(5) - 0.5);
+            if i % 4 == 0 {
+                // Axis-parallel, with ±0 in the other components, from a slab plane.
+                let axis = (i / 4) as usize % 3;
+                d = V3::splat(if i % 8 == 0 { -0.0 } else { 0.0 });
+                d[axis] = if i % 3 == 0 { -1.0 } else { 1.0 };
+                o[(axis + 1) % 3] = boxes[(i / 12) as usize % 3].0[(axis + 1) % 3];
+            }
+            let (inv, par) = (safe_inverse(d), parallel_axes(d));
+            for tmax in [INF, 4.0] {
+                let (t, entered) = aabb4(&n, o, inv, par, tmax);
+                for (k, (lo, hi)) in boxes.iter().enumerate() {
+                    let one = aabb(*lo, *hi, o, inv, par, tmax);
+                    assert_eq!(one.is_some(), entered[k], "ray {i} box {k}");
+                    if let Some(t1) = one {
+                        assert_eq!(t1, t[k], "ray {i} box {k}");
+                        entered_any += 1;
+                    }
+                    cases += 1;
+                }
+                assert!(!entered[3], "ray {i} entered the empty slot");
+            }
+        }
+        // Both outcomes must occur often enough to mean something.
+        assert!(
+            entered_any > 500 && entered_any < cases - 500,
+            "{entered_any}/{cases}"
+        );
     }
 }

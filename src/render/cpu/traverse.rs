@@ -49,15 +49,27 @@ fn intersect_prim(
                 r2.0.abs().dot(ao) + r2.1.abs(),
             );
         let tmin = od.abs().dot(oerr) / od.dot(od);
-        traverse(
-            scene,
-            ins.blas_root,
-            oo,
-            od,
-            any_hit,
-            (p.material, tmin),
-            hit,
-        );
+        if scene.wide_nodes.is_empty() {
+            traverse(
+                scene,
+                ins.blas_root,
+                oo,
+                od,
+                any_hit,
+                (p.material, tmin),
+                hit,
+            );
+        } else {
+            traverse_wide(
+                scene,
+                ins.wide_root,
+                oo,
+                od,
+                any_hit,
+                (p.material, tmin),
+                hit,
+            );
+        }
         return;
     }
     if p.kind == gt::PRIM_TRIANGLE {
@@ -158,8 +170,141 @@ pub fn trace_ray(
     if intersect_planes(scene, pc, o, d, any_hit, &mut hit) || pc.num_prims == 0 {
         return hit;
     }
-    traverse(scene, 0, o, d, any_hit, (NO_INSTANCE, 0.0), &mut hit);
+    // The layout the scene was flattened with: the wide BVH when it has one.
+    if scene.wide_nodes.is_empty() {
+        traverse(scene, 0, o, d, any_hit, (NO_INSTANCE, 0.0), &mut hit);
+    } else {
+        traverse_wide(scene, 0, o, d, any_hit, (NO_INSTANCE, 0.0), &mut hit);
+    }
     hit
+}
+
+/// Intersects the primitives `first .. first + count` of a leaf; true when `any_hit`
+/// is satisfied (stop).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn intersect_leaf(
+    scene: &FlatScene,
+    (first, count): (u32, u32),
+    o: V3,
+    d: V3,
+    shear: &intersect::RayShear,
+    any_hit: bool,
+    (instance, tmin): (u32, R),
+    hit: &mut Hit,
+) -> bool {
+    for i in first..first + count {
+        if instance == NO_INSTANCE {
+            intersect_prim(scene, i, o, d, shear, any_hit, hit);
+        } else {
+            // Bottom level: triangles of the instanced mesh.
+            let p = &scene.prims[i as usize];
+            if let Some((t, u, v)) =
+                intersect::triangle_sheared(o, shear, v3(p.p0), v3(p.p1), v3(p.p2), hit.t)
+                    .filter(|h| h.0 > tmin && surface_stays(scene, i, p, d, h, any_hit))
+            {
+                *hit = Hit {
+                    t,
+                    index: i,
+                    kind: gt::PRIM_TRIANGLE,
+                    u,
+                    v,
+                    instance,
+                };
+            }
+        }
+        if any_hit && hit.index != NO_HIT {
+            return true;
+        }
+    }
+    false
+}
+
+/// The order in which a wide node's entered children are visited: `rank[k]` is the
+/// number of entered children nearer than child `k` (by entry distance, ties by slot),
+/// so the ranks of the `m` entered children are `0 .. m`. Written without sorting, as
+/// 4 × 4 comparisons of fixed slots (`wide_ranks` in bvh.glsl, the same rule).
+#[inline]
+fn wide_ranks(t: &[R; 4], entered: &[bool; 4]) -> [u32; 4] {
+    let mut rank = [0u32; 4];
+    for k in 0..4 {
+        for j in 0..4 {
+            let before = entered[j] && (t[j] < t[k] || (t[j] == t[k] && j < k));
+            rank[k] += before as u32;
+        }
+    }
+    rank
+}
+
+/// Ordered traversal of the wide BVH rooted at wide node `root` (arguments as for
+/// [`traverse`]). At each node all four child boxes are tested; the entered leaves are
+/// intersected at once, nearest first; the entered interior children are pushed
+/// farthest first, so the nearest is popped next, and a popped node whose entry lies
+/// beyond the closest hit found since is skipped. `trace_wide` and `trace_blas_wide`
+/// in bvh.glsl are the same loop.
+fn traverse_wide(
+    scene: &FlatScene,
+    root: u32,
+    o: V3,
+    d: V3,
+    any_hit: bool,
+    leaf_of: (u32, R),
+    hit: &mut Hit,
+) {
+    let nodes = &scene.wide_nodes;
+    let inv_d = intersect::safe_inverse(d);
+    let par = intersect::parallel_axes(d);
+    let shear = intersect::ray_shear(d);
+    let mut stack_node = [0u32; BVH_STACK_SIZE];
+    let mut stack_t: [R; BVH_STACK_SIZE] = [0.0; BVH_STACK_SIZE];
+    let mut sp = 0usize;
+    let mut node = root;
+    loop {
+        let n = &nodes[node as usize];
+        let (t, entered) = intersect::aabb4(n, o, inv_d, par, hit.t);
+        // The entered children in visiting order: `order[r]` is the child of rank r.
+        // (The shader finds the child of each rank by comparing ranks instead: indexing
+        // a private array by a computed index is slow on GPUs; here it is one store.)
+        let rank = wide_ranks(&t, &entered);
+        let mut order = [0usize; 4];
+        let mut m = 0;
+        for k in 0..4 {
+            if entered[k] {
+                order[rank[k] as usize] = k;
+                m += 1;
+            }
+        }
+        // Leaves first, nearest first.
+        for &k in &order[..m] {
+            if n.count[k] > 0 && t[k] < hit.t {
+                let leaf = (n.child[k], n.count[k]);
+                if intersect_leaf(scene, leaf, o, d, &shear, any_hit, leaf_of, hit) {
+                    return;
+                }
+            }
+        }
+        // Interior children, farthest first: the nearest ends on top of the stack.
+        for &k in order[..m].iter().rev() {
+            if n.count[k] == 0 && t[k] < hit.t {
+                stack_node[sp] = n.child[k];
+                stack_t[sp] = t[k];
+                sp += 1;
+            }
+        }
+        // Pop, skipping nodes whose entry lies beyond the closest hit found since.
+        let mut found = false;
+        while sp > 0 {
+            sp -= 1;
+            if stack_t[sp] < hit.t {
+                node = stack_node[sp];
+                found = true;
+                break;
+            }
+        }
+        if !found {
+            return;
+        }
+    }
 }
 
 /// Near-child-first traversal of the BVH rooted at node `root` (the top level at 0, or
@@ -191,29 +336,9 @@ fn traverse(
         let n = &nodes[node as usize];
         let mut descend = false;
         if n.count > 0 {
-            for i in n.right_or_first..n.right_or_first + n.count {
-                if instance == NO_INSTANCE {
-                    intersect_prim(scene, i, o, d, &shear, any_hit, hit);
-                } else {
-                    // Bottom level: triangles of the instanced mesh.
-                    let p = &scene.prims[i as usize];
-                    if let Some((t, u, v)) =
-                        intersect::triangle_sheared(o, &shear, v3(p.p0), v3(p.p1), v3(p.p2), hit.t)
-                            .filter(|h| h.0 > tmin && surface_stays(scene, i, p, d, h, any_hit))
-                    {
-                        *hit = Hit {
-                            t,
-                            index: i,
-                            kind: gt::PRIM_TRIANGLE,
-                            u,
-                            v,
-                            instance,
-                        };
-                    }
-                }
-                if any_hit && hit.index != NO_HIT {
-                    return;
-                }
+            let leaf = (n.right_or_first, n.count);
+            if intersect_leaf(scene, leaf, o, d, &shear, any_hit, (instance, tmin), hit) {
+                return;
             }
         } else {
             let (l, r) = (node + 1, n.right_or_first);
@@ -271,7 +396,7 @@ mod tests {
     use crate::scene::{Camera, Mesh, Plane, Scene, Sphere};
 
     /// Random triangles and spheres (plus a plane) in a 10³ box.
-    fn soup(seed: u32) -> FlatScene {
+    pub(super) fn soup(seed: u32) -> FlatScene {
         let r = |i: u32, d: u32| random(seed, i, 0, d);
         let mut positions = Vec::new();
         let mut indices = Vec::new();
@@ -459,5 +584,93 @@ mod instance_tests {
             }
         }
         assert!(hits > 1000, "{hits} hits");
+    }
+
+    /// The wide layout finds what the binary one finds: the same closest distance for
+    /// every ray (and the same primitive, unless two lie at exactly that distance), the
+    /// same answer to every shadow query. Random rays through the soup (triangles,
+    /// spheres, a plane, axis-parallel rays) and through instanced, mirrored and
+    /// rotated placements of a mesh.
+    #[test]
+    fn the_wide_bvh_finds_what_the_binary_one_finds() {
+        use crate::bvh::BvhLayout;
+        let mesh = icosphere(3, true, 0);
+        let transforms = (0..40)
+            .map(|k| {
+                let k = k as f32;
+                glam::Mat4::from_scale_rotation_translation(
+                    Vec3::new(if k % 3.0 == 0.0 { -1.0 } else { 1.0 }, 1.0, 0.5 + k * 0.02),
+                    glam::Quat::from_euler(glam::EulerRot::XYZ, k * 0.3, k * 0.7, 0.1),
+                    Vec3::new((k % 7.0) * 2.5, (k / 7.0).floor() * 2.5, k * 0.1),
+                )
+            })
+            .collect();
+        let instanced = Scene {
+            name: "instances".into(),
+            camera: Camera {
+                eye: Vec3::Z * 30.0,
+                center: Vec3::ZERO,
+                up: Vec3::Y,
+                fovy_deg: 40.0,
+                ortho_half_height: None,
+            },
+            materials: vec![diffuse([0.5; 3])],
+            instanced: vec![InstancedMesh { mesh, transforms }],
+            ..Default::default()
+        };
+        for (name, mut scene) in [
+            ("soup", super::tests::soup(3)),
+            ("instances", FlatScene::from_scene(&instanced).unwrap()),
+        ] {
+            let pc = frame_constants(&scene, &RenderSettings::default()).unwrap();
+            let rays: Vec<(V3, V3)> = (0..20_000u32)
+                .map(|i| {
+                    let r = |d| random(7, i, 0, d);
+                    let o = (Vec3::new(r(0), r(1), r(2)) - 0.2) * 16.0;
+                    let mut d = Vec3::new(r(3) - 0.5, r(4) - 0.5, r(5) - 0.5).normalize();
+                    if i % 5 == 0 {
+                        d = Vec3::ZERO;
+                        d[(i / 5) as usize % 3] = if i % 2 == 0 { 1.0 } else { -1.0 };
+                    }
+                    (rv(o), rv(d))
+                })
+                .collect();
+            let trace_all = |s: &FlatScene| -> Vec<(Hit, bool)> {
+                rays.iter()
+                    .map(|&(o, d)| {
+                        let closest = trace_ray(s, &pc, o, d, intersect::INF, false);
+                        let any = trace_ray(s, &pc, o, d, 8.0, true).index != NO_HIT;
+                        (closest, any)
+                    })
+                    .collect()
+            };
+            assert_eq!(scene.set_bvh(BvhLayout::Binary), BvhLayout::Binary);
+            let binary = trace_all(&scene);
+            assert_eq!(scene.set_bvh(BvhLayout::Wide), BvhLayout::Wide, "{name}");
+            assert!(
+                scene.wide_nodes.len() * 2 < scene.nodes.len(),
+                "{name}: not collapsed"
+            );
+            let wide = trace_all(&scene);
+            let (mut hits, mut shadowed) = (0, 0);
+            for (i, ((b, ba), (w, wa))) in binary.iter().zip(&wide).enumerate() {
+                assert_eq!(
+                    b.t.to_bits(),
+                    w.t.to_bits(),
+                    "{name}: ray {i}: {b:?} vs {w:?}"
+                );
+                assert!(b.index == w.index || b.t == w.t, "{name}: ray {i}");
+                assert_eq!(b.instance == NO_INSTANCE, w.instance == NO_INSTANCE);
+                assert_eq!(ba, wa, "{name}: shadow ray {i}");
+                hits += (b.index != NO_HIT) as u32;
+                shadowed += *ba as u32;
+            }
+            // The rays must exercise both outcomes.
+            assert!(hits > 2000 && hits < 19_000, "{name}: {hits} hits");
+            assert!(
+                shadowed > 1000 && shadowed < 19_000,
+                "{name}: {shadowed} shadowed"
+            );
+        }
     }
 }

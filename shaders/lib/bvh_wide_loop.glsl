@@ -1,0 +1,68 @@
+// The body of an ordered traversal of the wide BVH, included twice by lib/bvh.glsl:
+// by trace_wide (top level) and trace_blas_wide (an instance's bottom level). GLSL has
+// no recursion and the top level's leaves call the bottom level's traversal, so the one
+// loop is stamped out into both. The including function provides `root`, the ray (`o`
+// or `oo`, its `inv_d`, `par`), `hit`, and WIDE_LEAF(first, count), which intersects a
+// leaf's primitives and returns from the function once an any-hit query is answered.
+// The CPU twin is `traverse_wide` in src/render/cpu/traverse.rs.
+//
+// At each node the four child boxes are tested at once. The entered leaves are
+// intersected first, nearest first; the entered interior children are pushed farthest
+// first, so that the nearest is popped next. A popped node whose entry distance lies
+// beyond the closest hit found since is skipped. (Aila & Laine's while-while loop of the
+// binary traversal matters less here: a node's four box tests are the bulk of a visit.)
+{
+    uint stack_node[BVH_STACK_SIZE];
+    float stack_t[BVH_STACK_SIZE];
+    uint sp = 0u;
+    uint node = root;
+    while (true) {
+        WideNode n = load_wide_node(node);
+        vec4 t;
+        bvec4 entered;
+        wide_box_test(n, WIDE_RAY_ORIGIN, inv_d, par, hit.t, t, entered);
+        uvec4 rank = wide_ranks(t, entered);
+        uint m = uint(entered.x) + uint(entered.y) + uint(entered.z) + uint(entered.w);
+        // Leaves, nearest first. Each rank's child is selected first, so that the leaf
+        // code (with, at the top level, the whole bottom-level traversal inlined) is
+        // compiled once rather than once per slot.
+        for (uint r = 0u; r < m; r++) {
+            uint first = 0u, count = 0u;
+            for (int k = 0; k < 4; k++) {
+                if (entered[k] && rank[k] == r && n.count[k] > 0u && t[k] < hit.t) {
+                    first = n.child[k];
+                    count = n.count[k];
+                }
+            }
+            if (count > 0u) WIDE_LEAF(first, count);
+        }
+        // Interior children, farthest first: the nearest ends on top of the stack.
+        for (uint r = m; r > 0u; r--) {
+            bool push = false;
+            uint child = 0u;
+            float tc = 0.0;
+            for (int k = 0; k < 4; k++) {
+                if (entered[k] && rank[k] == r - 1u && n.count[k] == 0u && t[k] < hit.t) {
+                    push = true;
+                    child = n.child[k];
+                    tc = t[k];
+                }
+            }
+            if (push) {
+                stack_node[sp] = child;
+                stack_t[sp] = tc;
+                sp++;
+            }
+        }
+        bool found = false;
+        while (sp > 0u) {
+            sp--;
+            if (stack_t[sp] < hit.t) {
+                node = stack_node[sp];
+                found = true;
+                break;
+            }
+        }
+        if (!found) return;
+    }
+}
