@@ -168,6 +168,16 @@ if [ -f "$out/bench.md" ]; then
   say ""
   cat "$out/bench.md" >>"$summary"
 fi
+# The GPU path traverses the binary BVH by default (the wide one measured slower on
+# lavapipe); on a real GPU, measure the wide layout on the same meshes too.
+step bench-wide 120 "$bin" bench --device all --width "${size%x*}" --height "${size#*x}" --runs 5 \
+  --warmup 1 --bvh wide --no-cpu --no-scaling --scenes "${meshes_csv%,}" \
+  --markdown "$out/bench-wide.md"
+if [ -f "$out/bench-wide.md" ]; then
+  say ""
+  say "With --bvh wide:"
+  cat "$out/bench-wide.md" >>"$summary"
+fi
 say ""
 if ((${#failed[@]})); then
   say "FAILED: ${failed[*]} (logs in $out)"

@@ -70,6 +70,10 @@ pub struct BenchArgs {
     /// same rays (compiles benches/embree_trace.c; needs `libembree-dev` and `cc`).
     #[arg(long)]
     compare_embree: bool,
+    /// BVH layout for both paths [default: each path's own, as for `render`: binary on
+    /// the GPU, wide on the CPU reference].
+    #[arg(long, value_enum)]
+    bvh: Option<ashray::bvh::BvhLayout>,
 }
 
 #[derive(Clone, Copy, Debug, Default, Serialize)]
@@ -101,6 +105,9 @@ struct SceneRow {
     scene: String,
     triangles: usize,
     bvh: ashray::bvh::BvhStats,
+    /// The layout each path traversed.
+    gpu_bvh: ashray::bvh::BvhLayout,
+    cpu_bvh: Option<ashray::bvh::BvhLayout>,
     upload_ms: Spread,
     gpu_ms: Spread,
     timing: TimingSource,
@@ -435,7 +442,9 @@ fn bench_scene(
 ) -> Result<SceneRow> {
     let settings = *settings;
     bar.set_message(name.to_string());
-    let flat = FlatScene::from_scene(scene)?;
+    let mut flat = FlatScene::from_scene(scene)?;
+    crate::use_bvh(&mut flat, a.bvh, false);
+    let gpu_bvh = flat.bvh_layout();
     let spec = gpu.specialization(&flat, &settings);
     let (gpu_ms, upload_ms, gimg, gst) = time_gpu(gpu, &flat, &settings, spec, a)?;
     bar.inc(1);
@@ -456,7 +465,10 @@ fn bench_scene(
     )?;
     bar.inc(2);
     let mut cpu = None;
+    let mut cpu_bvh = None;
     if !a.no_cpu {
+        crate::use_bvh(&mut flat, a.bvh, true);
+        cpu_bvh = Some(flat.bvh_layout());
         let mut ms = Vec::new();
         let mut cimg = None;
         for i in 0..a.warmup + a.runs {
@@ -472,6 +484,7 @@ fn bench_scene(
         ));
         bar.inc(1);
     }
+    crate::use_bvh(&mut flat, a.bvh, false);
     let mut feature_costs = Vec::new();
     if a.features {
         for (f, fspec) in with_feature(spec, &settings) {
@@ -484,6 +497,8 @@ fn bench_scene(
         scene: name.to_string(),
         triangles: scene.triangle_count(),
         bvh: flat.bvh_stats,
+        gpu_bvh,
+        cpu_bvh,
         upload_ms,
         gpu_ms,
         timing: gst.timing,
@@ -600,6 +615,15 @@ fn markdown(a: &BenchArgs, s: &RenderSettings, reports: &[DeviceReport]) -> Stri
         line(String::new());
         line("| scene | tris | BVH nodes / depth / SAH | build ms | upload ms | GPU ms | GPU Mrays/s | full ms | spec× | CPU ms | CPU Mrays/s | GPU/CPU | 1st frame cold/warm ms | sRGB diff mean/max |".into());
         line("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|".into());
+        let layouts: std::collections::BTreeSet<String> = r
+            .scenes
+            .iter()
+            .map(|x| {
+                let name = |l: ashray::bvh::BvhLayout| format!("{l:?}").to_lowercase();
+                let cpu = x.cpu_bvh.map_or("-".into(), name);
+                format!("GPU {}, CPU {cpu}", name(x.gpu_bvh))
+            })
+            .collect();
         for x in &r.scenes {
             let t = if x.timing == TimingSource::Timestamps {
                 ""
@@ -616,6 +640,10 @@ fn markdown(a: &BenchArgs, s: &RenderSettings, reports: &[DeviceReport]) -> Stri
             ));
         }
         line(String::new());
+        line(format!(
+            "BVH layouts traversed: {}.",
+            layouts.into_iter().collect::<Vec<_>>().join("; ")
+        ));
         line(format!(
             "Rays by kind (primary / shadow / secondary): {}.",
             r.scenes

@@ -255,6 +255,12 @@ macro_rules! spec_constants {
             /// (`FlatScene::bvh_layout`), which `GpuRenderer` sets for the full pipeline
             /// too.
             39 wide_bvh: bool = false, WIDE_BVH, "";
+            /// Entries of the BVH traversal stack this scene's trees can need
+            /// (`FlatScene::traversal_stack`; at most `BVH_STACK_SIZE`, which the full
+            /// pipeline keeps). Drivers that lower a dynamically indexed private array to
+            /// code whose cost grows with its length (llvmpipe) trace faster with the
+            /// smaller stack; GPUs spend fewer registers or less local memory on it.
+            40 bvh_stack: u32 = 64, BVH_STACK, "";
         }
     };
 }

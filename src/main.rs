@@ -687,6 +687,10 @@ fn summary_json(
             "sah_cost": b.sah_cost,
             "build_ms": b.build_ms,
             "primitives": b.primitives,
+            "layout": flat.bvh_layout(),
+            "wide_nodes": b.wide_nodes,
+            "collapse_ms": b.collapse_ms,
+            "traversal_stack": flat.traversal_stack(),
         },
         "validation_messages": validation,
         "warnings": warnings,
@@ -745,6 +749,15 @@ fn print_summary_text(
         "bvh     {} nodes, {} leaves, depth {}, SAH cost {:.2}, built in {:.2} ms",
         b.nodes, b.leaves, b.depth, b.sah_cost, b.build_ms
     );
+    if flat.bvh_layout() == ashray::bvh::BvhLayout::Wide {
+        println!(
+            "        traversed as a wide BVH: {} 4-child nodes, collapsed in {:.2} ms; \
+             traversal stack {}",
+            b.wide_nodes,
+            b.collapse_ms,
+            flat.traversal_stack()
+        );
+    }
     if let Some(bl) = &flat.blas_stats {
         println!(
             "        {} instances of {} unique triangles ({} bottom-level nodes); scene data {:.2} MB",

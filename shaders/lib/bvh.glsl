@@ -3,8 +3,9 @@
 // (trace_ray's own loop, trace_blas) and the 4-wide one (trace_wide, trace_blas_wide).
 // Needs lib/buffers.glsl and lib/intersect.glsl.
 
-// BVH_STACK_SIZE (the traversal stack's entries), NO_HIT, HIT_PLANE and NO_INSTANCE
-// come from lib/interface.glsl, shared with the CPU reference.
+// BVH_STACK (the traversal stack's entries: a specialisation constant, the scene's need,
+// at most BVH_STACK_SIZE), NO_HIT, HIT_PLANE and NO_INSTANCE come from
+// lib/interface.glsl, shared with the CPU reference.
 
 struct Hit {
     float t;
@@ -69,8 +70,8 @@ void trace_blas(uint inst, vec3 o, vec3 d, bool any_hit, inout Hit hit) {
     vec3 inv_d = safe_inverse(od);
     bvec3 par = parallel_axes(od);
     RayShear shear = ray_shear(od);
-    uint stack_node[BVH_STACK_SIZE];
-    float stack_t[BVH_STACK_SIZE];
+    uint stack_node[BVH_STACK];
+    float stack_t[BVH_STACK];
     uint sp = 0u;
     float tnear;
     uint node = ins.blas_root;
@@ -261,8 +262,8 @@ Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
     vec3 inv_d = safe_inverse(d);
     bvec3 par = parallel_axes(d);
     RayShear shear = ray_shear(d);
-    uint stack_node[BVH_STACK_SIZE];
-    float stack_t[BVH_STACK_SIZE];
+    uint stack_node[BVH_STACK];
+    float stack_t[BVH_STACK];
     uint sp = 0u;
     float tnear;
     uint node = 0u;

@@ -12,8 +12,8 @@
 // beyond the closest hit found since is skipped. (Aila & Laine's while-while loop of the
 // binary traversal matters less here: a node's four box tests are the bulk of a visit.)
 {
-    uint stack_node[BVH_STACK_SIZE];
-    float stack_t[BVH_STACK_SIZE];
+    uint stack_node[BVH_STACK];
+    float stack_t[BVH_STACK];
     uint sp = 0u;
     uint node = root;
     while (true) {

@@ -124,6 +124,12 @@ layout(constant_id = 38) const bool PATH_TRACING = false;
 // (`FlatScene::bvh_layout`), which `GpuRenderer` sets for the full pipeline
 // too.
 layout(constant_id = 39) const bool WIDE_BVH = false;
+// Entries of the BVH traversal stack this scene's trees can need
+// (`FlatScene::traversal_stack`; at most `BVH_STACK_SIZE`, which the full
+// pipeline keeps). Drivers that lower a dynamically indexed private array to
+// code whose cost grows with its length (llvmpipe) trace faster with the
+// smaller stack; GPUs spend fewer registers or less local memory on it.
+layout(constant_id = 40) const uint BVH_STACK = 64u;
 // The sampler of texture k is constant SAMPLER_OF_TEXTURE_ID + k (lib/textures.glsl).
 #define SAMPLER_OF_TEXTURE_ID 64
 

@@ -47,6 +47,7 @@ pub struct BvhStats {
 
 /// Which BVH layout the renderers traverse (`--bvh`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
 pub enum BvhLayout {
     /// Two children per node, 32-byte nodes: the simplest to follow.
     Binary,

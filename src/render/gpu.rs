@@ -448,7 +448,10 @@ impl GpuRenderer {
     /// The specialization this renderer uses for `scene` under `s`.
     pub fn specialization(&self, scene: &FlatScene, s: &RenderSettings) -> Specialization {
         let spec = if self.specialize {
-            Specialization::for_scene(&scene.features, s)
+            Specialization {
+                bvh_stack: scene.traversal_stack(),
+                ..Specialization::for_scene(&scene.features, s)
+            }
         } else {
             Specialization::full(s)
         };

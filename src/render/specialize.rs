@@ -160,8 +160,10 @@ impl Specialization {
             back_face_culling: f.back_face_culling && f.triangles,
             aovs: false,
             path_tracing: path,
-            // The scene's layout, not a feature: `GpuRenderer` sets it.
+            // The scene's layout and its trees' stack need, not features: `GpuRenderer`
+            // sets them.
             wide_bvh: false,
+            bvh_stack: crate::interface::BVH_STACK_SIZE,
         }
     }
 

@@ -24,6 +24,8 @@ pub struct FlatScene {
     /// ([`FlatScene::set_bvh`] chose them, or the wide traversal's stack could not hold
     /// every path of this tree).
     pub wide_nodes: Vec<gt::WideNode>,
+    /// `bvh::wide::stack_need` of the wide trees (when `wide_nodes` is not empty).
+    wide_stack_need: u32,
     pub prims: Vec<gt::Prim>,
     pub normals: Vec<gt::PrimNormals>,
     pub planes: Vec<gt::Plane>,
@@ -431,9 +433,27 @@ impl FlatScene {
             geometry: geometry_key(scene),
             material_ids: scene.material_ids.clone(),
             wide_nodes: Vec::new(),
+            wide_stack_need: 0,
         };
         // The binary layout until a renderer asks for the wide one (`set_bvh`).
         Ok(flat)
+    }
+
+    /// The traversal-stack entries the trees of the layout in use can need, rounded up
+    /// to a multiple of 8 (so that few pipelines are compiled): the deepest leaf's depth
+    /// for the binary trees (near-child-first traversal pushes at most one entry per
+    /// level), `bvh::wide::stack_need` for the wide ones. At most `BVH_STACK_SIZE`.
+    pub fn traversal_stack(&self) -> u32 {
+        let need = match self.bvh_layout() {
+            BvhLayout::Wide => self.wide_stack_need,
+            BvhLayout::Binary => {
+                let blas = self.blas_stats.map_or(0, |b| b.depth);
+                self.bvh_stats.depth.max(blas)
+            }
+        };
+        need.max(1)
+            .next_multiple_of(8)
+            .min(crate::interface::BVH_STACK_SIZE)
     }
 
     /// The BVH layout the renderers traverse: the wide one when it is present.
@@ -466,6 +486,7 @@ impl FlatScene {
             }
             if need <= crate::interface::BVH_STACK_SIZE {
                 self.wide_nodes = wide;
+                self.wide_stack_need = need;
             }
             self.bvh_stats.collapse_ms = t.elapsed().as_secs_f64() * 1e3;
         }

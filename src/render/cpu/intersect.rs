@@ -242,6 +242,32 @@ pub fn aabb4(n: &WideNode, o: V3, inv_d: V3, parallel: BVec3, tmax: R) -> ([R; 4
         let far = if inside { INF } else { max(t1, t2) };
         (near, far)
     };
+    if !parallel.any() {
+        // No parallel axis (almost every ray): `inside` is false on every slab, and the
+        // selects drop out. The same values as the general loop below.
+        for k in 0..4 {
+            let x = (
+                (n.min_x[k] as R - o.x) * inv_d.x,
+                (n.max_x[k] as R - o.x) * inv_d.x,
+            );
+            let y = (
+                (n.min_y[k] as R - o.y) * inv_d.y,
+                (n.max_y[k] as R - o.y) * inv_d.y,
+            );
+            let z = (
+                (n.min_z[k] as R - o.z) * inv_d.z,
+                (n.max_z[k] as R - o.z) * inv_d.z,
+            );
+            let near = max(max(min(x.0, x.1), min(y.0, y.1)), max(min(z.0, z.1), 0.0));
+            let far = min(
+                min(min(max(x.0, x.1), max(y.0, y.1)), max(z.0, z.1)) * ROBUST_EXIT,
+                tmax,
+            );
+            tnear[k] = near;
+            entered[k] = near <= far;
+        }
+        return (tnear, entered);
+    }
     for k in 0..4 {
         let (nx, fx) = slab(n.min_x[k] as R, n.max_x[k] as R, o.x, inv_d.x, parallel.x);
         let (ny, fy) = slab(n.min_y[k] as R, n.max_y[k] as R, o.y, inv_d.y, parallel.y);

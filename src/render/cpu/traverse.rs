@@ -262,18 +262,25 @@ fn traverse_wide(
     loop {
         let n = &nodes[node as usize];
         let (t, entered) = intersect::aabb4(n, o, inv_d, par, hit.t);
-        // The entered children in visiting order: `order[r]` is the child of rank r.
-        // (The shader finds the child of each rank by comparing ranks instead: indexing
-        // a private array by a computed index is slow on GPUs; here it is one store.)
-        let rank = wide_ranks(&t, &entered);
+        // The entered children in visiting order, `order[r]` the child of rank r in
+        // `wide_ranks`' sense (nearest first, ties by slot): an insertion sort of the
+        // few entered slots, which meets them in slot order, so an equal distance stays
+        // behind. (The shader finds the child of each rank by comparing ranks instead:
+        // indexing a private array by a computed index is slow on GPUs.)
         let mut order = [0usize; 4];
         let mut m = 0;
         for k in 0..4 {
             if entered[k] {
-                order[rank[k] as usize] = k;
+                let mut j = m;
+                while j > 0 && t[order[j - 1]] > t[k] {
+                    order[j] = order[j - 1];
+                    j -= 1;
+                }
+                order[j] = k;
                 m += 1;
             }
         }
+        debug_assert!((0..m).all(|r| wide_ranks(&t, &entered)[order[r]] == r as u32));
         // Leaves first, nearest first.
         for &k in &order[..m] {
             if n.count[k] > 0 && t[k] < hit.t {
