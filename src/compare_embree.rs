@@ -278,6 +278,8 @@ pub struct Row {
     pub binary_nodes: usize,
     pub wide_nodes: usize,
     pub embree_found: Found,
+    /// The scene has single-sided materials (which ashray culls and Embree does not).
+    pub single_sided: bool,
     /// CPU and GPU, binary then wide.
     pub found: Vec<Found>,
 }
@@ -353,6 +355,7 @@ pub fn compare_scene(
         gpu: gpu_rates,
         binary_nodes: flat.nodes.len(),
         wide_nodes,
+        single_sided: flat.features.back_face_culling,
         embree_found: Found {
             hits: e.primary.hits.max(e.primary.packet_hits),
             shadowed: e.shadow.hits.max(e.shadow.packet_hits),
@@ -383,6 +386,14 @@ pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
     for r in rows {
         let best = r.embree_single[2].max(r.embree_packet[2]);
         let agree = r.found.iter().all(|x| *x == r.embree_found);
+        let hits_agree = r.found.iter().all(|x| x.hits == r.embree_found.hits);
+        let verdict = match (agree, hits_agree && r.single_sided) {
+            (true, _) => "yes",
+            // docs/throughput.md: a shadow ray crossing a single-sided surface from
+            // behind is blocked for Embree only.
+            (false, true) => "hits yes; shadowed no (single-sided surfaces: culled by ashray only)",
+            (false, false) => "NO",
+        };
         s += &format!(
             "| {} | {} | {} + {} | {:.1} / {:.1} | {} / {} | {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {} ({} / {}) |\n",
             r.name,
@@ -401,7 +412,7 @@ pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
             f(&r.gpu[1]),
             r.cpu[0][2].max(r.cpu[1][2]) / best,
             r.gpu[0][2].max(r.gpu[1][2]) / best,
-            if agree { "yes" } else { "NO" },
+            verdict,
             r.embree_found.hits,
             r.embree_found.shadowed,
         );

@@ -223,8 +223,10 @@ fn intersect_leaf(
 /// The order in which a wide node's entered children are visited: `rank[k]` is the
 /// number of entered children nearer than child `k` (by entry distance, ties by slot),
 /// so the ranks of the `m` entered children are `0 .. m`. Written without sorting, as
-/// 4 × 4 comparisons of fixed slots (`wide_ranks` in bvh.glsl, the same rule).
-#[inline]
+/// 4 × 4 comparisons of fixed slots: `wide_ranks` in bvh.glsl. The CPU visits in the
+/// same order by [`visit_order`]; this restatement of the shader's rule is what it is
+/// tested against.
+#[cfg(test)]
 fn wide_ranks(t: &[R; 4], entered: &[bool; 4]) -> [u32; 4] {
     let mut rank = [0u32; 4];
     for k in 0..4 {
@@ -234,6 +236,29 @@ fn wide_ranks(t: &[R; 4], entered: &[bool; 4]) -> [u32; 4] {
         }
     }
     rank
+}
+
+/// The entered children in visiting order, `order[r]` the child of rank `r` in
+/// [`wide_ranks`]' sense (nearest first, ties by slot), and how many there are: an
+/// insertion sort of the few entered slots, which meets them in slot order, so that an
+/// equal distance stays behind. (The shader finds the child of each rank by comparing
+/// ranks instead: indexing a private array by a computed index is slow on GPUs.)
+#[inline]
+fn visit_order(t: &[R; 4], entered: &[bool; 4]) -> ([usize; 4], usize) {
+    let mut order = [0usize; 4];
+    let mut m = 0;
+    for k in 0..4 {
+        if entered[k] {
+            let mut j = m;
+            while j > 0 && t[order[j - 1]] > t[k] {
+                order[j] = order[j - 1];
+                j -= 1;
+            }
+            order[j] = k;
+            m += 1;
+        }
+    }
+    (order, m)
 }
 
 /// Ordered traversal of the wide BVH rooted at wide node `root` (arguments as for
@@ -262,25 +287,7 @@ fn traverse_wide(
     loop {
         let n = &nodes[node as usize];
         let (t, entered) = intersect::aabb4(n, o, inv_d, par, hit.t);
-        // The entered children in visiting order, `order[r]` the child of rank r in
-        // `wide_ranks`' sense (nearest first, ties by slot): an insertion sort of the
-        // few entered slots, which meets them in slot order, so an equal distance stays
-        // behind. (The shader finds the child of each rank by comparing ranks instead:
-        // indexing a private array by a computed index is slow on GPUs.)
-        let mut order = [0usize; 4];
-        let mut m = 0;
-        for k in 0..4 {
-            if entered[k] {
-                let mut j = m;
-                while j > 0 && t[order[j - 1]] > t[k] {
-                    order[j] = order[j - 1];
-                    j -= 1;
-                }
-                order[j] = k;
-                m += 1;
-            }
-        }
-        debug_assert!((0..m).all(|r| wide_ranks(&t, &entered)[order[r]] == r as u32));
+        let (order, m) = visit_order(&t, &entered);
         // Leaves first, nearest first.
         for &k in &order[..m] {
             if n.count[k] > 0 && t[k] < hit.t {
@@ -522,6 +529,25 @@ mod tests {
 #[cfg(test)]
 mod instance_tests {
     use super::*;
+
+    /// The CPU's visiting order is the shader's rule, for every pattern of entered slots and
+    /// of equal distances.
+    #[test]
+    fn visit_order_is_the_rank_order() {
+        let values: [R; 3] = [0.0, 1.0, 2.5];
+        for mask in 0..16u32 {
+            for code in 0..81u32 {
+                let entered = [0, 1, 2, 3].map(|k| mask >> k & 1 == 1);
+                let t = [0, 1, 2, 3].map(|k| values[(code / 3u32.pow(k) % 3) as usize]);
+                let (order, m) = visit_order(&t, &entered);
+                let rank = wide_ranks(&t, &entered);
+                assert_eq!(m, mask.count_ones() as usize);
+                for (r, &k) in order[..m].iter().enumerate() {
+                    assert!(entered[k] && rank[k] == r as u32, "{t:?} {entered:?}: {order:?}");
+                }
+            }
+        }
+    }
     use crate::render::{frame_constants, RenderSettings};
     use glam::Vec3;
     /// A test ray component in this precision.
