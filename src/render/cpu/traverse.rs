@@ -543,7 +543,10 @@ mod instance_tests {
                 let rank = wide_ranks(&t, &entered);
                 assert_eq!(m, mask.count_ones() as usize);
                 for (r, &k) in order[..m].iter().enumerate() {
-                    assert!(entered[k] && rank[k] == r as u32, "{t:?} {entered:?}: {order:?}");
+                    assert!(
+                        entered[k] && rank[k] == r as u32,
+                        "{t:?} {entered:?}: {order:?}"
+                    );
                 }
             }
         }
