@@ -250,10 +250,10 @@ macro_rules! spec_constants {
             /// The integrator: path tracing (lib/path.glsl) rather than Whitted's tree
             /// (`trace_path` of lib/shade.glsl). A choice of the render, like `AOVS`.
             38 path_tracing: bool = false, PATH_TRACING, "";
-            /// The node buffer holds the wide BVH (4-child `WideNode`s, lib/bvh_wide.glsl)
-            /// rather than the binary one: the flattened scene's layout
-            /// (`FlatScene::bvh_layout`), which `GpuRenderer` sets for the full pipeline
-            /// too.
+            /// The node buffer holds the wide BVH (4-child `WideNode`s, traversed by
+            /// `trace_wide` in lib/bvh.glsl) rather than the binary one: the flattened
+            /// scene's layout (`FlatScene::bvh_layout`), which `GpuRenderer` sets for the
+            /// full pipeline too.
             39 wide_bvh: bool = false, WIDE_BVH, "";
             /// Entries of the BVH traversal stack this scene's trees can need
             /// (`FlatScene::traversal_stack`; at most `BVH_STACK_SIZE`, which the full

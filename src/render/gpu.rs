@@ -251,10 +251,11 @@ pub fn check_scene_fits(
             "vertex normals",
             prims as u64 * size_of::<PrimNormals>() as u64,
         ),
-        // A binary BVH has fewer than 2 nodes per primitive, a wide one fewer than 1.
+        // A binary BVH has fewer than 2 nodes per primitive. Its wide form takes about
+        // the same bytes (one 128-byte node in place of about four 32-byte ones).
         (
             "BVH nodes",
-            (prims + instances) as u64 * size_of::<crate::gpu_types::WideNode>() as u64,
+            2 * (prims + instances) as u64 * size_of::<crate::gpu_types::BvhNode>() as u64,
         ),
         (
             "instances",
