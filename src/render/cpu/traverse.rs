@@ -280,9 +280,7 @@ fn traverse_wide(
     let inv_d = intersect::safe_inverse(d);
     let par = intersect::parallel_axes(d);
     let shear = intersect::ray_shear(d);
-    let mut stack_node = [0u32; BVH_STACK_SIZE];
-    let mut stack_t: [R; BVH_STACK_SIZE] = [0.0; BVH_STACK_SIZE];
-    let mut sp = 0usize;
+    let mut stack = Stack::new();
     let mut node = root;
     loop {
         let n = &nodes[node as usize];
@@ -300,24 +298,49 @@ fn traverse_wide(
         // Interior children, farthest first: the nearest ends on top of the stack.
         for &k in order[..m].iter().rev() {
             if n.count[k] == 0 && t[k] < hit.t {
-                stack_node[sp] = n.child[k];
-                stack_t[sp] = t[k];
-                sp += 1;
+                stack.push(n.child[k], t[k]);
             }
         }
-        // Pop, skipping nodes whose entry lies beyond the closest hit found since.
-        let mut found = false;
-        while sp > 0 {
-            sp -= 1;
-            if stack_t[sp] < hit.t {
-                node = stack_node[sp];
-                found = true;
-                break;
+        match stack.pop_before(hit.t) {
+            Some(next) => node = next,
+            None => return,
+        }
+    }
+}
+
+/// The traversal stack: nodes still to visit, with the distances at which the ray
+/// enters them (`stack_node`, `stack_t` in bvh.glsl).
+struct Stack {
+    node: [u32; BVH_STACK_SIZE],
+    t: [R; BVH_STACK_SIZE],
+    len: usize,
+}
+
+impl Stack {
+    fn new() -> Stack {
+        Stack {
+            node: [0; BVH_STACK_SIZE],
+            t: [0.0; BVH_STACK_SIZE],
+            len: 0,
+        }
+    }
+
+    fn push(&mut self, node: u32, t: R) {
+        self.node[self.len] = node;
+        self.t[self.len] = t;
+        self.len += 1;
+    }
+
+    /// The most recently pushed node that the ray enters before `t_hit` (the closest
+    /// hit found so far), skipping the others: nothing in them can be closer.
+    fn pop_before(&mut self, t_hit: R) -> Option<u32> {
+        while self.len > 0 {
+            self.len -= 1;
+            if self.t[self.len] < t_hit {
+                return Some(self.node[self.len]);
             }
         }
-        if !found {
-            return;
-        }
+        None
     }
 }
 
@@ -338,9 +361,7 @@ fn traverse(
     let inv_d = intersect::safe_inverse(d);
     let par = intersect::parallel_axes(d);
     let shear = intersect::ray_shear(d);
-    let mut stack_node = [0u32; BVH_STACK_SIZE];
-    let mut stack_t: [R; BVH_STACK_SIZE] = [0.0; BVH_STACK_SIZE];
-    let mut sp = 0usize;
+    let mut stack = Stack::new();
     let r = &nodes[root as usize];
     if intersect::aabb(v3(r.bmin), v3(r.bmax), o, inv_d, par, hit.t).is_none() {
         return;
@@ -363,9 +384,8 @@ fn traverse(
                 (Some(tl), Some(tr)) => {
                     let left_first = tl <= tr;
                     node = if left_first { l } else { r };
-                    stack_node[sp] = if left_first { r } else { l };
-                    stack_t[sp] = if left_first { tr } else { tl };
-                    sp += 1;
+                    let (far, t_far) = if left_first { (r, tr) } else { (l, tl) };
+                    stack.push(far, t_far);
                     descend = true;
                 }
                 (Some(_), None) => {
@@ -380,17 +400,10 @@ fn traverse(
             }
         }
         if !descend {
-            let mut found = false;
-            while sp > 0 {
-                sp -= 1;
-                if stack_t[sp] < hit.t {
-                    node = stack_node[sp];
-                    found = true;
-                    break;
-                }
-            }
-            if !found {
-                break;
+            // Pop, skipping nodes whose entry lies beyond the closest hit found since.
+            match stack.pop_before(hit.t) {
+                Some(next) => node = next,
+                None => break,
             }
         }
     }
