@@ -166,14 +166,11 @@ fn time_gpu(
     ))
 }
 
-/// Writes the set and the scene's triangles in the harness's format (the comment at
-/// the top of benches/embree_trace.c).
+/// Writes the set and the scene's primitives, all triangles (`compare_scene` refuses
+/// other scenes), in the harness's format (the comment at the top of
+/// benches/embree_trace.c).
 fn write_input(path: &Path, flat: &FlatScene, set: &RaySet) -> Result<()> {
-    let tris: Vec<&gt::Prim> = flat
-        .prims
-        .iter()
-        .filter(|p| p.kind == gt::PRIM_TRIANGLE)
-        .collect();
+    let tris = &flat.prims;
     let mut b = Vec::with_capacity(24 + tris.len() * 48 + set.rays.len() * 32);
     b.extend_from_slice(b"ASHRAYS1");
     for v in [
@@ -185,7 +182,7 @@ fn write_input(path: &Path, flat: &FlatScene, set: &RaySet) -> Result<()> {
         b.extend_from_slice(&v.to_le_bytes());
     }
     // Unindexed: three vertices per triangle, exactly the positions ashray traces.
-    for p in &tris {
+    for p in tris {
         for v in [p.p0, p.p1, p.p2] {
             b.extend_from_slice(bytemuck::cast_slice(&v));
         }
@@ -343,7 +340,8 @@ pub fn compare_scene(
     flat.set_bvh(BvhLayout::Binary);
     Ok(Row {
         name: name.to_string(),
-        triangles: f_triangles(flat),
+        // Only triangles: `compare_scene` refuses the rest.
+        triangles: flat.prims.len(),
         primaries: set.primaries,
         shadows,
         ashray_build_ms: flat.bvh_stats.build_ms,
@@ -362,13 +360,6 @@ pub fn compare_scene(
         },
         found,
     })
-}
-
-fn f_triangles(flat: &FlatScene) -> usize {
-    flat.prims
-        .iter()
-        .filter(|p| p.kind == gt::PRIM_TRIANGLE)
-        .count()
 }
 
 /// The comparison's Markdown table.

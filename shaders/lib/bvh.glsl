@@ -59,6 +59,22 @@ bool surface_stays(uint i, Prim p, vec3 d, float u, float v, bool any_hit) {
     return !HAS_ALPHA_MASK || alpha_passes(i, p.material, u, v);
 }
 
+// A bottom-level leaf (of either layout): the instanced mesh's triangles, in its object
+// space. True when an any-hit query is answered.
+bool blas_leaf(uint first, uint count, uint inst, vec3 oo, vec3 od, RayShear shear, float tmin,
+               bool any_hit, inout Hit hit) {
+    for (uint i = first; i < first + count; i++) {
+        Prim p = load_prim(i);
+        float t, u, v;
+        if (intersect_triangle(oo, shear, p.p0, p.p1, p.p2, hit.t, t, u, v) && t > tmin
+            && surface_stays(i, p, od, u, v, any_hit)) {
+            hit = Hit(t, i, PRIM_TRIANGLE, u, v, inst);
+            if (any_hit) return true;
+        }
+    }
+    return false;
+}
+
 // The bottom level: the same near-child-first traversal as trace_ray below, over one
 // instanced mesh's BVH, in its object space (triangles only). A separate copy because
 // GLSL forbids recursion, and trace_ray's leaves call this.
@@ -100,16 +116,9 @@ void trace_blas(uint inst, vec3 o, vec3 d, bool any_hit, inout Hit hit) {
                 break;
             }
         }
-        if (n.count > 0u) {
-            for (uint i = n.right_or_first; i < n.right_or_first + n.count; i++) {
-                Prim p = load_prim(i);
-                float t, u, v;
-                if (intersect_triangle(oo, shear, p.p0, p.p1, p.p2, hit.t, t, u, v) && t > tmin
-                    && surface_stays(i, p, od, u, v, any_hit)) {
-                    hit = Hit(t, i, PRIM_TRIANGLE, u, v, inst);
-                    if (any_hit) return;
-                }
-            }
+        if (n.count > 0u
+            && blas_leaf(n.right_or_first, n.count, inst, oo, od, shear, tmin, any_hit, hit)) {
+            return;
         }
         bool found = false;
         while (sp > 0u) {
@@ -160,22 +169,6 @@ uvec4 wide_ranks(vec4 t, bvec4 entered) {
     return rank;
 }
 
-// A bottom-level leaf: the instanced mesh's triangles, in its object space. True when
-// an any-hit query is answered.
-bool blas_leaf(uint first, uint count, uint inst, vec3 oo, vec3 od, RayShear shear, float tmin,
-               bool any_hit, inout Hit hit) {
-    for (uint i = first; i < first + count; i++) {
-        Prim p = load_prim(i);
-        float t, u, v;
-        if (intersect_triangle(oo, shear, p.p0, p.p1, p.p2, hit.t, t, u, v) && t > tmin
-            && surface_stays(i, p, od, u, v, any_hit)) {
-            hit = Hit(t, i, PRIM_TRIANGLE, u, v, inst);
-            if (any_hit) return true;
-        }
-    }
-    return false;
-}
-
 // The bottom level over the wide BVH (trace_blas's counterpart): the loop of
 // lib/bvh_wide_loop.glsl, whose leaves are the mesh's triangles.
 void trace_blas_wide(uint inst, vec3 o, vec3 d, bool any_hit, inout Hit hit) {
@@ -218,8 +211,8 @@ void intersect_prim(uint i, vec3 o, vec3 d, RayShear shear, bool any_hit, inout 
     }
 }
 
-// A top-level leaf: its primitives (triangles, spheres, instances). True when an any-hit
-// query is answered.
+// A top-level leaf (of either layout): its primitives (triangles, spheres, instances).
+// True when an any-hit query is answered.
 bool top_leaf(uint first, uint count, vec3 o, vec3 d, RayShear shear, bool any_hit, inout Hit hit) {
     for (uint i = first; i < first + count; i++) {
         intersect_prim(i, o, d, shear, any_hit, hit);
@@ -298,11 +291,8 @@ Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
                 break;  // neither child: pop below
             }
         }
-        if (n.count > 0u) {
-            for (uint i = n.right_or_first; i < n.right_or_first + n.count; i++) {
-                intersect_prim(i, o, d, shear, any_hit, hit);
-                if (any_hit && hit.index != NO_HIT) return hit;
-            }
+        if (n.count > 0u && top_leaf(n.right_or_first, n.count, o, d, shear, any_hit, hit)) {
+            return hit;
         }
         // Pop, skipping nodes whose entry lies beyond the closest hit found since.
         bool found = false;
