@@ -471,7 +471,8 @@ fn time_ratio_at_equal_error(
             }
         }
     }
-    Some((median(ratios), lowest?))
+    let lowest = lowest?;
+    Some((median(ratios), lowest))
 }
 
 fn read_exr(p: &Path, w: u32, h: u32) -> Result<Image> {
@@ -491,4 +492,32 @@ fn read_exr(p: &Path, w: u32, h: u32) -> Result<Image> {
         height: h,
         pixels: img.pixels().map(|p| p.0).collect(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::time_ratio_at_equal_error;
+
+    /// Ours at 10 ms and 40 ms reach RMSE 0.1 and 0.05; theirs reach 0.07 in 5 ms.
+    #[test]
+    fn the_time_ratio_interpolates_in_log_log() {
+        let ours = [(10.0, 0.1), (40.0, 0.05)];
+        let (median, (rmse, ratio)) = time_ratio_at_equal_error(&ours, &[(5.0, 0.07)]).unwrap();
+        // log t is linear in log e between the two points: t = 10·4^(ln(0.1/0.07)/ln 2).
+        let t: f64 = 10.0 * 4f64.powf((0.1f64 / 0.07).ln() / 2f64.ln());
+        assert!(
+            (ratio - t / 5.0).abs() < 1e-9,
+            "{ratio} against {}",
+            t / 5.0
+        );
+        assert_eq!((median, rmse), (ratio, 0.07));
+    }
+
+    /// No RMSE of theirs within our range: no ratio, and no panic.
+    #[test]
+    fn curves_that_never_meet_give_no_ratio() {
+        let ours = [(10.0, 0.1), (40.0, 0.05)];
+        assert!(time_ratio_at_equal_error(&ours, &[(5.0, 0.01), (9.0, 0.2)]).is_none());
+        assert!(time_ratio_at_equal_error(&ours, &[]).is_none());
+    }
 }

@@ -69,6 +69,12 @@ impl Box3A {
             max: self.max.max(p),
         }
     }
+    /// Surface area of a box that is not empty, the same arithmetic as [`Aabb::area`]
+    /// (which also answers for the empty box) without the round trip through `Aabb`.
+    fn area(self) -> f32 {
+        let e = self.max - self.min;
+        2.0 * (e.x * e.y + e.y * e.z + e.z * e.x)
+    }
     fn aabb(self) -> Aabb {
         Aabb {
             min: self.min.into(),
@@ -98,7 +104,7 @@ pub fn build(bounds: &[Aabb], opts: BuildOptions) -> Bvh {
         .collect();
     let mut nodes = Vec::with_capacity(2 * bounds.len() / opts.max_leaf_size.max(1) + 1);
     if !bounds.is_empty() {
-        build_node(&mut refs, 0, 0, &mut nodes, &opts);
+        build_node(&mut refs, 0, 0, &mut nodes, &opts, &mut empty_bins());
     }
     let order = refs.iter().map(|r| r.index).collect();
     let (leaves, depth, sah_cost) = Bvh::compute_stats(&nodes);
@@ -124,6 +130,18 @@ struct Bin {
     count: u32,
 }
 
+/// The bins of the three axes. One set serves every node a thread builds: `find_split`
+/// leaves them empty again, emptying only the bins it filled, instead of a fresh set
+/// (2.3 KB to fill) at each of the many small nodes near the leaves.
+type Bins = [[Bin; BINS]; 3];
+
+fn empty_bins() -> Bins {
+    [[Bin {
+        bounds: Box3A::EMPTY,
+        count: 0,
+    }; BINS]; 3]
+}
+
 /// Builds the subtree over `refs` (which start at position `first` of the final
 /// primitive order), appending its nodes to `out` depth-first; returns its root index.
 fn build_node(
@@ -132,6 +150,7 @@ fn build_node(
     depth: u32,
     out: &mut Vec<BvhNode>,
     opts: &BuildOptions,
+    bins: &mut Bins,
 ) -> u32 {
     let index = out.len();
     let count = refs.len();
@@ -149,7 +168,7 @@ fn build_node(
     if count <= 1 || depth + 1 >= MAX_DEPTH {
         return index as u32;
     }
-    let mid = match find_split(refs, &bounds, &cbounds, opts) {
+    let mid = match find_split(refs, &bounds, &cbounds, opts, bins) {
         Some(mid) => mid,
         // All centroids coincide: no bin split separates them. Split the list in
         // half so that leaves stay small.
@@ -163,12 +182,19 @@ fn build_node(
         let (l, r) = rayon::join(
             || {
                 let mut v = Vec::new();
-                build_node(left, first, depth + 1, &mut v, opts);
+                build_node(left, first, depth + 1, &mut v, opts, &mut empty_bins());
                 v
             },
             || {
                 let mut v = Vec::new();
-                build_node(right, first + mid, depth + 1, &mut v, opts);
+                build_node(
+                    right,
+                    first + mid,
+                    depth + 1,
+                    &mut v,
+                    opts,
+                    &mut empty_bins(),
+                );
                 v
             },
         );
@@ -177,13 +203,13 @@ fn build_node(
         splice(out, r);
         r_base as u32
     } else {
-        let left_root = build_node(left, first, depth + 1, out, opts);
+        let left_root = build_node(left, first, depth + 1, out, opts, bins);
         debug_assert_eq!(
             left_root as usize,
             index + 1,
             "depth-first: left child follows"
         );
-        build_node(right, first + mid, depth + 1, out, opts)
+        build_node(right, first + mid, depth + 1, out, opts, bins)
     };
     out[index].right_or_first = right_index;
     out[index].count = 0;
@@ -203,12 +229,14 @@ fn splice(out: &mut Vec<BvhNode>, sub: Vec<BvhNode>) {
 }
 
 /// Binned SAH: returns the partition point, or `None` to make a leaf (or when no split
-/// exists because all centroids coincide). Partitions `refs` in place.
+/// exists because all centroids coincide). Partitions `refs` in place. `bins` come in
+/// empty and are left empty.
 fn find_split(
     refs: &mut [PrimRef],
     bounds: &Aabb,
     cbounds: &Aabb,
     opts: &BuildOptions,
+    bins: &mut Bins,
 ) -> Option<usize> {
     let count = refs.len();
     let extent = cbounds.max - cbounds.min;
@@ -235,10 +263,6 @@ fn find_split(
     let last = glam::UVec3::splat(BINS as u32 - 1);
     let bins_of = |c: Vec3A| ((c - cmin) * scale3).as_uvec3().min(last);
     // One pass fills the bins of all three axes.
-    let mut bins = [[Bin {
-        bounds: Box3A::EMPTY,
-        count: 0,
-    }; BINS]; 3];
     for r in refs.iter() {
         let k = bins_of(r.centroid);
         for (axis, axis_bins) in bins.iter_mut().enumerate() {
@@ -252,30 +276,46 @@ fn find_split(
         if extent[axis] <= 0.0 {
             continue;
         }
-        // Sweep from the right to get suffix areas/counts, then from the left.
+        // Sweep from the right to get suffix areas/counts, then from the left. An empty
+        // bin changes neither side: its suffix area is the one after it, and the split
+        // after it costs exactly what the split before it costs, which the strict `<`
+        // below never prefers. Both are skipped, which leaves the chosen split the
+        // same and saves most of the sweep in the many small nodes near the leaves,
+        // where most bins are empty.
         let mut right_area = [0.0f32; BINS];
         let mut right_count = [0u32; BINS];
         let mut acc = Box3A::EMPTY;
         let mut n = 0;
+        let mut area = 0.0;
         for k in (1..BINS).rev() {
-            acc = acc.union(bins[k].bounds);
-            n += bins[k].count;
-            right_area[k] = acc.aabb().area();
+            if bins[k].count > 0 {
+                acc = acc.union(bins[k].bounds);
+                n += bins[k].count;
+                area = acc.area();
+            }
+            right_area[k] = area;
             right_count[k] = n;
         }
         let mut acc = Box3A::EMPTY;
         let mut n = 0;
         for k in 1..BINS {
-            acc = acc.union(bins[k - 1].bounds);
-            n += bins[k - 1].count;
-            if n == 0 || right_count[k] == 0 {
+            if bins[k - 1].count == 0 {
                 continue;
             }
-            let cost = acc.aabb().area() * n as f32 + right_area[k] * right_count[k] as f32;
+            acc = acc.union(bins[k - 1].bounds);
+            n += bins[k - 1].count;
+            if right_count[k] == 0 {
+                continue;
+            }
+            let cost = acc.area() * n as f32 + right_area[k] * right_count[k] as f32;
             if best.is_none_or(|(c, _, _)| cost < c) {
                 best = Some((cost, axis, k));
             }
         }
+    }
+    for b in bins.iter_mut().flatten().filter(|b| b.count > 0) {
+        b.bounds = Box3A::EMPTY;
+        b.count = 0;
     }
     let (cost, axis, split) = best?;
     // Compare with making this node a leaf (costs in units of one intersection,
@@ -381,5 +421,97 @@ mod tests {
         let bvh = build(&[], BuildOptions::default());
         assert!(bvh.nodes.is_empty());
         assert_eq!(bvh.stats.nodes, 0);
+    }
+
+    /// The split the textbook sweep finds: every bin of every axis, fresh bins, the
+    /// area of each candidate computed through `Aabb`. `find_split` skips empty bins
+    /// and reuses its bins; it must choose exactly this split, or trees would change.
+    fn textbook_split(refs: &[PrimRef], cbounds: &Aabb) -> Option<(usize, usize)> {
+        let extent = cbounds.max - cbounds.min;
+        let mut best: Option<(f32, usize, usize)> = None;
+        for axis in 0..3 {
+            if extent[axis] <= 0.0 {
+                continue;
+            }
+            let scale = BINS as f32 / extent[axis];
+            let bin = |r: &PrimRef| {
+                (((r.centroid[axis] - cbounds.min[axis]) * scale) as u32).min(BINS as u32 - 1)
+            };
+            let side = |k: usize, left: bool| {
+                let mut b = Box3A::EMPTY;
+                let mut n = 0u32;
+                for r in refs.iter().filter(|r| (bin(r) < k as u32) == left) {
+                    b = b.union(r.bounds);
+                    n += 1;
+                }
+                (b.aabb().area(), n)
+            };
+            for k in 1..BINS {
+                let ((al, nl), (ar, nr)) = (side(k, true), side(k, false));
+                if nl == 0 || nr == 0 {
+                    continue;
+                }
+                let cost = al * nl as f32 + ar * nr as f32;
+                if best.is_none_or(|(c, _, _)| cost < c) {
+                    best = Some((cost, axis, k));
+                }
+            }
+        }
+        best.map(|(_, axis, k)| (axis, k))
+    }
+
+    #[test]
+    fn the_sweep_chooses_the_textbook_split() {
+        let mut bins = empty_bins();
+        // Forced splits (no leaf): the chosen partition is compared at every size,
+        // from nodes with mostly empty bins to nodes with every bin full.
+        let opts = BuildOptions {
+            max_leaf_size: 0,
+            ..Default::default()
+        };
+        for (seed, n) in [2usize, 3, 5, 8, 13, 40, 200, 1000].into_iter().enumerate() {
+            let boxes = random_boxes(n, 77 + seed as u32);
+            let mut refs: Vec<PrimRef> = boxes
+                .iter()
+                .enumerate()
+                .map(|(i, b)| PrimRef {
+                    bounds: Box3A {
+                        min: b.min.into(),
+                        max: b.max.into(),
+                    },
+                    centroid: b.centroid().into(),
+                    index: i as u32,
+                })
+                .collect();
+            let (bounds, cbounds) = refs.iter().fold((Box3A::EMPTY, Box3A::EMPTY), |(b, c), r| {
+                (b.union(r.bounds), c.grow(r.centroid))
+            });
+            let (bounds, cbounds) = (bounds.aabb(), cbounds.aabb());
+            let expected = textbook_split(&refs, &cbounds).expect("random centroids split");
+            let mid = find_split(&mut refs, &bounds, &cbounds, &opts, &mut bins);
+            let (axis, k) = expected;
+            let scale = BINS as f32 / (cbounds.max[axis] - cbounds.min[axis]);
+            let left = refs
+                .iter()
+                .filter(|r| {
+                    let b = ((r.centroid[axis] - cbounds.min[axis]) * scale) as u32;
+                    (b.min(BINS as u32 - 1) as usize) < k
+                })
+                .count();
+            assert_eq!(
+                mid,
+                Some(left),
+                "{n} boxes: the textbook split is axis {axis}, bin {k}"
+            );
+            // The first `left` references are exactly those of the textbook's left side.
+            assert!(refs[..left].iter().all(|r| {
+                let b = ((r.centroid[axis] - cbounds.min[axis]) * scale) as u32;
+                (b.min(BINS as u32 - 1) as usize) < k
+            }));
+            // And the bins are left empty for the next node.
+            assert!(bins.iter().flatten().all(|b| b.count == 0
+                && b.bounds.min == Vec3A::INFINITY
+                && b.bounds.max == Vec3A::NEG_INFINITY));
+        }
     }
 }

@@ -7,6 +7,7 @@ pub mod cpu;
 pub mod gpu;
 pub mod probe;
 pub mod specialize;
+pub mod view_rays;
 pub mod workarounds;
 
 use serde::Serialize;

@@ -1,0 +1,129 @@
+//! CPU traversal alone: the view ray set of each benchmark model (one camera ray per
+//! pixel of a 1024×768 view, then one shadow ray per hit; `render::view_rays`) traced by
+//! the CPU reference in both BVH layouts, on one thread and on every core. Median of 5
+//! runs after one warm-up, Mrays/s. This is the loop to profile when changing the CPU
+//! traversal (`perf record cargo bench --bench traverse`); `ashray bench
+//! --compare-embree` sets the same figures beside Embree's and the GPU path's.
+//!
+//! Run: `cargo bench --bench traverse [-- MODEL.glb ...]` (`ASHRAY_BVH=wide` or `binary`:
+//! that layout alone). Without arguments it takes
+//! the bunny and the conference room from `shared/assets/bench/` beside the checkout
+//! (README, "Sample models"), and says so when they are not there.
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use ashray::bvh::BvhLayout;
+use ashray::gpu_types::{self as gt, QueryRay};
+use ashray::render::cpu::single::traverse;
+use ashray::render::view_rays::view_rays;
+use ashray::render::{frame_constants, RenderSettings};
+use ashray::scene::flatten::FlatScene;
+use rayon::prelude::*;
+
+const RUNS: usize = 5;
+
+fn default_models() -> Vec<PathBuf> {
+    let bench = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/bench");
+    ["bunny/bunny.glb", "conference/conference.glb"]
+        .iter()
+        .map(|m| bench.join(m))
+        .collect()
+}
+
+/// Both layouts, or the one `ASHRAY_BVH` names (`binary`, `wide`): profile one alone.
+fn layouts() -> Vec<BvhLayout> {
+    match std::env::var("ASHRAY_BVH").as_deref() {
+        Ok("binary") => vec![BvhLayout::Binary],
+        Ok("wide") => vec![BvhLayout::Wide],
+        _ => vec![BvhLayout::Binary, BvhLayout::Wide],
+    }
+}
+
+/// Median milliseconds of `RUNS` traces of `rays` after one warm-up, and the hits.
+fn time(rays: &[QueryRay], trace: impl Fn(&[QueryRay]) -> usize) -> (f64, usize) {
+    let hits = trace(rays);
+    let mut ms: Vec<f64> = (0..RUNS)
+        .map(|_| {
+            let t = Instant::now();
+            assert_eq!(
+                trace(rays),
+                hits,
+                "a trace found a different number of hits"
+            );
+            t.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    ms.sort_by(f64::total_cmp);
+    (ms[RUNS / 2], hits)
+}
+
+fn main() {
+    let args: Vec<PathBuf> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .map(PathBuf::from)
+        .collect();
+    let models = if args.is_empty() {
+        default_models()
+    } else {
+        args
+    };
+    println!(
+        "{:<12} {:>7} {:>9} {:>10} {:>10} {:>10} {:>10}",
+        "model", "layout", "rays", "1 thread", "prim/shad", "all cores", "prim/shad"
+    );
+    for model in models {
+        if !model.exists() {
+            println!(
+                "{}: not found (see README, \"Sample models\")",
+                model.display()
+            );
+            continue;
+        }
+        let loaded = ashray::scene::gltf::load(&model, &Default::default())
+            .unwrap_or_else(|e| panic!("{}: {e:#}", model.display()));
+        let mut flat = FlatScene::from_scene(&loaded.scene).expect("the model flattens");
+        let s = RenderSettings {
+            width: 1024,
+            height: 768,
+            ..Default::default()
+        };
+        let pc = frame_constants(&flat, &s).expect("the view's constants");
+        let set = view_rays(&flat, &pc);
+        let name = model.file_stem().unwrap().to_string_lossy().to_string();
+        for layout in layouts() {
+            if flat.set_bvh(layout) != layout {
+                println!("{name}: no {layout:?} BVH");
+                continue;
+            }
+            let one = |r: &QueryRay| {
+                let any = r.flags & gt::QUERY_ANY_HIT != 0;
+                let o = r.origin.into();
+                let h = traverse::trace_ray(&flat, &pc, o, r.dir.into(), r.tmax, any);
+                h.index != traverse::NO_HIT
+            };
+            let serial = |rays: &[QueryRay]| rays.iter().filter(|r| one(r)).count();
+            let parallel =
+                |rays: &[QueryRay]| rays.par_iter().with_min_len(64).filter(|r| one(r)).count();
+            let (prim, shadow) = set.rays.split_at(set.primaries);
+            let rate = |n: usize, ms: f64| n as f64 / ms / 1e3;
+            let mut cols = Vec::new();
+            for trace in [&serial as &dyn Fn(&[QueryRay]) -> usize, &parallel] {
+                let (pm, _) = time(prim, trace);
+                let (sm, _) = time(shadow, trace);
+                cols.push(format!("{:>10.2}", rate(set.rays.len(), pm + sm)));
+                cols.push(format!(
+                    "{:>10}",
+                    format!("{:.2}/{:.2}", rate(prim.len(), pm), rate(shadow.len(), sm))
+                ));
+            }
+            println!(
+                "{:<12} {:>7} {:>9} {}",
+                name,
+                format!("{layout:?}").to_lowercase(),
+                set.rays.len(),
+                cols.join(" ")
+            );
+        }
+    }
+}
