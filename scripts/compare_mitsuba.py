@@ -28,6 +28,7 @@ Needs `pip install -r scripts/refs_requirements.txt` and LLVM 19 (see make_refs.
 and a built ashray (`cargo build --release`).
 """
 import argparse
+import hashlib
 import os
 import statistics
 import subprocess
@@ -112,15 +113,24 @@ def rmse(a, b):
     return float(np.sqrt(np.mean((np.asarray(a) - np.asarray(b)) ** 2)))
 
 
+def scene_key():
+    """What the reference depends on: the scene's files and the render settings."""
+    h = hashlib.sha256(f"{SIZE} {MAX_DEPTH} {REF_SPP} {REF_SEED} {mi.variant()}".encode())
+    for f in (f"{NAME}.gltf", f"{NAME}.bin", "checker.png"):
+        h.update((OUT / f).read_bytes())
+    return h.hexdigest()
+
+
 def reference(scene, integ):
-    path = OUT / "reference.exr"
-    if path.exists():
-        print(f"reference: {path} (cached; delete it to render it again)")
+    path, stamp = OUT / "reference.exr", OUT / "reference.key"
+    if path.exists() and stamp.exists() and stamp.read_text() == scene_key():
+        print(f"reference: {path} (cached for this scene; delete it to render it again)")
         return mr.read_exr(path)
     t0 = time.perf_counter()
     halves = [render(scene, integ, REF_SPP // 2, REF_SEED + h * 100_000) for h in range(2)]
     ref = 0.5 * (halves[0] + halves[1])
     mr.write_exr(path, ref, half=False)
+    stamp.write_text(scene_key())
     # E[(A − B)²] = 2σ²_half and σ²_ref = σ²_half / 2: the reference's own RMSE against
     # the noise-free image is half the RMSE between its halves.
     own = rmse(halves[0], halves[1]) / 2
@@ -189,8 +199,10 @@ def main():
         integ = integrator(lights)
         ref = reference(scene, integ)
         converge(scene, integ, ref, a.runs, csv)
-    elif not csv.exists():
-        sys.exit(f"{csv}: not there yet (run without --skip-mitsuba)")
+    else:
+        for f in (csv, OUT / "reference.exr"):
+            if not f.exists():
+                sys.exit(f"{f}: not there yet (run without --skip-mitsuba)")
     run_ashray(a.ashray, gltf, a.runs, csv)
 
 
