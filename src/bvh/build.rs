@@ -90,18 +90,7 @@ const PARALLEL_THRESHOLD: usize = 16 * 1024;
 /// The tree does not depend on the number of threads.
 pub fn build(bounds: &[Aabb], opts: BuildOptions) -> Bvh {
     let start = Instant::now();
-    let mut refs: Vec<PrimRef> = bounds
-        .iter()
-        .enumerate()
-        .map(|(i, b)| PrimRef {
-            bounds: Box3A {
-                min: b.min.into(),
-                max: b.max.into(),
-            },
-            centroid: b.centroid().into(),
-            index: i as u32,
-        })
-        .collect();
+    let mut refs = prim_refs(bounds);
     let mut nodes = Vec::with_capacity(2 * bounds.len() / opts.max_leaf_size.max(1) + 1);
     if !bounds.is_empty() {
         build_node(&mut refs, 0, 0, &mut nodes, &opts, &mut empty_bins());
@@ -122,6 +111,22 @@ pub fn build(bounds: &[Aabb], opts: BuildOptions) -> Bvh {
         order,
         stats,
     }
+}
+
+/// The builder's view of the primitives, in input order.
+fn prim_refs(bounds: &[Aabb]) -> Vec<PrimRef> {
+    bounds
+        .iter()
+        .enumerate()
+        .map(|(i, b)| PrimRef {
+            bounds: Box3A {
+                min: b.min.into(),
+                max: b.max.into(),
+            },
+            centroid: b.centroid().into(),
+            index: i as u32,
+        })
+        .collect()
 }
 
 #[derive(Clone, Copy)]
@@ -470,19 +475,7 @@ mod tests {
             ..Default::default()
         };
         for (seed, n) in [2usize, 3, 5, 8, 13, 40, 200, 1000].into_iter().enumerate() {
-            let boxes = random_boxes(n, 77 + seed as u32);
-            let mut refs: Vec<PrimRef> = boxes
-                .iter()
-                .enumerate()
-                .map(|(i, b)| PrimRef {
-                    bounds: Box3A {
-                        min: b.min.into(),
-                        max: b.max.into(),
-                    },
-                    centroid: b.centroid().into(),
-                    index: i as u32,
-                })
-                .collect();
+            let mut refs = prim_refs(&random_boxes(n, 77 + seed as u32));
             let (bounds, cbounds) = refs.iter().fold((Box3A::EMPTY, Box3A::EMPTY), |(b, c), r| {
                 (b.union(r.bounds), c.grow(r.centroid))
             });
