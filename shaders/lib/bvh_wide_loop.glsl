@@ -7,8 +7,8 @@
 // The CPU twin is `traverse_wide` in src/render/cpu/traverse.rs.
 //
 // At each node the four child boxes are tested at once. The entered leaves are
-// intersected first, nearest first; the entered interior children are pushed farthest
-// first, so that the nearest is popped next. A popped node whose entry distance lies
+// intersected first, nearest first. Then the nearest entered interior child is visited
+// next and the others are pushed, farthest first. A popped node whose entry distance lies
 // beyond the closest hit found since is skipped. (Aila & Laine's while-while loop of the
 // binary traversal matters less here: a node's four box tests are the bulk of a visit.)
 {
@@ -36,7 +36,14 @@
             }
             if (count > 0u) WIDE_LEAF(first, count);
         }
-        // Interior children, farthest first: the nearest ends on top of the stack.
+        // Interior children, farthest first onto the stack, except the nearest: it is
+        // visited next without the trip through the stack (a private array, which a
+        // GPU keeps in slow local memory when it is indexed dynamically), as if it had
+        // been pushed last and popped at once; it is entered before the closest hit, the
+        // test the pop would make.
+        bool descend = false;
+        uint next = 0u;
+        float t_next = 0.0;
         for (uint r = m; r > 0u; r--) {
             bool push = false;
             uint child = 0u;
@@ -49,10 +56,19 @@
                 }
             }
             if (push) {
-                stack_node[sp] = child;
-                stack_t[sp] = tc;
-                sp++;
+                if (descend) {
+                    stack_node[sp] = next;
+                    stack_t[sp] = t_next;
+                    sp++;
+                }
+                descend = true;
+                next = child;
+                t_next = tc;
             }
+        }
+        if (descend) {
+            node = next;
+            continue;
         }
         bool found = false;
         while (sp > 0u) {

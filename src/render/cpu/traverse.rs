@@ -239,22 +239,23 @@ fn wide_ranks(t: &[R; 4], entered: &[bool; 4]) -> [u32; 4] {
 }
 
 /// The entered children in visiting order, `order[r]` the child of rank `r` in
-/// [`wide_ranks`]' sense (nearest first, ties by slot), and how many there are: an
-/// insertion sort of the few entered slots, which meets them in slot order, so that an
-/// equal distance stays behind. (The shader finds the child of each rank by comparing
-/// ranks instead: indexing a private array by a computed index is slow on GPUs.)
+/// [`wide_ranks`]' sense (nearest first, ties by slot), and how many there are. Each
+/// entered child's rank is counted from fixed-slot comparisons, as in the shader, and
+/// the child is stored at that rank; a child not entered is stored in the spare fifth
+/// entry. There is no branch on the distances: a sort's data-dependent branches
+/// mispredict on about every node.
 #[inline]
-fn visit_order(t: &[R; 4], entered: &[bool; 4]) -> ([usize; 4], usize) {
-    let mut order = [0usize; 4];
+fn visit_order(t: &[R; 4], entered: &[bool; 4]) -> ([u8; 5], usize) {
+    let mut order = [0u8; 5];
     let mut m = 0;
     for k in 0..4 {
         if entered[k] {
             let mut j = m;
-            while j > 0 && t[order[j - 1]] > t[k] {
+            while j > 0 && t[order[j - 1] as usize] > t[k] {
                 order[j] = order[j - 1];
                 j -= 1;
             }
-            order[j] = k;
+            order[j] = k as u8;
             m += 1;
         }
     }
@@ -263,9 +264,9 @@ fn visit_order(t: &[R; 4], entered: &[bool; 4]) -> ([usize; 4], usize) {
 
 /// Ordered traversal of the wide BVH rooted at wide node `root` (arguments as for
 /// [`traverse`]). At each node all four child boxes are tested; the entered leaves are
-/// intersected at once, nearest first; the entered interior children are pushed
-/// farthest first, so the nearest is popped next, and a popped node whose entry lies
-/// beyond the closest hit found since is skipped. `trace_wide` and `trace_blas_wide`
+/// intersected at once, nearest first; then the nearest entered interior child is
+/// visited and the others are pushed, farthest first, and a popped node whose entry
+/// lies beyond the closest hit found since is skipped. `trace_wide` and `trace_blas_wide`
 /// in bvh.glsl are the same loop.
 fn traverse_wide(
     scene: &FlatScene,
@@ -288,6 +289,7 @@ fn traverse_wide(
         let (order, m) = visit_order(&t, &entered);
         // Leaves first, nearest first.
         for &k in &order[..m] {
+            let k = k as usize & 3;
             if n.count[k] > 0 && t[k] < hit.t {
                 let leaf = (n.child[k], n.count[k]);
                 if intersect_leaf(scene, leaf, o, d, &shear, any_hit, leaf_of, hit) {
@@ -295,16 +297,26 @@ fn traverse_wide(
                 }
             }
         }
-        // Interior children, farthest first: the nearest ends on top of the stack.
+        // Interior children, farthest first onto the stack; the nearest is not pushed
+        // but visited next, as if pushed last and popped at once (it is entered before
+        // the closest hit, the test `pop_before` would make).
+        let mut nearest = None;
         for &k in order[..m].iter().rev() {
+            let k = k as usize & 3;
             if n.count[k] == 0 && t[k] < hit.t {
-                stack.push(n.child[k], t[k]);
+                if let Some((child, t_child)) = nearest {
+                    stack.push(child, t_child);
+                }
+                nearest = Some((n.child[k], t[k]));
             }
         }
-        match stack.pop_before(hit.t) {
-            Some(next) => node = next,
-            None => return,
-        }
+        node = match nearest {
+            Some((child, _)) => child,
+            None => match stack.pop_before(hit.t) {
+                Some(next) => next,
+                None => return,
+            },
+        };
     }
 }
 
@@ -554,12 +566,13 @@ mod instance_tests {
                 let t = [0, 1, 2, 3].map(|k| values[(code / 3u32.pow(k) % 3) as usize]);
                 let (order, m) = visit_order(&t, &entered);
                 let rank = wide_ranks(&t, &entered);
-                assert_eq!(m, mask.count_ones() as usize);
-                for (r, &k) in order[..m].iter().enumerate() {
-                    assert!(
-                        entered[k] && rank[k] == r as u32,
-                        "{t:?} {entered:?}: {order:?}"
-                    );
+                // Nearest first, ties by slot: a stable sort of the entered slots.
+                let mut sorted: Vec<usize> = (0..4).filter(|&k| entered[k]).collect();
+                sorted.sort_by(|&a, &b| t[a].total_cmp(&t[b]));
+                let order: Vec<usize> = order[..m].iter().map(|&k| k as usize).collect();
+                assert_eq!(order, sorted, "{t:?} {entered:?}");
+                for (r, &k) in order.iter().enumerate() {
+                    assert_eq!(rank[k], r as u32, "{t:?} {entered:?}: {order:?}");
                 }
             }
         }
