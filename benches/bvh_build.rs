@@ -1,5 +1,7 @@
 //! BVH build time on 10k, 100k and 1M random triangles: median of 5 builds after one
-//! warm-up, with the time per triangle so near-linear scaling is visible.
+//! warm-up, with the time per triangle so near-linear scaling is visible, and a hash
+//! of the tree (its nodes and primitive order) so that a change meant to make the build
+//! faster without changing its trees can be seen to keep them.
 //! Run: `cargo bench --bench bvh_build`.
 use std::time::Instant;
 
@@ -22,8 +24,8 @@ fn triangles(n: u32) -> Vec<Aabb> {
 
 fn main() {
     println!(
-        "{:>9} {:>10} {:>12} {:>8} {:>9} {:>6}",
-        "triangles", "median ms", "ns/triangle", "nodes", "SAH cost", "depth"
+        "{:>9} {:>10} {:>12} {:>8} {:>9} {:>6} {:>16}",
+        "triangles", "median ms", "ns/triangle", "nodes", "SAH cost", "depth", "tree hash"
     );
     for n in [10_000u32, 100_000, 1_000_000] {
         let boxes = triangles(n);
@@ -38,15 +40,27 @@ fn main() {
         }
         times.sort_by(f64::total_cmp);
         let med = times[2];
-        let s = last.unwrap().stats;
+        let bvh = last.unwrap();
+        let s = bvh.stats;
         println!(
-            "{:>9} {:>10.2} {:>12.1} {:>8} {:>9.2} {:>6}",
+            "{:>9} {:>10.2} {:>12.1} {:>8} {:>9.2} {:>6} {:>16x}",
             n,
             med,
             med * 1e6 / n as f64,
             s.nodes,
             s.sah_cost,
-            s.depth
+            s.depth,
+            tree_hash(&bvh)
         );
     }
+}
+
+/// FNV-1a over the nodes' bytes and the primitive order.
+fn tree_hash(bvh: &ashray::bvh::Bvh) -> u64 {
+    let bytes = bytemuck::cast_slice::<_, u8>(&bvh.nodes)
+        .iter()
+        .chain(bytemuck::cast_slice::<_, u8>(&bvh.order));
+    bytes.fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    })
 }

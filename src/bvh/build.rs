@@ -17,6 +17,11 @@ pub const MAX_DEPTH: u32 = crate::interface::BVH_STACK_SIZE;
 
 const BINS: usize = 16;
 
+/// Nodes of at most this many primitives find the same split by sorting them instead
+/// of filling and sweeping bins: `sorted_sweep`. About half the nodes are this small,
+/// and for them the 3 × 2 × `BINS` steps of the bin sweep cost more than the sorting.
+const SMALL_NODE: usize = 8;
+
 #[derive(Clone, Copy, Debug)]
 pub struct BuildOptions {
     /// Leaves hold at most this many primitives (unless the depth cap forces more).
@@ -267,6 +272,39 @@ fn find_split(
     let (cmin, scale3) = (Vec3A::from(cbounds.min), Vec3A::from(scale));
     let last = glam::UVec3::splat(BINS as u32 - 1);
     let bins_of = |c: Vec3A| ((c - cmin) * scale3).as_uvec3().min(last);
+    let best = if count <= SMALL_NODE {
+        sorted_sweep(refs, &bins_of, extent)
+    } else {
+        binned_sweep(refs, &bins_of, extent, bins)
+    };
+    let (cost, axis, split) = best?;
+    // Compare with making this node a leaf (costs in units of one intersection,
+    // both divided by this node's area).
+    let area = bounds.area().max(f32::MIN_POSITIVE);
+    let split_cost = opts.traversal_cost + cost / area;
+    let leaf_cost = count as f32;
+    if count <= opts.max_leaf_size && leaf_cost <= split_cost {
+        return None;
+    }
+    let mut lo = 0;
+    for k in 0..count {
+        if (bins_of(refs[k].centroid)[axis] as usize) < split {
+            refs.swap(lo, k);
+            lo += 1;
+        }
+    }
+    Some(lo)
+}
+
+/// The cheapest split of the bin sweep, as `(cost, axis, split bin)`: the primitives
+/// are dropped into `bins` (which come in empty and are left empty), then each axis is
+/// swept from both sides.
+fn binned_sweep(
+    refs: &[PrimRef],
+    bins_of: impl Fn(Vec3A) -> glam::UVec3,
+    extent: Vec3,
+    bins: &mut Bins,
+) -> Option<(f32, usize, usize)> {
     // One pass fills the bins of all three axes.
     for r in refs.iter() {
         let k = bins_of(r.centroid);
@@ -322,23 +360,62 @@ fn find_split(
         b.bounds = Box3A::EMPTY;
         b.count = 0;
     }
-    let (cost, axis, split) = best?;
-    // Compare with making this node a leaf (costs in units of one intersection,
-    // both divided by this node's area).
-    let area = bounds.area().max(f32::MIN_POSITIVE);
-    let split_cost = opts.traversal_cost + cost / area;
-    let leaf_cost = count as f32;
-    if count <= opts.max_leaf_size && leaf_cost <= split_cost {
-        return None;
+    best
+}
+
+/// The split [`binned_sweep`] would choose, for a node of at most [`SMALL_NODE`]
+/// primitives, found without bins: on each axis the primitives are sorted by bin, and
+/// the candidates are the places where the bin changes (the splits after a bin that is
+/// not empty, with primitives on both sides, the only ones the bin sweep evaluates).
+/// Each side's box is the union of the same primitives' boxes, in another order, which
+/// min and max do not round: the same box, area and cost, evaluated in the same order
+/// (axis, then split bin), so the same split wins.
+fn sorted_sweep(
+    refs: &[PrimRef],
+    bins_of: impl Fn(Vec3A) -> glam::UVec3,
+    extent: Vec3,
+) -> Option<(f32, usize, usize)> {
+    let count = refs.len();
+    let mut bin = [glam::UVec3::ZERO; SMALL_NODE];
+    for (b, r) in bin.iter_mut().zip(refs) {
+        *b = bins_of(r.centroid);
     }
-    let mut lo = 0;
-    for k in 0..count {
-        if (bins_of(refs[k].centroid)[axis] as usize) < split {
-            refs.swap(lo, k);
-            lo += 1;
+    let mut best: Option<(f32, usize, usize)> = None;
+    for axis in 0..3 {
+        if extent[axis] <= 0.0 {
+            continue;
+        }
+        // The primitives in bin order (an insertion sort of a handful).
+        let mut order = [0usize; SMALL_NODE];
+        for i in 0..count {
+            let mut j = i;
+            while j > 0 && bin[order[j - 1]][axis] > bin[i][axis] {
+                order[j] = order[j - 1];
+                j -= 1;
+            }
+            order[j] = i;
+        }
+        // right[i]: the box of the primitives from the i-th on.
+        let mut right = [Box3A::EMPTY; SMALL_NODE];
+        let mut acc = Box3A::EMPTY;
+        for i in (1..count).rev() {
+            acc = acc.union(refs[order[i]].bounds);
+            right[i] = acc;
+        }
+        let mut left = Box3A::EMPTY;
+        for i in 1..count {
+            left = left.union(refs[order[i - 1]].bounds);
+            let (before, after) = (bin[order[i - 1]][axis], bin[order[i]][axis]);
+            if before == after {
+                continue;
+            }
+            let cost = left.area() * i as f32 + right[i].area() * (count - i) as f32;
+            if best.is_none_or(|(c, _, _)| cost < c) {
+                best = Some((cost, axis, before as usize + 1));
+            }
         }
     }
-    Some(lo)
+    best
 }
 
 #[cfg(test)]
@@ -474,7 +551,10 @@ mod tests {
             max_leaf_size: 0,
             ..Default::default()
         };
-        for (seed, n) in [2usize, 3, 5, 8, 13, 40, 200, 1000].into_iter().enumerate() {
+        for (seed, n) in [2usize, 3, 5, 8, 9, 13, 17, 40, 200, 1000]
+            .into_iter()
+            .enumerate()
+        {
             let mut refs = prim_refs(&random_boxes(n, 77 + seed as u32));
             let (bounds, cbounds) = refs.iter().fold((Box3A::EMPTY, Box3A::EMPTY), |(b, c), r| {
                 (b.union(r.bounds), c.grow(r.centroid))
