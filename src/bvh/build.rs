@@ -286,9 +286,12 @@ fn find_split(
     if count <= opts.max_leaf_size && leaf_cost <= split_cost {
         return None;
     }
+    // The partition needs the bin on one axis only: `bins_of`'s arithmetic on that lane.
+    let (o, s) = (cmin[axis], scale3[axis]);
+    let bin = |c: Vec3A| (((c[axis] - o) * s) as u32).min(BINS as u32 - 1);
     let mut lo = 0;
     for k in 0..count {
-        if (bins_of(refs[k].centroid)[axis] as usize) < split {
+        if (bin(refs[k].centroid) as usize) < split {
             refs.swap(lo, k);
             lo += 1;
         }
