@@ -273,9 +273,9 @@ fn find_split(
     let last = glam::UVec3::splat(BINS as u32 - 1);
     let bins_of = |c: Vec3A| ((c - cmin) * scale3).as_uvec3().min(last);
     let best = if count <= SMALL_NODE {
-        sorted_sweep(refs, &bins_of, extent)
+        sorted_sweep(refs, bins_of, extent)
     } else {
-        binned_sweep(refs, &bins_of, extent, bins)
+        binned_sweep(refs, bins_of, extent, bins)
     };
     let (cost, axis, split) = best?;
     // Compare with making this node a leaf (costs in units of one intersection,

@@ -239,14 +239,15 @@ fn wide_ranks(t: &[R; 4], entered: &[bool; 4]) -> [u32; 4] {
 }
 
 /// The entered children in visiting order, `order[r]` the child of rank `r` in
-/// [`wide_ranks`]' sense (nearest first, ties by slot), and how many there are. Each
-/// entered child's rank is counted from fixed-slot comparisons, as in the shader, and
-/// the child is stored at that rank; a child not entered is stored in the spare fifth
-/// entry. There is no branch on the distances: a sort's data-dependent branches
-/// mispredict on about every node.
+/// [`wide_ranks`]' sense (nearest first, ties by slot), and how many there are: an
+/// insertion sort of the few entered slots, which meets them in slot order, so that an
+/// equal distance stays behind. (The shader finds the child of each rank by comparing
+/// ranks instead: indexing a private array by a computed index is slow on GPUs.) The
+/// slots are bytes: the array is copied on every node visit, and 4 bytes copy faster
+/// than 32.
 #[inline]
-fn visit_order(t: &[R; 4], entered: &[bool; 4]) -> ([u8; 5], usize) {
-    let mut order = [0u8; 5];
+fn visit_order(t: &[R; 4], entered: &[bool; 4]) -> ([u8; 4], usize) {
+    let mut order = [0u8; 4];
     let mut m = 0;
     for k in 0..4 {
         if entered[k] {
@@ -289,6 +290,7 @@ fn traverse_wide(
         let (order, m) = visit_order(&t, &entered);
         // Leaves first, nearest first.
         for &k in &order[..m] {
+            // `& 3`: the compiler then knows the slot is in bounds.
             let k = k as usize & 3;
             if n.count[k] > 0 && t[k] < hit.t {
                 let leaf = (n.child[k], n.count[k]);
