@@ -18,8 +18,9 @@ pub const MAX_DEPTH: u32 = crate::interface::BVH_STACK_SIZE;
 const BINS: usize = 16;
 
 /// Nodes of at most this many primitives find the same split by sorting them instead
-/// of filling and sweeping bins: `sorted_sweep`. About half the nodes are this small,
-/// and for them the 3 × 2 × `BINS` steps of the bin sweep cost more than the sorting.
+/// of filling and sweeping bins: `sorted_sweep`. More than half the nodes are this
+/// small (every leaf is: a leaf is made only after weighing the best split), and for
+/// them the 3 × 2 × `BINS` steps of the bin sweep cost more than the sorting.
 const SMALL_NODE: usize = 8;
 
 #[derive(Clone, Copy, Debug)]
