@@ -238,16 +238,21 @@ fn wide_ranks(t: &[R; 4], entered: &[bool; 4]) -> [u32; 4] {
     rank
 }
 
-/// The entered children in visiting order, `order[r]` the child of rank `r` in
-/// [`wide_ranks`]' sense (nearest first, ties by slot), and how many there are: an
-/// insertion sort of the few entered slots, which meets them in slot order, so that an
-/// equal distance stays behind. (The shader finds the child of each rank by comparing
-/// ranks instead: indexing a private array by a computed index is slow on GPUs.) The
-/// slots are bytes: the array is copied on every node visit, and 4 bytes copy faster
-/// than 32.
+/// The entered children in visiting order, written to `order`: `order[r]` is the child
+/// of rank `r` in [`wide_ranks`]' sense (nearest first, ties by slot); returns how many
+/// there are. An insertion sort of the few entered slots, which meets them in slot
+/// order, so that an equal distance stays behind. (The shader finds the child of each
+/// rank by comparing ranks instead: indexing a private array by a computed index is slow
+/// on GPUs.)
+///
+/// The order is written into the caller's array rather than returned. Returned by value,
+/// the four byte stores were read back as one 32-bit load to copy the array out; a load
+/// wider than the stores it reads cannot be forwarded from the store buffer and waits for
+/// them to reach the cache (a store-forwarding stall, some 12 cycles on x86). That stall
+/// was the costliest instruction of the loop: the caller's array made the whole CPU
+/// traversal about 1.3× faster (docs/throughput.md).
 #[inline]
-fn visit_order(t: &[R; 4], entered: &[bool; 4]) -> ([u8; 4], usize) {
-    let mut order = [0u8; 4];
+fn visit_order(t: &[R; 4], entered: &[bool; 4], order: &mut [u8; 4]) -> usize {
     let mut m = 0;
     for k in 0..4 {
         if entered[k] {
@@ -260,7 +265,7 @@ fn visit_order(t: &[R; 4], entered: &[bool; 4]) -> ([u8; 4], usize) {
             m += 1;
         }
     }
-    (order, m)
+    m
 }
 
 /// Ordered traversal of the wide BVH rooted at wide node `root` (arguments as for
@@ -287,7 +292,8 @@ fn traverse_wide(
     loop {
         let n = &nodes[node as usize];
         let (t, entered) = intersect::aabb4(n, o, inv_d, par, hit.t);
-        let (order, m) = visit_order(&t, &entered);
+        let mut order = [0u8; 4];
+        let m = visit_order(&t, &entered, &mut order);
         // Leaves first, nearest first.
         for &k in &order[..m] {
             // `& 3`: the compiler then knows the slot is in bounds.
@@ -566,7 +572,8 @@ mod instance_tests {
             for code in 0..81u32 {
                 let entered = [0, 1, 2, 3].map(|k| mask >> k & 1 == 1);
                 let t = [0, 1, 2, 3].map(|k| values[(code / 3u32.pow(k) % 3) as usize]);
-                let (order, m) = visit_order(&t, &entered);
+                let mut order = [0u8; 4];
+                let m = visit_order(&t, &entered, &mut order);
                 let rank = wide_ranks(&t, &entered);
                 // Nearest first, ties by slot: a stable sort of the entered slots.
                 let mut sorted: Vec<usize> = (0..4).filter(|&k| entered[k]).collect();
