@@ -226,7 +226,8 @@ pub fn aabb(bmin: V3, bmax: V3, o: V3, inv_d: V3, parallel: BVec3, tmax: R) -> O
 /// the same arithmetic (so each lane's result is [`aabb`]'s): the entry distances, and
 /// which boxes the ray enters before `tmax`. Fixed-size lanes without branches, which
 /// the compiler turns into SIMD (one instruction per slab and axis for four boxes).
-#[inline]
+// Always inlined: called out of line, its two arrays come back through memory.
+#[inline(always)]
 pub fn aabb4(n: &WideNode, o: V3, inv_d: V3, parallel: BVec3, tmax: R) -> ([R; 4], [bool; 4]) {
     let mut tnear = [0.0 as R; 4];
     let mut entered = [false; 4];

@@ -49,27 +49,8 @@ fn intersect_prim(
                 r2.0.abs().dot(ao) + r2.1.abs(),
             );
         let tmin = od.abs().dot(oerr) / od.dot(od);
-        if scene.wide_nodes.is_empty() {
-            traverse(
-                scene,
-                ins.blas_root,
-                oo,
-                od,
-                any_hit,
-                (p.material, tmin),
-                hit,
-            );
-        } else {
-            traverse_wide(
-                scene,
-                ins.wide_root,
-                oo,
-                od,
-                any_hit,
-                (p.material, tmin),
-                hit,
-            );
-        }
+        let roots = (ins.blas_root, ins.wide_root);
+        traverse_tree(scene, roots, oo, od, any_hit, (p.material, tmin), hit);
         return;
     }
     if p.kind == gt::PRIM_TRIANGLE {
@@ -170,13 +151,36 @@ pub fn trace_ray(
     if intersect_planes(scene, pc, o, d, any_hit, &mut hit) || pc.num_prims == 0 {
         return hit;
     }
-    // The layout the scene was flattened with: the wide BVH when it has one.
-    if scene.wide_nodes.is_empty() {
-        traverse(scene, 0, o, d, any_hit, (NO_INSTANCE, 0.0), &mut hit);
-    } else {
-        traverse_wide(scene, 0, o, d, any_hit, (NO_INSTANCE, 0.0), &mut hit);
-    }
+    traverse_tree(scene, (0, 0), o, d, any_hit, (NO_INSTANCE, 0.0), &mut hit);
     hit
+}
+
+/// Traverses the tree rooted at `binary_root` or `wide_root`, in the layout the scene
+/// was flattened with (the wide BVH when it has one), with a stack of the capacity the
+/// scene's trees need (`FlatScene::traversal_stack`, the shader's `BVH_STACK`): a
+/// stack is zeroed for every ray, and the 64 entries that the deepest trees need cost a
+/// call to `memset`, 5 % of the traversal. Most scenes need at most 32 (the bunny's wide
+/// tree does); their smaller stack made the traversal about 2 % faster.
+fn traverse_tree(
+    scene: &FlatScene,
+    (binary_root, wide_root): (u32, u32),
+    o: V3,
+    d: V3,
+    any_hit: bool,
+    leaf_of: (u32, R),
+    hit: &mut Hit,
+) {
+    let need = scene.traversal_stack();
+    match (scene.wide_nodes.is_empty(), need <= 32) {
+        (true, true) => traverse::<32>(scene, binary_root, o, d, any_hit, leaf_of, hit),
+        (true, false) => {
+            traverse::<BVH_STACK_SIZE>(scene, binary_root, o, d, any_hit, leaf_of, hit)
+        }
+        (false, true) => traverse_wide::<32>(scene, wide_root, o, d, any_hit, leaf_of, hit),
+        (false, false) => {
+            traverse_wide::<BVH_STACK_SIZE>(scene, wide_root, o, d, any_hit, leaf_of, hit)
+        }
+    }
 }
 
 /// Intersects the primitives `first .. first + count` of a leaf; true when `any_hit`
@@ -274,7 +278,9 @@ fn visit_order(t: &[R; 4], entered: &[bool; 4], order: &mut [u8; 4]) -> usize {
 /// visited and the others are pushed, farthest first, and a popped node whose entry
 /// lies beyond the closest hit found since is skipped. `trace_wide` and `trace_blas_wide`
 /// in bvh.glsl are the same loop.
-fn traverse_wide(
+// Out of line: the four arms of `traverse_tree` would otherwise each inline a copy.
+#[inline(never)]
+fn traverse_wide<const N: usize>(
     scene: &FlatScene,
     root: u32,
     o: V3,
@@ -287,7 +293,7 @@ fn traverse_wide(
     let inv_d = intersect::safe_inverse(d);
     let par = intersect::parallel_axes(d);
     let shear = intersect::ray_shear(d);
-    let mut stack = Stack::new();
+    let mut stack = Stack::<N>::new();
     let mut node = root;
     loop {
         let n = &nodes[node as usize];
@@ -329,18 +335,20 @@ fn traverse_wide(
 }
 
 /// The traversal stack: nodes still to visit, with the distances at which the ray
-/// enters them (`stack_node`, `stack_t` in bvh.glsl).
-struct Stack {
-    node: [u32; BVH_STACK_SIZE],
-    t: [R; BVH_STACK_SIZE],
+/// enters them (`stack_node`, `stack_t` in bvh.glsl), `N` entries (see
+/// [`traverse_tree`]; a push beyond them would be a wrong `traversal_stack`, and panics
+/// on the index).
+struct Stack<const N: usize> {
+    node: [u32; N],
+    t: [R; N],
     len: usize,
 }
 
-impl Stack {
-    fn new() -> Stack {
+impl<const N: usize> Stack<N> {
+    fn new() -> Self {
         Stack {
-            node: [0; BVH_STACK_SIZE],
-            t: [0.0; BVH_STACK_SIZE],
+            node: [0; N],
+            t: [0.0; N],
             len: 0,
         }
     }
@@ -368,7 +376,9 @@ impl Stack {
 /// an instanced mesh's bottom level, where `instance` names the instance and the ray is
 /// already in its object space). The shader has two copies of this loop (GLSL has no
 /// recursion); the node visits are the same.
-fn traverse(
+// Out of line, as `traverse_wide`.
+#[inline(never)]
+fn traverse<const N: usize>(
     scene: &FlatScene,
     root: u32,
     o: V3,
@@ -381,7 +391,7 @@ fn traverse(
     let inv_d = intersect::safe_inverse(d);
     let par = intersect::parallel_axes(d);
     let shear = intersect::ray_shear(d);
-    let mut stack = Stack::new();
+    let mut stack = Stack::<N>::new();
     let r = &nodes[root as usize];
     if intersect::aabb(v3(r.bmin), v3(r.bmax), o, inv_d, par, hit.t).is_none() {
         return;
