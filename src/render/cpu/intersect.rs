@@ -71,7 +71,11 @@ pub fn ray_shear(d: V3) -> RayShear {
 /// Watertight ray/triangle test (Woop, Benthin & Wald 2013; see `intersect.glsl` for why
 /// it replaces the textbook Möller–Trumbore test). Returns `(t, u, v)` for `0 < t < tmax`, `u`
 /// and `v` the barycentric weights of `b` and `c`.
-#[inline]
+// Always inlined: out of line, the caller copied each vertex to the stack as an 8- and
+// a 4-byte store and this function read it back as a 4- and an 8-byte load, which
+// straddles both stores and cannot be forwarded (a store-forwarding stall per vertex);
+// inlined, the vertices are read straight from the primitive. About 6 % of the traversal.
+#[inline(always)]
 pub fn triangle_sheared(o: V3, r: &RayShear, a: V3, b: V3, c: V3, tmax: R) -> Option<(R, R, R)> {
     let [kx, ky, kz] = r.k;
     let (pa, pb, pc) = (a - o, b - o, c - o);
