@@ -60,6 +60,10 @@ pub struct ConvergeArgs {
     /// ratio of times to equal error. Repeatable.
     #[arg(long, value_name = "NAME=FILE.csv")]
     compare: Vec<String>,
+    /// BVH layout for both paths [default: each path's own, as for `render`: binary on
+    /// the GPU, wide on the CPU reference].
+    #[arg(long, value_enum)]
+    bvh: Option<ashray::bvh::BvhLayout>,
     #[command(flatten)]
     dev: DeviceArgs,
 }
@@ -91,7 +95,12 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
     for w in &warnings {
         eprintln!("warning: {w}");
     }
-    let flat = FlatScene::from_scene(&scene)?;
+    // Each path traverses its own default layout (or the one `--bvh` names), as `render`
+    // would: the CPU curve is then the CPU reference at its fastest.
+    let mut flat = FlatScene::from_scene(&scene)?;
+    let mut cpu_flat = flat.clone();
+    crate::use_bvh(&mut flat, a.bvh, false);
+    crate::use_bvh(&mut cpu_flat, a.bvh, true);
     let deepest = *a.depth_list.iter().max().unwrap();
     let base = RenderSettings {
         width: a.width,
@@ -114,7 +123,7 @@ pub fn run(a: &ConvergeArgs) -> Result<()> {
     let device = gpu.context().info.name.clone();
 
     let reference = reference(a, &gpu, &flat, base, &device)?;
-    let points = measure(a, &gpu, &flat, base, &reference)?;
+    let points = measure(a, &gpu, (&flat, &cpu_flat), base, &reference)?;
     let csv_path = write_csv(a, &points)?;
     report(a, &scene.name, &device, deepest, &points, &csv_path)?;
     drop(gpu);
@@ -186,11 +195,12 @@ fn reference(
 
 /// Each point of the two sweeps (spp at the deepest depth; depth at `--depth-spp`):
 /// the median time of `--runs` renders and the last one's error against `reference`,
-/// on the GPU and (unless `--no-cpu`) the CPU reference.
+/// on the GPU and (unless `--no-cpu`) the CPU reference, each with its scene (`flat`,
+/// `cpu_flat`: the same scene, each path's BVH layout).
 fn measure(
     a: &ConvergeArgs,
     gpu: &GpuRenderer,
-    flat: &FlatScene,
+    (flat, cpu_flat): (&FlatScene, &FlatScene),
     base: RenderSettings,
     reference: &Image,
 ) -> Result<Vec<Point>> {
@@ -248,7 +258,7 @@ fn measure(
             let mut ms = Vec::new();
             let mut img = None;
             for _ in 0..a.runs {
-                let (i, st) = render::render_cpu(flat, s)?;
+                let (i, st) = render::render_cpu(cpu_flat, s)?;
                 ms.push(st.gpu_ms);
                 img = Some(i);
             }

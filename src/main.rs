@@ -980,7 +980,6 @@ fn interrupted(e: &anyhow::Error) -> bool {
     })
 }
 
-/// Fails when validation was on and the layer reported anything (after teardown).
 /// The BVH layout a path traverses unless `--bvh` names one: the wide BVH on the CPU
 /// reference, the binary one on the GPU path (measured faster on lavapipe; see
 /// docs/throughput.md).
@@ -998,12 +997,14 @@ pub fn use_bvh(flat: &mut FlatScene, asked: Option<ashray::bvh::BvhLayout>, cpu:
     let got = flat.set_bvh(want);
     if got != want {
         eprintln!(
-            "warning: --bvh wide: the wide tree of this scene could need more than {}              traversal-stack entries; the binary BVH is traversed instead",
+            "warning: --bvh wide: the wide tree of this scene could need more than {} \
+             traversal-stack entries; the binary BVH is traversed instead",
             ashray::interface::BVH_STACK_SIZE
         );
     }
 }
 
+/// Fails when validation was on and the layer reported anything (after teardown).
 pub fn check_validation(messages: &ashray::vk::Messages, validate: bool) -> Result<()> {
     check_validation_since(messages, 0, validate).map(|_| ())
 }
