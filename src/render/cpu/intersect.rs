@@ -88,7 +88,12 @@ pub fn triangle_sheared(o: V3, r: &RayShear, a: V3, b: V3, c: V3, tmax: R) -> Op
     let eu = cx * by - cy * bx;
     let ev = ax * cy - ay * cx;
     let ew = bx * ay - by * ax;
-    if (eu < 0.0 || ev < 0.0 || ew < 0.0) && (eu > 0.0 || ev > 0.0 || ew > 0.0) {
+    // The edge test of intersect.glsl, with `|` and `&` where the shader has `||` and
+    // `&&`: the same value, decided by one branch instead of up to six (the ray misses
+    // most triangles it tests, so the sign tests are hard to predict).
+    let negative = (eu < 0.0) | (ev < 0.0) | (ew < 0.0);
+    let positive = (eu > 0.0) | (ev > 0.0) | (ew > 0.0);
+    if negative & positive {
         return None;
     }
     let det = eu + ev + ew;
