@@ -4,6 +4,7 @@
     python3 scripts/compare_mitsuba.py                    # the whole comparison
     python3 scripts/compare_mitsuba.py --ashray target/release/ashray --runs 5
     python3 scripts/compare_mitsuba.py --skip-mitsuba     # reuse the Mitsuba CSV (ashray only)
+    python3 scripts/compare_mitsuba.py --mitsuba-sampler ldsampler   # Mitsuba's low-discrepancy sampler
 
 The scene: a mirror sphere and a glass sphere (IOR 1.5) on a checker-textured Lambert
 floor, one point light in a lamp shade, 256 × 256, at most 6 bounces after the camera
@@ -161,13 +162,13 @@ def converge(scene, integ, ref, runs, csv):
     print(f"wrote {csv}")
 
 
-def run_ashray(exe, gltf, runs, csv):
+def run_ashray(exe, gltf, runs, csv, sampler):
     args = [exe, "converge", str(gltf), "--ref", str(OUT / "reference.exr"),
             "--width", str(SIZE), "--height", str(SIZE),
             "--spp-list", ",".join(map(str, SPP)), "--depth-list", str(MAX_DEPTH),
             "--depth-spp", "1", "--light-samples", "1", "--runs", str(runs),
             "--out", str(OUT / "ashray"),
-            "--compare", f"Mitsuba 3 {mi.variant()}, Whitted={csv}"]
+            "--compare", f"Mitsuba 3 {mi.variant()} {sampler}, Whitted={csv}"]
     print("$ " + " ".join(args), flush=True)
     out = subprocess.run(args, cwd=ROOT, stdout=subprocess.PIPE, text=True)
     sys.stdout.write(out.stdout)
@@ -187,23 +188,33 @@ def main():
     ap.add_argument("--runs", type=int, default=3, help="timed runs per point (median)")
     ap.add_argument("--skip-mitsuba", action="store_true",
                     help="reuse target/compare-mitsuba/mitsuba.csv and the reference")
+    ap.add_argument("--mitsuba-sampler", default="independent",
+                    choices=["independent", "ldsampler", "stratified", "multijitter"],
+                    help="Mitsuba's sampler for its curve (the reference is rendered with "
+                         "independent samples either way). ldsampler, its low-discrepancy "
+                         "(0,2)-sequence, is the fair match for ashray's pixel samples; it "
+                         "needs a power-of-two spp, which every point of the sweep is.")
     a = ap.parse_args()
     if not Path(a.ashray).exists():
         sys.exit(f"{a.ashray}: no ashray binary (cargo build --release, or --ashray PATH)")
     gltf = write_scene()
     mr.setup_mitsuba(a.variant)
     mi, dr = mr.mi, mr.dr
-    csv = OUT / "mitsuba.csv"
+    sampler = a.mitsuba_sampler
+    csv = OUT / ("mitsuba.csv" if sampler == "independent" else f"mitsuba-{sampler}.csv")
     if not a.skip_mitsuba:
         scene, lights = mr.mitsuba_scene(gltf, PASS_SPP, SIZE, SIZE)
         integ = integrator(lights)
         ref = reference(scene, integ)
+        if sampler != "independent":
+            scene, lights = mr.mitsuba_scene(gltf, PASS_SPP, SIZE, SIZE, sampler=sampler)
+            integ = integrator(lights)
         converge(scene, integ, ref, a.runs, csv)
     else:
         for f in (csv, OUT / "reference.exr"):
             if not f.exists():
                 sys.exit(f"{f}: not there yet (run without --skip-mitsuba)")
-    run_ashray(a.ashray, gltf, a.runs, csv)
+    run_ashray(a.ashray, gltf, a.runs, csv, sampler)
 
 
 if __name__ == "__main__":

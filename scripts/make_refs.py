@@ -837,7 +837,7 @@ def convert_material(doc, index, folder):
             "f0_dielectric": float(f0d), "f90_dielectric": float(sf)}, emission
 
 
-def mitsuba_scene(gltf_path, spp_per_pass, width=WIDTH, height=HEIGHT):
+def mitsuba_scene(gltf_path, spp_per_pass, width=WIDTH, height=HEIGHT, sampler="independent"):
     """The Mitsuba scene of a glTF file and the integrator's light list metadata."""
     gltf_path = Path(gltf_path)
     doc, shapes, cameras, lights = read_gltf(gltf_path)
@@ -893,7 +893,7 @@ def mitsuba_scene(gltf_path, spp_per_pass, width=WIDTH, height=HEIGHT):
         "near_clip": 1e-3,
         "far_clip": 1e4,
         "to_world": mi.ScalarTransform4f(to_world.tolist()),
-        "sampler": {"type": "independent", "sample_count": spp_per_pass},
+        "sampler": {"type": sampler, "sample_count": spp_per_pass},
         "film": {"type": "hdrfilm", "width": width, "height": height,
                  "rfilter": {"type": "box"}, "pixel_format": "rgb",
                  "component_format": "float32"},

@@ -76,6 +76,9 @@ void main() {
     case P_RANDOM01:
         r[0].x = random01(c.head.y, c.head.z, c.head.w, floatBitsToUint(a0.x));
         break;
+    case P_PIXEL_JITTER:
+        r[0].xy = pixel_jitter(c.head.y, c.head.z, c.head.w);
+        break;
     case P_FRESNEL_DIELECTRIC:
         r[0].x = fresnel_dielectric(a0.x, a0.y, a0.z);
         break;

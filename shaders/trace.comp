@@ -38,9 +38,9 @@ void main() {
     vec3 sum = pc.sample_offset == 0u ? vec3(0.0) : out_pixels[out_index].rgb;
     uint end = min(pc.sample_offset + pc.sample_count, pc.spp);
     for (uint s = pc.sample_offset; s < end; s++) {
-        // One sample: the pixel centre; several: jittered inside the pixel.
-        vec2 jitter = (!JITTER || pc.spp == 1u) ? vec2(0.5)
-            : vec2(random01(pc.seed, pixel_index, s, 0u), random01(pc.seed, pixel_index, s, 1u));
+        // One sample: the pixel centre; several: spread over the pixel by a
+        // low-discrepancy sequence (lib/rng.glsl).
+        vec2 jitter = (!JITTER || pc.spp == 1u) ? vec2(0.5) : pixel_jitter(pc.seed, pixel_index, s);
         vec3 origin;
         vec3 dir;
         camera_ray(vec2(pixel) + jitter, origin, dir);

@@ -295,6 +295,7 @@ macro_rules! probe_functions {
             IntersectSphere = 18, P_INTERSECT_SPHERE;
             SampleLobe = 19, P_SAMPLE_LOBE;
             LobePdf = 20, P_LOBE_PDF;
+            PixelJitter = 21, P_PIXEL_JITTER;
         }
     };
 }

@@ -299,6 +299,9 @@ fn rng_cases(probe: &Probe, rep: &mut Report, g: &mut Gen) {
                 .with_head([seed, pixel, smp])
                 .row(0, &[f32::from_bits(dim)]),
         );
+        // Sample indices beyond 2^20 too: the products wrap.
+        let smp = if g.u32() % 2 == 0 { smp } else { g.u32() };
+        cases.push(ProbeCase::new(Func::PixelJitter).with_head([seed, pixel, smp]));
     }
     let out = run(probe, &cases, &[], &no_camera(), false);
     for (c, r) in cases.iter().zip(&out) {
@@ -311,6 +314,12 @@ fn rng_cases(probe: &Probe, rep: &mut Report, g: &mut Gen) {
                 ashray::rng::pcg_hash(a),
                 &|| format!("v {a}"),
             );
+        } else if c.head[0] == Func::PixelJitter as u32 {
+            // Integer arithmetic, then 24 bits to f32: bit for bit.
+            let cpu = ashray::rng::pixel_jitter(a, b, d);
+            rep.check("pixel_jitter", EXACT, &r[0][..2], &cpu, &|| {
+                format!("({a}, {b}, {d})")
+            });
         } else {
             let dim = c.a[0][0].to_bits();
             // Exact by construction: 24 bits convert to f32 and scale by 2⁻²⁴ exactly.

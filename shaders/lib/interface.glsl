@@ -231,6 +231,7 @@ const uint P_INTERSECT_TRIANGLE = 17u;
 const uint P_INTERSECT_SPHERE = 18u;
 const uint P_SAMPLE_LOBE = 19u;
 const uint P_LOBE_PDF = 20u;
+const uint P_PIXEL_JITTER = 21u;
 #endif
 
 #endif  // INTERFACE_GLSL

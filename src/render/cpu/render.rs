@@ -8,7 +8,7 @@ use super::{path, shade};
 use crate::gpu_types::PushConstants;
 use crate::render::control::{Cancel, Interrupted, Progress};
 use crate::render::Integrator;
-use crate::rng::random;
+use crate::rng::pixel_jitter;
 use crate::scene::flatten::FlatScene;
 
 /// One rendered row and its ray counts.
@@ -100,10 +100,8 @@ pub fn render_pixel(
         let jitter = if pc.spp == 1 {
             V2::splat(0.5)
         } else {
-            V2::new(
-                random(pc.seed, pixel_index, s, 0) as R,
-                random(pc.seed, pixel_index, s, 1) as R,
-            )
+            let [jx, jy] = pixel_jitter(pc.seed, pixel_index, s);
+            V2::new(jx as R, jy as R)
         };
         let (origin, dir) = camera_ray(pc, ortho, V2::new(x as R, y as R) + jitter);
         sum += match integrator {
