@@ -140,11 +140,21 @@ def reference(scene, integ):
     return ref
 
 
-def converge(scene, integ, ref, runs, csv):
-    print(f"Mitsuba {mi.__version__} ({mi.variant()}), Dr.Jit threads {dr.thread_count()}, "
-          f"load average {os.getloadavg()}", flush=True)
+def exact_spp(sampler):
+    """The points of SPP that `sampler` renders as asked. Mitsuba rounds some counts
+    (ldsampler up to a power of four, stratified up to a square), and a point labelled
+    with a count it did not render would misplace nothing on the error-time curve but
+    mislead whoever reads the CSV; passes above PASS_SPP render PASS_SPP each."""
+    def renders(n):
+        return mi.load_dict({"type": sampler, "sample_count": n}).sample_count() == n
+    return [n for n in SPP if renders(min(n, PASS_SPP)) and (n <= PASS_SPP or n % PASS_SPP == 0)]
+
+
+def converge(scene, integ, ref, runs, csv, sampler):
+    print(f"Mitsuba {mi.__version__} ({mi.variant()}, {sampler}), Dr.Jit threads "
+          f"{dr.thread_count()}, load average {os.getloadavg()}", flush=True)
     rows = []
-    for spp in SPP:
+    for spp in exact_spp(sampler):
         render(scene, integ, spp, CONVERGE_SEED + 999)  # warm-up: kernels compiled/loaded
         ts, errs = [], []
         for k in range(runs):
@@ -193,7 +203,7 @@ def main():
                     help="Mitsuba's sampler for its curve (the reference is rendered with "
                          "independent samples either way). ldsampler, its low-discrepancy "
                          "(0,2)-sequence, is the fair match for ashray's pixel samples; it "
-                         "needs a power-of-two spp, which every point of the sweep is.")
+                         "renders only powers of four, so its curve has fewer points.")
     a = ap.parse_args()
     if not Path(a.ashray).exists():
         sys.exit(f"{a.ashray}: no ashray binary (cargo build --release, or --ashray PATH)")
@@ -209,7 +219,7 @@ def main():
         if sampler != "independent":
             scene, lights = mr.mitsuba_scene(gltf, PASS_SPP, SIZE, SIZE, sampler=sampler)
             integ = integrator(lights)
-        converge(scene, integ, ref, a.runs, csv)
+        converge(scene, integ, ref, a.runs, csv, sampler)
     else:
         for f in (csv, OUT / "reference.exr"):
             if not f.exists():

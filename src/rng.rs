@@ -23,30 +23,44 @@ pub fn random(seed: u32, pixel: u32, sample: u32, dim: u32) -> f32 {
     (h >> 8) as f32 * (1.0 / 16_777_216.0)
 }
 
-/// The steps of the R2 sequence in 32-bit fixed point: 2³²/φ₂ and 2³²/φ₂², rounded,
-/// where φ₂ ≈ 1.3247 is the plastic number, the real root of x³ = x + 1 (Roberts 2018,
-/// "The unreasonable effectiveness of quasirandom sequences").
-pub const R2_STEP: [u32; 2] = [0xC13F_A9A9, 0x91E1_0DA6];
+/// Sample `i` of the second dimension of Sobol's sequence, in 32-bit fixed point: the
+/// XOR of the generator matrix's columns picked by the bits of `i` (the columns are
+/// `v₀ = 2³¹`, `vₖ₊₁ = vₖ ^ (vₖ >> 1)`; Kollig & Keller 2002, "Efficient multidimensional
+/// sampling"). With the bit-reversed `i` (the van der Corput sequence) as the first
+/// dimension it makes the (0,2)-sequence in base 2.
+#[inline]
+pub fn sobol_2(mut i: u32) -> u32 {
+    let (mut x, mut v) = (0u32, 1u32 << 31);
+    while i != 0 {
+        if i & 1 != 0 {
+            x ^= v;
+        }
+        i >>= 1;
+        v ^= v >> 1;
+    }
+    x
+}
 
-/// Where sample `sample` of pixel `pixel` lies inside the pixel, in `[0, 1)²`: the R2
-/// low-discrepancy sequence, `frac(offset + sample · α)`, with a random offset per
-/// pixel and seed (a Cranley–Patterson rotation, so that neighbouring pixels do not
-/// share a pattern and two seeds give independent images). Computed in 32-bit fixed
-/// point, where `frac` is the wrap of an addition: integer arithmetic, the same bits on
-/// every device (`pixel_jitter` in rng.glsl), and the top 24 bits convert to f32 exactly.
+/// Where sample `sample` of pixel `pixel` lies inside the pixel, in `[0, 1)²`: point
+/// `sample` of the (0,2)-sequence in base 2 (van der Corput and Sobol's second
+/// dimension), each coordinate XORed with a random 32-bit word of the pixel and seed (a
+/// random digit scrambling, so that neighbouring pixels do not share a pattern and two
+/// seeds give independent images). Integer arithmetic until the top 24 bits are
+/// converted, exactly, to f32: the same bits on every device (`pixel_jitter` in
+/// rng.glsl).
 ///
-/// Any first `n` points of the sequence cover the pixel evenly, whatever `n` (the
-/// sample count need not be known in advance, nor be a square). Where a pixel's value
-/// varies smoothly or has an edge, the error of the average falls faster than with
-/// independent points, about as n^-3/4 at an edge against n^-1/2 (docs/theory.md).
+/// The first 2ᵐ points of a (0,2)-sequence put one point in every box of area 2⁻ᵐ
+/// whose sides are powers of two (every column, every row, every 2 × 2ᵐ⁻¹ grid...), and
+/// XORing with a constant keeps that. Any other count is spread almost as evenly, so the
+/// sample count need not be a square or known in advance. At an edge through the pixel
+/// the error of the average falls about as n^-3/4 against n^-1/2 for independent
+/// points (docs/theory.md).
 #[inline]
 pub fn pixel_jitter(seed: u32, pixel: u32, sample: u32) -> [f32; 2] {
     let base = pcg_hash(pcg_hash(pixel ^ seed));
-    [0, 1].map(|d| {
-        let x =
-            pcg_hash(base.wrapping_add(d)).wrapping_add(sample.wrapping_mul(R2_STEP[d as usize]));
-        (x >> 8) as f32 * (1.0 / 16_777_216.0)
-    })
+    let x = sample.reverse_bits() ^ pcg_hash(base);
+    let y = sobol_2(sample) ^ pcg_hash(base.wrapping_add(1));
+    [x, y].map(|c| (c >> 8) as f32 * (1.0 / 16_777_216.0))
 }
 
 #[cfg(test)]
@@ -65,6 +79,46 @@ mod tests {
         };
         for v in [0u32, 1, 2, 12345, u32::MAX, 0x8000_0000] {
             assert_eq!(pcg_hash(v), reference(v), "v = {v}");
+        }
+    }
+
+    /// Sobol's second dimension, from its direction numbers `mₖ = 1, 3, 5, 15` (the
+    /// primitive polynomial x + 1: `mₖ = 2mₖ₋₁ ^ mₖ₋₁`), point `i` the XOR of `mₖ/2ᵏ` over
+    /// the set bits `k` of `i` (natural order; tables in Gray-code order list the same
+    /// first 2ᵐ points in another order).
+    #[test]
+    fn sobol_2_is_sobols_second_dimension() {
+        let v = [0.5, 0.75, 0.625, 0.9375];
+        for i in 0..16u32 {
+            let want = (0..4)
+                .filter(|k| i >> k & 1 == 1)
+                .fold(0u32, |x, k| x ^ (v[k] * 2f64.powi(32)) as u32);
+            assert_eq!(sobol_2(i), want, "i = {i}");
+        }
+        let first: Vec<f64> = (0..8).map(|i| sobol_2(i) as f64 / 2f64.powi(32)).collect();
+        assert_eq!(first, [0.0, 0.5, 0.75, 0.25, 0.625, 0.125, 0.375, 0.875]);
+    }
+
+    /// The first 2ᵐ samples of a pixel are a (0,m,2)-net: every box 2⁻ᵃ wide and 2ᵃ⁻ᵐ
+    /// high of the grid holds exactly one of them, for every `a`, whatever the pixel
+    /// and seed (the scrambling keeps the property).
+    #[test]
+    fn the_first_power_of_two_samples_stratify_every_elementary_box() {
+        for (seed, pixel) in [(0u32, 0u32), (3, 77), (0xdead, 123_456)] {
+            for m in 0..=8u32 {
+                let n = 1u32 << m;
+                for a in 0..=m {
+                    let mut seen = vec![false; n as usize];
+                    for s in 0..n {
+                        let [x, y] = pixel_jitter(seed, pixel, s);
+                        let (col, row) =
+                            ((x * (1 << a) as f32) as u32, (y * (n >> a) as f32) as u32);
+                        let cell = (row << a | col) as usize;
+                        assert!(!seen[cell], "seed {seed} pixel {pixel}: 2^{m} samples, {a}");
+                        seen[cell] = true;
+                    }
+                }
+            }
         }
     }
 

@@ -300,7 +300,11 @@ fn rng_cases(probe: &Probe, rep: &mut Report, g: &mut Gen) {
                 .row(0, &[f32::from_bits(dim)]),
         );
         // Sample indices beyond 2^20 too: the products wrap.
-        let smp = if g.u32().is_multiple_of(2) { smp } else { g.u32() };
+        let smp = if g.u32().is_multiple_of(2) {
+            smp
+        } else {
+            g.u32()
+        };
         cases.push(ProbeCase::new(Func::PixelJitter).with_head([seed, pixel, smp]));
     }
     let out = run(probe, &cases, &[], &no_camera(), false);

@@ -11,14 +11,22 @@ float random01(uint seed, uint pixel, uint smp, uint dim) {
     return float(h >> 8u) * (1.0 / 16777216.0);
 }
 
-// Where sample `smp` lies inside pixel `pixel`, in [0, 1)^2: the R2 low-discrepancy
-// sequence frac(offset + smp * alpha) with a random offset per pixel and seed, in 32-bit
-// fixed point (the wrap of the addition is the frac), so that it is integer arithmetic
-// and the same bits as `pixel_jitter` in src/rng.rs, whose comment gives the reasons.
-// The steps are 2^32/phi2 and 2^32/phi2^2 (phi2 the plastic number), rounded.
+// Sample i of Sobol's second dimension in 32-bit fixed point (`sobol_2` in src/rng.rs).
+uint sobol_2(uint i) {
+    uint x = 0u;
+    for (uint v = 1u << 31; i != 0u; i >>= 1u, v ^= v >> 1u) {
+        if ((i & 1u) != 0u) x ^= v;
+    }
+    return x;
+}
+
+// Where sample `smp` lies inside pixel `pixel`, in [0, 1)^2: point `smp` of the
+// (0,2)-sequence in base 2 (van der Corput, Sobol's second dimension), XOR-scrambled by
+// a hash of the pixel and seed; integer arithmetic, the same bits as `pixel_jitter` in
+// src/rng.rs, whose comment gives the reasons.
 vec2 pixel_jitter(uint seed, uint pixel, uint smp) {
     uint base = pcg_hash(pcg_hash(pixel ^ seed));
-    uint x = pcg_hash(base) + smp * 0xC13FA9A9u;
-    uint y = pcg_hash(base + 1u) + smp * 0x91E10DA6u;
+    uint x = bitfieldReverse(smp) ^ pcg_hash(base);
+    uint y = sobol_2(smp) ^ pcg_hash(base + 1u);
     return vec2(float(x >> 8u), float(y >> 8u)) * (1.0 / 16777216.0);
 }
