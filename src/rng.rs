@@ -123,7 +123,7 @@ mod tests {
     }
 
     /// The pixel's coverage by an edge, estimated from `n` samples of each of many
-    /// pixels: with the R2 points the error is well below that of independent points,
+    /// pixels: with these points the error is well below that of independent points,
     /// `sqrt(p(1 − p)/n)`, at every `n` (not only squares or powers of two).
     #[test]
     fn pixel_jitter_estimates_an_edge_better_than_independent_points() {
@@ -149,7 +149,7 @@ mod tests {
                 "n {n}: {rmse} against {independent}"
             );
         }
-        // The offset is the pixel's and the seed's: other pixels and seeds, other points.
+        // The scrambling is the pixel's and the seed's: other pixels and seeds, other points.
         assert_ne!(pixel_jitter(3, 0, 0), pixel_jitter(3, 1, 0));
         assert_ne!(pixel_jitter(3, 0, 0), pixel_jitter(4, 0, 0));
     }

@@ -299,7 +299,8 @@ fn rng_cases(probe: &Probe, rep: &mut Report, g: &mut Gen) {
                 .with_head([seed, pixel, smp])
                 .row(0, &[f32::from_bits(dim)]),
         );
-        // Sample indices beyond 2^20 too: the products wrap.
+        // Sample indices with high bits set too (the bit reversal and Sobol's columns
+        // reach every bit).
         let smp = if g.u32().is_multiple_of(2) {
             smp
         } else {
