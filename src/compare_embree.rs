@@ -18,7 +18,7 @@ use anyhow::{bail, ensure, Context, Result};
 use rayon::prelude::*;
 use serde::Deserialize;
 
-use ashray::bvh::BvhLayout;
+use ashray::bvh::{Aabb, BuildOptions, BvhLayout};
 use ashray::gpu_types::{self as gt, PushConstants, QueryRay};
 use ashray::render::cpu::single::traverse;
 use ashray::render::gpu::GpuRenderer;
@@ -72,6 +72,33 @@ fn time_cpu(
         }
     }
     (Spread::of(pm), Spread::of(sm), found)
+}
+
+/// Times ashray's build of the scene's tree the way the harness times Embree's: the
+/// median of `runs` builds after one warm-up (the first build of a process also pays
+/// for page faults in memory that later builds reuse). Returns the binary build's
+/// median and the wide collapse's, in ms: the wide layout needs both.
+fn time_build(flat: &FlatScene, runs: usize) -> (f64, f64) {
+    let bounds: Vec<Aabb> = flat
+        .prims
+        .iter()
+        .map(|p| Aabb::from_points(&[p.p0.into(), p.p1.into(), p.p2.into()]))
+        .collect();
+    let (mut build, mut collapse) = (Vec::new(), Vec::new());
+    for i in 0..=runs {
+        let t = std::time::Instant::now();
+        let bvh = ashray::bvh::build(&bounds, BuildOptions::default());
+        let b = t.elapsed().as_secs_f64() * 1e3;
+        let t = std::time::Instant::now();
+        let mut wide = Vec::with_capacity(bvh.nodes.len() / 2 + 1);
+        ashray::bvh::wide::collapse(&bvh.nodes, 0, &mut wide);
+        let c = t.elapsed().as_secs_f64() * 1e3;
+        if i > 0 {
+            build.push(b);
+            collapse.push(c);
+        }
+    }
+    (Spread::of(build).median, Spread::of(collapse).median)
 }
 
 /// Times the set on the GPU path, primaries and shadow rays as separate dispatches.
@@ -192,7 +219,10 @@ pub struct Row {
     pub triangles: usize,
     pub primaries: usize,
     pub shadows: usize,
+    /// Medians after a warm-up, as the harness times Embree: ashray's binary build,
+    /// the collapse of that tree into the wide one, Embree's build.
     pub ashray_build_ms: f64,
+    pub ashray_collapse_ms: f64,
     pub embree_build_ms: f64,
     pub embree: String,
     /// Mrays/s: Embree's single-ray and packet kernels, ashray's CPU and GPU paths;
@@ -267,6 +297,7 @@ pub fn compare_scene(
         found.extend([cf, gf]);
     }
     let wide_nodes = flat.wide_nodes.len();
+    let (ashray_build_ms, ashray_collapse_ms) = time_build(flat, runs);
     flat.set_bvh(BvhLayout::Binary);
     Ok(Row {
         name: name.to_string(),
@@ -274,7 +305,8 @@ pub fn compare_scene(
         triangles: flat.prims.len(),
         primaries: set.primaries,
         shadows,
-        ashray_build_ms: flat.bvh_stats.build_ms,
+        ashray_build_ms,
+        ashray_collapse_ms,
         embree_build_ms: e.build_ms,
         embree: e.embree.clone(),
         embree_single: rates(n, [e.primary.single_ms, e.shadow.single_ms]),
@@ -297,8 +329,10 @@ pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
     let mut s = format!(
         "## Traversal against Embree ({threads} threads; GPU: {device})\n\n\
          Mrays/s, primary / shadow / all rays. Ratios: all rays, ashray's faster layout \
-         to Embree's faster kernel, in this run.\n\n\
-         | scene | tris | rays (primary + shadow) | build ms ashray / Embree | nodes binary / wide | \
+         to Embree's faster kernel, in this run. Build: median ms after a warm-up, ashray's \
+         binary tree (+ its collapse into the wide one) against Embree's medium-quality \
+         BVH.\n\n\
+         | scene | tris | rays (primary + shadow) | build ms ashray (+ wide) / Embree | nodes binary / wide | \
          Embree 1-ray | Embree 8-packet | CPU binary | CPU wide | GPU binary | GPU wide | \
          CPU / Embree | GPU / Embree | all agree (hits / shadowed) |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
@@ -306,6 +340,10 @@ pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
     let f = |r: &[f64; 3]| format!("{:.2} / {:.2} / {:.2}", r[0], r[1], r[2]);
     for r in rows {
         let best = r.embree_single[2].max(r.embree_packet[2]);
+        let build = format!(
+            "{:.1} (+ {:.1}) / {:.1}",
+            r.ashray_build_ms, r.ashray_collapse_ms, r.embree_build_ms
+        );
         let agree = r.found.iter().all(|x| *x == r.embree_found);
         let hits_agree = r.found.iter().all(|x| x.hits == r.embree_found.hits);
         let verdict = match (agree, hits_agree && r.single_sided) {
@@ -316,13 +354,12 @@ pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
             (false, false) => "NO",
         };
         s += &format!(
-            "| {} | {} | {} + {} | {:.1} / {:.1} | {} / {} | {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {} ({} / {}) |\n",
+            "| {} | {} | {} + {} | {} | {} / {} | {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {} ({} / {}) |\n",
             r.name,
             r.triangles,
             r.primaries,
             r.shadows,
-            r.ashray_build_ms,
-            r.embree_build_ms,
+            build,
             r.binary_nodes,
             r.wide_nodes,
             f(&r.embree_single),
