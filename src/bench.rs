@@ -74,6 +74,9 @@ pub struct BenchArgs {
     /// the GPU, wide on the CPU reference].
     #[arg(long, value_enum)]
     bvh: Option<ashray::bvh::BvhLayout>,
+    /// Build the scenes' BVHs with spatial splits, as `render --spatial-splits`.
+    #[arg(long)]
+    spatial_splits: bool,
 }
 
 #[derive(Clone, Copy, Debug, Default, Serialize)]
@@ -412,9 +415,15 @@ fn compare_embree(a: &BenchArgs, scenes: &[(String, Scene)], s: &RenderSettings)
     let mut rows = Vec::new();
     for (name, scene) in scenes {
         eprintln!("{name}: tracing its view rays with ashray and Embree");
-        let mut flat = FlatScene::from_scene(scene)?;
+        let mut flat = FlatScene::from_scene_with(scene, &flatten_options(a))?;
         rows.push(crate::compare_embree::compare_scene(
-            &gpu, name, &mut flat, s, a.warmup, a.runs,
+            &gpu,
+            name,
+            &mut flat,
+            s,
+            a.warmup,
+            a.runs,
+            a.spatial_splits,
         )?);
     }
     drop(gpu);
@@ -426,6 +435,12 @@ fn compare_embree(a: &BenchArgs, scenes: &[(String, Scene)], s: &RenderSettings)
         ashray::output::write_file(p, md.as_bytes())?;
     }
     Ok(())
+}
+
+fn flatten_options(a: &BenchArgs) -> ashray::scene::flatten::FlattenOptions {
+    ashray::scene::flatten::FlattenOptions {
+        spatial_splits: a.spatial_splits,
+    }
 }
 
 /// One scene on one device: the specialised and the full pipeline's frame times, the
@@ -442,7 +457,7 @@ fn bench_scene(
 ) -> Result<SceneRow> {
     let settings = *settings;
     bar.set_message(name.to_string());
-    let mut flat = FlatScene::from_scene(scene)?;
+    let mut flat = FlatScene::from_scene_with(scene, &flatten_options(a))?;
     crate::use_bvh(&mut flat, a.bvh, false);
     let gpu_bvh = flat.bvh_layout();
     let spec = gpu.specialization(&flat, &settings);

@@ -18,6 +18,7 @@ use anyhow::{bail, ensure, Context, Result};
 use rayon::prelude::*;
 use serde::Deserialize;
 
+use ashray::bvh::spatial::BUDGET;
 use ashray::bvh::{Aabb, BuildOptions, BvhLayout};
 use ashray::gpu_types::{self as gt, PushConstants, QueryRay};
 use ashray::render::cpu::single::traverse;
@@ -78,16 +79,22 @@ fn time_cpu(
 /// median of `runs` builds after one warm-up (the first build of a process also pays
 /// for page faults in memory that later builds reuse). Returns the binary build's
 /// median and the wide collapse's, in ms: the wide layout needs both.
-fn time_build(flat: &FlatScene, runs: usize) -> (f64, f64) {
-    let bounds: Vec<Aabb> = flat
-        .prims
+fn time_build(tris: &[gt::Prim], spatial_splits: bool, runs: usize) -> (f64, f64) {
+    let corners = |p: &gt::Prim| [p.p0.into(), p.p1.into(), p.p2.into()];
+    let bounds: Vec<Aabb> = tris
         .iter()
-        .map(|p| Aabb::from_points(&[p.p0.into(), p.p1.into(), p.p2.into()]))
+        .map(|p| Aabb::from_points(&corners(p)))
         .collect();
+    let triangle = |i: usize| Some(corners(&tris[i]));
     let (mut build, mut collapse) = (Vec::new(), Vec::new());
     for i in 0..=runs {
         let t = std::time::Instant::now();
-        let bvh = ashray::bvh::build(&bounds, BuildOptions::default());
+        let opts = BuildOptions::default();
+        let bvh = if spatial_splits {
+            ashray::bvh::spatial::build_spatial(&bounds, &triangle, BUDGET, opts)
+        } else {
+            ashray::bvh::build(&bounds, opts)
+        };
         let b = t.elapsed().as_secs_f64() * 1e3;
         let t = std::time::Instant::now();
         let mut wide = Vec::with_capacity(bvh.nodes.len() / 2 + 1);
@@ -123,11 +130,26 @@ fn time_gpu(
     ))
 }
 
-/// Writes the set and the scene's primitives, all triangles (`compare_scene` refuses
-/// other scenes), in the harness's format (the comment at the top of
+/// The scene's triangles, each once: a tree built with spatial splits lists a cut
+/// triangle once per leaf that holds a piece of it, and Embree is given the triangles
+/// themselves.
+fn triangles(flat: &FlatScene) -> Vec<gt::Prim> {
+    let b = &flat.bvh_stats;
+    if b.references == b.primitives {
+        return flat.prims.clone();
+    }
+    let mut seen = std::collections::HashSet::new();
+    flat.prims
+        .iter()
+        .filter(|p| seen.insert(bytemuck::bytes_of(*p).to_vec()))
+        .copied()
+        .collect()
+}
+
+/// Writes the set and the scene's triangles (`compare_scene` refuses other scenes), in
+/// the harness's format (the comment at the top of
 /// benches/embree_trace.c).
-fn write_input(path: &Path, flat: &FlatScene, set: &RaySet) -> Result<()> {
-    let tris = &flat.prims;
+fn write_input(path: &Path, tris: &[gt::Prim], set: &RaySet) -> Result<()> {
     let mut b = Vec::with_capacity(24 + tris.len() * 48 + set.rays.len() * 32);
     b.extend_from_slice(b"ASHRAYS1");
     for v in [
@@ -223,6 +245,8 @@ pub struct Row {
     /// the collapse of that tree into the wide one, Embree's build.
     pub ashray_build_ms: f64,
     pub ashray_collapse_ms: f64,
+    /// ashray's tree was built with spatial splits (`--spatial-splits`).
+    pub spatial_splits: bool,
     pub embree_build_ms: f64,
     pub embree: String,
     /// Mrays/s: Embree's single-ray and packet kernels, ashray's CPU and GPU paths;
@@ -259,6 +283,7 @@ pub fn compare_scene(
     s: &RenderSettings,
     warmup: usize,
     runs: usize,
+    spatial_splits: bool,
 ) -> Result<Row> {
     let f = &flat.features;
     ensure!(
@@ -272,7 +297,8 @@ pub fn compare_scene(
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/embree");
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let input = dir.join(format!("{name}.rays"));
-    write_input(&input, flat, &set)?;
+    let tris = triangles(flat);
+    write_input(&input, &tris, &set)?;
     let exe = harness()?;
     let threads = rayon::current_num_threads();
     let e = run_embree(&exe, &input, threads, runs)?;
@@ -297,16 +323,17 @@ pub fn compare_scene(
         found.extend([cf, gf]);
     }
     let wide_nodes = flat.wide_nodes.len();
-    let (ashray_build_ms, ashray_collapse_ms) = time_build(flat, runs);
+    let (ashray_build_ms, ashray_collapse_ms) = time_build(&tris, spatial_splits, runs);
     flat.set_bvh(BvhLayout::Binary);
     Ok(Row {
         name: name.to_string(),
         // Only triangles: `compare_scene` refuses the rest.
-        triangles: flat.prims.len(),
+        triangles: tris.len(),
         primaries: set.primaries,
         shadows,
         ashray_build_ms,
         ashray_collapse_ms,
+        spatial_splits,
         embree_build_ms: e.build_ms,
         embree: e.embree.clone(),
         embree_single: rates(n, [e.primary.single_ms, e.shadow.single_ms]),
@@ -341,8 +368,11 @@ pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
     for r in rows {
         let best = r.embree_single[2].max(r.embree_packet[2]);
         let build = format!(
-            "{:.1} (+ {:.1}) / {:.1}",
-            r.ashray_build_ms, r.ashray_collapse_ms, r.embree_build_ms
+            "{:.1} (+ {:.1}){} / {:.1}",
+            r.ashray_build_ms,
+            r.ashray_collapse_ms,
+            if r.spatial_splits { " SBVH" } else { "" },
+            r.embree_build_ms
         );
         let agree = r.found.iter().all(|x| *x == r.embree_found);
         let hits_agree = r.found.iter().all(|x| x.hits == r.embree_found.hits);

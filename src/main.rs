@@ -204,6 +204,11 @@ struct RenderArgs {
     /// the wide traversal measured slower on lavapipe (docs/throughput.md)]
     #[arg(long, value_enum, env = "ASHRAY_BVH")]
     bvh: Option<ashray::bvh::BvhLayout>,
+    /// Build the BVH with spatial splits (SBVH): large triangles are cut where that
+    /// lowers the tree's cost. Slower to build, faster to trace in scenes with large
+    /// triangles among small ones (rooms, floors); see docs/throughput.md.
+    #[arg(long, env = "ASHRAY_SPATIAL_SPLITS")]
+    spatial_splits: bool,
     /// With --cpu: the reference in double precision (the ground truth of the
     /// stability report; the same scene, BVH and random numbers).
     #[arg(long, requires = "cpu")]
@@ -497,7 +502,10 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         ashray::render::gpu::check_scene_fits(&ctx.info, &scene)?;
         Some(ctx)
     };
-    let mut flat = FlatScene::from_scene(&scene)?;
+    let opts = ashray::scene::flatten::FlattenOptions {
+        spatial_splits: a.spatial_splits,
+    };
+    let mut flat = FlatScene::from_scene_with(&scene, &opts)?;
     use_bvh(&mut flat, a.bvh, a.cpu);
 
     // Ctrl-C (SIGINT), SIGTERM (what `kill`, `timeout` and batch schedulers send) and
@@ -687,6 +695,7 @@ fn summary_json(
             "sah_cost": b.sah_cost,
             "build_ms": b.build_ms,
             "primitives": b.primitives,
+            "references": b.references,
             "layout": flat.bvh_layout(),
             "wide_nodes": b.wide_nodes,
             "collapse_ms": b.collapse_ms,
@@ -749,6 +758,12 @@ fn print_summary_text(
         "bvh     {} nodes, {} leaves, depth {}, SAH cost {:.2}, built in {:.2} ms",
         b.nodes, b.leaves, b.depth, b.sah_cost, b.build_ms
     );
+    if b.references > b.primitives {
+        println!(
+            "        spatial splits: {} leaf entries for {} primitives",
+            b.references, b.primitives
+        );
+    }
     if flat.bvh_layout() == ashray::bvh::BvhLayout::Wide {
         println!(
             "        traversed as a wide BVH: {} 4-child nodes, collapsed in {:.2} ms; \

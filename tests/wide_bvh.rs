@@ -155,3 +155,97 @@ fn the_wide_bvh_traces_as_its_cpu_twin_and_as_the_binary_tree() {
     drop(gpu);
     assert_clean(&messages);
 }
+
+/// Metric: with spatial splits (`FlattenOptions::spatial_splits`) every ray of the view
+/// finds the same primitive at the same f32 distance on the GPU as on the CPU, in both
+/// layouts; each closest hit lies at the same distance as in the tree without them,
+/// and each shadow query gets the same answer; the GPU renders meet the common
+/// GPU-vs-CPU image metric (`assert_agrees`) against the CPU's render and against the
+/// GPU's render of the tree without spatial splits. At least one scene (the Cornell
+/// box's walls) must be cut, or the test would show nothing.
+#[test]
+fn spatial_splits_trace_as_their_cpu_twin_and_as_the_tree_without_them() {
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    let opts = ashray::scene::flatten::FlattenOptions {
+        spatial_splits: true,
+    };
+    // The built-in scenes are too small to be cut (a node of 64 references or fewer is
+    // never split in space). Sixteen small spheres spread over a floor and before a wall,
+    // both far larger than the spheres' triangles, are: no object split can keep the
+    // floor's box from overlapping the spheres.
+    let mut list = scenes();
+    let mut floored = builtin::icosphere_scene();
+    floored.camera.eye = Vec3::new(0.0, 12.0, 30.0);
+    floored.camera.fovy_deg = 60.0;
+    floored.meshes = (0..16)
+        .map(|k| {
+            let at = Vec3::new(
+                (k % 4) as f32 * 10.0 - 15.0,
+                -0.5,
+                (k / 4) as f32 * 10.0 - 15.0,
+            );
+            builtin::icosphere(1, true, 0)
+                .transformed(glam::Mat3::from_diagonal(Vec3::splat(0.5)), at)
+        })
+        .collect();
+    let v = Vec3::new;
+    floored.meshes.push(ashray::scene::Mesh {
+        positions: vec![
+            v(-20.0, -1.0, -20.0),
+            v(20.0, -1.0, -20.0),
+            v(20.0, -1.0, 20.0),
+            v(-20.0, -1.0, 20.0),
+            v(-20.0, -1.0, -3.0),
+            v(20.0, -1.0, -3.0),
+            v(20.0, 9.0, -3.0),
+            v(-20.0, 9.0, -3.0),
+        ],
+        indices: vec![[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7]],
+        material: 0,
+        normals: None,
+        uv: Default::default(),
+        colors: None,
+        tangents: None,
+    });
+    list.push(("spheres-on-a-floor".into(), floored));
+    let mut cut = 0;
+    for (name, scene) in list {
+        let mut plain = FlatScene::from_scene(&scene).unwrap();
+        let mut flat = FlatScene::from_scene_with(&scene, &opts).unwrap();
+        let b = flat.bvh_stats;
+        cut += (b.references > b.primitives) as usize;
+        let (rays, pc) = view_rays(&flat);
+        let s = RenderSettings {
+            width: 48,
+            height: 36,
+            spp: 2,
+            ..Default::default()
+        };
+        for layout in [BvhLayout::Binary, BvhLayout::Wide] {
+            assert_eq!(flat.set_bvh(layout), layout, "{name}");
+            assert_eq!(plain.set_bvh(layout), layout, "{name}");
+            let without = CpuF32.trace(&plain, &pc, &rays);
+            let on_gpu = Gpu(&gpu).trace(&flat, &pc, &rays);
+            let on_cpu = CpuF32.trace(&flat, &pc, &rays);
+            for (i, ((g, c), w)) in on_gpu.iter().zip(&on_cpu).zip(&without).enumerate() {
+                assert_eq!(key(g), key(c), "{name} {layout:?}: ray {i} GPU vs CPU");
+                let t = |f: &Option<Found>| f.map(|f| (f.t as f32).to_bits());
+                if rays[i].any_hit {
+                    assert_eq!(c.is_some(), w.is_some(), "{name}: shadow ray {i}");
+                } else {
+                    assert_eq!(t(c), t(w), "{name} {layout:?}: ray {i}: distance");
+                }
+            }
+            let tag = format!("sbvh-{name}-{layout:?}");
+            let (img, _, _) = gpu.render(&flat, &s).unwrap();
+            let (cpu_img, _) = render_cpu(&flat, &s).unwrap();
+            let (plain_img, _, _) = gpu.render(&plain, &s).unwrap();
+            assert_agrees(&tag, &img, &cpu_img);
+            assert_agrees(&format!("{tag}-vs-plain"), &img, &plain_img);
+        }
+    }
+    assert!(cut > 0, "no scene was cut by a spatial split");
+    drop(gpu);
+    assert_clean(&messages);
+}

@@ -15,7 +15,7 @@ use crate::gpu_types::BvhNode;
 /// depth the builder makes a leaf, however many primitives remain.
 pub const MAX_DEPTH: u32 = crate::interface::BVH_STACK_SIZE;
 
-const BINS: usize = 16;
+pub(super) const BINS: usize = 16;
 
 /// Nodes of at most this many primitives find the same split by sorting them instead
 /// of filling and sweeping bins: `sorted_sweep`. More than half the nodes are this
@@ -45,31 +45,31 @@ impl Default for BuildOptions {
 /// primitives reads memory sequentially: on a million triangles that, and building the
 /// two halves of the big nodes on different threads, is what makes the build fast.
 #[derive(Clone, Copy)]
-struct PrimRef {
-    bounds: Box3A,
-    centroid: Vec3A,
-    index: u32,
+pub(super) struct PrimRef {
+    pub(super) bounds: Box3A,
+    pub(super) centroid: Vec3A,
+    pub(super) index: u32,
 }
 
 /// The builder's box: SIMD-aligned (`Vec3A`), so unions are single min/max instructions.
 #[derive(Clone, Copy)]
-struct Box3A {
-    min: Vec3A,
-    max: Vec3A,
+pub(super) struct Box3A {
+    pub(super) min: Vec3A,
+    pub(super) max: Vec3A,
 }
 
 impl Box3A {
-    const EMPTY: Box3A = Box3A {
+    pub(super) const EMPTY: Box3A = Box3A {
         min: Vec3A::splat(f32::INFINITY),
         max: Vec3A::splat(f32::NEG_INFINITY),
     };
-    fn union(self, o: Box3A) -> Box3A {
+    pub(super) fn union(self, o: Box3A) -> Box3A {
         Box3A {
             min: self.min.min(o.min),
             max: self.max.max(o.max),
         }
     }
-    fn grow(self, p: Vec3A) -> Box3A {
+    pub(super) fn grow(self, p: Vec3A) -> Box3A {
         Box3A {
             min: self.min.min(p),
             max: self.max.max(p),
@@ -77,11 +77,11 @@ impl Box3A {
     }
     /// Surface area of a box that is not empty, the same arithmetic as [`Aabb::area`]
     /// (which also answers for the empty box) without the round trip through `Aabb`.
-    fn area(self) -> f32 {
+    pub(super) fn area(self) -> f32 {
         let e = self.max - self.min;
         2.0 * (e.x * e.y + e.y * e.z + e.z * e.x)
     }
-    fn aabb(self) -> Aabb {
+    pub(super) fn aabb(self) -> Aabb {
         Aabb {
             min: self.min.into(),
             max: self.max.into(),
@@ -110,6 +110,7 @@ pub fn build(bounds: &[Aabb], opts: BuildOptions) -> Bvh {
         sah_cost,
         build_ms: start.elapsed().as_secs_f64() * 1e3,
         primitives: bounds.len() as u32,
+        references: bounds.len() as u32,
         ..Default::default()
     };
     Bvh {
@@ -120,7 +121,7 @@ pub fn build(bounds: &[Aabb], opts: BuildOptions) -> Bvh {
 }
 
 /// The builder's view of the primitives, in input order.
-fn prim_refs(bounds: &[Aabb]) -> Vec<PrimRef> {
+pub(super) fn prim_refs(bounds: &[Aabb]) -> Vec<PrimRef> {
     bounds
         .iter()
         .enumerate()
@@ -136,7 +137,7 @@ fn prim_refs(bounds: &[Aabb]) -> Vec<PrimRef> {
 }
 
 #[derive(Clone, Copy)]
-struct Bin {
+pub(super) struct Bin {
     bounds: Box3A,
     count: u32,
 }
@@ -144,9 +145,9 @@ struct Bin {
 /// The bins of the three axes. One set serves every node a thread builds: `find_split`
 /// leaves them empty again, emptying only the bins it filled, instead of a fresh set
 /// (2.3 KB to fill) at each of the many small nodes near the leaves.
-type Bins = [[Bin; BINS]; 3];
+pub(super) type Bins = [[Bin; BINS]; 3];
 
-fn empty_bins() -> Bins {
+pub(super) fn empty_bins() -> Bins {
     [[Bin {
         bounds: Box3A::EMPTY,
         count: 0,
@@ -155,7 +156,7 @@ fn empty_bins() -> Bins {
 
 /// Builds the subtree over `refs` (which start at position `first` of the final
 /// primitive order), appending its nodes to `out` depth-first; returns its root index.
-fn build_node(
+pub(super) fn build_node(
     refs: &mut [PrimRef],
     first: usize,
     depth: u32,
@@ -250,6 +251,54 @@ fn find_split(
     bins: &mut Bins,
 ) -> Option<usize> {
     let count = refs.len();
+    let split = object_split(refs, cbounds, bins)?;
+    // Compare with making this node a leaf (costs in units of one intersection,
+    // both divided by this node's area).
+    let area = bounds.area().max(f32::MIN_POSITIVE);
+    let split_cost = opts.traversal_cost + split.cost / area;
+    let leaf_cost = count as f32;
+    if count <= opts.max_leaf_size && leaf_cost <= split_cost {
+        return None;
+    }
+    let mut lo = 0;
+    for k in 0..count {
+        if split.left(&refs[k]) {
+            refs.swap(lo, k);
+            lo += 1;
+        }
+    }
+    Some(lo)
+}
+
+/// The binned SAH's best split of a node: its cost (the children's areas times their
+/// counts, not yet divided by the node's area), and on which side a reference falls.
+pub(super) struct ObjectSplit {
+    pub(super) cost: f32,
+    axis: usize,
+    split: usize,
+    origin: f32,
+    scale: f32,
+}
+
+impl ObjectSplit {
+    /// Whether `r` goes to the left child: its centroid's bin on the split's axis (the
+    /// arithmetic of `bins_of` in [`object_split`], on that lane alone) lies below the
+    /// split.
+    pub(super) fn left(&self, r: &PrimRef) -> bool {
+        let bin =
+            (((r.centroid[self.axis] - self.origin) * self.scale) as u32).min(BINS as u32 - 1);
+        (bin as usize) < self.split
+    }
+}
+
+/// The binned SAH's best split of the references of a node whose centroids span
+/// `cbounds` (`None` when they all coincide). `bins` come in empty and are left empty.
+pub(super) fn object_split(
+    refs: &[PrimRef],
+    cbounds: &Aabb,
+    bins: &mut Bins,
+) -> Option<ObjectSplit> {
+    let count = refs.len();
     let extent = cbounds.max - cbounds.min;
     let scale = Vec3::new(
         if extent.x > 0.0 {
@@ -279,25 +328,13 @@ fn find_split(
         binned_sweep(refs, bins_of, extent, bins)
     };
     let (cost, axis, split) = best?;
-    // Compare with making this node a leaf (costs in units of one intersection,
-    // both divided by this node's area).
-    let area = bounds.area().max(f32::MIN_POSITIVE);
-    let split_cost = opts.traversal_cost + cost / area;
-    let leaf_cost = count as f32;
-    if count <= opts.max_leaf_size && leaf_cost <= split_cost {
-        return None;
-    }
-    // The partition needs the bin on one axis only: `bins_of`'s arithmetic on that lane.
-    let (o, s) = (cmin[axis], scale3[axis]);
-    let bin = |c: Vec3A| (((c[axis] - o) * s) as u32).min(BINS as u32 - 1);
-    let mut lo = 0;
-    for k in 0..count {
-        if (bin(refs[k].centroid) as usize) < split {
-            refs.swap(lo, k);
-            lo += 1;
-        }
-    }
-    Some(lo)
+    Some(ObjectSplit {
+        cost,
+        axis,
+        split,
+        origin: cmin[axis],
+        scale: scale3[axis],
+    })
 }
 
 /// The cheapest split of the bin sweep, as `(cost, axis, split bin)`: the primitives

@@ -8,6 +8,7 @@
 //! `scene::flatten` feeds it and applies the resulting permutation.
 mod aabb;
 mod build;
+pub mod spatial;
 #[cfg(test)]
 pub(crate) mod tests_support;
 pub mod wide;
@@ -38,6 +39,9 @@ pub struct BvhStats {
     pub sah_cost: f64,
     pub build_ms: f64,
     pub primitives: u32,
+    /// Leaf entries: `primitives`, plus the second and later pieces of primitives cut by
+    /// spatial splits ([`spatial`]).
+    pub references: u32,
     /// Nodes of the wide (4-child) tree collapsed from this one; 0 when the binary
     /// layout is traversed.
     pub wide_nodes: u32,

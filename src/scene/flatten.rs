@@ -337,7 +337,12 @@ impl FlatScene {
             .then(|| (lo - self.offset, hi - self.offset))
     }
 
+    /// Flattens `scene` with the default [`FlattenOptions`].
     pub fn from_scene(scene: &Scene) -> Result<FlatScene, SceneError> {
+        Self::from_scene_with(scene, &FlattenOptions::default())
+    }
+
+    pub fn from_scene_with(scene: &Scene, opts: &FlattenOptions) -> Result<FlatScene, SceneError> {
         scene.validate()?;
         let (recentred, offset) = recentre(scene);
         let scene = recentred.as_ref().unwrap_or(scene);
@@ -369,7 +374,16 @@ impl FlatScene {
 
         // 2. The top-level BVH, its primitives permuted into leaf order, then each
         //    bottom-level BVH appended after it.
-        let bvh = bvh::build(&top.bounds, BuildOptions::default());
+        //    With spatial splits a large triangle may be cut into pieces in several
+        //    leaves; the permutation then lists it once per leaf, and its rows
+        //    (vertices, normals, texture coordinates) are repeated with it.
+        let bvh = if opts.spatial_splits {
+            let triangle = |i: usize| top.triangle(i);
+            let budget = bvh::spatial::BUDGET;
+            bvh::spatial::build_spatial(&top.bounds, &triangle, budget, BuildOptions::default())
+        } else {
+            bvh::build(&top.bounds, BuildOptions::default())
+        };
         let mut stats = bvh.stats;
         let mut nodes = bvh.nodes;
         let mut flat = top.permuted(&bvh.order);
@@ -640,6 +654,12 @@ impl Prims {
 
     /// The records in BVH leaf order (`order[i]` is the primitive in slot `i`); the
     /// boxes are not needed after the build.
+    /// Primitive `i`'s corners, when it is a triangle.
+    fn triangle(&self, i: usize) -> Option<[Vec3; 3]> {
+        let p = &self.prims[i];
+        (p.kind == gt::PRIM_TRIANGLE).then(|| [p.p0.into(), p.p1.into(), p.p2.into()])
+    }
+
     fn permuted(&self, order: &[u32]) -> Prims {
         Prims {
             prims: order.iter().map(|&i| self.prims[i as usize]).collect(),
@@ -648,6 +668,14 @@ impl Prims {
             attrs: self.attrs.permuted(order),
         }
     }
+}
+
+/// Choices of how a scene is flattened.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FlattenOptions {
+    /// Build the top-level BVH with spatial splits (`bvh::spatial`): slower to build,
+    /// faster to trace where large triangles lie among small ones (`--spatial-splits`).
+    pub spatial_splits: bool,
 }
 
 /// One instanced mesh's bottom-level BVH, over its object-space primitives.
