@@ -207,7 +207,7 @@ struct RenderArgs {
     /// Build the BVH with spatial splits (SBVH): large triangles are cut where that
     /// lowers the tree's cost. Slower to build, faster to trace in scenes with large
     /// triangles among small ones (rooms, floors); see docs/throughput.md.
-    #[arg(long, env = "ASHRAY_SPATIAL_SPLITS")]
+    #[arg(long, env = "ASHRAY_SPATIAL_SPLITS", value_parser = clap::builder::FalseyValueParser::new())]
     spatial_splits: bool,
     /// With --cpu: the reference in double precision (the ground truth of the
     /// stability report; the same scene, BVH and random numbers).

@@ -427,16 +427,19 @@ mod tests {
         tris
     }
 
-    fn boxes(tris: &[[Vec3; 3]]) -> Vec<Aabb> {
-        tris.iter().map(|t| Aabb::from_points(t)).collect()
+    /// The scene's triangles, its tree built with spatial splits (this `budget`) and
+    /// without.
+    fn trees(budget: f32) -> (Vec<[Vec3; 3]>, Bvh, Bvh) {
+        let tris = scene();
+        let bounds: Vec<Aabb> = tris.iter().map(|t| Aabb::from_points(t)).collect();
+        let opts = BuildOptions::default();
+        let bvh = build_spatial(&bounds, &|i| Some(tris[i]), budget, opts);
+        (tris, bvh, build(&bounds, opts))
     }
 
     #[test]
     fn spatial_splits_lower_the_cost_and_every_point_of_a_triangle_is_in_one_of_its_leaves() {
-        let tris = scene();
-        let bounds = boxes(&tris);
-        let bvh = build_spatial(&bounds, &|i| Some(tris[i]), 0.3, BuildOptions::default());
-        let plain = build(&bounds, BuildOptions::default());
+        let (tris, bvh, plain) = trees(0.3);
         assert!(
             bvh.stats.sah_cost < 0.8 * plain.stats.sah_cost,
             "SAH {} with spatial splits against {}",
@@ -478,10 +481,7 @@ mod tests {
 
     #[test]
     fn without_budget_the_tree_is_the_object_split_one() {
-        let tris = scene();
-        let bounds = boxes(&tris);
-        let bvh = build_spatial(&bounds, &|i| Some(tris[i]), 0.0, BuildOptions::default());
-        let plain = build(&bounds, BuildOptions::default());
+        let (_, bvh, plain) = trees(0.0);
         assert_eq!(bvh.order, plain.order);
         assert_eq!(
             bytemuck::cast_slice::<_, u8>(&bvh.nodes),
