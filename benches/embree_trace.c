@@ -1,8 +1,9 @@
 /*
  * Embree 3 fed ashray's rays: the independent side of `ashray bench --compare-embree`.
  *
- * Reads a ray-set file written by ashray (src/raybench.rs, format below), builds an
- * Embree scene of its triangles with the medium-quality builder, traces the rays with
+ * Reads a ray-set file written by ashray (src/compare_embree.rs, format below), builds an
+ * Embree scene of its triangles with the medium-quality builder (or the high-quality one,
+ * which makes spatial splits, to set beside `--spatial-splits`), traces the rays with
  * Embree's single-ray and 8-ray packet kernels on THREADS threads, and prints one JSON
  * object: build time, per ray kind (primary: closest hit, shadow: any hit) the time of
  * each kernel, and what the rays found (hit count and sum of hit distances), so that
@@ -20,7 +21,7 @@
  * Built by ashray itself (`cc -O3 -march=native … -lembree3 -lpthread`) the first time
  * `--compare-embree` runs.
  *
- * Usage: embree_trace FILE THREADS RUNS
+ * Usage: embree_trace FILE THREADS RUNS [medium|high]
  */
 #include <embree3/rtcore.h>
 #include <math.h>
@@ -190,8 +191,10 @@ static void report(const char *name, Job *j, int threads, int runs, int last) {
 }
 
 int main(int argc, char **argv) {
-    if (argc != 4) die("usage: embree_trace FILE THREADS RUNS");
+    if (argc != 4 && argc != 5) die("usage: embree_trace FILE THREADS RUNS [medium|high]");
     int threads = atoi(argv[2]), runs = atoi(argv[3]);
+    int high = argc == 5 && strcmp(argv[4], "high") == 0;
+    if (argc == 5 && !high && strcmp(argv[4], "medium") != 0) die("QUALITY is medium or high");
     if (threads < 1 || runs < 1) die("THREADS and RUNS must be positive");
     FILE *f = fopen(argv[1], "rb");
     if (!f) die("cannot open the ray-set file");
@@ -222,8 +225,9 @@ int main(int argc, char **argv) {
         if (scene) rtcReleaseScene(scene);
         double t0 = now_ms();
         scene = rtcNewScene(dev);
-        rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_MEDIUM);
+        rtcSetSceneBuildQuality(scene, high ? RTC_BUILD_QUALITY_HIGH : RTC_BUILD_QUALITY_MEDIUM);
         RTCGeometry g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
+        rtcSetGeometryBuildQuality(g, high ? RTC_BUILD_QUALITY_HIGH : RTC_BUILD_QUALITY_MEDIUM);
         memcpy(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 12, nv),
                verts, (size_t)nv * 12);
         memcpy(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 12, nt), idx,
@@ -243,8 +247,10 @@ int main(int argc, char **argv) {
     Job prim = {scene, rays, primaries, 0, 0, t, 0};
     Job shadow = {scene, rays + primaries, nr - primaries, 1, 0, t + primaries, 0};
 
-    printf("{\"embree\":\"%d.%d.%d\",\"threads\":%d,\"runs\":%d,\"build_ms\":%.4f,",
-           RTC_VERSION_MAJOR, RTC_VERSION_MINOR, RTC_VERSION_PATCH, threads, runs,
+    printf("{\"embree\":\"%d.%d.%d\",\"quality\":\"%s\",\"threads\":%d,\"runs\":%d,"
+           "\"build_ms\":%.4f,",
+           RTC_VERSION_MAJOR, RTC_VERSION_MINOR, RTC_VERSION_PATCH, high ? "high" : "medium",
+           threads, runs,
            median(build, runs));
     report("primary", &prim, threads, runs, 0);
     report("shadow", &shadow, threads, runs, 1);

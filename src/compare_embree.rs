@@ -185,6 +185,7 @@ struct EmbreeKind {
 #[derive(Deserialize)]
 struct EmbreeReport {
     embree: String,
+    quality: String,
     build_ms: f64,
     primary: EmbreeKind,
     shadow: EmbreeKind,
@@ -220,11 +221,20 @@ fn harness() -> Result<PathBuf> {
     Ok(exe)
 }
 
-fn run_embree(exe: &Path, input: &Path, threads: usize, runs: usize) -> Result<EmbreeReport> {
+/// Runs the harness; `high`: Embree's high-quality builder (spatial splits) instead of
+/// the medium one.
+fn run_embree(
+    exe: &Path,
+    input: &Path,
+    threads: usize,
+    runs: usize,
+    high: bool,
+) -> Result<EmbreeReport> {
     let out = Command::new(exe)
         .arg(input)
         .arg(threads.to_string())
         .arg(runs.to_string())
+        .arg(if high { "high" } else { "medium" })
         .output()
         .with_context(|| format!("running {}", exe.display()))?;
     ensure!(
@@ -248,6 +258,8 @@ pub struct Row {
     /// ashray's tree was built with spatial splits (`--spatial-splits`).
     pub spatial_splits: bool,
     pub embree_build_ms: f64,
+    /// Embree's builder: `medium`, or `high` (spatial splits) beside `--spatial-splits`.
+    pub embree_quality: String,
     pub embree: String,
     /// Mrays/s: Embree's single-ray and packet kernels, ashray's CPU and GPU paths;
     /// each (primary, shadow, all).
@@ -301,7 +313,8 @@ pub fn compare_scene(
     write_input(&input, &tris, &set)?;
     let exe = harness()?;
     let threads = rayon::current_num_threads();
-    let e = run_embree(&exe, &input, threads, runs)?;
+    // Spatial splits against Embree's builder that makes them too.
+    let e = run_embree(&exe, &input, threads, runs, spatial_splits)?;
     ensure!(
         e.primary.rays == set.primaries && e.shadow.rays == shadows,
         "the Embree harness read {} + {} rays, not {} + {shadows}",
@@ -335,6 +348,7 @@ pub fn compare_scene(
         ashray_collapse_ms,
         spatial_splits,
         embree_build_ms: e.build_ms,
+        embree_quality: e.quality.clone(),
         embree: e.embree.clone(),
         embree_single: rates(n, [e.primary.single_ms, e.shadow.single_ms]),
         embree_packet: rates(n, [e.primary.packet8_ms, e.shadow.packet8_ms]),
@@ -357,8 +371,8 @@ pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
         "## Traversal against Embree ({threads} threads; GPU: {device})\n\n\
          Mrays/s, primary / shadow / all rays. Ratios: all rays, ashray's faster layout \
          to Embree's faster kernel, in this run. Build: median ms after a warm-up, ashray's \
-         binary tree (+ its collapse into the wide one) against Embree's medium-quality \
-         BVH.\n\n\
+         binary tree (+ its collapse into the wide one) against Embree's, whose builder \
+         quality is named (medium; high, with spatial splits, beside ashray's SBVH).\n\n\
          | scene | tris | rays (primary + shadow) | build ms ashray (+ wide) / Embree | nodes binary / wide | \
          Embree 1-ray | Embree 8-packet | CPU binary | CPU wide | GPU binary | GPU wide | \
          CPU / Embree | GPU / Embree | all agree (hits / shadowed) |\n\
@@ -368,11 +382,12 @@ pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
     for r in rows {
         let best = r.embree_single[2].max(r.embree_packet[2]);
         let build = format!(
-            "{:.1} (+ {:.1}){} / {:.1}",
+            "{:.1} (+ {:.1}){} / {:.1} {}",
             r.ashray_build_ms,
             r.ashray_collapse_ms,
             if r.spatial_splits { " SBVH" } else { "" },
-            r.embree_build_ms
+            r.embree_build_ms,
+            r.embree_quality,
         );
         let agree = r.found.iter().all(|x| *x == r.embree_found);
         let hits_agree = r.found.iter().all(|x| x.hits == r.embree_found.hits);

@@ -238,8 +238,14 @@ impl Builder<'_> {
                 enter[b0] += 1;
                 leave[b1] += 1;
                 let mut rest = r.bounds;
+                // The primitive is fetched once for all the planes it crosses.
+                let tri = if b0 < b1 {
+                    (self.triangle)(r.index as usize)
+                } else {
+                    None
+                };
                 for (k, slab) in boxes.iter_mut().enumerate().take(b1).skip(b0) {
-                    let (below, above) = self.clip(r, axis, edge(k + 1));
+                    let (below, above) = clip_prim(tri.as_ref(), r, axis, edge(k + 1));
                     *slab = slab.union(meet(below, rest));
                     rest = meet(above, rest);
                 }
@@ -313,14 +319,19 @@ impl Builder<'_> {
     /// The boxes of reference `r`'s primitive below and above the plane `x[axis] = at`:
     /// a triangle's clipped parts, any other primitive's box cut at the plane.
     fn clip(&self, r: &PrimRef, axis: usize, at: f32) -> (Box3A, Box3A) {
-        match (self.triangle)(r.index as usize) {
-            Some(t) => clip(&t, axis, at),
-            None => {
-                let (mut below, mut above) = (r.bounds, r.bounds);
-                below.max[axis] = below.max[axis].min(at);
-                above.min[axis] = above.min[axis].max(at);
-                (below, above)
-            }
+        clip_prim((self.triangle)(r.index as usize).as_ref(), r, axis, at)
+    }
+}
+
+/// [`Builder::clip`] for a primitive already fetched: `tri`, its corners if a triangle.
+fn clip_prim(tri: Option<&[Vec3; 3]>, r: &PrimRef, axis: usize, at: f32) -> (Box3A, Box3A) {
+    match tri {
+        Some(t) => clip(t, axis, at),
+        None => {
+            let (mut below, mut above) = (r.bounds, r.bounds);
+            below.max[axis] = below.max[axis].min(at);
+            above.min[axis] = above.min[axis].max(at);
+            (below, above)
         }
     }
 }
