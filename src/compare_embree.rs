@@ -7,7 +7,8 @@
 //! 2. ashray traces it with the CPU reference (f32, rayon on every core) and with the
 //!    GPU path (`shaders/rays.comp`, the scene's specialisation, device timestamps);
 //! 3. `benches/embree_trace.c`, compiled here against `libembree3` on first use, builds
-//!    an Embree scene of the same triangles (medium quality) and traces the same rays
+//!    an Embree scene of the same triangles (medium quality; high, which makes spatial
+//!    splits too, beside `--spatial-splits`) and traces the same rays
 //!    with its single-ray and 8-ray packet kernels on as many threads;
 //! 4. the table gives Mrays/s, the ratios to Embree's faster kernel in this one run,
 //!    and what each found (hits, shadowed rays), which must agree.

@@ -342,6 +342,8 @@ impl FlatScene {
         Self::from_scene_with(scene, &FlattenOptions::default())
     }
 
+    /// Flattens `scene`: validates it, builds its BVHs as `opts` says, and lays out the
+    /// buffers the renderers read.
     pub fn from_scene_with(scene: &Scene, opts: &FlattenOptions) -> Result<FlatScene, SceneError> {
         scene.validate()?;
         let (recentred, offset) = recentre(scene);
