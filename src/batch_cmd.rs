@@ -391,6 +391,10 @@ fn load_task(a: &RenderArgs) -> Result<(crate::Input, CameraPick)> {
     let mut input = crate::load_input(a.scene.as_deref(), &crate::gltf_options(a, &pick))?;
     // The BVH is built here too, off the render thread. (A scene too large for the
     // device is still refused before its upload.)
-    input.flat = Some(ashray::scene::flatten::FlatScene::from_scene(&input.scene)?);
+    let opts = crate::flatten_options(a);
+    input.flat = Some(ashray::scene::flatten::FlatScene::from_scene_with(
+        &input.scene,
+        &opts,
+    )?);
     Ok((input, pick))
 }

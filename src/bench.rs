@@ -547,7 +547,7 @@ fn scaling_rows(
     let mut scaling = Vec::new();
     // Pixels: the first scene at 0.25×, 1× and 4× the pixel count.
     let (_, first) = &scenes[0];
-    let flat = FlatScene::from_scene(first)?;
+    let flat = FlatScene::from_scene_with(first, &flatten_options(a))?;
     for f in PIXEL_FACTORS {
         bar.set_message(format!("pixels ×{f}"));
         let k = f.sqrt();
@@ -569,7 +569,7 @@ fn scaling_rows(
     // Triangles: a random-triangle cloud of 10k, 100k, 1M at the base resolution.
     for n in SOUP_SIZES {
         bar.set_message(format!("{n} triangles"));
-        let flat = FlatScene::from_scene(&builtin::triangle_soup(n))?;
+        let flat = FlatScene::from_scene_with(&builtin::triangle_soup(n), &flatten_options(a))?;
         let (ms, _, _, st) = time_gpu(
             gpu,
             &flat,

@@ -502,10 +502,7 @@ fn render_cmd(a: &RenderArgs) -> Result<()> {
         ashray::render::gpu::check_scene_fits(&ctx.info, &scene)?;
         Some(ctx)
     };
-    let opts = ashray::scene::flatten::FlattenOptions {
-        spatial_splits: a.spatial_splits,
-    };
-    let mut flat = FlatScene::from_scene_with(&scene, &opts)?;
+    let mut flat = FlatScene::from_scene_with(&scene, &flatten_options(a))?;
     use_bvh(&mut flat, a.bvh, a.cpu);
 
     // Ctrl-C (SIGINT), SIGTERM (what `kill`, `timeout` and batch schedulers send) and
@@ -1002,6 +999,14 @@ pub fn default_bvh(cpu: bool) -> ashray::bvh::BvhLayout {
     match cpu {
         true => ashray::bvh::BvhLayout::Wide,
         false => ashray::bvh::BvhLayout::Binary,
+    }
+}
+
+/// How `render` (and each view and batch task, which share its options) flattens a
+/// scene.
+pub fn flatten_options(a: &RenderArgs) -> ashray::scene::flatten::FlattenOptions {
+    ashray::scene::flatten::FlattenOptions {
+        spatial_splits: a.spatial_splits,
     }
 }
 

@@ -320,7 +320,7 @@ pub fn render_views_with(
     }
     let mut flat = match prebuilt {
         Some(f) => f,
-        None => FlatScene::from_scene(&scene)?,
+        None => FlatScene::from_scene_with(&scene, &crate::flatten_options(a))?,
     };
     crate::use_bvh(&mut flat, a.bvh, a.cpu);
     let mut list = match (from_file, from_cameras, a.orbit) {
@@ -548,7 +548,7 @@ pub fn render_views_with(
                     if refitted {
                         refit_ms += t0.elapsed().as_secs_f64() * 1e3;
                     } else {
-                        flat = FlatScene::from_scene(&i.scene)?;
+                        flat = FlatScene::from_scene_with(&i.scene, &crate::flatten_options(a))?;
                         crate::use_bvh(&mut flat, a.bvh, a.cpu);
                         build_ms += flat.bvh_stats.build_ms;
                         renderer.forget_upload();
