@@ -1004,7 +1004,7 @@ pub fn default_bvh(cpu: bool) -> ashray::bvh::BvhLayout {
 
 /// How `render` (and each view and batch task, which share its options) flattens a
 /// scene.
-pub fn flatten_options(a: &RenderArgs) -> ashray::scene::flatten::FlattenOptions {
+pub(crate) fn flatten_options(a: &RenderArgs) -> ashray::scene::flatten::FlattenOptions {
     ashray::scene::flatten::FlattenOptions {
         spatial_splits: a.spatial_splits,
     }
