@@ -142,7 +142,7 @@ fn triangles(flat: &FlatScene) -> Vec<gt::Prim> {
     let mut seen = std::collections::HashSet::new();
     flat.prims
         .iter()
-        .filter(|p| seen.insert(bytemuck::bytes_of(*p).to_vec()))
+        .filter(|p| seen.insert(bytemuck::cast::<gt::Prim, [u32; 12]>(**p)))
         .copied()
         .collect()
 }

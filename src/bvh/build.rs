@@ -81,6 +81,22 @@ impl Box3A {
         let e = self.max - self.min;
         2.0 * (e.x * e.y + e.y * e.z + e.z * e.x)
     }
+    /// Empty on some axis (`min > max`), as [`Box3A::EMPTY`] is.
+    pub(super) fn is_empty(self) -> bool {
+        self.min.cmpgt(self.max).any()
+    }
+    /// The part of `self` inside `o` ([`Box3A::EMPTY`] when they do not overlap).
+    pub(super) fn meet(self, o: Box3A) -> Box3A {
+        let m = Box3A {
+            min: self.min.max(o.min),
+            max: self.max.min(o.max),
+        };
+        if m.is_empty() {
+            Box3A::EMPTY
+        } else {
+            m
+        }
+    }
     pub(super) fn aabb(self) -> Aabb {
         Aabb {
             min: self.min.into(),

@@ -200,7 +200,7 @@ impl Builder<'_> {
                 right.push(*x);
             }
         }
-        let spatial = (area(meet(l, r)) > self.min_overlap)
+        let spatial = (area(l.meet(r)) > self.min_overlap)
             .then(|| self.spatial_split(refs, &bounds))
             .flatten()
             .filter(|s| s.cost < object.cost && s.left + s.right - refs.len() <= self.budget);
@@ -246,8 +246,8 @@ impl Builder<'_> {
                 };
                 for (k, slab) in boxes.iter_mut().enumerate().take(b1).skip(b0) {
                     let (below, above) = clip_prim(tri.as_ref(), r, axis, edge(k + 1));
-                    *slab = slab.union(meet(below, rest));
-                    rest = meet(above, rest);
+                    *slab = slab.union(below.meet(rest));
+                    rest = above.meet(rest);
                 }
                 boxes[b1] = boxes[b1].union(rest);
             }
@@ -299,8 +299,8 @@ impl Builder<'_> {
                 right.push(*r);
             } else {
                 let (below, above) = self.clip(r, s.axis, s.at);
-                let (below, above) = (meet(below, r.bounds), meet(above, r.bounds));
-                match (is_empty(below), is_empty(above)) {
+                let (below, above) = (below.meet(r.bounds), above.meet(r.bounds));
+                match (below.is_empty(), above.is_empty()) {
                     (false, false) => {
                         left.push(piece(r, below));
                         right.push(piece(r, above));
@@ -368,26 +368,9 @@ fn clip(t: &[Vec3; 3], axis: usize, at: f32) -> (Box3A, Box3A) {
     (below, above)
 }
 
-/// The part of `a` inside `b` ([`Box3A::EMPTY`] when they do not overlap).
-fn meet(a: Box3A, b: Box3A) -> Box3A {
-    let m = Box3A {
-        min: a.min.max(b.min),
-        max: a.max.min(b.max),
-    };
-    if is_empty(m) {
-        Box3A::EMPTY
-    } else {
-        m
-    }
-}
-
-fn is_empty(b: Box3A) -> bool {
-    b.min.cmpgt(b.max).any()
-}
-
-/// Surface area, 0 for the empty box.
+/// Surface area, 0 for the empty box (as [`Aabb::area`]).
 fn area(b: Box3A) -> f32 {
-    if is_empty(b) {
+    if b.is_empty() {
         0.0
     } else {
         b.area()
@@ -516,6 +499,6 @@ mod tests {
         // Below it, the whole height (the crossing point's padding reaches past y = 0).
         assert!(below.max.y == 2.0 && below.min.y <= 0.0 && below.min.y > -1e-6);
         let (none, all) = clip(&t, 0, -1.0);
-        assert!(is_empty(none) && all.min.x == 0.0 && all.max.x == 4.0);
+        assert!(none.is_empty() && all.min.x == 0.0 && all.max.x == 4.0);
     }
 }
