@@ -7,9 +7,9 @@
 //!
 //! Run: `cargo bench --bench traverse [-- MODEL.glb ...]` (`ASHRAY_BVH=wide` or `binary`:
 //! that layout alone). Without arguments it takes
-//! the bunny and the conference room from `shared/assets/bench/` beside the checkout
-//! (README, "Sample models"), and says so when they are not there.
-use std::path::{Path, PathBuf};
+//! the bunny and the conference room from the sample models (`ashray::sample_models`:
+//! README, "Sample models"), and says so when they are not there.
+use std::path::PathBuf;
 use std::time::Instant;
 
 use ashray::bvh::BvhLayout;
@@ -23,10 +23,9 @@ use rayon::prelude::*;
 const RUNS: usize = 5;
 
 fn default_models() -> Vec<PathBuf> {
-    let bench = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/bench");
-    ["bunny/bunny.glb", "conference/conference.glb"]
+    ["bench/bunny/bunny.glb", "bench/conference/conference.glb"]
         .iter()
-        .map(|m| bench.join(m))
+        .map(|m| ashray::sample_models::path(m))
         .collect()
 }
 

@@ -18,6 +18,7 @@ pub mod output;
 pub mod plot;
 pub mod render;
 pub mod rng;
+pub mod sample_models;
 pub mod scene;
 pub mod stability;
 pub mod vk;

@@ -609,11 +609,10 @@ pub fn all(gpu: Option<&GpuRenderer>, quick: bool) -> Vec<Outcome> {
     out
 }
 
-/// The Stanford bunny as one welded mesh, if the sample models are present (the
-/// `shared/assets/` folder beside the checkout that README, "Sample models", describes).
+/// The Stanford bunny as one welded mesh, if the sample models are present
+/// ([`crate::sample_models`]).
 fn bunny() -> Option<Mesh> {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/assets/bench/bunny/bunny.glb");
+    let path = crate::sample_models::path("bench/bunny/bunny.glb");
     let loaded = crate::scene::gltf::load(&path, &Default::default()).ok()?;
     let mut scene = loaded.scene.without_instancing();
     let m = scene.meshes.drain(..).reduce(|mut a, b| {
