@@ -3,7 +3,7 @@
 //! per axis, and the split between bins with the lowest surface-area cost is taken.
 use std::time::Instant;
 
-use glam::{Vec3, Vec3A};
+use glam::{Vec3, Vec3A, Vec4};
 
 use super::{Aabb, Bvh, BvhStats};
 use crate::gpu_types::BvhNode;
@@ -40,15 +40,59 @@ impl Default for BuildOptions {
     }
 }
 
-/// A primitive as the builder sees it. The builder partitions an array of these in
-/// place (rather than an index list into the bounds), so every pass over a node's
-/// primitives reads memory sequentially: on a million triangles that, and building the
-/// two halves of the big nodes on different threads, is what makes the build fast.
+/// A primitive as the builder sees it: its box, in 32 bytes. The builder partitions an
+/// array of these in place (rather than an index list into the bounds), so every pass
+/// over a node's primitives reads memory sequentially: on a million triangles that, and
+/// building the two halves of the big nodes on different threads, is what makes the
+/// build fast. Each level of the tree is a pass or two over all of them, so their size
+/// is the build's memory traffic: the primitive's index rides in the fourth lane of the
+/// box's corners, which SIMD registers have anyway, and the centroid is computed where
+/// it is needed rather than stored (Embree packs its references the same way).
+///
+/// The index is stored as the bits of a float, tagged with [`INDEX_TAG`] so that the
+/// float is a normal number (between 2 and 2⁶⁴): the lane takes part in the box
+/// arithmetic (min, max, sums, differences) and is never read as a float, but a
+/// subnormal there would make some processors take a slow path on every operation.
 #[derive(Clone, Copy)]
 pub(super) struct PrimRef {
-    pub(super) bounds: Box3A,
-    pub(super) centroid: Vec3A,
-    pub(super) index: u32,
+    min: Vec4,
+    max: Vec4,
+}
+
+/// Set in every stored index (see [`PrimRef`]): with it, and an index below
+/// [`MAX_PRIMITIVES`], the float's exponent lies between 128 and 191.
+const INDEX_TAG: u32 = 0x4000_0000;
+
+/// The most primitives the builder indexes (an index must leave [`INDEX_TAG`]'s bit and
+/// the bit above it clear).
+pub const MAX_PRIMITIVES: usize = 1 << 29;
+
+impl PrimRef {
+    pub(super) fn new(bounds: Box3A, index: u32) -> PrimRef {
+        debug_assert!((index as usize) < MAX_PRIMITIVES);
+        let w = f32::from_bits(index | INDEX_TAG);
+        PrimRef {
+            min: bounds.min.extend(w),
+            max: bounds.max.extend(w),
+        }
+    }
+    /// The box (its fourth lanes carry the tagged index, which box arithmetic ignores).
+    #[inline(always)]
+    pub(super) fn bounds(&self) -> Box3A {
+        Box3A {
+            min: Vec3A::from_vec4(self.min),
+            max: Vec3A::from_vec4(self.max),
+        }
+    }
+    /// The box's centre: the same arithmetic as [`Aabb::centroid`].
+    #[inline(always)]
+    pub(super) fn centroid(&self) -> Vec3A {
+        (Vec3A::from_vec4(self.min) + Vec3A::from_vec4(self.max)) * 0.5
+    }
+    /// The primitive's index in the builder's input.
+    pub(super) fn index(&self) -> u32 {
+        self.min.w.to_bits() & !INDEX_TAG
+    }
 }
 
 /// The builder's box: SIMD-aligned (`Vec3A`), so unions are single min/max instructions.
@@ -117,7 +161,7 @@ pub fn build(bounds: &[Aabb], opts: BuildOptions) -> Bvh {
     if !bounds.is_empty() {
         build_node(&mut refs, 0, 0, &mut nodes, &opts, &mut empty_bins());
     }
-    let order = refs.iter().map(|r| r.index).collect();
+    let order = refs.iter().map(|r| r.index()).collect();
     let (leaves, depth, sah_cost) = Bvh::compute_stats(&nodes);
     let stats = BvhStats {
         nodes: nodes.len() as u32,
@@ -138,16 +182,21 @@ pub fn build(bounds: &[Aabb], opts: BuildOptions) -> Bvh {
 
 /// The builder's view of the primitives, in input order.
 pub(super) fn prim_refs(bounds: &[Aabb]) -> Vec<PrimRef> {
+    // Scenes are held to this before they are built (`FlatScene::from_scene`).
+    assert!(
+        bounds.len() <= MAX_PRIMITIVES,
+        "the BVH builder indexes at most {MAX_PRIMITIVES} primitives, not {}",
+        bounds.len()
+    );
     bounds
         .iter()
         .enumerate()
-        .map(|(i, b)| PrimRef {
-            bounds: Box3A {
+        .map(|(i, b)| {
+            let bounds = Box3A {
                 min: b.min.into(),
                 max: b.max.into(),
-            },
-            centroid: b.centroid().into(),
-            index: i as u32,
+            };
+            PrimRef::new(bounds, i as u32)
         })
         .collect()
 }
@@ -170,6 +219,35 @@ pub(super) fn empty_bins() -> Bins {
     }; BINS]; 3]
 }
 
+/// A node's box and the box of its primitives' centroids, which its split is binned
+/// over.
+#[derive(Clone, Copy)]
+pub(super) struct NodeBoxes {
+    bounds: Box3A,
+    centroids: Box3A,
+}
+
+impl NodeBoxes {
+    const EMPTY: NodeBoxes = NodeBoxes {
+        bounds: Box3A::EMPTY,
+        centroids: Box3A::EMPTY,
+    };
+    /// One pass over the references.
+    fn of(refs: &[PrimRef]) -> NodeBoxes {
+        let mut b = NodeBoxes::EMPTY;
+        for r in refs {
+            b.add(r, r.centroid());
+        }
+        b
+    }
+    /// Grows the boxes by `r`, whose centroid is `c`.
+    #[inline(always)]
+    fn add(&mut self, r: &PrimRef, c: Vec3A) {
+        self.bounds = self.bounds.union(r.bounds());
+        self.centroids = self.centroids.grow(c);
+    }
+}
+
 /// Builds the subtree over `refs` (which start at position `first` of the final
 /// primitive order), appending its nodes to `out` depth-first; returns its root index.
 pub(super) fn build_node(
@@ -180,13 +258,24 @@ pub(super) fn build_node(
     opts: &BuildOptions,
     bins: &mut Bins,
 ) -> u32 {
+    build_subtree(refs, first, depth, NodeBoxes::of(refs), out, opts, bins)
+}
+
+/// [`build_node`] for references whose boxes are known: a node's partition computes its
+/// children's as it moves their references, which saves a pass over every node's
+/// references (reading them is most of the build's time).
+fn build_subtree(
+    refs: &mut [PrimRef],
+    first: usize,
+    depth: u32,
+    boxes: NodeBoxes,
+    out: &mut Vec<BvhNode>,
+    opts: &BuildOptions,
+    bins: &mut Bins,
+) -> u32 {
     let index = out.len();
     let count = refs.len();
-    // One pass: the node's bounds and its centroids' bounds.
-    let (bounds, cbounds) = refs.iter().fold((Box3A::EMPTY, Box3A::EMPTY), |(b, c), r| {
-        (b.union(r.bounds), c.grow(r.centroid))
-    });
-    let (bounds, cbounds) = (bounds.aabb(), cbounds.aabb());
+    let (bounds, cbounds) = (boxes.bounds.aabb(), boxes.centroids.aabb());
     out.push(BvhNode {
         bmin: bounds.min.to_array(),
         bmax: bounds.max.to_array(),
@@ -196,11 +285,18 @@ pub(super) fn build_node(
     if count <= 1 || depth + 1 >= MAX_DEPTH {
         return index as u32;
     }
-    let mid = match find_split(refs, &bounds, &cbounds, opts, bins) {
-        Some(mid) => mid,
+    let (mid, left_boxes, right_boxes) = match find_split(refs, &bounds, &cbounds, opts, bins) {
+        Some(split) => split,
         // All centroids coincide: no bin split separates them. Split the list in
         // half so that leaves stay small.
-        None if count > opts.max_leaf_size => count / 2,
+        None if count > opts.max_leaf_size => {
+            let mid = count / 2;
+            (
+                mid,
+                NodeBoxes::of(&refs[..mid]),
+                NodeBoxes::of(&refs[mid..]),
+            )
+        }
         None => return index as u32,
     };
     let (left, right) = refs.split_at_mut(mid);
@@ -210,19 +306,14 @@ pub(super) fn build_node(
         let (l, r) = rayon::join(
             || {
                 let mut v = Vec::new();
-                build_node(left, first, depth + 1, &mut v, opts, &mut empty_bins());
+                let bins = &mut empty_bins();
+                build_subtree(left, first, depth + 1, left_boxes, &mut v, opts, bins);
                 v
             },
             || {
                 let mut v = Vec::new();
-                build_node(
-                    right,
-                    first + mid,
-                    depth + 1,
-                    &mut v,
-                    opts,
-                    &mut empty_bins(),
-                );
+                let (first, bins) = (first + mid, &mut empty_bins());
+                build_subtree(right, first, depth + 1, right_boxes, &mut v, opts, bins);
                 v
             },
         );
@@ -231,13 +322,13 @@ pub(super) fn build_node(
         splice(out, r);
         r_base as u32
     } else {
-        let left_root = build_node(left, first, depth + 1, out, opts, bins);
+        let left_root = build_subtree(left, first, depth + 1, left_boxes, out, opts, bins);
         debug_assert_eq!(
             left_root as usize,
             index + 1,
             "depth-first: left child follows"
         );
-        build_node(right, first + mid, depth + 1, out, opts, bins)
+        build_subtree(right, first + mid, depth + 1, right_boxes, out, opts, bins)
     };
     out[index].right_or_first = right_index;
     out[index].count = 0;
@@ -256,16 +347,31 @@ fn splice(out: &mut Vec<BvhNode>, sub: Vec<BvhNode>) {
     }));
 }
 
-/// Binned SAH: returns the partition point, or `None` to make a leaf (or when no split
-/// exists because all centroids coincide). Partitions `refs` in place. `bins` come in
-/// empty and are left empty.
+/// Binned SAH: returns the partition point and the two sides' boxes, or `None` to make a
+/// leaf (or when no split exists because all centroids coincide). Partitions `refs` in
+/// place. `bins` come in empty and are left empty.
 fn find_split(
     refs: &mut [PrimRef],
     bounds: &Aabb,
     cbounds: &Aabb,
     opts: &BuildOptions,
     bins: &mut Bins,
-) -> Option<usize> {
+) -> Option<(usize, NodeBoxes, NodeBoxes)> {
+    if refs.len() == 2 {
+        pair_split(refs, bounds, cbounds, opts)
+    } else {
+        swept_split(refs, bounds, cbounds, opts, bins)
+    }
+}
+
+/// [`find_split`] by the sweep of [`object_split`], for any node.
+fn swept_split(
+    refs: &mut [PrimRef],
+    bounds: &Aabb,
+    cbounds: &Aabb,
+    opts: &BuildOptions,
+    bins: &mut Bins,
+) -> Option<(usize, NodeBoxes, NodeBoxes)> {
     let count = refs.len();
     let split = object_split(refs, cbounds, bins)?;
     // Compare with making this node a leaf (costs in units of one intersection,
@@ -276,14 +382,45 @@ fn find_split(
     if count <= opts.max_leaf_size && leaf_cost <= split_cost {
         return None;
     }
-    let mut lo = 0;
+    let (mut lo, mut left, mut right) = (0, NodeBoxes::EMPTY, NodeBoxes::EMPTY);
     for k in 0..count {
-        if split.left(&refs[k]) {
+        let r = refs[k];
+        let c = r.centroid();
+        if split.left_of(c) {
+            left.add(&r, c);
             refs.swap(lo, k);
             lo += 1;
+        } else {
+            right.add(&r, c);
         }
     }
-    Some(lo)
+    Some((lo, left, right))
+}
+
+/// [`find_split`] for a node of two primitives, in closed form. About a third of the
+/// nodes the builder weighs hold two primitives, and for them the sweep has one answer:
+/// on every axis where the two centroids differ they fall in different bins, and the one
+/// candidate puts each primitive alone, at the cost `A₀ + A₁` whatever the axis, so the
+/// first such axis wins (the sweep keeps the first of equal costs). The same split, the
+/// same cost and the same leaf decision as [`object_split`]'s, without bins or sorting.
+fn pair_split(
+    refs: &mut [PrimRef],
+    bounds: &Aabb,
+    cbounds: &Aabb,
+    opts: &BuildOptions,
+) -> Option<(usize, NodeBoxes, NodeBoxes)> {
+    let extent = cbounds.max - cbounds.min;
+    let axis = (0..3).find(|&a| extent[a] > 0.0)?;
+    let cost = refs[0].bounds().area() + refs[1].bounds().area();
+    let area = bounds.area().max(f32::MIN_POSITIVE);
+    if 2 <= opts.max_leaf_size && 2.0 <= opts.traversal_cost + cost / area {
+        return None;
+    }
+    // The primitive in the lower bin goes left, as the partition puts it.
+    if refs[1].centroid()[axis] < refs[0].centroid()[axis] {
+        refs.swap(0, 1);
+    }
+    Some((1, NodeBoxes::of(&refs[..1]), NodeBoxes::of(&refs[1..])))
 }
 
 /// The binned SAH's best split of a node: its cost (the children's areas times their
@@ -301,8 +438,12 @@ impl ObjectSplit {
     /// arithmetic of `bins_of` in [`object_split`], on that lane alone) lies below the
     /// split.
     pub(super) fn left(&self, r: &PrimRef) -> bool {
-        let bin =
-            (((r.centroid[self.axis] - self.origin) * self.scale) as u32).min(BINS as u32 - 1);
+        self.left_of(r.centroid())
+    }
+    /// [`Self::left`] for a reference whose centroid is `c`.
+    #[inline(always)]
+    fn left_of(&self, c: Vec3A) -> bool {
+        let bin = (((c[self.axis] - self.origin) * self.scale) as u32).min(BINS as u32 - 1);
         (bin as usize) < self.split
     }
 }
@@ -364,10 +505,10 @@ fn binned_sweep(
 ) -> Option<(f32, usize, usize)> {
     // One pass fills the bins of all three axes.
     for r in refs.iter() {
-        let k = bins_of(r.centroid);
+        let k = bins_of(r.centroid());
         for (axis, axis_bins) in bins.iter_mut().enumerate() {
             let b = &mut axis_bins[k[axis] as usize];
-            b.bounds = b.bounds.union(r.bounds);
+            b.bounds = b.bounds.union(r.bounds());
             b.count += 1;
         }
     }
@@ -435,7 +576,7 @@ fn sorted_sweep(
     let count = refs.len();
     let mut bin = [glam::UVec3::ZERO; SMALL_NODE];
     for (b, r) in bin.iter_mut().zip(refs) {
-        *b = bins_of(r.centroid);
+        *b = bins_of(r.centroid());
     }
     let mut best: Option<(f32, usize, usize)> = None;
     for axis in 0..3 {
@@ -456,12 +597,12 @@ fn sorted_sweep(
         let mut right = [Box3A::EMPTY; SMALL_NODE];
         let mut acc = Box3A::EMPTY;
         for i in (1..count).rev() {
-            acc = acc.union(refs[order[i]].bounds);
+            acc = acc.union(refs[order[i]].bounds());
             right[i] = acc;
         }
         let mut left = Box3A::EMPTY;
         for i in 1..count {
-            left = left.union(refs[order[i - 1]].bounds);
+            left = left.union(refs[order[i - 1]].bounds());
             let (before, after) = (bin[order[i - 1]][axis], bin[order[i]][axis]);
             if before == after {
                 continue;
@@ -574,13 +715,13 @@ mod tests {
             }
             let scale = BINS as f32 / extent[axis];
             let bin = |r: &PrimRef| {
-                (((r.centroid[axis] - cbounds.min[axis]) * scale) as u32).min(BINS as u32 - 1)
+                (((r.centroid()[axis] - cbounds.min[axis]) * scale) as u32).min(BINS as u32 - 1)
             };
             let side = |k: usize, left: bool| {
                 let mut b = Box3A::EMPTY;
                 let mut n = 0u32;
                 for r in refs.iter().filter(|r| (bin(r) < k as u32) == left) {
-                    b = b.union(r.bounds);
+                    b = b.union(r.bounds());
                     n += 1;
                 }
                 (b.aabb().area(), n)
@@ -614,17 +755,18 @@ mod tests {
         {
             let mut refs = prim_refs(&random_boxes(n, 77 + seed as u32));
             let (bounds, cbounds) = refs.iter().fold((Box3A::EMPTY, Box3A::EMPTY), |(b, c), r| {
-                (b.union(r.bounds), c.grow(r.centroid))
+                (b.union(r.bounds()), c.grow(r.centroid()))
             });
             let (bounds, cbounds) = (bounds.aabb(), cbounds.aabb());
             let expected = textbook_split(&refs, &cbounds).expect("random centroids split");
-            let mid = find_split(&mut refs, &bounds, &cbounds, &opts, &mut bins);
+            let split = find_split(&mut refs, &bounds, &cbounds, &opts, &mut bins);
+            let mid = split.map(|(mid, _, _)| mid);
             let (axis, k) = expected;
             let scale = BINS as f32 / (cbounds.max[axis] - cbounds.min[axis]);
             let left = refs
                 .iter()
                 .filter(|r| {
-                    let b = ((r.centroid[axis] - cbounds.min[axis]) * scale) as u32;
+                    let b = ((r.centroid()[axis] - cbounds.min[axis]) * scale) as u32;
                     (b.min(BINS as u32 - 1) as usize) < k
                 })
                 .count();
@@ -635,13 +777,61 @@ mod tests {
             );
             // The first `left` references are exactly those of the textbook's left side.
             assert!(refs[..left].iter().all(|r| {
-                let b = ((r.centroid[axis] - cbounds.min[axis]) * scale) as u32;
+                let b = ((r.centroid()[axis] - cbounds.min[axis]) * scale) as u32;
                 (b.min(BINS as u32 - 1) as usize) < k
             }));
+            // The sides' boxes are those of the references now on each side.
+            let (mid, l, r) = split.unwrap();
+            let same = |a: NodeBoxes, b: NodeBoxes| {
+                let corners = |x: NodeBoxes| {
+                    [x.bounds, x.centroids].map(|b| (Vec3::from(b.min), Vec3::from(b.max)))
+                };
+                corners(a) == corners(b)
+            };
+            assert!(same(l, NodeBoxes::of(&refs[..mid])), "{n} boxes: left");
+            assert!(same(r, NodeBoxes::of(&refs[mid..])), "{n} boxes: right");
             // And the bins are left empty for the next node.
             assert!(bins.iter().flatten().all(|b| b.count == 0
                 && b.bounds.min == Vec3A::INFINITY
                 && b.bounds.max == Vec3A::NEG_INFINITY));
         }
+    }
+
+    /// Two-primitive nodes: the closed form decides as the sweep does (split or leaf,
+    /// the same side for each primitive), on random pairs and on pairs whose centroids
+    /// coincide on some or all axes, with the leaf rule on and off.
+    #[test]
+    fn the_pair_split_is_the_sweep() {
+        let mut bins = empty_bins();
+        let mut splits = 0;
+        for i in 0..4000u32 {
+            let mut boxes = random_boxes(2, 1000 + i);
+            // Shift the second box so that centroids coincide on some axes: bit `a`
+            // of `i % 8` set puts both centroids at the same place on axis `a`.
+            let (c0, c1) = (boxes[0].centroid(), boxes[1].centroid());
+            for a in 0..3 {
+                if (i % 8) >> a & 1 == 1 {
+                    boxes[1].min[a] += c0[a] - c1[a];
+                    boxes[1].max[a] += c0[a] - c1[a];
+                }
+            }
+            let opts = BuildOptions {
+                max_leaf_size: if i % 3 == 0 { 1 } else { 4 },
+                traversal_cost: [0.125, 1.0, 2.0][(i % 5 % 3) as usize],
+            };
+            let refs = prim_refs(&boxes);
+            let node = NodeBoxes::of(&refs);
+            let (bounds, cbounds) = (node.bounds.aabb(), node.centroids.aabb());
+            let (mut a, mut b) = (refs.clone(), refs.clone());
+            let pair = pair_split(&mut a, &bounds, &cbounds, &opts);
+            let swept = swept_split(&mut b, &bounds, &cbounds, &opts, &mut bins);
+            assert_eq!(pair.is_some(), swept.is_some(), "pair {i}");
+            assert_eq!(pair.map(|s| s.0), swept.map(|s| s.0), "pair {i}");
+            let order = |r: &[PrimRef]| r.iter().map(PrimRef::index).collect::<Vec<_>>();
+            assert_eq!(order(&a), order(&b), "pair {i}");
+            splits += pair.is_some() as u32;
+        }
+        // Both outcomes occur.
+        assert!(splits > 500 && splits < 3500, "{splits} splits");
     }
 }

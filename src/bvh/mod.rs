@@ -14,7 +14,7 @@ pub(crate) mod tests_support;
 pub mod wide;
 
 pub use aabb::Aabb;
-pub use build::{build, BuildOptions, MAX_DEPTH};
+pub use build::{build, BuildOptions, MAX_DEPTH, MAX_PRIMITIVES};
 
 use crate::gpu_types::BvhNode;
 

@@ -67,7 +67,7 @@ pub fn build_spatial(
         b.node(refs, 0);
     }
     let mut bvh = Bvh {
-        order: b.placed.iter().map(|r| r.index).collect(),
+        order: b.placed.iter().map(|r| r.index()).collect(),
         nodes: b.nodes,
         stats: BvhStats::default(),
     };
@@ -186,17 +186,17 @@ impl Builder<'_> {
             return None;
         }
         let (bounds, cbounds) = refs.iter().fold((Box3A::EMPTY, Box3A::EMPTY), |(b, c), r| {
-            (b.union(r.bounds), c.grow(r.centroid))
+            (b.union(r.bounds()), c.grow(r.centroid()))
         });
         let object = build::object_split(refs, &cbounds.aabb(), &mut self.bins)?;
         let (mut left, mut right) = (Vec::new(), Vec::new());
         let (mut l, mut r) = (Box3A::EMPTY, Box3A::EMPTY);
         for x in refs {
             if object.left(x) {
-                l = l.union(x.bounds);
+                l = l.union(x.bounds());
                 left.push(*x);
             } else {
-                r = r.union(x.bounds);
+                r = r.union(x.bounds());
                 right.push(*x);
             }
         }
@@ -234,13 +234,13 @@ impl Builder<'_> {
             let mut boxes = [Box3A::EMPTY; BINS];
             let (mut enter, mut leave) = ([0usize; BINS], [0usize; BINS]);
             for r in refs {
-                let (b0, b1) = (bin(r.bounds.min[axis]), bin(r.bounds.max[axis]));
+                let (b0, b1) = (bin(r.bounds().min[axis]), bin(r.bounds().max[axis]));
                 enter[b0] += 1;
                 leave[b1] += 1;
-                let mut rest = r.bounds;
+                let mut rest = r.bounds();
                 // The primitive is fetched once for all the planes it crosses.
                 let tri = if b0 < b1 {
-                    (self.triangle)(r.index as usize)
+                    (self.triangle)(r.index() as usize)
                 } else {
                     None
                 };
@@ -287,19 +287,15 @@ impl Builder<'_> {
     /// bounded on each by its part there.
     fn cut(&self, refs: &[PrimRef], s: &SpatialSplit) -> (Vec<PrimRef>, Vec<PrimRef>) {
         let (mut left, mut right) = (Vec::with_capacity(s.left), Vec::with_capacity(s.right));
-        let piece = |r: &PrimRef, b: Box3A| PrimRef {
-            bounds: b,
-            centroid: (b.min + b.max) * 0.5,
-            index: r.index,
-        };
+        let piece = |r: &PrimRef, b: Box3A| PrimRef::new(b, r.index());
         for r in refs {
-            if r.bounds.max[s.axis] <= s.at {
+            if r.bounds().max[s.axis] <= s.at {
                 left.push(*r);
-            } else if r.bounds.min[s.axis] >= s.at {
+            } else if r.bounds().min[s.axis] >= s.at {
                 right.push(*r);
             } else {
                 let (below, above) = self.clip(r, s.axis, s.at);
-                let (below, above) = (below.meet(r.bounds), above.meet(r.bounds));
+                let (below, above) = (below.meet(r.bounds()), above.meet(r.bounds()));
                 match (below.is_empty(), above.is_empty()) {
                     (false, false) => {
                         left.push(piece(r, below));
@@ -319,7 +315,7 @@ impl Builder<'_> {
     /// The boxes of reference `r`'s primitive below and above the plane `x[axis] = at`:
     /// a triangle's clipped parts, any other primitive's box cut at the plane.
     fn clip(&self, r: &PrimRef, axis: usize, at: f32) -> (Box3A, Box3A) {
-        clip_prim((self.triangle)(r.index as usize).as_ref(), r, axis, at)
+        clip_prim((self.triangle)(r.index() as usize).as_ref(), r, axis, at)
     }
 }
 
@@ -328,7 +324,7 @@ fn clip_prim(tri: Option<&[Vec3; 3]>, r: &PrimRef, axis: usize, at: f32) -> (Box
     match tri {
         Some(t) => clip(t, axis, at),
         None => {
-            let (mut below, mut above) = (r.bounds, r.bounds);
+            let (mut below, mut above) = (r.bounds(), r.bounds());
             below.max[axis] = below.max[axis].min(at);
             above.min[axis] = above.min[axis].max(at);
             (below, above)

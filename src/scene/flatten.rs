@@ -353,6 +353,17 @@ impl FlatScene {
         // Object ids (the `instance` AOV) in the order of [`Scene::object`].
         let ids = ObjectIds::of(scene);
 
+        // Top-level entries and every bottom-level primitive share one index space, which
+        // the BVH builder indexes (`bvh::MAX_PRIMITIVES`): checked before anything is built.
+        let placements: usize = scene.instanced.iter().map(|i| i.transforms.len()).sum();
+        let total = scene.unique_triangle_count() + scene.spheres.len() + placements;
+        if total > bvh::MAX_PRIMITIVES {
+            return Err(SceneError::InvalidGeometry(format!(
+                "{total} primitives is more than this renderer indexes ({})",
+                bvh::MAX_PRIMITIVES
+            )));
+        }
+
         // 1. The top level's primitives: world-space triangles and spheres, then one
         //    entry per placement of an instanced mesh, whose own BVH is built here.
         let mut top = Prims::with_capacity(
@@ -366,14 +377,6 @@ impl FlatScene {
             top.push_sphere(s, ids.sphere(k));
         }
         let (blases, placements) = bottom_levels(scene, &ids, &features, &mut top);
-        // Top-level entries and every bottom-level primitive share one index space.
-        let total = top.prims.len() + blases.iter().map(|b| b.prims.prims.len()).sum::<usize>();
-        if total > (u32::MAX / 2) as usize {
-            return Err(SceneError::InvalidGeometry(format!(
-                "{total} primitives is more than this renderer indexes"
-            )));
-        }
-
         // 2. The top-level BVH, its primitives permuted into leaf order, then each
         //    bottom-level BVH appended after it.
         //    With spatial splits a large triangle may be cut into pieces in several
