@@ -160,7 +160,7 @@ fn gltf(rel: &str) -> (Scene, WorldFrame) {
     let path = if rel.starts_with("tests/") {
         root.join(rel)
     } else {
-        root.join("../shared/assets/gltf").join(rel)
+        ashray::sample_models::path("gltf").join(rel)
     };
     let loaded = ashray::scene::gltf::load(&path, &Default::default()).unwrap();
     (loaded.scene, loaded.frame)

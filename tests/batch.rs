@@ -765,8 +765,7 @@ fn refitted_animation_frames_equal_frames_built_alone() {
     // refit; frame 6 of each of two orbit views (t = 0.25 s at 24 fps) equals that
     // time rendered alone, byte for byte. (At this size the turned wheels look alike:
     // the motion itself is shown by the markers above.)
-    let truck = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/assets/gltf/CesiumMilkTruck/glTF-Binary/CesiumMilkTruck.glb");
+    let truck = ashray::sample_models::path("gltf/CesiumMilkTruck/glTF-Binary/CesiumMilkTruck.glb");
     let truck_run = |frames: &[&str], out: &str| -> serde_json::Value {
         let out = ashray()
             .arg("render")

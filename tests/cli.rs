@@ -103,14 +103,13 @@ fn render_json_reports_everything_the_issue_lists() {
 /// image and sampler arrays by constants only, which every device supports.
 #[test]
 fn a_textured_scene_renders_without_any_device_feature() {
-    let scene = format!(
-        "{}/../shared/assets/gltf/TextureSettingsTest/glTF-Binary/TextureSettingsTest.glb",
-        env!("CARGO_MANIFEST_DIR")
-    );
+    let scene =
+        ashray::sample_models::path("gltf/TextureSettingsTest/glTF-Binary/TextureSettingsTest.glb");
+    let scene = scene.to_str().expect("a UTF-8 path");
     let png = out_path("cli-textured.png");
     let out = ashray(&[
         "render",
-        &scene,
+        scene,
         "-o",
         &png,
         "--width",
@@ -164,10 +163,8 @@ fn cpu_render_writes_exr() {
 fn the_image_follows_the_cameras_aspect_ratio_where_a_side_is_left_open() {
     // Duck's camera has aspectRatio 1.5: --height 40 gives 60 wide; both sides given
     // win, with a warning that the ratio differs; a scene without one keeps 4:3.
-    let duck = format!(
-        "{}/../shared/assets/gltf/Duck/glTF-Binary/Duck.glb",
-        env!("CARGO_MANIFEST_DIR")
-    );
+    let duck = ashray::sample_models::path("gltf/Duck/glTF-Binary/Duck.glb");
+    let duck = duck.to_str().expect("a UTF-8 path");
     let png = out_path("cli-aspect.png");
     let size = |args: &[&str]| {
         let mut all = vec!["render", "--cpu", "--spp", "1", "-o", &png];
@@ -182,9 +179,9 @@ fn the_image_follows_the_cameras_aspect_ratio_where_a_side_is_left_open() {
             String::from_utf8_lossy(&out.stderr).to_string(),
         )
     };
-    let (w, h, _, _) = size(&[&duck, "--height", "40"]);
+    let (w, h, _, _) = size(&[duck, "--height", "40"]);
     assert_eq!((w, h), (60, 40));
-    let (w, h, _, err) = size(&[&duck, "--width", "40", "--height", "40"]);
+    let (w, h, _, err) = size(&[duck, "--width", "40", "--height", "40"]);
     assert_eq!((w, h), (40, 40));
     assert!(err.contains("aspect ratio 1.5 differs"), "{err}");
     let (w, h, _, _) = size(&["--width", "64"]);

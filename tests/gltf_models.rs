@@ -1,4 +1,5 @@
-//! Every glTF sample model under ../shared/assets either renders — on the GPU (lavapipe,
+//! Every glTF sample model in the sample-model folder (`ashray::sample_models`: README,
+//! "Sample models") either renders — on the GPU (lavapipe,
 //! validation layer on) and the CPU reference, without NaN, and in agreement by the
 //! image-agreement metric — or is refused with the clear error its unsupported required
 //! extension deserves. The resulting status table must equal docs/gltf-models.md.
@@ -13,10 +14,10 @@ use ashray::scene::gltf::{load, GltfOptions};
 use common::*;
 
 fn assets() -> PathBuf {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets");
+    let p = ashray::sample_models::dir();
     assert!(
         p.is_dir(),
-        "{} is missing: the sample models live in ../shared/assets",
+        "{} is missing: see README, \"Sample models\"",
         p.display()
     );
     p

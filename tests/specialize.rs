@@ -86,7 +86,7 @@ fn specialised_and_full_pipelines_give_identical_images() {
 fn textured_scenes_agree_between_specialised_and_full_pipelines() {
     let (ctx, messages) = validated_context();
     let gpu = GpuRenderer::new(ctx).unwrap();
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/gltf");
+    let root = ashray::sample_models::path("gltf");
     for rel in [
         "BoxTextured/glTF-Binary/BoxTextured.glb",
         "AlphaBlendModeTest/glTF-Binary/AlphaBlendModeTest.glb",
@@ -165,7 +165,7 @@ fn what_each_builtin_leaves_out() {
     );
     // A textured glTF model: its UVs, records and images are uploaded; it has neither
     // vertex colours nor normal maps, so those stay out.
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/gltf");
+    let root = ashray::sample_models::path("gltf");
     let boxed = ashray::scene::gltf::load(
         &root.join("BoxTextured/glTF-Binary/BoxTextured.glb"),
         &Default::default(),
@@ -214,7 +214,7 @@ const NO_MAPS: &[&str] = &[
 fn feature_detection_is_exact_on_gltf_files() {
     use ashray::scene::features::SceneFeatures;
     use ashray::scene::gltf::{load, GltfOptions};
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/gltf");
+    let root = ashray::sample_models::path("gltf");
     let detect = |rel: &str| {
         let scene = load(&root.join(rel), &GltfOptions::default())
             .unwrap()
@@ -433,7 +433,7 @@ fn the_hosts_constant_ids_are_the_shaders() {
 fn every_build_of_trace_comp_gives_the_same_images() {
     let (ctx, messages) = validated_context();
     let mut gpu = GpuRenderer::new(ctx).unwrap();
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/gltf");
+    let root = ashray::sample_models::path("gltf");
     let s = RenderSettings {
         width: 40,
         height: 30,

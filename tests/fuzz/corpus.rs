@@ -1,4 +1,5 @@
-//! The fuzzing seed corpus: valid glTF/GLB files from the repository and from `../shared`, each
+//! The fuzzing seed corpus: valid glTF/GLB files from the repository and from the sample
+//! models (`ashray::sample_models`: README, "Sample models"), each
 //! with the files its URIs name (copied next to every mutated case so relative URIs
 //! resolve), and GLB chunk framing.
 use std::path::{Path, PathBuf};
@@ -143,10 +144,13 @@ fn load_seed(root: &Path, path: &Path) -> Option<Seed> {
     let image = image.unwrap_or_else(|| {
         std::fs::read(root.join("tests/data/oracle/checker.png")).unwrap_or_default()
     });
-    let id = path
-        .strip_prefix(root)
-        .map(|p| p.display().to_string())
-        .unwrap_or_else(|_| path.display().to_string());
+    // Relative to the repository, or to the sample-model folder.
+    let models = ashray::sample_models::dir();
+    let id = match (path.strip_prefix(root), path.strip_prefix(&models)) {
+        (Ok(p), _) => p.display().to_string(),
+        (_, Ok(p)) => format!("sample-models/{}", p.display()),
+        _ => path.display().to_string(),
+    };
     Some(Seed {
         id,
         file_name: path.file_name()?.to_string_lossy().into_owned(),
@@ -158,7 +162,8 @@ fn load_seed(root: &Path, path: &Path) -> Option<Seed> {
     })
 }
 
-/// Small files from `../shared/assets/gltf` (the Khronos sample models) used as seeds.
+/// Small files from the sample models' `gltf` folder (the Khronos sample models) used as
+/// seeds.
 const SHARED: &[&str] = &[
     "Box/glTF/Box.gltf",
     "Box/glTF-Binary/Box.glb",
@@ -190,7 +195,7 @@ pub fn load_seeds(root: &Path) -> (Vec<Seed>, Vec<String>) {
     oracle.sort();
     paths.extend(oracle);
     let mut notes = Vec::new();
-    let shared = root.join("../shared/assets/gltf");
+    let shared = ashray::sample_models::path("gltf");
     if shared.is_dir() {
         for s in SHARED {
             let p = shared.join(s);
@@ -202,7 +207,7 @@ pub fn load_seeds(root: &Path) -> (Vec<Seed>, Vec<String>) {
         }
     } else {
         notes.push(format!(
-            "skipped the ../shared seeds: {} is missing",
+            "skipped the sample-model seeds: {} is missing",
             shared.display()
         ));
     }
