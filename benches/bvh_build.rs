@@ -8,7 +8,7 @@
 //! Run: `cargo bench --bench bvh_build [-- MODEL.glb ...]`. Without arguments the models
 //! are the bunny and the conference room from the sample models (`ashray::sample_models`:
 //! README, "Sample models"), skipped with a line when they are not there.
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use ashray::bvh::{build, Aabb, BuildOptions};
@@ -71,19 +71,7 @@ fn row(name: &str, boxes: &[Aabb]) {
 }
 
 fn main() {
-    let args: Vec<PathBuf> = std::env::args()
-        .skip(1)
-        .filter(|a| !a.starts_with("--"))
-        .map(PathBuf::from)
-        .collect();
-    let models = if args.is_empty() {
-        ["bench/bunny/bunny.glb", "bench/conference/conference.glb"]
-            .iter()
-            .map(|m| ashray::sample_models::path(m))
-            .collect()
-    } else {
-        args
-    };
+    let models = ashray::sample_models::bench_models();
     println!(
         "{:>11} {:>9} {:>10} {:>12} {:>8} {:>9} {:>6} {:>16}",
         "input", "triangles", "median ms", "ns/triangle", "nodes", "SAH cost", "depth", "tree hash"
@@ -93,10 +81,7 @@ fn main() {
     }
     for model in models {
         if !model.exists() {
-            println!(
-                "{}: not found (see README, \"Sample models\")",
-                model.display()
-            );
+            println!("{}", ashray::sample_models::missing(&model));
             continue;
         }
         let name = model.file_stem().unwrap().to_string_lossy().to_string();

@@ -9,7 +9,6 @@
 //! that layout alone). Without arguments it takes
 //! the bunny and the conference room from the sample models (`ashray::sample_models`:
 //! README, "Sample models"), and says so when they are not there.
-use std::path::PathBuf;
 use std::time::Instant;
 
 use ashray::bvh::BvhLayout;
@@ -21,13 +20,6 @@ use ashray::scene::flatten::FlatScene;
 use rayon::prelude::*;
 
 const RUNS: usize = 5;
-
-fn default_models() -> Vec<PathBuf> {
-    ["bench/bunny/bunny.glb", "bench/conference/conference.glb"]
-        .iter()
-        .map(|m| ashray::sample_models::path(m))
-        .collect()
-}
 
 /// Both layouts, or the one `ASHRAY_BVH` names (`binary`, `wide`): profile one alone.
 fn layouts() -> Vec<BvhLayout> {
@@ -57,26 +49,14 @@ fn time(rays: &[QueryRay], trace: impl Fn(&[QueryRay]) -> usize) -> (f64, usize)
 }
 
 fn main() {
-    let args: Vec<PathBuf> = std::env::args()
-        .skip(1)
-        .filter(|a| !a.starts_with("--"))
-        .map(PathBuf::from)
-        .collect();
-    let models = if args.is_empty() {
-        default_models()
-    } else {
-        args
-    };
+    let models = ashray::sample_models::bench_models();
     println!(
         "{:<12} {:>7} {:>9} {:>10} {:>10} {:>10} {:>10}",
         "model", "layout", "rays", "1 thread", "prim/shad", "all cores", "prim/shad"
     );
     for model in models {
         if !model.exists() {
-            println!(
-                "{}: not found (see README, \"Sample models\")",
-                model.display()
-            );
+            println!("{}", ashray::sample_models::missing(&model));
             continue;
         }
         let loaded = ashray::scene::gltf::load(&model, &Default::default())

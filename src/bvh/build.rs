@@ -63,8 +63,9 @@ pub(super) struct PrimRef {
 /// [`MAX_PRIMITIVES`], the float's exponent lies between 128 and 191.
 const INDEX_TAG: u32 = 0x4000_0000;
 
-/// The most primitives the builder indexes (an index must leave [`INDEX_TAG`]'s bit and
-/// the bit above it clear).
+/// The most primitives the builder indexes: an index below 2²⁹ leaves bit 29 clear, so
+/// that with [`INDEX_TAG`] (bit 30) the float's exponent (bits 23–30) lies between 128
+/// and 191, never the 255 of infinities and NaNs.
 pub const MAX_PRIMITIVES: usize = 1 << 29;
 
 impl PrimRef {
@@ -225,7 +226,7 @@ pub(super) fn empty_bins() -> Bins {
 /// A node's box and the box of its primitives' centroids, which its split is binned
 /// over.
 #[derive(Clone, Copy)]
-pub(super) struct NodeBoxes {
+struct NodeBoxes {
     bounds: Box3A,
     centroids: Box3A,
 }
