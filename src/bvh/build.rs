@@ -305,23 +305,21 @@ fn build_subtree(
     };
     let (left, right) = refs.split_at_mut(mid);
     let right_index = if count > PARALLEL_THRESHOLD && rayon::current_num_threads() > 1 {
-        // Build both halves on separate threads into their own vectors, then splice
-        // them in after this node, shifting the (subtree-local) child indices.
-        let (l, r) = rayon::join(
+        // The left half is built in place, on this thread; the right half, on another
+        // if one is free, into a vector of its own, spliced in after the left half with
+        // its (subtree-local) child indices shifted. Only the right halves are copied,
+        // once per level of forking above them.
+        let ((), r) = rayon::join(
             || {
-                let mut v = Vec::new();
-                let bins = &mut empty_bins();
-                build_subtree(left, first, depth + 1, left_boxes, &mut v, opts, bins);
-                v
+                build_subtree(left, first, depth + 1, left_boxes, out, opts, bins);
             },
             || {
-                let mut v = Vec::new();
+                let mut v = Vec::with_capacity(2 * right.len() / opts.max_leaf_size.max(1) + 1);
                 let (first, bins) = (first + mid, &mut empty_bins());
                 build_subtree(right, first, depth + 1, right_boxes, &mut v, opts, bins);
                 v
             },
         );
-        splice(out, l);
         let r_base = out.len();
         splice(out, r);
         r_base as u32
