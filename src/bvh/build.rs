@@ -308,13 +308,15 @@ fn build_subtree(
         // The left half is built in place, on this thread; the right half, on another
         // if one is free, into a vector of its own, spliced in after the left half with
         // its (subtree-local) child indices shifted. Only the right halves are copied,
-        // once per level of forking above them.
+        // once per level of forking above them. The vector is reserved for 2n nodes,
+        // more than a subtree of n primitives can have (2n − 1), so that it never grows
+        // (pages reserved and never written cost nothing).
         let ((), r) = rayon::join(
             || {
                 build_subtree(left, first, depth + 1, left_boxes, out, opts, bins);
             },
             || {
-                let mut v = Vec::with_capacity(2 * right.len() / opts.max_leaf_size.max(1) + 1);
+                let mut v = Vec::with_capacity(2 * right.len());
                 let (first, bins) = (first + mid, &mut empty_bins());
                 build_subtree(right, first, depth + 1, right_boxes, &mut v, opts, bins);
                 v
