@@ -226,9 +226,9 @@ pub(super) fn empty_bins() -> Bins {
 /// A node's box and the box of its primitives' centroids, which its split is binned
 /// over.
 #[derive(Clone, Copy)]
-struct NodeBoxes {
-    bounds: Box3A,
-    centroids: Box3A,
+pub(super) struct NodeBoxes {
+    pub(super) bounds: Box3A,
+    pub(super) centroids: Box3A,
 }
 
 impl NodeBoxes {
@@ -237,7 +237,7 @@ impl NodeBoxes {
         centroids: Box3A::EMPTY,
     };
     /// One pass over the references.
-    fn of(refs: &[PrimRef]) -> NodeBoxes {
+    pub(super) fn of(refs: &[PrimRef]) -> NodeBoxes {
         let mut b = NodeBoxes::EMPTY;
         for r in refs {
             b.add(r, r.centroid());

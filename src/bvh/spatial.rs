@@ -185,10 +185,9 @@ impl Builder<'_> {
         if self.budget == 0 {
             return None;
         }
-        let (bounds, cbounds) = refs.iter().fold((Box3A::EMPTY, Box3A::EMPTY), |(b, c), r| {
-            (b.union(r.bounds()), c.grow(r.centroid()))
-        });
-        let object = build::object_split(refs, &cbounds.aabb(), &mut self.bins)?;
+        let node = build::NodeBoxes::of(refs);
+        let bounds = node.bounds;
+        let object = build::object_split(refs, &node.centroids.aabb(), &mut self.bins)?;
         let (mut left, mut right) = (Vec::new(), Vec::new());
         let (mut l, mut r) = (Box3A::EMPTY, Box3A::EMPTY);
         for x in refs {
