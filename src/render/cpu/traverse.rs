@@ -157,10 +157,10 @@ pub fn trace_ray(
 
 /// Traverses the tree rooted at `binary_root` or `wide_root`, in the layout the scene
 /// was flattened with (the wide BVH when it has one), with a stack of the capacity the
-/// scene's trees need (`FlatScene::traversal_stack`, the shader's `BVH_STACK`): a
-/// stack is zeroed for every ray, and the 64 entries that the deepest trees need cost a
-/// call to `memset`, 5 % of the traversal. Most scenes need at most 32 (the bunny's wide
-/// tree does); their smaller stack made the traversal about 2 % faster.
+/// scene's trees need (`FlatScene::traversal_stack`, the shader's `BVH_STACK`). The
+/// stack is not initialised (see [`Stack`]), so its capacity costs nothing; it is the
+/// shader's so that every CPU test also checks that the shader's stack is deep enough
+/// (a push beyond it panics).
 fn traverse_tree(
     scene: &FlatScene,
     (binary_root, wide_root): (u32, u32),
@@ -336,36 +336,35 @@ fn traverse_wide<const N: usize>(
 
 /// The traversal stack: nodes still to visit, with the distances at which the ray
 /// enters them (`stack_node`, `stack_t` in bvh.glsl), `N` entries (see
-/// [`traverse_tree`]; a push beyond them would be a wrong `traversal_stack`, and panics
-/// on the index).
+/// [`traverse_tree`]; a push beyond them would be a wrong `traversal_stack`, and panics).
+///
+/// An `ArrayVec`: a fixed array whose entries are written before they are read, so it
+/// is not zeroed when a ray starts. Zeroing a plain array of 32 entries cost a call to
+/// `memset` per ray, about 8 % of the time of a ray that misses everything, and the
+/// `ArrayVec` made the CPU traversal 1.05–1.07× faster on the bunny and the conference
+/// room (docs/throughput.md). `SmallVec` measured slower: it also checks on every push
+/// and pop whether it has spilled to the heap.
 struct Stack<const N: usize> {
-    node: [u32; N],
-    t: [R; N],
-    len: usize,
+    entries: arrayvec::ArrayVec<(u32, R), N>,
 }
 
 impl<const N: usize> Stack<N> {
     fn new() -> Self {
         Stack {
-            node: [0; N],
-            t: [0.0; N],
-            len: 0,
+            entries: arrayvec::ArrayVec::new(),
         }
     }
 
     fn push(&mut self, node: u32, t: R) {
-        self.node[self.len] = node;
-        self.t[self.len] = t;
-        self.len += 1;
+        self.entries.push((node, t));
     }
 
     /// The most recently pushed node that the ray enters before `t_hit` (the closest
     /// hit found so far), skipping the others: nothing in them can be closer.
     fn pop_before(&mut self, t_hit: R) -> Option<u32> {
-        while self.len > 0 {
-            self.len -= 1;
-            if self.t[self.len] < t_hit {
-                return Some(self.node[self.len]);
+        while let Some((node, t)) = self.entries.pop() {
+            if t < t_hit {
+                return Some(node);
             }
         }
         None
