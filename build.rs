@@ -382,8 +382,8 @@ fn interface_glsl() -> String {
                 };
                 format!("layout(std430, set = {set}, binding = {binding}) {access}buffer {name} {{ {members}; }};")
             }
-            Descriptor::Uniform { members } => {
-                format!("layout(std140, set = {set}, binding = {binding}) uniform {name} {{ {members}; }};")
+            Descriptor::TexelBuffer => {
+                format!("layout(set = {set}, binding = {binding}) uniform utextureBuffer {name};")
             }
             // At least one element: Vulkan has no empty descriptor arrays.
             Descriptor::SampledImages { count } => format!(

@@ -178,6 +178,16 @@ if [ -f "$out/bench-wide.md" ]; then
   say "With --bvh wide:"
   cat "$out/bench-wide.md" >>"$summary"
 fi
+# CPU devices read the nodes and primitives through texel views, GPUs through storage
+# buffers (render::workarounds::texel_fetch); measure the texel views on the GPU too.
+step bench-texel 60 env ASHRAY_TEXEL_FETCH=1 "$bin" bench "${dev_args[@]}" --width "${size%x*}" \
+  --height "${size#*x}" --runs 3 --warmup 1 --no-cpu --no-scaling \
+  --scenes "$kit/assets/bunny.glb,$kit/assets/conference.glb" --markdown "$out/bench-texel.md"
+if [ -f "$out/bench-texel.md" ]; then
+  say ""
+  say "With ASHRAY_TEXEL_FETCH=1 (binary BVH):"
+  cat "$out/bench-texel.md" >>"$summary"
+fi
 say ""
 if ((${#failed[@]})); then
   say "FAILED: ${failed[*]} (logs in $out)"

@@ -11,7 +11,7 @@ impl Descriptor {
     pub fn vk_type(&self) -> vk::DescriptorType {
         match self {
             Descriptor::Storage { .. } => vk::DescriptorType::STORAGE_BUFFER,
-            Descriptor::Uniform { .. } => vk::DescriptorType::UNIFORM_BUFFER,
+            Descriptor::TexelBuffer => vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
             Descriptor::SampledImages { .. } => vk::DescriptorType::SAMPLED_IMAGE,
             Descriptor::Samplers { .. } => vk::DescriptorType::SAMPLER,
         }
@@ -46,6 +46,18 @@ pub fn max_buffer_bindings() -> u32 {
             .count() as u32
     };
     Shader::ALL.into_iter().map(buffers).max().unwrap_or(0)
+}
+
+/// The most texel-buffer views any kernel binds: they count against a device's
+/// per-stage limit on sampled images, beside the textures.
+pub fn max_texel_bindings() -> u32 {
+    let views = |k: Shader| {
+        BINDINGS
+            .iter()
+            .filter(|b| b.kernels.contains(&k) && b.descriptor == Descriptor::TexelBuffer)
+            .count() as u32
+    };
+    Shader::ALL.into_iter().map(views).max().unwrap_or(0)
 }
 
 /// The descriptor sets `kernel` uses: 0 and 1.

@@ -102,10 +102,6 @@ shared_constants! {
         /// point moved past its error bound along the geometric normal facing the ray).
         QUERY_SPAWN = 2;
 
-        /// vec4 rows of the uniform views of the nodes and primitives (bindings 8, 9):
-        /// 64 KiB, the smallest maxUniformBufferRange Vulkan allows.
-        UBO_VEC4S = 4096;
-
         /// Entries of the BVH traversal stack (shaders/lib/bvh.glsl,
         /// src/render/cpu/traverse.rs). The builder caps leaves at depth
         /// `BVH_STACK_SIZE − 1` (`bvh::build::MAX_DEPTH` is this), and near-child-first
@@ -202,11 +198,11 @@ macro_rules! spec_constants {
             14 directional_lights: bool = true, HAS_DIRECTIONAL_LIGHTS, "directional-light loop";
             /// Jittered sample positions (spp > 1); one sample goes through the pixel centre.
             15 jitter: bool = true, JITTER, "sample jitter (1 spp: pixel centres)";
-            /// Fetch BVH nodes / primitives through uniform-buffer views (bindings 8, 9)
+            /// Fetch BVH nodes / primitives through texel-buffer views (bindings 8, 9)
             /// instead of storage buffers: a device property (see
-            /// `render::workarounds::uniform_fetch`), not a scene feature.
-            16 uniform_nodes: bool = false, UBO_NODES, "";
-            17 uniform_prims: bool = false, UBO_PRIMS, "";
+            /// `render::workarounds::texel_fetch`), not a scene feature.
+            16 texel_nodes: bool = false, TEXEL_NODES, "";
+            17 texel_prims: bool = false, TEXEL_PRIMS, "";
             /// Orthographic camera (parallel rays) rather than a pinhole: the camera model
             /// is chosen at compile time; `GpuRenderer` sets it from the scene for the full
             /// pipeline too.
@@ -423,8 +419,9 @@ pub enum Descriptor {
         access: Access,
         members: &'static str,
     },
-    /// A std140 uniform buffer with these members (GLSL).
-    Uniform { members: &'static str },
+    /// A uniform texel buffer of unsigned 32-bit texels (`utextureBuffer`, read with
+    /// `texelFetch`); the binding's name is the GLSL variable's.
+    TexelBuffer,
     /// An array of sampled images (`texture2D`), one per the named specialization
     /// constant, at least one (Vulkan has no empty descriptor arrays).
     SampledImages { count: &'static str },
@@ -456,8 +453,9 @@ pub enum ScenePart {
 pub enum Fill {
     /// A scene buffer, read as a storage buffer.
     Scene(ScenePart),
-    /// A scene buffer read through a 64 KiB uniform view (or a placeholder of that size).
-    UniformView(ScenePart),
+    /// A scene buffer read through a texel-buffer view (`R32G32B32A32_UINT`, one texel
+    /// per vec4 row), or a placeholder view.
+    TexelView(ScenePart),
     /// The running sums of the current tile's pixels (a query kernel gets an unused
     /// buffer: it declares the binding but never touches it).
     TileOutput,
@@ -576,20 +574,20 @@ pub const BINDINGS: &[BindingDef] = &[
     BindingDef {
         set: 0,
         binding: 8,
-        name: "NodesU",
-        descriptor: Descriptor::Uniform { members: "vec4 node_u[UBO_VEC4S]" },
-        fill: Fill::UniformView(ScenePart::Nodes),
+        name: "node_t",
+        descriptor: Descriptor::TexelBuffer,
+        fill: Fill::TexelView(ScenePart::Nodes),
         kernels: ALL,
-        note: "binding 0 through a uniform view, where UBO_NODES",
+        note: "binding 0 through a texel view, where TEXEL_NODES",
     },
     BindingDef {
         set: 0,
         binding: 9,
-        name: "PrimsU",
-        descriptor: Descriptor::Uniform { members: "vec4 prim_u[UBO_VEC4S]" },
-        fill: Fill::UniformView(ScenePart::Prims),
+        name: "prim_t",
+        descriptor: Descriptor::TexelBuffer,
+        fill: Fill::TexelView(ScenePart::Prims),
         kernels: ALL,
-        note: "binding 1 through a uniform view, where UBO_PRIMS",
+        note: "binding 1 through a texel view, where TEXEL_PRIMS",
     },
     scene(10, "Instances", "vec4 instance_data[]", ScenePart::Instances, "7 per instance"),
     scene(11, "AreaLights", "vec4 area_light_data[]", ScenePart::AreaLights, "4 per light"),

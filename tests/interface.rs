@@ -21,6 +21,7 @@ use common::spirv::{self, *};
 enum Kind {
     Storage,
     Uniform,
+    TexelBuffer,
     SampledImages,
     Samplers,
 }
@@ -28,7 +29,7 @@ enum Kind {
 fn kind(d: &Descriptor) -> Kind {
     match d {
         Descriptor::Storage { .. } => Kind::Storage,
-        Descriptor::Uniform { .. } => Kind::Uniform,
+        Descriptor::TexelBuffer => Kind::TexelBuffer,
         Descriptor::SampledImages { .. } => Kind::SampledImages,
         Descriptor::Samplers { .. } => Kind::Samplers,
     }
@@ -48,7 +49,9 @@ fn declared_bindings(spv: &[u8]) -> Declared {
     let buffer_blocks = module.decorations(DECORATION_BUFFER_BLOCK);
     let mut pointers = HashMap::new(); // pointer type → (storage class, pointee)
     let mut arrays = HashMap::new(); // array type → element type
+    const DIM_BUFFER: u32 = 5;
     let mut images = BTreeSet::new();
+    let mut texel_buffers = BTreeSet::new();
     let mut samplers = BTreeSet::new();
     let mut variables = HashMap::new(); // variable → its pointer type
     for ins in module.instructions() {
@@ -59,6 +62,10 @@ fn declared_bindings(spv: &[u8]) -> Declared {
             }
             OP_TYPE_ARRAY | OP_TYPE_RUNTIME_ARRAY => {
                 arrays.insert(w[1], w[2]);
+            }
+            // OpTypeImage: result, sampled type, dimensionality, …
+            OP_TYPE_IMAGE if w[3] == DIM_BUFFER => {
+                texel_buffers.insert(w[1]);
             }
             OP_TYPE_IMAGE => {
                 images.insert(w[1]);
@@ -82,6 +89,7 @@ fn declared_bindings(spv: &[u8]) -> Declared {
             // SPIR-V before 1.3 put storage blocks in Uniform, marked BufferBlock.
             STORAGE_CLASS_UNIFORM if buffer_blocks.contains_key(&pointee) => Kind::Storage,
             STORAGE_CLASS_UNIFORM => Kind::Uniform,
+            STORAGE_CLASS_UNIFORM_CONSTANT if texel_buffers.contains(&element) => Kind::TexelBuffer,
             STORAGE_CLASS_UNIFORM_CONSTANT if images.contains(&element) => Kind::SampledImages,
             STORAGE_CLASS_UNIFORM_CONSTANT if samplers.contains(&element) => Kind::Samplers,
             other => panic!("binding {set}.{binding}: storage class {other}"),
@@ -187,7 +195,7 @@ fn the_binding_check_fails_on_a_wrong_table() {
     let (_, spv) = modules().into_iter().find(|m| m.0 == "trace").unwrap();
     let declared = declared_bindings(&spv);
     assert!(binding_mismatches(Shader::Trace, &declared, BINDINGS).is_empty());
-    // The instances moved to another binding, the uniform views swapped for storage
+    // The instances moved to another binding, the texel views swapped for storage
     // buffers, a block renamed: each is caught.
     let moved: Vec<BindingDef> = BINDINGS
         .iter()
@@ -199,10 +207,10 @@ fn the_binding_check_fails_on_a_wrong_table() {
     let storage: Vec<BindingDef> = BINDINGS
         .iter()
         .map(|b| match b.descriptor {
-            Descriptor::Uniform { members } => BindingDef {
+            Descriptor::TexelBuffer => BindingDef {
                 descriptor: Descriptor::Storage {
                     access: ashray::interface::Access::ReadOnly,
-                    members,
+                    members: "vec4 rows[]",
                 },
                 ..*b
             },

@@ -49,8 +49,8 @@ fn specialised_and_full_pipelines_give_identical_images() {
             assert_eq!(sa.rays, sb.rays, "{name} {w}x{h} spp {spp} depth {depth}");
             // The storage-buffer fetch path too, where the device uses uniform views.
             let ssbo = Specialization {
-                uniform_nodes: false,
-                uniform_prims: false,
+                texel_nodes: false,
+                texel_prims: false,
                 ..spec
             };
             let (c, _, _) = gpu.render_with(&flat, &s, ssbo).unwrap();
@@ -467,6 +467,69 @@ fn every_build_of_trace_comp_gives_the_same_images() {
             panic!(
                 "{name}: the smallest build's image differs from trace.spv's ({})",
                 dir.display()
+            );
+        }
+    }
+    drop(gpu);
+    assert_clean(&messages);
+}
+
+/// The node and primitive buffers read through texel views (what CPU devices such as
+/// lavapipe use) and as storage buffers (what GPUs use) give the same images and the
+/// same hits: the views are of the same bytes, fetched as integer texels, so every bit
+/// comes back as stored. Scenes with triangles, spheres, planes and instances, in both
+/// BVH layouts, rendered and traced as a ray set (`rays.comp`).
+#[test]
+fn texel_views_and_storage_buffers_give_the_same_images() {
+    use ashray::bvh::BvhLayout;
+    use ashray::gpu_types::QueryRay;
+    let (ctx, messages) = validated_context();
+    let mut gpu = GpuRenderer::new(ctx).unwrap();
+    let s = RenderSettings {
+        width: 48,
+        height: 36,
+        spp: 2,
+        max_depth: 3,
+        ..Default::default()
+    };
+    for (name, scene) in [
+        ("cornell", builtin::cornell()),
+        ("spheres", builtin::spheres()),
+        ("instances", builtin::instances_scene()),
+    ] {
+        for layout in [BvhLayout::Binary, BvhLayout::Wide] {
+            let mut flat = FlatScene::from_scene(&scene).unwrap();
+            flat.set_bvh(layout);
+            // Camera rays through every pixel centre, as a ray set for rays.comp.
+            let pc = ashray::render::frame_constants(&flat, &s).unwrap();
+            let rays: Vec<QueryRay> = ashray::render::view_rays::view_rays(&flat, &pc).rays;
+            let mut images = Vec::new();
+            let mut hits = Vec::new();
+            for texels in [true, false] {
+                gpu.texel_fetch = texels;
+                let spec = gpu.specialization(&flat, &s);
+                // The setting must reach the pipeline, or this test compares a path
+                // with itself.
+                assert_eq!(
+                    (spec.texel_nodes, spec.texel_prims),
+                    (texels, texels),
+                    "{name}"
+                );
+                images.push(gpu.render(&flat, &s).unwrap().0);
+                hits.push(gpu.trace_rays(&flat, &rays).unwrap());
+            }
+            let tag = format!("{name} {layout:?}");
+            if images[0].pixels != images[1].pixels {
+                let dir =
+                    write_failure_images(&format!("texel-views-{name}"), &images[0], &images[1]);
+                panic!(
+                    "{tag}: texel views and storage buffers differ ({})",
+                    dir.display()
+                );
+            }
+            assert!(
+                bytemuck::cast_slice::<_, u8>(&hits[0]) == bytemuck::cast_slice::<_, u8>(&hits[1]),
+                "{tag}: the ray set's hits differ"
             );
         }
     }

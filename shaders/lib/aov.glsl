@@ -22,7 +22,7 @@ void pixel_centre_ray(uvec2 pixel, out vec3 origin, out vec3 dir) {
 uint hit_object(Hit hit) {
     if (HAS_PLANES && hit.kind == HIT_PLANE) return floatBitsToUint(plane_data[2u * hit.index + 1u].y);
     if (HAS_INSTANCES && hit.instance != NO_INSTANCE) return floatBitsToUint(instance_data[7u * hit.instance + 3u].z);
-    vec4 c = UBO_PRIMS ? prim_u[3u * hit.index + 2u] : prim_data[3u * hit.index + 2u];
+    vec4 c = prim_row(3u * hit.index + 2u);
     return floatBitsToUint(c.w);
 }
 

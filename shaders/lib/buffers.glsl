@@ -15,19 +15,22 @@
 uint num_lights() { return uint(light_data.length()) / 4u; }
 uint num_area_lights() { return uint(area_light_data.length()) / 4u; }
 
-// Uniform-buffer views of the nodes and primitives (bindings 8, 9): a driver workaround
-// for devices where a uniform fetch is much cheaper than a storage fetch, used where the
-// data fits in 64 KiB; the host decides (render::workarounds::uniform_fetch). On
-// llvmpipe a storage load with per-lane addresses is a loop over the 8 lanes with a
-// bounds check per component; a uniform load is one branch-free gather (measured on
-// lavapipe: about 10 % on the Cornell box and the icosphere; ASHRAY_UNIFORM_FETCH=0|1
-// compares). GPUs prefer storage buffers for divergent reads (uniform caches serialise
-// them), so the host enables this only on CPU devices. Same bytes, std140 (a vec4 array
-// has the same 16-byte stride in std140 and std430).
+// Texel-buffer views of the nodes and primitives (bindings 8, 9): a driver workaround
+// for devices where a texel fetch is much cheaper than a storage fetch; the host
+// decides (render::workarounds::texel_fetch) and binds views of the same buffers. On
+// llvmpipe (lavapipe) a storage load with per-lane addresses is a loop over the 8
+// lanes with a bounds check and a branch per component; a texel fetch is one gather
+// (measured on lavapipe: the bunny's view rays traced 4-5x faster, docs/throughput.md;
+// ASHRAY_TEXEL_FETCH=0|1 compares). GPUs fetch both through the same caches, so there
+// the host keeps storage buffers. The texels are R32G32B32A32_UINT, one per vec4 row,
+// so every bit comes back as stored (a float format could flush the small integers
+// kept in float lanes, which are denormals, to zero).
+vec4 node_row(uint r) { return TEXEL_NODES ? uintBitsToFloat(texelFetch(node_t, int(r))) : node_data[r]; }
+vec4 prim_row(uint r) { return TEXEL_PRIMS ? uintBitsToFloat(texelFetch(prim_t, int(r))) : prim_data[r]; }
 
 BvhNode load_node(uint i) {
-    vec4 a = UBO_NODES ? node_u[2u * i] : node_data[2u * i];
-    vec4 b = UBO_NODES ? node_u[2u * i + 1u] : node_data[2u * i + 1u];
+    vec4 a = node_row(2u * i);
+    vec4 b = node_row(2u * i + 1u);
     return BvhNode(a.xyz, floatBitsToUint(a.w), b.xyz, floatBitsToUint(b.w));
 }
 
@@ -35,15 +38,15 @@ BvhNode load_node(uint i) {
 // other: WIDE_BVH).
 WideNode load_wide_node(uint i) {
     vec4 r[8];
-    for (uint k = 0u; k < 8u; k++) r[k] = UBO_NODES ? node_u[8u * i + k] : node_data[8u * i + k];
+    for (uint k = 0u; k < 8u; k++) r[k] = node_row(8u * i + k);
     return WideNode(r[0], r[1], r[2], r[3], r[4], r[5], floatBitsToUint(r[6]), floatBitsToUint(r[7]));
 }
 
 Prim load_prim(uint i) {
-    vec4 a = UBO_PRIMS ? prim_u[3u * i] : prim_data[3u * i];
-    vec4 b = UBO_PRIMS ? prim_u[3u * i + 1u] : prim_data[3u * i + 1u];
+    vec4 a = prim_row(3u * i);
+    vec4 b = prim_row(3u * i + 1u);
     // Spheres use only the first two rows.
-    vec4 c = !HAS_TRIANGLES ? vec4(0.0) : UBO_PRIMS ? prim_u[3u * i + 2u] : prim_data[3u * i + 2u];
+    vec4 c = !HAS_TRIANGLES ? vec4(0.0) : prim_row(3u * i + 2u);
     return Prim(a.xyz, floatBitsToUint(a.w), b.xyz, floatBitsToUint(b.w), c.xyz, 0u);
 }
 

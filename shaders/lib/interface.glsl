@@ -35,7 +35,6 @@ const uint AREA_SHAPE = 3u;
 const uint AREA_ONE_SIDED = 4u;
 const uint QUERY_ANY_HIT = 1u;
 const uint QUERY_SPAWN = 2u;
-const uint UBO_VEC4S = 4096u;
 const uint BVH_STACK_SIZE = 64u;
 const uint NO_HIT = 4294967295u;
 const uint HIT_PLANE = 2u;
@@ -71,11 +70,11 @@ layout(constant_id = 13) const bool HAS_POINT_LIGHTS = true;
 layout(constant_id = 14) const bool HAS_DIRECTIONAL_LIGHTS = true;
 // Jittered sample positions (spp > 1); one sample goes through the pixel centre.
 layout(constant_id = 15) const bool JITTER = true;
-// Fetch BVH nodes / primitives through uniform-buffer views (bindings 8, 9)
+// Fetch BVH nodes / primitives through texel-buffer views (bindings 8, 9)
 // instead of storage buffers: a device property (see
-// `render::workarounds::uniform_fetch`), not a scene feature.
-layout(constant_id = 16) const bool UBO_NODES = false;
-layout(constant_id = 17) const bool UBO_PRIMS = false;
+// `render::workarounds::texel_fetch`), not a scene feature.
+layout(constant_id = 16) const bool TEXEL_NODES = false;
+layout(constant_id = 17) const bool TEXEL_PRIMS = false;
 // Orthographic camera (parallel rays) rather than a pinhole: the camera model
 // is chosen at compile time; `GpuRenderer` sets it from the scene for the full
 // pipeline too.
@@ -182,8 +181,8 @@ layout(std430, set = 0, binding = 4) readonly buffer Materials { vec4 material_d
 layout(std430, set = 0, binding = 5) readonly buffer Lights { vec4 light_data[]; };  // 4 per light
 layout(std430, set = 0, binding = 6) buffer Output { vec4 out_pixels[]; };  // one linear-RGB texel per pixel of the tile (alpha unused): the running sum of the samples so far
 layout(std430, set = 0, binding = 7) buffer Counters { RayCounters counters[]; };  // one slot
-layout(std140, set = 0, binding = 8) uniform NodesU { vec4 node_u[UBO_VEC4S]; };  // binding 0 through a uniform view, where UBO_NODES
-layout(std140, set = 0, binding = 9) uniform PrimsU { vec4 prim_u[UBO_VEC4S]; };  // binding 1 through a uniform view, where UBO_PRIMS
+layout(set = 0, binding = 8) uniform utextureBuffer node_t;  // binding 0 through a texel view, where TEXEL_NODES
+layout(set = 0, binding = 9) uniform utextureBuffer prim_t;  // binding 1 through a texel view, where TEXEL_PRIMS
 layout(std430, set = 0, binding = 10) readonly buffer Instances { vec4 instance_data[]; };  // 7 per instance
 layout(std430, set = 0, binding = 11) readonly buffer AreaLights { vec4 area_light_data[]; };  // 4 per light
 #endif

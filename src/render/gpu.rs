@@ -16,7 +16,7 @@
 //! Within a tile, the samples of each pixel are traced in passes of at most
 //! `samples_per_pass`, one dispatch each, and a tile whose loops the driver cut short
 //! is rendered again with fewer samples per pass: a workaround for lavapipe, like the
-//! uniform views, the 16-bit linear textures and the builds with fewer texture sites.
+//! texel views, the 16-bit linear textures and the builds with fewer texture sites.
 //! Their decisions live in [`super::workarounds`], which says why each exists.
 //!
 //! Tiles bound the work of one dispatch (some drivers kill dispatches that run for more
@@ -33,7 +33,7 @@ use gpu_allocator::MemoryLocation;
 use super::aov::{AovRequest, Aovs, FileFrame};
 use super::control::{Cancel, Progress};
 use super::specialize::{Specialization, TextureSamplers, TEXTURE_SITES};
-use super::workarounds::{self, SAMPLES_PER_PASS, UBO_BYTES};
+use super::workarounds::{self, SAMPLES_PER_PASS};
 use super::{frame_constants, Image, RayCounts, RenderSettings, RenderStats, TimingSource};
 use crate::gpu_types::{
     AovTexel, PrimNormals, PushConstants, QueryHit, QueryRay, RayCounters, TextureQuery,
@@ -43,7 +43,7 @@ use crate::scene::flatten::FlatScene;
 use crate::vk::texture::{self, GpuSampler, GpuTexture};
 use crate::vk::{
     record_copies_for_shaders, record_dispatch_for_host, Binding, Buffer, Commands,
-    ComputePipeline, DescriptorSet, PipelineCache, Resource, Timestamps, VulkanContext,
+    ComputePipeline, DescriptorSet, PipelineCache, Resource, TexelView, Timestamps, VulkanContext,
 };
 
 /// SPIR-V of the kernel, compiled by build.rs: the build with [`TEXTURE_SITES`] texture
@@ -139,9 +139,9 @@ pub struct GpuRenderer {
     /// Specialise the pipeline to each scene's features (default); `false` renders
     /// every scene with the full pipeline.
     pub specialize: bool,
-    /// Read small node/primitive buffers through uniform views; see
-    /// [`workarounds::uniform_fetch`].
-    pub uniform_fetch: bool,
+    /// Read the node/primitive buffers through texel views; see
+    /// [`workarounds::texel_fetch`].
+    pub texel_fetch: bool,
     /// Render each scene with the smallest module of [`TRACE_MODULES`] that can sample
     /// its textures (default); `false` uses [`TRACE_SPV`] for every scene. The images
     /// are the same.
@@ -181,15 +181,18 @@ fn set_layouts(kernel: Kernel, spec: &Specialization) -> Vec<Vec<Binding>> {
 
 /// The scene's buffers on the device.
 struct SceneBuffers {
+    /// The texel views of the parts also read through one (bindings 8, 9, where
+    /// TEXEL_NODES, TEXEL_PRIMS); the other texel bindings get `placeholder_view`, a
+    /// view of `placeholder`.
+    /// Declared before the buffers, so that they are dropped before the buffers they
+    /// view.
+    texel_views: HashMap<ScenePart, TexelView>,
+    placeholder_view: TexelView,
     buffers: Vec<Buffer>,
     placeholder: Buffer,
-    ubo_placeholder: Buffer,
     /// Each uploaded part's index into `buffers`; a part left out is bound to the
     /// placeholder.
     slots: HashMap<ScenePart, usize>,
-    /// The parts also read through a uniform view (bindings 8, 9 where UBO_NODES,
-    /// UBO_PRIMS); the other views are bound to `ubo_placeholder`.
-    uniform_views: Vec<ScenePart>,
     /// The scene's textures (or one 1×1 placeholder) and samplers (or one).
     images: Vec<GpuTexture>,
     samplers: Vec<GpuSampler>,
@@ -216,10 +219,12 @@ impl SceneBuffers {
             .iter()
             .map(|b| match b.fill {
                 Fill::Scene(p) => Resource::Buffer(self.part(p)),
-                Fill::UniformView(p) if self.uniform_views.contains(&p) => {
-                    Resource::Buffer(self.part(p))
-                }
-                Fill::UniformView(_) => Resource::Buffer(&self.ubo_placeholder),
+                Fill::TexelView(p) => Resource::TexelView(
+                    self.texel_views
+                        .get(&p)
+                        .unwrap_or(&self.placeholder_view)
+                        .raw,
+                ),
                 Fill::Textures => Resource::Images(self.images.iter().map(|i| i.view).collect()),
                 Fill::Samplers => Resource::Samplers(self.samplers.iter().map(|s| s.raw).collect()),
                 frame_buffer => Resource::Buffer(frame(frame_buffer)),
@@ -356,7 +361,7 @@ impl GpuRenderer {
     }
 
     pub fn with_cache(ctx: Arc<VulkanContext>, cache: PipelineCache) -> GpuRenderer {
-        let uniform = workarounds::uniform_fetch(&ctx.info);
+        let texel_fetch = workarounds::texel_fetch(&ctx.info);
         // Tuning knob for experiments: ASHRAY_GROUP=WxH, within the device's limits
         // (anything else is ignored with a warning).
         let (max_inv, max_size) = (
@@ -395,7 +400,7 @@ impl GpuRenderer {
             group,
             specialize: true,
             max_queries_per_dispatch: usize::MAX,
-            uniform_fetch: uniform,
+            texel_fetch,
             fewest_texture_sites: true,
             pipelines: Mutex::default(),
             cache,
@@ -473,22 +478,23 @@ impl GpuRenderer {
         spec.samplers = scene.features.samplers;
         // So is which sampler each texture is read with: texture_lookup's constants.
         spec.texture_samplers = TextureSamplers::new(scene.textures.iter().map(|t| t.sampler));
-        let fits = |bytes| workarounds::fits_uniform_view(self.uniform_fetch, bytes);
+        let max_texels = self.ctx.info.max_texel_buffer_elements;
+        let fits = |bytes| workarounds::fits_texel_view(self.texel_fetch, bytes, max_texels);
         // The layout the scene was flattened with decides what the node buffer holds.
         spec.wide_bvh = !scene.wide_nodes.is_empty();
-        spec.uniform_nodes = fits(node_bytes(scene).len());
-        spec.uniform_prims = fits(std::mem::size_of_val(scene.prims.as_slice()));
+        spec.texel_nodes = fits(node_bytes(scene).len());
+        spec.texel_prims = fits(std::mem::size_of_val(scene.prims.as_slice()));
         spec
     }
 
     /// Copies each needed byte slice into its own device-local storage buffer; the
     /// others share one placeholder.
-    /// The parts in `uniform` are also read through a 64 KiB uniform view.
+    /// The parts in `texel` are also read through a texel view of their buffer.
     fn upload_parts(
         &self,
         cmds: &Commands,
         parts: &[(ScenePart, &'static str, &[u8], bool)],
-        uniform: Vec<ScenePart>,
+        texel: Vec<ScenePart>,
     ) -> Result<SceneBuffers> {
         let mut staging = Vec::new();
         let mut buffers = Vec::new();
@@ -496,17 +502,11 @@ impl GpuRenderer {
             &self.ctx,
             "placeholder",
             16,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
+            vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
             MemoryLocation::GpuOnly,
         )?;
-        // A uniform binding whose view is unused still needs a buffer of the block's size.
-        let ubo_placeholder = Buffer::new(
-            &self.ctx,
-            "uniform placeholder",
-            UBO_BYTES,
-            vk::BufferUsageFlags::UNIFORM_BUFFER,
-            MemoryLocation::GpuOnly,
-        )?;
+        // A texel binding whose view is unused still needs a view: of the placeholder.
+        let placeholder_view = TexelView::new(&self.ctx, &placeholder, 1)?;
         let mut slots = HashMap::new();
         for &(part, name, bytes, needed) in parts {
             if !needed {
@@ -514,7 +514,7 @@ impl GpuRenderer {
             }
             slots.insert(part, buffers.len());
             let size = bytes.len() as u64;
-            let as_uniform = uniform.contains(&part);
+            let as_texels = texel.contains(&part);
             let mut s = Buffer::new(
                 &self.ctx,
                 name,
@@ -525,15 +525,13 @@ impl GpuRenderer {
             s.write(bytes);
             let mut usage =
                 vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_DST;
-            let mut alloc = size;
-            if as_uniform {
-                usage |= vk::BufferUsageFlags::UNIFORM_BUFFER;
-                alloc = workarounds::uniform_view_bytes(size);
+            if as_texels {
+                usage |= vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER;
             }
             buffers.push(Buffer::new(
                 &self.ctx,
                 name,
-                alloc,
+                size,
                 usage,
                 MemoryLocation::GpuOnly,
             )?);
@@ -552,16 +550,21 @@ impl GpuRenderer {
             unsafe { record_copies_for_shaders(d, cmd, &copies) };
         })?;
         // Staging buffers are dropped here, after the fence wait inside run().
-        let uniform_views = uniform
-            .into_iter()
-            .filter(|p| slots.contains_key(p))
-            .collect();
+        // The views, over each whole buffer (sizes are whole 16-byte rows: nodes of 32
+        // bytes, primitives of 48).
+        let mut texel_views = HashMap::new();
+        for p in texel {
+            if let Some(&i) = slots.get(&p) {
+                let b = &buffers[i];
+                texel_views.insert(p, TexelView::new(&self.ctx, b, b.size / 16)?);
+            }
+        }
         Ok(SceneBuffers {
+            texel_views,
+            placeholder_view,
             buffers,
             placeholder,
-            ubo_placeholder,
             slots,
-            uniform_views,
             images: Vec::new(),
             samplers: Vec::new(),
         })
@@ -810,13 +813,13 @@ impl GpuRenderer {
                 ScenePart::Nodes,
                 "bvh nodes",
                 node_bytes(scene),
-                any_prims || spec.uniform_nodes,
+                any_prims || spec.texel_nodes,
             ),
             (
                 ScenePart::Prims,
                 "prims",
                 bytemuck::cast_slice(&scene.prims),
-                any_prims || spec.uniform_prims,
+                any_prims || spec.texel_prims,
             ),
             (
                 ScenePart::Normals,
@@ -909,12 +912,14 @@ impl GpuRenderer {
         // Plus the buffers of the largest layout (the query kernels').
         let resources =
             spec.textures.max(1) + spec.samplers.max(1) + interface::max_buffer_bindings();
-        if spec.textures > info.max_sampled_images
+        // Texel views count as sampled images.
+        let views = interface::max_texel_bindings();
+        if spec.textures.max(1) + views > info.max_sampled_images
             || spec.samplers > info.max_samplers
             || resources > info.max_stage_resources
         {
             bail!(
-                "the scene has {} textures and {} samplers; {} allows {} sampled images, {} samplers and {} resources per shader",
+                "the scene has {} textures and {} samplers; {} allows {} sampled images ({views} of them taken by the renderer's texel views), {} samplers and {} resources per shader",
                 spec.textures,
                 spec.samplers,
                 info.name,
@@ -925,12 +930,12 @@ impl GpuRenderer {
         }
         let mut buffers_left_out: Vec<&'static str> =
             parts.iter().filter(|p| !p.3).map(|p| p.1).collect();
-        let uniform = [
-            (ScenePart::Nodes, spec.uniform_nodes),
-            (ScenePart::Prims, spec.uniform_prims),
+        let texel = [
+            (ScenePart::Nodes, spec.texel_nodes),
+            (ScenePart::Prims, spec.texel_prims),
         ];
-        let uniform = uniform.into_iter().filter(|u| u.1).map(|u| u.0).collect();
-        let mut scene_buffers = self.upload_parts(cmds, &parts, uniform)?;
+        let texel = texel.into_iter().filter(|t| t.1).map(|t| t.0).collect();
+        let mut scene_buffers = self.upload_parts(cmds, &parts, texel)?;
         if textured {
             scene_buffers.images = texture::upload_textures(ctx, cmds, &scene.textures)?;
             for (k, desc) in scene.samplers.iter().enumerate() {

@@ -10,11 +10,11 @@
 //!    [`loops_were_cut`], [`retry_with_fewer_samples`]): llvmpipe silently ends every
 //!    loop of an 8-lane batch after 65535 iterations in all. The shader half is
 //!    `report_cut_loops` in `shaders/lib/workarounds.glsl`.
-//! 2. **Uniform-buffer views of the nodes and primitives** ([`uniform_fetch`],
-//!    [`fits_uniform_view`], [`uniform_view_bytes`]): on CPU devices a divergent
-//!    uniform load is a gather, a storage load a per-lane loop. `ASHRAY_UNIFORM_FETCH=0|1`
-//!    overrides the device's choice. The shader half is `load_node` / `load_prim` in
-//!    `shaders/lib/buffers.glsl` (`UBO_NODES`, `UBO_PRIMS`).
+//! 2. **Texel-buffer views of the nodes and primitives** ([`texel_fetch`],
+//!    [`fits_texel_view`]): on CPU devices a divergent texel fetch is a gather, a
+//!    storage load a per-lane loop. `ASHRAY_TEXEL_FETCH=0|1` overrides the device's
+//!    choice. The shader half is `load_node` / `load_prim` in
+//!    `shaders/lib/buffers.glsl` (`TEXEL_NODES`, `TEXEL_PRIMS`).
 //! 3. **16-bit linear textures** ([`texture_format`], [`texel_bytes`],
 //!    [`device_texels`]): lavapipe filters 8-bit UNORM images in 8-bit fixed point.
 //! 4. **Textures indexed by constants only** ([`trace_module`]): without
@@ -32,7 +32,6 @@ use ash::vk;
 
 use super::gpu::TRACE_MODULES;
 use crate::gpu_types::RayCounters;
-use crate::interface;
 use crate::vk::devices::DeviceInfo;
 
 // 1. Passes: llvmpipe's loop iteration cap.
@@ -72,38 +71,32 @@ pub fn retry_with_fewer_samples(device: &str, per_pass: u32) -> Result<u32> {
     Ok((per_pass / 4).max(1))
 }
 
-// 2. Uniform-buffer views of the nodes and primitives.
+// 2. Texel-buffer views of the nodes and primitives.
 
-/// Size of the shader's uniform views (`UBO_VEC4S` vec4 rows): 64 KiB, the smallest
-/// `maxUniformBufferRange` Vulkan allows.
-pub const UBO_BYTES: u64 = interface::UBO_VEC4S as u64 * 16;
-
-/// Whether small node/primitive buffers are read through uniform views on this device:
-/// on CPU devices (lavapipe, SwiftShader), where a divergent uniform fetch is a cheap
-/// gather and a storage fetch a per-lane loop (about 10 % faster on the Cornell box),
-/// and only if 64 KiB uniform ranges are allowed. GPUs prefer storage buffers for
-/// divergent reads (uniform caches serialise them). `ASHRAY_UNIFORM_FETCH=0|1`
-/// overrides the device type (for measurements).
-pub fn uniform_fetch(info: &DeviceInfo) -> bool {
-    let allowed = info.max_uniform_buffer_range as u64 >= UBO_BYTES;
-    match std::env::var("ASHRAY_UNIFORM_FETCH").ok().as_deref() {
+/// Whether the node and primitive buffers are read through texel-buffer views on this
+/// device: on CPU devices (lavapipe, SwiftShader). There a storage-buffer load whose
+/// address differs between lanes is a loop over the lanes, with a bounds check and a
+/// branch for every component, while a texel fetch is one gather with its bounds checked
+/// lane by lane in SIMD. Traversal is mostly such loads: on lavapipe, the bunny's view
+/// rays traced 4–5× faster through the views (docs/throughput.md). GPUs fetch both
+/// kinds through the same caches, and a storage buffer has no size limit, so they keep
+/// storage buffers. `ASHRAY_TEXEL_FETCH=0|1` overrides the device type (for
+/// measurements).
+pub fn texel_fetch(info: &DeviceInfo) -> bool {
+    match std::env::var("ASHRAY_TEXEL_FETCH").ok().as_deref() {
         Some("0") => false,
-        Some("1") => allowed,
-        _ => info.raw_type == vk::PhysicalDeviceType::CPU && allowed,
+        Some("1") => true,
+        _ => info.raw_type == vk::PhysicalDeviceType::CPU,
     }
 }
 
-/// Whether a buffer of `bytes` is read through its uniform view (the specialization
-/// constants `UBO_NODES`, `UBO_PRIMS`): when the renderer uses uniform views at all
-/// (`enabled`, from [`uniform_fetch`]) and the data fits the view.
-pub fn fits_uniform_view(enabled: bool, bytes: usize) -> bool {
-    enabled && bytes as u64 <= UBO_BYTES
-}
-
-/// The bytes to allocate for a buffer of `size` that is also read through a uniform
-/// view: the shader's uniform block is a whole 64 KiB, and Vulkan wants it backed.
-pub fn uniform_view_bytes(size: u64) -> u64 {
-    size.max(UBO_BYTES)
+/// Whether a buffer of `bytes` is read through its texel view (the specialization
+/// constants `TEXEL_NODES`, `TEXEL_PRIMS`): when the renderer uses texel views at all
+/// (`enabled`, from [`texel_fetch`]) and the buffer's 16-byte texels are within the
+/// device's `maxTexelBufferElements` (at least 65 536 in Vulkan, 128 Mi on lavapipe).
+/// A larger buffer is read as a storage buffer.
+pub fn fits_texel_view(enabled: bool, bytes: usize, max_texels: u32) -> bool {
+    enabled && (bytes as u64).div_ceil(16) <= max_texels as u64
 }
 
 // 3. 16-bit linear textures.

@@ -1,7 +1,8 @@
-//! Buffers: a `vk::Buffer` plus its gpu-allocator memory, freed together on drop.
+//! Buffers: a `vk::Buffer` plus its gpu-allocator memory, freed together on drop; and
+//! texel-buffer views of them.
 use std::sync::Arc;
 
-use anyhow::{anyhow, Result};
+use anyhow::{anyhow, Context, Result};
 use ash::vk;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
 use gpu_allocator::MemoryLocation;
@@ -101,5 +102,50 @@ impl Drop for Buffer {
         if let Some(a) = self.allocation.take() {
             let _ = self.ctx.allocator().free(a);
         }
+    }
+}
+
+/// A texel-buffer view of a [`Buffer`]: the shader reads the buffer's bytes as
+/// `R32G32B32A32_UINT` texels (one per 16 bytes) through `texelFetch` on a
+/// `utextureBuffer` (descriptor type `UNIFORM_TEXEL_BUFFER`; the buffer needs the usage
+/// `UNIFORM_TEXEL_BUFFER`). An integer format, so that every bit pattern comes back as
+/// it was written: the shader turns the words it needs into floats with
+/// `uintBitsToFloat`, where a float format might flush the small integers stored in
+/// float lanes (which are denormal floats) to zero.
+pub struct TexelView {
+    ctx: Arc<VulkanContext>,
+    pub raw: vk::BufferView,
+}
+
+impl TexelView {
+    /// The texel format of every view.
+    pub const FORMAT: vk::Format = vk::Format::R32G32B32A32_UINT;
+
+    /// A view of the first `texels` texels of `buffer` (at most its size, and at most
+    /// the device's `maxTexelBufferElements`: the caller checks).
+    pub fn new(ctx: &Arc<VulkanContext>, buffer: &Buffer, texels: u64) -> Result<TexelView> {
+        let range = texels.max(1) * 16;
+        assert!(range <= buffer.size, "a texel view within its buffer");
+        let info = vk::BufferViewCreateInfo::default()
+            .buffer(buffer.raw)
+            .format(Self::FORMAT)
+            .offset(0)
+            .range(range);
+        // SAFETY: valid create info on a live device; `buffer` was created with
+        // UNIFORM_TEXEL_BUFFER usage (the caller's) and outlives the view, whose owner
+        // drops it first.
+        let raw =
+            unsafe { ctx.device.create_buffer_view(&info, None) }.context("vkCreateBufferView")?;
+        Ok(TexelView {
+            ctx: ctx.clone(),
+            raw,
+        })
+    }
+}
+
+impl Drop for TexelView {
+    fn drop(&mut self) {
+        // SAFETY: as for `Buffer`: no pending submission reads the view.
+        unsafe { self.ctx.device.destroy_buffer_view(self.raw, None) };
     }
 }

@@ -29,6 +29,8 @@ pub struct DeviceInfo {
     pub max_samplers: u32,
     pub max_stage_resources: u32,
     pub max_uniform_buffer_range: u32,
+    /// Texels a texel-buffer view may span (`render::workarounds::fits_texel_view`).
+    pub max_texel_buffer_elements: u32,
     pub max_push_constants_size: u32,
     /// Nanoseconds per timestamp tick.
     pub timestamp_period_ns: f32,
@@ -146,6 +148,7 @@ pub fn describe(instance: &ash::Instance, pd: vk::PhysicalDevice, index: usize) 
         max_samplers: props.limits.max_per_stage_descriptor_samplers,
         max_stage_resources: props.limits.max_per_stage_resources,
         max_uniform_buffer_range: props.limits.max_uniform_buffer_range,
+        max_texel_buffer_elements: props.limits.max_texel_buffer_elements,
         max_push_constants_size: props.limits.max_push_constants_size,
         timestamp_period_ns: props.limits.timestamp_period,
         timestamps: timestamp_bits > 0,

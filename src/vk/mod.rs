@@ -9,7 +9,7 @@ mod pipeline;
 mod pipeline_cache;
 pub mod texture;
 
-pub use buffer::Buffer;
+pub use buffer::{Buffer, TexelView};
 pub use commands::{record_copies_for_shaders, record_dispatch_for_host, Commands, Timestamps};
 pub use context::{
     missing_features, required_features, ContextOptions, Messages, RequiredFeature, VulkanContext,

@@ -29,6 +29,8 @@ impl Binding {
 /// What one binding of a descriptor set points at.
 pub enum Resource<'a> {
     Buffer(&'a Buffer),
+    /// A texel-buffer view (`UNIFORM_TEXEL_BUFFER`), owned by a [`super::TexelView`].
+    TexelView(vk::BufferView),
     /// Sampled images, in SHADER_READ_ONLY_OPTIMAL layout.
     Images(Vec<vk::ImageView>),
     Samplers(Vec<vk::Sampler>),
@@ -159,7 +161,7 @@ impl DescriptorSet {
         let d = &ctx.device;
         let sizes: Vec<_> = [
             vk::DescriptorType::STORAGE_BUFFER,
-            vk::DescriptorType::UNIFORM_BUFFER,
+            vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
             vk::DescriptorType::SAMPLED_IMAGE,
             vk::DescriptorType::SAMPLER,
         ]
@@ -176,6 +178,7 @@ impl DescriptorSet {
         .collect();
         // The infos the writes point at, built before any Vulkan call.
         let mut buffer_infos = Vec::new();
+        let mut texel_views = Vec::new();
         let mut image_infos = Vec::new();
         for (i, (r, b)) in resources.iter().zip(bindings).enumerate() {
             match r {
@@ -187,6 +190,7 @@ impl DescriptorSet {
                         range: vk::WHOLE_SIZE,
                     }],
                 )),
+                Resource::TexelView(view) => texel_views.push((i, [*view])),
                 Resource::Images(views) => {
                     assert_eq!(views.len() as u32, b.count, "one view per array element");
                     image_infos.push((
@@ -252,6 +256,13 @@ impl DescriptorSet {
                         .buffer_info(info)
                 })
                 .collect();
+            writes.extend(texel_views.iter().map(|(i, view)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(s.set)
+                    .dst_binding(*i as u32)
+                    .descriptor_type(bindings[*i].ty)
+                    .texel_buffer_view(view)
+            }));
             writes.extend(image_infos.iter().map(|(i, info)| {
                 vk::WriteDescriptorSet::default()
                     .dst_set(s.set)
