@@ -616,7 +616,7 @@ fn markdown(a: &BenchArgs, s: &RenderSettings, reports: &[DeviceReport]) -> Stri
         line(format!("## {} ({})", d.name, d.device_type));
         line(String::new());
         line(format!(
-            "Driver {} ({}), Vulkan {}, subgroup {}, timestamps: {}.",
+            "Driver {} ({}), Vulkan {}, subgroup {}, timestamps: {}; nodes and primitives read {}.",
             d.driver_name,
             d.driver_info,
             d.api_version,
@@ -625,6 +625,12 @@ fn markdown(a: &BenchArgs, s: &RenderSettings, reports: &[DeviceReport]) -> Stri
                 format!("{} ns/tick", d.timestamp_period_ns)
             } else {
                 "none — GPU times are host timing (labelled `host`)".into()
+            },
+            // The device's choice, or ASHRAY_TEXEL_FETCH's (render::workarounds).
+            if ashray::render::workarounds::texel_fetch(d) {
+                "through texel views"
+            } else {
+                "as storage buffers"
             }
         ));
         line(String::new());
