@@ -240,7 +240,7 @@ macro_rules! spec_constants {
             /// false).
             36 back_face_culling: bool = true, HAS_BACK_FACE_CULLING, "back-face culling";
             /// Auxiliary outputs (lib/aov.glsl; `render::aov`): the pixel-centre camera
-            /// ray's first hit written to binding 12. A choice of the render, not of the
+            /// ray's first hit written to binding 17. A choice of the render, not of the
             /// scene, so off unless a render asks for AOVs.
             37 aovs: bool = false, AOVS, "auxiliary outputs (AOVs)";
             /// The integrator: path tracing (lib/path.glsl) rather than Whitted's tree
@@ -257,6 +257,10 @@ macro_rules! spec_constants {
             /// code whose cost grows with its length (llvmpipe) trace faster with the
             /// smaller stack; GPUs spend fewer registers or less local memory on it.
             40 bvh_stack: u32 = 64, BVH_STACK, "";
+            /// Fetch the other scene buffers of set 0 (normals, materials, lights,
+            /// instances, area lights) through texel-buffer views (bindings 12–16), as
+            /// `texel_nodes` does the nodes: `render::workarounds::texel_fetch`.
+            41 texel_scene: bool = false, TEXEL_SCENE, "";
         }
     };
 }
@@ -492,6 +496,24 @@ pub struct BindingDef {
 const ALL: &[Shader] = &Shader::ALL;
 
 /// A read-only storage buffer of vec4 rows of the scene, read by every kernel.
+/// A texel-buffer view of scene part `part`'s buffer, in set 0, for every kernel.
+const fn texel_view(
+    binding: u32,
+    name: &'static str,
+    part: ScenePart,
+    note: &'static str,
+) -> BindingDef {
+    BindingDef {
+        set: 0,
+        binding,
+        name,
+        descriptor: Descriptor::TexelBuffer,
+        fill: Fill::TexelView(part),
+        kernels: ALL,
+        note,
+    }
+}
+
 const fn scene(
     binding: u32,
     name: &'static str,
@@ -547,8 +569,9 @@ const fn storage(
     }
 }
 
-/// Every binding of every kernel. Set 0 holds the scene, the frame's buffers and each
-/// kernel's own (12 and 13); set 1 what textured materials read. Within a kernel, each
+/// Every binding of every kernel. Set 0 holds the scene, the frame's buffers, the texel
+/// views of scene buffers (12–16, beside 8 and 9) and each kernel's own (17 and 18);
+/// set 1 what textured materials read. Within a kernel, each
 /// set's bindings are numbered 0, 1, 2, … without gaps (tests/interface.rs checks it).
 ///
 /// The scene buffers are arrays of vec4, unpacked into the structs of
@@ -591,8 +614,13 @@ pub const BINDINGS: &[BindingDef] = &[
     },
     scene(10, "Instances", "vec4 instance_data[]", ScenePart::Instances, "7 per instance"),
     scene(11, "AreaLights", "vec4 area_light_data[]", ScenePart::AreaLights, "4 per light"),
+    texel_view(12, "normal_t", ScenePart::Normals, "binding 2 through a texel view, where TEXEL_SCENE"),
+    texel_view(13, "material_t", ScenePart::Materials, "binding 4 through a texel view, where TEXEL_SCENE"),
+    texel_view(14, "light_t", ScenePart::Lights, "binding 5 through a texel view, where TEXEL_SCENE"),
+    texel_view(15, "instance_t", ScenePart::Instances, "binding 10 through a texel view, where TEXEL_SCENE"),
+    texel_view(16, "area_light_t", ScenePart::AreaLights, "binding 11 through a texel view, where TEXEL_SCENE"),
     storage(
-        12,
+        17,
         "Aovs",
         Access::WriteOnly,
         "uvec4 aov_data[]",
@@ -600,10 +628,10 @@ pub const BINDINGS: &[BindingDef] = &[
         &[Shader::Trace],
         "one AovTexel per pixel of the tile, as 4 rows of words (lib/aov.glsl)",
     ),
-    storage(12, "Rays", Access::ReadOnly, "QueryRay query_rays[]", Fill::Queries, &[Shader::Rays], ""),
-    storage(13, "Hits", Access::WriteOnly, "QueryHit query_hits[]", Fill::QueryResults, &[Shader::Rays], ""),
-    storage(12, "Queries", Access::ReadOnly, "TextureQuery queries[]", Fill::Queries, &[Shader::Texels], ""),
-    storage(13, "Results", Access::WriteOnly, "vec4 results[]", Fill::QueryResults, &[Shader::Texels], ""),
+    storage(17, "Rays", Access::ReadOnly, "QueryRay query_rays[]", Fill::Queries, &[Shader::Rays], ""),
+    storage(18, "Hits", Access::WriteOnly, "QueryHit query_hits[]", Fill::QueryResults, &[Shader::Rays], ""),
+    storage(17, "Queries", Access::ReadOnly, "TextureQuery queries[]", Fill::Queries, &[Shader::Texels], ""),
+    storage(18, "Results", Access::WriteOnly, "vec4 results[]", Fill::QueryResults, &[Shader::Texels], ""),
     detail(0, "TexCoords", "vec4 texcoord_data[]", ScenePart::TexCoords, "3 per prim: uv0.xy, uv1.xy"),
     detail(1, "VertexColors", "vec4 color_data[]", ScenePart::VertexColors, "3 per prim"),
     detail(2, "Tangents", "vec4 tangent_data[]", ScenePart::Tangents, "3 per prim"),

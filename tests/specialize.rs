@@ -51,6 +51,7 @@ fn specialised_and_full_pipelines_give_identical_images() {
             let ssbo = Specialization {
                 texel_nodes: false,
                 texel_prims: false,
+                texel_scene: false,
                 ..spec
             };
             let (c, _, _) = gpu.render_with(&flat, &s, ssbo).unwrap();
@@ -496,6 +497,7 @@ fn texel_views_and_storage_buffers_give_the_same_images() {
         ("cornell", builtin::cornell()),
         ("spheres", builtin::spheres()),
         ("instances", builtin::instances_scene()),
+        ("icosphere", builtin::icosphere_scene()),
     ] {
         for layout in [BvhLayout::Binary, BvhLayout::Wide] {
             let mut flat = FlatScene::from_scene(&scene).unwrap();
@@ -511,8 +513,8 @@ fn texel_views_and_storage_buffers_give_the_same_images() {
                 // The setting must reach the pipeline, or this test compares a path
                 // with itself.
                 assert_eq!(
-                    (spec.texel_nodes, spec.texel_prims),
-                    (texels, texels),
+                    (spec.texel_nodes, spec.texel_prims, spec.texel_scene),
+                    (texels, texels, texels),
                     "{name}"
                 );
                 images.push(gpu.render(&flat, &s).unwrap().0);

@@ -21,7 +21,7 @@ void pixel_centre_ray(uvec2 pixel, out vec3 origin, out vec3 dir) {
 // in their records, world-space primitives in the last word of their third row.
 uint hit_object(Hit hit) {
     if (HAS_PLANES && hit.kind == HIT_PLANE) return floatBitsToUint(plane_data[2u * hit.index + 1u].y);
-    if (HAS_INSTANCES && hit.instance != NO_INSTANCE) return floatBitsToUint(instance_data[7u * hit.instance + 3u].z);
+    if (HAS_INSTANCES && hit.instance != NO_INSTANCE) return floatBitsToUint(instance_row(7u * hit.instance + 3u).z);
     vec4 c = prim_row(3u * hit.index + 2u);
     return floatBitsToUint(c.w);
 }

@@ -112,7 +112,7 @@ layout(constant_id = 35) const bool HAS_VERTEX_COLORS = true;
 // false).
 layout(constant_id = 36) const bool HAS_BACK_FACE_CULLING = true;
 // Auxiliary outputs (lib/aov.glsl; `render::aov`): the pixel-centre camera
-// ray's first hit written to binding 12. A choice of the render, not of the
+// ray's first hit written to binding 17. A choice of the render, not of the
 // scene, so off unless a render asks for AOVs.
 layout(constant_id = 37) const bool AOVS = false;
 // The integrator: path tracing (lib/path.glsl) rather than Whitted's tree
@@ -129,6 +129,10 @@ layout(constant_id = 39) const bool WIDE_BVH = false;
 // code whose cost grows with its length (llvmpipe) trace faster with the
 // smaller stack; GPUs spend fewer registers or less local memory on it.
 layout(constant_id = 40) const uint BVH_STACK = 64u;
+// Fetch the other scene buffers of set 0 (normals, materials, lights,
+// instances, area lights) through texel-buffer views (bindings 12–16), as
+// `texel_nodes` does the nodes: `render::workarounds::texel_fetch`.
+layout(constant_id = 41) const bool TEXEL_SCENE = false;
 // The sampler of texture k is constant SAMPLER_OF_TEXTURE_ID + k (lib/textures.glsl).
 #define SAMPLER_OF_TEXTURE_ID 64
 
@@ -185,17 +189,22 @@ layout(set = 0, binding = 8) uniform utextureBuffer node_t;  // binding 0 throug
 layout(set = 0, binding = 9) uniform utextureBuffer prim_t;  // binding 1 through a texel view, where TEXEL_PRIMS
 layout(std430, set = 0, binding = 10) readonly buffer Instances { vec4 instance_data[]; };  // 7 per instance
 layout(std430, set = 0, binding = 11) readonly buffer AreaLights { vec4 area_light_data[]; };  // 4 per light
+layout(set = 0, binding = 12) uniform utextureBuffer normal_t;  // binding 2 through a texel view, where TEXEL_SCENE
+layout(set = 0, binding = 13) uniform utextureBuffer material_t;  // binding 4 through a texel view, where TEXEL_SCENE
+layout(set = 0, binding = 14) uniform utextureBuffer light_t;  // binding 5 through a texel view, where TEXEL_SCENE
+layout(set = 0, binding = 15) uniform utextureBuffer instance_t;  // binding 10 through a texel view, where TEXEL_SCENE
+layout(set = 0, binding = 16) uniform utextureBuffer area_light_t;  // binding 11 through a texel view, where TEXEL_SCENE
 #endif
 #if defined(KERNEL_TRACE)
-layout(std430, set = 0, binding = 12) writeonly buffer Aovs { uvec4 aov_data[]; };  // one AovTexel per pixel of the tile, as 4 rows of words (lib/aov.glsl)
+layout(std430, set = 0, binding = 17) writeonly buffer Aovs { uvec4 aov_data[]; };  // one AovTexel per pixel of the tile, as 4 rows of words (lib/aov.glsl)
 #endif
 #if defined(KERNEL_RAYS)
-layout(std430, set = 0, binding = 12) readonly buffer Rays { QueryRay query_rays[]; };
-layout(std430, set = 0, binding = 13) writeonly buffer Hits { QueryHit query_hits[]; };
+layout(std430, set = 0, binding = 17) readonly buffer Rays { QueryRay query_rays[]; };
+layout(std430, set = 0, binding = 18) writeonly buffer Hits { QueryHit query_hits[]; };
 #endif
 #if defined(KERNEL_TEXELS)
-layout(std430, set = 0, binding = 12) readonly buffer Queries { TextureQuery queries[]; };
-layout(std430, set = 0, binding = 13) writeonly buffer Results { vec4 results[]; };
+layout(std430, set = 0, binding = 17) readonly buffer Queries { TextureQuery queries[]; };
+layout(std430, set = 0, binding = 18) writeonly buffer Results { vec4 results[]; };
 #endif
 #if defined(KERNEL_TRACE) || defined(KERNEL_RAYS) || defined(KERNEL_TEXELS)
 layout(std430, set = 1, binding = 0) readonly buffer TexCoords { vec4 texcoord_data[]; };  // 3 per prim: uv0.xy, uv1.xy

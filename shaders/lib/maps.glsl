@@ -18,8 +18,8 @@ vec2 camera_cone() {
 // An instance's M (linear part) on a vector: object to world.
 vec3 instance_vector(uint inst, vec3 x) {
     if (!HAS_INSTANCES || inst == NO_INSTANCE) return x;
-    return vec3(dot(instance_data[7u * inst + 4u].xyz, x), dot(instance_data[7u * inst + 5u].xyz, x),
-                dot(instance_data[7u * inst + 6u].xyz, x));
+    return vec3(dot(instance_row(7u * inst + 4u).xyz, x), dot(instance_row(7u * inst + 5u).xyz, x),
+                dot(instance_row(7u * inst + 6u).xyz, x));
 }
 
 // Ray-cone level of detail (Akenine-Moller et al., "Texture Level of Detail Strategies

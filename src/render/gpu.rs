@@ -181,9 +181,9 @@ fn set_layouts(kernel: Kernel, spec: &Specialization) -> Vec<Vec<Binding>> {
 
 /// The scene's buffers on the device.
 struct SceneBuffers {
-    /// The texel views of the parts also read through one (bindings 8, 9, where
-    /// TEXEL_NODES, TEXEL_PRIMS); the other texel bindings get `placeholder_view`, a
-    /// view of `placeholder`.
+    /// The texel views of the parts also read through one (bindings 8, 9 and 12–16,
+    /// where TEXEL_NODES, TEXEL_PRIMS, TEXEL_SCENE); the other texel bindings get
+    /// `placeholder_view`, a view of `placeholder`.
     /// Declared before the buffers, so that they are dropped before the buffers they
     /// view.
     texel_views: HashMap<ScenePart, TexelView>,
@@ -484,6 +484,16 @@ impl GpuRenderer {
         spec.wide_bvh = !scene.wide_nodes.is_empty();
         spec.texel_nodes = fits(node_bytes(scene).len());
         spec.texel_prims = fits(std::mem::size_of_val(scene.prims.as_slice()));
+        // The smaller buffers share one constant.
+        spec.texel_scene = [
+            std::mem::size_of_val(scene.normals.as_slice()),
+            std::mem::size_of_val(scene.materials.as_slice()),
+            std::mem::size_of_val(scene.lights.as_slice()),
+            std::mem::size_of_val(scene.instances.as_slice()),
+            std::mem::size_of_val(scene.area_lights.as_slice()),
+        ]
+        .into_iter()
+        .all(fits);
         spec
     }
 
@@ -550,8 +560,8 @@ impl GpuRenderer {
             unsafe { record_copies_for_shaders(d, cmd, &copies) };
         })?;
         // Staging buffers are dropped here, after the fence wait inside run().
-        // The views, over each whole buffer (sizes are whole 16-byte rows: nodes of 32
-        // bytes, primitives of 48).
+        // The views, over each whole buffer (sizes are whole 16-byte rows: every struct
+        // of gpu_types is).
         let mut texel_views = HashMap::new();
         for p in texel {
             if let Some(&i) = slots.get(&p) {
@@ -631,7 +641,7 @@ impl GpuRenderer {
         Ok(bytemuck::cast_slice::<u8, [f32; 4]>(&out).to_vec())
     }
 
-    /// Runs a query kernel (bindings 12: the queries, 13: one 16- or 32-byte result per
+    /// Runs a query kernel (bindings 17: the queries, 18: one 16- or 32-byte result per
     /// query, as many bytes as the query) over `count` queries of `input`.
     fn run_queries(
         &self,
@@ -933,6 +943,11 @@ impl GpuRenderer {
         let texel = [
             (ScenePart::Nodes, spec.texel_nodes),
             (ScenePart::Prims, spec.texel_prims),
+            (ScenePart::Normals, spec.texel_scene),
+            (ScenePart::Materials, spec.texel_scene),
+            (ScenePart::Lights, spec.texel_scene),
+            (ScenePart::Instances, spec.texel_scene),
+            (ScenePart::AreaLights, spec.texel_scene),
         ];
         let texel = texel.into_iter().filter(|t| t.1).map(|t| t.0).collect();
         let mut scene_buffers = self.upload_parts(cmds, &parts, texel)?;
@@ -1457,7 +1472,7 @@ struct Frame<'a> {
     timestamps: Option<&'a Timestamps>,
     output: &'a Buffer,
     readback: &'a Buffer,
-    /// The tile's AOVs (binding 12) and their readback buffer, when asked for.
+    /// The tile's AOVs (binding 17) and their readback buffer, when asked for.
     aovs: Option<(&'a Buffer, &'a Buffer)>,
 }
 

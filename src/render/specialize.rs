@@ -135,6 +135,7 @@ impl Specialization {
             jitter: s.spp > 1,
             texel_nodes: false,
             texel_prims: false,
+            texel_scene: false,
             orthographic: f.orthographic,
             spot_lights: f.spot_lights > 0,
             light_range: f.light_range,
