@@ -616,7 +616,7 @@ fn markdown(a: &BenchArgs, s: &RenderSettings, reports: &[DeviceReport]) -> Stri
         line(format!("## {} ({})", d.name, d.device_type));
         line(String::new());
         line(format!(
-            "Driver {} ({}), Vulkan {}, subgroup {}, timestamps: {}; nodes and primitives read {}.",
+            "Driver {} ({}), Vulkan {}, subgroup {}, timestamps: {}; scene buffers read {}.",
             d.driver_name,
             d.driver_info,
             d.api_version,
