@@ -10,11 +10,11 @@
 //!    [`loops_were_cut`], [`retry_with_fewer_samples`]): llvmpipe silently ends every
 //!    loop of an 8-lane batch after 65535 iterations in all. The shader half is
 //!    `report_cut_loops` in `shaders/lib/workarounds.glsl`.
-//! 2. **Texel-buffer views of the nodes and primitives** ([`texel_fetch`],
+//! 2. **Texel-buffer views of the scene buffers** ([`texel_fetch`],
 //!    [`fits_texel_view`]): on CPU devices a divergent texel fetch is a gather, a
 //!    storage load a per-lane loop. `ASHRAY_TEXEL_FETCH=0|1` overrides the device's
 //!    choice. The shader half is `load_node` / `load_prim` in
-//!    `shaders/lib/buffers.glsl` (`TEXEL_NODES`, `TEXEL_PRIMS`).
+//!    `shaders/lib/buffers.glsl` (`TEXEL_NODES`, `TEXEL_PRIMS`, `TEXEL_SCENE`).
 //! 3. **16-bit linear textures** ([`texture_format`], [`texel_bytes`],
 //!    [`device_texels`]): lavapipe filters 8-bit UNORM images in 8-bit fixed point.
 //! 4. **Textures indexed by constants only** ([`trace_module`]): without
@@ -73,8 +73,9 @@ pub fn retry_with_fewer_samples(device: &str, per_pass: u32) -> Result<u32> {
 
 // 2. Texel-buffer views of the nodes and primitives.
 
-/// Whether the node and primitive buffers are read through texel-buffer views on this
-/// device: on CPU devices (lavapipe, SwiftShader). There a storage-buffer load whose
+/// Whether the scene buffers of set 0 (the nodes and primitives, and the normals,
+/// materials, lights, instances and area lights) are read through texel-buffer views
+/// on this device: on CPU devices (lavapipe, SwiftShader). There a storage-buffer load whose
 /// address differs between lanes is a loop over the lanes, with a bounds check and a
 /// branch for every component, while a texel fetch is one gather with its bounds checked
 /// lane by lane in SIMD. Traversal is mostly such loads: on lavapipe, the bunny's view
@@ -91,7 +92,7 @@ pub fn texel_fetch(info: &DeviceInfo) -> bool {
 }
 
 /// Whether a buffer of `bytes` is read through its texel view (the specialization
-/// constants `TEXEL_NODES`, `TEXEL_PRIMS`): when the renderer uses texel views at all
+/// constants `TEXEL_NODES`, `TEXEL_PRIMS`, `TEXEL_SCENE`): when the renderer uses texel views at all
 /// (`enabled`, from [`texel_fetch`]) and the buffer's 16-byte texels are within the
 /// device's `maxTexelBufferElements` (at least 65 536 in Vulkan, 128 Mi on lavapipe).
 /// A larger buffer is read as a storage buffer.
