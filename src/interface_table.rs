@@ -495,7 +495,6 @@ pub struct BindingDef {
 
 const ALL: &[Shader] = &Shader::ALL;
 
-/// A read-only storage buffer of vec4 rows of the scene, read by every kernel.
 /// A texel-buffer view of scene part `part`'s buffer, in set 0, for every kernel.
 const fn texel_view(
     binding: u32,
@@ -514,6 +513,7 @@ const fn texel_view(
     }
 }
 
+/// A read-only storage buffer of vec4 rows of the scene, read by every kernel.
 const fn scene(
     binding: u32,
     name: &'static str,

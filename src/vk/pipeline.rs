@@ -246,30 +246,27 @@ impl DescriptorSet {
                     .descriptor_pool(pool)
                     .set_layouts(&layouts),
             )?[0];
+            // One write per binding, of the binding's type; each kind adds its infos.
+            let write = |i: usize| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(s.set)
+                    .dst_binding(i as u32)
+                    .descriptor_type(bindings[i].ty)
+            };
             let mut writes: Vec<_> = buffer_infos
                 .iter()
-                .map(|(i, info)| {
-                    vk::WriteDescriptorSet::default()
-                        .dst_set(s.set)
-                        .dst_binding(*i as u32)
-                        .descriptor_type(bindings[*i].ty)
-                        .buffer_info(info)
-                })
+                .map(|(i, info)| write(*i).buffer_info(info))
                 .collect();
-            writes.extend(texel_views.iter().map(|(i, view)| {
-                vk::WriteDescriptorSet::default()
-                    .dst_set(s.set)
-                    .dst_binding(*i as u32)
-                    .descriptor_type(bindings[*i].ty)
-                    .texel_buffer_view(view)
-            }));
-            writes.extend(image_infos.iter().map(|(i, info)| {
-                vk::WriteDescriptorSet::default()
-                    .dst_set(s.set)
-                    .dst_binding(*i as u32)
-                    .descriptor_type(bindings[*i].ty)
-                    .image_info(info)
-            }));
+            writes.extend(
+                texel_views
+                    .iter()
+                    .map(|(i, view)| write(*i).texel_buffer_view(view)),
+            );
+            writes.extend(
+                image_infos
+                    .iter()
+                    .map(|(i, info)| write(*i).image_info(info)),
+            );
             d.update_descriptor_sets(&writes, &[]);
             Ok(s)
         }
