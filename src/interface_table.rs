@@ -259,7 +259,8 @@ macro_rules! spec_constants {
             40 bvh_stack: u32 = 64, BVH_STACK, "";
             /// Fetch the other scene buffers of set 0 (normals, materials, lights,
             /// instances, area lights) through texel-buffer views (bindings 12–16), as
-            /// `texel_nodes` does the nodes: `render::workarounds::texel_fetch`.
+            /// `texel_nodes` does the nodes: `render::workarounds::texel_fetch`. rays.comp
+            /// reads its ray set through one too (binding 19).
             41 texel_scene: bool = false, TEXEL_SCENE, "";
         }
     };
@@ -469,6 +470,9 @@ pub enum Fill {
     TileAovs,
     /// A query kernel's input: one chunk of rays or texture lookups.
     Queries,
+    /// The same chunk through a texel-buffer view (`R32G32B32A32_UINT`), or a
+    /// placeholder view where the kernel reads it as a storage buffer.
+    QueryTexels,
     /// A query kernel's output: one result per query.
     QueryResults,
     /// The scene's textures (or one 1×1 placeholder).
@@ -570,7 +574,8 @@ const fn storage(
 }
 
 /// Every binding of every kernel. Set 0 holds the scene, the frame's buffers, the texel
-/// views of scene buffers (12–16, beside 8 and 9) and each kernel's own (17 and 18);
+/// views of scene buffers (12–16, beside 8 and 9) and each kernel's own (17 and 18, and
+/// rays.comp's view of its rays, 19);
 /// set 1 what textured materials read. Within a kernel, each
 /// set's bindings are numbered 0, 1, 2, … without gaps (tests/interface.rs checks it).
 ///
@@ -629,7 +634,24 @@ pub const BINDINGS: &[BindingDef] = &[
         "one AovTexel per pixel of the tile, as 4 rows of words (lib/aov.glsl)",
     ),
     storage(17, "Rays", Access::ReadOnly, "QueryRay query_rays[]", Fill::Queries, &[Shader::Rays], ""),
-    storage(18, "Hits", Access::WriteOnly, "QueryHit query_hits[]", Fill::QueryResults, &[Shader::Rays], ""),
+    storage(
+        18,
+        "Hits",
+        Access::WriteOnly,
+        "uvec4 query_hit_rows[]",
+        Fill::QueryResults,
+        &[Shader::Rays],
+        "2 per ray, a QueryHit's bytes: point and t, normal and index",
+    ),
+    BindingDef {
+        set: 0,
+        binding: 19,
+        name: "query_ray_t",
+        descriptor: Descriptor::TexelBuffer,
+        fill: Fill::QueryTexels,
+        kernels: &[Shader::Rays],
+        note: "binding 17 through a texel view, 2 per ray, where TEXEL_SCENE",
+    },
     storage(17, "Queries", Access::ReadOnly, "TextureQuery queries[]", Fill::Queries, &[Shader::Texels], ""),
     storage(18, "Results", Access::WriteOnly, "vec4 results[]", Fill::QueryResults, &[Shader::Texels], ""),
     detail(0, "TexCoords", "vec4 texcoord_data[]", ScenePart::TexCoords, "3 per prim: uv0.xy, uv1.xy"),

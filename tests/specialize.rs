@@ -475,11 +475,12 @@ fn every_build_of_trace_comp_gives_the_same_images() {
     assert_clean(&messages);
 }
 
-/// The node and primitive buffers read through texel views (what CPU devices such as
-/// lavapipe use) and as storage buffers (what GPUs use) give the same images and the
-/// same hits: the views are of the same bytes, fetched as integer texels, so every bit
-/// comes back as stored. Scenes with triangles, spheres, planes and instances, in both
-/// BVH layouts, rendered and traced as a ray set (`rays.comp`).
+/// The scene buffers read through texel views (what CPU devices such as lavapipe use)
+/// and as storage buffers (what GPUs use) give the same images and the same hits: the
+/// views are of the same bytes, fetched as integer texels, so every bit comes back as
+/// stored. Scenes with triangles, spheres, planes and instances, in both BVH layouts,
+/// rendered and traced as a ray set (`rays.comp`, which then reads the rays themselves
+/// through a view too).
 #[test]
 fn texel_views_and_storage_buffers_give_the_same_images() {
     use ashray::bvh::BvhLayout;

@@ -131,7 +131,8 @@ layout(constant_id = 39) const bool WIDE_BVH = false;
 layout(constant_id = 40) const uint BVH_STACK = 64u;
 // Fetch the other scene buffers of set 0 (normals, materials, lights,
 // instances, area lights) through texel-buffer views (bindings 12–16), as
-// `texel_nodes` does the nodes: `render::workarounds::texel_fetch`.
+// `texel_nodes` does the nodes: `render::workarounds::texel_fetch`. rays.comp
+// reads its ray set through one too (binding 19).
 layout(constant_id = 41) const bool TEXEL_SCENE = false;
 // The sampler of texture k is constant SAMPLER_OF_TEXTURE_ID + k (lib/textures.glsl).
 #define SAMPLER_OF_TEXTURE_ID 64
@@ -200,7 +201,8 @@ layout(std430, set = 0, binding = 17) writeonly buffer Aovs { uvec4 aov_data[]; 
 #endif
 #if defined(KERNEL_RAYS)
 layout(std430, set = 0, binding = 17) readonly buffer Rays { QueryRay query_rays[]; };
-layout(std430, set = 0, binding = 18) writeonly buffer Hits { QueryHit query_hits[]; };
+layout(std430, set = 0, binding = 18) writeonly buffer Hits { uvec4 query_hit_rows[]; };  // 2 per ray, a QueryHit's bytes: point and t, normal and index
+layout(set = 0, binding = 19) uniform utextureBuffer query_ray_t;  // binding 17 through a texel view, 2 per ray, where TEXEL_SCENE
 #endif
 #if defined(KERNEL_TEXELS)
 layout(std430, set = 0, binding = 17) readonly buffer Queries { TextureQuery queries[]; };

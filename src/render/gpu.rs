@@ -213,7 +213,7 @@ impl SceneBuffers {
         &'a self,
         kernel: Kernel,
         set: u32,
-        frame: &dyn Fn(Fill) -> &'a Buffer,
+        frame: &dyn Fn(Fill) -> Resource<'a>,
     ) -> Vec<Resource<'a>> {
         interface::bindings(kernel.shader(), set)
             .iter()
@@ -227,7 +227,7 @@ impl SceneBuffers {
                 ),
                 Fill::Textures => Resource::Images(self.images.iter().map(|i| i.view).collect()),
                 Fill::Samplers => Resource::Samplers(self.samplers.iter().map(|s| s.raw).collect()),
-                frame_buffer => Resource::Buffer(frame(frame_buffer)),
+                frame_resource => frame(frame_resource),
             })
             .collect()
     }
@@ -697,7 +697,7 @@ impl GpuRenderer {
             MemoryLocation::GpuOnly,
         )?;
         let pipeline = self.kernel_pipeline(kernel, &spec)?;
-        let no_frame = |fill| panic!("set 1 has no frame buffer ({fill:?})");
+        let no_frame = |fill| -> Resource<'_> { panic!("set 1 has no frame buffer ({fill:?})") };
         let detail_set = DescriptorSet::with_resources(
             &pipeline,
             1,
@@ -710,23 +710,34 @@ impl GpuRenderer {
         let group = self.group[0] * self.group[1];
         let stride = input.len() / count;
         let info = &ctx.info;
+        // rays.comp reads its rays through a texel view of their buffer where
+        // TEXEL_SCENE (CPU devices: docs/driver-workarounds.md, section 2), and a view
+        // holds at most maxTexelBufferElements texels.
+        let texel_queries = spec.texel_scene && kernel == Kernel::Rays;
+        let max_view = match texel_queries {
+            true => info.max_texel_buffer_elements as usize * 16 / stride,
+            false => usize::MAX,
+        };
         let per_chunk = (info.max_storage_buffer_range as usize / stride)
             .min(info.max_workgroup_count[0] as usize * group as usize)
             .min(self.max_queries_per_dispatch)
+            .min(max_view)
             .max(1);
         let mut out = Vec::with_capacity(input.len());
         for chunk in input.chunks(per_chunk * stride) {
             let bytes = chunk.len() as u64;
             // Host-visible both ways: the queries are written once and the results read
             // once, so a staging copy would only add work.
-            let mut ray_buf = Buffer::new(
-                ctx,
-                "queries",
-                bytes,
-                vk::BufferUsageFlags::STORAGE_BUFFER,
-                MemoryLocation::CpuToGpu,
-            )?;
+            let mut usage = vk::BufferUsageFlags::STORAGE_BUFFER;
+            if texel_queries {
+                usage |= vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER;
+            }
+            let mut ray_buf = Buffer::new(ctx, "queries", bytes, usage, MemoryLocation::CpuToGpu)?;
             ray_buf.write(chunk);
+            let ray_view = match texel_queries {
+                true => Some(TexelView::new(ctx, &ray_buf, bytes / 16)?),
+                false => None,
+            };
             let hit_buf = Buffer::new(
                 ctx,
                 "query results",
@@ -735,9 +746,15 @@ impl GpuRenderer {
                 MemoryLocation::GpuToCpu,
             )?;
             let frame = |fill| match fill {
-                Fill::Queries => &ray_buf,
-                Fill::QueryResults => &hit_buf,
-                _ => &unused,
+                Fill::Queries => Resource::Buffer(&ray_buf),
+                Fill::QueryResults => Resource::Buffer(&hit_buf),
+                Fill::QueryTexels => Resource::TexelView(
+                    ray_view
+                        .as_ref()
+                        .unwrap_or(&scene_buffers.placeholder_view)
+                        .raw,
+                ),
+                _ => Resource::Buffer(&unused),
             };
             let set = DescriptorSet::with_resources(
                 &pipeline,
@@ -1351,13 +1368,15 @@ impl FrameBuffers {
         scene: &SceneBuffers,
     ) -> Result<(DescriptorSet, DescriptorSet)> {
         let kernel = Kernel::Trace(0);
-        let frame = |fill| match fill {
-            Fill::TileOutput => &self.output,
-            Fill::RayCounters => &self.counters,
-            // Without AOVs the shader never writes their binding (the AOVS branch is
-            // compiled out), but Vulkan wants every binding of the layout bound.
-            Fill::TileAovs => self.aovs.as_ref().map_or(&scene.placeholder, |a| &a.0),
-            other => panic!("trace.comp binds no {other:?}"),
+        let frame = |fill| {
+            Resource::Buffer(match fill {
+                Fill::TileOutput => &self.output,
+                Fill::RayCounters => &self.counters,
+                // Without AOVs the shader never writes their binding (the AOVS branch is
+                // compiled out), but Vulkan wants every binding of the layout bound.
+                Fill::TileAovs => self.aovs.as_ref().map_or(&scene.placeholder, |a| &a.0),
+                other => panic!("trace.comp binds no {other:?}"),
+            })
         };
         let set = DescriptorSet::with_resources(pipeline, 0, &scene.resources(kernel, 0, &frame))?;
         let detail =

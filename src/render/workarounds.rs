@@ -71,11 +71,12 @@ pub fn retry_with_fewer_samples(device: &str, per_pass: u32) -> Result<u32> {
     Ok((per_pass / 4).max(1))
 }
 
-// 2. Texel-buffer views of the nodes and primitives.
+// 2. Texel-buffer views of the scene buffers and the ray set.
 
 /// Whether the scene buffers of set 0 (the nodes and primitives, and the normals,
-/// materials, lights, instances and area lights) are read through texel-buffer views
-/// on this device: on CPU devices (lavapipe, SwiftShader). There a storage-buffer load whose
+/// materials, lights, instances and area lights), and the ray set of rays.comp, are
+/// read through texel-buffer views on this device: on CPU devices (lavapipe,
+/// SwiftShader). There a storage-buffer load whose
 /// address differs between lanes is a loop over the lanes, with a bounds check and a
 /// branch for every component, while a texel fetch is one gather with its bounds checked
 /// lane by lane in SIMD. Traversal is mostly such loads: on lavapipe, the bunny's view
