@@ -5,8 +5,8 @@
 // secondary ray from there would start. The scene bindings are trace.comp's.
 #extension GL_GOOGLE_include_directive : require
 
-// The bindings of rays.comp (the rays at 17, the hits at 18, the rays' texel view at
-// 19) and the renderer's workgroup size (the rays are numbered linearly).
+// The bindings of rays.comp (the rays at 18, the hits at 19, the rays' texel view at
+// 20) and the renderer's workgroup size (the rays are numbered linearly).
 #define KERNEL_RAYS
 #include "lib/interface.glsl"
 #include "lib/buffers.glsl"

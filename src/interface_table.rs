@@ -240,7 +240,7 @@ macro_rules! spec_constants {
             /// false).
             36 back_face_culling: bool = true, HAS_BACK_FACE_CULLING, "back-face culling";
             /// Auxiliary outputs (lib/aov.glsl; `render::aov`): the pixel-centre camera
-            /// ray's first hit written to binding 17. A choice of the render, not of the
+            /// ray's first hit written to binding 18. A choice of the render, not of the
             /// scene, so off unless a render asks for AOVs.
             37 aovs: bool = false, AOVS, "auxiliary outputs (AOVs)";
             /// The integrator: path tracing (lib/path.glsl) rather than Whitted's tree
@@ -258,9 +258,9 @@ macro_rules! spec_constants {
             /// smaller stack; GPUs spend fewer registers or less local memory on it.
             40 bvh_stack: u32 = 64, BVH_STACK, "";
             /// Fetch the other scene buffers of set 0 (normals, materials, lights,
-            /// instances, area lights) through texel-buffer views (bindings 12–16), as
-            /// `texel_nodes` does the nodes: `render::workarounds::texel_fetch`. rays.comp
-            /// reads its ray set through one too (binding 19).
+            /// instances, area lights, planes) through texel-buffer views (bindings
+            /// 12–17), as `texel_nodes` does the nodes: `render::workarounds::texel_fetch`.
+            /// rays.comp reads its ray set through one too (binding 20).
             41 texel_scene: bool = false, TEXEL_SCENE, "";
         }
     };
@@ -574,8 +574,8 @@ const fn storage(
 }
 
 /// Every binding of every kernel. Set 0 holds the scene, the frame's buffers, the texel
-/// views of scene buffers (12–16, beside 8 and 9) and each kernel's own (17 and 18, and
-/// rays.comp's view of its rays, 19);
+/// views of scene buffers (12–17, beside 8 and 9) and each kernel's own (18 and 19, and
+/// rays.comp's view of its rays, 20);
 /// set 1 what textured materials read. Within a kernel, each
 /// set's bindings are numbered 0, 1, 2, … without gaps (tests/interface.rs checks it).
 ///
@@ -624,8 +624,9 @@ pub const BINDINGS: &[BindingDef] = &[
     texel_view(14, "light_t", ScenePart::Lights, "binding 5 through a texel view, where TEXEL_SCENE"),
     texel_view(15, "instance_t", ScenePart::Instances, "binding 10 through a texel view, where TEXEL_SCENE"),
     texel_view(16, "area_light_t", ScenePart::AreaLights, "binding 11 through a texel view, where TEXEL_SCENE"),
+    texel_view(17, "plane_t", ScenePart::Planes, "binding 3 through a texel view, where TEXEL_SCENE"),
     storage(
-        17,
+        18,
         "Aovs",
         Access::WriteOnly,
         "uvec4 aov_data[]",
@@ -633,9 +634,9 @@ pub const BINDINGS: &[BindingDef] = &[
         &[Shader::Trace],
         "one AovTexel per pixel of the tile, as 4 rows of words (lib/aov.glsl)",
     ),
-    storage(17, "Rays", Access::ReadOnly, "QueryRay query_rays[]", Fill::Queries, &[Shader::Rays], ""),
+    storage(18, "Rays", Access::ReadOnly, "QueryRay query_rays[]", Fill::Queries, &[Shader::Rays], ""),
     storage(
-        18,
+        19,
         "Hits",
         Access::WriteOnly,
         "uvec4 query_hit_rows[]",
@@ -645,15 +646,15 @@ pub const BINDINGS: &[BindingDef] = &[
     ),
     BindingDef {
         set: 0,
-        binding: 19,
+        binding: 20,
         name: "query_ray_t",
         descriptor: Descriptor::TexelBuffer,
         fill: Fill::QueryTexels,
         kernels: &[Shader::Rays],
-        note: "binding 17 through a texel view, 2 per ray, where TEXEL_SCENE",
+        note: "binding 18 through a texel view, 2 per ray, where TEXEL_SCENE",
     },
-    storage(17, "Queries", Access::ReadOnly, "TextureQuery queries[]", Fill::Queries, &[Shader::Texels], ""),
-    storage(18, "Results", Access::WriteOnly, "vec4 results[]", Fill::QueryResults, &[Shader::Texels], ""),
+    storage(18, "Queries", Access::ReadOnly, "TextureQuery queries[]", Fill::Queries, &[Shader::Texels], ""),
+    storage(19, "Results", Access::WriteOnly, "vec4 results[]", Fill::QueryResults, &[Shader::Texels], ""),
     detail(0, "TexCoords", "vec4 texcoord_data[]", ScenePart::TexCoords, "3 per prim: uv0.xy, uv1.xy"),
     detail(1, "VertexColors", "vec4 color_data[]", ScenePart::VertexColors, "3 per prim"),
     detail(2, "Tangents", "vec4 tangent_data[]", ScenePart::Tangents, "3 per prim"),

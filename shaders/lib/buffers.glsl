@@ -27,14 +27,15 @@ uint num_area_lights() { return uint(area_light_data.length()) / 4u; }
 // kept in float lanes, which are denormals, to zero).
 vec4 node_row(uint r) { return TEXEL_NODES ? uintBitsToFloat(texelFetch(node_t, int(r))) : node_data[r]; }
 vec4 prim_row(uint r) { return TEXEL_PRIMS ? uintBitsToFloat(texelFetch(prim_t, int(r))) : prim_data[r]; }
-// The other scene buffers of set 0 likewise, where TEXEL_SCENE (bindings 12-16). llvmpipe
+// The other scene buffers of set 0 likewise, where TEXEL_SCENE (bindings 12-17). llvmpipe
 // loops over the lanes for every storage load, even where all lanes read the same row
-// (a light's).
+// (a light's, or a plane's, which every ray reads).
 vec4 normal_row(uint r) { return TEXEL_SCENE ? uintBitsToFloat(texelFetch(normal_t, int(r))) : normal_data[r]; }
 vec4 material_row(uint r) { return TEXEL_SCENE ? uintBitsToFloat(texelFetch(material_t, int(r))) : material_data[r]; }
 vec4 light_row(uint r) { return TEXEL_SCENE ? uintBitsToFloat(texelFetch(light_t, int(r))) : light_data[r]; }
 vec4 instance_row(uint r) { return TEXEL_SCENE ? uintBitsToFloat(texelFetch(instance_t, int(r))) : instance_data[r]; }
 vec4 area_light_row(uint r) { return TEXEL_SCENE ? uintBitsToFloat(texelFetch(area_light_t, int(r))) : area_light_data[r]; }
+vec4 plane_row(uint r) { return TEXEL_SCENE ? uintBitsToFloat(texelFetch(plane_t, int(r))) : plane_data[r]; }
 
 BvhNode load_node(uint i) {
     vec4 a = node_row(2u * i);
@@ -66,8 +67,8 @@ PrimNormals load_normals(uint i) {
 }
 
 Plane load_plane(uint i) {
-    vec4 a = plane_data[2u * i];
-    vec4 b = plane_data[2u * i + 1u];
+    vec4 a = plane_row(2u * i);
+    vec4 b = plane_row(2u * i + 1u);
     return Plane(a.xyz, a.w, floatBitsToUint(b.x), 0u, uint[2](0u, 0u));
 }
 

@@ -112,7 +112,7 @@ layout(constant_id = 35) const bool HAS_VERTEX_COLORS = true;
 // false).
 layout(constant_id = 36) const bool HAS_BACK_FACE_CULLING = true;
 // Auxiliary outputs (lib/aov.glsl; `render::aov`): the pixel-centre camera
-// ray's first hit written to binding 17. A choice of the render, not of the
+// ray's first hit written to binding 18. A choice of the render, not of the
 // scene, so off unless a render asks for AOVs.
 layout(constant_id = 37) const bool AOVS = false;
 // The integrator: path tracing (lib/path.glsl) rather than Whitted's tree
@@ -130,9 +130,9 @@ layout(constant_id = 39) const bool WIDE_BVH = false;
 // smaller stack; GPUs spend fewer registers or less local memory on it.
 layout(constant_id = 40) const uint BVH_STACK = 64u;
 // Fetch the other scene buffers of set 0 (normals, materials, lights,
-// instances, area lights) through texel-buffer views (bindings 12–16), as
-// `texel_nodes` does the nodes: `render::workarounds::texel_fetch`. rays.comp
-// reads its ray set through one too (binding 19).
+// instances, area lights, planes) through texel-buffer views (bindings
+// 12–17), as `texel_nodes` does the nodes: `render::workarounds::texel_fetch`.
+// rays.comp reads its ray set through one too (binding 20).
 layout(constant_id = 41) const bool TEXEL_SCENE = false;
 // The sampler of texture k is constant SAMPLER_OF_TEXTURE_ID + k (lib/textures.glsl).
 #define SAMPLER_OF_TEXTURE_ID 64
@@ -195,18 +195,19 @@ layout(set = 0, binding = 13) uniform utextureBuffer material_t;  // binding 4 t
 layout(set = 0, binding = 14) uniform utextureBuffer light_t;  // binding 5 through a texel view, where TEXEL_SCENE
 layout(set = 0, binding = 15) uniform utextureBuffer instance_t;  // binding 10 through a texel view, where TEXEL_SCENE
 layout(set = 0, binding = 16) uniform utextureBuffer area_light_t;  // binding 11 through a texel view, where TEXEL_SCENE
+layout(set = 0, binding = 17) uniform utextureBuffer plane_t;  // binding 3 through a texel view, where TEXEL_SCENE
 #endif
 #if defined(KERNEL_TRACE)
-layout(std430, set = 0, binding = 17) writeonly buffer Aovs { uvec4 aov_data[]; };  // one AovTexel per pixel of the tile, as 4 rows of words (lib/aov.glsl)
+layout(std430, set = 0, binding = 18) writeonly buffer Aovs { uvec4 aov_data[]; };  // one AovTexel per pixel of the tile, as 4 rows of words (lib/aov.glsl)
 #endif
 #if defined(KERNEL_RAYS)
-layout(std430, set = 0, binding = 17) readonly buffer Rays { QueryRay query_rays[]; };
-layout(std430, set = 0, binding = 18) writeonly buffer Hits { uvec4 query_hit_rows[]; };  // 2 per ray, a QueryHit's bytes: point and t, normal and index
-layout(set = 0, binding = 19) uniform utextureBuffer query_ray_t;  // binding 17 through a texel view, 2 per ray, where TEXEL_SCENE
+layout(std430, set = 0, binding = 18) readonly buffer Rays { QueryRay query_rays[]; };
+layout(std430, set = 0, binding = 19) writeonly buffer Hits { uvec4 query_hit_rows[]; };  // 2 per ray, a QueryHit's bytes: point and t, normal and index
+layout(set = 0, binding = 20) uniform utextureBuffer query_ray_t;  // binding 18 through a texel view, 2 per ray, where TEXEL_SCENE
 #endif
 #if defined(KERNEL_TEXELS)
-layout(std430, set = 0, binding = 17) readonly buffer Queries { TextureQuery queries[]; };
-layout(std430, set = 0, binding = 18) writeonly buffer Results { vec4 results[]; };
+layout(std430, set = 0, binding = 18) readonly buffer Queries { TextureQuery queries[]; };
+layout(std430, set = 0, binding = 19) writeonly buffer Results { vec4 results[]; };
 #endif
 #if defined(KERNEL_TRACE) || defined(KERNEL_RAYS) || defined(KERNEL_TEXELS)
 layout(std430, set = 1, binding = 0) readonly buffer TexCoords { vec4 texcoord_data[]; };  // 3 per prim: uv0.xy, uv1.xy

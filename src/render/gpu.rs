@@ -181,7 +181,7 @@ fn set_layouts(kernel: Kernel, spec: &Specialization) -> Vec<Vec<Binding>> {
 
 /// The scene's buffers on the device.
 struct SceneBuffers {
-    /// The texel views of the parts also read through one (bindings 8, 9 and 12–16,
+    /// The texel views of the parts also read through one (bindings 8, 9 and 12–17,
     /// where TEXEL_NODES, TEXEL_PRIMS, TEXEL_SCENE); the other texel bindings get
     /// `placeholder_view`, a view of `placeholder`.
     /// Declared before the buffers, so that they are dropped before the buffers they
@@ -491,6 +491,7 @@ impl GpuRenderer {
             std::mem::size_of_val(scene.lights.as_slice()),
             std::mem::size_of_val(scene.instances.as_slice()),
             std::mem::size_of_val(scene.area_lights.as_slice()),
+            std::mem::size_of_val(scene.planes.as_slice()),
         ]
         .into_iter()
         .all(fits);
@@ -965,6 +966,7 @@ impl GpuRenderer {
             (ScenePart::Lights, spec.texel_scene),
             (ScenePart::Instances, spec.texel_scene),
             (ScenePart::AreaLights, spec.texel_scene),
+            (ScenePart::Planes, spec.texel_scene),
         ];
         let texel = texel.into_iter().filter(|t| t.1).map(|t| t.0).collect();
         let mut scene_buffers = self.upload_parts(cmds, &parts, texel)?;
@@ -1491,7 +1493,7 @@ struct Frame<'a> {
     timestamps: Option<&'a Timestamps>,
     output: &'a Buffer,
     readback: &'a Buffer,
-    /// The tile's AOVs (binding 17) and their readback buffer, when asked for.
+    /// The tile's AOVs (binding 18) and their readback buffer, when asked for.
     aovs: Option<(&'a Buffer, &'a Buffer)>,
 }
 
