@@ -74,16 +74,15 @@ pub fn retry_with_fewer_samples(device: &str, per_pass: u32) -> Result<u32> {
 // 2. Texel-buffer views of the scene buffers and the ray set.
 
 /// Whether the scene buffers of set 0 (the nodes and primitives, and the normals,
-/// materials, lights, instances and area lights), and the ray set of rays.comp, are
-/// read through texel-buffer views on this device: on CPU devices (lavapipe,
-/// SwiftShader). There a storage-buffer load whose
-/// address differs between lanes is a loop over the lanes, with a bounds check and a
-/// branch for every component, while a texel fetch is one gather with its bounds checked
-/// lane by lane in SIMD. Traversal is mostly such loads: on lavapipe, the bunny's view
-/// rays traced 4–5× faster through the views (docs/throughput.md). GPUs fetch both
-/// kinds through the same caches, and a storage buffer has no size limit, so they keep
-/// storage buffers. `ASHRAY_TEXEL_FETCH=0|1` overrides the device type (for
-/// measurements).
+/// materials, lights, instances, area lights and planes), and the ray set of rays.comp,
+/// are read through texel-buffer views on this device: on CPU devices (lavapipe,
+/// SwiftShader). There a storage-buffer load whose address differs between lanes is a
+/// loop over the lanes, with a bounds check and a branch for every component, while a
+/// texel fetch is one gather with its bounds checked lane by lane in SIMD. Traversal is
+/// mostly such loads: on lavapipe, the bunny's view rays traced 4–5× faster through the
+/// views (docs/throughput.md). GPUs fetch both kinds through the same caches, and a
+/// storage buffer has no size limit, so they keep storage buffers.
+/// `ASHRAY_TEXEL_FETCH=0|1` overrides the device type (for measurements).
 pub fn texel_fetch(info: &DeviceInfo) -> bool {
     match std::env::var("ASHRAY_TEXEL_FETCH").ok().as_deref() {
         Some("0") => false,
