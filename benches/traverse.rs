@@ -6,13 +6,15 @@
 //! --compare-embree` sets the same figures beside Embree's and the GPU path's.
 //!
 //! Run: `cargo bench --bench traverse [-- MODEL.glb ...]` (`ASHRAY_BVH=wide` or `binary`:
-//! that layout alone). Without arguments it takes
+//! that layout alone; `ASHRAY_RAYS=one`: every ray traced on its own by `trace_ray`,
+//! without the scene-box test of four rays at once that `trace_rays` makes first, to
+//! measure what that test gains). Without arguments it takes
 //! the bunny and the conference room from the sample models (`ashray::sample_models`:
 //! README, "Sample models"), and says so when they are not there.
 use std::time::Instant;
 
 use ashray::bvh::BvhLayout;
-use ashray::gpu_types::{self as gt, QueryRay};
+use ashray::gpu_types::QueryRay;
 use ashray::render::cpu::single::traverse;
 use ashray::render::view_rays::view_rays;
 use ashray::render::{frame_constants, RenderSettings};
@@ -75,15 +77,24 @@ fn main() {
                 println!("{name}: no {layout:?} BVH");
                 continue;
             }
-            let one = |r: &QueryRay| {
-                let any = r.flags & gt::QUERY_ANY_HIT != 0;
-                let o = r.origin.into();
-                let h = traverse::trace_ray(&flat, &pc, o, r.dir.into(), r.tmax, any);
-                h.index != traverse::NO_HIT
+            let one_by_one = std::env::var("ASHRAY_RAYS").as_deref() == Ok("one");
+            let hits = |rays: &[QueryRay]| {
+                let mut hits = 0;
+                if one_by_one {
+                    for r in rays {
+                        let r = traverse::AsRay::ray(r);
+                        let h = traverse::trace_ray(&flat, &pc, r.origin, r.dir, r.tmax, r.any_hit);
+                        hits += (h.index != traverse::NO_HIT) as usize;
+                    }
+                } else {
+                    traverse::trace_rays(&flat, &pc, rays, |_, h| {
+                        hits += (h.index != traverse::NO_HIT) as usize
+                    });
+                }
+                hits
             };
-            let serial = |rays: &[QueryRay]| rays.iter().filter(|r| one(r)).count();
-            let parallel =
-                |rays: &[QueryRay]| rays.par_iter().with_min_len(64).filter(|r| one(r)).count();
+            let serial = |rays: &[QueryRay]| hits(rays);
+            let parallel = |rays: &[QueryRay]| rays.par_chunks(64).map(hits).sum();
             let (prim, shadow) = set.rays.split_at(set.primaries);
             let rate = |n: usize, ms: f64| n as f64 / ms / 1e3;
             let mut cols = Vec::new();

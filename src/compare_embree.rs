@@ -46,14 +46,15 @@ fn time_cpu(
     runs: usize,
 ) -> (Spread, Spread, Found) {
     let trace = |rays: &[QueryRay]| -> usize {
-        rays.par_iter()
-            .with_min_len(64)
-            .filter(|r| {
-                let any = r.flags & gt::QUERY_ANY_HIT != 0;
-                let h = traverse::trace_ray(flat, pc, r.origin.into(), r.dir.into(), r.tmax, any);
-                h.index != traverse::NO_HIT
+        rays.par_chunks(64)
+            .map(|chunk| {
+                let mut hits = 0;
+                traverse::trace_rays(flat, pc, chunk, |_, h| {
+                    hits += (h.index != traverse::NO_HIT) as usize
+                });
+                hits
             })
-            .count()
+            .sum()
     };
     let (prim, shadow) = set.rays.split_at(set.primaries);
     let (mut pm, mut sm) = (Vec::new(), Vec::new());

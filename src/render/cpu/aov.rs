@@ -11,7 +11,7 @@ use super::traverse::{trace_ray, Hit, HIT_PLANE, NO_HIT, NO_INSTANCE};
 use crate::gpu_types::{AovTexel, PushConstants};
 use crate::scene::flatten::FlatScene;
 
-/// The camera ray through the centre of pixel (x, y): `render_pixel`'s ray at jitter
+/// The camera ray through the centre of pixel (x, y): `sample_ray`'s ray at jitter
 /// (0.5, 0.5).
 pub fn pixel_centre_ray(scene: &FlatScene, pc: &PushConstants, x: u32, y: u32) -> (V3, V3) {
     let ortho = scene.camera.ortho_half_height.is_some();

@@ -22,4 +22,4 @@ pub mod shade;
 #[path = "traverse.rs"]
 pub mod traverse;
 
-pub use render::{camera_ray, render, render_controlled, render_pixel};
+pub use render::{camera_ray, render, render_controlled, sample_ray};

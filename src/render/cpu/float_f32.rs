@@ -3,6 +3,8 @@
 //! precision-specific constants from here; `float_f64.rs` is their double-precision twin.
 pub use glam::Vec2 as V2;
 pub use glam::Vec3 as V3;
+/// Four lanes, and four of them as a matrix (to transpose rows into lanes).
+pub use glam::{Mat4 as M4, Vec4 as V4};
 pub const PI: R = std::f32::consts::PI;
 pub type R = f32;
 

@@ -3,6 +3,7 @@
 //! widened exactly; everything computed from them is f64.
 pub use glam::DVec2 as V2;
 pub use glam::DVec3 as V3;
+pub use glam::{DMat4 as M4, DVec4 as V4};
 pub const PI: R = std::f64::consts::PI;
 pub type R = f64;
 

@@ -201,7 +201,7 @@ pub fn plane(o: V3, d: V3, n: V3, offset: R, tmax: R) -> Option<R> {
 
 /// 2⁻⁸⁰, exact in both precisions (the literal is the exact decimal of 2⁻⁸⁰ in f64).
 #[allow(clippy::excessive_precision)]
-const TINY: R = 8.271_806_125_530_277e-25;
+pub const TINY: R = 8.271_806_125_530_277e-25;
 
 /// `1/d` with components of magnitude below 2^-80 replaced by ±2^-80 (sign kept).
 #[inline]

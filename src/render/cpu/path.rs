@@ -304,12 +304,12 @@ pub fn vertex_dimensions(light_samples: u32) -> u32 {
 }
 
 /// Radiance along one camera ray by path tracing (`trace_path_pt` in path.glsl).
-/// `counts` = (primary, shadow, secondary, dropped).
+/// `counts` = (primary, shadow, secondary, dropped). The camera ray comes as its origin,
+/// direction and, when the caller has traced it already, its hit.
 pub fn trace(
     scene: &FlatScene,
     pc: &PushConstants,
-    o: V3,
-    d: V3,
+    (o, d, mut first): (V3, V3, Option<Hit>),
     pixel: u32,
     smp: u32,
     counts: &mut UVec4,
@@ -329,7 +329,9 @@ pub fn trace(
     let mut depth = 0u32;
     counts.x += 1;
     loop {
-        let hit = trace_ray(scene, pc, origin, dir, INF, false);
+        let hit = first
+            .take()
+            .unwrap_or_else(|| trace_ray(scene, pc, origin, dir, INF, false));
         if hit.index == NO_HIT {
             radiance += beta * background;
             break;

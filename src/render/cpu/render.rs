@@ -4,6 +4,8 @@ use glam::UVec4;
 use rayon::prelude::*;
 
 use super::float::{v3, R, V2, V3};
+use super::intersect::INF;
+use super::traverse::{self, Ray};
 use super::{path, shade};
 use crate::gpu_types::PushConstants;
 use crate::render::control::{Cancel, Interrupted, Progress};
@@ -36,24 +38,54 @@ pub fn render_controlled(
 ) -> Result<(Vec<[R; 3]>, [u64; 4]), Interrupted> {
     cancel.check()?;
     let (w, h) = (pc.width as usize, pc.height as usize);
+    let ortho = scene.camera.ortho_half_height.is_some();
     let rows: Option<Vec<Row>> = (0..h)
         .into_par_iter()
         .map(|y| {
-            let mut row = Vec::with_capacity(w);
+            // Sample by sample, the row's camera rays are traced together (most of a
+            // frame's rays that miss the scene are camera rays, and `trace_rays` answers
+            // those four at a time), then each pixel's sample is shaded from its hit.
+            // Each pixel's sum still runs over its samples in order, as the shader's.
+            let mut sums = vec![V3::ZERO; w];
             let mut totals = [0u64; 4];
-            for x in 0..w {
+            let mut rays = Vec::with_capacity(w);
+            for s in 0..pc.spp {
                 if cancel.is_cancelled() {
                     return None;
                 }
-                let mut counts = UVec4::ZERO;
-                row.push(
-                    render_pixel(scene, pc, integrator, x as u32, y as u32, &mut counts).to_array(),
-                );
-                for (t, c) in totals.iter_mut().zip(counts.to_array()) {
-                    *t += c as u64;
-                }
-                progress.advance(pc.spp as u64);
+                rays.clear();
+                rays.extend((0..w as u32).map(|x| {
+                    let (origin, dir) = sample_ray(pc, ortho, x, y as u32, s);
+                    Ray {
+                        origin,
+                        dir,
+                        tmax: INF,
+                        any_hit: false,
+                    }
+                }));
+                traverse::trace_rays(scene, pc, &rays, |x, hit| {
+                    let (r, pixel) = (&rays[x], y as u32 * pc.width + x as u32);
+                    let (first, mut counts) = (Some(hit), UVec4::ZERO);
+                    sums[x] += match integrator {
+                        Integrator::Whitted => shade::trace_path(
+                            scene,
+                            pc,
+                            (r.origin, r.dir, first),
+                            pixel,
+                            s,
+                            &mut counts,
+                        ),
+                        Integrator::Path => {
+                            path::trace(scene, pc, (r.origin, r.dir, first), pixel, s, &mut counts)
+                        }
+                    };
+                    for (t, c) in totals.iter_mut().zip(counts.to_array()) {
+                        *t += c as u64;
+                    }
+                });
+                progress.advance(w as u64);
             }
+            let row = sums.iter().map(|&v| (v / pc.spp as R).to_array()).collect();
             Some((row, totals))
         })
         .collect();
@@ -84,32 +116,14 @@ pub fn camera_ray(pc: &PushConstants, orthographic: bool, ij: V2) -> (V3, V3) {
     }
 }
 
-/// One pixel, exactly as `main()` in `shaders/trace.comp`.
-pub fn render_pixel(
-    scene: &FlatScene,
-    pc: &PushConstants,
-    integrator: Integrator,
-    x: u32,
-    y: u32,
-    counts: &mut UVec4,
-) -> V3 {
-    let pixel_index = y * pc.width + x;
-    let ortho = scene.camera.ortho_half_height.is_some();
-    let mut sum = V3::ZERO;
-    for s in 0..pc.spp {
-        let jitter = if pc.spp == 1 {
-            V2::splat(0.5)
-        } else {
-            let [jx, jy] = pixel_jitter(pc.seed, pixel_index, s);
-            V2::new(jx as R, jy as R)
-        };
-        let (origin, dir) = camera_ray(pc, ortho, V2::new(x as R, y as R) + jitter);
-        sum += match integrator {
-            Integrator::Whitted => {
-                shade::trace_path(scene, pc, origin, dir, pixel_index, s, counts)
-            }
-            Integrator::Path => path::trace(scene, pc, origin, dir, pixel_index, s, counts),
-        };
-    }
-    sum / pc.spp as R
+/// The camera ray of sample `s` of pixel (x, y), as `main()` in `shaders/trace.comp`
+/// makes it: through the pixel's centre for one sample, else jittered within it.
+pub fn sample_ray(pc: &PushConstants, orthographic: bool, x: u32, y: u32, s: u32) -> (V3, V3) {
+    let jitter = if pc.spp == 1 {
+        V2::splat(0.5)
+    } else {
+        let [jx, jy] = pixel_jitter(pc.seed, y * pc.width + x, s);
+        V2::new(jx as R, jy as R)
+    };
+    camera_ray(pc, orthographic, V2::new(x as R, y as R) + jitter)
 }

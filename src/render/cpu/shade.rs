@@ -349,12 +349,12 @@ fn worth_tracing(w: V3, min_throughput: R) -> bool {
 
 /// Radiance along one camera ray, `trace_path` of shade.glsl: follow the current ray,
 /// continue with the reflection, push a glass refraction, pop when a ray ends.
-/// `counts` = (primary, shadow, secondary, dropped).
+/// `counts` = (primary, shadow, secondary, dropped). The camera ray comes as its origin,
+/// direction and, when the caller has traced it already, its hit.
 pub fn trace_path(
     scene: &FlatScene,
     pc: &PushConstants,
-    o: V3,
-    d: V3,
+    (o, d, mut first): (V3, V3, Option<Hit>),
     pixel: u32,
     smp: u32,
     counts: &mut UVec4,
@@ -376,7 +376,9 @@ pub fn trace_path(
     let mut vertex = 0;
     counts.x += 1;
     loop {
-        let hit = trace_ray(scene, pc, e.origin, e.dir, INF, false);
+        let hit = first
+            .take()
+            .unwrap_or_else(|| trace_ray(scene, pc, e.origin, e.dir, INF, false));
         let mut next = None;
         if hit.index == NO_HIT {
             radiance += e.weight * background;

@@ -1,5 +1,5 @@
 //! BVH traversal, the same algorithm as `shaders/lib/bvh.glsl`.
-use super::float::{v3, R, V3};
+use super::float::{v3, M4, R, ROBUST_EXIT, V3, V4};
 use super::intersect;
 use crate::gpu_types::{self as gt, PushConstants};
 use crate::scene::flatten::FlatScene;
@@ -130,6 +130,18 @@ fn intersect_planes(
     false
 }
 
+/// What a ray that hits nothing before `tmax` finds.
+fn no_hit(tmax: R) -> Hit {
+    Hit {
+        t: tmax,
+        index: NO_HIT,
+        kind: 0,
+        u: 0.0,
+        v: 0.0,
+        instance: NO_INSTANCE,
+    }
+}
+
 /// Closest hit for `0 < t < tmax`; with `any_hit`, the first hit found.
 pub fn trace_ray(
     scene: &FlatScene,
@@ -139,20 +151,190 @@ pub fn trace_ray(
     tmax: R,
     any_hit: bool,
 ) -> Hit {
-    let mut hit = Hit {
-        t: tmax,
-        index: NO_HIT,
-        kind: 0,
-        u: 0.0,
-        v: 0.0,
-        instance: NO_INSTANCE,
-    };
+    let mut hit = no_hit(tmax);
     // Infinite planes have no bounds: tested outside the BVH.
     if intersect_planes(scene, pc, o, d, any_hit, &mut hit) || pc.num_prims == 0 {
         return hit;
     }
     traverse_tree(scene, (0, 0), o, d, any_hit, (NO_INSTANCE, 0.0), &mut hit);
     hit
+}
+
+/// A ray for [`trace_rays`]: the arguments of [`trace_ray`].
+#[derive(Clone, Copy, Debug)]
+pub struct Ray {
+    pub origin: V3,
+    pub dir: V3,
+    pub tmax: R,
+    pub any_hit: bool,
+}
+
+/// What [`trace_rays`] can trace: a [`Ray`], or a ray of a ray set in
+/// `shaders/rays.comp`'s form. Each is read where it lies: copying a ray set into a
+/// [`Ray`] array first would cost a store-forwarding stall per ray (the copy's narrow
+/// stores read back by wider loads, which wait for them; docs/throughput.md).
+pub trait AsRay {
+    fn ray(&self) -> Ray;
+}
+
+impl AsRay for Ray {
+    #[inline(always)]
+    fn ray(&self) -> Ray {
+        *self
+    }
+}
+
+impl AsRay for gt::QueryRay {
+    #[inline(always)]
+    fn ray(&self) -> Ray {
+        Ray {
+            origin: v3(self.origin),
+            dir: v3(self.dir),
+            tmax: self.tmax as R,
+            any_hit: self.flags & gt::QUERY_ANY_HIT != 0,
+        }
+    }
+}
+
+/// Traces a stream of rays, calling `found(i, hit)` for ray `i` in order, with the hit
+/// [`trace_ray`] finds for it, bit for bit.
+///
+/// The rays are taken four at a time, and each quad is first tested against the box of
+/// the whole tree, one ray to a SIMD lane ([`SceneBox::entered_by`]). A ray that misses
+/// it can hit nothing in the tree and is answered there; the others are traced one by
+/// one. On its own, a ray that misses the whole scene still pays for setting up its
+/// traversal and for the root node's test, one dependent step after another (about
+/// 21 ns on the bunny's view, where two camera rays in three miss the model's box); a
+/// quad tests its four side by side, without a branch per ray. Neighbouring camera rays
+/// tend to miss together, which is what the packets of Embree's kernels also exploit
+/// (docs/throughput.md, "Camera rays that miss the scene").
+pub fn trace_rays<T: AsRay>(
+    scene: &FlatScene,
+    pc: &PushConstants,
+    rays: &[T],
+    mut found: impl FnMut(usize, Hit),
+) {
+    // The planes are outside the tree: a ray that misses its box may still hit one.
+    let bounds = (pc.num_planes == 0 && pc.num_prims > 0).then(|| SceneBox::of(scene));
+    // Rays that all enter the box (shadow rays leaving a surface, say) make the test a
+    // loss: after a quad with no ray answered by it, the next quads skip it, twice as
+    // many each time, up to `MAX_SKIP`. The hits are the same either way.
+    const MAX_SKIP: u32 = 16;
+    let (mut skip, mut backoff) = (0, 0);
+    for (q, quad) in rays.chunks(4).enumerate() {
+        let enters = match &bounds {
+            Some(b) if skip == 0 => {
+                let enters = b.entered_by(quad);
+                if enters & 0xf == 0xf {
+                    backoff = (2 * backoff).clamp(1, MAX_SKIP);
+                    skip = backoff;
+                } else {
+                    backoff = 0;
+                }
+                enters
+            }
+            _ => {
+                skip = skip.saturating_sub(1);
+                u32::MAX
+            }
+        };
+        for (k, r) in quad.iter().enumerate() {
+            let r = r.ray();
+            let hit = if enters >> k & 1 == 1 {
+                trace_ray(scene, pc, r.origin, r.dir, r.tmax, r.any_hit)
+            } else {
+                no_hit(r.tmax)
+            };
+            found(4 * q + k, hit);
+        }
+    }
+}
+
+/// The box of the top-level tree: the union of its root's child boxes.
+struct SceneBox {
+    lo: [R; 3],
+    hi: [R; 3],
+}
+
+impl SceneBox {
+    fn of(scene: &FlatScene) -> SceneBox {
+        let (lo, hi) = if let Some(n) = scene.wide_nodes.first() {
+            let least = |a: [f32; 4]| a.into_iter().fold(f32::INFINITY, f32::min);
+            let most = |a: [f32; 4], lo: [f32; 4]| {
+                // Empty slots (+∞ bounds on both sides) are left out.
+                (0..4)
+                    .filter(|&k| lo[k] != f32::INFINITY)
+                    .fold(f32::NEG_INFINITY, |m, k| m.max(a[k]))
+            };
+            (
+                [least(n.min_x), least(n.min_y), least(n.min_z)],
+                [
+                    most(n.max_x, n.min_x),
+                    most(n.max_y, n.min_y),
+                    most(n.max_z, n.min_z),
+                ],
+            )
+        } else {
+            (scene.nodes[0].bmin, scene.nodes[0].bmax)
+        };
+        SceneBox {
+            lo: lo.map(|x| x as R),
+            hi: hi.map(|x| x as R),
+        }
+    }
+
+    /// Bit `k` set unless ray `k` of `quad` (at most four) surely enters none of the
+    /// root's child boxes before its `tmax`: it misses their union, tested with the
+    /// slab arithmetic of [`intersect::aabb4`]. That test is monotone in the box.
+    /// Rounded subtraction and multiplication are monotone in each operand, so on each
+    /// axis the two plane distances of a larger bound come out no nearer (for `1/d > 0`)
+    /// or no farther (for `1/d < 0`), and either way the slab's interval of the union
+    /// contains the interval of every box inside it; the entry (a maximum of the
+    /// intervals' starts) is then no later and the exit (a minimum of their ends, scaled
+    /// and clamped by monotone steps) no earlier. So where the union's entry comes after
+    /// its exit, every child's does too, as the traversal computes them. Rays this does
+    /// not cover are left to the traversal (bit set): a ray parallel to an axis
+    /// (`aabb4`'s other branch), and a ray with a NaN or infinite component, where the
+    /// argument fails.
+    fn entered_by<T: AsRay>(&self, quad: &[T]) -> u32 {
+        // The quad's rays as the columns of two matrices, transposed so that each row
+        // holds one coordinate of the four rays: `(origin, tmax)` and `dir`. A missing
+        // ray is an ordinary one with a `tmax` of −1, below every entry distance (≥ 0).
+        let row = |k: usize, dir: bool| match quad.get(k).map(T::ray) {
+            Some(r) if dir => r.dir.extend(0.0),
+            Some(r) => r.origin.extend(r.tmax),
+            None if dir => V4::ONE,
+            None => V4::new(0.0, 0.0, 0.0, -1.0),
+        };
+        let lanes = |dir| M4::from_cols(row(0, dir), row(1, dir), row(2, dir), row(3, dir));
+        let (o, d) = (lanes(false).transpose(), lanes(true).transpose());
+        let (o, tmax) = ([o.x_axis, o.y_axis, o.z_axis], o.w_axis);
+        let d = [d.x_axis, d.y_axis, d.z_axis];
+        let tiny = V4::splat(intersect::TINY);
+        let finite = |v: V4| v.abs().cmplt(V4::splat(R::INFINITY));
+        let mut covered = tmax.cmpeq(tmax);
+        for a in 0..3 {
+            covered &= finite(o[a]) & finite(d[a]) & d[a].abs().cmpge(tiny);
+        }
+        if !covered.any() {
+            return u32::MAX;
+        }
+        // `min` and `max` as `aabb4` writes them (compare and select: `minps`/`maxps`).
+        let min = |a: V4, b: V4| V4::select(a.cmplt(b), a, b);
+        let max = |a: V4, b: V4| V4::select(a.cmpgt(b), a, b);
+        let slab = |a: usize| {
+            // `intersect::safe_inverse` where no axis is parallel: 1/d.
+            let inv = V4::ONE / d[a];
+            let t1 = (V4::splat(self.lo[a]) - o[a]) * inv;
+            let t2 = (V4::splat(self.hi[a]) - o[a]) * inv;
+            (min(t1, t2), max(t1, t2))
+        };
+        let ((nx, fx), (ny, fy), (nz, fz)) = (slab(0), slab(1), slab(2));
+        let near = max(max(nx, ny), max(nz, V4::ZERO));
+        let far = min(min(min(fx, fy), fz) * ROBUST_EXIT, tmax);
+        let missed = covered & !near.cmple(far);
+        !missed.bitmask()
+    }
 }
 
 /// Traverses the tree rooted at `binary_root` or `wide_root`, in the layout the scene
@@ -751,6 +933,116 @@ mod instance_tests {
                 shadowed > 1000 && shadowed < 19_000,
                 "{name}: {shadowed} shadowed"
             );
+        }
+    }
+}
+
+#[cfg(test)]
+mod query_tests {
+    use super::*;
+    use crate::bvh::BvhLayout;
+    use crate::render::{frame_constants, RenderSettings};
+    use crate::rng::random;
+    use glam::Vec3;
+
+    /// `trace_rays` finds exactly what `trace_ray` finds, ray by ray, in both layouts:
+    /// over a soup of triangles and spheres (without its plane, so that rays are answered
+    /// by the scene's box) and with the plane (where every ray is traced), for rays from
+    /// outside and inside the scene, rays aimed at points on the box's faces and edges
+    /// (the cases a wrong rounding would cull), short `tmax`, axis-parallel rays and rays
+    /// with infinite or NaN components, in sets whose length is not a multiple of four.
+    #[test]
+    fn rays_traced_together_are_the_rays_traced_one_by_one() {
+        for planes in [false, true] {
+            let mut scene = super::tests::soup(21);
+            if !planes {
+                scene.planes.clear();
+            }
+            let pc = frame_constants(&scene, &RenderSettings::default()).unwrap();
+            assert_eq!(pc.num_planes > 0, planes);
+            let b = &scene.nodes[0];
+            let (lo, hi) = (Vec3::from(b.bmin), Vec3::from(b.bmax));
+            let rays: Vec<gt::QueryRay> = (0..20_003u32)
+                .map(|i| {
+                    let r = |d| random(41, i, 0, d);
+                    let u = Vec3::new(r(0), r(1), r(2));
+                    // A point on the box: a random face, or for every third ray an edge.
+                    let mut target = lo + (hi - lo) * Vec3::new(r(3), r(4), r(5));
+                    let axis = (i % 3) as usize;
+                    target[axis] = if r(6) < 0.5 { lo[axis] } else { hi[axis] };
+                    if i % 3 == 0 {
+                        let other = (axis + 1) % 3;
+                        target[other] = if r(7) < 0.5 { lo[other] } else { hi[other] };
+                    }
+                    let (origin, dir) = match i % 4 {
+                        // From outside, at the box's surface or beside it.
+                        0 | 1 => {
+                            let o = (lo + hi) * 0.5 + (u - 0.5).normalize() * 30.0;
+                            let aim = if i % 4 == 0 {
+                                target
+                            } else {
+                                target + (u - 0.5)
+                            };
+                            (o, (aim - o).normalize())
+                        }
+                        // From inside or near the box, anywhere.
+                        2 => (lo + (hi - lo) * (u * 1.4 - 0.2), (target - lo).normalize()),
+                        // Axis-parallel, through the box's faces.
+                        _ => {
+                            let mut d = Vec3::ZERO;
+                            d[axis] = if i % 8 == 3 { 1.0 } else { -1.0 };
+                            let mut o = target - d * 20.0;
+                            if i % 16 == 3 {
+                                o[(axis + 1) % 3] = hi[(axis + 1) % 3] + 0.01;
+                            }
+                            (o, d)
+                        }
+                    };
+                    let mut q = gt::QueryRay {
+                        origin: origin.to_array(),
+                        tmax: if i % 5 == 0 { r(8) * 30.0 } else { f32::MAX },
+                        dir: dir.to_array(),
+                        flags: (i % 7 == 0) as u32 * gt::QUERY_ANY_HIT,
+                    };
+                    match i % 997 {
+                        1 => q.origin[1] = f32::NAN,
+                        2 => q.dir[2] = f32::INFINITY,
+                        3 => q.origin[0] = f32::NEG_INFINITY,
+                        4 => q.tmax = f32::NAN,
+                        _ => {}
+                    }
+                    q
+                })
+                .collect();
+            for layout in [BvhLayout::Binary, BvhLayout::Wide] {
+                assert_eq!(scene.set_bvh(layout), layout);
+                let mut seen = 0;
+                let (mut hits, mut misses) = (0, 0);
+                trace_rays(&scene, &pc, &rays, |i, q| {
+                    assert_eq!(i, seen, "rays answered out of order");
+                    seen += 1;
+                    let r = &rays[i];
+                    let any = r.flags & gt::QUERY_ANY_HIT != 0;
+                    let (o, d) = (v3(r.origin), v3(r.dir));
+                    let h = trace_ray(&scene, &pc, o, d, r.tmax as R, any);
+                    let bits = |h: &Hit| {
+                        let f = |x: R| x.to_bits() as u64;
+                        (f(h.t), h.index, h.kind, f(h.u), f(h.v), h.instance)
+                    };
+                    assert_eq!(
+                        bits(&q),
+                        bits(&h),
+                        "{layout:?}, planes {planes}, ray {i}: {r:?}"
+                    );
+                    if h.index == NO_HIT {
+                        misses += 1;
+                    } else {
+                        hits += 1;
+                    }
+                });
+                assert_eq!(seen, rays.len());
+                assert!(hits > 3000 && misses > 3000, "{hits} hits, {misses} misses");
+            }
         }
     }
 }
