@@ -202,7 +202,8 @@ impl AsRay for gt::QueryRay {
 /// The rays are taken four at a time, and each quad is first tested against the box of
 /// the whole tree, one ray to a SIMD lane ([`SceneBox::entered_by`]). A ray that misses
 /// it can hit nothing in the tree and is answered there; the others are traced one by
-/// one. On its own, a ray that misses the whole scene still pays for setting up its
+/// one (a ray that misses the box is still tested against the planes, which lie outside
+/// the tree). On its own, a ray that misses the whole scene still pays for setting up its
 /// traversal and for the root node's test, one dependent step after another (about
 /// 21 ns on the bunny's view, where two camera rays in three miss the model's box); a
 /// quad tests its four side by side, without a branch per ray. Neighbouring camera rays
@@ -214,8 +215,7 @@ pub fn trace_rays<T: AsRay>(
     rays: &[T],
     mut found: impl FnMut(usize, Hit),
 ) {
-    // The planes are outside the tree: a ray that misses its box may still hit one.
-    let bounds = (pc.num_planes == 0 && pc.num_prims > 0).then(|| SceneBox::of(scene));
+    let bounds = (pc.num_prims > 0).then(|| SceneBox::of(scene));
     // Rays that all enter the box (shadow rays leaving a surface, say) make the test a
     // loss: after a quad with no ray answered by it, the next quads skip it, twice as
     // many each time, up to `MAX_SKIP`. The hits are the same either way.
@@ -243,7 +243,12 @@ pub fn trace_rays<T: AsRay>(
             let hit = if enters >> k & 1 == 1 {
                 trace_ray(scene, pc, r.origin, r.dir, r.tmax, r.any_hit)
             } else {
-                no_hit(r.tmax)
+                // The planes are outside the tree, and `trace_ray` tests them first; the
+                // tree then finds nothing, since a ray that misses its box before `tmax`
+                // misses it before any nearer plane hit too.
+                let mut hit = no_hit(r.tmax);
+                intersect_planes(scene, pc, r.origin, r.dir, r.any_hit, &mut hit);
+                hit
             };
             found(4 * q + k, hit);
         }
@@ -946,8 +951,8 @@ mod query_tests {
     use glam::Vec3;
 
     /// `trace_rays` finds exactly what `trace_ray` finds, ray by ray, in both layouts:
-    /// over a soup of triangles and spheres (without its plane, so that rays are answered
-    /// by the scene's box) and with the plane (where every ray is traced), for rays from
+    /// over a soup of triangles and spheres, without its plane and with it (a ray that
+    /// misses the scene's box may still hit the plane, before or after `tmax`), for rays from
     /// outside and inside the scene, rays aimed at points on the box's faces and edges
     /// (the cases a wrong rounding would cull), short `tmax`, axis-parallel rays and rays
     /// with infinite or NaN components, in sets whose length is not a multiple of four.
