@@ -13,6 +13,10 @@ use crate::render::Integrator;
 use crate::rng::pixel_jitter;
 use crate::scene::flatten::FlatScene;
 
+/// Camera rays traced together at most (unless one pixel has more samples): a run of
+/// pixels of a row.
+const RAYS_PER_RUN: usize = 64;
+
 /// One rendered row and its ray counts.
 type Row = (Vec<[R; 3]>, [u64; 4]);
 
@@ -42,29 +46,38 @@ pub fn render_controlled(
     let rows: Option<Vec<Row>> = (0..h)
         .into_par_iter()
         .map(|y| {
-            // Sample by sample, the row's camera rays are traced together (most of a
-            // frame's rays that miss the scene are camera rays, and `trace_rays` answers
-            // those four at a time), then each pixel's sample is shaded from its hit.
-            // Each pixel's sum still runs over its samples in order, as the shader's.
+            // The row's camera rays are traced together, a run of pixels at a time, each
+            // pixel's samples in order (most of a frame's rays that miss the scene are
+            // camera rays, and `trace_rays` answers those four at a time); each sample
+            // is shaded from its hit as soon as it is traced, so pixels and samples come
+            // in the order of a loop over pixels, then samples. That keeps a pixel's
+            // samples together, which mostly meet the same nodes and textures: rows
+            // swept once per sample took 1.2× the time at 2 spp and more.
+            let spp = pc.spp as usize;
+            let run = (RAYS_PER_RUN / spp).max(1);
             let mut sums = vec![V3::ZERO; w];
             let mut totals = [0u64; 4];
-            let mut rays = Vec::with_capacity(w);
-            for s in 0..pc.spp {
+            let mut rays = Vec::with_capacity(run * spp);
+            for first in (0..w).step_by(run) {
                 if cancel.is_cancelled() {
                     return None;
                 }
+                let pixels = first..(first + run).min(w);
                 rays.clear();
-                rays.extend((0..w as u32).map(|x| {
-                    let (origin, dir) = sample_ray(pc, ortho, x, y as u32, s);
-                    Ray {
-                        origin,
-                        dir,
-                        tmax: INF,
-                        any_hit: false,
-                    }
-                }));
-                traverse::trace_rays(scene, pc, &rays, |x, hit| {
-                    let (r, pixel) = (&rays[x], y as u32 * pc.width + x as u32);
+                for x in pixels.clone() {
+                    rays.extend((0..pc.spp).map(|s| {
+                        let (origin, dir) = sample_ray(pc, ortho, x as u32, y as u32, s);
+                        Ray {
+                            origin,
+                            dir,
+                            tmax: INF,
+                            any_hit: false,
+                        }
+                    }));
+                }
+                traverse::trace_rays(scene, pc, &rays, |i, hit| {
+                    let (x, s) = (first + i / spp, (i % spp) as u32);
+                    let (r, pixel) = (&rays[i], y as u32 * pc.width + x as u32);
                     let (first, mut counts) = (Some(hit), UVec4::ZERO);
                     sums[x] += match integrator {
                         Integrator::Whitted => shade::trace_path(
@@ -83,7 +96,7 @@ pub fn render_controlled(
                         *t += c as u64;
                     }
                 });
-                progress.advance(w as u64);
+                progress.advance((pixels.len() * spp) as u64);
             }
             let row = sums.iter().map(|&v| (v / pc.spp as R).to_array()).collect();
             Some((row, totals))
