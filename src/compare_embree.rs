@@ -9,7 +9,8 @@
 //! 3. `benches/embree_trace.c`, compiled here against `libembree3` on first use, builds
 //!    an Embree scene of the same triangles (medium quality; high, which makes spatial
 //!    splits too, beside `--spatial-splits`) and traces the same rays
-//!    with its single-ray and 8-ray packet kernels on as many threads;
+//!    with its single-ray and 8-ray packet kernels on as many threads, once before
+//!    ashray's timing and once after it (its times are the means of the two);
 //! 4. the table gives Mrays/s, the ratios to Embree's faster kernel in this one run,
 //!    and what each found (hits, shadowed rays), which must agree.
 use std::path::{Path, PathBuf};
@@ -175,7 +176,7 @@ fn write_input(path: &Path, tris: &[gt::Prim], set: &RaySet) -> Result<()> {
     ashray::output::write_file(path, &b)
 }
 
-#[derive(Deserialize)]
+#[derive(Clone, Copy, Deserialize)]
 struct EmbreeKind {
     rays: usize,
     hits: usize,
@@ -191,6 +192,34 @@ struct EmbreeReport {
     build_ms: f64,
     primary: EmbreeKind,
     shadow: EmbreeKind,
+}
+
+impl EmbreeKind {
+    /// The mean of two runs' times; the hits must be the same.
+    fn mean(&self, other: &EmbreeKind) -> Result<EmbreeKind> {
+        ensure!(
+            (self.rays, self.hits, self.packet_hits) == (other.rays, other.hits, other.packet_hits),
+            "two runs of the Embree harness found different hits"
+        );
+        Ok(EmbreeKind {
+            single_ms: (self.single_ms + other.single_ms) / 2.0,
+            packet8_ms: (self.packet8_ms + other.packet8_ms) / 2.0,
+            ..*self
+        })
+    }
+}
+
+impl EmbreeReport {
+    /// The mean of two runs' times (build and traversal).
+    fn mean(&self, other: &EmbreeReport) -> Result<EmbreeReport> {
+        Ok(EmbreeReport {
+            embree: self.embree.clone(),
+            quality: self.quality.clone(),
+            build_ms: (self.build_ms + other.build_ms) / 2.0,
+            primary: self.primary.mean(&other.primary)?,
+            shadow: self.shadow.mean(&other.shadow)?,
+        })
+    }
 }
 
 /// The harness binary, compiled into the target folder when missing or older than its
@@ -315,13 +344,16 @@ pub fn compare_scene(
     write_input(&input, &tris, &set)?;
     let exe = harness()?;
     let threads = rayon::current_num_threads();
-    // Spatial splits against Embree's builder that makes them too.
-    let e = run_embree(&exe, &input, threads, runs, spatial_splits)?;
+    // Spatial splits against Embree's builder that makes them too. Embree is timed
+    // before ashray and again after it, and its times are the means of the two: this
+    // machine's speed drifts within seconds, and a ratio of one tracer timed in a slow
+    // phase to the other timed in a fast one says nothing about either.
+    let before = run_embree(&exe, &input, threads, runs, spatial_splits)?;
     ensure!(
-        e.primary.rays == set.primaries && e.shadow.rays == shadows,
+        before.primary.rays == set.primaries && before.shadow.rays == shadows,
         "the Embree harness read {} + {} rays, not {} + {shadows}",
-        e.primary.rays,
-        e.shadow.rays,
+        before.primary.rays,
+        before.shadow.rays,
         set.primaries
     );
     let n = [set.primaries, shadows];
@@ -340,6 +372,7 @@ pub fn compare_scene(
     let wide_nodes = flat.wide_nodes.len();
     let (ashray_build_ms, ashray_collapse_ms) = time_build(&tris, spatial_splits, runs);
     flat.set_bvh(BvhLayout::Binary);
+    let e = before.mean(&run_embree(&exe, &input, threads, runs, spatial_splits)?)?;
     Ok(Row {
         name: name.to_string(),
         // Only triangles: `compare_scene` refuses the rest.
@@ -372,7 +405,8 @@ pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
     let mut s = format!(
         "## Traversal against Embree ({threads} threads; GPU: {device})\n\n\
          Mrays/s, primary / shadow / all rays. Ratios: all rays, ashray's faster layout \
-         to Embree's faster kernel, in this run. Build: median ms after a warm-up, ashray's \
+         to Embree's faster kernel, in this run; Embree's times are the means of a run \
+         before ashray's and one after. Build: median ms after a warm-up, ashray's \
          binary tree (+ its collapse into the wide one) against Embree's, whose builder \
          quality is named (medium; high, with spatial splits, beside ashray's SBVH).\n\n\
          | scene | tris | rays (primary + shadow) | build ms ashray (+ wide) / Embree | nodes binary / wide | \
