@@ -1,5 +1,6 @@
 //! The frame loop: one camera ray per pixel sample, exactly as `main()` in
-//! `shaders/trace.comp`, parallel over rows with rayon.
+//! `shaders/trace.comp`, parallel over rows with rayon; each row's camera rays are traced
+//! a run at a time by `traverse::trace_rays`.
 use glam::UVec4;
 use rayon::prelude::*;
 
@@ -31,8 +32,8 @@ pub fn render(
         .expect("a fresh Cancel is never set")
 }
 
-/// As [`render`], stopping between pixels once `cancel` is set (no image then), and
-/// reporting each pixel's samples to `progress`.
+/// As [`render`], stopping between runs of pixels once `cancel` is set (no image then),
+/// and reporting each run's samples to `progress`.
 pub fn render_controlled(
     scene: &FlatScene,
     pc: &PushConstants,
@@ -51,18 +52,18 @@ pub fn render_controlled(
             // camera rays, and `trace_rays` answers those four at a time); each sample
             // is shaded from its hit as soon as it is traced, so pixels and samples come
             // in the order of a loop over pixels, then samples. That keeps a pixel's
-            // samples together, which mostly meet the same nodes and textures: rows
-            // swept once per sample took 1.2× the time at 2 spp and more.
+            // samples together, which mostly meet the same nodes and textures: sweeping
+            // the row once per sample instead takes about 1.2× the time from 2 spp up.
             let spp = pc.spp as usize;
             let run = (RAYS_PER_RUN / spp).max(1);
             let mut sums = vec![V3::ZERO; w];
             let mut totals = [0u64; 4];
             let mut rays = Vec::with_capacity(run * spp);
-            for first in (0..w).step_by(run) {
+            for start in (0..w).step_by(run) {
                 if cancel.is_cancelled() {
                     return None;
                 }
-                let pixels = first..(first + run).min(w);
+                let pixels = start..(start + run).min(w);
                 rays.clear();
                 for x in pixels.clone() {
                     rays.extend((0..pc.spp).map(|s| {
@@ -76,7 +77,7 @@ pub fn render_controlled(
                     }));
                 }
                 traverse::trace_rays(scene, pc, &rays, |i, hit| {
-                    let (x, s) = (first + i / spp, (i % spp) as u32);
+                    let (x, s) = (start + i / spp, (i % spp) as u32);
                     let (r, pixel) = (&rays[i], y as u32 * pc.width + x as u32);
                     let (first, mut counts) = (Some(hit), UVec4::ZERO);
                     sums[x] += match integrator {
