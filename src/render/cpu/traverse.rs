@@ -255,7 +255,9 @@ pub fn trace_rays<T: AsRay>(
     }
 }
 
-/// The box of the top-level tree: the union of its root's child boxes.
+/// The box of the top-level tree: its binary root's. It holds every child box of the
+/// wide root too: the wide tree is collapsed from the binary one, which every layout
+/// keeps, and each node's box lies inside its parent's (`check_flat_invariants`).
 struct SceneBox {
     lo: [R; 3],
     hi: [R; 3],
@@ -263,44 +265,26 @@ struct SceneBox {
 
 impl SceneBox {
     fn of(scene: &FlatScene) -> SceneBox {
-        let (lo, hi) = if let Some(n) = scene.wide_nodes.first() {
-            let least = |a: [f32; 4]| a.into_iter().fold(f32::INFINITY, f32::min);
-            let most = |a: [f32; 4], lo: [f32; 4]| {
-                // Empty slots (+∞ bounds on both sides) are left out.
-                (0..4)
-                    .filter(|&k| lo[k] != f32::INFINITY)
-                    .fold(f32::NEG_INFINITY, |m, k| m.max(a[k]))
-            };
-            (
-                [least(n.min_x), least(n.min_y), least(n.min_z)],
-                [
-                    most(n.max_x, n.min_x),
-                    most(n.max_y, n.min_y),
-                    most(n.max_z, n.min_z),
-                ],
-            )
-        } else {
-            (scene.nodes[0].bmin, scene.nodes[0].bmax)
-        };
+        let root = &scene.nodes[0];
         SceneBox {
-            lo: lo.map(|x| x as R),
-            hi: hi.map(|x| x as R),
+            lo: root.bmin.map(|x| x as R),
+            hi: root.bmax.map(|x| x as R),
         }
     }
 
     /// Bit `k` set unless ray `k` of `quad` (at most four) surely enters none of the
-    /// root's child boxes before its `tmax`: it misses their union, tested with the
-    /// slab arithmetic of [`intersect::aabb4`]. That test is monotone in the box.
-    /// Rounded subtraction and multiplication are monotone in each operand, so on each
-    /// axis the two plane distances of a larger bound come out no nearer (for `1/d > 0`)
-    /// or no farther (for `1/d < 0`), and either way the slab's interval of the union
-    /// contains the interval of every box inside it; the entry (a maximum of the
-    /// intervals' starts) is then no later and the exit (a minimum of their ends, scaled
-    /// and clamped by monotone steps) no earlier. So where the union's entry comes after
-    /// its exit, every child's does too, as the traversal computes them. Rays this does
-    /// not cover are left to the traversal (bit set): a ray parallel to an axis
-    /// (`aabb4`'s other branch), and a ray with a NaN or infinite component, where the
-    /// argument fails.
+    /// root's child boxes before its `tmax`: it misses the box that holds them, tested
+    /// with the slab arithmetic of [`intersect::aabb4`]. That test is monotone in the
+    /// box. Rounded subtraction and multiplication are monotone in each operand, so on
+    /// each axis the two plane distances of a larger bound come out no nearer (for
+    /// `1/d > 0`) or no farther (for `1/d < 0`), and either way the slab's interval of
+    /// the outer box contains the interval of every box inside it; the entry (a maximum
+    /// of the intervals' starts) is then no later and the exit (a minimum of their ends,
+    /// scaled and clamped by monotone steps) no earlier. So where the outer box's entry
+    /// comes after its exit, every child's does too, as the traversal computes them.
+    /// Rays this does not cover are left to the traversal (bit set): a ray parallel to
+    /// an axis (`aabb4`'s other branch), and a ray with a NaN or infinite component,
+    /// where the argument fails.
     fn entered_by<T: AsRay>(&self, quad: &[T]) -> u32 {
         // The quad's rays as the columns of two matrices, transposed so that each row
         // holds one coordinate of the four rays: `(origin, tmax)` and `dir`. A missing
@@ -694,14 +678,7 @@ mod tests {
     }
 
     fn brute_force(scene: &FlatScene, pc: &PushConstants, o: V3, d: V3) -> Hit {
-        let mut hit = Hit {
-            t: INF_T,
-            index: NO_HIT,
-            kind: 0,
-            u: 0.0,
-            v: 0.0,
-            instance: NO_INSTANCE,
-        };
+        let mut hit = no_hit(INF_T);
         intersect_planes(scene, pc, o, d, false, &mut hit);
         for i in 0..scene.prims.len() as u32 {
             intersect_prim(scene, i, o, d, &intersect::ray_shear(d), false, &mut hit);
