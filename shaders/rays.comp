@@ -1,8 +1,9 @@
 #version 460
-// Ray sets for the stability report (src/stability/rays.rs): one invocation per ray of
-// a buffer, traced with the renderer's own traversal and intersection code
-// (lib/bvh.glsl); optionally the renderer's spawn point at the hit, as a shadow or
-// secondary ray from there would start. The scene bindings are trace.comp's.
+// Ray sets for the stability report (src/stability/rays.rs) and the traversal
+// benchmarks: the rays of a buffer, RAYS_PER_INVOCATION to an invocation, traced with
+// the renderer's own traversal and intersection code (lib/bvh.glsl); optionally the
+// renderer's spawn point at the hit, as a shadow or secondary ray from there would
+// start. The scene bindings are trace.comp's.
 #extension GL_GOOGLE_include_directive : require
 
 // The bindings of rays.comp (the rays at 18, the hits at 19, the rays' texel view at
@@ -30,16 +31,13 @@ QueryRay load_query_ray(uint i) {
     return query_rays[i];
 }
 
-void main() {
-    uint group = gl_WorkGroupSize.x * gl_WorkGroupSize.y;
-    uint i = gl_WorkGroupID.x * group + gl_LocalInvocationIndex;
-    if (i >= uint(query_rays.length())) return;
-    QueryRay r = load_query_ray(i);
-    Hit h = trace_ray(r.origin, r.dir, r.tmax, (r.flags & QUERY_ANY_HIT) != 0u);
+// The result of ray i, `r`: its hit `h`, and where QUERY_SPAWN asks for it the
+// renderer's spawn point there.
+void write_hit(uint i, QueryRay r, Hit h) {
     QueryHit q = QueryHit(vec3(0.0), -1.0, vec3(0.0), h.index);
     if (h.index != NO_HIT) {
         q.t = h.t;
-        if ((r.flags & QUERY_SPAWN) != 0u) {
+        if (SPAWN_QUERIES && (r.flags & QUERY_SPAWN) != 0u) {
             SurfacePoint s = surface_point(r.origin, r.dir, h);
             q.point = offset_ray(s.p, s.ng, s.err);
             q.normal = s.ng;
@@ -50,4 +48,37 @@ void main() {
     // loops twice instead of four times.
     query_hit_rows[2u * i] = uvec4(floatBitsToUint(q.point), floatBitsToUint(q.t));
     query_hit_rows[2u * i + 1u] = uvec4(floatBitsToUint(q.normal), q.index);
+}
+
+// Each invocation takes RAYS_PER_INVOCATION consecutive rays (of a camera's view set,
+// a row of a tile) in two passes. The first answers the rays that miss the scene's box
+// and notes the others; the second traces the noted rays one after the other. Without
+// the first pass, a SIMD group of rays that all miss the scene would still run the
+// traversal loop once: a GPU branches around code no lane needs, but llvmpipe runs every
+// branch under a lane mask and leaves a loop only at the end of an iteration, so a group
+// pays for one whole pass of the loop even when every lane is done before it
+// (docs/throughput.md, "lavapipe: camera rays that miss the scene"). The second pass
+// also packs each invocation's remaining rays together, so a SIMD group at the model's
+// silhouette traces with fewer idle lanes. Each ray's hit is trace_ray's: which
+// invocation traces it, and when, changes nothing.
+void main() {
+    uint group = gl_WorkGroupSize.x * gl_WorkGroupSize.y;
+    uint first = (gl_WorkGroupID.x * group + gl_LocalInvocationIndex) * RAYS_PER_INVOCATION;
+    uint end = min(first + RAYS_PER_INVOCATION, uint(query_rays.length()));
+    RootTest root = root_test();
+    uint pending = 0u;  // bit k: ray first + k is still to trace
+    for (uint i = first; i < end; i++) {
+        QueryRay r = load_query_ray(i);
+        if (may_hit(root, r.origin, r.dir, r.tmax)) {
+            pending |= 1u << (i - first);
+        } else {
+            write_hit(i, r, Hit(r.tmax, NO_HIT, 0u, 0.0, 0.0, NO_INSTANCE));
+        }
+    }
+    while (pending != 0u) {
+        uint i = first + uint(findLSB(pending));
+        pending &= pending - 1u;
+        QueryRay r = load_query_ray(i);
+        write_hit(i, r, trace_ray(r.origin, r.dir, r.tmax, (r.flags & QUERY_ANY_HIT) != 0u));
+    }
 }

@@ -101,6 +101,10 @@ shared_constants! {
         /// `QueryRay::flags`: also report the renderer's spawn point at the hit (the surface
         /// point moved past its error bound along the geometric normal facing the ray).
         QUERY_SPAWN = 2;
+        /// Consecutive rays of a set each invocation of `shaders/rays.comp` takes (at most
+        /// 32: one bit each in a word): it answers those that miss the scene's box first,
+        /// then traces the others one after another. Eight: a row of a view set's tile.
+        RAYS_PER_INVOCATION = 8;
 
         /// Entries of the BVH traversal stack (shaders/lib/bvh.glsl,
         /// src/render/cpu/traverse.rs). The builder caps leaves at depth
@@ -262,6 +266,11 @@ macro_rules! spec_constants {
             /// 12–17), as `texel_nodes` does the nodes: `render::workarounds::texel_fetch`.
             /// rays.comp reads its ray set through one too (binding 20).
             41 texel_scene: bool = false, TEXEL_SCENE, "";
+            /// Some ray of the set asks for its spawn point (`QUERY_SPAWN`): a property of
+            /// the ray set `shaders/rays.comp` traces, set from its rays (renders ignore
+            /// it). Without it the spawn point's code is compiled out, which llvmpipe
+            /// would otherwise run, under a lane mask, after every ray it traces.
+            42 spawn_queries: bool = true, SPAWN_QUERIES, "";
         }
     };
 }

@@ -252,16 +252,17 @@ fn every_kernel_declares_the_tables_spec_constants() {
                 Some(k) => assert_eq!(name, format!("SAMPLER_OF_TEXTURE_{k}"), "{stem}.spv"),
                 None => assert_eq!(Some(&name), table.get(&id), "{stem}.spv: SpecId {id}"),
             }
-            if kernel == Shader::Trace {
+            if kernel == Shader::Trace || table.get(&id) == Some(&"SPAWN_QUERIES") {
                 seen.insert(id);
             }
         }
     }
-    // trace.comp reads every constant of the table.
+    // trace.comp reads every constant of the table but SPAWN_QUERIES, a property of the
+    // ray sets of rays.comp, which reads it.
     let ids: BTreeSet<u32> = table.keys().copied().collect();
     assert!(
         seen.is_superset(&ids),
-        "constants trace.comp lacks: {:?}",
+        "constants no kernel reads (trace.comp all but SPAWN_QUERIES, rays.comp that): {:?}",
         ids.difference(&seen)
     );
 }

@@ -338,7 +338,7 @@ fn feature_detection_is_exact_on_gltf_files() {
 fn the_hosts_constant_ids_are_the_shaders() {
     use ashray::render::gpu::{GROUP, RAYS_SPV, TEXELS_SPV, TRACE_MODULES, TRACE_SPV};
     use ashray::render::specialize::{SAMPLER_OF_TEXTURE_ID, TEXTURE_SITES};
-    use std::collections::BTreeMap;
+    use std::collections::{BTreeMap, BTreeSet};
     // SpecId → name, and the number of explicit-LOD samplings.
     let reflect = |spv: &[u8]| {
         let module = spirv::Module::new(spv);
@@ -384,10 +384,22 @@ fn the_hosts_constant_ids_are_the_shaders() {
         "a constant id set twice: {host:?}"
     );
     let (trace, _) = reflect(TRACE_SPV);
+    let (rays, _) = reflect(RAYS_SPV);
+    // SPAWN_QUERIES is a property of rays.comp's ray sets, which trace.comp never reads.
+    let rays_only: Vec<u32> = rays
+        .iter()
+        .filter(|(_, name)| *name == "SPAWN_QUERIES")
+        .map(|(&id, _)| id)
+        .collect();
+    assert_eq!(rays_only.len(), 1, "rays.comp reads SPAWN_QUERIES");
     assert_eq!(
-        trace.keys().copied().collect::<Vec<_>>(),
-        unique,
-        "trace.comp's SpecIds against the host's constants"
+        trace
+            .keys()
+            .chain(&rays_only)
+            .copied()
+            .collect::<BTreeSet<_>>(),
+        unique.iter().copied().collect::<BTreeSet<_>>(),
+        "trace.comp's SpecIds (and rays.comp's SPAWN_QUERIES) against the host's constants"
     );
     assert_eq!(trace[&30], "TEXTURE_COUNT");
     assert_eq!(trace[&31], "SAMPLER_COUNT");
@@ -419,7 +431,7 @@ fn the_hosts_constant_ids_are_the_shaders() {
     // The query kernels declare a subset (whatever their code reaches).
     for (kernel, spv) in [("rays.spv", RAYS_SPV), ("texels.spv", TEXELS_SPV)] {
         let (ids, _) = reflect(spv);
-        for (id, name) in &ids {
+        for (id, name) in ids.iter().filter(|(id, _)| !rays_only.contains(id)) {
             assert_eq!(trace.get(id), Some(name), "{kernel}: SpecId {id}");
         }
     }

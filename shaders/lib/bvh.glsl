@@ -309,3 +309,41 @@ Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
     }
     return hit;
 }
+
+// The tree's first test, the one trace_ray makes before any other: the root's box in
+// the binary layout; in the wide one, the boxes of the root's children. Loaded once for
+// many rays by may_hit's callers.
+struct RootTest {
+    BvhNode node;
+    WideNode wide;
+};
+
+RootTest root_test() {
+    RootTest r;
+    if (WIDE_BVH) {
+        r.wide = load_wide_node(0u);
+    } else {
+        r.node = load_node(0u);
+    }
+    return r;
+}
+
+// False only where trace_ray(o, d, tmax, ...) is sure to find nothing: the scene has no
+// plane, and the ray fails the tree's first test (`root`: in the wide layout, none of
+// the root's child boxes is entered before tmax). The same tests in the same
+// arithmetic, so a ray this rejects is one trace_ray would answer with no hit.
+// shaders/rays.comp answers such rays without tracing them.
+bool may_hit(RootTest root, vec3 o, vec3 d, float tmax) {
+    if (HAS_PLANES && pc.num_planes > 0u) return true;
+    if (!(HAS_TRIANGLES || HAS_SPHERES) || pc.num_prims == 0u) return false;
+    vec3 inv_d = safe_inverse(d);
+    bvec3 par = parallel_axes(d);
+    if (WIDE_BVH) {
+        vec4 t;
+        bvec4 entered;
+        wide_box_test(root.wide, o, inv_d, par, tmax, t, entered);
+        return any(bvec4(uvec4(entered) * uvec4(lessThan(t, vec4(tmax)))));
+    }
+    float tnear;
+    return intersect_box(root.node.bmin, root.node.bmax, o, inv_d, par, tmax, tnear);
+}

@@ -35,6 +35,7 @@ const uint AREA_SHAPE = 3u;
 const uint AREA_ONE_SIDED = 4u;
 const uint QUERY_ANY_HIT = 1u;
 const uint QUERY_SPAWN = 2u;
+const uint RAYS_PER_INVOCATION = 8u;
 const uint BVH_STACK_SIZE = 64u;
 const uint NO_HIT = 4294967295u;
 const uint HIT_PLANE = 2u;
@@ -134,6 +135,11 @@ layout(constant_id = 40) const uint BVH_STACK = 64u;
 // 12–17), as `texel_nodes` does the nodes: `render::workarounds::texel_fetch`.
 // rays.comp reads its ray set through one too (binding 20).
 layout(constant_id = 41) const bool TEXEL_SCENE = false;
+// Some ray of the set asks for its spawn point (`QUERY_SPAWN`): a property of
+// the ray set `shaders/rays.comp` traces, set from its rays (renders ignore
+// it). Without it the spawn point's code is compiled out, which llvmpipe
+// would otherwise run, under a lane mask, after every ray it traces.
+layout(constant_id = 42) const bool SPAWN_QUERIES = true;
 // The sampler of texture k is constant SAMPLER_OF_TEXTURE_ID + k (lib/textures.glsl).
 #define SAMPLER_OF_TEXTURE_ID 64
 

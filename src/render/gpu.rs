@@ -679,10 +679,18 @@ impl GpuRenderer {
             ..Default::default()
         };
         let pc = frame_constants(scene, &s)?;
-        let spec = match which {
+        let mut spec = match which {
             Spec::Full => self.full_specialization(scene, &s),
             Spec::Scene => self.specialization(scene, &s),
         };
+        if which == Spec::Scene && kernel == Kernel::Rays {
+            // Compiled in only where some ray asks for its spawn point.
+            let flags = std::mem::offset_of!(QueryRay, flags);
+            spec.spawn_queries = input
+                .chunks_exact(std::mem::size_of::<QueryRay>())
+                .map(|r| u32::from_le_bytes([r[flags], r[flags + 1], r[flags + 2], r[flags + 3]]))
+                .any(|f| f & crate::gpu_types::QUERY_SPAWN != 0);
+        }
         let cmds = Commands::new(ctx)?;
         let timestamps = match ctx.info.timestamps {
             true => Some(Timestamps::new(ctx)?),
@@ -709,6 +717,11 @@ impl GpuRenderer {
         // in chunks, each with buffers of its own (the kernels take the query count from
         // the buffer's length).
         let group = self.group[0] * self.group[1];
+        // rays.comp takes several rays per invocation.
+        let per_invocation = match kernel {
+            Kernel::Rays => crate::interface::RAYS_PER_INVOCATION,
+            _ => 1,
+        };
         let stride = input.len() / count;
         let info = &ctx.info;
         // rays.comp reads its rays through a texel view of their buffer where
@@ -720,7 +733,7 @@ impl GpuRenderer {
             false => usize::MAX,
         };
         let per_chunk = (info.max_storage_buffer_range as usize / stride)
-            .min(info.max_workgroup_count[0] as usize * group as usize)
+            .min(info.max_workgroup_count[0] as usize * (group * per_invocation) as usize)
             .min(self.max_queries_per_dispatch)
             .min(max_view)
             .max(1);
@@ -762,7 +775,7 @@ impl GpuRenderer {
                 0,
                 &scene_buffers.resources(kernel, 0, &frame),
             )?;
-            let groups = ((chunk.len() / stride) as u32).div_ceil(group);
+            let groups = ((chunk.len() / stride) as u32).div_ceil(group * per_invocation);
             for ms in run_ms.iter_mut() {
                 let wall = std::time::Instant::now();
                 cmds.run(|d, cmd| {

@@ -165,6 +165,9 @@ impl Specialization {
             // sets them.
             wide_bvh: false,
             bvh_stack: crate::interface::BVH_STACK_SIZE,
+            // A property of a ray set, not of the scene: `GpuRenderer` sets it from the
+            // rays where the ray-set kernel runs with the scene's specialisation.
+            spawn_queries: true,
         }
     }
 
