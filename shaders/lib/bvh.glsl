@@ -312,7 +312,8 @@ Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
 
 // The tree's first test, the one trace_ray makes before any other: the root's box in
 // the binary layout; in the wide one, the boxes of the root's children. Loaded once for
-// many rays by may_hit's callers.
+// many rays by may_hit's callers; not at all for a scene without primitives, whose
+// node buffer holds no node (may_hit does not read it then).
 struct RootTest {
     BvhNode node;
     WideNode wide;
@@ -320,10 +321,12 @@ struct RootTest {
 
 RootTest root_test() {
     RootTest r;
-    if (WIDE_BVH) {
-        r.wide = load_wide_node(0u);
-    } else {
-        r.node = load_node(0u);
+    if (pc.num_prims > 0u) {
+        if (WIDE_BVH) {
+            r.wide = load_wide_node(0u);
+        } else {
+            r.node = load_node(0u);
+        }
     }
     return r;
 }
