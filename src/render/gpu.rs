@@ -37,6 +37,7 @@ use super::workarounds::{self, SAMPLES_PER_PASS};
 use super::{frame_constants, Image, RayCounts, RenderSettings, RenderStats, TimingSource};
 use crate::gpu_types::{
     AovTexel, PrimNormals, PushConstants, QueryHit, QueryRay, RayCounters, TextureQuery,
+    QUERY_SPAWN,
 };
 use crate::interface::{self, Fill, ScenePart, Shader};
 use crate::scene::flatten::FlatScene;
@@ -70,8 +71,9 @@ fn node_bytes(scene: &FlatScene) -> &[u8] {
 enum Spec {
     /// Every scene feature compiled in: the tests probe the shared code paths.
     Full,
-    /// The scene's own specialisation, as a render compiles it: for timing.
-    Scene,
+    /// The scene's own specialisation, as a render compiles it: for timing. A ray set
+    /// also says whether the spawn point's code is compiled in (`SPAWN_QUERIES`).
+    Scene { spawn_queries: bool },
 }
 
 /// The compute kernels: the renderer and the ray-set kernel.
@@ -616,7 +618,10 @@ impl GpuRenderer {
                 scene,
                 bytemuck::cast_slice(rays),
                 rays.len(),
-                Spec::Scene,
+                Spec::Scene {
+                    // Compiled in only where some ray asks for its spawn point.
+                    spawn_queries: rays.iter().any(|r| r.flags & QUERY_SPAWN != 0),
+                },
                 runs,
             )
             .context("timing a ray set")?;
@@ -679,18 +684,13 @@ impl GpuRenderer {
             ..Default::default()
         };
         let pc = frame_constants(scene, &s)?;
-        let mut spec = match which {
+        let spec = match which {
             Spec::Full => self.full_specialization(scene, &s),
-            Spec::Scene => self.specialization(scene, &s),
+            Spec::Scene { spawn_queries } => Specialization {
+                spawn_queries,
+                ..self.specialization(scene, &s)
+            },
         };
-        if which == Spec::Scene && kernel == Kernel::Rays {
-            // Compiled in only where some ray asks for its spawn point.
-            let flags = std::mem::offset_of!(QueryRay, flags);
-            spec.spawn_queries = input
-                .chunks_exact(std::mem::size_of::<QueryRay>())
-                .map(|r| u32::from_le_bytes([r[flags], r[flags + 1], r[flags + 2], r[flags + 3]]))
-                .any(|f| f & crate::gpu_types::QUERY_SPAWN != 0);
-        }
         let cmds = Commands::new(ctx)?;
         let timestamps = match ctx.info.timestamps {
             true => Some(Timestamps::new(ctx)?),
@@ -719,7 +719,7 @@ impl GpuRenderer {
         let group = self.group[0] * self.group[1];
         // rays.comp takes several rays per invocation.
         let per_invocation = match kernel {
-            Kernel::Rays => crate::interface::RAYS_PER_INVOCATION,
+            Kernel::Rays => interface::RAYS_PER_INVOCATION,
             _ => 1,
         };
         let stride = input.len() / count;
