@@ -271,6 +271,13 @@ macro_rules! spec_constants {
             /// it). Without it the spawn point's code is compiled out, which llvmpipe
             /// would otherwise run, under a lane mask, after every ray it traces.
             42 spawn_queries: bool = true, SPAWN_QUERIES, "";
+            /// Some ray of the set runs parallel to an axis (a direction component below
+            /// 2^-80, where `safe_inverse` clamps): a property of the ray set
+            /// `shaders/rays.comp` traces, set from its rays (renders keep it, as their
+            /// rays are not known in advance). Only such a ray needs the slab test to ask
+            /// whether its origin lies within a slab; without it those comparisons, six
+            /// per box, are compiled out, and on llvmpipe they cost 4-6 % of a traversal.
+            43 parallel_rays: bool = true, PARALLEL_RAYS, "";
         }
     };
 }

@@ -22,7 +22,7 @@ use ashray::gpu_types::{QueryHit, QueryRay, QUERY_ANY_HIT, QUERY_SPAWN};
 use ashray::render::cpu::traverse;
 use ashray::render::gpu::GpuRenderer;
 use ashray::render::{frame_constants, RenderSettings};
-use ashray::scene::{builtin, flatten::FlatScene};
+use ashray::scene::{builtin, flatten::FlatScene, Scene};
 use common::*;
 use glam::Vec3;
 
@@ -181,4 +181,104 @@ fn ray_sets_hit_what_the_cpu_hits_whatever_their_order() {
         culled > 500,
         "only {culled} rays missed a scene without planes"
     );
+}
+
+/// A floor of 4 × 4 quads in the plane z = 0, over x in [−1, 0] and y in [0, 1], so that
+/// boxes of the tree end exactly at x = 0 and x = −1.
+fn tiled_floor() -> Scene {
+    let v = Vec3::new;
+    let mut scene = builtin::by_name("icosphere").unwrap();
+    scene.meshes = (0..16)
+        .map(|k| {
+            let (x, y) = ((k % 4) as f32 * 0.25 - 1.0, (k / 4) as f32 * 0.25);
+            builtin::quad(
+                v(x, y, 0.0),
+                v(x + 0.25, y, 0.0),
+                v(x + 0.25, y + 0.25, 0.0),
+                v(x, y + 0.25, 0.0),
+                0,
+            )
+        })
+        .collect();
+    scene
+}
+
+/// Rays straight down onto the tiled floor (x and y parallel to the axes: direction
+/// components 0, and ±2^-100 below the slab test's 2^-80), from origins on the faces of
+/// the tree's boxes and next to them: x = 0, −2^-100 (inside the boxes that end at 0,
+/// 2^-100 from their face), −1 and just outside, and y on and between the tiles' edges.
+/// The slab test must know each such ray is within the slab: the scaled distances to the
+/// near face (2^-100 · 2^80) would otherwise end the slab at t = 2^-20, before the floor.
+/// Some rays lean a little, so that not every ray of the set is parallel to an axis.
+fn axis_parallel_rays() -> Vec<QueryRay> {
+    let tiny = 2f32.powi(-100);
+    let xs = [0.0, -tiny, -0.3, -0.5, -1.0, -1.0 - 1e-7, -2.0 * tiny, tiny];
+    let ys = [0.0, tiny, 0.25, 0.4, 0.5, 1.0, 1.0 - 6e-8];
+    let dirs = [[0.0, 0.0, -1.0], [-0.0, tiny, -1.0], [0.01, 0.02, -1.0]];
+    let mut rays = Vec::new();
+    for (k, dir) in dirs.iter().enumerate() {
+        for &x in &xs {
+            for &y in &ys {
+                rays.push(QueryRay {
+                    origin: [x, y, 5.0],
+                    tmax: f32::MAX,
+                    dir: *dir,
+                    flags: if k == 1 { QUERY_ANY_HIT } else { 0 },
+                });
+            }
+        }
+    }
+    rays
+}
+
+#[test]
+fn rays_parallel_to_an_axis_hit_the_faces_of_boxes_they_run_along() {
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    let rays = axis_parallel_rays();
+    for layout in [BvhLayout::Binary, BvhLayout::Wide] {
+        let mut flat = FlatScene::from_scene(&tiled_floor()).unwrap();
+        flat.set_bvh(layout);
+        assert!(flat.nodes.len() > 3, "{layout:?}: the floor is one leaf");
+        let pc = frame_constants(&flat, &RenderSettings::default()).unwrap();
+        let full = gpu.trace_rays(&flat, &rays).unwrap();
+        let (timed, _) = gpu.time_rays(&flat, &rays, 1).unwrap();
+        let mut hits = 0;
+        for (k, (r, (g, t))) in rays.iter().zip(full.iter().zip(&timed)).enumerate() {
+            let any = r.flags & QUERY_ANY_HIT != 0;
+            let c = traverse::trace_ray(&flat, &pc, r.origin.into(), r.dir.into(), r.tmax, any);
+            let what = format!("{layout:?}: ray {k} from {:?} along {:?}", r.origin, r.dir);
+            // Every ray straight down from over the floor (its edges included) hits it.
+            let over = (-1.0..=0.0).contains(&r.origin[0]) && (0.0..=1.0).contains(&r.origin[1]);
+            if r.dir == [0.0, 0.0, -1.0] {
+                assert_eq!(
+                    c.index != traverse::NO_HIT,
+                    over,
+                    "{what}: the CPU reference"
+                );
+            }
+            assert_eq!(
+                (g.index, g.t >= 0.0),
+                (c.index, c.index != traverse::NO_HIT),
+                "{what}: the full pipeline against the CPU reference"
+            );
+            if g.t >= 0.0 {
+                assert!(
+                    (g.t - c.t).abs() <= 1e-5 * c.t,
+                    "{what}: t {} against {}",
+                    g.t,
+                    c.t
+                );
+                hits += 1;
+            }
+            assert_eq!(
+                (g.t.to_bits(), g.index),
+                (t.t.to_bits(), t.index),
+                "{what}: full and specialised pipelines differ"
+            );
+        }
+        assert!(hits * 2 > rays.len(), "{layout:?}: only {hits} hits");
+    }
+    drop(gpu);
+    assert_clean(&messages);
 }

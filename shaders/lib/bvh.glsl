@@ -143,10 +143,14 @@ void wide_box_test(WideNode n, vec3 o, vec3 inv_d, bvec3 par, float tmax, out ve
     vec4 x1 = (n.min_x - o.x) * inv_d.x, x2 = (n.max_x - o.x) * inv_d.x;
     vec4 y1 = (n.min_y - o.y) * inv_d.y, y2 = (n.max_y - o.y) * inv_d.y;
     vec4 z1 = (n.min_z - o.z) * inv_d.z, z2 = (n.max_z - o.z) * inv_d.z;
-    // A parallel axis: the slab is the whole line when the origin lies within it.
-    bvec4 in_x = bvec4(uvec4(par.x) * uvec4(greaterThanEqual(vec4(o.x), n.min_x)) * uvec4(lessThanEqual(vec4(o.x), n.max_x)));
-    bvec4 in_y = bvec4(uvec4(par.y) * uvec4(greaterThanEqual(vec4(o.y), n.min_y)) * uvec4(lessThanEqual(vec4(o.y), n.max_y)));
-    bvec4 in_z = bvec4(uvec4(par.z) * uvec4(greaterThanEqual(vec4(o.z), n.min_z)) * uvec4(lessThanEqual(vec4(o.z), n.max_z)));
+    // A parallel axis: the slab is the whole line when the origin lies within it (compiled
+    // out where no ray of the set runs parallel to an axis: PARALLEL_RAYS).
+    bvec4 in_x = bvec4(false), in_y = bvec4(false), in_z = bvec4(false);
+    if (PARALLEL_RAYS) {
+        in_x = bvec4(uvec4(par.x) * uvec4(greaterThanEqual(vec4(o.x), n.min_x)) * uvec4(lessThanEqual(vec4(o.x), n.max_x)));
+        in_y = bvec4(uvec4(par.y) * uvec4(greaterThanEqual(vec4(o.y), n.min_y)) * uvec4(lessThanEqual(vec4(o.y), n.max_y)));
+        in_z = bvec4(uvec4(par.z) * uvec4(greaterThanEqual(vec4(o.z), n.min_z)) * uvec4(lessThanEqual(vec4(o.z), n.max_z)));
+    }
     vec4 nx = mix(min(x1, x2), vec4(-INF), in_x), fx = mix(max(x1, x2), vec4(INF), in_x);
     vec4 ny = mix(min(y1, y2), vec4(-INF), in_y), fy = mix(max(y1, y2), vec4(INF), in_y);
     vec4 nz = mix(min(z1, z2), vec4(-INF), in_z), fz = mix(max(z1, z2), vec4(INF), in_z);

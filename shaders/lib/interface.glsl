@@ -140,6 +140,13 @@ layout(constant_id = 41) const bool TEXEL_SCENE = false;
 // it). Without it the spawn point's code is compiled out, which llvmpipe
 // would otherwise run, under a lane mask, after every ray it traces.
 layout(constant_id = 42) const bool SPAWN_QUERIES = true;
+// Some ray of the set runs parallel to an axis (a direction component below
+// 2^-80, where `safe_inverse` clamps): a property of the ray set
+// `shaders/rays.comp` traces, set from its rays (renders keep it, as their
+// rays are not known in advance). Only such a ray needs the slab test to ask
+// whether its origin lies within a slab; without it those comparisons, six
+// per box, are compiled out, and on llvmpipe they cost 4-6 % of a traversal.
+layout(constant_id = 43) const bool PARALLEL_RAYS = true;
 // The sampler of texture k is constant SAMPLER_OF_TEXTURE_ID + k (lib/textures.glsl).
 #define SAMPLER_OF_TEXTURE_ID 64
 

@@ -27,6 +27,7 @@ const float INF = 3.402823466e38;
 struct RayShear {
     uvec3 k;  // (kx, ky, kz): kz the axis of d's largest component
     vec3 s;   // (d[kx], d[ky], d[kz])
+    vec3 d;   // d itself, for the plane test below
 };
 
 RayShear ray_shear(vec3 d) {
@@ -39,7 +40,7 @@ RayShear ray_shear(vec3 d) {
         kx = ky;
         ky = tmp;
     }
-    return RayShear(uvec3(kx, ky, kz), vec3(d[kx], d[ky], d[kz]));
+    return RayShear(uvec3(kx, ky, kz), vec3(d[kx], d[ky], d[kz]), d);
 }
 
 bool intersect_triangle(vec3 o, RayShear r, vec3 a, vec3 b, vec3 c, float tmax,
@@ -101,14 +102,10 @@ bool intersect_triangle(vec3 o, RayShear r, vec3 a, vec3 b, vec3 c, float tmax,
     vec3 a1 = abs(e1);
     vec3 a2 = abs(e2);
     vec3 n_abs = vec3(a1.y * a2.z + a1.z * a2.y, a1.z * a2.x + a1.x * a2.z, a1.x * a2.y + a1.y * a2.x);
-    vec3 dir = vec3(0.0);
-    dir[r.k.x] = r.s.x;
-    dir[r.k.y] = r.s.y;
-    dir[r.k.z] = r.s.z;
-    float nd = dot(n, dir);
+    float nd = dot(n, r.d);
     float tp = dot(n, pa) / nd;
     float err_num = GAMMA_7 * dot(n_abs + abs(n), abs(pa));
-    float err_nd = GAMMA_7 * dot(n_abs + abs(n), abs(dir));
+    float err_nd = GAMMA_7 * dot(n_abs + abs(n), abs(r.d));
     return tp > (err_num + abs(tp) * err_nd) / abs(nd);
 }
 
@@ -181,7 +178,11 @@ bool intersect_box(vec3 bmin, vec3 bmax, vec3 o, vec3 inv_d, bvec3 parallel, flo
     vec3 t2 = (bmax - o) * inv_d;
     vec3 lo = min(t1, t2);
     vec3 hi = max(t1, t2);
-    bvec3 inside = bvec3(uvec3(parallel) * uvec3(greaterThanEqual(o, bmin)) * uvec3(lessThanEqual(o, bmax)));
+    // Compiled out (PARALLEL_RAYS) for a ray set in which no ray runs parallel to an
+    // axis: `parallel` is false for all of them.
+    bvec3 inside = PARALLEL_RAYS
+        ? bvec3(uvec3(parallel) * uvec3(greaterThanEqual(o, bmin)) * uvec3(lessThanEqual(o, bmax)))
+        : bvec3(false);
     lo = mix(lo, vec3(-INF), inside);
     hi = mix(hi, vec3(INF), inside);
     tnear = max(max(lo.x, lo.y), max(lo.z, 0.0));

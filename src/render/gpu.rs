@@ -32,6 +32,7 @@ use gpu_allocator::MemoryLocation;
 
 use super::aov::{AovRequest, Aovs, FileFrame};
 use super::control::{Cancel, Progress};
+use super::cpu::intersect;
 use super::specialize::{Specialization, TextureSamplers, TEXTURE_SITES};
 use super::workarounds::{self, SAMPLES_PER_PASS};
 use super::{frame_constants, Image, RayCounts, RenderSettings, RenderStats, TimingSource};
@@ -72,8 +73,12 @@ enum Spec {
     /// Every scene feature compiled in: the tests probe the shared code paths.
     Full,
     /// The scene's own specialisation, as a render compiles it: for timing. A ray set
-    /// also says whether the spawn point's code is compiled in (`SPAWN_QUERIES`).
-    Scene { spawn_queries: bool },
+    /// also says whether the spawn point's code is compiled in (`SPAWN_QUERIES`), and
+    /// the slab test's case of rays parallel to an axis (`PARALLEL_RAYS`).
+    Scene {
+        spawn_queries: bool,
+        parallel_rays: bool,
+    },
 }
 
 /// The compute kernels: the renderer and the ray-set kernel.
@@ -619,8 +624,12 @@ impl GpuRenderer {
                 bytemuck::cast_slice(rays),
                 rays.len(),
                 Spec::Scene {
-                    // Compiled in only where some ray asks for its spawn point.
+                    // Compiled in only where some ray asks for its spawn point, and
+                    // where some ray runs parallel to an axis.
                     spawn_queries: rays.iter().any(|r| r.flags & QUERY_SPAWN != 0),
+                    parallel_rays: rays
+                        .iter()
+                        .any(|r| intersect::parallel_axes(r.dir.into()).any()),
                 },
                 runs,
             )
@@ -686,8 +695,12 @@ impl GpuRenderer {
         let pc = frame_constants(scene, &s)?;
         let spec = match which {
             Spec::Full => self.full_specialization(scene, &s),
-            Spec::Scene { spawn_queries } => Specialization {
+            Spec::Scene {
                 spawn_queries,
+                parallel_rays,
+            } => Specialization {
+                spawn_queries,
+                parallel_rays,
                 ..self.specialization(scene, &s)
             },
         };

@@ -168,6 +168,7 @@ impl Specialization {
             // A property of a ray set, not of the scene: `GpuRenderer` sets it from the
             // rays where the ray-set kernel runs with the scene's specialisation.
             spawn_queries: true,
+            parallel_rays: true,
         }
     }
 

@@ -41,6 +41,8 @@ pub fn offset_ray(p: V3, n: V3, err: V3) -> V3 {
 pub struct RayShear {
     pub k: [usize; 3],
     pub s: V3,
+    /// `d` itself, for the plane test of `intersect_triangle`.
+    pub d: V3,
 }
 
 #[inline]
@@ -65,6 +67,7 @@ pub fn ray_shear(d: V3) -> RayShear {
     RayShear {
         k: [kx, ky, kz],
         s: V3::new(d[kx], d[ky], d[kz]),
+        d,
     }
 }
 
@@ -131,14 +134,10 @@ pub fn triangle_sheared(o: V3, r: &RayShear, a: V3, b: V3, c: V3, tmax: R) -> Op
         a1.z * a2.x + a1.x * a2.z,
         a1.x * a2.y + a1.y * a2.x,
     );
-    let mut dir = V3::ZERO;
-    dir[kx] = r.s.x;
-    dir[ky] = r.s.y;
-    dir[kz] = r.s.z;
-    let nd = n.dot(dir);
+    let nd = n.dot(r.d);
     let tp = n.dot(pa) / nd;
     let err_num = GAMMA_7 * (n_abs + n.abs()).dot(pa.abs());
-    let err_nd = GAMMA_7 * (n_abs + n.abs()).dot(dir.abs());
+    let err_nd = GAMMA_7 * (n_abs + n.abs()).dot(r.d.abs());
     if tp > (err_num + tp.abs() * err_nd) / nd.abs() {
         hit
     } else {
