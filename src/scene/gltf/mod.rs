@@ -1163,11 +1163,17 @@ mod tests {
 
     #[test]
     fn emitters_alone_light_a_scene_and_far_scenes_are_rebased_on_the_camera() {
-        let dir = std::env::temp_dir().join(format!("ashray-gltf-far-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let far =
-            crate::stability::far_gltf::write_scene(&dir, "far", [6378137.3, -1e7, 6.4e6], 1.0)
-                .unwrap();
+        let dir = tempfile::Builder::new()
+            .prefix("ashray-gltf-far-")
+            .tempdir()
+            .unwrap();
+        let far = crate::stability::far_gltf::write_scene(
+            dir.path(),
+            "far",
+            [6378137.3, -1e7, 6.4e6],
+            1.0,
+        )
+        .unwrap();
         let loaded = load(&far, &GltfOptions::default()).unwrap();
         // Lit by its emissive lamp only: no headlight, no warning about one.
         assert!(loaded.scene.lights.is_empty(), "{:?}", loaded.scene.lights);
@@ -1191,13 +1197,20 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(load(&far, &opts).unwrap().scene.lights.len(), 1);
-        std::fs::remove_dir_all(&dir).ok();
     }
 
-    /// A .gltf + .bin pair in a temp folder: one triangle, used by `nodes` (JSON).
-    fn write_scene(name: &str, nodes: &str, scene_nodes: &str) -> std::path::PathBuf {
-        let dir = std::env::temp_dir().join(format!("ashray-gltf-{name}-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+    /// A .gltf + .bin pair in a temp folder: one triangle, used by `nodes` (JSON). The
+    /// folder is removed when the returned guard is dropped.
+    fn write_scene(
+        name: &str,
+        nodes: &str,
+        scene_nodes: &str,
+    ) -> (tempfile::TempDir, std::path::PathBuf) {
+        let tmp = tempfile::Builder::new()
+            .prefix(&format!("ashray-gltf-{name}-"))
+            .tempdir()
+            .unwrap();
+        let dir = tmp.path();
         let mut bin = Vec::new();
         for v in [0.0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0] {
             bin.extend_from_slice(&v.to_le_bytes());
@@ -1211,14 +1224,14 @@ mod tests {
         );
         let path = dir.join("scene.gltf");
         std::fs::write(&path, json).unwrap();
-        path
+        (tmp, path)
     }
 
     #[test]
     fn node_hierarchy_composes_world_matrices() {
         // Parent: translate (10, 0, 0) and scale 2; child: translate (0, 1, 0).
         // World = T(10,0,0)·S(2)·T(0,1,0): vertex (1,0,0) lands at (12, 2, 0).
-        let path = write_scene(
+        let (_dir, path) = write_scene(
             "hier",
             r#"[{"translation":[10,0,0],"scale":[2,2,2],"children":[1]},{"translation":[0,1,0],"mesh":0}]"#,
             "[0]",
@@ -1236,7 +1249,7 @@ mod tests {
     fn negative_determinant_keeps_the_front_face_counter_clockwise() {
         // The same triangle plain and mirrored in x: both must keep a +z geometric
         // normal (cross of the world-space edges), as glTF's winding rule says.
-        let path = write_scene(
+        let (_dir, path) = write_scene(
             "mirror",
             r#"[{"mesh":0},{"mesh":0,"scale":[-1,1,1]}]"#,
             "[0,1]",
