@@ -50,33 +50,49 @@ void write_hit(uint i, QueryRay r, Hit h) {
     query_hit_rows[2u * i + 1u] = uvec4(floatBitsToUint(q.normal), q.index);
 }
 
-// Each invocation takes RAYS_PER_INVOCATION consecutive rays (of a camera's view set,
-// a row of a tile) in two passes. The first answers the rays that miss the scene's box
-// and notes the others; the second traces the noted rays one after the other. Without
-// the first pass, a SIMD group of rays that all miss the scene would still run the
-// traversal loop once: a GPU branches around code no lane needs, but llvmpipe runs every
-// branch under a lane mask and leaves a loop only at the end of an iteration, so a group
-// pays for one whole pass of the loop even when every lane is done before it
-// (docs/throughput.md, "lavapipe: camera rays that miss the scene"). The second pass
-// also packs each invocation's remaining rays together, so a SIMD group at the model's
-// silhouette traces with fewer idle lanes. Each ray's hit is trace_ray's: which
-// invocation traces it, and when, changes nothing.
+// The ray in slot k of invocation q. RAYS_PER_INVOCATION invocations share a block of
+// RAYS_PER_INVOCATION² consecutive rays (a tile of a view set, RAYS_PER_INVOCATION rows of
+// as many), and invocation j of a block takes from row k the ray of column (j + k) mod
+// RAYS_PER_INVOCATION: a diagonal, one ray of each row and of each column. The
+// invocations of a SIMD group (8 on llvmpipe, a warp's 32 on a GPU) then trace the rays
+// of one row side by side, neighbours, where a column's rays (every eighth of a
+// compacted shadow-ray set) would lie eight apart; and wherever the model's silhouette
+// cuts a tile, its rays that may hit are spread over the block's invocations instead of
+// falling to a few of them.
+uint ray_of(uint q, uint k) {
+    uint block = q / RAYS_PER_INVOCATION * (RAYS_PER_INVOCATION * RAYS_PER_INVOCATION);
+    return block + k * RAYS_PER_INVOCATION + (q + k) % RAYS_PER_INVOCATION;
+}
+
+// Each invocation takes its RAYS_PER_INVOCATION rays (ray_of) in two passes. The first
+// answers the rays that miss the scene's box and notes the others; the second traces
+// the noted rays one after the other. Without the first pass, a SIMD group of rays that
+// all miss the scene would still run the traversal loop once: a GPU branches around
+// code no lane needs, but llvmpipe runs every branch under a lane mask and leaves a loop
+// only at the end of an iteration, so a group pays for one whole pass of the loop even
+// when every lane is done before it (docs/throughput.md, "lavapipe: camera rays that
+// miss the scene"). The second pass also packs each invocation's remaining rays
+// together, so a SIMD group at the model's silhouette traces with fewer idle lanes. Each
+// ray's hit is trace_ray's: which invocation traces it, and when, changes nothing. The
+// host dispatches whole blocks; an invocation's slots past the end of the set are empty.
 void main() {
     uint group = gl_WorkGroupSize.x * gl_WorkGroupSize.y;
-    uint first = (gl_WorkGroupID.x * group + gl_LocalInvocationIndex) * RAYS_PER_INVOCATION;
-    uint end = min(first + RAYS_PER_INVOCATION, uint(query_rays.length()));
+    uint q = gl_WorkGroupID.x * group + gl_LocalInvocationIndex;
+    uint count = uint(query_rays.length());
     RootTest root = root_test();
-    uint pending = 0u;  // bit k: ray first + k is still to trace
-    for (uint i = first; i < end; i++) {
+    uint pending = 0u;  // bit k: the ray of slot k is still to trace
+    for (uint k = 0u; k < RAYS_PER_INVOCATION; k++) {
+        uint i = ray_of(q, k);
+        if (i >= count) continue;
         QueryRay r = load_query_ray(i);
         if (may_hit(root, r.origin, r.dir, r.tmax)) {
-            pending |= 1u << (i - first);
+            pending |= 1u << k;
         } else {
             write_hit(i, r, Hit(r.tmax, NO_HIT, 0u, 0.0, 0.0, NO_INSTANCE));
         }
     }
     while (pending != 0u) {
-        uint i = first + uint(findLSB(pending));
+        uint i = ray_of(q, uint(findLSB(pending)));
         pending &= pending - 1u;
         QueryRay r = load_query_ray(i);
         write_hit(i, r, trace_ray(r.origin, r.dir, r.tmax, (r.flags & QUERY_ANY_HIT) != 0u));

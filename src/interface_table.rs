@@ -101,9 +101,11 @@ shared_constants! {
         /// `QueryRay::flags`: also report the renderer's spawn point at the hit (the surface
         /// point moved past its error bound along the geometric normal facing the ray).
         QUERY_SPAWN = 2;
-        /// Consecutive rays of a set each invocation of `shaders/rays.comp` takes (at most
-        /// 32: one bit each in a word): it answers those that miss the scene's box first,
-        /// then traces the others one after another. Eight: a row of a view set's tile.
+        /// Rays of a set each invocation of `shaders/rays.comp` takes (at most 32: one bit
+        /// each in a word): it answers those that miss the scene's box first, then traces
+        /// the others one after another. As many invocations share a block of its square
+        /// of consecutive rays, one ray of each row and column each (`ray_of`). Eight: a
+        /// block is then a view set's tile of 8 × 8.
         RAYS_PER_INVOCATION = 8;
 
         /// Entries of the BVH traversal stack (shaders/lib/bvh.glsl,

@@ -155,7 +155,8 @@ pub struct GpuRenderer {
     pub fewest_texture_sites: bool,
     /// At most this many queries (rays, texture lookups) per dispatch of a query kernel,
     /// below the device's own limits (group count, storage-buffer range), which are
-    /// always respected. Lowered in tests so that chunking runs on small sets.
+    /// always respected; the ray-set kernel's chunks are rounded to whole blocks of
+    /// `RAYS_PER_INVOCATION`² rays. Lowered in tests so that chunking runs on small sets.
     pub max_queries_per_dispatch: usize,
     /// Compiled pipelines by kernel and specialization constants: creating one makes
     /// the driver compile the shader, so frames (and ray sets) reuse them.
@@ -730,10 +731,15 @@ impl GpuRenderer {
         // in chunks, each with buffers of its own (the kernels take the query count from
         // the buffer's length).
         let group = self.group[0] * self.group[1];
-        // rays.comp takes several rays per invocation.
-        let per_invocation = match kernel {
-            Kernel::Rays => interface::RAYS_PER_INVOCATION,
-            _ => 1,
+        // rays.comp takes several rays per invocation, and its invocations share their
+        // rays in blocks of RAYS_PER_INVOCATION invocations (the shader's `ray_of`):
+        // a chunk holds whole blocks, and a dispatch covers every invocation of them.
+        let (per_invocation, block) = match kernel {
+            Kernel::Rays => {
+                let rpi = interface::RAYS_PER_INVOCATION;
+                (rpi, rpi * rpi)
+            }
+            _ => (1, 1),
         };
         let stride = input.len() / count;
         let info = &ctx.info;
@@ -750,6 +756,7 @@ impl GpuRenderer {
             .min(self.max_queries_per_dispatch)
             .min(max_view)
             .max(1);
+        let per_chunk = (per_chunk / block as usize).max(1) * block as usize;
         let mut out = Vec::with_capacity(input.len());
         for chunk in input.chunks(per_chunk * stride) {
             let bytes = chunk.len() as u64;
@@ -788,7 +795,9 @@ impl GpuRenderer {
                 0,
                 &scene_buffers.resources(kernel, 0, &frame),
             )?;
-            let groups = ((chunk.len() / stride) as u32).div_ceil(group * per_invocation);
+            let queries = (chunk.len() / stride) as u32;
+            let invocations = queries.div_ceil(block) * (block / per_invocation);
+            let groups = invocations.div_ceil(group);
             for ms in run_ms.iter_mut() {
                 let wall = std::time::Instant::now();
                 cmds.run(|d, cmd| {
