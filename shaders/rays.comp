@@ -95,6 +95,6 @@ void main() {
         uint i = ray_of(q, uint(findLSB(pending)));
         pending &= pending - 1u;
         QueryRay r = load_query_ray(i);
-        write_hit(i, r, trace_ray(r.origin, r.dir, r.tmax, (r.flags & QUERY_ANY_HIT) != 0u));
+        write_hit(i, r, trace_ray_rooted(root, r.origin, r.dir, r.tmax, (r.flags & QUERY_ANY_HIT) != 0u));
     }
 }

@@ -238,8 +238,36 @@ void trace_wide(vec3 o, vec3 d, bool any_hit, inout Hit hit) {
 #undef WIDE_RAY_ORIGIN
 }
 
-// Closest hit along o + t*d for 0 < t < tmax. `any_hit` stops at the first hit found.
-Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
+// The tree's first test, the one trace_ray makes before any other: the root's box in
+// the binary layout; in the wide one, the boxes of the root's children. Loaded once for
+// many rays by the callers of may_hit and trace_ray_rooted; not at all for a scene
+// without primitives, whose node buffer holds no node (neither function reads it then).
+struct RootTest {
+    BvhNode node;
+    WideNode wide;
+};
+
+// A RootTest with nothing loaded (zeros).
+RootTest no_root() {
+    vec4 z = vec4(0.0);
+    return RootTest(BvhNode(z.xyz, 0u, z.xyz, 0u), WideNode(z, z, z, z, z, z, uvec4(0u), uvec4(0u)));
+}
+
+RootTest root_test() {
+    RootTest r = no_root();
+    if (pc.num_prims > 0u) {
+        if (WIDE_BVH) {
+            r.wide = load_wide_node(0u);
+        } else {
+            r.node = load_node(0u);
+        }
+    }
+    return r;
+}
+
+// The traversal of trace_ray and trace_ray_rooted (below), from the root a caller has
+// loaded already where `root_loaded`.
+Hit trace_from(RootTest root, bool root_loaded, vec3 o, vec3 d, float tmax, bool any_hit) {
     Hit hit = Hit(tmax, NO_HIT, 0u, 0.0, 0.0, NO_INSTANCE);
     // Infinite planes have no bounds: tested outside the BVH.
     for (uint i = 0u; HAS_PLANES && i < pc.num_planes; i++) {
@@ -264,7 +292,7 @@ Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
     uint sp = 0u;
     float tnear;
     uint node = 0u;
-    BvhNode n = load_node(0u);
+    BvhNode n = root_loaded ? root.node : load_node(0u);
     if (!intersect_box(n.bmin, n.bmax, o, inv_d, par, hit.t, tnear)) return hit;
     while (true) {
         // "While-while" (Aila & Laine 2009): descend through interior nodes until a leaf
@@ -314,25 +342,16 @@ Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
     return hit;
 }
 
-// The tree's first test, the one trace_ray makes before any other: the root's box in
-// the binary layout; in the wide one, the boxes of the root's children. Loaded once for
-// many rays by may_hit's callers; not at all for a scene without primitives, whose
-// node buffer holds no node (may_hit does not read it then).
-struct RootTest {
-    BvhNode node;
-    WideNode wide;
-};
+// Closest hit along o + t*d for 0 < t < tmax. `any_hit` stops at the first hit found.
+Hit trace_ray(vec3 o, vec3 d, float tmax, bool any_hit) {
+    return trace_from(no_root(), false, o, d, tmax, any_hit);
+}
 
-RootTest root_test() {
-    RootTest r;
-    if (pc.num_prims > 0u) {
-        if (WIDE_BVH) {
-            r.wide = load_wide_node(0u);
-        } else {
-            r.node = load_node(0u);
-        }
-    }
-    return r;
+// trace_ray, for a caller that has loaded the root already (root_test): rays.comp loads
+// it once for all the rays of an invocation, which saves each ray the binary root's two
+// fetches. (The wide loop loads its root itself.)
+Hit trace_ray_rooted(RootTest root, vec3 o, vec3 d, float tmax, bool any_hit) {
+    return trace_from(root, true, o, d, tmax, any_hit);
 }
 
 // False only where trace_ray(o, d, tmax, ...) is sure to find nothing: the scene has no
