@@ -282,3 +282,57 @@ fn rays_parallel_to_an_axis_hit_the_faces_of_boxes_they_run_along() {
     drop(gpu);
     assert_clean(&messages);
 }
+
+/// A ray with an infinite or NaN component, in its origin or its direction, ends and hits
+/// nothing, in both layouts, in the full pipeline and the specialised one, on triangles and
+/// on instanced meshes. In the wide layout such a ray's slab tests can enter a node's
+/// empty slots, whose child is the root: without the check at the start of the wide loop
+/// (lib/bvh_wide_loop.glsl) it would be sent back to the root for ever.
+#[test]
+fn rays_with_infinite_or_nan_components_end_and_hit_nothing() {
+    let (ctx, messages) = validated_context();
+    let gpu = GpuRenderer::new(ctx).unwrap();
+    for name in ["icosphere", "instances"] {
+        let mut scene = builtin::by_name(name).unwrap();
+        scene.planes.clear();
+        for layout in [BvhLayout::Binary, BvhLayout::Wide] {
+            let mut flat = FlatScene::from_scene(&scene).unwrap();
+            assert_eq!(flat.set_bvh(layout), layout);
+            // Every fifth ray of the mixed set as it is (most of them hit), the others
+            // with one component made infinite or NaN.
+            let rays: Vec<QueryRay> = mixed_rays(&flat)
+                .into_iter()
+                .enumerate()
+                .map(|(i, mut r)| {
+                    let bad = [f32::INFINITY, f32::NEG_INFINITY, f32::NAN][i / 5 % 3];
+                    match i % 5 {
+                        0 => {}
+                        1 | 2 => r.origin[i / 15 % 3] = bad,
+                        _ => r.dir[i / 15 % 3] = bad,
+                    }
+                    r
+                })
+                .collect();
+            let full = gpu.trace_rays(&flat, &rays).unwrap();
+            let (timed, _) = gpu.time_rays(&flat, &rays, 1).unwrap();
+            let mut hits = 0;
+            for (k, (r, (g, t))) in rays.iter().zip(full.iter().zip(&timed)).enumerate() {
+                let what = format!("{name} {layout:?}: ray {k} {r:?}");
+                if k % 5 == 0 {
+                    hits += (g.t >= 0.0) as usize;
+                } else {
+                    // A miss: t = −1 and no primitive.
+                    let miss = |h: &QueryHit| h.t == -1.0 && h.index == traverse::NO_HIT;
+                    assert!(miss(g), "{what}: the full pipeline hits {g:?}");
+                    assert!(miss(t), "{what}: the specialised pipeline hits {t:?}");
+                }
+            }
+            assert!(
+                hits >= 20,
+                "{name} {layout:?}: {hits} of the finite rays hit"
+            );
+        }
+    }
+    drop(gpu);
+    assert_clean(&messages);
+}

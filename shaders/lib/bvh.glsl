@@ -269,6 +269,10 @@ RootTest root_test() {
 // loaded already where `root_loaded`.
 Hit trace_from(RootTest root, bool root_loaded, vec3 o, vec3 d, float tmax, bool any_hit) {
     Hit hit = Hit(tmax, NO_HIT, 0u, 0.0, 0.0, NO_INSTANCE);
+    // A ray with an infinite or NaN component hits nothing. Its tests would compare NaNs,
+    // whose order GPUs and the CPU reference do not agree on (a GPU's min and max drop a
+    // NaN operand), and find hits at t = 0 or none.
+    if (!(finite3(o) && finite3(d))) return hit;
     // Infinite planes have no bounds: tested outside the BVH.
     for (uint i = 0u; HAS_PLANES && i < pc.num_planes; i++) {
         float t;

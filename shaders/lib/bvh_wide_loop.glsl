@@ -12,6 +12,16 @@
 // beyond the closest hit found since is skipped. (Aila & Laine's while-while loop of the
 // binary traversal matters less here: a node's four box tests are the bulk of a visit.)
 {
+    // A slot a node leaves empty has the box (+INF, +INF), which a ray enters only where
+    // (INF - o) * inv_d is NaN on some axis: where the origin is infinite or NaN, or 1/d
+    // is zero or NaN (an infinite or NaN direction component, or one so large that its
+    // inverse is flushed to zero). There the slab tests' NaNs can enter every slot (GPUs'
+    // min and max drop a NaN operand), and an empty slot's child is node 0: the ray would
+    // be sent back to the root until the stack overflows, for ever. trace_ray turns away
+    // rays with infinite or NaN components; this also covers the rest, and a bottom
+    // level's ray in object space. Such a ray hits nothing in the tree; the CPU twin
+    // returns the same way.
+    if (!(finite3(WIDE_RAY_ORIGIN) && all(greaterThan(abs(inv_d), vec3(0.0))))) return;
     uint stack_node[BVH_STACK];
     float stack_t[BVH_STACK];
     uint sp = 0u;

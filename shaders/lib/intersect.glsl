@@ -150,6 +150,11 @@ bool intersect_plane(vec3 o, vec3 d, vec3 n, float offset, float tmax, out float
     return t > 0.0 && t < tmax;
 }
 
+// Whether every component of v is finite: not infinite, not NaN (NaN fails the test).
+bool finite3(vec3 v) {
+    return all(lessThanEqual(abs(v), vec3(INF)));
+}
+
 // 1/d with zero (and denormal-small) components replaced by ±2^-80, keeping the sign bit.
 // The textbook slab test divides by d_x; for d_x = ±0 that is ±inf, and (a_x - o_x)·inf is
 // NaN when the origin lies on the slab plane. With |1/d| ≤ 2^80 every product stays

@@ -1,5 +1,5 @@
 //! BVH traversal, the same algorithm as `shaders/lib/bvh.glsl`.
-use super::float::{v3, M4, R, ROBUST_EXIT, V3, V4};
+use super::float::{v3, INF, M4, R, ROBUST_EXIT, V3, V4};
 use super::intersect;
 use crate::gpu_types::{self as gt, PushConstants};
 use crate::scene::flatten::FlatScene;
@@ -152,6 +152,10 @@ pub fn trace_ray(
     any_hit: bool,
 ) -> Hit {
     let mut hit = no_hit(tmax);
+    // A ray with an infinite or NaN component hits nothing (`trace_from` in bvh.glsl).
+    if !(o.is_finite() && d.is_finite()) {
+        return hit;
+    }
     // Infinite planes have no bounds: tested outside the BVH.
     if intersect_planes(scene, pc, o, d, any_hit, &mut hit) || pc.num_prims == 0 {
         return hit;
@@ -462,6 +466,9 @@ fn traverse_wide<const N: usize>(
 ) {
     let nodes = &scene.wide_nodes;
     let inv_d = intersect::safe_inverse(d);
+    if !wide_traversable(o, inv_d) {
+        return;
+    }
     let par = intersect::parallel_axes(d);
     let shear = intersect::ray_shear(d);
     let mut stack = Stack::<N>::new();
@@ -503,6 +510,19 @@ fn traverse_wide<const N: usize>(
             },
         };
     }
+}
+
+/// Whether a ray of origin `o` and inverse direction `inv_d` ([`intersect::safe_inverse`])
+/// can traverse the wide tree: `o` finite and `1/d` non-zero (not NaN) on every axis.
+/// A slot a node leaves empty has the box (+∞, +∞), which a ray enters only where
+/// (∞ − o)·(1/d) is NaN on some axis; and an empty slot's child is node 0, so such a ray
+/// would be sent back to the root until its stack overflowed. [`trace_ray`] turns away
+/// rays with infinite or NaN components already; this also covers a bottom level's ray,
+/// moved into object space, should that overflow. It hits nothing in the tree
+/// (`bvh_wide_loop.glsl` returns the same way).
+#[inline]
+fn wide_traversable(o: V3, inv_d: V3) -> bool {
+    o.abs().cmple(V3::splat(INF)).all() && inv_d.abs().cmpgt(V3::ZERO).all()
 }
 
 /// The traversal stack: nodes still to visit, with the distances at which the ray
@@ -675,6 +695,70 @@ mod tests {
             ..Default::default()
         };
         FlatScene::from_scene(&scene).unwrap()
+    }
+
+    /// A ray with an infinite or NaN component, in its origin or its direction, ends and
+    /// hits nothing, in either layout, over triangles and spheres and over instanced
+    /// meshes. In the wide layout such a ray's slab tests can enter a node's empty slots,
+    /// whose child is the root (see `wide_traversable`).
+    #[test]
+    fn rays_with_infinite_or_nan_components_end_and_hit_nothing() {
+        let mut soup = soup(3);
+        soup.planes.clear();
+        let instances = FlatScene::from_scene(&Scene {
+            name: "instances".into(),
+            camera: Camera {
+                eye: Vec3::Z * 10.0,
+                center: Vec3::ZERO,
+                up: Vec3::Y,
+                fovy_deg: 40.0,
+                ortho_half_height: None,
+            },
+            materials: vec![diffuse([0.5; 3])],
+            instanced: vec![crate::scene::InstancedMesh {
+                mesh: icosphere(2, true, 0),
+                transforms: (0..5)
+                    .map(|i| glam::Mat4::from_translation(Vec3::X * 2.5 * i as f32))
+                    .collect(),
+            }],
+            ..Default::default()
+        })
+        .unwrap();
+        for (name, mut scene) in [("soup", soup), ("instances", instances)] {
+            let pc = frame_constants(&scene, &RenderSettings::default()).unwrap();
+            let b = &scene.nodes[0];
+            let (lo, hi) = (Vec3::from(b.bmin), Vec3::from(b.bmax));
+            for layout in [crate::bvh::BvhLayout::Binary, crate::bvh::BvhLayout::Wide] {
+                assert_eq!(scene.set_bvh(layout), layout);
+                let mut hits = 0;
+                for i in 0..40u32 {
+                    let r = |d| random(5, i, 0, d);
+                    let target = lo + (hi - lo) * Vec3::new(r(0), r(1), r(2));
+                    let o = lo + (hi - lo) * (Vec3::new(r(3), r(4), r(5)) * 1.4 - 0.2);
+                    let d = (target - o).normalize();
+                    for any_hit in [false, true] {
+                        hits += (trace_ray(&scene, &pc, rv(o), rv(d), INF, any_hit).index != NO_HIT)
+                            as u32;
+                    }
+                    for bad in [R::INFINITY, R::NEG_INFINITY, R::NAN] {
+                        for k in 0..6 {
+                            let (mut o, mut d) = (rv(o), rv(d));
+                            if k < 3 {
+                                o[k] = bad;
+                            } else {
+                                d[k - 3] = bad;
+                            }
+                            for any_hit in [false, true] {
+                                let h = trace_ray(&scene, &pc, o, d, INF, any_hit);
+                                assert_eq!(h.index, NO_HIT, "{name} {layout:?}: {o} {d} {h:?}");
+                            }
+                        }
+                    }
+                }
+                // The same rays with finite components do hit.
+                assert!(hits >= 20, "{name} {layout:?}: {hits} hits");
+            }
+        }
     }
 
     fn brute_force(scene: &FlatScene, pc: &PushConstants, o: V3, d: V3) -> Hit {
