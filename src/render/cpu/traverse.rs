@@ -642,6 +642,23 @@ mod tests {
     use crate::scene::builtin::{diffuse, icosphere};
     use crate::scene::{Camera, Mesh, Plane, Scene, Sphere};
 
+    /// One diffuse mesh, instanced under `transforms`, seen from z = 10.
+    pub(super) fn instanced(mesh: Mesh, transforms: Vec<glam::Mat4>) -> Scene {
+        Scene {
+            name: "instances".into(),
+            camera: Camera {
+                eye: Vec3::Z * 10.0,
+                center: Vec3::ZERO,
+                up: Vec3::Y,
+                fovy_deg: 40.0,
+                ortho_half_height: None,
+            },
+            materials: vec![diffuse([0.5; 3])],
+            instanced: vec![crate::scene::InstancedMesh { mesh, transforms }],
+            ..Default::default()
+        }
+    }
+
     /// Random triangles and spheres (plus a plane) in a 10³ box.
     pub(super) fn soup(seed: u32) -> FlatScene {
         let r = |i: u32, d: u32| random(seed, i, 0, d);
@@ -705,25 +722,9 @@ mod tests {
     fn rays_with_infinite_or_nan_components_end_and_hit_nothing() {
         let mut soup = soup(3);
         soup.planes.clear();
-        let instances = FlatScene::from_scene(&Scene {
-            name: "instances".into(),
-            camera: Camera {
-                eye: Vec3::Z * 10.0,
-                center: Vec3::ZERO,
-                up: Vec3::Y,
-                fovy_deg: 40.0,
-                ortho_half_height: None,
-            },
-            materials: vec![diffuse([0.5; 3])],
-            instanced: vec![crate::scene::InstancedMesh {
-                mesh: icosphere(2, true, 0),
-                transforms: (0..5)
-                    .map(|i| glam::Mat4::from_translation(Vec3::X * 2.5 * i as f32))
-                    .collect(),
-            }],
-            ..Default::default()
-        })
-        .unwrap();
+        let row = (0..5).map(|i| glam::Mat4::from_translation(Vec3::X * 2.5 * i as f32));
+        let instances =
+            FlatScene::from_scene(&instanced(icosphere(2, true, 0), row.collect())).unwrap();
         for (name, mut scene) in [("soup", soup), ("instances", instances)] {
             let pc = frame_constants(&scene, &RenderSettings::default()).unwrap();
             let b = &scene.nodes[0];
@@ -866,22 +867,7 @@ mod instance_tests {
             Vec3::new(3.0, -1.0, 2.0),
         );
         let mesh = icosphere(2, true, 0);
-        let base = Scene {
-            name: "i".into(),
-            camera: Camera {
-                eye: Vec3::Z * 10.0,
-                center: Vec3::ZERO,
-                up: Vec3::Y,
-                fovy_deg: 40.0,
-                ortho_half_height: None,
-            },
-            materials: vec![diffuse([0.5; 3])],
-            instanced: vec![InstancedMesh {
-                mesh: mesh.clone(),
-                transforms: vec![m],
-            }],
-            ..Default::default()
-        };
+        let base = super::tests::instanced(mesh.clone(), vec![m]);
         let inst = FlatScene::from_scene(&base).unwrap();
         let flat = FlatScene::from_scene(&base.without_instancing()).unwrap();
         let pc = frame_constants(&inst, &RenderSettings::default()).unwrap();
