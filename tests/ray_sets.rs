@@ -285,9 +285,10 @@ fn rays_parallel_to_an_axis_hit_the_faces_of_boxes_they_run_along() {
 
 /// A ray with an infinite or NaN component, in its origin or its direction, ends and hits
 /// nothing, in both layouts, in the full pipeline and the specialised one, on triangles and
-/// on instanced meshes. In the wide layout such a ray's slab tests can enter a node's
-/// empty slots, whose child is the root: without the check at the start of the wide loop
-/// (lib/bvh_wide_loop.glsl) it would be sent back to the root for ever.
+/// on instanced meshes. Its slab tests compare NaNs: in the wide layout, on a GPU whose
+/// `min` and `max` drop a NaN operand, it can enter a node's empty slots, whose child is
+/// the root, and loop for ever; lavapipe's binary layout found such a ray a hit at t = 0
+/// on the instanced scene. `trace_from` (lib/bvh.glsl) turns such rays away.
 #[test]
 fn rays_with_infinite_or_nan_components_end_and_hit_nothing() {
     let (ctx, messages) = validated_context();
