@@ -716,8 +716,9 @@ mod tests {
 
     /// A ray with an infinite or NaN component, in its origin or its direction, ends and
     /// hits nothing, in either layout, over triangles and spheres and over instanced
-    /// meshes. In the wide layout such a ray's slab tests can enter a node's empty slots,
-    /// whose child is the root (see `wide_traversable`).
+    /// meshes: through `trace_ray`, and through the tree's loop alone. In the wide layout
+    /// such a ray's slab tests can enter a node's empty slots, whose child is the root
+    /// (see `wide_traversable`).
     #[test]
     fn rays_with_infinite_or_nan_components_end_and_hit_nothing() {
         let mut soup = soup(3);
@@ -751,6 +752,12 @@ mod tests {
                             }
                             for any_hit in [false, true] {
                                 let h = trace_ray(&scene, &pc, o, d, INF, any_hit);
+                                assert_eq!(h.index, NO_HIT, "{name} {layout:?}: {o} {d} {h:?}");
+                                // The tree's own loop, past `trace_ray`'s check, as a
+                                // bottom level's ray in object space reaches it.
+                                let mut h = no_hit(INF);
+                                let top = (NO_INSTANCE, 0.0);
+                                traverse_tree(&scene, (0, 0), o, d, any_hit, top, &mut h);
                                 assert_eq!(h.index, NO_HIT, "{name} {layout:?}: {o} {d} {h:?}");
                             }
                         }
