@@ -858,8 +858,7 @@ mod instance_tests {
         v3(v.to_array())
     }
     use crate::rng::random;
-    use crate::scene::builtin::{diffuse, icosphere};
-    use crate::scene::{Camera, InstancedMesh, Scene};
+    use crate::scene::builtin::icosphere;
     use glam::Mat4;
 
     #[test]
@@ -926,19 +925,8 @@ mod instance_tests {
                 )
             })
             .collect();
-        let instanced = Scene {
-            name: "instances".into(),
-            camera: Camera {
-                eye: Vec3::Z * 30.0,
-                center: Vec3::ZERO,
-                up: Vec3::Y,
-                fovy_deg: 40.0,
-                ortho_half_height: None,
-            },
-            materials: vec![diffuse([0.5; 3])],
-            instanced: vec![InstancedMesh { mesh, transforms }],
-            ..Default::default()
-        };
+        let mut instanced = super::tests::instanced(mesh, transforms);
+        instanced.camera.eye = Vec3::Z * 30.0;
         for (name, mut scene) in [
             ("soup", super::tests::soup(3)),
             ("instances", FlatScene::from_scene(&instanced).unwrap()),
