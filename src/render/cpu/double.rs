@@ -11,6 +11,8 @@ pub mod brdf;
 pub mod intersect;
 #[path = "maps.rs"]
 pub mod maps;
+#[path = "packet.rs"]
+mod packet;
 #[path = "path.rs"]
 pub mod path;
 #[path = "render.rs"]

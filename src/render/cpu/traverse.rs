@@ -1,6 +1,7 @@
 //! BVH traversal, the same algorithm as `shaders/lib/bvh.glsl`.
 use super::float::{v3, INF, M4, R, ROBUST_EXIT, V3, V4};
 use super::intersect;
+use super::packet;
 use crate::gpu_types::{self as gt, PushConstants};
 use crate::scene::flatten::FlatScene;
 
@@ -104,7 +105,7 @@ fn surface_stays(
 }
 
 /// The planes' closest hit into `hit`; true when `any_hit` is satisfied.
-fn intersect_planes(
+pub(super) fn intersect_planes(
     scene: &FlatScene,
     pc: &PushConstants,
     o: V3,
@@ -131,7 +132,7 @@ fn intersect_planes(
 }
 
 /// What a ray that hits nothing before `tmax` finds.
-fn no_hit(tmax: R) -> Hit {
+pub(super) fn no_hit(tmax: R) -> Hit {
     Hit {
         t: tmax,
         index: NO_HIT,
@@ -201,18 +202,26 @@ impl AsRay for gt::QueryRay {
 }
 
 /// Traces a stream of rays, calling `found(i, hit)` for ray `i` in order, with the hit
-/// [`trace_ray`] finds for it, bit for bit.
+/// [`trace_ray`] finds for it: bit for bit, but where a packet (below) meets two
+/// primitives at exactly the same distance and keeps the other one, and for a shadow ray
+/// (`any_hit`), where a packet may report another of the primitives that block it.
 ///
-/// The rays are taken four at a time, and each quad is first tested against the box of
+/// The rays are taken eight at a time. Each four are first tested against the box of
 /// the whole tree, one ray to a SIMD lane ([`SceneBox::entered_by`]). A ray that misses
-/// it can hit nothing in the tree and is answered there; the others are traced one by
-/// one (a ray that misses the box is still tested against the planes, which lie outside
-/// the tree). On its own, a ray that misses the whole scene still pays for setting up its
-/// traversal and for the root node's test, one dependent step after another (about
-/// 21 ns on the bunny's view, where two camera rays in three miss the model's box); a
-/// quad tests its four side by side, without a branch per ray. Neighbouring camera rays
-/// tend to miss together, which is what the packets of Embree's kernels also exploit
-/// (docs/throughput.md, "Camera rays that miss the scene").
+/// it can hit nothing in the tree and is answered there (a ray that misses the box is
+/// still tested against the planes, which lie outside the tree). On its own, a ray that
+/// misses the whole scene still pays for setting up its traversal and for the root
+/// node's test, one dependent step after another (about 21 ns on the bunny's view, where
+/// two camera rays in three miss the model's box); a quad tests its four side by side,
+/// without a branch per ray. Neighbouring camera rays tend to miss together, which is
+/// what the packets of Embree's kernels also exploit (docs/throughput.md, "Camera rays
+/// that miss the scene").
+///
+/// Eight rays of one kind (all closest-hit or all shadow rays), of which at least
+/// [`MIN_PACKET`] enter the box, are then traced together through the wide tree, sharing
+/// each node's visit ([`super::packet`]). Each ray tests the primitives it tests alone,
+/// perhaps in another order; a shadow ray is blocked or not as alone. The others are
+/// traced one by one.
 pub fn trace_rays<T: AsRay>(
     scene: &FlatScene,
     pc: &PushConstants,
@@ -220,44 +229,77 @@ pub fn trace_rays<T: AsRay>(
     mut found: impl FnMut(usize, Hit),
 ) {
     let bounds = (pc.num_prims > 0).then(|| SceneBox::of(scene));
+    let wide = !scene.wide_nodes.is_empty();
     // Rays that all enter the box (shadow rays leaving a surface, say) make the test a
     // loss: after a quad with no ray answered by it, the next quads skip it, twice as
     // many each time, up to `MAX_SKIP`. The hits are the same either way.
     const MAX_SKIP: u32 = 16;
     let (mut skip, mut backoff) = (0, 0);
-    for (q, quad) in rays.chunks(4).enumerate() {
-        let enters = match &bounds {
-            Some(b) if skip == 0 => {
-                let enters = b.entered_by(quad);
-                if enters & 0xf == 0xf {
-                    backoff = (2 * backoff).clamp(1, MAX_SKIP);
-                    skip = backoff;
+    for (p, eight) in rays.chunks(packet::WIDTH).enumerate() {
+        let first = packet::WIDTH * p;
+        if let (Some(b), true, Ok(eight)) = (&bounds, wide, <&[T; packet::WIDTH]>::try_from(eight))
+        {
+            let rs = eight.each_ref().map(T::ray);
+            if packet::packable(&rs) {
+                let enters =
+                    b.entered_by(&eight[..4]) & 0xf | (b.entered_by(&eight[4..]) & 0xf) << 4;
+                let mut hits = rs.map(|r| {
+                    let mut hit = no_hit(r.tmax);
+                    intersect_planes(scene, pc, r.origin, r.dir, r.any_hit, &mut hit);
+                    hit
+                });
+                if enters.count_ones() >= MIN_PACKET {
+                    packet::trace(scene, &rs, enters, &mut hits);
                 } else {
-                    backoff = 0;
+                    for (k, r) in rs.iter().enumerate().filter(|(k, _)| enters >> k & 1 == 1) {
+                        hits[k] = trace_ray(scene, pc, r.origin, r.dir, r.tmax, r.any_hit);
+                    }
                 }
-                enters
+                for (k, hit) in hits.into_iter().enumerate() {
+                    found(first + k, hit);
+                }
+                continue;
             }
-            _ => {
-                skip = skip.saturating_sub(1);
-                u32::MAX
-            }
-        };
-        for (k, r) in quad.iter().enumerate() {
-            let r = r.ray();
-            let hit = if enters >> k & 1 == 1 {
-                trace_ray(scene, pc, r.origin, r.dir, r.tmax, r.any_hit)
-            } else {
-                // The planes are outside the tree, and `trace_ray` tests them first; the
-                // tree then finds nothing, since a ray that misses its box before `tmax`
-                // misses it before any nearer plane hit too.
-                let mut hit = no_hit(r.tmax);
-                intersect_planes(scene, pc, r.origin, r.dir, r.any_hit, &mut hit);
-                hit
+        }
+        for (q, quad) in eight.chunks(4).enumerate() {
+            let enters = match &bounds {
+                Some(b) if skip == 0 => {
+                    let enters = b.entered_by(quad);
+                    if enters & 0xf == 0xf {
+                        backoff = (2 * backoff).clamp(1, MAX_SKIP);
+                        skip = backoff;
+                    } else {
+                        backoff = 0;
+                    }
+                    enters
+                }
+                _ => {
+                    skip = skip.saturating_sub(1);
+                    u32::MAX
+                }
             };
-            found(4 * q + k, hit);
+            for (k, r) in quad.iter().enumerate() {
+                let r = r.ray();
+                let hit = if enters >> k & 1 == 1 {
+                    trace_ray(scene, pc, r.origin, r.dir, r.tmax, r.any_hit)
+                } else {
+                    // The planes are outside the tree, and `trace_ray` tests them first; the
+                    // tree then finds nothing, since a ray that misses its box before `tmax`
+                    // misses it before any nearer plane hit too.
+                    let mut hit = no_hit(r.tmax);
+                    intersect_planes(scene, pc, r.origin, r.dir, r.any_hit, &mut hit);
+                    hit
+                };
+                found(first + 4 * q + k, hit);
+            }
         }
     }
 }
+
+/// The fewest rays of eight that must enter the scene's box for [`trace_rays`] to trace
+/// the eight as a packet: a packet's node visit tests four boxes against eight rays,
+/// about four lone rays' arithmetic (docs/throughput.md, "Ray packets").
+pub const MIN_PACKET: u32 = 2;
 
 /// The box of the top-level tree: its binary root's. It holds every child box of the
 /// wide root too: the wide tree is collapsed from the binary one, which every layout
@@ -362,7 +404,7 @@ fn traverse_tree(
 /// is satisfied (stop).
 #[inline]
 #[allow(clippy::too_many_arguments)]
-fn intersect_leaf(
+pub(super) fn intersect_leaf(
     scene: &FlatScene,
     (first, count): (u32, u32),
     o: V3,
@@ -431,7 +473,7 @@ fn wide_ranks(t: &[R; 4], entered: &[bool; 4]) -> [u32; 4] {
 /// was the costliest instruction of the loop: the caller's array made the whole CPU
 /// traversal about 1.3× faster (docs/throughput.md).
 #[inline]
-fn visit_order(t: &[R; 4], entered: &[bool; 4], order: &mut [u8; 4]) -> usize {
+pub(super) fn visit_order(t: &[R; 4], entered: &[bool; 4], order: &mut [u8; 4]) -> usize {
     let mut m = 0;
     for k in 0..4 {
         if entered[k] {
@@ -630,7 +672,7 @@ fn traverse<const N: usize>(
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::render::{frame_constants, RenderSettings};
     use glam::Vec3;
@@ -643,7 +685,7 @@ mod tests {
     use crate::scene::{Camera, Mesh, Plane, Scene, Sphere};
 
     /// One diffuse mesh, instanced under `transforms`, seen from z = 10.
-    pub(super) fn instanced(mesh: Mesh, transforms: Vec<glam::Mat4>) -> Scene {
+    pub(crate) fn instanced(mesh: Mesh, transforms: Vec<glam::Mat4>) -> Scene {
         Scene {
             name: "instances".into(),
             camera: Camera {
@@ -660,7 +702,7 @@ mod tests {
     }
 
     /// Random triangles and spheres (plus a plane) in a 10³ box.
-    pub(super) fn soup(seed: u32) -> FlatScene {
+    pub(crate) fn soup(seed: u32) -> FlatScene {
         let r = |i: u32, d: u32| random(seed, i, 0, d);
         let mut positions = Vec::new();
         let mut indices = Vec::new();
