@@ -145,6 +145,126 @@ pub fn triangle_sheared(o: V3, r: &RayShear, a: V3, b: V3, c: V3, tmax: R) -> Op
     }
 }
 
+/// The rays of a packet as [`triangle_sheared_lanes`] reads them: where all share one
+/// axis permutation `k` ([`RayShear::k`]), each origin's coordinates and each shear
+/// `s`, one array per coordinate, one ray to a lane.
+pub struct ShearedLanes<const N: usize> {
+    pub k: [usize; 3],
+    /// The origins' `x`, `y` and `z`.
+    pub o: [[R; N]; 3],
+    /// The shears' `s.x`, `s.y` and `s.z`.
+    pub s: [[R; N]; 3],
+}
+
+impl<const N: usize> ShearedLanes<N> {
+    /// The lanes of rays `o`, `r` (origins and shears), where all share one permutation.
+    pub fn of(o: &[V3; N], r: &[RayShear; N]) -> Option<Self> {
+        let k = r[0].k;
+        r.iter().all(|r| r.k == k).then(|| ShearedLanes {
+            k,
+            o: std::array::from_fn(|a| std::array::from_fn(|l| o[l][a])),
+            s: std::array::from_fn(|a| std::array::from_fn(|l| r[l].s[a])),
+        })
+    }
+}
+
+/// [`triangle_sheared`] on one triangle for the `N` rays of `rays`, lane by lane with its
+/// very arithmetic (so each lane's `t`, `u`, `v` are its bits). Returns `(t, u, v)` and
+/// two masks (bit `l` for lane `l`): the lanes where the triangle is surely hit before
+/// `tmax`, and those where the hit lies within `t`'s rounding bound, which
+/// [`triangle_sheared`] settles by a second test (the caller calls it for those lanes:
+/// they are rare, as rays that leave a surface meet that surface again).
+// Always inlined, into the packet loop, whose lanes are then SIMD lanes.
+#[inline(always)]
+pub fn triangle_sheared_lanes<const N: usize>(
+    rays: &ShearedLanes<N>,
+    a: V3,
+    b: V3,
+    c: V3,
+    tmax: &[R; N],
+) -> ([[R; N]; 3], u32, u32) {
+    let [kx, ky, kz] = rays.k;
+    let (ox, oy, oz) = (&rays.o[kx], &rays.o[ky], &rays.o[kz]);
+    let (sx, sy, sz) = (&rays.s[0], &rays.s[1], &rays.s[2]);
+    // Each step a loop of its own over the lanes, which the compiler vectorises (one
+    // loop over the whole test it left scalar).
+    let each = |f: &dyn Fn(usize) -> R| -> [R; N] { std::array::from_fn(f) };
+    // `pa[kx]` is `a[kx] - o[kx]`: the subtraction of `a - o`, on one axis.
+    let rel = |p: V3| {
+        let (x, y, z) = (p[kx], p[ky], p[kz]);
+        let mut d = [[0.0; N]; 3];
+        for l in 0..N {
+            d[0][l] = x - ox[l];
+            d[1][l] = y - oy[l];
+            d[2][l] = z - oz[l];
+        }
+        d
+    };
+    let (pa, pb, pc) = (rel(a), rel(b), rel(c));
+    let shear = |p: &[[R; N]; 3]| {
+        let mut d = [[0.0; N]; 2];
+        for l in 0..N {
+            d[0][l] = p[0][l] * sz[l] - sx[l] * p[2][l];
+            d[1][l] = p[1][l] * sz[l] - sy[l] * p[2][l];
+        }
+        d
+    };
+    let ([ax, ay], [bx, by], [cx, cy]) = (shear(&pa), shear(&pb), shear(&pc));
+    let mut eu = [0.0; N];
+    let mut ev = [0.0; N];
+    let mut ew = [0.0; N];
+    for l in 0..N {
+        eu[l] = cx[l] * by[l] - cy[l] * bx[l];
+        ev[l] = ax[l] * cy[l] - ay[l] * cx[l];
+        ew[l] = bx[l] * ay[l] - by[l] * ax[l];
+    }
+    let mut det = [0.0; N];
+    let mut inv_det = [0.0; N];
+    let mut t = [0.0; N];
+    let mut hit = [false; N];
+    for l in 0..N {
+        let negative = (eu[l] < 0.0) | (ev[l] < 0.0) | (ew[l] < 0.0);
+        let positive = (eu[l] > 0.0) | (ev[l] > 0.0) | (ew[l] > 0.0);
+        det[l] = eu[l] + ev[l] + ew[l];
+        let tt = eu[l] * pa[2][l] + ev[l] * pb[2][l] + ew[l] * pc[2][l];
+        inv_det[l] = 1.0 / det[l];
+        t[l] = tt / (det[l] * sz[l]);
+        hit[l] = !(negative & positive) & (det[l] != 0.0) & (t[l] > 0.0) & (t[l] < tmax[l]);
+    }
+    // Most tests miss every lane: then the bound is not needed.
+    if !hit.iter().any(|&h| h) {
+        return ([[0.0; N]; 3], 0, 0);
+    }
+    // pbrt-v4's bound on the rounding of t, as `triangle_sheared` computes it.
+    let max3 = |a: R, b: R, c: R| a.abs().max(b.abs()).max(c.abs());
+    let max_z = each(&|l| max3(pa[2][l], pb[2][l], pc[2][l]));
+    let mut sure = [false; N];
+    let mut unsure = [false; N];
+    for l in 0..N {
+        let (max_x, max_y) = (max3(ax[l], bx[l], cx[l]), max3(ay[l], by[l], cy[l]));
+        let shear_x = sz[l].abs() * max3(pa[0][l], pb[0][l], pc[0][l]) + sx[l].abs() * max_z[l];
+        let shear_y = sz[l].abs() * max3(pa[1][l], pb[1][l], pc[1][l]) + sy[l].abs() * max_z[l];
+        let (delta_x, delta_y, delta_z) =
+            (GAMMA_5 * shear_x, GAMMA_5 * shear_y, GAMMA_3 * max_z[l]);
+        let delta_e = 2.0 * (GAMMA_2 * max_x * max_y + delta_y * max_x + delta_x * max_y);
+        let max_e = max3(eu[l], ev[l], ew[l]);
+        let delta_t = 3.0
+            * (GAMMA_3 * max_e * max_z[l] + delta_e * max_z[l] + delta_z * max_e)
+            * (inv_det[l] / sz[l]).abs();
+        // `delta_t` may be NaN (a lane that misses); `t > delta_t` is then false.
+        let beyond = t[l] > delta_t;
+        sure[l] = hit[l] & beyond;
+        unsure[l] = hit[l] & !beyond;
+    }
+    let out = [
+        t,
+        each(&|l| ev[l] * inv_det[l]),
+        each(&|l| ew[l] * inv_det[l]),
+    ];
+    let mask = |m: [bool; N]| (0..N).fold(0u32, |acc, l| acc | (m[l] as u32) << l);
+    (out, mask(sure), mask(unsure))
+}
+
 /// [`triangle_sheared`] for a single ray.
 #[inline]
 pub fn triangle(o: V3, d: V3, a: V3, b: V3, c: V3, tmax: R) -> Option<(R, R, R)> {
@@ -331,6 +451,81 @@ mod tests {
             INF,
         );
         assert!(t.is_some());
+    }
+
+    /// The triangle test on eight lanes is the lone ray's, bit for bit, lane by lane: a
+    /// lane reported surely hit has the lone test's `t`, `u` and `v`; a lane reported
+    /// neither surely nor possibly hit is missed by the lone test. Over random triangles,
+    /// large and tiny, and rays that share one axis permutation, from afar, from points
+    /// just off the triangle's plane (where the hit lies within `t`'s rounding bound and
+    /// the lone test settles it by its second test) and with short `tmax`.
+    #[test]
+    fn triangle_lanes_are_the_lone_test_bit_for_bit() {
+        const N: usize = 8;
+        let (mut sure_hits, mut unsure_hits, mut misses) = (0, 0, 0);
+        for i in 0..4000u32 {
+            let r = |d: u32| crate::rng::random(23, i, 0, d) as R;
+            let v = |d: u32| V3::new(r(d), r(d + 1), r(d + 2)) - 0.5;
+            let scale = if i % 3 == 0 { 1e-3 } else { 4.0 };
+            let (a, b, c) = (v(0) * scale, v(3) * scale, v(6) * scale);
+            // Directions around one axis and sign, so that the rays share `k` mostly.
+            let axis = (i % 3) as usize;
+            let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+            let (o, dirs): ([V3; N], [V3; N]) = {
+                let mut o = [V3::ZERO; N];
+                let mut d = [V3::ZERO; N];
+                for l in 0..N {
+                    let q = 20 + 10 * l as u32;
+                    let mut dir = v(q) * 0.8;
+                    dir[axis] = sign;
+                    d[l] = dir.normalize();
+                    let on = a + (b - a) * r(q + 3) + (c - a) * r(q + 4) * (1.0 - r(q + 3));
+                    o[l] = match (i / 4) % 3 {
+                        // From afar, towards the triangle or beside it.
+                        0 | 1 => on + v(q + 5) * scale * 0.5 - d[l] * 3.0 * scale,
+                        // Just off the plane, on either side.
+                        _ => {
+                            on + (b - a).cross(c - a).normalize()
+                                * (r(q + 6) - 0.5)
+                                * (R::EPSILON * 8.0)
+                                * scale
+                        }
+                    };
+                }
+                (o, d)
+            };
+            let shear: [RayShear; N] = std::array::from_fn(|l| ray_shear(dirs[l]));
+            let Some(lanes) = ShearedLanes::of(&o, &shear) else {
+                continue;
+            };
+            let tmax: [R; N] = std::array::from_fn(|l| match (i + l as u32) % 5 {
+                0 => r(90) * 3.0 * scale,
+                _ => INF,
+            });
+            let ([t, u, w], sure, unsure) = triangle_sheared_lanes(&lanes, a, b, c, &tmax);
+            assert_eq!(sure & unsure, 0);
+            for l in 0..N {
+                let alone = triangle_sheared(o[l], &shear[l], a, b, c, tmax[l]);
+                if sure >> l & 1 == 1 {
+                    let (ta, ua, va) = alone.expect("a sure hit is the lone test's hit");
+                    let bits = |x: R| x.to_bits();
+                    assert_eq!(
+                        [bits(t[l]), bits(u[l]), bits(w[l])],
+                        [bits(ta), bits(ua), bits(va)]
+                    );
+                    sure_hits += 1;
+                } else if unsure >> l & 1 == 1 {
+                    unsure_hits += 1;
+                } else {
+                    assert!(alone.is_none(), "ray {i} lane {l}: {alone:?} missed");
+                    misses += 1;
+                }
+            }
+        }
+        assert!(
+            sure_hits > 1000 && unsure_hits > 100 && misses > 1000,
+            "{sure_hits} {unsure_hits} {misses}"
+        );
     }
 
     #[test]

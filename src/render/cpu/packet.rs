@@ -30,9 +30,13 @@
 //! so the images are the same bit for bit whichever runs.
 use multiversion::multiversion;
 
+use super::float::v3;
 use super::float::{R, V3};
-use super::intersect::{self, RayShear};
-use super::traverse::{intersect_leaf, Hit, Ray, NO_HIT, NO_INSTANCE};
+use super::intersect::{self, RayShear, ShearedLanes};
+use super::traverse::{
+    intersect_leaf, intersect_prim, surface_stays, Hit, Ray, NO_HIT, NO_INSTANCE,
+};
+use crate::gpu_types as gt;
 use crate::scene::flatten::FlatScene;
 
 /// Rays in a packet.
@@ -104,6 +108,8 @@ fn walk<const ANY_HIT: bool>(
     let lane = |f: &dyn Fn(&Ray) -> R| -> Lanes { std::array::from_fn(|r| f(&rays[r])) };
     let inv: [V3; WIDTH] = std::array::from_fn(|r| intersect::safe_inverse(rays[r].dir));
     let shear: [RayShear; WIDTH] = std::array::from_fn(|r| intersect::ray_shear(rays[r].dir));
+    let origins: [V3; WIDTH] = std::array::from_fn(|r| rays[r].origin);
+    let sheared = ShearedLanes::of(&origins, &shear);
     let (ox, oy, oz) = (
         lane(&|r| r.origin.x),
         lane(&|r| r.origin.y),
@@ -159,16 +165,35 @@ fn walk<const ANY_HIT: bool>(
         let entered = key.map(|t| t < OUT);
         let mut order = [0u8; 4];
         let m = super::traverse::visit_order(&key, &entered, &mut order);
-        // Leaves first, nearest first, each ray that entered one intersecting it alone.
+        // Leaves first, nearest first, by the rays that entered each before their closest
+        // hit: their triangles tested against those rays at once where the rays share
+        // the triangle test's axis permutation, else each ray's leaf on its own.
         for &k in &order[..m] {
             let k = k as usize & 3;
             if n.count[k] > 0 {
                 let leaf = (n.child[k], n.count[k]);
-                for r in 0..WIDTH {
-                    if near[k][r] < limit(&hits[r], any_hit) {
-                        let (o, d) = (rays[r].origin, rays[r].dir);
-                        let top = (NO_INSTANCE, 0.0);
-                        intersect_leaf(scene, leaf, o, d, &shear[r], any_hit, top, &mut hits[r]);
+                let lanes = (0..WIDTH).fold(0u32, |acc, r| {
+                    acc | ((near[k][r] < limit(&hits[r], any_hit)) as u32) << r
+                });
+                match &sheared {
+                    Some(sheared) => {
+                        leaf_lanes::<ANY_HIT>(scene, leaf, rays, &shear, sheared, lanes, hits)
+                    }
+                    None => {
+                        for r in (0..WIDTH).filter(|r| lanes >> r & 1 == 1) {
+                            let (o, d) = (rays[r].origin, rays[r].dir);
+                            let top = (NO_INSTANCE, 0.0);
+                            intersect_leaf(
+                                scene,
+                                leaf,
+                                o,
+                                d,
+                                &shear[r],
+                                any_hit,
+                                top,
+                                &mut hits[r],
+                            );
+                        }
                     }
                 }
             }
@@ -205,6 +230,59 @@ fn walk<const ANY_HIT: bool>(
                 }
             },
         };
+    }
+}
+
+/// The primitives `first .. first + count` of a leaf against the rays of `lanes` (a bit
+/// each), in order, each ray from its hit in `hits`: `intersect_leaf` for each ray, with
+/// each triangle tested against all of them at once (`triangle_sheared_lanes`, the same
+/// bits as the lone ray's test). A shadow ray's lane stops at its first hit, as the lone
+/// ray's loop returns there.
+#[inline(always)]
+fn leaf_lanes<const ANY_HIT: bool>(
+    scene: &FlatScene,
+    (first, count): (u32, u32),
+    rays: &[Ray; WIDTH],
+    shear: &[RayShear; WIDTH],
+    sheared: &ShearedLanes<WIDTH>,
+    lanes: u32,
+    hits: &mut [Hit; WIDTH],
+) {
+    let each = |mask: u32| (0..WIDTH).filter(move |r| mask >> r & 1 == 1);
+    for i in first..first + count {
+        let p = &scene.prims[i as usize];
+        // A lane that takes no part, or a shadow ray that is done, looks nowhere.
+        let tmax: Lanes = std::array::from_fn(|r| match lanes >> r & 1 {
+            1 => limit(&hits[r], ANY_HIT),
+            _ => -1.0,
+        });
+        if p.kind != gt::PRIM_TRIANGLE {
+            // A sphere, or an instance (its bottom level traversed ray by ray).
+            for r in each(lanes).filter(|&r| tmax[r] >= 0.0) {
+                let (o, d) = (rays[r].origin, rays[r].dir);
+                intersect_prim(scene, i, o, d, &shear[r], ANY_HIT, &mut hits[r]);
+            }
+            continue;
+        }
+        let (a, b, c) = (v3(p.p0), v3(p.p1), v3(p.p2));
+        let ([t, u, v], sure, unsure) = intersect::triangle_sheared_lanes(sheared, a, b, c, &tmax);
+        for r in each(sure | unsure) {
+            let (o, d) = (rays[r].origin, rays[r].dir);
+            let found = match sure >> r & 1 {
+                1 => Some((t[r], u[r], v[r])),
+                _ => intersect::triangle_sheared(o, &shear[r], a, b, c, tmax[r]),
+            };
+            if let Some((t, u, v)) = found.filter(|h| surface_stays(scene, i, p, d, h, ANY_HIT)) {
+                hits[r] = Hit {
+                    t,
+                    index: i,
+                    kind: gt::PRIM_TRIANGLE,
+                    u,
+                    v,
+                    instance: NO_INSTANCE,
+                };
+            }
+        }
     }
 }
 

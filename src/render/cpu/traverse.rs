@@ -20,7 +20,7 @@ pub struct Hit {
 }
 
 #[inline]
-fn intersect_prim(
+pub(super) fn intersect_prim(
     scene: &FlatScene,
     i: u32,
     o: V3,
@@ -84,7 +84,7 @@ fn intersect_prim(
 /// single-sided material (for shadow rays, `any_hit`, as the light sees it) or an alpha
 /// cut-out (`surface_stays` in bvh.glsl gives the reasons).
 #[inline]
-fn surface_stays(
+pub(super) fn surface_stays(
     scene: &FlatScene,
     prim: u32,
     p: &gt::Prim,
@@ -243,11 +243,15 @@ pub fn trace_rays<T: AsRay>(
             if packet::packable(&rs) {
                 let enters =
                     b.entered_by(&eight[..4]) & 0xf | (b.entered_by(&eight[4..]) & 0xf) << 4;
-                let mut hits = rs.map(|r| {
-                    let mut hit = no_hit(r.tmax);
-                    intersect_planes(scene, pc, r.origin, r.dir, r.any_hit, &mut hit);
-                    hit
-                });
+                // The planes first, as `trace_ray` tests them (skipped where there are
+                // none: a call per ray that does nothing, whose hit the caller then read
+                // back with wider loads than its stores, a store-forwarding stall each).
+                let mut hits = rs.map(|r| no_hit(r.tmax));
+                if pc.num_planes > 0 {
+                    for (hit, r) in hits.iter_mut().zip(&rs) {
+                        intersect_planes(scene, pc, r.origin, r.dir, r.any_hit, hit);
+                    }
+                }
                 if enters.count_ones() >= MIN_PACKET {
                     packet::trace(scene, &rs, enters, &mut hits);
                 } else {
