@@ -158,6 +158,7 @@ pub struct ShearedLanes<const N: usize> {
 
 impl<const N: usize> ShearedLanes<N> {
     /// The lanes of rays `o`, `r` (origins and shears), where all share one permutation.
+    #[inline(always)]
     pub fn of(o: &[V3; N], r: &[RayShear; N]) -> Option<Self> {
         let k = r[0].k;
         r.iter().all(|r| r.k == k).then(|| ShearedLanes {

@@ -134,9 +134,13 @@ fn walk<const ANY_HIT: bool>(
         1 => 0.0,
         _ => OUT,
     });
+    // How far each ray still looks ([`limit`]), kept in lanes and refreshed after each
+    // leaf: read from the hits (24 bytes apart) at every use, it was not vectorised.
+    let limits =
+        |hits: &[Hit; WIDTH]| -> Lanes { std::array::from_fn(|r| limit(&hits[r], any_hit)) };
+    let mut closest = limits(hits);
     loop {
         let n = &nodes[node as usize];
-        let closest: Lanes = std::array::from_fn(|r| limit(&hits[r], any_hit));
         // Each child's entry distance for each ray (`OUT` where the ray does not enter it
         // before its closest hit), and the nearest of them, which orders the children.
         let mut near = [[OUT; WIDTH]; 4];
@@ -172,9 +176,10 @@ fn walk<const ANY_HIT: bool>(
             let k = k as usize & 3;
             if n.count[k] > 0 {
                 let leaf = (n.child[k], n.count[k]);
-                let lanes = (0..WIDTH).fold(0u32, |acc, r| {
-                    acc | ((near[k][r] < limit(&hits[r], any_hit)) as u32) << r
-                });
+                let mut lanes = 0u32;
+                for r in 0..WIDTH {
+                    lanes |= ((near[k][r] < closest[r]) as u32) << r;
+                }
                 match &sheared {
                     Some(sheared) => {
                         leaf_lanes::<ANY_HIT>(scene, leaf, rays, &shear, sheared, lanes, hits)
@@ -196,6 +201,7 @@ fn walk<const ANY_HIT: bool>(
                         }
                     }
                 }
+                closest = limits(hits);
             }
         }
         // Interior children, farthest first onto the stack; the nearest visited next,
@@ -210,19 +216,12 @@ fn walk<const ANY_HIT: bool>(
                 nearest = Some((n.child[k], near[k]));
             }
         }
-        let before_hits = |t: &Lanes| -> Option<Lanes> {
-            let kept: Lanes = std::array::from_fn(|r| match t[r] < limit(&hits[r], any_hit) {
-                true => t[r],
-                false => OUT,
-            });
-            kept.iter().any(|&t| t < OUT).then_some(kept)
-        };
-        (node, entry) = match nearest.and_then(|(c, t)| before_hits(&t).map(|t| (c, t))) {
+        (node, entry) = match nearest.and_then(|(c, t)| before(&t, &closest).map(|t| (c, t))) {
             Some(next) => next,
             None => loop {
                 match stack.pop() {
                     Some((c, t)) => {
-                        if let Some(t) = before_hits(&t) {
+                        if let Some(t) = before(&t, &closest) {
                             break (c, t);
                         }
                     }
@@ -231,6 +230,20 @@ fn walk<const ANY_HIT: bool>(
             },
         };
     }
+}
+
+/// The entry distances `t` of the rays that enter a node before `closest`, their
+/// closest hits (`OUT` for the others), or `None` where no ray does.
+#[inline(always)]
+fn before(t: &Lanes, closest: &Lanes) -> Option<Lanes> {
+    let mut kept = [OUT; WIDTH];
+    let mut any = false;
+    for r in 0..WIDTH {
+        let keep = t[r] < closest[r];
+        kept[r] = if keep { t[r] } else { OUT };
+        any |= keep;
+    }
+    any.then_some(kept)
 }
 
 /// The primitives `first .. first + count` of a leaf against the rays of `lanes` (a bit
