@@ -41,6 +41,8 @@ use crate::scene::flatten::FlatScene;
 
 /// Rays in a packet.
 pub const WIDTH: usize = 8;
+// The loop's minimum over the lanes is written out for eight.
+const _: () = assert!(WIDTH == 8);
 
 /// How far a ray still looks: to its closest hit so far, or, for a shadow ray that has
 /// found one, nowhere (below every entry distance, which is at least 0), so that it takes
@@ -164,7 +166,16 @@ fn walk<const ANY_HIT: bool>(
                 let enters = t_near <= t_far && t_near < closest[r] && entry[r] < OUT;
                 near[k][r] = if enters { t_near } else { OUT };
             }
-            key[k] = near[k].iter().fold(OUT, |a, &b| min(a, b));
+            // The nearest as a tree of minima, three steps deep (a fold over the lanes
+            // was a chain of eight dependent steps, the loop's costliest instructions).
+            let v = &near[k];
+            let half = [
+                min(v[0], v[4]),
+                min(v[1], v[5]),
+                min(v[2], v[6]),
+                min(v[3], v[7]),
+            ];
+            key[k] = min(min(half[0], half[2]), min(half[1], half[3]));
         }
         let entered = key.map(|t| t < OUT);
         let mut order = [0u8; 4];
