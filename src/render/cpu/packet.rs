@@ -34,7 +34,7 @@ use super::float::v3;
 use super::float::{R, V3};
 use super::intersect::{self, RayShear, ShearedLanes};
 use super::traverse::{
-    intersect_leaf, intersect_prim, surface_stays, Hit, Ray, NO_HIT, NO_INSTANCE,
+    intersect_leaf, intersect_prim, sphere_hit, surface_stays, Hit, Ray, NO_HIT, NO_INSTANCE,
 };
 use crate::gpu_types as gt;
 use crate::scene::flatten::FlatScene;
@@ -280,8 +280,16 @@ fn leaf_lanes<const ANY_HIT: bool>(
             1 => limit(&hits[r], ANY_HIT),
             _ => -1.0,
         });
+        if p.kind == gt::PRIM_SPHERE {
+            for r in each(lanes) {
+                if let Some(h) = sphere_hit(p, i, rays[r].origin, rays[r].dir, tmax[r]) {
+                    hits[r] = h;
+                }
+            }
+            continue;
+        }
         if p.kind != gt::PRIM_TRIANGLE {
-            // A sphere, or an instance (its bottom level traversed ray by ray).
+            // An instance: its bottom level, traversed ray by ray.
             for r in each(lanes).filter(|&r| tmax[r] >= 0.0) {
                 let (o, d) = (rays[r].origin, rays[r].dir);
                 intersect_prim(scene, i, o, d, &shear[r], ANY_HIT, &mut hits[r]);

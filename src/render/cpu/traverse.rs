@@ -68,16 +68,22 @@ pub(super) fn intersect_prim(
                 instance: NO_INSTANCE,
             };
         }
-    } else if let Some(t) = intersect::sphere(o, d, v3(p.p0), p.p1[0] as R, hit.t) {
-        *hit = Hit {
-            t,
-            index: i,
-            kind: gt::PRIM_SPHERE,
-            u: 0.0,
-            v: 0.0,
-            instance: NO_INSTANCE,
-        };
+    } else if let Some(h) = sphere_hit(p, i, o, d, hit.t) {
+        *hit = h;
     }
+}
+
+/// The hit of ray `(o, d)` on sphere `p` (primitive `i`) before `tmax`.
+#[inline(always)]
+pub(super) fn sphere_hit(p: &gt::Prim, i: u32, o: V3, d: V3, tmax: R) -> Option<Hit> {
+    intersect::sphere(o, d, v3(p.p0), p.p1[0] as R, tmax).map(|t| Hit {
+        t,
+        index: i,
+        kind: gt::PRIM_SPHERE,
+        u: 0.0,
+        v: 0.0,
+        instance: NO_INSTANCE,
+    })
 }
 
 /// A triangle hit is no hit where the surface is not there for this ray: the back of a
@@ -219,7 +225,7 @@ impl AsRay for gt::QueryRay {
 ///
 /// Eight rays of one kind (all closest-hit or all shadow rays), of which at least
 /// [`MIN_PACKET`] enter the box, are then traced together through the wide tree, sharing
-/// each node's visit ([`super::packet`]). Each ray tests the primitives it tests alone,
+/// each node's visit (`packet.rs`). Each ray tests the primitives it tests alone,
 /// perhaps in another order; a shadow ray is blocked or not as alone. The others are
 /// traced one by one.
 pub fn trace_rays<T: AsRay>(
