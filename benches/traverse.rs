@@ -5,10 +5,10 @@
 //! traversal (`perf record cargo bench --bench traverse`); `ashray bench
 //! --compare-embree` sets the same figures beside Embree's and the GPU path's.
 //!
-//! Run: `cargo bench --bench traverse [-- MODEL.glb ...]` (`ASHRAY_BVH=wide` or `binary`:
+//! Run: `cargo bench --bench traverse [-- MODEL.glb|builtin:NAME ...]` (`ASHRAY_BVH=wide` or `binary`:
 //! that layout alone; `ASHRAY_RAYS=one`: every ray traced on its own by `trace_ray`,
-//! without the scene-box test of four rays at once that `trace_rays` makes first, to
-//! measure what that test gains). Without arguments it takes
+//! without the scene-box test of four rays at once and the packets of eight that
+//! `trace_rays` makes, to measure what they gain). Without arguments it takes
 //! the bunny and the conference room from the sample models (`ashray::sample_models`:
 //! README, "Sample models"), and says so when they are not there.
 use std::time::Instant;
@@ -57,13 +57,23 @@ fn main() {
         "model", "layout", "rays", "1 thread", "prim/shad", "all cores", "prim/shad"
     );
     for model in models {
-        if !model.exists() {
-            println!("{}", ashray::sample_models::missing(&model));
-            continue;
-        }
-        let loaded = ashray::scene::gltf::load(&model, &Default::default())
-            .unwrap_or_else(|e| panic!("{}: {e:#}", model.display()));
-        let mut flat = FlatScene::from_scene(&loaded.scene).expect("the model flattens");
+        // `builtin:NAME`: a built-in scene (spheres, planes and instances included).
+        let builtin = model.to_str().and_then(|m| m.strip_prefix("builtin:"));
+        let scene = match builtin {
+            Some(name) => {
+                ashray::scene::builtin::by_name(name).unwrap_or_else(|e| panic!("{name}: {e:#}"))
+            }
+            None if !model.exists() => {
+                println!("{}", ashray::sample_models::missing(&model));
+                continue;
+            }
+            None => {
+                ashray::scene::gltf::load(&model, &Default::default())
+                    .unwrap_or_else(|e| panic!("{}: {e:#}", model.display()))
+                    .scene
+            }
+        };
+        let mut flat = FlatScene::from_scene(&scene).expect("the scene flattens");
         let s = RenderSettings {
             width: 1024,
             height: 768,
