@@ -145,12 +145,11 @@ fn walk<const ANY_HIT: bool>(
         let n = &nodes[node as usize];
         // Each child's entry distance for each ray (`OUT` where the ray does not enter it
         // before its closest hit), and the nearest of them, which orders the children.
-        let mut near = [[OUT; WIDTH]; 4];
-        let mut key = [OUT; 4];
-        for k in 0..4 {
+        let child = |k: usize| -> Lanes {
             let (lx, hx) = (n.min_x[k] as R, n.max_x[k] as R);
             let (ly, hy) = (n.min_y[k] as R, n.max_y[k] as R);
             let (lz, hz) = (n.min_z[k] as R, n.max_z[k] as R);
+            let mut near = [OUT; WIDTH];
             for r in 0..WIDTH {
                 let x = ((lx - ox[r]) * ix[r], (hx - ox[r]) * ix[r]);
                 let y = ((ly - oy[r]) * iy[r], (hy - oy[r]) * iy[r]);
@@ -164,19 +163,24 @@ fn walk<const ANY_HIT: bool>(
                 // `aabb4`'s `near <= far`, and the `t < hit.t` with which `traverse_wide`
                 // keeps an entered child, for the rays that entered this node.
                 let enters = t_near <= t_far && t_near < closest[r] && entry[r] < OUT;
-                near[k][r] = if enters { t_near } else { OUT };
+                near[r] = if enters { t_near } else { OUT };
             }
-            // The nearest as a tree of minima, three steps deep (a fold over the lanes
-            // was a chain of eight dependent steps, the loop's costliest instructions).
-            let v = &near[k];
+            near
+        };
+        // Each child's entry distance for each ray, the four children written out so
+        // that each one's lanes stay in registers for the minimum below.
+        let near = [child(0), child(1), child(2), child(3)];
+        // The nearest as a tree of minima, three steps deep (a fold over the lanes was a
+        // chain of eight dependent steps, the loop's costliest instructions).
+        let key = near.map(|v| {
             let half = [
                 min(v[0], v[4]),
                 min(v[1], v[5]),
                 min(v[2], v[6]),
                 min(v[3], v[7]),
             ];
-            key[k] = min(min(half[0], half[2]), min(half[1], half[3]));
-        }
+            min(min(half[0], half[2]), min(half[1], half[3]))
+        });
         let entered = key.map(|t| t < OUT);
         let mut order = [0u8; 4];
         let m = super::traverse::visit_order(&key, &entered, &mut order);
