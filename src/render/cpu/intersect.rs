@@ -173,8 +173,10 @@ impl<const N: usize> ShearedLanes<N> {
 /// very arithmetic (so each lane's `t`, `u`, `v` are its bits). Returns `(t, u, v)` and
 /// two masks (bit `l` for lane `l`): the lanes where the triangle is surely hit before
 /// `tmax`, and those where the hit lies within `t`'s rounding bound, which
-/// [`triangle_sheared`] settles by a second test (the caller calls it for those lanes:
-/// they are rare, as rays that leave a surface meet that surface again).
+/// [`triangle_sheared`] settles by a second test (the caller calls it for those lanes;
+/// they are rare, mostly rays that leave a surface and meet it again at once). The
+/// packets of `packet.rs` use it; the shader has no counterpart, as one invocation
+/// traces one ray.
 // Always inlined, into the packet loop, whose lanes are then SIMD lanes.
 #[inline(always)]
 pub fn triangle_sheared_lanes<const N: usize>(

@@ -167,8 +167,8 @@ fn walk<const ANY_HIT: bool>(
             }
             near
         };
-        // Each child's entry distance for each ray, the four children written out so
-        // that each one's lanes stay in registers for the minimum below.
+        // The four children written out, so that each one's lanes stay in registers for
+        // the minimum below (a loop over the slots kept them in memory).
         let near = [child(0), child(1), child(2), child(3)];
         // The nearest as a tree of minima, three steps deep (a fold over the lanes was a
         // chain of eight dependent steps, the loop's costliest instructions).
