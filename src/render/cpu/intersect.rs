@@ -145,31 +145,28 @@ pub fn triangle_sheared(o: V3, r: &RayShear, a: V3, b: V3, c: V3, tmax: R) -> Op
     }
 }
 
-/// The rays of a packet as [`triangle_sheared_lanes`] reads them: where all share one
-/// axis permutation `k` ([`RayShear::k`]), each origin's coordinates and each shear
-/// `s`, one array per coordinate, one ray to a lane.
+/// The shears of a packet's rays as [`triangle_sheared_lanes`] reads them, where all
+/// share one axis permutation `k` ([`RayShear::k`]): each shear's `s.x`, `s.y` and `s.z`,
+/// one array per coordinate, one ray to a lane.
 pub struct ShearedLanes<const N: usize> {
     pub k: [usize; 3],
-    /// The origins' `x`, `y` and `z`.
-    pub o: [[R; N]; 3],
-    /// The shears' `s.x`, `s.y` and `s.z`.
     pub s: [[R; N]; 3],
 }
 
 impl<const N: usize> ShearedLanes<N> {
-    /// The lanes of rays `o`, `r` (origins and shears), where all share one permutation.
+    /// The lanes of the shears `r`, where all share one permutation.
     #[inline(always)]
-    pub fn of(o: &[V3; N], r: &[RayShear; N]) -> Option<Self> {
+    pub fn of(r: &[RayShear; N]) -> Option<Self> {
         let k = r[0].k;
         r.iter().all(|r| r.k == k).then(|| ShearedLanes {
             k,
-            o: std::array::from_fn(|a| std::array::from_fn(|l| o[l][a])),
             s: std::array::from_fn(|a| std::array::from_fn(|l| r[l].s[a])),
         })
     }
 }
 
-/// [`triangle_sheared`] on one triangle for the `N` rays of `rays`, lane by lane with its
+/// [`triangle_sheared`] on one triangle for the `N` rays of origins `o` (their `x`, `y`
+/// and `z` lanes) and shears `rays`, lane by lane with its
 /// very arithmetic (so each lane's `t`, `u`, `v` are its bits). Returns `(t, u, v)` and
 /// two masks (bit `l` for lane `l`): the lanes where the triangle is surely hit before
 /// `tmax`, and those where the hit lies within `t`'s rounding bound, which
@@ -180,6 +177,7 @@ impl<const N: usize> ShearedLanes<N> {
 // Always inlined, into the packet loop, whose lanes are then SIMD lanes.
 #[inline(always)]
 pub fn triangle_sheared_lanes<const N: usize>(
+    o: &[[R; N]; 3],
     rays: &ShearedLanes<N>,
     a: V3,
     b: V3,
@@ -187,7 +185,7 @@ pub fn triangle_sheared_lanes<const N: usize>(
     tmax: &[R; N],
 ) -> ([[R; N]; 3], u32, u32) {
     let [kx, ky, kz] = rays.k;
-    let (ox, oy, oz) = (&rays.o[kx], &rays.o[ky], &rays.o[kz]);
+    let (ox, oy, oz) = (&o[kx], &o[ky], &o[kz]);
     let (sx, sy, sz) = (&rays.s[0], &rays.s[1], &rays.s[2]);
     // Each step a loop of its own over the lanes, which the compiler vectorises (one
     // loop over the whole test it left scalar).
@@ -498,14 +496,16 @@ mod tests {
                 (o, d)
             };
             let shear: [RayShear; N] = std::array::from_fn(|l| ray_shear(dirs[l]));
-            let Some(lanes) = ShearedLanes::of(&o, &shear) else {
+            let Some(lanes) = ShearedLanes::of(&shear) else {
                 continue;
             };
+            let o_lanes: [[R; N]; 3] = std::array::from_fn(|a| std::array::from_fn(|l| o[l][a]));
             let tmax: [R; N] = std::array::from_fn(|l| match (i + l as u32) % 5 {
                 0 => r(90) * 3.0 * scale,
                 _ => INF,
             });
-            let ([t, u, w], sure, unsure) = triangle_sheared_lanes(&lanes, a, b, c, &tmax);
+            let ([t, u, w], sure, unsure) =
+                triangle_sheared_lanes(&o_lanes, &lanes, a, b, c, &tmax);
             assert_eq!(sure & unsure, 0);
             for l in 0..N {
                 let alone = triangle_sheared(o[l], &shear[l], a, b, c, tmax[l]);

@@ -107,19 +107,13 @@ fn walk<const ANY_HIT: bool>(
     takes_part: u32,
     hits: &mut [Hit; WIDTH],
 ) {
-    let lane = |f: &dyn Fn(&Ray) -> R| -> Lanes { std::array::from_fn(|r| f(&rays[r])) };
     let inv: [V3; WIDTH] = std::array::from_fn(|r| intersect::safe_inverse(rays[r].dir));
     let shear: [RayShear; WIDTH] = std::array::from_fn(|r| intersect::ray_shear(rays[r].dir));
-    let origins: [V3; WIDTH] = std::array::from_fn(|r| rays[r].origin);
-    let sheared = ShearedLanes::of(&origins, &shear);
-    let (ox, oy, oz) = (
-        lane(&|r| r.origin.x),
-        lane(&|r| r.origin.y),
-        lane(&|r| r.origin.z),
-    );
-    let ix: Lanes = std::array::from_fn(|r| inv[r].x);
-    let iy: Lanes = std::array::from_fn(|r| inv[r].y);
-    let iz: Lanes = std::array::from_fn(|r| inv[r].z);
+    let sheared = ShearedLanes::of(&shear);
+    // The origins and inverse directions, one array per axis, one ray to a lane.
+    let o: [Lanes; 3] = std::array::from_fn(|a| std::array::from_fn(|r| rays[r].origin[a]));
+    let [ix, iy, iz]: [Lanes; 3] = std::array::from_fn(|a| std::array::from_fn(|r| inv[r][a]));
+    let [ox, oy, oz] = &o;
     // `aabb4`'s compare-and-select minimum and maximum (no operand is NaN here).
     let min = |a: R, b: R| if a < b { a } else { b };
     let max = |a: R, b: R| if a > b { a } else { b };
@@ -197,7 +191,7 @@ fn walk<const ANY_HIT: bool>(
                 }
                 match &sheared {
                     Some(sheared) => {
-                        leaf_lanes::<ANY_HIT>(scene, leaf, rays, &shear, sheared, lanes, hits)
+                        leaf_lanes::<ANY_HIT>(scene, leaf, rays, (&o, &shear, sheared), lanes, hits)
                     }
                     None => {
                         for r in (0..WIDTH).filter(|r| lanes >> r & 1 == 1) {
@@ -271,8 +265,7 @@ fn leaf_lanes<const ANY_HIT: bool>(
     scene: &FlatScene,
     (first, count): (u32, u32),
     rays: &[Ray; WIDTH],
-    shear: &[RayShear; WIDTH],
-    sheared: &ShearedLanes<WIDTH>,
+    (o_lanes, shear, sheared): (&[Lanes; 3], &[RayShear; WIDTH], &ShearedLanes<WIDTH>),
     lanes: u32,
     hits: &mut [Hit; WIDTH],
 ) {
@@ -301,7 +294,8 @@ fn leaf_lanes<const ANY_HIT: bool>(
             continue;
         }
         let (a, b, c) = (v3(p.p0), v3(p.p1), v3(p.p2));
-        let ([t, u, v], sure, unsure) = intersect::triangle_sheared_lanes(sheared, a, b, c, &tmax);
+        let ([t, u, v], sure, unsure) =
+            intersect::triangle_sheared_lanes(o_lanes, sheared, a, b, c, &tmax);
         for r in each(sure | unsure) {
             let (o, d) = (rays[r].origin, rays[r].dir);
             let found = match sure >> r & 1 {
