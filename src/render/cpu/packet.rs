@@ -8,7 +8,7 @@
 //! each of a node's four child boxes is tested against the eight rays at once, one ray
 //! to a lane, and the entered children are visited in one order for the packet. On the
 //! bunny's view the camera rays that enter the scene made about 3.5× fewer node visits in
-//! packets of four than one by one (docs/throughput.md, "Ray packets").
+//! packets of four than one by one (docs/throughput.md, "Measured and not kept").
 //!
 //! Each lane does exactly what the lone ray does in `traverse_wide`, with the same
 //! arithmetic (`intersect::aabb4`'s, lane by lane): a ray takes part in a node only where

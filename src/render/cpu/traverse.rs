@@ -241,14 +241,33 @@ pub fn trace_rays<T: AsRay>(
     // many each time, up to `MAX_SKIP`. The hits are the same either way.
     const MAX_SKIP: u32 = 16;
     let (mut skip, mut backoff) = (0, 0);
+    // A quad's rays that may enter the tree (bit `k` for ray `k`): all of them where the
+    // test is skipped.
+    let mut box_test = |quad: &[T]| match &bounds {
+        Some(b) if skip == 0 => {
+            let enters = b.entered_by(quad);
+            if enters & 0xf == 0xf {
+                backoff = (2 * backoff).clamp(1, MAX_SKIP);
+                skip = backoff;
+            } else {
+                backoff = 0;
+            }
+            enters
+        }
+        _ => {
+            skip = skip.saturating_sub(1);
+            u32::MAX
+        }
+    };
     for (p, eight) in rays.chunks(packet::WIDTH).enumerate() {
         let first = packet::WIDTH * p;
-        if let (Some(b), true, Ok(eight)) = (&bounds, wide, <&[T; packet::WIDTH]>::try_from(eight))
-        {
+        let tree = pc.num_prims > 0 && wide;
+        if let (true, Ok(eight)) = (tree, <&[T; packet::WIDTH]>::try_from(eight)) {
             let rs = eight.each_ref().map(T::ray);
             if packet::packable(&rs) {
-                let enters =
-                    b.entered_by(&eight[..4]) & 0xf | (b.entered_by(&eight[4..]) & 0xf) << 4;
+                // A ray that misses the box but takes part (its test skipped) enters no
+                // node, and keeps the planes' hit, as in `trace_ray`.
+                let enters = box_test(&eight[..4]) & 0xf | (box_test(&eight[4..]) & 0xf) << 4;
                 // The planes first, as `trace_ray` tests them (skipped where there are
                 // none: a call per ray that does nothing, whose hit the caller then read
                 // back with wider loads than its stores, a store-forwarding stall each).
@@ -272,22 +291,7 @@ pub fn trace_rays<T: AsRay>(
             }
         }
         for (q, quad) in eight.chunks(4).enumerate() {
-            let enters = match &bounds {
-                Some(b) if skip == 0 => {
-                    let enters = b.entered_by(quad);
-                    if enters & 0xf == 0xf {
-                        backoff = (2 * backoff).clamp(1, MAX_SKIP);
-                        skip = backoff;
-                    } else {
-                        backoff = 0;
-                    }
-                    enters
-                }
-                _ => {
-                    skip = skip.saturating_sub(1);
-                    u32::MAX
-                }
-            };
+            let enters = box_test(quad);
             for (k, r) in quad.iter().enumerate() {
                 let r = r.ray();
                 let hit = if enters >> k & 1 == 1 {
@@ -308,7 +312,7 @@ pub fn trace_rays<T: AsRay>(
 
 /// The fewest rays of eight that must enter the scene's box for [`trace_rays`] to trace
 /// the eight as a packet: a packet's node visit tests four boxes against eight rays,
-/// about four lone rays' arithmetic (docs/throughput.md, "Ray packets").
+/// about four lone rays' arithmetic (docs/throughput.md, "Ray packets on the CPU").
 pub const MIN_PACKET: u32 = 2;
 
 /// The box of the top-level tree: its binary root's. It holds every child box of the
