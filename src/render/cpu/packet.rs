@@ -34,7 +34,8 @@ use super::float::v3;
 use super::float::{R, V3};
 use super::intersect::{self, RayShear, ShearedLanes};
 use super::traverse::{
-    intersect_leaf, intersect_prim, sphere_hit, surface_stays, Hit, Ray, NO_HIT, NO_INSTANCE,
+    intersect_leaf, intersect_prim, sphere_hit, surface_stays, triangle_hit, Hit, Ray, NO_HIT,
+    NO_INSTANCE,
 };
 use crate::gpu_types as gt;
 use crate::scene::flatten::FlatScene;
@@ -302,15 +303,8 @@ fn leaf_lanes<const ANY_HIT: bool>(
                 1 => Some((t[r], u[r], v[r])),
                 _ => intersect::triangle_sheared(o, &shear[r], a, b, c, tmax[r]),
             };
-            if let Some((t, u, v)) = found.filter(|h| surface_stays(scene, i, p, d, h, ANY_HIT)) {
-                hits[r] = Hit {
-                    t,
-                    index: i,
-                    kind: gt::PRIM_TRIANGLE,
-                    u,
-                    v,
-                    instance: NO_INSTANCE,
-                };
+            if let Some(h) = found.filter(|h| surface_stays(scene, i, p, d, h, ANY_HIT)) {
+                hits[r] = triangle_hit(i, h, NO_INSTANCE);
             }
         }
     }

@@ -59,17 +59,23 @@ pub(super) fn intersect_prim(
             intersect::triangle_sheared(o, shear, v3(p.p0), v3(p.p1), v3(p.p2), hit.t)
                 .filter(|h| surface_stays(scene, i, p, d, h, any_hit))
         {
-            *hit = Hit {
-                t,
-                index: i,
-                kind: gt::PRIM_TRIANGLE,
-                u,
-                v,
-                instance: NO_INSTANCE,
-            };
+            *hit = triangle_hit(i, (t, u, v), NO_INSTANCE);
         }
     } else if let Some(h) = sphere_hit(p, i, o, d, hit.t) {
         *hit = h;
+    }
+}
+
+/// A hit at `t` on triangle `i` (barycentric `u`, `v`) of `instance` (or [`NO_INSTANCE`]).
+#[inline(always)]
+pub(super) fn triangle_hit(i: u32, (t, u, v): (R, R, R), instance: u32) -> Hit {
+    Hit {
+        t,
+        index: i,
+        kind: gt::PRIM_TRIANGLE,
+        u,
+        v,
+        instance,
     }
 }
 
@@ -438,14 +444,7 @@ pub(super) fn intersect_leaf(
                 intersect::triangle_sheared(o, shear, v3(p.p0), v3(p.p1), v3(p.p2), hit.t)
                     .filter(|h| h.0 > tmin && surface_stays(scene, i, p, d, h, any_hit))
             {
-                *hit = Hit {
-                    t,
-                    index: i,
-                    kind: gt::PRIM_TRIANGLE,
-                    u,
-                    v,
-                    instance,
-                };
+                *hit = triangle_hit(i, (t, u, v), instance);
             }
         }
         if any_hit && hit.index != NO_HIT {
