@@ -119,7 +119,6 @@ fn walk<const ANY_HIT: bool>(
     let min = |a: R, b: R| if a < b { a } else { b };
     let max = |a: R, b: R| if a > b { a } else { b };
     let nodes = &scene.wide_nodes;
-    let any_hit = ANY_HIT;
     // The nodes still to visit, each with its entry distance for each ray that entered
     // it (`OUT` for the others). The tree's `stack_need` bounds the entries, as for a
     // lone ray: a node pushes at most one fewer than its interior children.
@@ -134,7 +133,7 @@ fn walk<const ANY_HIT: bool>(
     // How far each ray still looks ([`limit`]), kept in lanes and refreshed after each
     // leaf: read from the hits (24 bytes apart) at every use, it was not vectorised.
     let limits =
-        |hits: &[Hit; WIDTH]| -> Lanes { std::array::from_fn(|r| limit(&hits[r], any_hit)) };
+        |hits: &[Hit; WIDTH]| -> Lanes { std::array::from_fn(|r| limit(&hits[r], ANY_HIT)) };
     let mut closest = limits(hits);
     loop {
         let n = &nodes[node as usize];
@@ -204,7 +203,7 @@ fn walk<const ANY_HIT: bool>(
                                 o,
                                 d,
                                 &shear[r],
-                                any_hit,
+                                ANY_HIT,
                                 top,
                                 &mut hits[r],
                             );
