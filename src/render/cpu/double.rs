@@ -23,7 +23,5 @@ pub mod sample;
 pub mod shade;
 #[path = "traverse.rs"]
 pub mod traverse;
-#[path = "wavefront.rs"]
-pub mod wavefront;
 
 pub use render::{camera_ray, render, render_controlled, sample_ray};

@@ -6,14 +6,13 @@ use super::float::{v3, R, V2, V3};
 use glam::UVec4;
 
 use super::brdf::{brdf_cos, fresnel_dielectric, fresnel_term, has_fresnel, has_lobe};
-use super::intersect::offset_ray;
+use super::intersect::{offset_ray, INF};
 use super::sample;
 use super::shade::{
     area_lobe_weight, diffuse_kd, direct_light, power_heuristic, reflect, surface_point, RngSite,
     SurfacePoint,
 };
-use super::traverse::{Hit, HIT_PLANE, NO_HIT};
-use super::wavefront::{Path, ShadowRay, Vertex};
+use super::traverse::{trace_ray, Hit, HIT_PLANE, NO_HIT};
 use crate::gpu_types::{self as gt, Material, PushConstants};
 use crate::rng::random;
 use crate::scene::flatten::FlatScene;
@@ -304,160 +303,97 @@ pub fn vertex_dimensions(light_samples: u32) -> u32 {
     2 * light_samples + 4
 }
 
-/// One camera sample's path by path tracing (`trace_path_pt` in path.glsl), as the
-/// wavefront (`wavefront.rs`) traces it. `counts` = (primary, shadow, secondary,
-/// dropped).
-pub struct TracedPath {
-    /// The ray to trace next, `None` once the path has ended.
-    ray: Option<(V3, V3)>,
-    cone: R,
-    spread: R,
-    scale: R,
-    beta: V3,
-    /// Undoes the η² of refraction in the roulette's throughput (pbrt-v4's etaScale): a
-    /// path inside glass is not dimmer, only its radiance is scaled.
-    eta_scale: R,
-    /// Where the last bounce came from and its BSDF density: `None` after the camera
-    /// and after delta bounces, whose emitters count whole.
-    prev: Option<(V3, R)>,
-    depth: u32,
+/// Radiance along one camera ray by path tracing (`trace_path_pt` in path.glsl).
+/// `counts` = (primary, shadow, secondary, dropped). The camera ray comes as its origin,
+/// direction and, when the caller has traced it already, its hit.
+pub fn trace(
+    scene: &FlatScene,
+    pc: &PushConstants,
+    (o, d, mut first): (V3, V3, Option<Hit>),
     pixel: u32,
     smp: u32,
-    pub counts: UVec4,
-}
-
-impl TracedPath {
-    /// The path of the camera ray `(o, d)` of sample `smp` of `pixel`.
-    pub fn new(
-        scene: &FlatScene,
-        pc: &PushConstants,
-        (o, d): (V3, V3),
-        pixel: u32,
-        smp: u32,
-    ) -> Self {
-        let (cone, spread) = super::maps::camera_cone(scene, pc);
-        TracedPath {
-            ray: Some((o, d)),
-            cone,
-            spread,
-            scale: power_scale(scene),
-            beta: V3::ONE,
-            eta_scale: 1.0,
-            prev: None,
-            depth: 0,
-            pixel,
-            smp,
-            counts: UVec4::new(1, 0, 0, 0),
-        }
-    }
-}
-
-impl Path for TracedPath {
-    fn ray(&self) -> Option<(V3, V3)> {
-        self.ray
-    }
-
-    fn shade(
-        &mut self,
-        scene: &FlatScene,
-        pc: &PushConstants,
-        hit: &Hit,
-        shadows: &mut Vec<ShadowRay>,
-    ) -> Vertex {
-        let (origin, dir) = self.ray.take().expect("shade follows ray");
+    counts: &mut UVec4,
+) -> V3 {
+    let (mut origin, mut dir) = (o, d);
+    let (mut cone, spread) = super::maps::camera_cone(scene, pc);
+    let background = v3(pc.background);
+    let scale = power_scale(scene);
+    let mut beta = V3::ONE;
+    // Undoes the η² of refraction in the roulette's throughput (pbrt-v4's etaScale): a
+    // path inside glass is not dimmer, only its radiance is scaled.
+    let mut eta_scale: R = 1.0;
+    let mut radiance = V3::ZERO;
+    // Where the last bounce came from and its BSDF density: `None` after the camera
+    // and after delta bounces, whose emitters count whole.
+    let mut prev: Option<(V3, R)> = None;
+    let mut depth = 0u32;
+    counts.x += 1;
+    loop {
+        let hit = first
+            .take()
+            .unwrap_or_else(|| trace_ray(scene, pc, origin, dir, INF, false));
         if hit.index == NO_HIT {
-            return Vertex {
-                weight: self.beta,
-                emitted: v3(pc.background),
-                area_samples: None,
-            };
+            radiance += beta * background;
+            break;
         }
-        let mut s = surface_point(scene, origin, dir, hit);
+        let mut s = surface_point(scene, origin, dir, &hit);
         let raw = scene.materials[s.material as usize];
         let mut material = raw;
-        let cone_here = self.cone + self.spread * hit.t;
-        super::maps::apply_maps(scene, &mut s, &mut material, hit, dir, cone_here);
+        let cone_here = cone + spread * hit.t;
+        super::maps::apply_maps(scene, &mut s, &mut material, &hit, dir, cone_here);
         let m = &material;
         let v = -dir;
         if !s.front && m.kind == gt::MAT_GLASS {
-            self.beta *= (-v3(m.attenuation) * hit.t).exp();
+            beta *= (-v3(m.attenuation) * hit.t).exp();
         }
         let emitted = v3(m.emission);
-        let w_emit = match self.prev {
-            Some((from, pdf)) if emitted != V3::ZERO => power_heuristic(
-                pdf,
-                light_pdf(scene, pc, self.scale, from, dir, hit, &s, &raw),
-            ),
+        let w_emit = match prev {
+            Some((from, pdf)) if emitted != V3::ZERO => {
+                power_heuristic(pdf, light_pdf(scene, pc, scale, from, dir, &hit, &s, &raw))
+            }
             _ => 1.0,
         };
         // The last vertex a path may have gathers direct light only: no lobes to sample,
         // so no MIS weights either.
-        let last = self.depth >= pc.max_depth;
+        let last = depth >= pc.max_depth;
         let lb = (!last).then(|| lobes(m, &s, v));
-        let dim0 = 2 + self.depth * vertex_dimensions(pc.light_samples);
-        let site = RngSite {
-            pixel: self.pixel,
-            smp: self.smp,
-            dim0,
+        let dim0 = 2 + depth * vertex_dimensions(pc.light_samples);
+        let site = RngSite { pixel, smp, dim0 };
+        let direct = direct_light(scene, pc, &s, v, m, site, lb.as_ref(), &mut counts.y);
+        radiance += beta * (emitted * w_emit + direct);
+        let Some(lb) = lb else {
+            break;
         };
-        let first = shadows.len();
-        let area_samples = direct_light(scene, pc, &s, v, m, site, lb.as_ref(), shadows);
-        self.counts.y += (shadows.len() - first) as u32;
-        let vertex = Vertex {
-            weight: self.beta,
-            emitted: emitted * w_emit,
-            area_samples,
-        };
-        if let Some(lb) = lb {
-            self.bounce(pc, &lb, m, &s, dir, dim0, cone_here);
-        }
-        vertex
-    }
-}
-
-impl TracedPath {
-    /// Samples the BSDF at `s` for the next ray, or ends the path (no sample, no
-    /// throughput left, or Russian roulette).
-    #[allow(clippy::too_many_arguments)]
-    fn bounce(
-        &mut self,
-        pc: &PushConstants,
-        lb: &Lobes,
-        m: &Material,
-        s: &SurfacePoint,
-        dir: V3,
-        dim0: u32,
-        cone_here: R,
-    ) {
         let db = dim0 + 2 * pc.light_samples;
-        let rnd = |k: u32| random(pc.seed, self.pixel, self.smp, db + k) as R;
-        let Some(bs) = sample_bsdf(lb, m, s, dir, rnd(0), V2::new(rnd(1), rnd(2))) else {
-            return;
+        let rnd = |k: u32| random(pc.seed, pixel, smp, db + k) as R;
+        let Some(bs) = sample_bsdf(&lb, m, &s, dir, rnd(0), V2::new(rnd(1), rnd(2))) else {
+            break;
         };
-        self.beta *= bs.weight;
+        beta *= bs.weight;
         if bs.transmit {
-            self.eta_scale /= lb.eta * lb.eta;
+            eta_scale /= lb.eta * lb.eta;
         }
-        if max3(self.beta) <= 0.0 || !self.beta.is_finite() {
-            return;
+        if max3(beta) <= 0.0 || !beta.is_finite() {
+            break;
         }
         // Russian roulette: past a few bounces a path survives with probability equal to
         // its throughput (at most 1), and a survivor's weight grows to make up for the
         // others: unbiased, and the expected path length stays finite.
-        if self.depth + 1 >= crate::interface::ROULETTE_DEPTH {
-            let q = max3(self.beta * self.eta_scale);
+        if depth + 1 >= crate::interface::ROULETTE_DEPTH {
+            let q = max3(beta * eta_scale);
             if q < 1.0 {
                 if rnd(3) >= q {
-                    return;
+                    break;
                 }
-                self.beta /= q;
+                beta /= q;
             }
         }
-        self.prev = (bs.pdf > 0.0).then_some((s.p, bs.pdf));
-        let origin = offset_ray(s.p, if bs.transmit { -s.ng } else { s.ng }, s.err);
-        self.ray = Some((origin, bs.dir));
-        self.cone = cone_here;
-        self.depth += 1;
-        self.counts.z += 1;
+        prev = (bs.pdf > 0.0).then_some((s.p, bs.pdf));
+        origin = offset_ray(s.p, if bs.transmit { -s.ng } else { s.ng }, s.err);
+        dir = bs.dir;
+        cone = cone_here;
+        depth += 1;
+        counts.z += 1;
     }
+    radiance
 }

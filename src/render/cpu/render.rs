@@ -1,11 +1,12 @@
 //! The frame loop: one camera ray per pixel sample, exactly as `main()` in
-//! `shaders/trace.comp`, parallel over rows with rayon; each row's paths are traced a run
-//! of samples at a time by the wavefront (`wavefront.rs`).
+//! `shaders/trace.comp`, parallel over rows with rayon; each row's camera rays are traced
+//! a run at a time by `traverse::trace_rays`.
 use glam::UVec4;
 use rayon::prelude::*;
 
 use super::float::{v3, R, V2, V3};
-use super::wavefront::Wavefront;
+use super::intersect::INF;
+use super::traverse::{self, Ray};
 use super::{path, shade};
 use crate::gpu_types::PushConstants;
 use crate::render::control::{Cancel, Interrupted, Progress};
@@ -13,8 +14,8 @@ use crate::render::Integrator;
 use crate::rng::pixel_jitter;
 use crate::scene::flatten::FlatScene;
 
-/// Paths traced together at most (unless one pixel has more samples): a run of pixels
-/// of a row.
+/// Camera rays traced together at most (unless one pixel has more samples): a run of
+/// pixels of a row.
 const RAYS_PER_RUN: usize = 64;
 
 /// One rendered row and its ray counts.
@@ -42,9 +43,65 @@ pub fn render_controlled(
 ) -> Result<(Vec<[R; 3]>, [u64; 4]), Interrupted> {
     cancel.check()?;
     let (w, h) = (pc.width as usize, pc.height as usize);
+    let ortho = scene.camera.ortho_half_height.is_some();
     let rows: Option<Vec<Row>> = (0..h)
         .into_par_iter()
-        .map(|y| render_row(scene, pc, integrator, y, RAYS_PER_RUN, cancel, progress))
+        .map(|y| {
+            // The row's camera rays are traced together, a run of pixels at a time, each
+            // pixel's samples in order (most of a frame's rays that miss the scene are
+            // camera rays, and `trace_rays` answers those four at a time); each sample
+            // is shaded from its hit as soon as it is traced, so pixels and samples come
+            // in the order of a loop over pixels, then samples. That keeps a pixel's
+            // samples together, which mostly meet the same nodes and textures: sweeping
+            // the row once per sample instead takes about 1.2× the time from 2 spp up.
+            let spp = pc.spp as usize;
+            let run = (RAYS_PER_RUN / spp).max(1);
+            let mut sums = vec![V3::ZERO; w];
+            let mut totals = [0u64; 4];
+            let mut rays = Vec::with_capacity(run * spp);
+            for start in (0..w).step_by(run) {
+                if cancel.is_cancelled() {
+                    return None;
+                }
+                let pixels = start..(start + run).min(w);
+                rays.clear();
+                for x in pixels.clone() {
+                    rays.extend((0..pc.spp).map(|s| {
+                        let (origin, dir) = sample_ray(pc, ortho, x as u32, y as u32, s);
+                        Ray {
+                            origin,
+                            dir,
+                            tmax: INF,
+                            any_hit: false,
+                        }
+                    }));
+                }
+                traverse::trace_rays(scene, pc, &rays, |i, hit| {
+                    let (x, s) = (start + i / spp, (i % spp) as u32);
+                    let (r, pixel) = (&rays[i], y as u32 * pc.width + x as u32);
+                    let (first, mut counts) = (Some(hit), UVec4::ZERO);
+                    sums[x] += match integrator {
+                        Integrator::Whitted => shade::trace_path(
+                            scene,
+                            pc,
+                            (r.origin, r.dir, first),
+                            pixel,
+                            s,
+                            &mut counts,
+                        ),
+                        Integrator::Path => {
+                            path::trace(scene, pc, (r.origin, r.dir, first), pixel, s, &mut counts)
+                        }
+                    };
+                    for (t, c) in totals.iter_mut().zip(counts.to_array()) {
+                        *t += c as u64;
+                    }
+                });
+                progress.advance((pixels.len() * spp) as u64);
+            }
+            let row = sums.iter().map(|&v| (v / pc.spp as R).to_array()).collect();
+            Some((row, totals))
+        })
         .collect();
     let rows = rows.ok_or(Interrupted)?;
     let mut pixels = Vec::with_capacity(w * h);
@@ -56,68 +113,6 @@ pub fn render_controlled(
         }
     }
     Ok((pixels, counts))
-}
-
-/// Row `y` of the image, its paths traced `run` camera samples at a time (at least one
-/// pixel's); `None` once `cancel` is set.
-fn render_row(
-    scene: &FlatScene,
-    pc: &PushConstants,
-    integrator: Integrator,
-    y: usize,
-    run: usize,
-    cancel: &Cancel,
-    progress: &Progress,
-) -> Option<Row> {
-    // The row is traced a run of pixels at a time, each pixel's samples in order, and
-    // each run's paths together (`wavefront.rs`): a pixel's samples mostly meet the same
-    // nodes and textures, and their shadow and mirror rays run side by side. Sweeping the
-    // row once per sample instead took about 1.2× the time from 2 spp up.
-    let (w, spp) = (pc.width as usize, pc.spp as usize);
-    let ortho = scene.camera.ortho_half_height.is_some();
-    let run = (run / spp).max(1);
-    let mut sums = vec![V3::ZERO; w];
-    let mut totals = [0u64; 4];
-    let mut wave = Wavefront::default();
-    let mut radiance = Vec::with_capacity(run * spp);
-    for start in (0..w).step_by(run) {
-        if cancel.is_cancelled() {
-            return None;
-        }
-        let pixels = start..(start + run).min(w);
-        let samples = pixels
-            .clone()
-            .flat_map(|x| (0..pc.spp).map(move |s| (x as u32, s)));
-        let pixel = |x: u32| y as u32 * pc.width + x;
-        let camera = |x: u32, s: u32| sample_ray(pc, ortho, x, y as u32, s);
-        radiance.clear();
-        radiance.resize(pixels.len() * spp, V3::ZERO);
-        let counts: Vec<UVec4> = match integrator {
-            Integrator::Whitted => {
-                let mut paths: Vec<_> = samples
-                    .map(|(x, s)| shade::WhittedPath::new(scene, pc, camera(x, s), pixel(x), s))
-                    .collect();
-                wave.trace(scene, pc, &mut paths, &mut radiance);
-                paths.iter().map(|p| p.counts).collect()
-            }
-            Integrator::Path => {
-                let mut paths: Vec<_> = samples
-                    .map(|(x, s)| path::TracedPath::new(scene, pc, camera(x, s), pixel(x), s))
-                    .collect();
-                wave.trace(scene, pc, &mut paths, &mut radiance);
-                paths.iter().map(|p| p.counts).collect()
-            }
-        };
-        for (i, (l, c)) in radiance.iter().zip(counts).enumerate() {
-            sums[start + i / spp] += *l;
-            for (t, c) in totals.iter_mut().zip(c.to_array()) {
-                *t += c as u64;
-            }
-        }
-        progress.advance((pixels.len() * spp) as u64);
-    }
-    let row = sums.iter().map(|&v| (v / pc.spp as R).to_array()).collect();
-    Some((row, totals))
 }
 
 /// The camera ray `(origin, dir)` through image position `ij`, in pixels from the

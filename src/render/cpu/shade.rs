@@ -7,8 +7,7 @@ use super::float::{v3, ONE_MINUS_EPS, PI, R, V2, V3};
 
 use super::brdf::{brdf_cos, fresnel_dielectric, fresnel_term, has_fresnel, has_lobe};
 use super::intersect::{offset_ray, GAMMA_3, GAMMA_5, GAMMA_7};
-use super::traverse::{Hit, HIT_PLANE, NO_HIT, NO_INSTANCE};
-use super::wavefront::{Path, ShadowRay, Vertex};
+use super::traverse::{trace_ray, Hit, HIT_PLANE, NO_HIT, NO_INSTANCE};
 use crate::gpu_types::{self as gt, Material, PushConstants};
 use crate::scene::flatten::FlatScene;
 
@@ -144,30 +143,30 @@ pub fn surface_point(scene: &FlatScene, o: V3, d: V3, hit: &Hit) -> SurfacePoint
     }
 }
 
-/// One light's shadow ray and the light it brings (`light_contribution` in shade.glsl),
-/// queued on `out`; none where the light is behind the shading or the geometric normal.
+/// One light's contribution (`light_contribution` in shade.glsl).
 #[allow(clippy::too_many_arguments)]
-fn light_ray(
+fn light_contribution(
+    scene: &FlatScene,
+    pc: &PushConstants,
     s: &SurfacePoint,
     v: V3,
     origin: V3,
     m: &Material,
     kd: V3,
-    (l, dist): (V3, R),
-    (irradiance, lobe_weight): (V3, R),
-    area: bool,
-    out: &mut Vec<ShadowRay>,
-) {
+    l: V3,
+    dist: R,
+    irradiance: V3,
+    lobe_weight: R,
+    shadow_rays: &mut u32,
+) -> V3 {
     if s.ns.dot(l) <= 0.0 || s.ng.dot(l) <= 0.0 {
-        return;
+        return V3::ZERO;
     }
-    out.push(ShadowRay {
-        origin,
-        dir: l,
-        dist,
-        light: brdf_cos(m, kd, s.ns, l, v, lobe_weight) * irradiance,
-        area,
-    });
+    *shadow_rays += 1;
+    if trace_ray(scene, pc, origin, l, dist, true).index != NO_HIT {
+        return V3::ZERO;
+    }
+    brdf_cos(m, kd, s.ns, l, v, lobe_weight) * irradiance
 }
 
 /// Direction, distance and irradiance of a point or spot light at `p`: `I/d²` times
@@ -239,12 +238,9 @@ pub fn power_heuristic(a: R, b: R) -> R {
     1.0 / (1.0 + r * r)
 }
 
-/// Direct light at `s` (`direct_light` in shade.glsl), as the shadow rays it takes: queued
-/// on `out`, for [`sum_direct`](super::wavefront::sum_direct) to add up once they are
-/// traced. Returns the count that the area-light samples are averaged over, where there
-/// are any to take. With `mis` (the path tracer), each area-light sample is weighted by
-/// the power heuristic against the BSDF sampling of these lobes, which also finds the
-/// light.
+/// Direct light at `s` (`direct_light` in shade.glsl). With `mis` (the path tracer), each
+/// area-light sample is weighted by the power heuristic against the BSDF sampling of
+/// these lobes, which also finds the light.
 #[allow(clippy::too_many_arguments)]
 pub fn direct_light(
     scene: &FlatScene,
@@ -254,24 +250,25 @@ pub fn direct_light(
     m: &Material,
     site: RngSite,
     mis: Option<&super::path::Lobes>,
-    out: &mut Vec<ShadowRay>,
-) -> Option<R> {
+    shadow_rays: &mut u32,
+) -> V3 {
     // The path tracer's lobes hold the diffuse part already.
     let kd = mis.map_or_else(|| diffuse_kd(s, v, m), |lb| lb.kd);
     let lobe = has_lobe(m);
     if kd == V3::ZERO && !lobe {
-        return None;
+        return V3::ZERO;
     }
     let origin = offset_ray(s.p, s.ng, s.err);
+    let mut sum = V3::ZERO;
     let (points, directionals) = scene.lights.split_at(pc.num_point_lights as usize);
     for light in points {
         if let Some((l, dist, e)) = positional_irradiance(light, s.p) {
-            light_ray(s, v, origin, m, kd, (l, dist), (e, 1.0), false, out);
+            sum += light_contribution(scene, pc, s, v, origin, m, kd, l, dist, e, 1.0, shadow_rays);
         }
     }
     for light in directionals {
         let (l, e) = (v3(light.position), v3(light.intensity));
-        light_ray(s, v, origin, m, kd, (l, INF), (e, 1.0), false, out);
+        sum += light_contribution(scene, pc, s, v, origin, m, kd, l, INF, e, 1.0, shadow_rays);
     }
     // The lobe's share of an area light's reflection (see shade.glsl).
     let area_lobe = area_lobe_weight(m);
@@ -279,6 +276,7 @@ pub fn direct_light(
         let n = pc.light_samples;
         let nx = (n as R).sqrt() as u32;
         let grid = nx * nx == n;
+        let mut area_sum = V3::ZERO;
         for j in 0..n {
             let dim = site.dim0 + 2 * j;
             let r = V2::new(
@@ -313,11 +311,24 @@ pub fn direct_light(
                 let p_light = n as R * a.pmf as R * pdf;
                 e *= power_heuristic(p_light, super::path::bsdf_pdf(lobes, m, s.ns, dir, v));
             }
-            light_ray(s, v, origin, m, kd, (dir, dist), (e, area_lobe), true, out);
+            area_sum += light_contribution(
+                scene,
+                pc,
+                s,
+                v,
+                origin,
+                m,
+                kd,
+                dir,
+                dist,
+                e,
+                area_lobe,
+                shadow_rays,
+            );
         }
-        return Some(n as R);
+        sum += area_sum / n as R;
     }
-    None
+    sum
 }
 
 #[derive(Clone, Copy, Default)]
@@ -336,186 +347,125 @@ fn worth_tracing(w: V3, min_throughput: R) -> bool {
     m > 0.0 && m >= min_throughput
 }
 
-/// One camera sample's path through mirrors and glass, `trace_path` of shade.glsl: follow
-/// the current ray, continue with the reflection, push a glass refraction, pop when a
-/// ray ends. The wavefront (`wavefront.rs`) traces its rays; `counts` = (primary,
-/// shadow, secondary, dropped).
-pub struct WhittedPath {
-    /// The ray to trace next, `None` once the path has ended.
-    e: Option<PathEntry>,
-    /// The glass refractions still to follow. The shader's stack is specialised to
-    /// `stack_size` entries; the CPU bounds its Vec the same way so that the overflow
-    /// rule behaves identically.
-    stack: Vec<PathEntry>,
-    stack_size: usize,
-    spread: R,
+/// Radiance along one camera ray, `trace_path` of shade.glsl: follow the current ray,
+/// continue with the reflection, push a glass refraction, pop when a ray ends.
+/// `counts` = (primary, shadow, secondary, dropped). The camera ray comes as its origin,
+/// direction and, when the caller has traced it already, its hit.
+pub fn trace_path(
+    scene: &FlatScene,
+    pc: &PushConstants,
+    (o, d, mut first): (V3, V3, Option<Hit>),
     pixel: u32,
     smp: u32,
-    /// Vertices shaded so far (which random numbers the next one draws).
-    vertex: u32,
-    pub counts: UVec4,
-}
-
-impl WhittedPath {
-    /// The path of the camera ray `(o, d)` of sample `smp` of `pixel`.
-    pub fn new(
-        scene: &FlatScene,
-        pc: &PushConstants,
-        (o, d): (V3, V3),
-        pixel: u32,
-        smp: u32,
-    ) -> Self {
-        let (cone0, spread) = super::maps::camera_cone(scene, pc);
-        WhittedPath {
-            e: Some(PathEntry {
-                origin: o,
-                dir: d,
-                weight: V3::ONE,
-                depth: 0,
-                cone: cone0,
-            }),
-            stack: Vec::new(),
-            stack_size: crate::render::specialize::stack_size(pc.max_depth) as usize,
-            spread,
-            pixel,
-            smp,
-            vertex: 0,
-            counts: UVec4::new(1, 0, 0, 0),
-        }
-    }
-}
-
-impl Path for WhittedPath {
-    fn ray(&self) -> Option<(V3, V3)> {
-        self.e.as_ref().map(|e| (e.origin, e.dir))
-    }
-
-    fn shade(
-        &mut self,
-        scene: &FlatScene,
-        pc: &PushConstants,
-        hit: &Hit,
-        shadows: &mut Vec<ShadowRay>,
-    ) -> Vertex {
-        let mut e = self.e.take().expect("shade follows ray");
-        let (vertex, next) = if hit.index == NO_HIT {
-            let background = Vertex {
-                weight: e.weight,
-                emitted: v3(pc.background),
-                area_samples: None,
-            };
-            (background, None)
+    counts: &mut UVec4,
+) -> V3 {
+    // The shader's stack is specialised to this many entries; the CPU bounds its Vec the
+    // same way so the overflow rule behaves identically.
+    let stack_size = crate::render::specialize::stack_size(pc.max_depth) as usize;
+    let mut stack: Vec<PathEntry> = Vec::new();
+    let (cone0, spread) = super::maps::camera_cone(scene, pc);
+    let mut e = PathEntry {
+        origin: o,
+        dir: d,
+        weight: V3::ONE,
+        depth: 0,
+        cone: cone0,
+    };
+    let background = v3(pc.background);
+    let mut radiance = V3::ZERO;
+    let mut vertex = 0;
+    counts.x += 1;
+    loop {
+        let hit = first
+            .take()
+            .unwrap_or_else(|| trace_ray(scene, pc, e.origin, e.dir, INF, false));
+        let mut next = None;
+        if hit.index == NO_HIT {
+            radiance += e.weight * background;
         } else {
-            let mut s = surface_point(scene, e.origin, e.dir, hit);
+            let mut s = surface_point(scene, e.origin, e.dir, &hit);
             let mut material = scene.materials[s.material as usize];
             // The cone widens with the distance travelled (curvature is ignored).
-            let cone = e.cone + self.spread * hit.t;
-            super::maps::apply_maps(scene, &mut s, &mut material, hit, e.dir, cone);
+            let cone = e.cone + spread * hit.t;
+            super::maps::apply_maps(scene, &mut s, &mut material, &hit, e.dir, cone);
             let m = &material;
             let v = -e.dir;
             if !s.front && m.kind == gt::MAT_GLASS {
                 e.weight *= (-v3(m.attenuation) * hit.t).exp();
             }
-            let dim0 = 2 + 2 * self.vertex * pc.light_samples;
-            let site = RngSite {
-                pixel: self.pixel,
-                smp: self.smp,
-                dim0,
-            };
-            let first = shadows.len();
-            let area_samples = direct_light(scene, pc, &s, v, m, site, None, shadows);
-            self.counts.y += (shadows.len() - first) as u32;
-            self.vertex += 1;
-            let vertex = Vertex {
-                weight: e.weight,
-                emitted: v3(m.emission),
-                area_samples,
-            };
-            (vertex, self.children(pc, &e, &s, m, cone))
-        };
-        self.e = next.or_else(|| self.stack.pop());
-        if self.e.is_some() {
-            self.counts.z += 1;
-        }
-        vertex
-    }
-}
-
-impl WhittedPath {
-    /// The ray that follows `e`'s hit at `s`: its mirror reflection, else its refraction;
-    /// a refraction that comes with a reflection goes on the stack.
-    fn children(
-        &mut self,
-        pc: &PushConstants,
-        e: &PathEntry,
-        s: &SurfacePoint,
-        m: &Material,
-        cone: R,
-    ) -> Option<PathEntry> {
-        let mirror = m.kind == gt::MAT_METAL;
-        let fresnel = m.kind == gt::MAT_COAT || m.kind == gt::MAT_GLASS;
-        if e.depth >= pc.max_depth || !(mirror || fresnel) {
-            return None;
-        }
-        let v = -e.dir;
-        let cos_i = s.ns.dot(v);
-        let base = v3(m.base_color);
-        let refl_weight;
-        let mut refr_weight = V3::ZERO;
-        let mut refr_dir = V3::ZERO;
-        if mirror {
-            let tint = if has_fresnel(m) {
-                fresnel_term(m, cos_i)
-            } else {
-                base
-            };
-            refl_weight = e.weight * m.reflectance as R * tint;
-        } else {
-            let ior = m.ior as R;
-            let (n1, n2) = if s.front { (1.0, ior) } else { (ior, 1.0) };
-            let fr = fresnel_dielectric(cos_i, n1, n2);
-            refl_weight = e.weight * fr;
-            if m.kind == gt::MAT_GLASS && fr < 1.0 {
-                let eta = n1 / n2;
-                let k = 1.0 - eta * eta * (1.0 - cos_i * cos_i);
-                refr_dir = (eta * e.dir + (eta * cos_i - k.max(0.0).sqrt()) * s.ns).normalize();
-                refr_weight = e.weight * (1.0 - fr) * base * (eta * eta);
-            }
-        }
-        let refl = worth_tracing(refl_weight, pc.min_throughput as R);
-        let refr = worth_tracing(refr_weight, pc.min_throughput as R);
-        let refr_entry = PathEntry {
-            origin: offset_ray(s.p, -s.ng, s.err),
-            dir: refr_dir,
-            weight: refr_weight,
-            depth: e.depth + 1,
-            cone,
-        };
-        if refl {
-            let mut r = reflect(e.dir, s.ns);
-            if r.dot(s.ng) <= 0.0 {
-                r = reflect(e.dir, s.ng);
-            }
-            if refr {
-                if self.stack.len() < self.stack_size {
-                    self.stack.push(refr_entry);
+            let dim0 = 2 + 2 * vertex * pc.light_samples;
+            let site = RngSite { pixel, smp, dim0 };
+            radiance += e.weight
+                * (v3(m.emission) + direct_light(scene, pc, &s, v, m, site, None, &mut counts.y));
+            vertex += 1;
+            let mirror = m.kind == gt::MAT_METAL;
+            let fresnel = m.kind == gt::MAT_COAT || m.kind == gt::MAT_GLASS;
+            if e.depth < pc.max_depth && (mirror || fresnel) {
+                let cos_i = s.ns.dot(v);
+                let base = v3(m.base_color);
+                let refl_weight;
+                let mut refr_weight = V3::ZERO;
+                let mut refr_dir = V3::ZERO;
+                if mirror {
+                    let tint = if has_fresnel(m) {
+                        fresnel_term(m, cos_i)
+                    } else {
+                        base
+                    };
+                    refl_weight = e.weight * m.reflectance as R * tint;
                 } else {
-                    self.counts.w += 1;
+                    let ior = m.ior as R;
+                    let (n1, n2) = if s.front { (1.0, ior) } else { (ior, 1.0) };
+                    let fr = fresnel_dielectric(cos_i, n1, n2);
+                    refl_weight = e.weight * fr;
+                    if m.kind == gt::MAT_GLASS && fr < 1.0 {
+                        let eta = n1 / n2;
+                        let k = 1.0 - eta * eta * (1.0 - cos_i * cos_i);
+                        refr_dir =
+                            (eta * e.dir + (eta * cos_i - k.max(0.0).sqrt()) * s.ns).normalize();
+                        refr_weight = e.weight * (1.0 - fr) * base * (eta * eta);
+                    }
+                }
+                let refl = worth_tracing(refl_weight, pc.min_throughput as R);
+                let refr = worth_tracing(refr_weight, pc.min_throughput as R);
+                let refr_entry = PathEntry {
+                    origin: offset_ray(s.p, -s.ng, s.err),
+                    dir: refr_dir,
+                    weight: refr_weight,
+                    depth: e.depth + 1,
+                    cone,
+                };
+                if refl {
+                    let mut r = reflect(e.dir, s.ns);
+                    if r.dot(s.ng) <= 0.0 {
+                        r = reflect(e.dir, s.ng);
+                    }
+                    if refr {
+                        if stack.len() < stack_size {
+                            stack.push(refr_entry);
+                        } else {
+                            counts.w += 1;
+                        }
+                    }
+                    next = Some(PathEntry {
+                        origin: offset_ray(s.p, s.ng, s.err),
+                        dir: r,
+                        weight: refl_weight,
+                        depth: e.depth + 1,
+                        cone,
+                    });
+                } else if refr {
+                    next = Some(refr_entry);
                 }
             }
-            Some(PathEntry {
-                origin: offset_ray(s.p, s.ng, s.err),
-                dir: r,
-                weight: refl_weight,
-                depth: e.depth + 1,
-                cone,
-            })
-        } else if refr {
-            Some(refr_entry)
-        } else {
-            None
         }
+        match next.or_else(|| stack.pop()) {
+            Some(n) => e = n,
+            None => break,
+        }
+        counts.z += 1;
     }
+    radiance
 }
 
 #[cfg(test)]
