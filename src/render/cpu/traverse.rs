@@ -241,7 +241,8 @@ pub fn trace_rays<T: AsRay>(
     mut found: impl FnMut(usize, Hit),
 ) {
     let bounds = (pc.num_prims > 0).then(|| SceneBox::of(scene));
-    let wide = !scene.wide_nodes.is_empty();
+    // Packets traverse the wide tree only.
+    let packets = pc.num_prims > 0 && !scene.wide_nodes.is_empty();
     // Rays that all enter the box (shadow rays leaving a surface, say) make the test a
     // loss: after a quad with no ray answered by it, the next quads skip it, twice as
     // many each time, up to `MAX_SKIP`. The hits are the same either way.
@@ -267,8 +268,7 @@ pub fn trace_rays<T: AsRay>(
     };
     for (p, eight) in rays.chunks(packet::WIDTH).enumerate() {
         let first = packet::WIDTH * p;
-        let tree = pc.num_prims > 0 && wide;
-        if let (true, Ok(eight)) = (tree, <&[T; packet::WIDTH]>::try_from(eight)) {
+        if let (true, Ok(eight)) = (packets, <&[T; packet::WIDTH]>::try_from(eight)) {
             let rs = eight.each_ref().map(T::ray);
             if packet::packable(&rs) {
                 // A ray that misses the box but takes part (its test skipped) enters no
