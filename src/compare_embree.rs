@@ -361,7 +361,7 @@ pub fn compare_scene(
     for (k, layout) in [BvhLayout::Binary, BvhLayout::Wide].into_iter().enumerate() {
         ensure!(
             flat.set_bvh(layout) == layout,
-            "{name}: no wide BVH (its traversal stack could overflow)"
+            "{name}: no wide BVH (its traversal stack could overflow, or a leaf does not fit a stack entry)"
         );
         let (cp, cs, cf) = time_cpu(flat, &pc, &set, warmup, runs);
         let (gp, gs, gf) = time_gpu(gpu, flat, &set, warmup, runs)?;

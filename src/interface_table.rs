@@ -113,6 +113,12 @@ shared_constants! {
         /// `BVH_STACK_SIZE − 1` (`bvh::build::MAX_DEPTH` is this), and near-child-first
         /// traversal pushes at most one node per level, so the stack never overflows.
         BVH_STACK_SIZE = 64;
+        /// A wide traversal's stack entry for a leaf (lib/bvh_wide_loop.glsl,
+        /// `traverse_wide`): the leaf's primitive count shifted left by this, over the
+        /// index of its first primitive; an interior node's entry is its index (count 0).
+        /// A wide tree with a leaf that does not fit (16 or more primitives, or a first
+        /// primitive from 2²⁸ on) is not used (`FlatScene::set_bvh`).
+        WIDE_LEAF_SHIFT = 28;
         /// `Hit::index` (and `QueryHit::index`) of a ray that hit nothing.
         NO_HIT = 0xffff_ffff;
         /// `Hit::kind` of a plane hit (primitives use `PRIM_TRIANGLE` / `PRIM_SPHERE`).

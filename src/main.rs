@@ -993,7 +993,8 @@ fn interrupted(e: &anyhow::Error) -> bool {
 }
 
 /// The BVH layout a path traverses unless `--bvh` names one: the wide BVH on the CPU
-/// reference, the binary one on the GPU path (measured faster on lavapipe; see
+/// reference, the binary one on the GPU path (on lavapipe the two trace view rays about
+/// as fast, and the wide one is not yet measured on whole renders or on a GPU; see
 /// docs/throughput.md).
 pub fn default_bvh(cpu: bool) -> ashray::bvh::BvhLayout {
     match cpu {
@@ -1018,8 +1019,10 @@ pub fn use_bvh(flat: &mut FlatScene, asked: Option<ashray::bvh::BvhLayout>, cpu:
     if got != want {
         eprintln!(
             "warning: --bvh wide: the wide tree of this scene could need more than {} \
-             traversal-stack entries; the binary BVH is traversed instead",
-            ashray::interface::BVH_STACK_SIZE
+             traversal-stack entries, or has a leaf too large for a stack entry (at least \
+             {} primitives); the binary BVH is traversed instead",
+            ashray::interface::BVH_STACK_SIZE,
+            1u32 << (32 - ashray::interface::WIDE_LEAF_SHIFT)
         );
     }
 }

@@ -6,11 +6,15 @@
 // leaf's primitives and returns from the function once an any-hit query is answered.
 // The CPU twin is `traverse_wide` in src/render/cpu/traverse.rs.
 //
-// At each node the four child boxes are tested at once. The entered leaves are
-// intersected first, nearest first. Then the nearest entered interior child is visited
-// next and the others are pushed, farthest first. A popped node whose entry distance lies
-// beyond the closest hit found since is skipped. (Aila & Laine's while-while loop of the
-// binary traversal matters less here: a node's four box tests are the bulk of a visit.)
+// At each node the four child boxes are tested at once, and the entered children,
+// leaves and interior nodes alike, are ordered by entry distance: the nearest is visited
+// next and the others are pushed, farthest first. A stack entry names a leaf (its
+// primitive count shifted by WIDE_LEAF_SHIFT over its first primitive) or an interior
+// node (count 0). A popped entry whose distance lies beyond the closest hit found since
+// is skipped. As in the binary loop (Aila & Laine's while-while), the loop descends
+// through interior nodes until the next entry is a leaf, and only then intersects it:
+// under SIMD execution (GPU subgroups, llvmpipe's 8 lanes under masks) a node visit then
+// holds no leaf code, which the lanes would run for every node whichever of them needs it.
 {
     // A slot a node leaves empty has the box (+INF, +INF), which a ray enters only where
     // (INF - o) * inv_d is NaN on some axis: where the origin is infinite or NaN, or 1/d
@@ -25,66 +29,48 @@
     uint stack_node[BVH_STACK];
     float stack_t[BVH_STACK];
     uint sp = 0u;
-    uint node = root;
+    uint next = root;  // the entry to visit: an interior node or a leaf
     while (true) {
-        WideNode n = load_wide_node(node);
-        vec4 t;
-        bvec4 entered;
-        wide_box_test(n, WIDE_RAY_ORIGIN, inv_d, par, hit.t, t, entered);
-        uvec4 rank = wide_ranks(t, entered);
-        uint m = uint(entered.x) + uint(entered.y) + uint(entered.z) + uint(entered.w);
-        // Leaves, nearest first. Each rank's child is selected first, so that the leaf
-        // code (with, at the top level, the whole bottom-level traversal inlined) is
-        // compiled once rather than once per slot.
-        for (uint r = 0u; r < m; r++) {
-            uint first = 0u, count = 0u;
+        while ((next >> WIDE_LEAF_SHIFT) == 0u) {
+            WideNode n = load_wide_node(next);
+            vec4 t;
+            bvec4 entered;
+            wide_box_test(n, WIDE_RAY_ORIGIN, inv_d, par, hit.t, t, entered);
+            uint m = uint(entered.x) + uint(entered.y) + uint(entered.z) + uint(entered.w);
+            if (m == 0u) break;  // no child: pop below
+            uvec4 rank = wide_ranks(t, entered);
+            uvec4 entry = n.child | (n.count << WIDE_LEAF_SHIFT);
+            // All but the nearest onto the stack, farthest first: one push per pass, so
+            // that the push (a store at a per-lane index) is compiled once.
+            for (uint j = 1u; j < m; j++) {
+                uint e = 0u;
+                float te = 0.0;
+                for (int k = 0; k < 4; k++) {
+                    if (entered[k] && rank[k] == m - j) {
+                        e = entry[k];
+                        te = t[k];
+                    }
+                }
+                stack_node[sp] = e;
+                stack_t[sp] = te;
+                sp++;
+            }
+            // The nearest is visited next, as if pushed last and popped at once.
             for (int k = 0; k < 4; k++) {
-                if (entered[k] && rank[k] == r && n.count[k] > 0u && t[k] < hit.t) {
-                    first = n.child[k];
-                    count = n.count[k];
-                }
-            }
-            if (count > 0u) WIDE_LEAF(first, count);
-        }
-        // Interior children, farthest first onto the stack, except the nearest: it is
-        // visited next without the trip through the stack (a private array, which a
-        // GPU keeps in slow local memory when it is indexed dynamically), as if it had
-        // been pushed last and popped at once; it is entered before the closest hit, the
-        // test the pop would make.
-        bool descend = false;
-        uint next = 0u;
-        float t_next = 0.0;
-        for (uint r = m; r > 0u; r--) {
-            bool push = false;
-            uint child = 0u;
-            float tc = 0.0;
-            for (int k = 0; k < 4; k++) {
-                if (entered[k] && rank[k] == r - 1u && n.count[k] == 0u && t[k] < hit.t) {
-                    push = true;
-                    child = n.child[k];
-                    tc = t[k];
-                }
-            }
-            if (push) {
-                if (descend) {
-                    stack_node[sp] = next;
-                    stack_t[sp] = t_next;
-                    sp++;
-                }
-                descend = true;
-                next = child;
-                t_next = tc;
+                if (entered[k] && rank[k] == 0u) next = entry[k];
             }
         }
-        if (descend) {
-            node = next;
-            continue;
+        if ((next >> WIDE_LEAF_SHIFT) != 0u) {
+            uint first = next & ((1u << WIDE_LEAF_SHIFT) - 1u);
+            uint count = next >> WIDE_LEAF_SHIFT;
+            WIDE_LEAF(first, count);
         }
+        // Pop, skipping entries whose entry lies beyond the closest hit found since.
         bool found = false;
         while (sp > 0u) {
             sp--;
             if (stack_t[sp] < hit.t) {
-                node = stack_node[sp];
+                next = stack_node[sp];
                 found = true;
                 break;
             }

@@ -37,6 +37,7 @@ const uint QUERY_ANY_HIT = 1u;
 const uint QUERY_SPAWN = 2u;
 const uint RAYS_PER_INVOCATION = 8u;
 const uint BVH_STACK_SIZE = 64u;
+const uint WIDE_LEAF_SHIFT = 28u;
 const uint NO_HIT = 4294967295u;
 const uint HIT_PLANE = 2u;
 const uint NO_INSTANCE = 4294967295u;

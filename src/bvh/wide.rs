@@ -77,13 +77,17 @@ fn area(n: &BvhNode) -> f32 {
 }
 
 /// The most entries the traversal stack can hold while traversing the wide tree at
-/// `root`, whatever the ray: every interior child a node's ray enters is pushed, and
-/// one popped to visit it, so a node with `k` interior children needs `k` entries at
-/// once and leaves `k − 1` beneath each child's own need.
+/// `root`, whatever the ray. A node whose ray enters all `c` of its children pushes
+/// `c − 1` of them (leaves too) and visits the nearest, so the need is `c − 1` above the
+/// largest need of an interior child, and at least the node's `k` interior children
+/// (the CPU's ray packets push every interior child they enter but the nearest, and the
+/// bound serves them too).
 pub fn stack_need(nodes: &[WideNode], root: u32) -> u32 {
     let n = &nodes[root as usize];
-    let interior: Vec<u32> = (0..WIDTH)
-        .filter(|&k| n.count[k] == 0 && n.min_x[k] != f32::INFINITY)
+    let slots = (0..WIDTH).filter(|&k| n.min_x[k] != f32::INFINITY);
+    let c = slots.clone().count() as u32;
+    let interior: Vec<u32> = slots
+        .filter(|&k| n.count[k] == 0)
         .map(|k| n.child[k])
         .collect();
     let k = interior.len() as u32;
@@ -92,11 +96,21 @@ pub fn stack_need(nodes: &[WideNode], root: u32) -> u32 {
         .map(|&c| stack_need(nodes, c))
         .max()
         .unwrap_or(0);
-    if k == 0 {
-        0
-    } else {
-        k.max(k - 1 + below)
+    match c {
+        0 => 0,
+        _ => k.max(c - 1 + below),
     }
+}
+
+/// Whether every leaf of `nodes` fits a traversal stack entry: fewer than
+/// 2^(32 − `WIDE_LEAF_SHIFT`) primitives, the first of them below 2^`WIDE_LEAF_SHIFT`.
+pub fn leaves_fit(nodes: &[WideNode]) -> bool {
+    let shift = crate::interface::WIDE_LEAF_SHIFT;
+    nodes.iter().all(|n| {
+        (0..WIDTH).all(|k| {
+            n.count[k] == 0 || (n.count[k] >> (32 - shift) == 0 && n.child[k] >> shift == 0)
+        })
+    })
 }
 
 #[cfg(test)]

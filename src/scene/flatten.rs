@@ -22,7 +22,8 @@ pub struct FlatScene {
     /// The same trees collapsed to 4-wide nodes ([`crate::bvh::wide`]), the layout both
     /// renderers traverse when it is present. Empty: the binary nodes are traversed
     /// ([`FlatScene::set_bvh`] chose them, or the wide traversal's stack could not hold
-    /// every path of this tree).
+    /// every path of this tree, or a leaf did not fit a stack entry:
+    /// `bvh::wide::leaves_fit`).
     pub wide_nodes: Vec<gt::WideNode>,
     /// `bvh::wide::stack_need` of the wide trees (when `wide_nodes` is not empty).
     wide_stack_need: u32,
@@ -503,7 +504,7 @@ impl FlatScene {
                     r
                 });
             }
-            if need <= crate::interface::BVH_STACK_SIZE {
+            if need <= crate::interface::BVH_STACK_SIZE && bvh::wide::leaves_fit(&wide) {
                 self.wide_nodes = wide;
                 self.wide_stack_need = need;
             }

@@ -7,6 +7,7 @@ use crate::scene::flatten::FlatScene;
 
 pub use crate::interface::{HIT_PLANE, NO_HIT, NO_INSTANCE};
 const BVH_STACK_SIZE: usize = crate::interface::BVH_STACK_SIZE as usize;
+use crate::interface::WIDE_LEAF_SHIFT;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Hit {
@@ -503,11 +504,13 @@ pub(super) fn visit_order(t: &[R; 4], entered: &[bool; 4], order: &mut [u8; 4]) 
 }
 
 /// Ordered traversal of the wide BVH rooted at wide node `root` (arguments as for
-/// [`traverse`]). At each node all four child boxes are tested; the entered leaves are
-/// intersected at once, nearest first; then the nearest entered interior child is
-/// visited and the others are pushed, farthest first, and a popped node whose entry
-/// lies beyond the closest hit found since is skipped. `trace_wide` and `trace_blas_wide`
-/// in bvh.glsl are the same loop.
+/// [`traverse`]). At each node all four child boxes are tested, and the entered
+/// children, leaves and interior nodes alike, are ordered by entry distance: the nearest
+/// is visited next and the others are pushed, farthest first (a leaf's stack entry is
+/// its primitive count shifted by `WIDE_LEAF_SHIFT` over its first primitive). A popped
+/// entry whose distance lies beyond the closest hit found since is skipped.
+/// `trace_wide` and `trace_blas_wide` in bvh.glsl are the same loop, so both visit the
+/// same nodes and leaves in the same order.
 // Out of line: the four arms of `traverse_tree` would otherwise each inline a copy.
 #[inline(never)]
 fn traverse_wide<const N: usize>(
@@ -519,6 +522,7 @@ fn traverse_wide<const N: usize>(
     leaf_of: (u32, R),
     hit: &mut Hit,
 ) {
+    const LEAF_MASK: u32 = (1 << WIDE_LEAF_SHIFT) - 1;
     let nodes = &scene.wide_nodes;
     let inv_d = intersect::safe_inverse(d);
     if !wide_traversable(o, inv_d) {
@@ -533,37 +537,58 @@ fn traverse_wide<const N: usize>(
         let (t, entered) = intersect::aabb4(n, o, inv_d, par, hit.t);
         let mut order = [0u8; 4];
         let m = visit_order(&t, &entered, &mut order);
-        // Leaves first, nearest first.
-        for &k in &order[..m] {
-            // `& 3`: the compiler then knows the slot is in bounds.
+        // `& 3`: the compiler then knows the slot is in bounds.
+        let entry = |k: u8| {
             let k = k as usize & 3;
-            if n.count[k] > 0 && t[k] < hit.t {
+            n.child[k] | n.count[k] << WIDE_LEAF_SHIFT
+        };
+        // The shader pushes every entered child but the nearest, visits the nearest, and
+        // pops the rest nearest first, each if it is entered before the closest hit. The
+        // leaves at the front of the order would come straight back off the stack, so
+        // they are intersected here in that order, with the same test, without the trip
+        // through the stack (the same visits; fewer stack operations on the CPU).
+        let mut i = 0;
+        while i < m && n.count[order[i] as usize & 3] > 0 {
+            let k = order[i] as usize & 3;
+            if i == 0 || t[k] < hit.t {
                 let leaf = (n.child[k], n.count[k]);
                 if intersect_leaf(scene, leaf, o, d, &shear, any_hit, leaf_of, hit) {
                     return;
                 }
             }
+            i += 1;
         }
-        // Interior children, farthest first onto the stack; the nearest is not pushed
-        // but visited next, as if pushed last and popped at once (it is entered before
-        // the closest hit, the test `pop_before` would make).
-        let mut nearest = None;
-        for &k in order[..m].iter().rev() {
-            let k = k as usize & 3;
-            if n.count[k] == 0 && t[k] < hit.t {
-                if let Some((child, t_child)) = nearest {
-                    stack.push(child, t_child);
-                }
-                nearest = Some((n.child[k], t[k]));
+        for &k in order[(i + 1).min(m)..m].iter().rev() {
+            stack.push(entry(k), t[k as usize & 3]);
+        }
+        // The first interior child in the order, as if pushed last and popped at once.
+        let mut next = None;
+        if i < m {
+            let k = order[i] as usize & 3;
+            if i == 0 || t[k] < hit.t {
+                node = n.child[k];
+                continue;
             }
         }
-        node = match nearest {
-            Some((child, _)) => child,
-            None => match stack.pop_before(hit.t) {
-                Some(next) => next,
+        loop {
+            match next {
+                Some(e) if e >> WIDE_LEAF_SHIFT == 0 => {
+                    node = e;
+                    break;
+                }
+                Some(e) => {
+                    let leaf = (e & LEAF_MASK, e >> WIDE_LEAF_SHIFT);
+                    if intersect_leaf(scene, leaf, o, d, &shear, any_hit, leaf_of, hit) {
+                        return;
+                    }
+                }
+                None => {}
+            }
+            match stack.pop_before(hit.t) {
+                Some(e) => next = Some(e),
                 None => return,
-            },
-        };
+            }
+        }
     }
 }
 
