@@ -994,8 +994,8 @@ fn interrupted(e: &anyhow::Error) -> bool {
 
 /// The BVH layout a path traverses unless `--bvh` names one: the wide BVH on the CPU
 /// reference, the binary one on the GPU path (on lavapipe the two trace view rays about
-/// as fast, and the wide one is not yet measured on whole renders or on a GPU; see
-/// docs/throughput.md).
+/// as fast, and whole renders are no faster with the wide one; no GPU has measured it
+/// yet; see docs/throughput.md).
 pub fn default_bvh(cpu: bool) -> ashray::bvh::BvhLayout {
     match cpu {
         true => ashray::bvh::BvhLayout::Wide,
