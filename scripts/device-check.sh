@@ -168,8 +168,8 @@ if [ -f "$out/bench.md" ]; then
   say ""
   cat "$out/bench.md" >>"$summary"
 fi
-# The GPU path traverses the binary BVH by default (the wide one measured slower on
-# lavapipe); on a real GPU, measure the wide layout on the same meshes too.
+# The GPU path traverses the binary BVH by default (on lavapipe the wide one is no
+# faster); on a real GPU, measure the wide layout on the same meshes too.
 step bench-wide 120 "$bin" bench --device all --width "${size%x*}" --height "${size#*x}" --runs 5 \
   --warmup 1 --bvh wide --no-cpu --no-scaling --scenes "${meshes_csv%,}" \
   --markdown "$out/bench-wide.md"
@@ -177,6 +177,16 @@ if [ -f "$out/bench-wide.md" ]; then
   say ""
   say "With --bvh wide:"
   cat "$out/bench-wide.md" >>"$summary"
+fi
+# Traversal alone: the view rays of the benchmark meshes (a camera ray per pixel, then a
+# shadow ray per hit) on the GPU path and the CPU reference, both layouts, in primary and
+# shadow rays per second, with a check that every path found the same hits.
+step bench-rays 120 "$bin" bench "${dev_args[@]}" --view-rays --width "${size%x*}" \
+  --height "${size#*x}" --runs 5 --warmup 1 --scenes "${meshes_csv%,}" \
+  --markdown "$out/bench-rays.md"
+if [ -f "$out/bench-rays.md" ]; then
+  say ""
+  cat "$out/bench-rays.md" >>"$summary"
 fi
 # CPU devices read the nodes and primitives through texel views, GPUs through storage
 # buffers (render::workarounds::texel_fetch); measure the texel views on the GPU too.

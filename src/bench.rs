@@ -68,8 +68,14 @@ pub struct BenchArgs {
     /// Instead of the suite: time traversal alone on each scene's view rays (camera
     /// rays plus one shadow ray per hit) on the CPU and GPU paths, and Embree 3 on the
     /// same rays (compiles benches/embree_trace.c; needs `libembree-dev` and `cc`).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "view_rays")]
     compare_embree: bool,
+    /// Instead of the suite: time traversal alone on each scene's view rays, as
+    /// `--compare-embree` does on ashray's side, without Embree: the CPU reference
+    /// (unless `--no-cpu`) and the GPU path, both BVH layouts, Mrays/s of primary and
+    /// shadow rays. Any scene (spheres, planes and instances too).
+    #[arg(long)]
+    view_rays: bool,
     /// BVH layout for both paths [default: each path's own, as for `render`: binary on
     /// the GPU, wide on the CPU reference].
     #[arg(long, value_enum)]
@@ -317,8 +323,8 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     };
     settings.validate()?;
     let scenes = load(&a.scenes)?;
-    if a.compare_embree {
-        return compare_embree(a, &scenes, &settings);
+    if a.compare_embree || a.view_rays {
+        return trace_alone(a, &scenes, &settings);
     }
     let devices = VulkanContext::list_devices()?;
     let chosen: Vec<Option<String>> = match a.device.as_deref() {
@@ -398,11 +404,17 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
-/// `--compare-embree`: traversal alone against Embree on each scene (one device).
-fn compare_embree(a: &BenchArgs, scenes: &[(String, Scene)], s: &RenderSettings) -> Result<()> {
+/// `--compare-embree` and `--view-rays`: traversal alone on each scene's view rays, on
+/// one device, against Embree or not.
+fn trace_alone(a: &BenchArgs, scenes: &[(String, Scene)], s: &RenderSettings) -> Result<()> {
+    let option = if a.compare_embree {
+        "--compare-embree"
+    } else {
+        "--view-rays"
+    };
     ensure!(
         a.device.as_deref() != Some("all"),
-        "--compare-embree runs on one device: name it with --device"
+        "{option} runs on one device: name it with --device"
     );
     let ctx = VulkanContext::new(&ContextOptions {
         validate: a.validate,
@@ -412,6 +424,21 @@ fn compare_embree(a: &BenchArgs, scenes: &[(String, Scene)], s: &RenderSettings)
     let messages = ctx.messages();
     let device = ctx.info.name.clone();
     let gpu = GpuRenderer::new(ctx.clone())?;
+    if a.view_rays {
+        let mut rows = Vec::new();
+        for (name, scene) in scenes {
+            eprintln!("{name}: tracing its view rays");
+            let mut flat = FlatScene::from_scene_with(scene, &flatten_options(a))?;
+            rows.push(crate::trace_timing::view_rays_scene(
+                &gpu, name, &mut flat, s, a.warmup, a.runs, a.no_cpu,
+            )?);
+        }
+        drop(gpu);
+        drop(ctx);
+        crate::check_validation(&messages, a.validate)?;
+        let md = crate::trace_timing::markdown(&rows, &device, rayon::current_num_threads());
+        return print_markdown(&md, &a.markdown);
+    }
     let mut rows = Vec::new();
     for (name, scene) in scenes {
         eprintln!("{name}: tracing its view rays with ashray and Embree");
@@ -430,8 +457,13 @@ fn compare_embree(a: &BenchArgs, scenes: &[(String, Scene)], s: &RenderSettings)
     drop(ctx);
     crate::check_validation(&messages, a.validate)?;
     let md = crate::compare_embree::markdown(&rows, &device, rayon::current_num_threads());
+    print_markdown(&md, &a.markdown)
+}
+
+/// Prints a table, and writes it where `--markdown` asks.
+fn print_markdown(md: &str, to: &Option<PathBuf>) -> Result<()> {
     println!("{md}");
-    if let Some(p) = &a.markdown {
+    if let Some(p) = to {
         ashray::output::write_file(p, md.as_bytes())?;
     }
     Ok(())

@@ -17,66 +17,18 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use anyhow::{bail, ensure, Context, Result};
-use rayon::prelude::*;
 use serde::Deserialize;
 
 use ashray::bvh::spatial::BUDGET;
 use ashray::bvh::{Aabb, BuildOptions, BvhLayout};
-use ashray::gpu_types::{self as gt, PushConstants, QueryRay};
-use ashray::render::cpu::single::traverse;
+use ashray::gpu_types as gt;
 use ashray::render::gpu::GpuRenderer;
 use ashray::render::view_rays::{view_rays, RaySet};
 use ashray::render::{frame_constants, RenderSettings};
 use ashray::scene::flatten::FlatScene;
 
 use crate::bench::Spread;
-
-/// What a tracer found: hits among the primaries, shadowed among the shadow rays.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Found {
-    pub hits: usize,
-    pub shadowed: usize,
-}
-
-/// Times `runs` traces (after `warmup`) of the set on the CPU reference.
-fn time_cpu(
-    flat: &FlatScene,
-    pc: &PushConstants,
-    set: &RaySet,
-    warmup: usize,
-    runs: usize,
-) -> (Spread, Spread, Found) {
-    let trace = |rays: &[QueryRay]| -> usize {
-        rays.par_chunks(64)
-            .map(|chunk| {
-                let mut hits = 0;
-                traverse::trace_rays(flat, pc, chunk, |_, h| {
-                    hits += (h.index != traverse::NO_HIT) as usize
-                });
-                hits
-            })
-            .sum()
-    };
-    let (prim, shadow) = set.rays.split_at(set.primaries);
-    let (mut pm, mut sm) = (Vec::new(), Vec::new());
-    let mut found = Found {
-        hits: 0,
-        shadowed: 0,
-    };
-    for i in 0..warmup + runs {
-        let t = std::time::Instant::now();
-        found.hits = trace(prim);
-        let p = t.elapsed().as_secs_f64() * 1e3;
-        let t = std::time::Instant::now();
-        found.shadowed = trace(shadow);
-        let s = t.elapsed().as_secs_f64() * 1e3;
-        if i >= warmup {
-            pm.push(p);
-            sm.push(s);
-        }
-    }
-    (Spread::of(pm), Spread::of(sm), found)
-}
+use crate::trace_timing::{rates, time_cpu, time_gpu, Found};
 
 /// Times ashray's build of the scene's tree the way the harness times Embree's: the
 /// median of `runs` builds after one warm-up (the first build of a process also pays
@@ -109,28 +61,6 @@ fn time_build(tris: &[gt::Prim], spatial_splits: bool, runs: usize) -> (f64, f64
         }
     }
     (Spread::of(build).median, Spread::of(collapse).median)
-}
-
-/// Times the set on the GPU path, primaries and shadow rays as separate dispatches.
-fn time_gpu(
-    gpu: &GpuRenderer,
-    flat: &FlatScene,
-    set: &RaySet,
-    warmup: usize,
-    runs: usize,
-) -> Result<(Spread, Spread, Found)> {
-    let (prim, shadow) = set.rays.split_at(set.primaries);
-    let (ph, pm) = gpu.time_rays(flat, prim, warmup + runs)?;
-    let (sh, sm) = gpu.time_rays(flat, shadow, warmup + runs)?;
-    let found = Found {
-        hits: ph.iter().filter(|h| h.t >= 0.0).count(),
-        shadowed: sh.iter().filter(|h| h.t >= 0.0).count(),
-    };
-    Ok((
-        Spread::of(pm[warmup..].to_vec()),
-        Spread::of(sm[warmup..].to_vec()),
-        found,
-    ))
 }
 
 /// The scene's triangles, each once: a tree built with spatial splits lists a cut
@@ -306,15 +236,6 @@ pub struct Row {
     pub single_sided: bool,
     /// CPU and GPU, binary then wide.
     pub found: Vec<Found>,
-}
-
-fn rates(n: [usize; 2], ms: [f64; 2]) -> [f64; 3] {
-    let r = |n: usize, ms: f64| n as f64 / (ms * 1e3);
-    [
-        r(n[0], ms[0]),
-        r(n[1], ms[1]),
-        r(n[0] + n[1], ms[0] + ms[1]),
-    ]
 }
 
 /// Compares one scene (triangles only: Embree is given no spheres, planes or

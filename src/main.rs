@@ -21,6 +21,7 @@ mod bench;
 mod compare_embree;
 mod converge;
 mod stability_cmd;
+mod trace_timing;
 mod verify;
 mod views_cmd;
 

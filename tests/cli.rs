@@ -534,6 +534,85 @@ fn bench_reports_and_rejects_bad_input() {
 }
 
 #[test]
+fn bench_view_rays_times_both_paths_and_layouts_and_checks_their_hits() {
+    let md = out_path("view-rays.md");
+    let out = ashray(&[
+        "bench",
+        "--view-rays",
+        "--validate",
+        "--scenes",
+        "icosphere,instances",
+        "--width",
+        "32",
+        "--height",
+        "24",
+        "--runs",
+        "1",
+        "--warmup",
+        "0",
+        "--markdown",
+        &md,
+    ]);
+    assert_ok(&out);
+    let table = std::fs::read_to_string(&md).unwrap();
+    for scene in ["icosphere", "instances"] {
+        let row = table
+            .lines()
+            .find(|l| l.starts_with(&format!("| {scene} |")))
+            .unwrap_or_else(|| panic!("no row for {scene}: {table}"));
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        // | scene | primitives | rays | nodes | CPU binary | CPU wide | GPU binary |
+        // GPU wide | agree |: every path and layout ran, 32 × 24 camera rays, and all
+        // found the same hits.
+        assert!(cells[3].starts_with("768 + "), "{row}");
+        for rates in &cells[5..9] {
+            assert_eq!(rates.split(" / ").count(), 3, "{row}");
+        }
+        assert!(cells[9].starts_with("yes ("), "{row}");
+    }
+    // A scene with nothing in it: every camera ray misses, so the shadow-ray set is
+    // empty, and an empty set has no rate ("—") rather than a panic or a NaN.
+    let empty = out_path("view-rays-empty.gltf");
+    std::fs::write(
+        &empty,
+        r#"{"asset":{"version":"2.0"},"scenes":[{"nodes":[]}],"scene":0}"#,
+    )
+    .unwrap();
+    let out = ashray(&[
+        "bench",
+        "--view-rays",
+        "--scenes",
+        &empty,
+        "--width",
+        "32",
+        "--height",
+        "24",
+        "--runs",
+        "1",
+        "--warmup",
+        "0",
+    ]);
+    assert_ok(&out);
+    let s = String::from_utf8_lossy(&out.stdout);
+    let row = s
+        .lines()
+        .find(|l| l.starts_with("| view-rays-empty |"))
+        .unwrap_or_else(|| panic!("{s}"));
+    assert!(
+        row.contains("| 768 + 0 |") && row.contains(" / — / ") && !row.contains("NaN"),
+        "{row}"
+    );
+    assert_fails(
+        &ashray(&["bench", "--view-rays", "--device", "all"]),
+        &["--view-rays runs on one device"],
+    );
+    assert_fails(
+        &ashray(&["bench", "--view-rays", "--compare-embree"]),
+        &["cannot be used with"],
+    );
+}
+
+#[test]
 fn no_timestamps_falls_back_to_labelled_host_timing() {
     let out = Command::new(env!("CARGO_BIN_EXE_ashray"))
         .args([

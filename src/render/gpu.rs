@@ -604,7 +604,9 @@ impl GpuRenderer {
         let out = self
             .run_queries(Kernel::Rays, scene, bytemuck::cast_slice(rays), rays.len())
             .context("tracing a ray set")?;
-        Ok(bytemuck::cast_slice::<u8, QueryHit>(&out).to_vec())
+        // Copied into records rather than cast in place: a `Vec<u8>` promises no
+        // alignment for its bytes (an empty one points nowhere aligned at all).
+        Ok(bytemuck::pod_collect_to_vec::<u8, QueryHit>(&out))
     }
 
     /// Traces a ray set `runs` times with the scene's own specialisation (what a render
@@ -635,7 +637,7 @@ impl GpuRenderer {
                 runs,
             )
             .context("timing a ray set")?;
-        Ok((bytemuck::cast_slice::<u8, QueryHit>(&out).to_vec(), ms))
+        Ok((bytemuck::pod_collect_to_vec::<u8, QueryHit>(&out), ms))
     }
 
     /// Samples the scene's textures on the device (`shaders/texels.comp`: the
@@ -654,7 +656,7 @@ impl GpuRenderer {
                 queries.len(),
             )
             .context("sampling textures")?;
-        Ok(bytemuck::cast_slice::<u8, [f32; 4]>(&out).to_vec())
+        Ok(bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(&out))
     }
 
     /// Runs a query kernel (bindings 17: the queries, 18: one 16- or 32-byte result per
