@@ -173,7 +173,8 @@ pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
         "## View rays: traversal alone ({threads} CPU threads; GPU: {device})\n\n\
          Mrays/s, primary / shadow / all rays, the median of the timed runs (GPU: device \
          timestamps around the dispatches). The primary rays are one camera ray per pixel \
-         centre; the shadow rays, one from each hit towards the first light. \
+         centre; the shadow rays, one from each hit towards the first light (back to the \
+         eye in a scene without one). \
          \"agree\": every path and layout found the same hits and shadowed rays.\n\n\
          | scene | primitives | rays (primary + shadow) | nodes binary / wide | CPU binary | \
          CPU wide | GPU binary | GPU wide | agree (hits / shadowed) |\n\
