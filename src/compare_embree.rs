@@ -335,7 +335,12 @@ pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
          CPU / Embree | GPU / Embree | all agree (hits / shadowed) |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
-    let f = |r: &[f64; 3]| format!("{:.2} / {:.2} / {:.2}", r[0], r[1], r[2]);
+    // A rate of an empty set (no shadow rays) is NaN (`trace_timing::rates`): "—".
+    let x = |v: f64| match v.is_finite() {
+        true => format!("{v:.2}"),
+        false => "—".to_string(),
+    };
+    let f = |r: &[f64; 3]| format!("{} / {} / {}", x(r[0]), x(r[1]), x(r[2]));
     for r in rows {
         let best = r.embree_single[2].max(r.embree_packet[2]);
         let build = format!(
