@@ -28,7 +28,7 @@ use ashray::render::{frame_constants, RenderSettings};
 use ashray::scene::flatten::FlatScene;
 
 use crate::bench::Spread;
-use crate::trace_timing::{rates, time_cpu, time_gpu, Found};
+use crate::trace_timing::{found_list, rate_cell, rates, time_cpu, time_gpu, Found};
 
 /// Times ashray's build of the scene's tree the way the harness times Embree's: the
 /// median of `runs` builds after one warm-up (the first build of a process also pays
@@ -335,12 +335,7 @@ pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
          CPU / Embree | GPU / Embree | all agree (hits / shadowed) |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
-    // A rate of an empty set (no shadow rays) is NaN (`trace_timing::rates`): "—".
-    let x = |v: f64| match v.is_finite() {
-        true => format!("{v:.2}"),
-        false => "—".to_string(),
-    };
-    let f = |r: &[f64; 3]| format!("{} / {} / {}", x(r[0]), x(r[1]), x(r[2]));
+    let f = rate_cell;
     for r in rows {
         let best = r.embree_single[2].max(r.embree_packet[2]);
         let build = format!(
@@ -382,15 +377,10 @@ pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
             r.embree_found.shadowed,
         );
         if !agree {
-            let found: Vec<String> = r
-                .found
-                .iter()
-                .map(|x| format!("{} / {}", x.hits, x.shadowed))
-                .collect();
             s += &format!(
                 "\n{}: ashray found (CPU binary, GPU binary, CPU wide, GPU wide) {}\n",
                 r.name,
-                found.join("; ")
+                found_list(&r.found)
             );
         }
     }

@@ -180,12 +180,8 @@ pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
          CPU wide | GPU binary | GPU wide | agree (hits / shadowed) |\n\
          |---|---|---|---|---|---|---|---|---|\n"
     );
-    let x = |v: f64| match v.is_finite() {
-        true => format!("{v:.2}"),
-        false => "—".to_string(),
-    };
     let f = |r: &Option<[f64; 3]>| match r {
-        Some(r) => format!("{} / {} / {}", x(r[0]), x(r[1]), x(r[2])),
+        Some(r) => rate_cell(r),
         None => "—".to_string(),
     };
     for r in rows {
@@ -212,17 +208,32 @@ pub fn markdown(rows: &[Row], device: &str, threads: usize) -> String {
             first.shadowed,
         );
         if !agree {
-            let found: Vec<String> = r
-                .found
-                .iter()
-                .map(|x| format!("{} / {}", x.hits, x.shadowed))
-                .collect();
             s += &format!(
                 "\n{}: found, in the order run, {}\n",
                 r.name,
-                found.join("; ")
+                found_list(&r.found)
             );
         }
     }
     s
+}
+
+/// A table cell of Mrays/s (primary / shadow / all, from [`rates`]), the rate of an
+/// empty set as "—".
+pub fn rate_cell(r: &[f64; 3]) -> String {
+    let x = |v: f64| match v.is_finite() {
+        true => format!("{v:.2}"),
+        false => "—".to_string(),
+    };
+    format!("{} / {} / {}", x(r[0]), x(r[1]), x(r[2]))
+}
+
+/// What each run found, "hits / shadowed", in order: the line under a table row whose
+/// runs disagree.
+pub fn found_list(found: &[Found]) -> String {
+    let each: Vec<String> = found
+        .iter()
+        .map(|x| format!("{} / {}", x.hits, x.shadowed))
+        .collect();
+    each.join("; ")
 }
